@@ -1,0 +1,9 @@
+//! Matrix equations: Stein (discrete Lyapunov) and discounted Riccati, each with
+//! a fast and a robust method and a residual check.
+
+pub mod riccati;
+pub mod schur;
+pub mod stein;
+
+pub use riccati::{solve_riccati, RiccatiSolution};
+pub use stein::{solve_stein, solve_stein_transposed, SteinMethod, SteinSolution};

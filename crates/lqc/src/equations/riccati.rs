@@ -1,0 +1,299 @@
+//! The discounted algebraic Riccati equation of Theorem 2.1:
+//!
+//! `P = Q + gamma A^T P A - gamma^2 A^T P B (R + gamma B^T P B)^{-1} B^T P A`,
+//!
+//! i.e. the standard DARE with `Ã = sqrt(gamma) A`, `B̃ = sqrt(gamma) B`:
+//! `P = Q + Ã^T P Ã - Ã^T P B̃ (R + B̃^T P B̃)^{-1} B̃^T P Ã`.
+//! We want the *stabilizing* solution: `rho(Ã - B̃ K) < 1` with
+//! `K = (R + B̃^T P B̃)^{-1} B̃^T P Ã = gamma (R + gamma B^T P B)^{-1} B^T P A`.
+//!
+//! Method:
+//! 1. **Structure-preserving doubling** (SDA, Chu–Fan–Lin 2005): with
+//!    `A_0 = Ã`, `G_0 = B̃ R^{-1} B̃^T`, `H_0 = Q` and `W_j = I + G_j H_j`,
+//!    `A_{j+1} = A_j W_j^{-1} A_j`, `G_{j+1} = G_j + A_j W_j^{-1} G_j A_j^T`,
+//!    `H_{j+1} = H_j + A_j^T H_j W_j^{-1} A_j`; `H_j -> P` quadratically.
+//! 2. **Newton (Hewer) refinement** in correction form: with the gain `K` of the
+//!    current `P`, `L̃ = Ã - B̃ K` and the residual `E = Q + K^T R K + L̃^T P L̃ - P`,
+//!    solve the Stein equation `D = E + L̃^T D L̃` and set `P <- P + D`. The Stein
+//!    solve also certifies that `K` is stabilizing.
+//! 3. If SDA fails (it needs `(Ã, Q^{1/2})` detectable, e.g. not `Q = 0` with an
+//!    unstable `Ã`), SDA on `Q + eps I` gives a stabilizing gain, from which Hewer's
+//!    Newton iteration on the true `Q` converges to the stabilizing solution
+//!    (Hewer 1971). If that fails too, the system is not stabilizable under the
+//!    discount: [`RiccatiError::NotStabilizable`].
+//!
+//! Every iteration is bounded ([`MAX_SDA_STEPS`], [`MAX_NEWTON_STEPS`]); the result
+//! carries its relative residual, at most [`RICCATI_TOLERANCE`].
+
+use faer::linalg::solvers::Solve;
+use faer::{Mat, MatRef};
+
+use faer::Accum;
+
+use super::stein::{doubling, solve_stein, MAX_DOUBLING_STEPS};
+use crate::error::{RiccatiError, SteinError};
+use crate::linalg::{fro, gemm, gemm_sym, inverse_spd, mul, mul_sym, symmetrize};
+
+/// Relative residual every returned Riccati solution meets.
+pub const RICCATI_TOLERANCE: f64 = 1e-12;
+/// Bound on SDA steps (quadratic convergence: 10–20 suffice for any stabilizable problem of interest).
+pub const MAX_SDA_STEPS: usize = 64;
+/// Bound on Newton (Hewer) steps.
+pub const MAX_NEWTON_STEPS: usize = 60;
+
+/// The stabilizing solution of the discounted Riccati equation.
+#[allow(non_snake_case)]
+#[derive(Clone, Debug)]
+pub struct RiccatiSolution {
+    /// The stabilizing solution `P` (symmetric PSD).
+    pub P: Mat<f64>,
+    /// The optimal gain `K* = gamma (R + gamma B^T P B)^{-1} B^T P A`.
+    pub K: Mat<f64>,
+    /// `H = R + gamma B^T P B`.
+    pub H: Mat<f64>,
+    /// Relative residual of the Riccati equation at `P` (see [`riccati_residual`]).
+    pub residual: f64,
+    /// SDA steps taken.
+    pub sda_steps: usize,
+    /// Newton steps taken.
+    pub newton_steps: usize,
+}
+
+/// Solve the discounted Riccati equation of Theorem 2.1 for the stabilizing `P`.
+///
+/// Preconditions (guaranteed by [`crate::Lqc`]): `A` n×n, `B` n×k, `Q` symmetric
+/// PSD, `R` symmetric PD, `0 < gamma < 1`.
+#[allow(non_snake_case)]
+pub fn solve_riccati(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    gamma: f64,
+) -> Result<RiccatiSolution, RiccatiError> {
+    let n = A.nrows();
+    let s = gamma.sqrt();
+    let At = Mat::from_fn(n, n, |i, j| s * A[(i, j)]);
+    let Bt = Mat::from_fn(n, B.ncols(), |i, j| s * B[(i, j)]);
+    let Rinv = inverse_spd(R).ok_or(RiccatiError::Inaccurate { residual: f64::INFINITY, tolerance: RICCATI_TOLERANCE })?;
+    let G0 = mul_sym(mul(Bt.as_ref(), Rinv.as_ref()).as_ref(), Bt.transpose(), 1.0);
+
+    // Fast path: SDA on the true Q, then one Newton step (more only if needed).
+    let mut sda_steps = 0;
+    if let Ok((P0, steps)) = sda(At.as_ref(), G0.as_ref(), Q, MAX_SDA_STEPS) {
+        sda_steps = steps;
+        if let Ok((P, newton_steps)) = newton(A, B, Q, R, gamma, P0, 3, true) {
+            if let Some(sol) = finish(A, B, Q, R, gamma, P, sda_steps, newton_steps) {
+                return Ok(sol);
+            }
+        }
+    }
+    // Robust path: SDA on Q + eps I yields a stabilizing gain (Q + eps I makes the
+    // pair detectable), then Hewer's Newton iteration on the true Q.
+    let eps = 1e-3 * Q.norm_max().max(R.norm_max()).max(1.0);
+    let Qeps = Mat::from_fn(n, n, |i, j| Q[(i, j)] + if i == j { eps } else { 0.0 });
+    let (Peps, steps) = match sda(At.as_ref(), G0.as_ref(), Qeps.as_ref(), MAX_SDA_STEPS) {
+        Ok(ok) => ok,
+        Err(SdaFailure::Diverged(step)) => {
+            return Err(RiccatiError::NotStabilizable {
+                detail: format!("the doubling iteration on Q + {eps:.0e} I diverged at step {step}"),
+            })
+        }
+        Err(SdaFailure::MaxSteps(residual)) => {
+            return Err(RiccatiError::NoConvergence { iterations: MAX_SDA_STEPS, residual })
+        }
+    };
+    sda_steps += steps;
+    match newton(A, B, Q, R, gamma, Peps, MAX_NEWTON_STEPS, false) {
+        Ok((P, newton_steps)) => finish(A, B, Q, R, gamma, P.clone(), sda_steps, newton_steps).ok_or_else(|| {
+            RiccatiError::Inaccurate { residual: riccati_residual(A, B, Q, R, gamma, P.as_ref()), tolerance: RICCATI_TOLERANCE }
+        }),
+        Err(RiccatiError::Stein(SteinError::NotStable { spectral_radius })) => Err(RiccatiError::NotStabilizable {
+            detail: format!("the best gain found leaves rho(sqrt(gamma)(A - B K)) = {spectral_radius:.6}"),
+        }),
+        Err(e) => Err(e),
+    }
+}
+
+/// The solution at `P` if its residual meets [`RICCATI_TOLERANCE`].
+#[allow(non_snake_case, clippy::too_many_arguments)]
+fn finish(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    gamma: f64,
+    P: Mat<f64>,
+    sda_steps: usize,
+    newton_steps: usize,
+) -> Option<RiccatiSolution> {
+    let parts = residual_parts(A, B, Q, R, gamma, P.as_ref());
+    if !(parts.residual <= RICCATI_TOLERANCE) {
+        return None;
+    }
+    Some(RiccatiSolution { P, K: parts.K, H: parts.H, residual: parts.residual, sda_steps, newton_steps })
+}
+
+/// What one evaluation of the Riccati operator at `P` gives.
+#[allow(non_snake_case)]
+struct ResidualParts {
+    /// `K = gamma H^{-1} B^T P A`.
+    K: Mat<f64>,
+    /// `H = R + gamma B^T P B`.
+    H: Mat<f64>,
+    /// `Res(P) = Q + gamma A^T P A - K^T H K - P`.
+    Res: Mat<f64>,
+    /// `||Res||_F / (||Q||_F + ||gamma A^T P A||_F + ||K^T H K||_F + ||P||_F)`.
+    residual: f64,
+}
+
+/// Evaluate the Riccati operator at `P`, using `gamma^2 A^T P B H^{-1} B^T P A = K^T H K`.
+#[allow(non_snake_case)]
+fn residual_parts(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    gamma: f64,
+    P: MatRef<'_, f64>,
+) -> ResidualParts {
+    let PB = mul(P, B);
+    let mut H = mul_sym(B.transpose(), PB.as_ref(), gamma);
+    H += R;
+    let BtPA = mul(PB.transpose(), A) * faer::Scale(gamma);
+    let K = match H.llt(faer::Side::Lower) {
+        Ok(llt) => llt.solve(BtPA.as_ref()),
+        Err(_) => H.partial_piv_lu().solve(BtPA.as_ref()),
+    };
+    let AtPA = mul_sym(A.transpose(), mul(P, A).as_ref(), gamma);
+    let KtHK = mul_sym(K.transpose(), BtPA.as_ref(), 1.0);
+    let mut Res = Q.to_owned();
+    Res += &AtPA;
+    Res -= &KtHK;
+    Res -= P;
+    let denom = fro(Q) + fro(AtPA.as_ref()) + fro(KtHK.as_ref()) + fro(P);
+    let residual = if denom == 0.0 { 0.0 } else { fro(Res.as_ref()) / denom };
+    let residual = if residual.is_finite() { residual } else { f64::INFINITY };
+    ResidualParts { K, H, Res, residual }
+}
+
+/// Relative residual of the discounted Riccati equation at `P`:
+/// `||Q + gamma A^T P A - gamma^2 A^T P B H^{-1} B^T P A - P||_F` divided by the sum of
+/// the Frobenius norms of the four terms.
+#[allow(non_snake_case)]
+pub fn riccati_residual(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    gamma: f64,
+    P: MatRef<'_, f64>,
+) -> f64 {
+    residual_parts(A, B, Q, R, gamma, P).residual
+}
+
+/// Why SDA stopped without a solution.
+enum SdaFailure {
+    /// Iterates blew up or `W_j` was singular, at this step: no stabilizing solution.
+    Diverged(usize),
+    /// Not converged within the step bound; carries the last relative increment.
+    MaxSteps(f64),
+}
+
+/// SDA iteration (see the module docs).
+#[allow(non_snake_case)]
+fn sda(A0: MatRef<'_, f64>, G0: MatRef<'_, f64>, H0: MatRef<'_, f64>, max_steps: usize) -> Result<(Mat<f64>, usize), SdaFailure> {
+    let n = A0.nrows();
+    let mut Ak = A0.to_owned();
+    let mut Gk = G0.to_owned();
+    let mut Hk = H0.to_owned();
+    let scale = fro(H0).max(fro(G0)).max(1.0);
+    let mut rhs = Mat::<f64>::zeros(n, 2 * n);
+    let mut W = Mat::<f64>::zeros(n, n);
+    let mut G_inc = Mat::<f64>::zeros(n, n);
+    let mut H_inc = Mat::<f64>::zeros(n, n);
+    let mut last = f64::INFINITY;
+    for step in 0..max_steps {
+        gemm(W.as_mut(), Accum::Replace, Gk.as_ref(), Hk.as_ref(), 1.0);
+        for i in 0..n {
+            W[(i, i)] += 1.0;
+        }
+        let lu = W.partial_piv_lu();
+        // [W^{-1} A_k, W^{-1} G_k] in one solve.
+        rhs.as_mut().submatrix_mut(0, 0, n, n).copy_from(Ak.as_ref());
+        rhs.as_mut().submatrix_mut(0, n, n, n).copy_from(Gk.as_ref());
+        lu.solve_in_place(rhs.as_mut());
+        if !rhs.is_all_finite() {
+            return Err(SdaFailure::Diverged(step));
+        }
+        let WA = rhs.as_ref().submatrix(0, 0, n, n);
+        let WG = rhs.as_ref().submatrix(0, n, n, n);
+        // G_{j+1} = G_j + A_j (W^{-1} G_j) A_j^T,  H_{j+1} = H_j + A_j^T (H_j W^{-1} A_j).
+        gemm_sym(&mut G_inc, mul(Ak.as_ref(), WG).as_ref(), Ak.transpose(), 1.0);
+        gemm_sym(&mut H_inc, Ak.transpose(), mul(Hk.as_ref(), WA).as_ref(), 1.0);
+        let A_next = mul(Ak.as_ref(), WA);
+        let inc = fro(H_inc.as_ref());
+        Gk += &G_inc;
+        Hk += &H_inc;
+        Ak = A_next;
+        let hn = fro(Hk.as_ref());
+        if !hn.is_finite() || hn > 1e100 * scale || !fro(Ak.as_ref()).is_finite() {
+            return Err(SdaFailure::Diverged(step + 1));
+        }
+        last = if hn > 0.0 { inc / hn } else { 0.0 };
+        if inc <= 1e-15 * hn || (hn == 0.0 && inc == 0.0) {
+            return Ok((Hk, step + 1));
+        }
+    }
+    Err(SdaFailure::MaxSteps(last))
+}
+
+/// Newton (Hewer) iteration in correction form from `P`, at most `max_steps` steps:
+/// `P <- P + D` with `D = Res(P) + gamma L^T D L`, `L = A - B K(P)`.
+///
+/// With `polish`, `P` is already accurate (from SDA): the correction equation is solved by
+/// doubling to a loose relative accuracy (`1e-6` of a correction that is itself at rounding
+/// level), which still certifies `rho(sqrt(gamma) L) < 1`. Otherwise each correction is a
+/// full, residual-checked Stein solve.
+#[allow(non_snake_case, clippy::too_many_arguments)]
+fn newton(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    gamma: f64,
+    mut P: Mat<f64>,
+    max_steps: usize,
+    polish: bool,
+) -> Result<(Mat<f64>, usize), RiccatiError> {
+    let mut last = f64::INFINITY;
+    for step in 0..max_steps {
+        let parts = residual_parts(A, B, Q, R, gamma, P.as_ref());
+        if polish && step > 0 && parts.residual <= 0.1 * RICCATI_TOLERANCE {
+            return Ok((P, step));
+        }
+        let L = A - mul(B, parts.K.as_ref());
+        let D = if polish {
+            let F = L * faer::Scale(gamma.sqrt());
+            match doubling(F.as_ref(), parts.Res.as_ref(), MAX_DOUBLING_STEPS, 1e-6) {
+                Some((D, _)) => D,
+                None => solve_stein((A - mul(B, parts.K.as_ref())).as_ref(), parts.Res.as_ref(), gamma)?.X,
+            }
+        } else {
+            solve_stein(L.as_ref(), parts.Res.as_ref(), gamma)?.X
+        };
+        let dn = fro(D.as_ref());
+        P += &D;
+        symmetrize(&mut P);
+        let pn = fro(P.as_ref());
+        last = dn / pn.max(f64::MIN_POSITIVE);
+        if dn <= 1e-15 * pn || dn == 0.0 || (polish && step + 1 == max_steps) {
+            return Ok((P, step + 1));
+        }
+    }
+    if last <= 1e-12 {
+        // Ran out of steps at rounding level: accept (the caller checks the residual).
+        return Ok((P, max_steps));
+    }
+    Err(RiccatiError::NoConvergence { iterations: max_steps, residual: last })
+}

@@ -1,0 +1,340 @@
+//! Stein (discrete Lyapunov) equations
+//!
+//! * [`solve_stein`]: `X = M + gamma L^T X L` (the equation of `P_K`, eq. (P_K)),
+//! * [`solve_stein_transposed`]: `X = M + gamma L X L^T` (the equation of `S_{K,Sigma}`).
+//!
+//! With `F = sqrt(gamma) L` the solution is the series `X = sum_t (F^T)^t M F^t`,
+//! which converges iff `rho(F) < 1`.
+//!
+//! Two methods, chosen automatically:
+//! 1. **Smith doubling** (fast path, matrix products only):
+//!    `X_{j+1} = X_j + F_j^T X_j F_j`, `F_{j+1} = F_j^2`, so `X_j` sums the first
+//!    `2^j` terms. It needs `log2(log(eps)/log(rho))` steps: 6 for `rho = 0.5`, 16 for
+//!    `rho = 0.999`. Each step costs 2.5 matrix products (the symmetric product
+//!    `F_j^T (X_j F_j)` computes one triangle).
+//! 2. **Bartels–Stewart** on the real Schur form `F = Z T Z^T` (robust path, for
+//!    nearly unstable or strongly non-normal `F`, where doubling does not converge
+//!    within [`MAX_DOUBLING_STEPS`] or misses the residual): solve
+//!    `Y = Z^T M Z + T^T Y T` block column by block column, then `X = Z Y Z^T`.
+//!
+//! Every solution is checked: the relative residual
+//! `||X - M - F^T X F||_F / (||X||_F + ||M||_F + ||F^T X F||_F)` must be at most
+//! [`STEIN_TOLERANCE`], otherwise the other method is tried and then a typed error
+//! is returned. `rho(F) >= 1` is [`SteinError::NotStable`] with the spectral radius.
+
+use faer::{Accum, Mat, MatRef};
+
+use super::schur::real_schur;
+use crate::error::SteinError;
+use crate::linalg::{fro, gemm, gemm_sym, mul, mul_sym, spectral_radius, symmetrize};
+
+/// Relative residual every returned Stein solution meets.
+pub const STEIN_TOLERANCE: f64 = 1e-12;
+
+/// Doubling steps tried before switching to Bartels–Stewart (covers `rho(F)` up to `1 - 2e-6`).
+pub const MAX_DOUBLING_STEPS: usize = 24;
+
+/// Which method produced a Stein solution.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SteinMethod {
+    /// Smith doubling.
+    Doubling,
+    /// Bartels–Stewart on a real Schur form.
+    BartelsStewart,
+}
+
+/// A solution of a Stein equation with its verification.
+#[allow(non_snake_case)]
+#[derive(Clone, Debug)]
+pub struct SteinSolution {
+    /// The symmetric solution `X`.
+    pub X: Mat<f64>,
+    /// Relative residual `||X - M - F^T X F||_F / (||X||_F + ||M||_F + ||F^T X F||_F)`.
+    pub residual: f64,
+    /// The method that produced `X`.
+    pub method: SteinMethod,
+    /// Doubling steps taken (0 for Bartels–Stewart alone).
+    pub doubling_steps: usize,
+}
+
+/// Solve `X = M + gamma L^T X L` for symmetric `M` (n×n), `L` (n×n), `0 < gamma`.
+///
+/// Preconditions: `M` symmetric (only its symmetric part is used). Returns
+/// [`SteinError::NotStable`] when `rho(sqrt(gamma) L) >= 1`.
+#[allow(non_snake_case)]
+pub fn solve_stein(L: MatRef<'_, f64>, M: MatRef<'_, f64>, gamma: f64) -> Result<SteinSolution, SteinError> {
+    let n = L.nrows();
+    if L.ncols() != n || M.nrows() != n || M.ncols() != n {
+        return Err(SteinError::Shape {
+            l_rows: L.nrows(),
+            l_cols: L.ncols(),
+            m_rows: M.nrows(),
+            m_cols: M.ncols(),
+        });
+    }
+    let mut F = L.to_owned();
+    let s = gamma.sqrt();
+    for j in 0..n {
+        for i in 0..n {
+            F[(i, j)] *= s;
+        }
+    }
+    let mut Ms = M.to_owned();
+    symmetrize(&mut Ms);
+    solve_scaled(F.as_ref(), Ms.as_ref())
+}
+
+/// Solve `X = M + gamma L X L^T` (the transposed form, used for `S_{K,Sigma}`).
+///
+/// Identical to [`solve_stein`] applied to `L^T`.
+#[allow(non_snake_case)]
+pub fn solve_stein_transposed(
+    L: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    gamma: f64,
+) -> Result<SteinSolution, SteinError> {
+    let Lt = L.transpose().to_owned();
+    solve_stein(Lt.as_ref(), M, gamma)
+}
+
+/// Solve `X = M + F^T X F` with `M` symmetric: doubling, then Bartels–Stewart.
+#[allow(non_snake_case)]
+fn solve_scaled(F: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<SteinSolution, SteinError> {
+    let mut steps = 0;
+    if let Some((X, s)) = doubling(F, M, MAX_DOUBLING_STEPS, 1e-17) {
+        steps = s;
+        let residual = stein_residual(F, M, X.as_ref());
+        if residual <= STEIN_TOLERANCE {
+            return Ok(SteinSolution { X, residual, method: SteinMethod::Doubling, doubling_steps: s });
+        }
+    }
+    let rho = spectral_radius(F);
+    if rho >= 1.0 || !rho.is_finite() {
+        return Err(SteinError::NotStable { spectral_radius: rho });
+    }
+    let X = bartels_stewart(F, M)?;
+    let residual = stein_residual(F, M, X.as_ref());
+    if residual <= STEIN_TOLERANCE {
+        return Ok(SteinSolution { X, residual, method: SteinMethod::BartelsStewart, doubling_steps: steps });
+    }
+    Err(SteinError::Inaccurate { residual, tolerance: STEIN_TOLERANCE, spectral_radius: rho })
+}
+
+/// Relative residual `||X - M - F^T X F||_F / (||X||_F + ||M||_F + ||F^T X F||_F)`
+/// for symmetric `X` and `M`.
+#[allow(non_snake_case)]
+pub fn stein_residual(F: MatRef<'_, f64>, M: MatRef<'_, f64>, X: MatRef<'_, f64>) -> f64 {
+    let XF = mul(X, F);
+    let FtXF = mul_sym(F.transpose(), XF.as_ref(), 1.0);
+    let mut R = X.to_owned();
+    R -= M;
+    R -= &FtXF;
+    let denom = fro(X) + fro(M) + fro(FtXF.as_ref());
+    if denom == 0.0 {
+        return 0.0;
+    }
+    let r = fro(R.as_ref()) / denom;
+    if r.is_finite() {
+        r
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Smith doubling for `X = M + F^T X F`, stopping when the last increment is below
+/// `rel_tol * ||X||_F` and `||F^(2^j)||_F <= 1/2` (which certifies `rho(F) < 1`, so the
+/// neglected tail is smaller still). `None` if that does not happen within `max_steps`
+/// steps or the iterates blow up.
+#[allow(non_snake_case)]
+pub(crate) fn doubling(F: MatRef<'_, f64>, M: MatRef<'_, f64>, max_steps: usize, rel_tol: f64) -> Option<(Mat<f64>, usize)> {
+    let n = F.nrows();
+    let mut X = M.to_owned();
+    if fro(M) == 0.0 {
+        return Some((X, 0));
+    }
+    let mut Fk = F.to_owned();
+    let mut XF = Mat::<f64>::zeros(n, n);
+    let mut inc = Mat::<f64>::zeros(n, n);
+    let mut F2 = Mat::<f64>::zeros(n, n);
+    for step in 0..max_steps {
+        gemm(XF.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref(), 1.0);
+        gemm_sym(&mut inc, Fk.transpose(), XF.as_ref(), 1.0);
+        let inc_norm = fro(inc.as_ref());
+        X += &inc;
+        let x_norm = fro(X.as_ref());
+        if !x_norm.is_finite() {
+            return None;
+        }
+        let f_norm = fro(Fk.as_ref());
+        if inc_norm <= rel_tol * x_norm && f_norm <= 0.5 {
+            return Some((X, step + 1));
+        }
+        if !f_norm.is_finite() || f_norm > 1e150 {
+            return None;
+        }
+        gemm(F2.as_mut(), Accum::Replace, Fk.as_ref(), Fk.as_ref(), 1.0);
+        std::mem::swap(&mut Fk, &mut F2);
+    }
+    None
+}
+
+/// Bartels–Stewart for `X = M + F^T X F` on the real Schur form of `F`.
+#[allow(non_snake_case)]
+fn bartels_stewart(F: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<Mat<f64>, SteinError> {
+    let n = F.nrows();
+    let schur = real_schur(F).ok_or(SteinError::Schur)?;
+    if schur.dropped > 1e-10 {
+        return Err(SteinError::Schur);
+    }
+    let Z = schur.Z.as_ref();
+    let T = schur.T.as_ref();
+    let TT = T.transpose().to_owned();
+    let Mt = mul(Z.transpose(), mul(M, Z).as_ref());
+    let blocks = &schur.blocks;
+    let mut Y = Mat::<f64>::zeros(n, n);
+    for (jb, &(cj, bj)) in blocks.iter().enumerate() {
+        // W = Y[0:cj, 0:cj] T[0:cj, J]: the terms sum_{l<J} Y[k,l] T[l,J] for rows k < J.
+        let W = if cj > 0 {
+            mul(Y.as_ref().submatrix(0, 0, cj, cj), T.submatrix(0, cj, cj, bj))
+        } else {
+            Mat::zeros(0, bj)
+        };
+        // G[i] = sum_{k<i} T[k,i]^T V_k, accumulated by rank updates.
+        let mut G = Mat::<f64>::zeros(cj + bj, bj);
+        for &(ci, bi) in &blocks[..=jb] {
+            let mut WI = [[0.0f64; 2]; 2];
+            if ci == cj {
+                for p in 0..bi {
+                    for q in 0..bj {
+                        let mut s = 0.0;
+                        for l in 0..cj {
+                            s += Y[(l, cj + p)] * T[(l, cj + q)];
+                        }
+                        WI[p][q] = s;
+                    }
+                }
+            } else {
+                for p in 0..bi {
+                    for q in 0..bj {
+                        WI[p][q] = W[(ci + p, q)];
+                    }
+                }
+            }
+            let mut rhs = [[0.0f64; 2]; 2];
+            for p in 0..bi {
+                for q in 0..bj {
+                    let mut s = Mt[(ci + p, cj + q)] + G[(ci + p, q)];
+                    for r in 0..bi {
+                        s += T[(ci + r, ci + p)] * WI[r][q];
+                    }
+                    rhs[p][q] = s;
+                }
+            }
+            let YIJ = solve_small_stein(T, ci, bi, cj, bj, &rhs)?;
+            let mut V = [[0.0f64; 2]; 2];
+            for p in 0..bi {
+                for q in 0..bj {
+                    let mut s = WI[p][q];
+                    for r in 0..bj {
+                        s += YIJ[p][r] * T[(cj + r, cj + q)];
+                    }
+                    V[p][q] = s;
+                    Y[(ci + p, cj + q)] = YIJ[p][q];
+                    Y[(cj + q, ci + p)] = YIJ[p][q];
+                }
+            }
+            let lo = ci + bi;
+            let hi = cj + bj;
+            for q in 0..bj {
+                for p in 0..bi {
+                    let v = V[p][q];
+                    if v == 0.0 {
+                        continue;
+                    }
+                    let col = TT.as_ref().col(ci + p);
+                    for r in lo..hi {
+                        G[(r, q)] += col[r] * v;
+                    }
+                }
+            }
+        }
+    }
+    let mut X = mul(Z, mul(Y.as_ref(), Z.transpose()).as_ref());
+    symmetrize(&mut X);
+    Ok(X)
+}
+
+/// Solve the `bi×bj` system `Y - T_II^T Y T_JJ = rhs` (at most 4 unknowns) by
+/// Gaussian elimination with partial pivoting.
+#[allow(non_snake_case)]
+fn solve_small_stein(
+    T: MatRef<'_, f64>,
+    ci: usize,
+    bi: usize,
+    cj: usize,
+    bj: usize,
+    rhs: &[[f64; 2]; 2],
+) -> Result<[[f64; 2]; 2], SteinError> {
+    let m = bi * bj;
+    let mut a = [[0.0f64; 5]; 4];
+    for q in 0..bj {
+        for p in 0..bi {
+            let row = p + bi * q;
+            for s in 0..bj {
+                for r in 0..bi {
+                    let col = r + bi * s;
+                    let delta = if row == col { 1.0 } else { 0.0 };
+                    a[row][col] = delta - T[(ci + r, ci + p)] * T[(cj + s, cj + q)];
+                }
+            }
+            a[row][4] = rhs[p][q];
+        }
+    }
+    let scale = a.iter().take(m).flat_map(|r| r[..m].iter()).fold(0.0f64, |s, v| s.max(v.abs()));
+    for c in 0..m {
+        let piv = (c..m).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs())).unwrap_or(c);
+        if a[piv][c].abs() <= 1e-14 * scale {
+            return Err(SteinError::Singular);
+        }
+        a.swap(c, piv);
+        for r in (c + 1)..m {
+            let f = a[r][c] / a[c][c];
+            for cc in c..m {
+                a[r][cc] -= f * a[c][cc];
+            }
+            a[r][4] -= f * a[c][4];
+        }
+    }
+    let mut x = [0.0f64; 4];
+    for r in (0..m).rev() {
+        let mut s = a[r][4];
+        for cc in (r + 1)..m {
+            s -= a[r][cc] * x[cc];
+        }
+        x[r] = s / a[r][r];
+    }
+    let mut out = [[0.0f64; 2]; 2];
+    for q in 0..bj {
+        for p in 0..bi {
+            out[p][q] = x[p + bi * q];
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bartels_stewart_matches_doubling_small() {
+        let L = faer::mat![[0.5, 0.3, 0.0], [-0.4, 0.5, 0.1], [0.0, 0.2, 0.3]];
+        let M = faer::mat![[1.0, 0.1, 0.0], [0.1, 2.0, 0.3], [0.0, 0.3, 1.5]];
+        let F = L.clone() * faer::Scale(0.9f64.sqrt());
+        let (Xd, _) = doubling(F.as_ref(), M.as_ref(), 40, 1e-17).unwrap();
+        let Xb = bartels_stewart(F.as_ref(), M.as_ref()).unwrap();
+        let diff = (&Xd - &Xb).norm_l2() / Xd.norm_l2();
+        assert!(diff < 1e-13, "diff {diff}");
+        assert!(stein_residual(F.as_ref(), M.as_ref(), Xb.as_ref()) < 1e-14);
+    }
+}

@@ -1,0 +1,140 @@
+#![allow(missing_docs)] // variant docs describe their fields
+//! Typed errors, one enum per concern. Each variant carries the data a caller
+//! needs to act on it (which matrix, which index, which eigenvalue, which
+//! spectral radius); `Display` is one line meant for an end user.
+
+use thiserror::Error;
+
+/// Why a problem `(A, B, Q, R, W, D0, gamma, tau)` was rejected by [`crate::Lqc::new`].
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ProblemError {
+    /// A matrix has the wrong shape.
+    #[error("{matrix} has shape {rows}x{cols}, expected {expected_rows}x{expected_cols}")]
+    Shape {
+        matrix: &'static str,
+        rows: usize,
+        cols: usize,
+        expected_rows: usize,
+        expected_cols: usize,
+    },
+    /// A matrix has a NaN or infinite entry.
+    #[error("{matrix} has a non-finite entry {value} at row {row}, column {col} (0-based)")]
+    NonFinite {
+        matrix: &'static str,
+        row: usize,
+        col: usize,
+        value: f64,
+    },
+    /// A matrix that must be symmetric is not (up to a relative tolerance).
+    #[error("{matrix} is not symmetric: |{matrix}[{row},{col}] - {matrix}[{col},{row}]| = {asymmetry:e} (largest asymmetry)")]
+    NotSymmetric {
+        matrix: &'static str,
+        row: usize,
+        col: usize,
+        asymmetry: f64,
+    },
+    /// A matrix that must be positive semidefinite has a negative eigenvalue.
+    #[error("{matrix} is not positive semidefinite (smallest eigenvalue {min_eigenvalue:e})")]
+    NotPositiveSemidefinite {
+        matrix: &'static str,
+        min_eigenvalue: f64,
+    },
+    /// A matrix that must be positive definite is not.
+    #[error("{matrix} is not positive definite (smallest eigenvalue {min_eigenvalue:e})")]
+    NotPositiveDefinite {
+        matrix: &'static str,
+        min_eigenvalue: f64,
+    },
+    /// The discount factor is outside `(0, 1)`.
+    #[error("gamma = {0} is outside the open interval (0, 1)")]
+    Gamma(f64),
+    /// The entropy weight is not a positive finite number.
+    #[error("tau = {0} must be a positive finite number")]
+    Tau(f64),
+    /// A dimension is zero.
+    #[error("{0} must be at least 1")]
+    EmptyDimension(&'static str),
+    /// An eigenvalue computation did not converge while validating a matrix.
+    #[error("eigenvalue computation for {0} did not converge")]
+    Eigen(&'static str),
+}
+
+/// Why a Stein (discrete Lyapunov) equation `X = M + gamma L^T X L` could not be solved.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SteinError {
+    /// `rho(sqrt(gamma) L) >= 1`: the series defining `X` diverges.
+    #[error("the closed loop is not stable under the discount: rho(sqrt(gamma) L) = {spectral_radius} >= 1")]
+    NotStable { spectral_radius: f64 },
+    /// Neither method reached the residual tolerance.
+    #[error("Stein equation: relative residual {residual:e} above tolerance {tolerance:e} (ill-conditioned: rho(sqrt(gamma) L) = {spectral_radius})")]
+    Inaccurate {
+        residual: f64,
+        tolerance: f64,
+        spectral_radius: f64,
+    },
+    /// The real Schur decomposition failed.
+    #[error("real Schur decomposition did not converge")]
+    Schur,
+    /// Shapes of `L` and `M` do not match.
+    #[error("Stein equation: L is {l_rows}x{l_cols}, M is {m_rows}x{m_cols}; both must be n x n")]
+    Shape {
+        l_rows: usize,
+        l_cols: usize,
+        m_rows: usize,
+        m_cols: usize,
+    },
+    /// A singular 1x1/2x2 block system in Bartels–Stewart (eigenvalues with `gamma lambda_i lambda_j = 1`).
+    #[error("Stein equation is singular: gamma * lambda_i * lambda_j = 1 for a pair of eigenvalues of L")]
+    Singular,
+}
+
+/// Why the discounted Riccati equation of Theorem 2.1 could not be solved.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum RiccatiError {
+    /// No stabilizing solution: `(sqrt(gamma) A, sqrt(gamma) B)` is not stabilizable.
+    #[error("the system is not stabilizable under the discount: no K makes rho(sqrt(gamma)(A - B K)) < 1 ({detail})")]
+    NotStabilizable { detail: String },
+    /// The doubling or Newton iteration did not converge within its bound.
+    #[error("Riccati solver did not converge in {iterations} iterations (relative residual {residual:e})")]
+    NoConvergence { iterations: usize, residual: f64 },
+    /// The refined solution does not reach the residual tolerance.
+    #[error("Riccati equation: relative residual {residual:e} above tolerance {tolerance:e}")]
+    Inaccurate { residual: f64, tolerance: f64 },
+    /// A Stein solve inside Newton refinement failed.
+    #[error("Riccati refinement: {0}")]
+    Stein(#[from] SteinError),
+}
+
+/// Why a policy could not be built or evaluated.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum EvalError {
+    /// `K` does not stabilize the discounted closed loop; the cost is infinite.
+    #[error("policy K is not stabilizing: rho(sqrt(gamma)(A - B K)) = {spectral_radius} >= 1, the cost is infinite")]
+    NotStabilizing { spectral_radius: f64 },
+    /// The policy is malformed (shape, symmetry, definiteness, finiteness).
+    #[error("{0}")]
+    Policy(ProblemError),
+    /// A Stein solve failed for a reason other than instability.
+    #[error("{0}")]
+    Stein(SteinError),
+}
+
+impl From<SteinError> for EvalError {
+    fn from(e: SteinError) -> Self {
+        match e {
+            SteinError::NotStable { spectral_radius } => EvalError::NotStabilizing { spectral_radius },
+            other => EvalError::Stein(other),
+        }
+    }
+}
+
+/// Why the exact optimum (Theorem 2.1) could not be computed.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum OptimalError {
+    /// The Riccati solve failed.
+    #[error("{0}")]
+    Riccati(#[from] RiccatiError),
+    /// Evaluating the optimal policy failed.
+    #[error("{0}")]
+    Eval(#[from] EvalError),
+}

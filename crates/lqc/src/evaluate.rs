@@ -1,0 +1,158 @@
+//! Exact evaluation of a Gaussian policy `N(-K x, Sigma)` (Section 3 of the paper).
+//!
+//! With `L = A - B K` and `H_K = R + gamma B^T P_K B`:
+//! * `P_K = Q + K^T R K + gamma L^T P_K L` (eq. (P_K), a Stein equation);
+//! * `q = [Tr(Sigma H_K) - tau/2 (k + k log 2 pi + log det Sigma) + gamma Tr(W P_K)] / (1 - gamma)`;
+//! * `J(x) = x^T P_K x + q`, `C(K, Sigma) = Tr(P_K D0) + q`;
+//! * `S = D0 + gamma L S L^T + gamma/(1-gamma) (B Sigma B^T + W)` (discounted state correlation
+//!   `S = sum_t gamma^t E[x_t x_t^T]`);
+//! * `E_K = H_K K - gamma B^T P_K A`;
+//! * `grad_K C = 2 E_K S`, `grad_Sigma C = (H_K - tau/2 Sigma^{-1}) / (1 - gamma)` (Lemma 3.1).
+
+use faer::{Mat, MatRef};
+
+use crate::equations::stein::{solve_stein, solve_stein_transposed};
+use crate::error::EvalError;
+use crate::linalg::{inverse_spd, logdet_spd, mul, spectral_radius, symmetrize, trace_of_product};
+use crate::policy::GaussianPolicy;
+use crate::problem::Lqc;
+
+/// The value part of an evaluation: everything that needs only `P_K` (one Stein solve).
+#[allow(non_snake_case)]
+#[derive(Clone, Debug)]
+pub struct ValueEvaluation {
+    /// `P_K`, solution of `P = Q + K^T R K + gamma (A-BK)^T P (A-BK)`.
+    pub P: Mat<f64>,
+    /// `H_K = R + gamma B^T P_K B`.
+    pub H: Mat<f64>,
+    /// `E_K = H_K K - gamma B^T P_K A`.
+    pub E: Mat<f64>,
+    /// The constant `q_{K,Sigma}` of the value function `J(x) = x^T P_K x + q`.
+    pub q: f64,
+    /// `C(K, Sigma) = Tr(P_K D0) + q`.
+    pub cost: f64,
+    /// Relative residual of the Stein solve for `P_K`.
+    pub stein_residual: f64,
+}
+
+impl ValueEvaluation {
+    /// `J_{K,Sigma}(x) = x^T P_K x + q` for a state `x` of length n.
+    pub fn value_at(&self, x: &[f64]) -> f64 {
+        let n = self.P.nrows();
+        assert_eq!(x.len(), n, "x must have length n = {n}");
+        let mut s = 0.0;
+        for j in 0..n {
+            for i in 0..n {
+                s += x[i] * self.P[(i, j)] * x[j];
+            }
+        }
+        s + self.q
+    }
+}
+
+/// A full evaluation: value, discounted state correlation, gradients, stability margin.
+#[allow(non_snake_case)]
+#[derive(Clone, Debug)]
+pub struct Evaluation {
+    /// The value part (`P_K`, `H_K`, `E_K`, `q`, `C`).
+    pub value: ValueEvaluation,
+    /// `S_{K,Sigma} = sum_t gamma^t E[x_t x_t^T]`.
+    pub S: Mat<f64>,
+    /// `grad_K C = 2 E_K S_{K,Sigma}` (k×n).
+    pub grad_K: Mat<f64>,
+    /// `grad_Sigma C = (H_K - tau/2 Sigma^{-1}) / (1 - gamma)` (k×k).
+    pub grad_Sigma: Mat<f64>,
+    /// `rho(sqrt(gamma) (A - B K))`, below 1 for a stabilizing `K`.
+    pub spectral_radius: f64,
+    /// Relative residual of the Stein solve for `S`.
+    pub stein_residual_S: f64,
+}
+
+/// `L = A - B K`.
+#[allow(non_snake_case)]
+pub fn closed_loop(problem: &Lqc, K: MatRef<'_, f64>) -> Mat<f64> {
+    problem.A() - mul(problem.B(), K)
+}
+
+/// `rho(sqrt(gamma) (A - B K))`, the discounted closed loop's spectral radius.
+#[allow(non_snake_case)]
+pub fn discounted_spectral_radius(problem: &Lqc, K: MatRef<'_, f64>) -> f64 {
+    problem.gamma().sqrt() * spectral_radius(closed_loop(problem, K).as_ref())
+}
+
+/// `q_{K,Sigma} = [Tr(Sigma H) - tau/2 (k + k log 2 pi + log det Sigma) + gamma Tr(W P)] / (1 - gamma)`.
+#[allow(non_snake_case)]
+pub fn q_constant(problem: &Lqc, Sigma: MatRef<'_, f64>, logdet_Sigma: f64, H: MatRef<'_, f64>, P: MatRef<'_, f64>) -> f64 {
+    let k = problem.k() as f64;
+    let g = problem.gamma();
+    let tau = problem.tau();
+    let entropy_term = 0.5 * tau * (k + k * (2.0 * std::f64::consts::PI).ln() + logdet_Sigma);
+    (trace_of_product(Sigma, H) - entropy_term + g * trace_of_product(problem.W(), P)) / (1.0 - g)
+}
+
+/// Evaluate `P_K`, `H_K`, `E_K`, `q` and `C(K, Sigma)` (one Stein solve).
+///
+/// Errors: [`EvalError::NotStabilizing`] with `rho(sqrt(gamma)(A - BK))` when the cost is
+/// infinite; [`EvalError::Policy`] for a policy of the wrong shape.
+#[allow(non_snake_case)]
+pub fn evaluate_value(problem: &Lqc, policy: &GaussianPolicy) -> Result<ValueEvaluation, EvalError> {
+    policy.check_for(problem).map_err(EvalError::Policy)?;
+    let K = policy.K();
+    let (A, B, Q, R, g) = (problem.A(), problem.B(), problem.Q(), problem.R(), problem.gamma());
+    let L = closed_loop(problem, K);
+    let mut M = mul(mul(K.transpose(), R).as_ref(), K);
+    M += Q;
+    symmetrize(&mut M);
+    let sol = solve_stein(L.as_ref(), M.as_ref(), g)?;
+    let P = sol.X;
+    let PB = mul(P.as_ref(), B);
+    let mut H = mul(B.transpose(), PB.as_ref()) * faer::Scale(g);
+    H += R;
+    symmetrize(&mut H);
+    let E = mul(H.as_ref(), K) - mul(PB.transpose(), A) * faer::Scale(g);
+    let logdet = logdet_spd(policy.Sigma()).ok_or(EvalError::Policy(crate::ProblemError::NotPositiveDefinite {
+        matrix: "Sigma",
+        min_eigenvalue: f64::NAN,
+    }))?;
+    let q = q_constant(problem, policy.Sigma(), logdet, H.as_ref(), P.as_ref());
+    let cost = trace_of_product(P.as_ref(), problem.D0()) + q;
+    Ok(ValueEvaluation { P, H, E, q, cost, stein_residual: sol.residual })
+}
+
+/// Full exact evaluation: value, `S_{K,Sigma}`, both gradients (Lemma 3.1) and the
+/// discounted spectral radius (two Stein solves and one eigenvalue computation).
+#[allow(non_snake_case)]
+pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
+    let value = evaluate_value(problem, policy)?;
+    let S_sol = state_correlation(problem, policy)?;
+    let grad_K = mul(value.E.as_ref(), S_sol.0.as_ref()) * faer::Scale(2.0);
+    let grad_Sigma = covariance_gradient(problem, policy, value.H.as_ref());
+    let spectral_radius = discounted_spectral_radius(problem, policy.K());
+    Ok(Evaluation { value, S: S_sol.0, grad_K, grad_Sigma, spectral_radius, stein_residual_S: S_sol.1 })
+}
+
+/// `S_{K,Sigma}` solving `S = D0 + gamma L S L^T + gamma/(1-gamma) (B Sigma B^T + W)`,
+/// with the relative residual of its Stein solve.
+#[allow(non_snake_case)]
+pub fn state_correlation(problem: &Lqc, policy: &GaussianPolicy) -> Result<(Mat<f64>, f64), EvalError> {
+    let g = problem.gamma();
+    let L = closed_loop(problem, policy.K());
+    let B = problem.B();
+    let mut M = mul(mul(B, policy.Sigma()).as_ref(), B.transpose());
+    M += problem.W();
+    let mut M = M * faer::Scale(g / (1.0 - g));
+    M += problem.D0();
+    symmetrize(&mut M);
+    let sol = solve_stein_transposed(L.as_ref(), M.as_ref(), g)?;
+    Ok((sol.X, sol.residual))
+}
+
+/// `grad_Sigma C = (H_K - tau/2 Sigma^{-1}) / (1 - gamma)` (Lemma 3.1).
+#[allow(non_snake_case)]
+pub fn covariance_gradient(problem: &Lqc, policy: &GaussianPolicy, H: MatRef<'_, f64>) -> Mat<f64> {
+    let Sinv = inverse_spd(policy.Sigma()).expect("Sigma is PD by construction");
+    let mut G = H.to_owned() - Sinv * faer::Scale(0.5 * problem.tau());
+    G *= faer::Scale(1.0 / (1.0 - problem.gamma()));
+    symmetrize(&mut G);
+    G
+}

@@ -1,0 +1,54 @@
+//! # lqc — entropy-regularized discounted linear-quadratic control
+//!
+//! The reference implementation of Guo, Li, Xu, *Fast Policy Learning for
+//! Linear-Quadratic Control with Entropy Regularization*.
+//!
+//! ## The problem
+//! Dynamics `x_{t+1} = A x_t + B u_t + w_t` with `E[w_t w_t^T] = W`,
+//! `E[x_0 x_0^T] = D0`; Gaussian policies `u_t ~ N(-K x_t, Sigma)`; cost
+//! `C(K, Sigma) = E sum_{t>=0} gamma^t (x_t^T Q x_t + u_t^T R u_t + tau log pi(u_t|x_t))`.
+//! A policy has finite cost iff `rho(sqrt(gamma)(A - B K)) < 1`. The optimum
+//! (Theorem 2.1) is `K* = gamma (R + gamma B^T P B)^{-1} B^T P A`,
+//! `Sigma* = tau/2 (R + gamma B^T P B)^{-1}` with `P` the stabilizing solution of the
+//! discounted Riccati equation.
+//!
+//! ## Quickstart
+//! ```
+//! use lqc::{Lqc, GaussianPolicy, solve_optimal, evaluate};
+//! use faer::mat;
+//!
+//! let problem = Lqc::new(
+//!     mat![[0.9, 0.2], [0.0, 0.8]],   // A
+//!     mat![[0.0], [1.0]],             // B
+//!     mat![[1.0, 0.0], [0.0, 1.0]],   // Q
+//!     mat![[1.0]],                    // R
+//!     0.9,                            // gamma
+//!     0.5,                            // tau
+//! ).unwrap();
+//! let opt = solve_optimal(&problem).unwrap();
+//! assert!(opt.riccati_residual < 1e-12);
+//! // The optimum has zero gradients and the smallest cost.
+//! let ev = evaluate(&problem, &opt.policy).unwrap();
+//! assert!(ev.grad_K.norm_l2() < 1e-10 && ev.grad_Sigma.norm_l2() < 1e-10);
+//! let worse = GaussianPolicy::paper_initial(&problem);
+//! assert!(evaluate(&problem, &worse).unwrap().value.cost > opt.cost);
+//! ```
+#![allow(non_snake_case)]
+#![warn(missing_docs)]
+
+pub mod equations;
+pub mod error;
+pub mod evaluate;
+pub mod generate;
+pub mod linalg;
+pub mod optimal;
+pub mod policy;
+pub mod problem;
+
+pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
+pub use error::{EvalError, OptimalError, ProblemError, RiccatiError, SteinError};
+pub use evaluate::{evaluate, evaluate_value, Evaluation, ValueEvaluation};
+pub use generate::{random_problem, RandomSpec};
+pub use optimal::{solve_optimal, Optimum};
+pub use policy::GaussianPolicy;
+pub use problem::Lqc;

@@ -1,0 +1,259 @@
+//! Small dense-matrix helpers on top of faer used across the crate.
+//!
+//! Everything here works on `faer::Mat<f64>` / `MatRef<f64>`; nothing allocates
+//! more than its result.
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef, Par, Side};
+
+use crate::error::ProblemError;
+
+/// The parallelism used for dense kernels (faer's global setting: rayon by default).
+pub(crate) fn par() -> Par {
+    faer::get_global_parallelism()
+}
+
+/// `dst = alpha * a * b` (or `dst += alpha * a * b` with `Accum::Add`).
+pub(crate) fn gemm(dst: faer::MatMut<'_, f64>, accum: Accum, a: MatRef<'_, f64>, b: MatRef<'_, f64>, alpha: f64) {
+    matmul(dst, accum, a, b, alpha, par());
+}
+
+/// `a * b` as a new matrix.
+pub(crate) fn mul(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    let mut c = Mat::zeros(a.nrows(), b.ncols());
+    gemm(c.as_mut(), Accum::Replace, a, b, 1.0);
+    c
+}
+
+/// `(M + M^T) / 2`, in place.
+pub(crate) fn symmetrize(m: &mut Mat<f64>) {
+    let n = m.nrows();
+    for j in 0..n {
+        for i in (j + 1)..n {
+            let v = 0.5 * (m[(i, j)] + m[(j, i)]);
+            m[(i, j)] = v;
+            m[(j, i)] = v;
+        }
+    }
+}
+
+/// Copy the lower triangle onto the upper triangle, in place.
+pub(crate) fn mirror_lower(m: &mut Mat<f64>) {
+    let n = m.nrows();
+    for j in 0..n {
+        for i in (j + 1)..n {
+            m[(j, i)] = m[(i, j)];
+        }
+    }
+}
+
+/// `Tr(A B) = sum_ij A_ij B_ji` without forming the product.
+pub fn trace_of_product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> f64 {
+    assert_eq!(a.ncols(), b.nrows());
+    assert_eq!(a.nrows(), b.ncols());
+    let mut s = 0.0;
+    for i in 0..a.nrows() {
+        for j in 0..a.ncols() {
+            s += a[(i, j)] * b[(j, i)];
+        }
+    }
+    s
+}
+
+/// Trace of a square matrix.
+pub fn trace(a: MatRef<'_, f64>) -> f64 {
+    (0..a.nrows()).map(|i| a[(i, i)]).sum()
+}
+
+/// Frobenius norm `||A||_F`.
+pub fn norm_fro(a: MatRef<'_, f64>) -> f64 {
+    a.norm_l2()
+}
+
+/// Spectral norm `||A||_2 = sigma_max(A)` (0 for an empty matrix).
+pub fn norm_2(a: MatRef<'_, f64>) -> f64 {
+    if a.nrows() == 0 || a.ncols() == 0 {
+        return 0.0;
+    }
+    match a.singular_values() {
+        Ok(s) => s.first().copied().unwrap_or(0.0),
+        Err(_) => f64::NAN,
+    }
+}
+
+/// Smallest singular value `sigma_min(A)` of a square matrix.
+pub fn sigma_min(a: MatRef<'_, f64>) -> f64 {
+    match a.singular_values() {
+        Ok(s) => s.last().copied().unwrap_or(0.0),
+        Err(_) => f64::NAN,
+    }
+}
+
+/// Eigenvalues of a symmetric matrix (from its lower triangle), ascending.
+pub fn eigenvalues_sym(a: MatRef<'_, f64>) -> Option<Vec<f64>> {
+    a.self_adjoint_eigenvalues(Side::Lower).ok()
+}
+
+/// Spectral radius `rho(A) = max |lambda_i(A)|` of a square matrix.
+///
+/// Returns `f64::INFINITY` if the eigenvalue iteration fails (only on non-finite input).
+pub fn spectral_radius(a: MatRef<'_, f64>) -> f64 {
+    if a.nrows() == 0 {
+        return 0.0;
+    }
+    match a.eigenvalues() {
+        Ok(ev) => ev.iter().map(|z| z.re.hypot(z.im)).fold(0.0, f64::max),
+        Err(_) => f64::INFINITY,
+    }
+}
+
+/// Inverse of a symmetric positive definite matrix via Cholesky; `None` if not PD.
+pub fn inverse_spd(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
+    use faer::linalg::solvers::DenseSolveCore;
+    let llt = a.llt(Side::Lower).ok()?;
+    let mut inv = llt.inverse();
+    symmetrize(&mut inv);
+    Some(inv)
+}
+
+/// `log det A` of a symmetric positive definite matrix via Cholesky; `None` if not PD.
+pub fn logdet_spd(a: MatRef<'_, f64>) -> Option<f64> {
+    let llt = a.llt(Side::Lower).ok()?;
+    let l = llt.L();
+    Some((0..a.nrows()).map(|i| 2.0 * l[(i, i)].ln()).sum())
+}
+
+/// Lower Cholesky factor `L` with `A = L L^T`; `None` if not PD.
+pub fn cholesky_lower(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
+    let llt = a.llt(Side::Lower).ok()?;
+    Some(llt.L().to_owned())
+}
+
+/// Check every entry is finite; the error names the matrix and the first bad index.
+pub(crate) fn check_finite(name: &'static str, a: MatRef<'_, f64>) -> Result<(), ProblemError> {
+    for j in 0..a.ncols() {
+        for i in 0..a.nrows() {
+            let v = a[(i, j)];
+            if !v.is_finite() {
+                return Err(ProblemError::NonFinite { matrix: name, row: i, col: j, value: v });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Check the shape; the error names the matrix and both shapes.
+pub(crate) fn check_shape(name: &'static str, a: MatRef<'_, f64>, rows: usize, cols: usize) -> Result<(), ProblemError> {
+    if a.nrows() != rows || a.ncols() != cols {
+        return Err(ProblemError::Shape {
+            matrix: name,
+            rows: a.nrows(),
+            cols: a.ncols(),
+            expected_rows: rows,
+            expected_cols: cols,
+        });
+    }
+    Ok(())
+}
+
+/// Check symmetry up to `1e-10 * max(1, max|a_ij|)`; the error carries the largest asymmetry.
+pub(crate) fn check_symmetric(name: &'static str, a: MatRef<'_, f64>) -> Result<(), ProblemError> {
+    let n = a.nrows();
+    let scale = a.norm_max().max(1.0);
+    let (mut worst, mut wi, mut wj) = (0.0_f64, 0, 0);
+    for j in 0..n {
+        for i in (j + 1)..n {
+            let d = (a[(i, j)] - a[(j, i)]).abs();
+            if d > worst {
+                worst = d;
+                wi = i;
+                wj = j;
+            }
+        }
+    }
+    if worst > 1e-10 * scale {
+        return Err(ProblemError::NotSymmetric { matrix: name, row: wi, col: wj, asymmetry: worst });
+    }
+    Ok(())
+}
+
+/// Smallest eigenvalue of the symmetric part of `a`.
+pub(crate) fn min_eigenvalue(name: &'static str, a: MatRef<'_, f64>) -> Result<f64, ProblemError> {
+    let mut s = a.to_owned();
+    symmetrize(&mut s);
+    let ev = eigenvalues_sym(s.as_ref()).ok_or(ProblemError::Eigen(name))?;
+    Ok(ev.first().copied().unwrap_or(0.0))
+}
+
+/// Check positive semidefiniteness with tolerance `n * eps * ||A||` for rounding.
+pub(crate) fn check_psd(name: &'static str, a: MatRef<'_, f64>) -> Result<f64, ProblemError> {
+    let min = min_eigenvalue(name, a)?;
+    let tol = 1e2 * f64::EPSILON * (a.nrows() as f64) * a.norm_max().max(f64::MIN_POSITIVE);
+    if min < -tol {
+        return Err(ProblemError::NotPositiveSemidefinite { matrix: name, min_eigenvalue: min });
+    }
+    Ok(min)
+}
+
+/// Check positive definiteness: the smallest eigenvalue must be positive and not
+/// negligible against the largest (`> n * eps * ||A||`), and a Cholesky must succeed.
+pub(crate) fn check_pd(name: &'static str, a: MatRef<'_, f64>) -> Result<f64, ProblemError> {
+    let min = min_eigenvalue(name, a)?;
+    let tol = (a.nrows() as f64) * f64::EPSILON * a.norm_max();
+    if min <= tol || a.llt(Side::Lower).is_err() {
+        return Err(ProblemError::NotPositiveDefinite { matrix: name, min_eigenvalue: min });
+    }
+    Ok(min)
+}
+
+/// Fast Frobenius norm (plain sum of squares, vectorizable). faer's `norm_l2` guards
+/// against overflow with scaling and is ~5x slower; our matrices are far from
+/// overflow, and a non-finite result is handled by the callers.
+pub(crate) fn fro(a: MatRef<'_, f64>) -> f64 {
+    let mut s = 0.0;
+    for j in 0..a.ncols() {
+        let c = a.col(j);
+        if let Some(c) = c.try_as_col_major() {
+            let sl = c.as_slice();
+            let mut acc = [0.0f64; 4];
+            let chunks = sl.chunks_exact(4);
+            let rem = chunks.remainder();
+            for ch in chunks {
+                for t in 0..4 {
+                    acc[t] += ch[t] * ch[t];
+                }
+            }
+            s += acc.iter().sum::<f64>() + rem.iter().map(|v| v * v).sum::<f64>();
+        } else {
+            for i in 0..a.nrows() {
+                s += c[i] * c[i];
+            }
+        }
+    }
+    s.sqrt()
+}
+
+/// `dst = alpha * lhs * rhs` where the product is known to be symmetric: only the
+/// lower triangle is computed (half the flops), then mirrored.
+pub(crate) fn gemm_sym(dst: &mut Mat<f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>, alpha: f64) {
+    use faer::linalg::matmul::triangular::{self, BlockStructure};
+    triangular::matmul(
+        dst.as_mut(),
+        BlockStructure::TriangularLower,
+        Accum::Replace,
+        lhs,
+        BlockStructure::Rectangular,
+        rhs,
+        BlockStructure::Rectangular,
+        alpha,
+        par(),
+    );
+    mirror_lower(dst);
+}
+
+/// `alpha * lhs * rhs` for a product known to be symmetric, as a new matrix.
+pub(crate) fn mul_sym(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>, alpha: f64) -> Mat<f64> {
+    let mut d = Mat::zeros(lhs.nrows(), rhs.ncols());
+    gemm_sym(&mut d, lhs, rhs, alpha);
+    d
+}
