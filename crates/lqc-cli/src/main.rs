@@ -1,1 +1,65 @@
-fn main() {}
+//! `lqc`: command line of the entropy-regularized LQC library.
+//!
+//! Thin layer: parse flags (clap), load and validate files once, call the library,
+//! write JSON. Results go to stdout (or `--output`), progress and errors to stderr.
+//! Exit code 0 on success, 2 for bad input, 1 for other failures.
+
+mod commands;
+mod error;
+mod input;
+mod npy;
+mod output;
+
+use clap::{Parser, Subcommand};
+
+use error::CliError;
+
+/// Entropy-regularized discounted linear-quadratic control (Guo, Li, Xu).
+#[derive(Parser, Debug)]
+#[command(name = "lqc", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Write a random problem in the paper's setup (Section 7).
+    Generate(commands::generate::GenerateArgs),
+    /// Solve for the optimal policy (Theorem 2.1).
+    Solve(commands::solve::SolveArgs),
+    /// Evaluate a policy exactly: cost, P, q, S, gradients, spectral radius.
+    Evaluate(commands::evaluate::EvaluateArgs),
+}
+
+fn run(cli: Cli) -> Result<(), CliError> {
+    match &cli.command {
+        Command::Generate(a) => commands::generate::run(a),
+        Command::Solve(a) => commands::solve::run(a),
+        Command::Evaluate(a) => commands::evaluate::run(a),
+    }
+}
+
+fn main() {
+    let cli = Cli::parse();
+    // A panic is a bug: report it on one line, never with a backtrace.
+    std::panic::set_hook(Box::new(|info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown".to_string());
+        let place = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
+        eprintln!("lqc: internal error{place}: {msg} (please report this)");
+    }));
+    let code = match std::panic::catch_unwind(|| run(cli)) {
+        Ok(Ok(())) => 0,
+        Ok(Err(e)) => {
+            eprintln!("lqc: error: {e}");
+            e.code
+        }
+        Err(_) => error::EXIT_FAILURE,
+    };
+    std::process::exit(code);
+}

@@ -33,6 +33,13 @@ impl GaussianPolicy {
         Ok(Self { K, Sigma })
     }
 
+    /// Validate a policy for `problem`: `K` must be k×n and `Sigma` k×k symmetric PD.
+    /// Shapes are checked first, so a wrong `K` is reported as such.
+    pub fn new_for(problem: &Lqc, K: Mat<f64>, Sigma: Mat<f64>) -> Result<Self, ProblemError> {
+        check_shape("K", K.as_ref(), problem.k(), problem.n())?;
+        Self::new(K, Sigma)
+    }
+
     /// Build without validation; callers guarantee the invariants (internal use by algorithms).
     pub(crate) fn from_parts_unchecked(K: Mat<f64>, Sigma: Mat<f64>) -> Self {
         Self { K, Sigma }

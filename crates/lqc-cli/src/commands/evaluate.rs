@@ -1,0 +1,46 @@
+//! `lqc evaluate`: exact cost, value, state correlation and gradients of a policy.
+
+use std::path::PathBuf;
+
+use lqc::evaluate;
+
+use crate::error::{CliError, CliResult};
+use crate::input::{load_policy, load_problem};
+use crate::output::{write_json, Object};
+
+/// Flags of `lqc evaluate`.
+#[derive(clap::Args, Debug)]
+pub struct EvaluateArgs {
+    /// Problem file (.json or .toml).
+    #[arg(long)]
+    pub problem: PathBuf,
+    /// Policy file: {"K": [[...]], "Sigma": [[...]]}.
+    #[arg(long)]
+    pub policy: PathBuf,
+    /// Write the evaluation here instead of stdout.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+}
+
+/// Evaluate and write `cost`, `P`, `q`, `S`, `grad_K`, `grad_Sigma`, `spectral_radius`.
+pub fn run(args: &EvaluateArgs) -> CliResult<()> {
+    let problem = load_problem(&args.problem)?;
+    let policy = load_policy(&args.policy, &problem)?;
+    let ev = evaluate(&problem, &policy).map_err(|e| CliError::input(format!("{}: {e}", args.policy.display())))?;
+    let mut o = Object::new();
+    o.num("cost", ev.value.cost)?
+        .mat("P", &ev.value.P)?
+        .num("q", ev.value.q)?
+        .mat("S", &ev.S)?
+        .mat("grad_K", &ev.grad_K)?
+        .mat("grad_Sigma", &ev.grad_Sigma)?
+        .mat("E_K", &ev.value.E)?
+        .num("spectral_radius", ev.spectral_radius)?
+        .num("stein_residual_P", ev.value.stein_residual)?
+        .num("stein_residual_S", ev.stein_residual_S)?;
+    write_json(args.output.as_deref(), &o.into_value())?;
+    if let Some(p) = &args.output {
+        eprintln!("wrote {}: cost {:.12e}, rho(sqrt(gamma)(A-BK)) = {:.6}", p.display(), ev.value.cost, ev.spectral_radius);
+    }
+    Ok(())
+}

@@ -1,0 +1,12 @@
+//! One module per subcommand: parse raw flags (in `main.rs`), call the library, write results.
+
+pub mod evaluate;
+pub mod generate;
+pub mod solve;
+
+use crate::error::CliError;
+
+/// Map a library error about the problem file to a CLI error naming the file.
+pub fn problem_error(path: &std::path::Path, e: impl std::fmt::Display) -> CliError {
+    CliError::input(format!("{}: {e}", path.display()))
+}

@@ -1,0 +1,142 @@
+//! JSON output: matrices as lists of rows, one row per line; keys in insertion order.
+
+use std::io::Write;
+use std::path::Path;
+
+use faer::{Mat, MatRef};
+use serde_json::{Map, Value};
+
+use crate::error::{CliError, CliResult};
+
+/// A matrix as a JSON list of rows. Non-finite entries are an internal error
+/// (the library never returns them), reported instead of printed.
+pub fn matrix(m: MatRef<'_, f64>) -> CliResult<Value> {
+    let mut rows = Vec::with_capacity(m.nrows());
+    for i in 0..m.nrows() {
+        let mut row = Vec::with_capacity(m.ncols());
+        for j in 0..m.ncols() {
+            row.push(number(m[(i, j)])?);
+        }
+        rows.push(Value::Array(row));
+    }
+    Ok(Value::Array(rows))
+}
+
+/// A finite number as JSON.
+pub fn number(v: f64) -> CliResult<Value> {
+    serde_json::Number::from_f64(v)
+        .map(Value::Number)
+        .ok_or_else(|| CliError::failure(format!("internal error: non-finite value {v} in the output")))
+}
+
+/// An ordered JSON object under construction.
+#[derive(Default)]
+pub struct Object(pub Map<String, Value>);
+
+impl Object {
+    /// Empty object.
+    pub fn new() -> Self {
+        Self(Map::new())
+    }
+    /// Add a finite number.
+    pub fn num(&mut self, key: &str, v: f64) -> CliResult<&mut Self> {
+        self.0.insert(key.to_string(), number(v)?);
+        Ok(self)
+    }
+    /// Add a count.
+    pub fn int(&mut self, key: &str, v: usize) -> &mut Self {
+        self.0.insert(key.to_string(), Value::from(v));
+        self
+    }
+    /// Add a matrix.
+    pub fn mat(&mut self, key: &str, m: &Mat<f64>) -> CliResult<&mut Self> {
+        self.0.insert(key.to_string(), matrix(m.as_ref())?);
+        Ok(self)
+    }
+    /// Add any JSON value.
+    pub fn val(&mut self, key: &str, v: Value) -> &mut Self {
+        self.0.insert(key.to_string(), v);
+        self
+    }
+    /// The JSON value.
+    pub fn into_value(self) -> Value {
+        Value::Object(self.0)
+    }
+}
+
+/// Render: objects indented, a list of numbers (a matrix row) on one line.
+pub fn render(v: &Value) -> String {
+    let mut out = String::new();
+    render_into(v, 0, &mut out);
+    out.push('\n');
+    out
+}
+
+fn is_flat(v: &Value) -> bool {
+    match v {
+        Value::Array(a) => a.iter().all(|x| !x.is_array() && !x.is_object()),
+        _ => true,
+    }
+}
+
+fn render_into(v: &Value, indent: usize, out: &mut String) {
+    let pad = |n: usize| " ".repeat(n);
+    match v {
+        Value::Object(map) if !map.is_empty() => {
+            out.push_str("{\n");
+            let last = map.len() - 1;
+            for (i, (k, val)) in map.iter().enumerate() {
+                out.push_str(&pad(indent + 2));
+                out.push_str(&Value::String(k.clone()).to_string());
+                out.push_str(": ");
+                render_into(val, indent + 2, out);
+                if i != last {
+                    out.push(',');
+                }
+                out.push('\n');
+            }
+            out.push_str(&pad(indent));
+            out.push('}');
+        }
+        Value::Array(a) if !is_flat(v) && !a.is_empty() => {
+            out.push_str("[\n");
+            let last = a.len() - 1;
+            for (i, val) in a.iter().enumerate() {
+                out.push_str(&pad(indent + 2));
+                render_into(val, indent + 2, out);
+                if i != last {
+                    out.push(',');
+                }
+                out.push('\n');
+            }
+            out.push_str(&pad(indent));
+            out.push(']');
+        }
+        Value::Array(a) => {
+            out.push('[');
+            for (i, val) in a.iter().enumerate() {
+                if i > 0 {
+                    out.push_str(", ");
+                }
+                out.push_str(&val.to_string());
+            }
+            out.push(']');
+        }
+        other => out.push_str(&other.to_string()),
+    }
+}
+
+/// Write JSON to `path`, or to stdout when `path` is `None`.
+pub fn write_json(path: Option<&Path>, v: &Value) -> CliResult<()> {
+    let text = render(v);
+    match path {
+        Some(p) => std::fs::write(p, text).map_err(|e| CliError::failure(format!("cannot write {}: {e}", p.display()))),
+        None => {
+            let stdout = std::io::stdout();
+            let mut lock = stdout.lock();
+            lock.write_all(text.as_bytes())
+                .and_then(|_| lock.flush())
+                .map_err(|e| CliError::failure(format!("cannot write to stdout: {e}")))
+        }
+    }
+}
