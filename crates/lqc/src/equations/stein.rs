@@ -84,6 +84,30 @@ pub fn solve_stein(L: MatRef<'_, f64>, M: MatRef<'_, f64>, gamma: f64) -> Result
     solve_scaled(F.as_ref(), Ms.as_ref())
 }
 
+/// Solve `X = M + gamma L^T X L` by Bartels–Stewart on the real Schur form of
+/// `sqrt(gamma) L`, skipping doubling (the robust method alone; `O(n^3)` whatever `rho`).
+#[allow(non_snake_case)]
+pub fn solve_stein_schur(L: MatRef<'_, f64>, M: MatRef<'_, f64>, gamma: f64) -> Result<SteinSolution, SteinError> {
+    let n = L.nrows();
+    if L.ncols() != n || M.nrows() != n || M.ncols() != n {
+        return Err(SteinError::Shape { l_rows: L.nrows(), l_cols: L.ncols(), m_rows: M.nrows(), m_cols: M.ncols() });
+    }
+    let F = Mat::from_fn(n, n, |i, j| gamma.sqrt() * L[(i, j)]);
+    let rho = spectral_radius(F.as_ref());
+    if rho >= 1.0 || !rho.is_finite() {
+        return Err(SteinError::NotStable { spectral_radius: rho });
+    }
+    let mut Ms = M.to_owned();
+    symmetrize(&mut Ms);
+    let X = bartels_stewart(F.as_ref(), Ms.as_ref())?;
+    let residual = stein_residual(F.as_ref(), Ms.as_ref(), X.as_ref());
+    if residual <= STEIN_TOLERANCE {
+        Ok(SteinSolution { X, residual, method: SteinMethod::BartelsStewart, doubling_steps: 0 })
+    } else {
+        Err(SteinError::Inaccurate { residual, tolerance: STEIN_TOLERANCE, spectral_radius: rho })
+    }
+}
+
 /// Solve `X = M + gamma L X L^T` (the transposed form, used for `S_{K,Sigma}`).
 ///
 /// Identical to [`solve_stein`] applied to `L^T`.
@@ -149,10 +173,21 @@ pub fn stein_residual(F: MatRef<'_, f64>, M: MatRef<'_, f64>, X: MatRef<'_, f64>
 pub(crate) fn doubling(F: MatRef<'_, f64>, M: MatRef<'_, f64>, max_steps: usize, rel_tol: f64) -> Option<(Mat<f64>, usize)> {
     let n = F.nrows();
     let mut X = M.to_owned();
-    if fro(M) == 0.0 {
-        return Some((X, 0));
-    }
     let mut Fk = F.to_owned();
+    if fro(M) == 0.0 {
+        // X = 0, but only if rho(F) < 1: certify by squaring until ||F^(2^j)||_F <= 1/2.
+        for step in 0..max_steps {
+            let f_norm = fro(Fk.as_ref());
+            if f_norm <= 0.5 {
+                return Some((X, step));
+            }
+            if !f_norm.is_finite() || f_norm > 1e150 {
+                return None;
+            }
+            Fk = mul(Fk.as_ref(), Fk.as_ref());
+        }
+        return None;
+    }
     let mut XF = Mat::<f64>::zeros(n, n);
     let mut inc = Mat::<f64>::zeros(n, n);
     let mut F2 = Mat::<f64>::zeros(n, n);

@@ -1,0 +1,133 @@
+//! Stein equations: residual sweeps over sizes, spectral radii and non-normality,
+//! agreement with an independent Kronecker solve, and the instability error.
+#![allow(non_snake_case)]
+
+mod common;
+
+use common::*;
+use faer::Mat;
+use lqc::equations::stein::{solve_stein_schur, stein_residual, SteinMethod, STEIN_TOLERANCE};
+use lqc::{solve_stein, solve_stein_transposed, SteinError};
+
+const GAMMA: f64 = 0.9;
+
+/// `L` with `rho(sqrt(gamma) L) = target`: a Gaussian matrix rescaled by its spectral radius.
+fn with_radius(seed: u64, n: usize, target: f64) -> Mat<f64> {
+    let mut r = rng(seed);
+    let G = gaussian(&mut r, n, n);
+    let s = target / (GAMMA.sqrt() * rho(&G).max(1e-300));
+    G * faer::Scale(s)
+}
+
+/// Strongly non-normal `L = V T V^{-1}`-like: upper-triangular with eigenvalues of modulus
+/// at most `target` and a large strictly upper part (||L^t|| grows by orders of magnitude
+/// before decaying), rotated by an orthogonal matrix.
+fn non_normal(seed: u64, n: usize, target: f64, off: f64) -> Mat<f64> {
+    let mut r = rng(seed);
+    let mut T = Mat::<f64>::zeros(n, n);
+    for j in 0..n {
+        for i in 0..n {
+            if i == j {
+                T[(i, i)] = target / GAMMA.sqrt() * (1.0 - 0.5 * (i as f64) / (n as f64));
+            } else if i < j {
+                T[(i, j)] = off * gaussian(&mut r, 1, 1)[(0, 0)] / (n as f64).sqrt();
+            }
+        }
+    }
+    let G = gaussian(&mut r, n, n);
+    let Qf = G.qr().compute_Q();
+    &Qf * &T * Qf.transpose()
+}
+
+fn check(L: &Mat<f64>, label: &str) {
+    let n = L.nrows();
+    let mut r = rng(7);
+    let M = spd(&mut r, n, 0.1);
+    let sol = solve_stein(L.as_ref(), M.as_ref(), GAMMA).unwrap_or_else(|e| panic!("{label}: {e}"));
+    assert!(sol.residual <= STEIN_TOLERANCE, "{label}: residual {}", sol.residual);
+    // The reported residual is recomputed independently here.
+    let F = L * faer::Scale(GAMMA.sqrt());
+    let res = stein_residual(F.as_ref(), M.as_ref(), sol.X.as_ref());
+    assert!(res <= STEIN_TOLERANCE, "{label}: recomputed residual {res}");
+    // The transposed equation on L^T is the same equation.
+    let Lt = L.transpose().to_owned();
+    let solt = solve_stein_transposed(Lt.as_ref(), M.as_ref(), GAMMA).unwrap();
+    assert!(rel(&solt.X, &sol.X) < 1e-10, "{label}: transposed form differs");
+    // Against the Kronecker solve where it is affordable. Both are backward stable, so
+    // they may differ by about cond * eps, with cond the Kronecker matrix's condition
+    // number (1e2..1e4 for normal L, up to 1e10 for the non-normal cases).
+    let bs = solve_stein_schur(L.as_ref(), M.as_ref(), GAMMA).unwrap();
+    assert_eq!(bs.method, SteinMethod::BartelsStewart);
+    assert!(bs.residual <= STEIN_TOLERANCE, "{label}: Bartels–Stewart residual {}", bs.residual);
+    if n <= 12 {
+        let (Xk, cond) = stein_kronecker(L, &M, GAMMA);
+        let tol = (1e3 * cond * f64::EPSILON).max(1e-12);
+        assert!(rel(&sol.X, &Xk) < tol, "{label}: differs from Kronecker by {} (cond {cond:.1e})", rel(&sol.X, &Xk));
+        assert!(rel(&bs.X, &Xk) < tol, "{label}: Bartels–Stewart differs from Kronecker by {}", rel(&bs.X, &Xk));
+    } else {
+        // No affordable condition number: the two methods (different algorithms, both
+        // residual-checked) must still agree far beyond what a wrong answer would give.
+        assert!(rel(&bs.X, &sol.X) < 1e-6, "{label}: methods differ by {}", rel(&bs.X, &sol.X));
+    }
+}
+
+#[test]
+fn residual_sweep_sizes_and_radii() {
+    for &n in &[1usize, 2, 5, 50, 200] {
+        for &target in &[0.5, 0.99, 0.999] {
+            let L = with_radius(n as u64 * 31 + 1, n, target);
+            check(&L, &format!("n={n} rho={target}"));
+        }
+    }
+}
+
+#[test]
+fn residual_sweep_non_normal() {
+    for &n in &[5usize, 12, 50] {
+        for &target in &[0.5, 0.99] {
+            // Grow the strictly upper part until ||F^t|| peaks above 100 (rho^t <= 1):
+            // a transient of two orders of magnitude, yet a well-posed equation.
+            let mut off = 0.5;
+            let L = loop {
+                let L = non_normal(n as u64 + 100, n, target, off);
+                let F = &L * faer::Scale(GAMMA.sqrt());
+                let mut Ft = F.clone();
+                let mut peak: f64 = 0.0;
+                for _ in 0..60 {
+                    peak = peak.max(lqc::linalg::norm_2(Ft.as_ref()));
+                    Ft = &Ft * &F;
+                }
+                if peak > 100.0 {
+                    break L;
+                }
+                off *= 1.25;
+            };
+            check(&L, &format!("non-normal n={n} rho={target}"));
+        }
+    }
+}
+
+#[test]
+fn unstable_closed_loop_is_a_typed_error_with_the_radius() {
+    let L = with_radius(5, 6, 1.2);
+    let M = Mat::<f64>::identity(6, 6);
+    match solve_stein(L.as_ref(), M.as_ref(), GAMMA) {
+        Err(SteinError::NotStable { spectral_radius }) => {
+            assert!((spectral_radius - 1.2).abs() < 1e-8, "radius {spectral_radius}");
+        }
+        other => panic!("expected NotStable, got {other:?}"),
+    }
+    // Marginal case rho = 1 exactly is also rejected.
+    let L = Mat::<f64>::identity(3, 3) * faer::Scale(1.0 / GAMMA.sqrt());
+    assert!(matches!(solve_stein(L.as_ref(), Mat::<f64>::identity(3, 3).as_ref(), GAMMA), Err(SteinError::NotStable { .. })));
+}
+
+#[test]
+fn scalar_equation_has_the_closed_form() {
+    // x = m + gamma l^2 x  =>  x = m / (1 - gamma l^2)
+    let L = faer::mat![[0.7]];
+    let M = faer::mat![[2.0]];
+    let sol = solve_stein(L.as_ref(), M.as_ref(), GAMMA).unwrap();
+    let exact = 2.0 / (1.0 - GAMMA * 0.49);
+    assert!((sol.X[(0, 0)] - exact).abs() < 1e-14 * exact);
+}
