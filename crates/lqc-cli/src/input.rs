@@ -70,9 +70,12 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
     if path.is_dir() {
         return Err(CliError::input(format!("{label}: is a folder, not a file")));
     }
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+    if !matches!(ext.as_deref(), Some("json") | Some("toml")) {
+        return Err(CliError::input(format!("{label}: unknown file type, expected a .json or .toml extension")));
+    }
     let bytes = std::fs::read(path).map_err(|e| CliError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
     let text = String::from_utf8(bytes).map_err(|_| CliError::input(format!("{label}: is not UTF-8 text")))?;
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
     let root = match ext.as_deref() {
         Some("json") => {
             let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
@@ -90,7 +93,7 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
                         (before.matches('\n').count() + 1, before.len() - before.rfind('\n').map_or(0, |p| p + 1) + 1)
                     })
                     .unwrap_or((0, 0));
-                CliError::input(format!("{label}: malformed TOML at line {line} column {col}: {}", e.message().trim()))
+                CliError::input(format!("{label}: malformed TOML at line {line} column {col}: {}", e.message().trim().replace('\n', "; ")))
             })?;
             from_toml(toml::Value::Table(t))
         }
