@@ -114,11 +114,17 @@ fn render_into(v: &Value, indent: usize, out: &mut String) {
         }
         Value::Array(a) => {
             out.push('[');
+            let mut buf = ryu::Buffer::new();
             for (i, val) in a.iter().enumerate() {
                 if i > 0 {
                     out.push_str(", ");
                 }
-                out.push_str(&val.to_string());
+                match val.as_f64() {
+                    // Shortest round-trip representation (what serde_json prints, without
+                    // an allocation per number).
+                    Some(x) if val.is_f64() => out.push_str(buf.format_finite(x)),
+                    _ => out.push_str(&val.to_string()),
+                }
             }
             out.push(']');
         }

@@ -123,11 +123,19 @@ pub fn evaluate_value(problem: &Lqc, policy: &GaussianPolicy) -> Result<ValueEva
 /// discounted spectral radius (two Stein solves and one eigenvalue computation).
 #[allow(non_snake_case)]
 pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
-    let value = evaluate_value(problem, policy)?;
-    let S_sol = state_correlation(problem, policy)?;
+    policy.check_for(problem).map_err(EvalError::Policy)?;
+    // The eigenvalue computation is mostly sequential; overlap it with the Stein solves.
+    let (spectral_radius, solves) = rayon::join(
+        || discounted_spectral_radius(problem, policy.K()),
+        || -> Result<_, EvalError> { Ok((evaluate_value(problem, policy)?, state_correlation(problem, policy)?)) },
+    );
+    let (value, S_sol) = match solves {
+        Ok(v) => v,
+        Err(EvalError::NotStabilizing { .. }) => return Err(EvalError::NotStabilizing { spectral_radius }),
+        Err(e) => return Err(e),
+    };
     let grad_K = mul(value.E.as_ref(), S_sol.0.as_ref()) * faer::Scale(2.0);
     let grad_Sigma = covariance_gradient(problem, policy, value.H.as_ref());
-    let spectral_radius = discounted_spectral_radius(problem, policy.K());
     Ok(Evaluation { value, S: S_sol.0, grad_K, grad_Sigma, spectral_radius, stein_residual_S: S_sol.1 })
 }
 

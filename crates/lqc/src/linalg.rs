@@ -185,27 +185,42 @@ pub(crate) fn min_eigenvalue(name: &'static str, a: MatRef<'_, f64>) -> Result<f
     Ok(ev.first().copied().unwrap_or(0.0))
 }
 
-/// Check positive semidefiniteness with tolerance `n * eps * ||A||` for rounding.
-pub(crate) fn check_psd(name: &'static str, a: MatRef<'_, f64>) -> Result<f64, ProblemError> {
+/// Rounding tolerance for definiteness tests: `100 n eps max|a_ij|`.
+fn definiteness_tol(a: MatRef<'_, f64>) -> f64 {
+    1e2 * f64::EPSILON * (a.nrows() as f64) * a.norm_max()
+}
+
+/// Check positive semidefiniteness up to rounding (`lambda_min >= -100 n eps max|a_ij|`).
+///
+/// Fast path: a Cholesky factorization of `A + tol I` succeeds (`n^3/3` flops); only when
+/// it fails is the smallest eigenvalue computed, to decide and to report it.
+pub(crate) fn check_psd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), ProblemError> {
+    let tol = definiteness_tol(a).max(f64::MIN_POSITIVE);
+    let shifted = Mat::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] + if i == j { tol } else { 0.0 });
+    if shifted.llt(Side::Lower).is_ok() {
+        return Ok(());
+    }
     let min = min_eigenvalue(name, a)?;
-    let tol = 1e2 * f64::EPSILON * (a.nrows() as f64) * a.norm_max().max(f64::MIN_POSITIVE);
     if min < -tol {
         return Err(ProblemError::NotPositiveSemidefinite { matrix: name, min_eigenvalue: min });
     }
-    Ok(min)
+    Ok(())
 }
 
-/// Check positive definiteness: the smallest eigenvalue must be positive and not
-/// negligible against the largest (`> n * eps * ||A||`), and a Cholesky must succeed.
-pub(crate) fn check_pd(name: &'static str, a: MatRef<'_, f64>) -> Result<f64, ProblemError> {
-    let min = min_eigenvalue(name, a)?;
-    let tol = (a.nrows() as f64) * f64::EPSILON * a.norm_max();
-    if min <= tol || a.llt(Side::Lower).is_err() {
-        return Err(ProblemError::NotPositiveDefinite { matrix: name, min_eigenvalue: min });
+/// Check positive definiteness: a Cholesky factorization must succeed with pivots that
+/// are not negligible (`l_ii^2 > 100 n eps max|a_ij|`). On failure the smallest eigenvalue
+/// is computed for the message.
+pub(crate) fn check_pd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), ProblemError> {
+    let tol = definiteness_tol(a);
+    if let Ok(llt) = a.llt(Side::Lower) {
+        let l = llt.L();
+        if (0..a.nrows()).all(|i| l[(i, i)] * l[(i, i)] > tol) {
+            return Ok(());
+        }
     }
-    Ok(min)
+    let min = min_eigenvalue(name, a)?;
+    Err(ProblemError::NotPositiveDefinite { matrix: name, min_eigenvalue: min })
 }
-
 /// Fast Frobenius norm (plain sum of squares, vectorizable). faer's `norm_l2` guards
 /// against overflow with scaling and is ~5x slower; our matrices are far from
 /// overflow, and a non-finite result is handled by the callers.

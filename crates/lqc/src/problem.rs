@@ -3,6 +3,8 @@
 //! `x_{t+1} = A x_t + B u_t + w_t`, `w_t ~ (0, W)`, `E[x_0 x_0^T] = D0`, and the cost
 //! `E sum_{t>=0} gamma^t (x_t^T Q x_t + u_t^T R u_t + tau log pi(u_t | x_t))`.
 
+use std::sync::OnceLock;
+
 use faer::{Mat, MatRef};
 
 use crate::error::ProblemError;
@@ -25,9 +27,14 @@ pub struct Lqc {
     D0: Mat<f64>,
     gamma: f64,
     tau: f64,
-    sigma_min_R: f64,
-    mu: f64,
-    sigma_min_W: f64,
+    // Eigenvalue-based constants, computed on first use (validation uses Cholesky only).
+    sigma_min_R: OnceLock<f64>,
+    mu: OnceLock<f64>,
+    sigma_min_W: OnceLock<f64>,
+}
+
+fn smallest_eigenvalue(m: &Mat<f64>) -> f64 {
+    crate::linalg::eigenvalues_sym(m.as_ref()).and_then(|e| e.first().copied()).unwrap_or(f64::NAN)
 }
 
 #[allow(non_snake_case)]
@@ -64,7 +71,7 @@ impl Lqc {
         check_symmetric("Q", Q.as_ref())?;
         check_symmetric("R", R.as_ref())?;
         check_psd("Q", Q.as_ref())?;
-        let sigma_min_R = check_pd("R", R.as_ref())?;
+        check_pd("R", R.as_ref())?;
         if !(gamma > 0.0 && gamma < 1.0) {
             return Err(ProblemError::Gamma(gamma));
         }
@@ -84,9 +91,9 @@ impl Lqc {
             R,
             gamma,
             tau,
-            sigma_min_R,
-            mu: 1.0,
-            sigma_min_W: 0.0,
+            sigma_min_R: OnceLock::new(),
+            mu: OnceLock::from(1.0),
+            sigma_min_W: OnceLock::from(0.0),
         })
     }
 
@@ -96,11 +103,11 @@ impl Lqc {
         check_shape("W", W.as_ref(), n, n)?;
         check_finite("W", W.as_ref())?;
         check_symmetric("W", W.as_ref())?;
-        let min = check_psd("W", W.as_ref())?;
+        check_psd("W", W.as_ref())?;
         let mut W = W;
         crate::linalg::symmetrize(&mut W);
         self.W = W;
-        self.sigma_min_W = min.max(0.0);
+        self.sigma_min_W = OnceLock::new();
         Ok(self)
     }
 
@@ -110,11 +117,11 @@ impl Lqc {
         check_shape("D0", D0.as_ref(), n, n)?;
         check_finite("D0", D0.as_ref())?;
         check_symmetric("D0", D0.as_ref())?;
-        let mu = check_pd("D0", D0.as_ref())?;
+        check_pd("D0", D0.as_ref())?;
         let mut D0 = D0;
         crate::linalg::symmetrize(&mut D0);
         self.D0 = D0;
-        self.mu = mu;
+        self.mu = OnceLock::new();
         Ok(self)
     }
 
@@ -174,14 +181,14 @@ impl Lqc {
     }
     /// `sigma_min(R)`, the smallest eigenvalue of `R`.
     pub fn sigma_min_R(&self) -> f64 {
-        self.sigma_min_R
+        *self.sigma_min_R.get_or_init(|| smallest_eigenvalue(&self.R))
     }
     /// `mu = sigma_min(D0)` (the paper's `mu`).
     pub fn mu(&self) -> f64 {
-        self.mu
+        *self.mu.get_or_init(|| smallest_eigenvalue(&self.D0))
     }
     /// `sigma_min(W)` (0 when `W` is singular).
     pub fn sigma_min_W(&self) -> f64 {
-        self.sigma_min_W
+        *self.sigma_min_W.get_or_init(|| smallest_eigenvalue(&self.W).max(0.0))
     }
 }

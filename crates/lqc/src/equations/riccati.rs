@@ -208,7 +208,6 @@ fn sda(A0: MatRef<'_, f64>, G0: MatRef<'_, f64>, H0: MatRef<'_, f64>, max_steps:
     let mut Gk = G0.to_owned();
     let mut Hk = H0.to_owned();
     let scale = fro(H0).max(fro(G0)).max(1.0);
-    let mut rhs = Mat::<f64>::zeros(n, 2 * n);
     let mut W = Mat::<f64>::zeros(n, n);
     let mut G_inc = Mat::<f64>::zeros(n, n);
     let mut H_inc = Mat::<f64>::zeros(n, n);
@@ -219,30 +218,37 @@ fn sda(A0: MatRef<'_, f64>, G0: MatRef<'_, f64>, H0: MatRef<'_, f64>, max_steps:
             W[(i, i)] += 1.0;
         }
         let lu = W.partial_piv_lu();
-        // [W^{-1} A_k, W^{-1} G_k] in one solve.
-        rhs.as_mut().submatrix_mut(0, 0, n, n).copy_from(Ak.as_ref());
-        rhs.as_mut().submatrix_mut(0, n, n, n).copy_from(Gk.as_ref());
-        lu.solve_in_place(rhs.as_mut());
-        if !rhs.is_all_finite() {
+        // H first: if it has converged, the updates of A and G are not needed.
+        let mut WA = Ak.clone();
+        lu.solve_in_place(WA.as_mut());
+        if !WA.is_all_finite() {
             return Err(SdaFailure::Diverged(step));
         }
-        let WA = rhs.as_ref().submatrix(0, 0, n, n);
-        let WG = rhs.as_ref().submatrix(0, n, n, n);
-        // G_{j+1} = G_j + A_j (W^{-1} G_j) A_j^T,  H_{j+1} = H_j + A_j^T (H_j W^{-1} A_j).
-        gemm_sym(&mut G_inc, mul(Ak.as_ref(), WG).as_ref(), Ak.transpose(), 1.0);
-        gemm_sym(&mut H_inc, Ak.transpose(), mul(Hk.as_ref(), WA).as_ref(), 1.0);
-        let A_next = mul(Ak.as_ref(), WA);
+        // H_{j+1} = H_j + A_j^T (H_j W^{-1} A_j).
+        gemm_sym(&mut H_inc, Ak.transpose(), mul(Hk.as_ref(), WA.as_ref()).as_ref(), 1.0);
         let inc = fro(H_inc.as_ref());
-        Gk += &G_inc;
         Hk += &H_inc;
-        Ak = A_next;
         let hn = fro(Hk.as_ref());
-        if !hn.is_finite() || hn > 1e100 * scale || !fro(Ak.as_ref()).is_finite() {
+        if !hn.is_finite() || hn > 1e100 * scale {
             return Err(SdaFailure::Diverged(step + 1));
         }
+        let prev = last;
         last = if hn > 0.0 { inc / hn } else { 0.0 };
-        if inc <= 1e-15 * hn || (hn == 0.0 && inc == 0.0) {
+        // Converged, or in the quadratic regime: the increment fell by 100x to below
+        // 1e-8, so the next one (the remaining error) is below ~1e-12 relative, which
+        // the Newton step that follows squares away.
+        if inc <= 1e-15 * hn || (hn == 0.0 && inc == 0.0) || (last <= 1e-8 && last <= 1e-2 * prev) {
             return Ok((Hk, step + 1));
+        }
+        // G_{j+1} = G_j + A_j (W^{-1} G_j) A_j^T,  A_{j+1} = A_j W^{-1} A_j.
+        let mut WG = Gk.clone();
+        lu.solve_in_place(WG.as_mut());
+        gemm_sym(&mut G_inc, mul(Ak.as_ref(), WG.as_ref()).as_ref(), Ak.transpose(), 1.0);
+        Gk += &G_inc;
+        let A_next = mul(Ak.as_ref(), WA.as_ref());
+        Ak = A_next;
+        if !fro(Ak.as_ref()).is_finite() || !fro(Gk.as_ref()).is_finite() {
+            return Err(SdaFailure::Diverged(step + 1));
         }
     }
     Err(SdaFailure::MaxSteps(last))

@@ -1,0 +1,76 @@
+//! In-process timings of the kernels on problems written by `lqc generate --npy`, for
+//! `bench/compare.py` (which times SciPy on the same files in the same run).
+//!
+//! Usage: kernel_timings <problem_stem_dir> <stem> <gamma> <repeats>
+//! Prints one JSON object of median and all times (seconds) and residuals.
+#![allow(non_snake_case)]
+
+use std::path::Path;
+use std::time::Instant;
+
+use faer::Mat;
+use lqc::equations::stein::solve_stein;
+use lqc::equations::riccati::solve_riccati;
+
+fn read(path: &Path) -> Mat<f64> {
+    let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let npy = npyz::NpyFile::new(std::io::BufReader::new(f)).unwrap();
+    let shape = npy.shape().to_vec();
+    let (r, c) = (shape[0] as usize, shape[1] as usize);
+    let fortran = npy.order() == npyz::Order::Fortran;
+    let data: Vec<f64> = npy.into_vec().unwrap();
+    Mat::from_fn(r, c, |i, j| if fortran { data[j * r + i] } else { data[i * c + j] })
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
+}
+
+fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> (Vec<f64>, T) {
+    let mut times = Vec::with_capacity(reps);
+    let mut last = None;
+    for _ in 0..reps {
+        let t = Instant::now();
+        let out = f();
+        times.push(t.elapsed().as_secs_f64());
+        last = Some(out);
+    }
+    (times, last.unwrap())
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let dir = Path::new(&args[1]);
+    let stem = &args[2];
+    let gamma: f64 = args[3].parse().unwrap();
+    let reps: usize = args[4].parse().unwrap();
+    let A = read(&dir.join(format!("{stem}_A.npy")));
+    let B = read(&dir.join(format!("{stem}_B.npy")));
+    let Q = read(&dir.join(format!("{stem}_Q.npy")));
+    let R = read(&dir.join(format!("{stem}_R.npy")));
+    let (n, k) = (A.nrows(), B.ncols());
+    // Stein problem 1: P_K of the paper's initial policy K0 = 0.01.
+    let K0 = Mat::from_fn(k, n, |_, _| 0.01);
+    let L = &A - &B * &K0;
+    let M = &Q + K0.transpose() * &R * &K0;
+    let (t_stein, s1) = time(reps, || solve_stein(L.as_ref(), M.as_ref(), gamma).unwrap());
+    // Stein problem 2: the same L rescaled to rho(sqrt(gamma) L) = 0.99 (written for SciPy too).
+    let rho = lqc::linalg::spectral_radius(L.as_ref()) * gamma.sqrt();
+    let L99 = &L * faer::Scale(0.99 / rho);
+    let (t_stein99, s2) = time(reps, || solve_stein(L99.as_ref(), M.as_ref(), gamma).unwrap());
+    let (t_ric, r) = time(reps, || solve_riccati(A.as_ref(), B.as_ref(), Q.as_ref(), R.as_ref(), gamma).unwrap());
+    println!(
+        "{{\"n\": {n}, \"k\": {k}, \"stein_rho\": {rho}, \"stein\": {}, \"stein_times\": {:?}, \"stein_residual\": {:e}, \"stein_steps\": {}, \
+\"stein99\": {}, \"stein99_times\": {:?}, \"stein99_residual\": {:e}, \"stein99_steps\": {}, \
+\"riccati\": {}, \"riccati_times\": {:?}, \"riccati_residual\": {:e}}}",
+        median(t_stein.clone()), t_stein, s1.residual, s1.doubling_steps,
+        median(t_stein99.clone()), t_stein99, s2.residual, s2.doubling_steps,
+        median(t_ric.clone()), t_ric, r.residual
+    );
+}
