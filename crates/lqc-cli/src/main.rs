@@ -9,6 +9,8 @@ mod error;
 mod input;
 mod npy;
 mod output;
+mod progress;
+mod runfile;
 
 use clap::{Parser, Subcommand};
 
@@ -30,6 +32,12 @@ enum Command {
     Solve(commands::solve::SolveArgs),
     /// Evaluate a policy exactly: cost, P, q, S, gradients, spectral radius.
     Evaluate(commands::evaluate::EvaluateArgs),
+    /// Learn a policy with RPG, IPO or Gauss–Newton (exact gradients/values).
+    Train(commands::train::TrainArgs),
+    /// Transfer: IPO on a target system from the source optimum (Section 6).
+    Transfer(commands::transfer::TransferArgs),
+    /// Constants and bounds of the convergence theory.
+    Bounds(commands::bounds::BoundsArgs),
 }
 
 fn run(cli: Cli) -> Result<(), CliError> {
@@ -37,6 +45,9 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Generate(a) => commands::generate::run(a),
         Command::Solve(a) => commands::solve::run(a),
         Command::Evaluate(a) => commands::evaluate::run(a),
+        Command::Train(a) => commands::train::run_cmd(a),
+        Command::Transfer(a) => commands::transfer::run_cmd(a),
+        Command::Bounds(a) => commands::bounds::run_cmd(a),
     }
 }
 

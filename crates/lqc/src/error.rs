@@ -138,3 +138,41 @@ pub enum OptimalError {
     #[error("{0}")]
     Eval(#[from] EvalError),
 }
+
+/// Why a policy-learning update could not produce the next policy.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum AlgorithmError {
+    /// A matrix that must be positive definite (e.g. `H_K`) is not.
+    #[error("{what} is not positive definite")]
+    NotPositiveDefinite { what: &'static str },
+    /// The RPG Sigma-step left `Sigma` not positive definite.
+    #[error("the Sigma step with eta2 = {eta2:e} left Sigma not positive definite (smallest eigenvalue {min_eigenvalue:e}); lower eta2")]
+    SigmaNotPositiveDefinite { eta2: f64, min_eigenvalue: f64 },
+    /// The K-step left `K` not stabilizing.
+    #[error("the K step{} left K not stabilizing: rho(sqrt(gamma)(A - B K)) = {spectral_radius} >= 1{}", .eta1.map(|e| format!(" with eta1 = {e:e}")).unwrap_or_default(), if .eta1.is_some() { "; lower eta1" } else { "" })]
+    NotStabilizing { spectral_radius: f64, eta1: Option<f64> },
+    /// A precondition of a theorem-based step rule fails.
+    #[error("precondition of {rule} fails: {what}")]
+    Precondition { rule: &'static str, what: String },
+    /// A setting is invalid.
+    #[error("invalid setting: {what}")]
+    InvalidSetting { what: String },
+    /// Backtracking found no step that does not increase the cost.
+    #[error("backtracking found no decrease of the cost after {halvings} halvings (converged to rounding level?)")]
+    NoDecrease { halvings: usize },
+    /// Evaluating a policy failed.
+    #[error("{0}")]
+    Eval(EvalError),
+    /// Solving for the optimum (needed for normalized errors or constants) failed.
+    #[error("{0}")]
+    Optimal(OptimalError),
+}
+
+impl From<EvalError> for AlgorithmError {
+    fn from(e: EvalError) -> Self {
+        match e {
+            EvalError::NotStabilizing { spectral_radius } => AlgorithmError::NotStabilizing { spectral_radius, eta1: None },
+            other => AlgorithmError::Eval(other),
+        }
+    }
+}

@@ -36,6 +36,7 @@
 #![allow(non_snake_case)]
 #![warn(missing_docs)]
 
+pub mod algorithms;
 pub mod equations;
 pub mod error;
 pub mod evaluate;
@@ -44,11 +45,17 @@ pub mod linalg;
 pub mod optimal;
 pub mod policy;
 pub mod problem;
+pub mod run;
+pub mod theory;
+pub mod transfer;
 
 pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
-pub use error::{EvalError, OptimalError, ProblemError, RiccatiError, SteinError};
+pub use algorithms::{GaussNewton, Ipo, Rpg, StepRule, Update};
+pub use error::{AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SteinError};
 pub use evaluate::{evaluate, evaluate_value, Evaluation, ValueEvaluation};
 pub use generate::{random_problem, RandomSpec};
 pub use optimal::{solve_optimal, Optimum};
 pub use policy::GaussianPolicy;
 pub use problem::Lqc;
+pub use run::{run, Observer, Record, Run, Settings, Stop};
+pub use transfer::{perturb, transfer, Perturbation, TransferOutcome};

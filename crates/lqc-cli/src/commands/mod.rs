@@ -1,8 +1,11 @@
 //! One module per subcommand: parse raw flags (in `main.rs`), call the library, write results.
 
+pub mod bounds;
 pub mod evaluate;
 pub mod generate;
 pub mod solve;
+pub mod train;
+pub mod transfer;
 
 use crate::error::CliError;
 

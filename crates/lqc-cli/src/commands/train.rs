@@ -1,0 +1,180 @@
+//! `lqc train`: RPG, IPO or Gauss–Newton on a problem, with exact evaluation of every iterate.
+
+use std::path::PathBuf;
+
+use lqc::{run, solve_optimal, GaussNewton, GaussianPolicy, Ipo, Rpg, Settings, StepRule, Update};
+use serde_json::{json, Value};
+
+use crate::error::{CliError, CliResult};
+use crate::input::{load_policy, load_problem};
+use crate::output::write_json;
+use crate::progress::Progress;
+use crate::runfile::{finish, run_json, write_csv};
+
+/// Algorithms of `lqc train`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Algorithm {
+    /// Regularized policy gradient, eq. (RPG).
+    Rpg,
+    /// Iterative policy optimization, eq. (IPO).
+    Ipo,
+    /// Gauss–Newton on K with Sigma = sigma I fixed, eq. (7.1).
+    GaussNewton,
+}
+
+/// RPG step-size rules.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepArg {
+    /// Theorem 4.1 (conservative, preconditions checked).
+    Theorem,
+    /// Lemma 4.3, recomputed every iteration.
+    Lemma,
+    /// Backtracking on the exact cost.
+    Backtracking,
+}
+
+/// Flags shared by runs: stopping rules, output, progress.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunFlags {
+    /// Largest number of iterations.
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// Stop when the normalized error (C - C*)/|C*| is at most this.
+    #[arg(long)]
+    pub tolerance: Option<f64>,
+    /// Stop when ||grad_K C||_F + ||grad_Sigma C||_F is at most this.
+    #[arg(long)]
+    pub grad_tolerance: Option<f64>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    pub max_seconds: Option<f64>,
+    /// Do not compute ||grad_K C|| (saves one Stein solve per iteration).
+    #[arg(long)]
+    pub no_gradients: bool,
+    /// Write the run here (JSON).
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+    /// Also write the history as CSV.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl RunFlags {
+    /// Validated driver settings (`default_iterations` when `--iterations` is absent).
+    pub fn settings(&self, default_iterations: usize) -> CliResult<Settings> {
+        for (name, v) in [("--tolerance", self.tolerance), ("--grad-tolerance", self.grad_tolerance), ("--max-seconds", self.max_seconds)] {
+            if let Some(x) = v {
+                if !(x > 0.0 && x.is_finite()) {
+                    return Err(CliError::input(format!("{name} {x}: must be a positive number")));
+                }
+            }
+        }
+        Ok(Settings {
+            max_iterations: self.iterations.unwrap_or(default_iterations),
+            target_error: self.tolerance,
+            grad_tolerance: self.grad_tolerance,
+            max_seconds: self.max_seconds,
+            record_gradients: !self.no_gradients,
+        })
+    }
+
+    /// The settings as JSON for the output file.
+    pub fn json(&self, s: &Settings) -> Value {
+        json!({
+            "iterations": s.max_iterations,
+            "tolerance": s.target_error,
+            "grad_tolerance": s.grad_tolerance,
+            "max_seconds": s.max_seconds,
+            "record_gradients": s.record_gradients,
+        })
+    }
+}
+
+/// Flags of `lqc train`.
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// Problem file (.json or .toml).
+    #[arg(long)]
+    pub problem: PathBuf,
+    /// The algorithm.
+    #[arg(long, value_enum)]
+    pub algorithm: Algorithm,
+    /// RPG: constant K step size (with --eta2).
+    #[arg(long, requires = "eta2", conflicts_with = "step")]
+    pub eta1: Option<f64>,
+    /// RPG: constant Sigma step size (with --eta1).
+    #[arg(long, requires = "eta1", conflicts_with = "step")]
+    pub eta2: Option<f64>,
+    /// RPG: step-size rule (default: lemma).
+    #[arg(long, value_enum)]
+    pub step: Option<StepArg>,
+    /// Gauss–Newton: the fixed covariance Sigma = sigma I (default 1).
+    #[arg(long)]
+    pub sigma: Option<f64>,
+    /// Initial policy file; default K0 = 0.01 in every entry, Sigma0 = I (Section 7).
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    #[command(flatten)]
+    pub run: RunFlags,
+}
+
+/// Build the update from the flags, with its settings JSON.
+pub fn update_from(args: &TrainArgs) -> CliResult<(Box<dyn Update>, Value)> {
+    let bad = |e: lqc::AlgorithmError| CliError::input(format!("lqc train: {e}"));
+    if args.algorithm != Algorithm::Rpg && (args.eta1.is_some() || args.step.is_some()) {
+        return Err(CliError::input("lqc train: --eta1/--eta2/--step apply to --algorithm rpg only"));
+    }
+    if args.algorithm != Algorithm::GaussNewton && args.sigma.is_some() {
+        return Err(CliError::input("lqc train: --sigma applies to --algorithm gauss-newton only"));
+    }
+    Ok(match args.algorithm {
+        Algorithm::Ipo => (Box::new(Ipo), json!({})),
+        Algorithm::GaussNewton => {
+            let sigma = args.sigma.unwrap_or(1.0);
+            (Box::new(GaussNewton::new(sigma).map_err(bad)?), json!({"sigma": sigma}))
+        }
+        Algorithm::Rpg => {
+            let (rule, j) = match (args.eta1, args.eta2, args.step) {
+                (Some(eta1), Some(eta2), _) => (StepRule::Constant { eta1, eta2 }, json!({"step": "constant", "eta1": eta1, "eta2": eta2})),
+                (_, _, Some(StepArg::Theorem)) => (StepRule::Theorem, json!({"step": "theorem"})),
+                (_, _, Some(StepArg::Backtracking)) => (StepRule::Backtracking, json!({"step": "backtracking"})),
+                _ => (StepRule::Lemma, json!({"step": "lemma"})),
+            };
+            (Box::new(Rpg::new(rule).map_err(bad)?), j)
+        }
+    })
+}
+
+/// Run and write the history.
+pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
+    let problem = load_problem(&args.problem)?;
+    let (mut update, alg_json) = update_from(args)?;
+    let settings = args.run.settings(100)?;
+    let (init, init_json) = match &args.policy {
+        Some(p) => (load_policy(p, &problem)?, Value::String(p.display().to_string())),
+        None => (GaussianPolicy::paper_initial(&problem), Value::String("K0 = 0.01 (every entry), Sigma0 = I".into())),
+    };
+    let opt = solve_optimal(&problem).map_err(|e| super::problem_error(&args.problem, e))?;
+    let mut progress = Progress::new(update.name(), settings.max_iterations, args.run.quiet);
+    let result = run(&problem, update.as_mut(), init, opt.cost, &settings, &mut progress);
+    progress.finish();
+    let result = result.map_err(|e| match &args.policy {
+        Some(p) => CliError::input(format!("{}: initial policy: {e}", p.display())),
+        None => CliError::input(format!("{}: the default initial policy K0 = 0.01: {e}", args.problem.display())),
+    })?;
+    let mut s = args.run.json(&settings);
+    s["problem"] = Value::String(args.problem.display().to_string());
+    s["initial_policy"] = init_json;
+    if let (Value::Object(dst), Value::Object(src)) = (&mut s, alg_json) {
+        dst.extend(src);
+    }
+    let value = run_json(&result, s)?;
+    write_json(args.run.output.as_deref(), &value)?;
+    if let Some(csv) = &args.run.csv {
+        write_csv(csv, &result)?;
+    }
+    finish(&result, &format!("lqc train {}", update.name()))
+}

@@ -1,0 +1,86 @@
+//! The run output format: JSON (`algorithm`, `settings`, `iterations`, `policy`,
+//! `optimal_cost`, `stop`) and CSV beside it.
+
+use std::path::Path;
+
+use lqc::{Run, Stop};
+use serde_json::{json, Value};
+
+use crate::error::{CliError, CliResult};
+use crate::output::{matrix, number, Object};
+
+fn opt(v: Option<f64>) -> CliResult<Value> {
+    match v {
+        Some(x) if x.is_finite() => number(x),
+        _ => Ok(Value::Null),
+    }
+}
+
+/// The JSON of a run, with `settings` as given.
+pub fn run_json(run: &Run, settings: Value) -> CliResult<Value> {
+    let mut iters = Vec::with_capacity(run.history.len());
+    for r in &run.history {
+        let mut o = Object::new();
+        o.int("iter", r.iter)
+            .num("cost", r.cost)?
+            .num("normalized_error", r.normalized_error)?
+            .val("grad_norm_K", opt(r.grad_norm_K)?)
+            .num("grad_norm_Sigma", r.grad_norm_Sigma)?
+            .num("seconds", r.seconds)?
+            .val("eta1", opt(r.eta1)?)
+            .val("eta2", opt(r.eta2)?);
+        iters.push(o.into_value());
+    }
+    let stop = match &run.stop {
+        Stop::Failed { iteration, cause } => json!({"reason": "failed", "iteration": iteration, "message": cause.to_string()}),
+        other => json!({"reason": other.name()}),
+    };
+    let mut o = Object::new();
+    o.val("algorithm", Value::String(run.algorithm.to_string()))
+        .val("settings", settings)
+        .val("iterations", Value::Array(iters))
+        .val("policy", json!({"K": matrix(run.policy.K())?, "Sigma": matrix(run.policy.Sigma())?}))
+        .num("optimal_cost", run.optimal_cost)?
+        .val("stop", stop);
+    Ok(o.into_value())
+}
+
+/// The history as CSV: `iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2`.
+pub fn write_csv(path: &Path, run: &Run) -> CliResult<()> {
+    let f = |v: Option<f64>| v.map(|x| format!("{x:e}")).unwrap_or_default();
+    let mut s = String::from("iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2\n");
+    for r in &run.history {
+        s.push_str(&format!(
+            "{},{:e},{:e},{},{:e},{:.6},{},{}\n",
+            r.iter,
+            r.cost,
+            r.normalized_error,
+            f(r.grad_norm_K),
+            r.grad_norm_Sigma,
+            r.seconds,
+            f(r.eta1),
+            f(r.eta2)
+        ));
+    }
+    std::fs::write(path, s).map_err(|e| CliError::failure(format!("cannot write {}: {e}", path.display())))
+}
+
+/// After writing: a failed run is an error (exit 2: a step size or start to change).
+pub fn finish(run: &Run, what: &str) -> CliResult<()> {
+    let last = run.history.last().expect("history has the initial policy");
+    match &run.stop {
+        Stop::Failed { iteration, cause } => Err(CliError::input(format!(
+            "{what}: stopped at iteration {iteration}: {cause} (the {} iterations before were written)",
+            run.history.len()
+        ))),
+        stop => {
+            eprintln!(
+                "{what}: {} iterations, normalized error {:.3e}, stopped by {}",
+                run.history.len() - 1,
+                last.normalized_error,
+                stop.name()
+            );
+            Ok(())
+        }
+    }
+}

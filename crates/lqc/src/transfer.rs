@@ -1,0 +1,92 @@
+//! Transfer learning (Section 6): run IPO on a target system `(A̅, B̅)` from the optimum
+//! `(K*, Sigma*)` of a source system `(A, B)`, and report Theorem 6.1's closeness bound.
+
+use faer::Mat;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::algorithms::Ipo;
+use crate::error::{AlgorithmError, ProblemError};
+use crate::problem::Lqc;
+use crate::run::{run, Observer, Run, Settings};
+use crate::theory::{optimum_summary, theorem_6_1, OptimumSummary, RhoChoice, Theorem61};
+
+/// An entrywise perturbation of `A` and `B`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Perturbation {
+    /// `A̅_ij = A_ij + u_ij`, `B̅_ij = B_ij + u'_ij` with `u, u' ~ U[low, high]` i.i.d.
+    /// (Section 7 uses `U[0, 1e-3]`, which is not zero-mean: `||A̅ - A|| ≈ n (low+high)/2`).
+    Uniform {
+        /// Lower end.
+        low: f64,
+        /// Upper end.
+        high: f64,
+    },
+}
+
+impl std::str::FromStr for Perturbation {
+    type Err = String;
+    /// Parse `uniform:LOW:HIGH`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let parts: Vec<&str> = s.split(':').collect();
+        match parts.as_slice() {
+            ["uniform", lo, hi] => {
+                let low: f64 = lo.parse().map_err(|_| format!("'{lo}' in '{s}' is not a number"))?;
+                let high: f64 = hi.parse().map_err(|_| format!("'{hi}' in '{s}' is not a number"))?;
+                if !(low.is_finite() && high.is_finite() && low <= high) {
+                    return Err(format!("'{s}': need finite LOW <= HIGH"));
+                }
+                Ok(Perturbation::Uniform { low, high })
+            }
+            _ => Err(format!("'{s}' is not a perturbation; expected uniform:LOW:HIGH, e.g. uniform:0:1e-3")),
+        }
+    }
+}
+
+/// The target `(A + U, B + U')` with `Q, R, W, D0, gamma, tau` of the source. Draws come
+/// from one ChaCha8 stream seeded by `seed`: all of `U` (column-major), then `U'`.
+#[allow(non_snake_case)]
+pub fn perturb(source: &Lqc, perturbation: Perturbation, seed: u64) -> Result<Lqc, ProblemError> {
+    let Perturbation::Uniform { low, high } = perturbation;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut draw = |rows: usize, cols: usize| -> Mat<f64> {
+        let mut m = Mat::<f64>::zeros(rows, cols);
+        for j in 0..cols {
+            for i in 0..rows {
+                m[(i, j)] = if high > low { rng.random_range(low..high) } else { low };
+            }
+        }
+        m
+    };
+    let U = draw(source.n(), source.n());
+    let V = draw(source.n(), source.k());
+    source.with_dynamics(source.A() + U, source.B() + V)
+}
+
+/// The outcome of a transfer.
+#[derive(Clone, Debug)]
+pub struct TransferOutcome {
+    /// The source's optimum and its norms.
+    pub source: OptimumSummary,
+    /// The target's optimum and its norms (for normalized errors).
+    pub target: OptimumSummary,
+    /// IPO on the target from the source optimum.
+    pub run: Run,
+    /// Theorem 6.1's closeness bound.
+    pub bound: Theorem61,
+}
+
+/// Transfer from `source` to `target`: IPO on the target from the source's optimum.
+pub fn transfer(
+    source: &Lqc,
+    target: &Lqc,
+    settings: &Settings,
+    observer: &mut dyn Observer,
+    rho: RhoChoice,
+) -> Result<TransferOutcome, AlgorithmError> {
+    let s = optimum_summary(source)?;
+    let t = optimum_summary(target)?;
+    let bound = theorem_6_1(source, &s, target, &t, rho);
+    let run = run(target, &mut Ipo, s.optimum.policy.clone(), t.optimum.cost, settings, observer)?;
+    Ok(TransferOutcome { source: s, target: t, run, bound })
+}
