@@ -69,6 +69,13 @@ def kernels(d, n, k, reps, scipy_dare):
     row["scipy_stein99"], _, X99 = timed(lambda: sl.solve_discrete_lyapunov(sg * L99.T, M), reps)
     if scipy_dare:
         row["scipy_riccati"], _, P = timed(lambda: sl.solve_discrete_are(sg * A, sg * B, Q, R), max(1, reps // 2))
+    def ipo_iteration():
+        # One IPO iteration as a SciPy user writes it: P_K by a Stein solve, then the update.
+        P = sl.solve_discrete_lyapunov(sg * L.T, M)
+        H = R + g * B.T @ P @ B
+        E = H @ K0 - g * B.T @ P @ A
+        return K0 - np.linalg.solve(H, E), 0.5 * np.linalg.inv(H)
+    row["scipy_ipo"], _, _ = timed(ipo_iteration, reps)
     res = lambda X, F: np.linalg.norm(X - M - F.T @ X @ F) / (np.linalg.norm(X) + np.linalg.norm(M) + np.linalg.norm(F.T @ X @ F))
     row["scipy_stein_residual"] = float(res(X, sg * L))
     row["scipy_stein99_residual"] = float(res(X99, sg * L99))
@@ -124,6 +131,8 @@ def main():
               f"{r['scipy_stein'] / ru['stein']:.1f}x | {ru['stein_residual']:.1e} | {r['scipy_stein_residual']:.1e} |")
         print(f"| Stein, rho(sqrt(g) L) = 0.99 | {r['n']} | {r['k']} | {ru['stein99']:.4f} | {r['scipy_stein99']:.4f} | "
               f"{r['scipy_stein99'] / ru['stein99']:.1f}x | {ru['stein99_residual']:.1e} | {r['scipy_stein99_residual']:.1e} |")
+        print(f"| IPO iteration (Stein + update) | {r['n']} | {r['k']} | {ru['ipo']:.4f} | {r['scipy_ipo']:.4f} | "
+              f"{r['scipy_ipo'] / ru['ipo']:.1f}x | | |")
         if "scipy_riccati" in r:
             print(f"| Riccati (Theorem 2.1 P) | {r['n']} | {r['k']} | {ru['riccati']:.4f} | {r['scipy_riccati']:.4f} | "
                   f"{r['scipy_riccati'] / ru['riccati']:.1f}x | {ru['riccati_residual']:.1e} | |")

@@ -9,8 +9,8 @@ use std::path::Path;
 use std::time::Instant;
 
 use faer::Mat;
-use lqc::equations::stein::solve_stein;
 use lqc::equations::riccati::solve_riccati;
+use lqc::equations::stein::solve_stein;
 
 fn read(path: &Path) -> Mat<f64> {
     let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -19,7 +19,13 @@ fn read(path: &Path) -> Mat<f64> {
     let (r, c) = (shape[0] as usize, shape[1] as usize);
     let fortran = npy.order() == npyz::Order::Fortran;
     let data: Vec<f64> = npy.into_vec().unwrap();
-    Mat::from_fn(r, c, |i, j| if fortran { data[j * r + i] } else { data[i * c + j] })
+    Mat::from_fn(r, c, |i, j| {
+        if fortran {
+            data[j * r + i]
+        } else {
+            data[i * c + j]
+        }
+    })
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -63,14 +69,26 @@ fn main() {
     // Stein problem 2: the same L rescaled to rho(sqrt(gamma) L) = 0.99 (written for SciPy too).
     let rho = lqc::linalg::spectral_radius(L.as_ref()) * gamma.sqrt();
     let L99 = &L * faer::Scale(0.99 / rho);
-    let (t_stein99, s2) = time(reps, || solve_stein(L99.as_ref(), M.as_ref(), gamma).unwrap());
-    let (t_ric, r) = time(reps, || solve_riccati(A.as_ref(), B.as_ref(), Q.as_ref(), R.as_ref(), gamma).unwrap());
+    let (t_stein99, s2) = time(reps, || {
+        solve_stein(L99.as_ref(), M.as_ref(), gamma).unwrap()
+    });
+    let (t_ric, r) = time(reps, || {
+        solve_riccati(A.as_ref(), B.as_ref(), Q.as_ref(), R.as_ref(), gamma).unwrap()
+    });
+    // One IPO iteration from K0 = 0.01, Sigma0 = I: evaluate P_K (Stein), then the update.
+    let problem = lqc::Lqc::new(A.clone(), B.clone(), Q.clone(), R.clone(), gamma, 1.0).unwrap();
+    let pol = lqc::GaussianPolicy::paper_initial(&problem);
+    let (t_ipo, _) = time(reps, || {
+        use lqc::Update;
+        let ev = lqc::evaluate_value(&problem, &pol).unwrap();
+        lqc::Ipo.step(&problem, &pol, &ev).unwrap()
+    });
     println!(
         "{{\"n\": {n}, \"k\": {k}, \"stein_rho\": {rho}, \"stein\": {}, \"stein_times\": {:?}, \"stein_residual\": {:e}, \"stein_steps\": {}, \
 \"stein99\": {}, \"stein99_times\": {:?}, \"stein99_residual\": {:e}, \"stein99_steps\": {}, \
-\"riccati\": {}, \"riccati_times\": {:?}, \"riccati_residual\": {:e}}}",
+\"riccati\": {}, \"riccati_times\": {:?}, \"riccati_residual\": {:e}, \"ipo\": {}, \"ipo_times\": {:?}}}",
         median(t_stein.clone()), t_stein, s1.residual, s1.doubling_steps,
         median(t_stein99.clone()), t_stein99, s2.residual, s2.doubling_steps,
-        median(t_ric.clone()), t_ric, r.residual
+        median(t_ric.clone()), t_ric, r.residual, median(t_ipo.clone()), t_ipo
     );
 }

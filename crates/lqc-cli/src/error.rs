@@ -19,11 +19,17 @@ pub struct CliError {
 impl CliError {
     /// Bad input (exit code 2).
     pub fn input(message: impl Into<String>) -> Self {
-        Self { message: message.into(), code: EXIT_BAD_INPUT }
+        Self {
+            message: message.into(),
+            code: EXIT_BAD_INPUT,
+        }
     }
     /// Other failure (exit code 1).
     pub fn failure(message: impl Into<String>) -> Self {
-        Self { message: message.into(), code: EXIT_FAILURE }
+        Self {
+            message: message.into(),
+            code: EXIT_FAILURE,
+        }
     }
 }
 

@@ -70,16 +70,27 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
     if path.is_dir() {
         return Err(CliError::input(format!("{label}: is a folder, not a file")));
     }
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
     if !matches!(ext.as_deref(), Some("json") | Some("toml")) {
-        return Err(CliError::input(format!("{label}: unknown file type, expected a .json or .toml extension")));
+        return Err(CliError::input(format!(
+            "{label}: unknown file type, expected a .json or .toml extension"
+        )));
     }
-    let bytes = std::fs::read(path).map_err(|e| CliError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
-    let text = String::from_utf8(bytes).map_err(|_| CliError::input(format!("{label}: is not UTF-8 text")))?;
+    let bytes = std::fs::read(path)
+        .map_err(|e| CliError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| CliError::input(format!("{label}: is not UTF-8 text")))?;
     let root = match ext.as_deref() {
         Some("json") => {
             let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-                let what = if e.is_eof() { "truncated JSON" } else { "malformed JSON" };
+                let what = if e.is_eof() {
+                    "truncated JSON"
+                } else {
+                    "malformed JSON"
+                };
                 CliError::input(format!("{label}: {what}: {e}"))
             })?;
             from_json(v)
@@ -90,18 +101,31 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
                     .span()
                     .map(|s| {
                         let before = &text[..s.start.min(text.len())];
-                        (before.matches('\n').count() + 1, before.len() - before.rfind('\n').map_or(0, |p| p + 1) + 1)
+                        (
+                            before.matches('\n').count() + 1,
+                            before.len() - before.rfind('\n').map_or(0, |p| p + 1) + 1,
+                        )
                     })
                     .unwrap_or((0, 0));
-                CliError::input(format!("{label}: malformed TOML at line {line} column {col}: {}", e.message().trim().replace('\n', "; ")))
+                CliError::input(format!(
+                    "{label}: malformed TOML at line {line} column {col}: {}",
+                    e.message().trim().replace('\n', "; ")
+                ))
             })?;
             from_toml(toml::Value::Table(t))
         }
-        _ => return Err(CliError::input(format!("{label}: unknown file type, expected a .json or .toml extension"))),
+        _ => {
+            return Err(CliError::input(format!(
+                "{label}: unknown file type, expected a .json or .toml extension"
+            )))
+        }
     };
     match root {
         Node::Table(t) => Ok(t),
-        other => Err(CliError::input(format!("{label}: the top level is {}, expected an object/table", other.kind()))),
+        other => Err(CliError::input(format!(
+            "{label}: the top level is {}, expected an object/table",
+            other.kind()
+        ))),
     }
 }
 
@@ -115,7 +139,9 @@ pub fn parse_matrix(node: &Node, name: &str, base: &Path, label: &str) -> CliRes
         Node::Num(v) => Ok(Mat::from_fn(1, 1, |_, _| *v)),
         Node::List(rows) => {
             if rows.is_empty() {
-                return Err(CliError::input(format!("{label}: {name} is an empty list, expected a list of rows")));
+                return Err(CliError::input(format!(
+                    "{label}: {name} is an empty list, expected a list of rows"
+                )));
             }
             let mut data: Vec<Vec<f64>> = Vec::with_capacity(rows.len());
             for (i, row) in rows.iter().enumerate() {
@@ -178,13 +204,18 @@ fn check_keys(table: &BTreeMap<String, Node>, allowed: &[&str], label: &str) -> 
 }
 
 fn required<'a>(table: &'a BTreeMap<String, Node>, key: &str, label: &str) -> CliResult<&'a Node> {
-    table.get(key).ok_or_else(|| CliError::input(format!("{label}: missing field '{key}'")))
+    table
+        .get(key)
+        .ok_or_else(|| CliError::input(format!("{label}: missing field '{key}'")))
 }
 
 fn number(node: &Node, key: &str, label: &str) -> CliResult<f64> {
     match node {
         Node::Num(v) => Ok(*v),
-        other => Err(CliError::input(format!("{label}: {key} is {}, expected a number", other.kind()))),
+        other => Err(CliError::input(format!(
+            "{label}: {key} is {}, expected a number",
+            other.kind()
+        ))),
     }
 }
 
@@ -199,7 +230,11 @@ enum Tau {
 pub fn load_problem(path: &Path) -> CliResult<Lqc> {
     let label = path.display().to_string();
     let table = read_table(path)?;
-    check_keys(&table, &["gamma", "tau", "A", "B", "Q", "R", "W", "D0", "meta"], &label)?;
+    check_keys(
+        &table,
+        &["gamma", "tau", "A", "B", "Q", "R", "W", "D0", "meta"],
+        &label,
+    )?;
     let base = base_dir(path);
     let gamma = number(required(&table, "gamma", &label)?, "gamma", &label)?;
     let tau = match required(&table, "tau", &label)? {
@@ -212,20 +247,28 @@ pub fn load_problem(path: &Path) -> CliResult<Lqc> {
             )))
         }
     };
-    let m = |key: &str| -> CliResult<Mat<f64>> { parse_matrix(required(&table, key, &label)?, key, &base, &label) };
+    let m = |key: &str| -> CliResult<Mat<f64>> {
+        parse_matrix(required(&table, key, &label)?, key, &base, &label)
+    };
     let (A, B, Q, R) = (m("A")?, m("B")?, m("Q")?, m("R")?);
     let bad = |e: lqc::ProblemError| CliError::input(format!("{label}: {e}"));
     // tau = sigma_min(R) needs a validated R first: build with tau = 1, then rebuild.
     let tau_value = match tau {
         Tau::Value(v) => v,
-        Tau::SigmaMinR => Lqc::new(A.clone(), B.clone(), Q.clone(), R.clone(), gamma, 1.0).map_err(bad)?.sigma_min_R(),
+        Tau::SigmaMinR => Lqc::new(A.clone(), B.clone(), Q.clone(), R.clone(), gamma, 1.0)
+            .map_err(bad)?
+            .sigma_min_R(),
     };
     let mut problem = Lqc::new(A, B, Q, R, gamma, tau_value).map_err(bad)?;
     if let Some(node) = table.get("W") {
-        problem = problem.with_W(parse_matrix(node, "W", &base, &label)?).map_err(bad)?;
+        problem = problem
+            .with_W(parse_matrix(node, "W", &base, &label)?)
+            .map_err(bad)?;
     }
     if let Some(node) = table.get("D0") {
-        problem = problem.with_D0(parse_matrix(node, "D0", &base, &label)?).map_err(bad)?;
+        problem = problem
+            .with_D0(parse_matrix(node, "D0", &base, &label)?)
+            .map_err(bad)?;
     }
     Ok(problem)
 }

@@ -38,6 +38,8 @@ enum Command {
     Transfer(commands::transfer::TransferArgs),
     /// Constants and bounds of the convergence theory.
     Bounds(commands::bounds::BoundsArgs),
+    /// Reproduce the paper's experiments (Figures 1–3) with plots and a summary.
+    Experiment(commands::experiment::ExperimentArgs),
 }
 
 fn run(cli: Cli) -> Result<(), CliError> {
@@ -48,6 +50,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Train(a) => commands::train::run_cmd(a),
         Command::Transfer(a) => commands::transfer::run_cmd(a),
         Command::Bounds(a) => commands::bounds::run_cmd(a),
+        Command::Experiment(a) => commands::experiment::run_cmd(a),
     }
 }
 
@@ -61,7 +64,10 @@ fn main() {
             .map(|s| s.to_string())
             .or_else(|| info.payload().downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "unknown".to_string());
-        let place = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
+        let place = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
         eprintln!("lqc: internal error{place}: {msg} (please report this)");
     }));
     let code = match std::panic::catch_unwind(|| run(cli)) {

@@ -14,12 +14,24 @@ use crate::error::{CliError, CliResult};
 /// `what` names the matrix for error messages (e.g. `"P.json: B"`).
 pub fn read_matrix(path: &Path, what: &str) -> CliResult<Mat<f64>> {
     if path.is_dir() {
-        return Err(CliError::input(format!("{what}: {} is a folder, not a .npy file", path.display())));
+        return Err(CliError::input(format!(
+            "{what}: {} is a folder, not a .npy file",
+            path.display()
+        )));
     }
-    let file = File::open(path)
-        .map_err(|e| CliError::input(format!("{what}: cannot open {}: {}", path.display(), io_reason(&e))))?;
-    let npy = npyz::NpyFile::new(BufReader::new(file))
-        .map_err(|e| CliError::input(format!("{what}: {} is not a valid .npy file: {e}", path.display())))?;
+    let file = File::open(path).map_err(|e| {
+        CliError::input(format!(
+            "{what}: cannot open {}: {}",
+            path.display(),
+            io_reason(&e)
+        ))
+    })?;
+    let npy = npyz::NpyFile::new(BufReader::new(file)).map_err(|e| {
+        CliError::input(format!(
+            "{what}: {} is not a valid .npy file: {e}",
+            path.display()
+        ))
+    })?;
     let shape = npy.shape().to_vec();
     let order = npy.order();
     let dtype = npy.dtype();
@@ -36,7 +48,10 @@ pub fn read_matrix(path: &Path, what: &str) -> CliResult<Mat<f64>> {
         }
     };
     let data: Vec<f64> = npy.into_vec::<f64>().map_err(|e| {
-        CliError::input(format!("{what}: {} must hold float64 values (dtype {dtype:?}): {e}", path.display()))
+        CliError::input(format!(
+            "{what}: {} must hold float64 values (dtype {dtype:?}): {e}",
+            path.display()
+        ))
     })?;
     if data.len() != rows * cols {
         return Err(CliError::input(format!(
@@ -53,7 +68,8 @@ pub fn read_matrix(path: &Path, what: &str) -> CliResult<Mat<f64>> {
 
 /// Write a matrix as a C-order f64 `.npy` file.
 pub fn write_matrix(path: &Path, m: &Mat<f64>) -> CliResult<()> {
-    let fail = |e: std::io::Error| CliError::failure(format!("cannot write {}: {e}", path.display()));
+    let fail =
+        |e: std::io::Error| CliError::failure(format!("cannot write {}: {e}", path.display()));
     let mut file = std::io::BufWriter::new(File::create(path).map_err(fail)?);
     let mut w = npyz::WriteOptions::new()
         .default_dtype()

@@ -26,7 +26,11 @@ pub fn matrix(m: MatRef<'_, f64>) -> CliResult<Value> {
 pub fn number(v: f64) -> CliResult<Value> {
     serde_json::Number::from_f64(v)
         .map(Value::Number)
-        .ok_or_else(|| CliError::failure(format!("internal error: non-finite value {v} in the output")))
+        .ok_or_else(|| {
+            CliError::failure(format!(
+                "internal error: non-finite value {v} in the output"
+            ))
+        })
 }
 
 /// An ordered JSON object under construction.
@@ -136,7 +140,8 @@ fn render_into(v: &Value, indent: usize, out: &mut String) {
 pub fn write_json(path: Option<&Path>, v: &Value) -> CliResult<()> {
     let text = render(v);
     match path {
-        Some(p) => std::fs::write(p, text).map_err(|e| CliError::failure(format!("cannot write {}: {e}", p.display()))),
+        Some(p) => std::fs::write(p, text)
+            .map_err(|e| CliError::failure(format!("cannot write {}: {e}", p.display()))),
         None => {
             let stdout = std::io::stdout();
             let mut lock = stdout.lock();

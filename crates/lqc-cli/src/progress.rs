@@ -33,13 +33,20 @@ pub struct Progress {
 impl Progress {
     /// A bar for a run of at most `total` iterations.
     pub fn new(label: &str, total: usize, quiet: bool) -> Self {
-        let bar = ProgressBar::with_draw_target(Some(total as u64 + 1), ProgressDrawTarget::hidden());
+        let bar =
+            ProgressBar::with_draw_target(Some(total as u64 + 1), ProgressDrawTarget::hidden());
         bar.set_style(
             ProgressStyle::with_template("{prefix} [{elapsed_precise}] {bar:30} {pos}/{len} {msg}")
                 .expect("valid template"),
         );
         bar.set_prefix(label.to_string());
-        Self { bar, start: Instant::now(), shown: false, quiet, stop: interrupt_flag() }
+        Self {
+            bar,
+            start: Instant::now(),
+            shown: false,
+            quiet,
+            stop: interrupt_flag(),
+        }
     }
 
     /// Finish and clear the bar.
@@ -55,7 +62,8 @@ impl Observer for Progress {
             self.shown = true;
         }
         self.bar.set_position(r.iter as u64 + 1);
-        self.bar.set_message(format!("error {:.3e}", r.normalized_error));
+        self.bar
+            .set_message(format!("error {:.3e}", r.normalized_error));
         !self.stop.load(Ordering::SeqCst)
     }
 }

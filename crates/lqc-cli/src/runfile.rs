@@ -32,14 +32,19 @@ pub fn run_json(run: &Run, settings: Value) -> CliResult<Value> {
         iters.push(o.into_value());
     }
     let stop = match &run.stop {
-        Stop::Failed { iteration, cause } => json!({"reason": "failed", "iteration": iteration, "message": cause.to_string()}),
+        Stop::Failed { iteration, cause } => {
+            json!({"reason": "failed", "iteration": iteration, "message": cause.to_string()})
+        }
         other => json!({"reason": other.name()}),
     };
     let mut o = Object::new();
     o.val("algorithm", Value::String(run.algorithm.to_string()))
         .val("settings", settings)
         .val("iterations", Value::Array(iters))
-        .val("policy", json!({"K": matrix(run.policy.K())?, "Sigma": matrix(run.policy.Sigma())?}))
+        .val(
+            "policy",
+            json!({"K": matrix(run.policy.K())?, "Sigma": matrix(run.policy.Sigma())?}),
+        )
         .num("optimal_cost", run.optimal_cost)?
         .val("stop", stop);
     Ok(o.into_value())
@@ -48,7 +53,8 @@ pub fn run_json(run: &Run, settings: Value) -> CliResult<Value> {
 /// The history as CSV: `iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2`.
 pub fn write_csv(path: &Path, run: &Run) -> CliResult<()> {
     let f = |v: Option<f64>| v.map(|x| format!("{x:e}")).unwrap_or_default();
-    let mut s = String::from("iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2\n");
+    let mut s =
+        String::from("iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2\n");
     for r in &run.history {
         s.push_str(&format!(
             "{},{:e},{:e},{},{:e},{:.6},{},{}\n",
@@ -62,7 +68,8 @@ pub fn write_csv(path: &Path, run: &Run) -> CliResult<()> {
             f(r.eta2)
         ));
     }
-    std::fs::write(path, s).map_err(|e| CliError::failure(format!("cannot write {}: {e}", path.display())))
+    std::fs::write(path, s)
+        .map_err(|e| CliError::failure(format!("cannot write {}: {e}", path.display())))
 }
 
 /// After writing: a failed run is an error (exit 2: a step size or start to change).

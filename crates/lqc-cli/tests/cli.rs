@@ -32,8 +32,15 @@ fn fails(args: &[&str], needles: &[&str]) {
     let out = lqc().args(args).output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "args {args:?}: stderr {stderr}");
-    assert!(!stderr.contains("panicked") && !stderr.contains("backtrace"), "{stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "more than one line: {stderr}");
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("backtrace"),
+        "{stderr}"
+    );
+    assert_eq!(
+        stderr.trim_end().lines().count(),
+        1,
+        "more than one line: {stderr}"
+    );
     for n in needles {
         assert!(stderr.contains(n), "stderr {stderr:?} lacks {n:?}");
     }
@@ -41,8 +48,15 @@ fn fails(args: &[&str], needles: &[&str]) {
 }
 
 fn solve_json(p: &Path) -> Value {
-    let out = lqc().args(["solve", "--problem", p.to_str().unwrap()]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = lqc()
+        .args(["solve", "--problem", p.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
@@ -55,8 +69,14 @@ fn with_field(field: &str, value: &str) -> String {
 fn write_npy(path: &Path, rows: usize, cols: usize, data_c_order: &[f64], fortran: bool) {
     use npyz::WriterBuilder;
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    let opts = npyz::WriteOptions::new().default_dtype().shape(&[rows as u64, cols as u64]);
-    let opts = if fortran { opts.order(npyz::Order::Fortran) } else { opts };
+    let opts = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(&[rows as u64, cols as u64]);
+    let opts = if fortran {
+        opts.order(npyz::Order::Fortran)
+    } else {
+        opts
+    };
     let mut w = opts.writer(&mut f).begin_nd().unwrap();
     if fortran {
         for j in 0..cols {
@@ -77,7 +97,15 @@ fn solve_inline_json_has_the_documented_keys() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", GOOD);
     let v = solve_json(&p);
-    for key in ["K", "Sigma", "P", "q", "cost", "riccati_residual", "spectral_radius"] {
+    for key in [
+        "K",
+        "Sigma",
+        "P",
+        "q",
+        "cost",
+        "riccati_residual",
+        "spectral_radius",
+    ] {
         assert!(v.get(key).is_some(), "missing {key}");
     }
     assert!(v["riccati_residual"].as_f64().unwrap() <= 1e-12);
@@ -90,8 +118,20 @@ fn solve_inline_json_has_the_documented_keys() {
 fn toml_and_npy_in_both_orders_give_the_same_answer() {
     let dir = TempDir::new().unwrap();
     let reference = solve_json(&write(&dir, "p.json", GOOD));
-    write_npy(&dir.path().join("A.npy"), 2, 2, &[0.5, 0.1, 0.0, 0.4], false);
-    write_npy(&dir.path().join("Af.npy"), 2, 2, &[0.5, 0.1, 0.0, 0.4], true);
+    write_npy(
+        &dir.path().join("A.npy"),
+        2,
+        2,
+        &[0.5, 0.1, 0.0, 0.4],
+        false,
+    );
+    write_npy(
+        &dir.path().join("Af.npy"),
+        2,
+        2,
+        &[0.5, 0.1, 0.0, 0.4],
+        true,
+    );
     for a in ["A.npy", "Af.npy"] {
         let toml = format!(
             "gamma = 0.9\ntau = 1.0\nA = \"{a}\"\nB = [[0.0], [1.0]]\nQ = [[1.0, 0.0], [0.0, 1.0]]\nR = [[1.0]]\nW = [[0.01, 0.0], [0.0, 0.01]]\n"
@@ -106,29 +146,105 @@ fn toml_and_npy_in_both_orders_give_the_same_answer() {
 fn generate_solve_evaluate_round_trip() {
     let dir = TempDir::new().unwrap();
     let p = dir.path().join("gen.json");
-    lqc().args(["generate", "--n", "6", "--k", "3", "--seed", "4", "--output", p.to_str().unwrap()]).assert().success();
+    lqc()
+        .args([
+            "generate",
+            "--n",
+            "6",
+            "--k",
+            "3",
+            "--seed",
+            "4",
+            "--output",
+            p.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
     let sol_path = dir.path().join("sol.json");
-    lqc().args(["solve", "--problem", p.to_str().unwrap(), "--output", sol_path.to_str().unwrap()]).assert().success();
+    lqc()
+        .args([
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--output",
+            sol_path.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
     let sol: Value = serde_json::from_str(&std::fs::read_to_string(&sol_path).unwrap()).unwrap();
     // The solution file is a valid policy file: evaluating it gives C* and zero gradients.
-    let pol = write(&dir, "pol.json", &serde_json::json!({"K": sol["K"], "Sigma": sol["Sigma"]}).to_string());
-    let out = lqc().args(["evaluate", "--problem", p.to_str().unwrap(), "--policy", pol.to_str().unwrap()]).output().unwrap();
+    let pol = write(
+        &dir,
+        "pol.json",
+        &serde_json::json!({"K": sol["K"], "Sigma": sol["Sigma"]}).to_string(),
+    );
+    let out = lqc()
+        .args([
+            "evaluate",
+            "--problem",
+            p.to_str().unwrap(),
+            "--policy",
+            pol.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let ev: Value = serde_json::from_slice(&out.stdout).unwrap();
     let (c, cs) = (ev["cost"].as_f64().unwrap(), sol["cost"].as_f64().unwrap());
     assert!((c - cs).abs() < 1e-12 * cs.abs().max(1.0), "{c} vs {cs}");
-    for key in ["cost", "P", "q", "S", "grad_K", "grad_Sigma", "spectral_radius"] {
+    for key in [
+        "cost",
+        "P",
+        "q",
+        "S",
+        "grad_K",
+        "grad_Sigma",
+        "spectral_radius",
+    ] {
         assert!(ev.get(key).is_some(), "missing {key}");
     }
-    let gk: f64 = ev["grad_K"].as_array().unwrap().iter().flat_map(|r| r.as_array().unwrap()).map(|x| x.as_f64().unwrap().abs()).fold(0.0, f64::max);
+    let gk: f64 = ev["grad_K"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.as_array().unwrap())
+        .map(|x| x.as_f64().unwrap().abs())
+        .fold(0.0, f64::max);
     assert!(gk < 1e-9, "grad_K at the optimum: {gk}");
     // Same seed, same file.
     let p2 = dir.path().join("gen2.json");
-    lqc().args(["generate", "--n", "6", "--k", "3", "--seed", "4", "--output", p2.to_str().unwrap()]).assert().success();
+    lqc()
+        .args([
+            "generate",
+            "--n",
+            "6",
+            "--k",
+            "3",
+            "--seed",
+            "4",
+            "--output",
+            p2.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
     assert_eq!(std::fs::read(&p).unwrap(), std::fs::read(&p2).unwrap());
     // --npy writes matrices beside the file and they solve the same.
     let p3 = dir.path().join("gen3.json");
-    lqc().args(["generate", "--n", "6", "--k", "3", "--seed", "4", "--npy", "--output", p3.to_str().unwrap()]).assert().success();
+    lqc()
+        .args([
+            "generate",
+            "--n",
+            "6",
+            "--k",
+            "3",
+            "--seed",
+            "4",
+            "--npy",
+            "--output",
+            p3.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
     assert!(dir.path().join("gen3_A.npy").exists());
     assert_eq!(solve_json(&p3)["cost"], sol["cost"]);
 }
@@ -137,63 +253,122 @@ fn generate_solve_evaluate_round_trip() {
 fn truncated_file() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", &GOOD[..GOOD.len() / 2]);
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "truncated"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json", "truncated"],
+    );
 }
 
 #[test]
 fn malformed_file() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", "{\"gamma\": 0.9,, }");
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "malformed JSON", "line 1"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json", "malformed JSON", "line 1"],
+    );
     let t = write(&dir, "p.toml", "gamma = = 0.9\n");
-    fails(&["solve", "--problem", t.to_str().unwrap()], &["p.toml", "malformed TOML", "line 1"]);
+    fails(
+        &["solve", "--problem", t.to_str().unwrap()],
+        &["p.toml", "malformed TOML", "line 1"],
+    );
 }
 
 #[test]
 fn a_not_square() {
     let dir = TempDir::new().unwrap();
-    let p = write(&dir, "p.json", &with_field("A", "[[0.5, 0.1, 0.0], [0.0, 0.4, 0.0]]"));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "A has shape 2x3, expected 2x2"]);
+    let p = write(
+        &dir,
+        "p.json",
+        &with_field("A", "[[0.5, 0.1, 0.0], [0.0, 0.4, 0.0]]"),
+    );
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json", "A has shape 2x3, expected 2x2"],
+    );
 }
 
 #[test]
 fn b_wrong_rows() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", &with_field("B", "[[0.0], [1.0], [2.0]]"));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "B has shape 3x1, expected 2x1"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json", "B has shape 3x1, expected 2x1"],
+    );
 }
 
 #[test]
 fn ragged_rows() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", &with_field("Q", "[[1.0, 0.0], [0.0]]"));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "Q is ragged: row 1 has 1 entries"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json", "Q is ragged: row 1 has 1 entries"],
+    );
 }
 
 #[test]
 fn k_wrong_shape() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", GOOD);
-    let pol = write(&dir, "pol.json", r#"{"K": [[0.1, 0.2, 0.3]], "Sigma": [[1.0]]}"#);
-    fails(&["evaluate", "--problem", p.to_str().unwrap(), "--policy", pol.to_str().unwrap()], &["pol.json", "K has shape 1x3, expected 1x2"]);
+    let pol = write(
+        &dir,
+        "pol.json",
+        r#"{"K": [[0.1, 0.2, 0.3]], "Sigma": [[1.0]]}"#,
+    );
+    fails(
+        &[
+            "evaluate",
+            "--problem",
+            p.to_str().unwrap(),
+            "--policy",
+            pol.to_str().unwrap(),
+        ],
+        &["pol.json", "K has shape 1x3, expected 1x2"],
+    );
 }
 
 #[test]
 fn r_not_positive_definite() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", &with_field("R", "[[-1.0]]"));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "R is not positive definite", "smallest eigenvalue -1"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &[
+            "p.json",
+            "R is not positive definite",
+            "smallest eigenvalue -1",
+        ],
+    );
 }
 
 #[test]
 fn q_not_symmetric_and_w_not_psd() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", &with_field("Q", "[[1.0, 0.5], [0.0, 1.0]]"));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "Q is not symmetric", "5e-1"]);
-    let p = write(&dir, "p2.json", &with_field("W", "[[0.01, 0.0], [0.0, -0.5]]"));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p2.json", "W is not positive semidefinite", "-5e-1"]);
-    let p = write(&dir, "p3.json", &with_field("Q", "[[1.0, 0.0], [0.0, -2.0]]"));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p3.json", "Q is not positive semidefinite"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json", "Q is not symmetric", "5e-1"],
+    );
+    let p = write(
+        &dir,
+        "p2.json",
+        &with_field("W", "[[0.01, 0.0], [0.0, -0.5]]"),
+    );
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p2.json", "W is not positive semidefinite", "-5e-1"],
+    );
+    let p = write(
+        &dir,
+        "p3.json",
+        &with_field("Q", "[[1.0, 0.0], [0.0, -2.0]]"),
+    );
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p3.json", "Q is not positive semidefinite"],
+    );
 }
 
 #[test]
@@ -201,14 +376,23 @@ fn gamma_and_tau_out_of_range() {
     let dir = TempDir::new().unwrap();
     for g in ["1.0", "0", "-0.5", "1.5"] {
         let p = write(&dir, "p.json", &with_field("gamma", g));
-        fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "gamma", "(0, 1)"]);
+        fails(
+            &["solve", "--problem", p.to_str().unwrap()],
+            &["p.json", "gamma", "(0, 1)"],
+        );
     }
     for t in ["0", "-1.0"] {
         let p = write(&dir, "p.json", &with_field("tau", t));
-        fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "tau"]);
+        fails(
+            &["solve", "--problem", p.to_str().unwrap()],
+            &["p.json", "tau"],
+        );
     }
     let p = write(&dir, "p.json", &with_field("tau", "\"big\""));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "tau", "sigma_min_R"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json", "tau", "sigma_min_R"],
+    );
 }
 
 #[test]
@@ -216,31 +400,55 @@ fn non_finite_entries() {
     let dir = TempDir::new().unwrap();
     let toml = "gamma = 0.9\ntau = 1.0\nA = [[0.5, nan], [0.0, 0.4]]\nB = [[0.0], [1.0]]\nQ = [[1.0, 0.0], [0.0, 1.0]]\nR = [[1.0]]\n";
     let p = write(&dir, "p.toml", toml);
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.toml", "A has a non-finite entry NaN at row 0, column 1"]);
-    write_npy(&dir.path().join("Binf.npy"), 2, 1, &[0.0, f64::INFINITY], false);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.toml", "A has a non-finite entry NaN at row 0, column 1"],
+    );
+    write_npy(
+        &dir.path().join("Binf.npy"),
+        2,
+        1,
+        &[0.0, f64::INFINITY],
+        false,
+    );
     let p = write(&dir, "p.json", &with_field("B", "\"Binf.npy\""));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "B has a non-finite entry inf at row 1, column 0"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json", "B has a non-finite entry inf at row 1, column 0"],
+    );
 }
 
 #[test]
 fn missing_npy_file() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", &with_field("A", "\"nowhere.npy\""));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json: A", "nowhere.npy", "no such file"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json: A", "nowhere.npy", "no such file"],
+    );
 }
 
 #[test]
 fn folder_given_as_a_file() {
     let dir = TempDir::new().unwrap();
-    fails(&["solve", "--problem", dir.path().to_str().unwrap()], &["is a folder"]);
+    fails(
+        &["solve", "--problem", dir.path().to_str().unwrap()],
+        &["is a folder"],
+    );
     std::fs::create_dir(dir.path().join("A.npy")).unwrap();
     let p = write(&dir, "p.json", &with_field("A", "\"A.npy\""));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json: A", "is a folder"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json: A", "is a folder"],
+    );
 }
 
 #[test]
 fn missing_problem_file() {
-    fails(&["solve", "--problem", "/nonexistent/p.json"], &["/nonexistent/p.json", "no such file"]);
+    fails(
+        &["solve", "--problem", "/nonexistent/p.json"],
+        &["/nonexistent/p.json", "no such file"],
+    );
 }
 
 #[test]
@@ -249,16 +457,32 @@ fn non_stabilizable_system() {
     let mut v: Value = serde_json::from_str(GOOD).unwrap();
     v["A"] = serde_json::json!([[2.0, 0.0], [0.0, 0.5]]);
     let p = write(&dir, "p.json", &v.to_string());
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "not stabilizable"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json", "not stabilizable"],
+    );
 }
 
 #[test]
 fn non_stabilizing_policy() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", GOOD);
-    let pol = write(&dir, "pol.json", r#"{"K": [[0.0, -3.0]], "Sigma": [[1.0]]}"#);
+    let pol = write(
+        &dir,
+        "pol.json",
+        r#"{"K": [[0.0, -3.0]], "Sigma": [[1.0]]}"#,
+    );
     // sqrt(0.9) * |0.4 + 3| = 3.2255...
-    fails(&["evaluate", "--problem", p.to_str().unwrap(), "--policy", pol.to_str().unwrap()], &["pol.json", "not stabilizing", "3.2255"]);
+    fails(
+        &[
+            "evaluate",
+            "--problem",
+            p.to_str().unwrap(),
+            "--policy",
+            pol.to_str().unwrap(),
+        ],
+        &["pol.json", "not stabilizing", "3.2255"],
+    );
 }
 
 #[test]
@@ -266,12 +490,24 @@ fn sigma_not_positive_definite() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", GOOD);
     let pol = write(&dir, "pol.json", r#"{"K": [[0.0, 0.0]], "Sigma": [[0.0]]}"#);
-    fails(&["evaluate", "--problem", p.to_str().unwrap(), "--policy", pol.to_str().unwrap()], &["pol.json", "Sigma is not positive definite"]);
+    fails(
+        &[
+            "evaluate",
+            "--problem",
+            p.to_str().unwrap(),
+            "--policy",
+            pol.to_str().unwrap(),
+        ],
+        &["pol.json", "Sigma is not positive definite"],
+    );
 }
 
 #[test]
 fn unknown_field_is_rejected() {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", &with_field("gama", "0.9"));
-    fails(&["solve", "--problem", p.to_str().unwrap()], &["p.json", "unknown field 'gama'"]);
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["p.json", "unknown field 'gama'"],
+    );
 }

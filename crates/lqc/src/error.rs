@@ -122,7 +122,9 @@ pub enum EvalError {
 impl From<SteinError> for EvalError {
     fn from(e: SteinError) -> Self {
         match e {
-            SteinError::NotStable { spectral_radius } => EvalError::NotStabilizing { spectral_radius },
+            SteinError::NotStable { spectral_radius } => {
+                EvalError::NotStabilizing { spectral_radius }
+            }
             other => EvalError::Stein(other),
         }
     }
@@ -150,7 +152,10 @@ pub enum AlgorithmError {
     SigmaNotPositiveDefinite { eta2: f64, min_eigenvalue: f64 },
     /// The K-step left `K` not stabilizing.
     #[error("the K step{} left K not stabilizing: rho(sqrt(gamma)(A - B K)) = {spectral_radius} >= 1{}", .eta1.map(|e| format!(" with eta1 = {e:e}")).unwrap_or_default(), if .eta1.is_some() { "; lower eta1" } else { "" })]
-    NotStabilizing { spectral_radius: f64, eta1: Option<f64> },
+    NotStabilizing {
+        spectral_radius: f64,
+        eta1: Option<f64>,
+    },
     /// A precondition of a theorem-based step rule fails.
     #[error("precondition of {rule} fails: {what}")]
     Precondition { rule: &'static str, what: String },
@@ -171,7 +176,10 @@ pub enum AlgorithmError {
 impl From<EvalError> for AlgorithmError {
     fn from(e: EvalError) -> Self {
         match e {
-            EvalError::NotStabilizing { spectral_radius } => AlgorithmError::NotStabilizing { spectral_radius, eta1: None },
+            EvalError::NotStabilizing { spectral_radius } => AlgorithmError::NotStabilizing {
+                spectral_radius,
+                eta1: None,
+            },
             other => AlgorithmError::Eval(other),
         }
     }

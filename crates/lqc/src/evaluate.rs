@@ -82,7 +82,13 @@ pub fn discounted_spectral_radius(problem: &Lqc, K: MatRef<'_, f64>) -> f64 {
 
 /// `q_{K,Sigma} = [Tr(Sigma H) - tau/2 (k + k log 2 pi + log det Sigma) + gamma Tr(W P)] / (1 - gamma)`.
 #[allow(non_snake_case)]
-pub fn q_constant(problem: &Lqc, Sigma: MatRef<'_, f64>, logdet_Sigma: f64, H: MatRef<'_, f64>, P: MatRef<'_, f64>) -> f64 {
+pub fn q_constant(
+    problem: &Lqc,
+    Sigma: MatRef<'_, f64>,
+    logdet_Sigma: f64,
+    H: MatRef<'_, f64>,
+    P: MatRef<'_, f64>,
+) -> f64 {
     let k = problem.k() as f64;
     let g = problem.gamma();
     let tau = problem.tau();
@@ -95,10 +101,19 @@ pub fn q_constant(problem: &Lqc, Sigma: MatRef<'_, f64>, logdet_Sigma: f64, H: M
 /// Errors: [`EvalError::NotStabilizing`] with `rho(sqrt(gamma)(A - BK))` when the cost is
 /// infinite; [`EvalError::Policy`] for a policy of the wrong shape.
 #[allow(non_snake_case)]
-pub fn evaluate_value(problem: &Lqc, policy: &GaussianPolicy) -> Result<ValueEvaluation, EvalError> {
+pub fn evaluate_value(
+    problem: &Lqc,
+    policy: &GaussianPolicy,
+) -> Result<ValueEvaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
     let K = policy.K();
-    let (A, B, Q, R, g) = (problem.A(), problem.B(), problem.Q(), problem.R(), problem.gamma());
+    let (A, B, Q, R, g) = (
+        problem.A(),
+        problem.B(),
+        problem.Q(),
+        problem.R(),
+        problem.gamma(),
+    );
     let L = closed_loop(problem, K);
     let mut M = mul(mul(K.transpose(), R).as_ref(), K);
     M += Q;
@@ -110,13 +125,22 @@ pub fn evaluate_value(problem: &Lqc, policy: &GaussianPolicy) -> Result<ValueEva
     H += R;
     symmetrize(&mut H);
     let E = mul(H.as_ref(), K) - mul(PB.transpose(), A) * faer::Scale(g);
-    let logdet = logdet_spd(policy.Sigma()).ok_or(EvalError::Policy(crate::ProblemError::NotPositiveDefinite {
-        matrix: "Sigma",
-        min_eigenvalue: f64::NAN,
-    }))?;
+    let logdet = logdet_spd(policy.Sigma()).ok_or(EvalError::Policy(
+        crate::ProblemError::NotPositiveDefinite {
+            matrix: "Sigma",
+            min_eigenvalue: f64::NAN,
+        },
+    ))?;
     let q = q_constant(problem, policy.Sigma(), logdet, H.as_ref(), P.as_ref());
     let cost = trace_of_product(P.as_ref(), problem.D0()) + q;
-    Ok(ValueEvaluation { P, H, E, q, cost, stein_residual: sol.residual })
+    Ok(ValueEvaluation {
+        P,
+        H,
+        E,
+        q,
+        cost,
+        stein_residual: sol.residual,
+    })
 }
 
 /// Full exact evaluation: value, `S_{K,Sigma}`, both gradients (Lemma 3.1) and the
@@ -127,22 +151,39 @@ pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, Ev
     // The eigenvalue computation is mostly sequential; overlap it with the Stein solves.
     let (spectral_radius, solves) = rayon::join(
         || discounted_spectral_radius(problem, policy.K()),
-        || -> Result<_, EvalError> { Ok((evaluate_value(problem, policy)?, state_correlation(problem, policy)?)) },
+        || -> Result<_, EvalError> {
+            Ok((
+                evaluate_value(problem, policy)?,
+                state_correlation(problem, policy)?,
+            ))
+        },
     );
     let (value, S_sol) = match solves {
         Ok(v) => v,
-        Err(EvalError::NotStabilizing { .. }) => return Err(EvalError::NotStabilizing { spectral_radius }),
+        Err(EvalError::NotStabilizing { .. }) => {
+            return Err(EvalError::NotStabilizing { spectral_radius })
+        }
         Err(e) => return Err(e),
     };
     let grad_K = mul(value.E.as_ref(), S_sol.0.as_ref()) * faer::Scale(2.0);
     let grad_Sigma = covariance_gradient(problem, policy, value.H.as_ref());
-    Ok(Evaluation { value, S: S_sol.0, grad_K, grad_Sigma, spectral_radius, stein_residual_S: S_sol.1 })
+    Ok(Evaluation {
+        value,
+        S: S_sol.0,
+        grad_K,
+        grad_Sigma,
+        spectral_radius,
+        stein_residual_S: S_sol.1,
+    })
 }
 
 /// `S_{K,Sigma}` solving `S = D0 + gamma L S L^T + gamma/(1-gamma) (B Sigma B^T + W)`,
 /// with the relative residual of its Stein solve.
 #[allow(non_snake_case)]
-pub fn state_correlation(problem: &Lqc, policy: &GaussianPolicy) -> Result<(Mat<f64>, f64), EvalError> {
+pub fn state_correlation(
+    problem: &Lqc,
+    policy: &GaussianPolicy,
+) -> Result<(Mat<f64>, f64), EvalError> {
     let g = problem.gamma();
     let L = closed_loop(problem, policy.K());
     let B = problem.B();

@@ -42,7 +42,15 @@ pub struct RandomSpec {
 impl RandomSpec {
     /// The defaults above for sizes `n`, `k` and a seed.
     pub fn new(n: usize, k: usize, seed: u64) -> Self {
-        Self { n, k, seed, gamma: 0.9, tau: None, a_scale: 0.9, noise: 0.01 }
+        Self {
+            n,
+            k,
+            seed,
+            gamma: 0.9,
+            tau: None,
+            a_scale: 0.9,
+            noise: 0.01,
+        }
     }
 }
 

@@ -49,8 +49,8 @@ pub mod run;
 pub mod theory;
 pub mod transfer;
 
-pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
 pub use algorithms::{GaussNewton, Ipo, Rpg, StepRule, Update};
+pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
 pub use error::{AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SteinError};
 pub use evaluate::{evaluate, evaluate_value, Evaluation, ValueEvaluation};
 pub use generate::{random_problem, RandomSpec};

@@ -14,7 +14,13 @@ pub(crate) fn par() -> Par {
 }
 
 /// `dst = alpha * a * b` (or `dst += alpha * a * b` with `Accum::Add`).
-pub(crate) fn gemm(dst: faer::MatMut<'_, f64>, accum: Accum, a: MatRef<'_, f64>, b: MatRef<'_, f64>, alpha: f64) {
+pub(crate) fn gemm(
+    dst: faer::MatMut<'_, f64>,
+    accum: Accum,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    alpha: f64,
+) {
     matmul(dst, accum, a, b, alpha, par());
 }
 
@@ -135,7 +141,12 @@ pub(crate) fn check_finite(name: &'static str, a: MatRef<'_, f64>) -> Result<(),
         for i in 0..a.nrows() {
             let v = a[(i, j)];
             if !v.is_finite() {
-                return Err(ProblemError::NonFinite { matrix: name, row: i, col: j, value: v });
+                return Err(ProblemError::NonFinite {
+                    matrix: name,
+                    row: i,
+                    col: j,
+                    value: v,
+                });
             }
         }
     }
@@ -143,7 +154,12 @@ pub(crate) fn check_finite(name: &'static str, a: MatRef<'_, f64>) -> Result<(),
 }
 
 /// Check the shape; the error names the matrix and both shapes.
-pub(crate) fn check_shape(name: &'static str, a: MatRef<'_, f64>, rows: usize, cols: usize) -> Result<(), ProblemError> {
+pub(crate) fn check_shape(
+    name: &'static str,
+    a: MatRef<'_, f64>,
+    rows: usize,
+    cols: usize,
+) -> Result<(), ProblemError> {
     if a.nrows() != rows || a.ncols() != cols {
         return Err(ProblemError::Shape {
             matrix: name,
@@ -172,7 +188,12 @@ pub(crate) fn check_symmetric(name: &'static str, a: MatRef<'_, f64>) -> Result<
         }
     }
     if worst > 1e-10 * scale {
-        return Err(ProblemError::NotSymmetric { matrix: name, row: wi, col: wj, asymmetry: worst });
+        return Err(ProblemError::NotSymmetric {
+            matrix: name,
+            row: wi,
+            col: wj,
+            asymmetry: worst,
+        });
     }
     Ok(())
 }
@@ -196,13 +217,18 @@ fn definiteness_tol(a: MatRef<'_, f64>) -> f64 {
 /// it fails is the smallest eigenvalue computed, to decide and to report it.
 pub(crate) fn check_psd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), ProblemError> {
     let tol = definiteness_tol(a).max(f64::MIN_POSITIVE);
-    let shifted = Mat::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] + if i == j { tol } else { 0.0 });
+    let shifted = Mat::from_fn(a.nrows(), a.ncols(), |i, j| {
+        a[(i, j)] + if i == j { tol } else { 0.0 }
+    });
     if shifted.llt(Side::Lower).is_ok() {
         return Ok(());
     }
     let min = min_eigenvalue(name, a)?;
     if min < -tol {
-        return Err(ProblemError::NotPositiveSemidefinite { matrix: name, min_eigenvalue: min });
+        return Err(ProblemError::NotPositiveSemidefinite {
+            matrix: name,
+            min_eigenvalue: min,
+        });
     }
     Ok(())
 }
@@ -219,7 +245,10 @@ pub(crate) fn check_pd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), Pro
         }
     }
     let min = min_eigenvalue(name, a)?;
-    Err(ProblemError::NotPositiveDefinite { matrix: name, min_eigenvalue: min })
+    Err(ProblemError::NotPositiveDefinite {
+        matrix: name,
+        min_eigenvalue: min,
+    })
 }
 /// Fast Frobenius norm (plain sum of squares, vectorizable). faer's `norm_l2` guards
 /// against overflow with scaling and is ~5x slower; our matrices are far from

@@ -51,14 +51,26 @@ pub fn solve_optimal(problem: &Lqc) -> Result<Optimum, OptimalError> {
 /// (`spectral_radius` is NaN); for hot loops that only need `K*, Sigma*, C*`.
 #[allow(non_snake_case)]
 pub fn solve_optimal_no_radius(problem: &Lqc) -> Result<Optimum, OptimalError> {
-    let sol = solve_riccati(problem.A(), problem.B(), problem.Q(), problem.R(), problem.gamma())?;
+    let sol = solve_riccati(
+        problem.A(),
+        problem.B(),
+        problem.Q(),
+        problem.R(),
+        problem.gamma(),
+    )?;
     let k = problem.k() as f64;
     let tau = problem.tau();
     let Hinv = inverse_spd(sol.H.as_ref()).expect("H = R + gamma B^T P B is PD");
     let Sigma = Hinv * faer::Scale(0.5 * tau);
     // log det Sigma* = k log(tau/2) - log det H (more accurate than via Sigma*).
     let logdet_Sigma = k * (0.5 * tau).ln() - logdet_spd(sol.H.as_ref()).expect("H is PD");
-    let q = q_constant(problem, Sigma.as_ref(), logdet_Sigma, sol.H.as_ref(), sol.P.as_ref());
+    let q = q_constant(
+        problem,
+        Sigma.as_ref(),
+        logdet_Sigma,
+        sol.H.as_ref(),
+        sol.P.as_ref(),
+    );
     let cost = trace_of_product(sol.P.as_ref(), problem.D0()) + q;
     Ok(Optimum {
         policy: GaussianPolicy::from_parts_unchecked(sol.K, Sigma),

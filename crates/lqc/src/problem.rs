@@ -34,7 +34,9 @@ pub struct Lqc {
 }
 
 fn smallest_eigenvalue(m: &Mat<f64>) -> f64 {
-    crate::linalg::eigenvalues_sym(m.as_ref()).and_then(|e| e.first().copied()).unwrap_or(f64::NAN)
+    crate::linalg::eigenvalues_sym(m.as_ref())
+        .and_then(|e| e.first().copied())
+        .unwrap_or(f64::NAN)
 }
 
 #[allow(non_snake_case)]
@@ -55,12 +57,16 @@ impl Lqc {
     ) -> Result<Self, ProblemError> {
         let n = A.nrows();
         if n == 0 {
-            return Err(ProblemError::EmptyDimension("the state dimension n (rows of A)"));
+            return Err(ProblemError::EmptyDimension(
+                "the state dimension n (rows of A)",
+            ));
         }
         check_shape("A", A.as_ref(), n, n)?;
         let k = B.ncols();
         if k == 0 {
-            return Err(ProblemError::EmptyDimension("the action dimension k (columns of B)"));
+            return Err(ProblemError::EmptyDimension(
+                "the action dimension k (columns of B)",
+            ));
         }
         check_shape("B", B.as_ref(), n, k)?;
         check_shape("Q", Q.as_ref(), n, n)?;
@@ -181,7 +187,9 @@ impl Lqc {
     }
     /// `sigma_min(R)`, the smallest eigenvalue of `R`.
     pub fn sigma_min_R(&self) -> f64 {
-        *self.sigma_min_R.get_or_init(|| smallest_eigenvalue(&self.R))
+        *self
+            .sigma_min_R
+            .get_or_init(|| smallest_eigenvalue(&self.R))
     }
     /// `mu = sigma_min(D0)` (the paper's `mu`).
     pub fn mu(&self) -> f64 {
@@ -189,6 +197,8 @@ impl Lqc {
     }
     /// `sigma_min(W)` (0 when `W` is singular).
     pub fn sigma_min_W(&self) -> f64 {
-        *self.sigma_min_W.get_or_init(|| smallest_eigenvalue(&self.W).max(0.0))
+        *self
+            .sigma_min_W
+            .get_or_init(|| smallest_eigenvalue(&self.W).max(0.0))
     }
 }

@@ -31,7 +31,13 @@ pub struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
-        Self { max_iterations: 100, target_error: None, grad_tolerance: None, max_seconds: None, record_gradients: true }
+        Self {
+            max_iterations: 100,
+            target_error: None,
+            grad_tolerance: None,
+            max_seconds: None,
+            record_gradients: true,
+        }
     }
 }
 
@@ -127,7 +133,7 @@ pub fn normalized_error(cost: f64, optimal_cost: f64) -> f64 {
     (cost - optimal_cost) / optimal_cost.abs().max(f64::MIN_POSITIVE)
 }
 
-#[allow(non_snake_case)]
+#[allow(non_snake_case, clippy::too_many_arguments)]
 fn record(
     problem: &Lqc,
     policy: &GaussianPolicy,
@@ -172,11 +178,23 @@ pub fn run(
     let start = Instant::now();
     let mut policy = init;
     let mut eval = evaluate_value(problem, &policy)?;
-    let first = record(problem, &policy, &eval, 0, optimal_cost, settings, &start, (None, None))?;
+    let first = record(
+        problem,
+        &policy,
+        &eval,
+        0,
+        optimal_cost,
+        settings,
+        &start,
+        (None, None),
+    )?;
     let mut history = vec![first];
     let mut stop = Stop::MaxIterations;
     let done = |r: &Record| -> Option<Stop> {
-        if settings.target_error.is_some_and(|t| r.normalized_error <= t) {
+        if settings
+            .target_error
+            .is_some_and(|t| r.normalized_error <= t)
+        {
             return Some(Stop::TargetError);
         }
         if let (Some(tol), Some(gk)) = (settings.grad_tolerance, r.grad_norm_K) {
@@ -198,7 +216,10 @@ pub fn run(
             let step = match update.step(problem, &policy, &eval) {
                 Ok(s) => s,
                 Err(cause) => {
-                    stop = Stop::Failed { iteration: iter, cause };
+                    stop = Stop::Failed {
+                        iteration: iter,
+                        cause,
+                    };
                     break;
                 }
             };
@@ -208,20 +229,38 @@ pub fn run(
                     Ok(ev) => ev,
                     Err(e) => {
                         let cause = match AlgorithmError::from(e) {
-                            AlgorithmError::NotStabilizing { spectral_radius, .. } => {
-                                AlgorithmError::NotStabilizing { spectral_radius, eta1: step.eta1 }
-                            }
+                            AlgorithmError::NotStabilizing {
+                                spectral_radius, ..
+                            } => AlgorithmError::NotStabilizing {
+                                spectral_radius,
+                                eta1: step.eta1,
+                            },
                             other => other,
                         };
-                        stop = Stop::Failed { iteration: iter, cause };
+                        stop = Stop::Failed {
+                            iteration: iter,
+                            cause,
+                        };
                         break;
                     }
                 },
             };
-            let rec = match record(problem, &step.policy, &next_eval, iter, optimal_cost, settings, &start, (step.eta1, step.eta2)) {
+            let rec = match record(
+                problem,
+                &step.policy,
+                &next_eval,
+                iter,
+                optimal_cost,
+                settings,
+                &start,
+                (step.eta1, step.eta2),
+            ) {
                 Ok(r) => r,
                 Err(cause) => {
-                    stop = Stop::Failed { iteration: iter, cause };
+                    stop = Stop::Failed {
+                        iteration: iter,
+                        cause,
+                    };
                     break;
                 }
             };
@@ -239,5 +278,11 @@ pub fn run(
             }
         }
     }
-    Ok(Run { algorithm: update.name(), history, policy, stop, optimal_cost })
+    Ok(Run {
+        algorithm: update.name(),
+        history,
+        policy,
+        stop,
+        optimal_cost,
+    })
 }

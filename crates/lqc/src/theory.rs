@@ -98,10 +98,14 @@ pub fn theorem_4_1_constants(problem: &Lqc, init: &GaussianPolicy, init_cost: f6
     let smr = problem.sigma_min_R();
     let M_tau = tau * k / (2.0 * (1.0 - g)) * (smr / (std::f64::consts::PI * tau)).ln();
     let sev = eigenvalues_sym(init.Sigma()).unwrap_or_default();
-    let (smin_S, smax_S) = (sev.first().copied().unwrap_or(f64::NAN), sev.last().copied().unwrap_or(f64::NAN));
+    let (smin_S, smax_S) = (
+        sev.first().copied().unwrap_or(f64::NAN),
+        sev.last().copied().unwrap_or(f64::NAN),
+    );
     let BtB = mul(problem.B().transpose(), problem.B());
     let second = norm_2(problem.R())
-        + g * norm_2(BtB.as_ref()) * (init_cost - M_tau) / (problem.mu() + g / (1.0 - g) * problem.sigma_min_W());
+        + g * norm_2(BtB.as_ref()) * (init_cost - M_tau)
+            / (problem.mu() + g / (1.0 - g) * problem.sigma_min_W());
     let r0 = (2.0 / (tau * smin_S)).max(second);
     Theorem41 {
         M_tau,
@@ -114,16 +118,27 @@ pub fn theorem_4_1_constants(problem: &Lqc, init: &GaussianPolicy, init_cost: f6
 }
 
 /// Theorem 4.1's step sizes, with its preconditions checked (`tau <= 2 sigma_min(R)`, `Sigma0 <= I`).
-pub fn theorem_4_1(problem: &Lqc, init: &GaussianPolicy, init_cost: f64) -> Result<Theorem41, AlgorithmError> {
+pub fn theorem_4_1(
+    problem: &Lqc,
+    init: &GaussianPolicy,
+    init_cost: f64,
+) -> Result<Theorem41, AlgorithmError> {
     let t = theorem_4_1_constants(problem, init, init_cost);
     if !t.tau_condition {
         return Err(AlgorithmError::Precondition {
             rule: "Theorem 4.1",
-            what: format!("tau = {} > 2 sigma_min(R) = {}", problem.tau(), 2.0 * problem.sigma_min_R()),
+            what: format!(
+                "tau = {} > 2 sigma_min(R) = {}",
+                problem.tau(),
+                2.0 * problem.sigma_min_R()
+            ),
         });
     }
     if !t.sigma0_condition {
-        return Err(AlgorithmError::Precondition { rule: "Theorem 4.1", what: "Sigma0 is not <= I".to_string() });
+        return Err(AlgorithmError::Precondition {
+            rule: "Theorem 4.1",
+            what: "Sigma0 is not <= I".to_string(),
+        });
     }
     Ok(t)
 }
@@ -145,16 +160,23 @@ impl Lemma43 {
     #[allow(non_snake_case)]
     pub fn zeta(&self, problem: &Lqc, S_norm: f64) -> f64 {
         let smr = problem.sigma_min_R();
-        (2.0 * problem.mu() * self.eta1 * smr / S_norm).min(self.eta2 * self.a * smr / (2.0 * (1.0 - problem.gamma())))
+        (2.0 * problem.mu() * self.eta1 * smr / S_norm)
+            .min(self.eta2 * self.a * smr / (2.0 * (1.0 - problem.gamma())))
     }
 }
 
 /// Lemma 4.3's step sizes for the current policy (its `H_K` from `eval`).
 pub fn lemma_4_3_steps(problem: &Lqc, policy: &GaussianPolicy, eval: &ValueEvaluation) -> Lemma43 {
     let h = norm_2(eval.H.as_ref());
-    let smin = eigenvalues_sym(policy.Sigma()).and_then(|e| e.first().copied()).unwrap_or(f64::NAN);
+    let smin = eigenvalues_sym(policy.Sigma())
+        .and_then(|e| e.first().copied())
+        .unwrap_or(f64::NAN);
     let a = 0.99 * (problem.tau() / (2.0 * h)).min(smin);
-    Lemma43 { eta1: 1.0 / (2.0 * h), a, eta2: 2.0 * (1.0 - problem.gamma()) * a * a / problem.tau() }
+    Lemma43 {
+        eta1: 1.0 / (2.0 * h),
+        a,
+        eta2: 2.0 * (1.0 - problem.gamma()) * a * a / problem.tau(),
+    }
 }
 
 /// Theorem 5.1 / Lemma 5.2: IPO contracts the gap by `1 - mu/||S*||` per step.
@@ -173,7 +195,9 @@ impl Theorem51 {
 
 /// Theorem 5.1's rate.
 pub fn theorem_5_1(problem: &Lqc, summary: &OptimumSummary) -> Theorem51 {
-    Theorem51 { rate: problem.mu() / summary.S_norm }
+    Theorem51 {
+        rate: problem.mu() / summary.S_norm,
+    }
 }
 
 /// How `rho` is chosen for Theorems 5.3 and 6.1.
@@ -222,11 +246,22 @@ pub fn theorem_5_3(problem: &Lqc, summary: &OptimumSummary, rho: RhoChoice) -> T
         RhoChoice::Best => {
             let lo = summary.closed_loop_norm;
             let hi = 1.0f64.min(1.0 / problem.gamma().sqrt());
-            let mut best = theorem_5_3_at(problem, summary, lo, "||A - B K*|| (no better rho: ||A - B K*|| >= 1)");
+            const GRID: &str =
+                "grid search maximizing the region over [||A - B K*||, min(1, 1/sqrt(gamma)))";
+            let mut best = theorem_5_3_at(
+                problem,
+                summary,
+                lo,
+                if lo < hi {
+                    GRID
+                } else {
+                    "||A - B K*|| (>= 1: the bounds do not apply)"
+                },
+            );
             if lo < hi {
                 for i in 1..200 {
                     let r = lo + (hi - lo) * i as f64 / 200.0;
-                    let t = theorem_5_3_at(problem, summary, r, "grid search maximizing the region over (||A - B K*||, 1)");
+                    let t = theorem_5_3_at(problem, summary, r, GRID);
                     if t.region.unwrap_or(-1.0) > best.region.unwrap_or(-1.0) {
                         best = t;
                     }
@@ -246,11 +281,18 @@ fn theorem_5_3_at(problem: &Lqc, s: &OptimumSummary, rho: f64, source: &'static 
     let r2 = rho * rho;
     let valid = rho < 1.0 && rho >= s.closed_loop_norm;
     let xi = (1.0 - g * r2 + g) / (1.0 - g * r2).powi(2);
-    let zeta = (2.0 - r2) / ((1.0 - r2).powi(2) * (1.0 - g)) + 1.0 / ((1.0 - r2).powi(2) * (1.0 - g * r2));
+    let zeta =
+        (2.0 - r2) / ((1.0 - r2).powi(2) * (1.0 - g)) + 1.0 / ((1.0 - r2).powi(2) * (1.0 - g * r2));
     let omega = 1.0 / ((1.0 - r2) * (1.0 - g)) + 1.0 / ((1.0 - r2) * (1.0 - g * r2));
     let kappa = (rho + nA) / smB;
-    let (nQ, nR, smR, mu) = (norm_2(problem.Q()), norm_2(problem.R()), problem.sigma_min_R(), problem.mu());
-    let c = 2.0 * rho * xi * nB * (nQ + nR * kappa * kappa) + s.S_norm * nR * (kappa + s.K_norm) / mu;
+    let (nQ, nR, smR, mu) = (
+        norm_2(problem.Q()),
+        norm_2(problem.R()),
+        problem.sigma_min_R(),
+        problem.mu(),
+    );
+    let c =
+        2.0 * rho * xi * nB * (nQ + nR * kappa * kappa) + s.S_norm * nR * (kappa + s.K_norm) / mu;
     let BSB_W = mul(mul(B, s.optimum.policy.Sigma()).as_ref(), B.transpose()) + problem.W();
     let c1 = (xi * norm_2(problem.D0()) + zeta * norm_2(BSB_W.as_ref()))
         * 2.0
@@ -283,7 +325,10 @@ fn sigma_min_rect(B: faer::MatRef<'_, f64>) -> f64 {
     if B.nrows() == B.ncols() {
         return sigma_min(B);
     }
-    B.singular_values().ok().and_then(|s| s.last().copied()).unwrap_or(f64::NAN)
+    B.singular_values()
+        .ok()
+        .and_then(|s| s.last().copied())
+        .unwrap_or(f64::NAN)
 }
 
 /// Theorem 6.1 (transfer): is the source optimum in the target's super-linear region?
@@ -316,11 +361,13 @@ pub fn theorem_6_1(
     target_summary: &OptimumSummary,
     rho: RhoChoice,
 ) -> Theorem61 {
-    let distance = norm_2((source.A() - target.A()).as_ref()) + norm_2((source.B() - target.B()).as_ref());
+    let distance =
+        norm_2((source.A() - target.A()).as_ref()) + norm_2((source.B() - target.B()).as_ref());
     let at = |r: f64, src: &'static str| -> Theorem61 {
         let g = target.gamma();
         let t53 = theorem_5_3_at(target, target_summary, r, src);
-        let ok = r >= source_summary.closed_loop_norm && r >= target_summary.closed_loop_norm && r < 1.0;
+        let ok =
+            r >= source_summary.closed_loop_norm && r >= target_summary.closed_loop_norm && r < 1.0;
         let c_gr = (g / (1.0 - g)).max(g * r / (1.0 - g * r * r));
         let denom = 4.0
             * c_gr
@@ -347,13 +394,23 @@ pub fn theorem_6_1(
     match rho {
         RhoChoice::Given(r) => at(r, "given"),
         RhoChoice::Best => {
-            let lo = source_summary.closed_loop_norm.max(target_summary.closed_loop_norm);
+            let lo = source_summary
+                .closed_loop_norm
+                .max(target_summary.closed_loop_norm);
             let hi = 1.0f64.min(1.0 / target.gamma().sqrt());
-            let mut best = at(lo, "max(||A - B K*||, ||A̅ - B̅ K̅*||) (no better rho)");
+            const GRID: &str = "grid search maximizing the threshold over [max(||A - B K*||, ||A̅ - B̅ K̅*||), min(1, 1/sqrt(gamma)))";
+            let mut best = at(
+                lo,
+                if lo < hi {
+                    GRID
+                } else {
+                    "max(||A - B K*||, ||A̅ - B̅ K̅*||) (>= 1: the bound does not apply)"
+                },
+            );
             if lo < hi {
                 for i in 1..200 {
                     let r = lo + (hi - lo) * i as f64 / 200.0;
-                    let t = at(r, "grid search maximizing the threshold");
+                    let t = at(r, GRID);
                     if t.threshold.unwrap_or(-1.0) > best.threshold.unwrap_or(-1.0) {
                         best = t;
                     }

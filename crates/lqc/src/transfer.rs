@@ -31,14 +31,20 @@ impl std::str::FromStr for Perturbation {
         let parts: Vec<&str> = s.split(':').collect();
         match parts.as_slice() {
             ["uniform", lo, hi] => {
-                let low: f64 = lo.parse().map_err(|_| format!("'{lo}' in '{s}' is not a number"))?;
-                let high: f64 = hi.parse().map_err(|_| format!("'{hi}' in '{s}' is not a number"))?;
+                let low: f64 = lo
+                    .parse()
+                    .map_err(|_| format!("'{lo}' in '{s}' is not a number"))?;
+                let high: f64 = hi
+                    .parse()
+                    .map_err(|_| format!("'{hi}' in '{s}' is not a number"))?;
                 if !(low.is_finite() && high.is_finite() && low <= high) {
                     return Err(format!("'{s}': need finite LOW <= HIGH"));
                 }
                 Ok(Perturbation::Uniform { low, high })
             }
-            _ => Err(format!("'{s}' is not a perturbation; expected uniform:LOW:HIGH, e.g. uniform:0:1e-3")),
+            _ => Err(format!(
+                "'{s}' is not a perturbation; expected uniform:LOW:HIGH, e.g. uniform:0:1e-3"
+            )),
         }
     }
 }
@@ -53,7 +59,11 @@ pub fn perturb(source: &Lqc, perturbation: Perturbation, seed: u64) -> Result<Lq
         let mut m = Mat::<f64>::zeros(rows, cols);
         for j in 0..cols {
             for i in 0..rows {
-                m[(i, j)] = if high > low { rng.random_range(low..high) } else { low };
+                m[(i, j)] = if high > low {
+                    rng.random_range(low..high)
+                } else {
+                    low
+                };
             }
         }
         m
@@ -87,6 +97,18 @@ pub fn transfer(
     let s = optimum_summary(source)?;
     let t = optimum_summary(target)?;
     let bound = theorem_6_1(source, &s, target, &t, rho);
-    let run = run(target, &mut Ipo, s.optimum.policy.clone(), t.optimum.cost, settings, observer)?;
-    Ok(TransferOutcome { source: s, target: t, run, bound })
+    let run = run(
+        target,
+        &mut Ipo,
+        s.optimum.policy.clone(),
+        t.optimum.cost,
+        settings,
+        observer,
+    )?;
+    Ok(TransferOutcome {
+        source: s,
+        target: t,
+        run,
+        bound,
+    })
 }

@@ -6,17 +6,26 @@ mod common;
 
 use common::*;
 use faer::Mat;
-use lqc::{evaluate, evaluate_value, random_problem, solve_optimal, EvalError, GaussianPolicy, Lqc, RandomSpec};
+use lqc::{
+    evaluate, evaluate_value, random_problem, solve_optimal, EvalError, GaussianPolicy, Lqc,
+    RandomSpec,
+};
 
 fn problem(n: usize, k: usize, seed: u64) -> Lqc {
     let mut r = rng(seed + 1000);
-    let p = random_problem(&RandomSpec { tau: Some(0.7), ..RandomSpec::new(n, k, seed) }).unwrap();
+    let p = random_problem(&RandomSpec {
+        tau: Some(0.7),
+        ..RandomSpec::new(n, k, seed)
+    })
+    .unwrap();
     let D0 = spd(&mut r, n, 0.5);
     p.with_D0(D0).unwrap()
 }
 
 fn cost(p: &Lqc, K: &Mat<f64>, Sigma: &Mat<f64>) -> f64 {
-    evaluate_value(p, &GaussianPolicy::new(K.clone(), Sigma.clone()).unwrap()).unwrap().cost
+    evaluate_value(p, &GaussianPolicy::new(K.clone(), Sigma.clone()).unwrap())
+        .unwrap()
+        .cost
 }
 
 #[test]
@@ -40,7 +49,11 @@ fn gradients_match_central_finite_differences() {
             }
         }
         // Central differences have error O(h^2 C''') + O(eps C / h) ~ 1e-9 relative here.
-        assert!(rel(&ev.grad_K, &fd) < 1e-6, "n={n}: grad_K off by {}", rel(&ev.grad_K, &fd));
+        assert!(
+            rel(&ev.grad_K, &fd) < 1e-6,
+            "n={n}: grad_K off by {}",
+            rel(&ev.grad_K, &fd)
+        );
         // grad_Sigma: symmetric perturbations E_ij + E_ji give <G, E_ij + E_ji> = 2 G_ij (i != j).
         let mut fdS = Mat::<f64>::zeros(k, k);
         for i in 0..k {
@@ -59,7 +72,11 @@ fn gradients_match_central_finite_differences() {
                 fdS[(j, i)] = v;
             }
         }
-        assert!(rel(&ev.grad_Sigma, &fdS) < 1e-6, "n={n}: grad_Sigma off by {}", rel(&ev.grad_Sigma, &fdS));
+        assert!(
+            rel(&ev.grad_Sigma, &fdS) < 1e-6,
+            "n={n}: grad_Sigma off by {}",
+            rel(&ev.grad_Sigma, &fdS)
+        );
     }
 }
 
@@ -70,19 +87,31 @@ fn optimum_satisfies_first_order_conditions_and_is_minimal() {
         let opt = solve_optimal(&p).unwrap();
         let ev = evaluate(&p, &opt.policy).unwrap();
         let scale = p.R().norm_l2() + p.B().norm_l2().powi(2) * opt.P.norm_l2();
-        assert!(ev.value.E.norm_l2() < 1e-11 * scale, "E_K* = {}", ev.value.E.norm_l2());
-        assert!(ev.grad_Sigma.norm_l2() < 1e-11 * scale, "grad_Sigma = {}", ev.grad_Sigma.norm_l2());
+        assert!(
+            ev.value.E.norm_l2() < 1e-11 * scale,
+            "E_K* = {}",
+            ev.value.E.norm_l2()
+        );
+        assert!(
+            ev.grad_Sigma.norm_l2() < 1e-11 * scale,
+            "grad_Sigma = {}",
+            ev.grad_Sigma.norm_l2()
+        );
         // C(K*, Sigma*) from the evaluator equals C* from Theorem 2.1.
         assert!((ev.value.cost - opt.cost).abs() < 1e-12 * opt.cost.abs().max(1.0));
         assert!(rel(&ev.value.P, &opt.P) < 1e-12);
         // Perturbed policies cost more.
         let mut r = rng(seed + 7);
         for t in 0..5 {
-            let eps = 10f64.powi(-(t as i32) - 1);
+            let eps = 10f64.powi(-t - 1);
             let K = opt.policy.K().to_owned() + gaussian(&mut r, k, n) * faer::Scale(eps);
             let Sigma = opt.policy.Sigma().to_owned() + spd(&mut r, k, 0.0) * faer::Scale(eps);
             let c = cost(&p, &K, &Sigma);
-            assert!(c >= opt.cost - 1e-12 * opt.cost.abs(), "perturbation {eps}: {c} < {}", opt.cost);
+            assert!(
+                c >= opt.cost - 1e-12 * opt.cost.abs(),
+                "perturbation {eps}: {c} < {}",
+                opt.cost
+            );
         }
     }
 }
@@ -111,7 +140,10 @@ fn non_stabilizing_policy_is_an_error_with_the_radius() {
         Err(EvalError::NotStabilizing { spectral_radius }) => {
             let L = p.A().to_owned() - p.B() * &K;
             let expected = p.gamma().sqrt() * rho(&L);
-            assert!((spectral_radius - expected).abs() < 1e-8 * expected, "{spectral_radius} vs {expected}");
+            assert!(
+                (spectral_radius - expected).abs() < 1e-8 * expected,
+                "{spectral_radius} vs {expected}"
+            );
             assert!(spectral_radius >= 1.0);
         }
         other => panic!("expected NotStabilizing, got {other:?}"),
@@ -122,7 +154,18 @@ fn non_stabilizing_policy_is_an_error_with_the_radius() {
 fn policy_validation_names_the_matrix() {
     let p = problem(3, 2, 12);
     let bad_shape = GaussianPolicy::new_for(&p, Mat::zeros(3, 3), Mat::identity(2, 2)).unwrap_err();
-    assert!(bad_shape.to_string().contains("K has shape 3x3, expected 2x3"), "{bad_shape}");
-    let not_pd = GaussianPolicy::new(Mat::zeros(2, 3), faer::mat![[1.0, 2.0], [2.0, 1.0]]).unwrap_err();
-    assert!(not_pd.to_string().contains("Sigma is not positive definite"), "{not_pd}");
+    assert!(
+        bad_shape
+            .to_string()
+            .contains("K has shape 3x3, expected 2x3"),
+        "{bad_shape}"
+    );
+    let not_pd =
+        GaussianPolicy::new(Mat::zeros(2, 3), faer::mat![[1.0, 2.0], [2.0, 1.0]]).unwrap_err();
+    assert!(
+        not_pd
+            .to_string()
+            .contains("Sigma is not positive definite"),
+        "{not_pd}"
+    );
 }

@@ -8,7 +8,10 @@ use common::*;
 use lqc::{evaluate, solve_optimal, GaussianPolicy, Lqc};
 
 fn load(name: &str) -> serde_json::Value {
-    let path = format!("{}/tests/fixtures/scipy_{name}.json", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/tests/fixtures/scipy_{name}.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
     serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
 }
 
@@ -44,19 +47,47 @@ fn optimum_and_evaluation_agree_with_scipy() {
         let opt = solve_optimal(&p).unwrap();
         let o = &f["optimum"];
         assert!(rel(&opt.P, &mat_json(&o["P"])) < 1e-9, "{name}: P");
-        assert!(rel(&opt.policy.K().to_owned(), &mat_json(&o["K"])) < 1e-9, "{name}: K*");
-        assert!(rel(&opt.policy.Sigma().to_owned(), &mat_json(&o["Sigma"])) < 1e-9, "{name}: Sigma*");
+        assert!(
+            rel(&opt.policy.K().to_owned(), &mat_json(&o["K"])) < 1e-9,
+            "{name}: K*"
+        );
+        assert!(
+            rel(&opt.policy.Sigma().to_owned(), &mat_json(&o["Sigma"])) < 1e-9,
+            "{name}: Sigma*"
+        );
         assert!(close(opt.q, o["q"].as_f64().unwrap(), 1e-9), "{name}: q*");
-        assert!(close(opt.cost, o["cost"].as_f64().unwrap(), 1e-9), "{name}: C* {} vs {}", opt.cost, o["cost"]);
+        assert!(
+            close(opt.cost, o["cost"].as_f64().unwrap(), 1e-9),
+            "{name}: C* {} vs {}",
+            opt.cost,
+            o["cost"]
+        );
 
-        let pol = GaussianPolicy::new(mat_json(&f["policy"]["K"]), mat_json(&f["policy"]["Sigma"])).unwrap();
+        let pol = GaussianPolicy::new(mat_json(&f["policy"]["K"]), mat_json(&f["policy"]["Sigma"]))
+            .unwrap();
         let ev = evaluate(&p, &pol).unwrap();
         let e = &f["evaluation"];
         assert!(rel(&ev.value.P, &mat_json(&e["P"])) < 1e-9, "{name}: P_K");
         assert!(rel(&ev.S, &mat_json(&e["S"])) < 1e-9, "{name}: S");
-        assert!(rel(&ev.grad_K, &mat_json(&e["grad_K"])) < 1e-9, "{name}: grad_K");
-        assert!(rel(&ev.grad_Sigma, &mat_json(&e["grad_Sigma"])) < 1e-9, "{name}: grad_Sigma");
-        assert!(close(ev.value.cost, e["cost"].as_f64().unwrap(), 1e-9), "{name}: C");
-        assert!(close(ev.spectral_radius, e["spectral_radius"].as_f64().unwrap(), 1e-9), "{name}: rho");
+        assert!(
+            rel(&ev.grad_K, &mat_json(&e["grad_K"])) < 1e-9,
+            "{name}: grad_K"
+        );
+        assert!(
+            rel(&ev.grad_Sigma, &mat_json(&e["grad_Sigma"])) < 1e-9,
+            "{name}: grad_Sigma"
+        );
+        assert!(
+            close(ev.value.cost, e["cost"].as_f64().unwrap(), 1e-9),
+            "{name}: C"
+        );
+        assert!(
+            close(
+                ev.spectral_radius,
+                e["spectral_radius"].as_f64().unwrap(),
+                1e-9
+            ),
+            "{name}: rho"
+        );
     }
 }

@@ -19,7 +19,14 @@ struct Estimate {
 
 /// Simulate `m` rollouts of length `T`: x0 ~ N(0, D0), u ~ N(-Kx, Sigma), w ~ N(0, W).
 #[allow(clippy::too_many_arguments)]
-fn simulate(p: &lqc::Lqc, K: &Mat<f64>, Sigma: &Mat<f64>, m: usize, T: usize, seed: u64) -> Estimate {
+fn simulate(
+    p: &lqc::Lqc,
+    K: &Mat<f64>,
+    Sigma: &Mat<f64>,
+    m: usize,
+    T: usize,
+    seed: u64,
+) -> Estimate {
     let (n, k) = (p.n(), p.k());
     let chol = |M: Mat<f64>| lqc::linalg::cholesky_lower(M.as_ref()).unwrap();
     let LD = chol(p.D0().to_owned());
@@ -60,9 +67,15 @@ fn simulate(p: &lqc::Lqc, K: &Mat<f64>, Sigma: &Mat<f64>, m: usize, T: usize, se
                 e[i] = (0..=i).map(|j| LS[(i, j)] * z[j]).sum();
                 u[i] = -(0..n).map(|j| K[(i, j)] * x[j]).sum::<f64>() + e[i];
             }
-            let xQx: f64 = (0..n).map(|i| (0..n).map(|j| x[i] * Q[(i, j)] * x[j]).sum::<f64>()).sum();
-            let uRu: f64 = (0..k).map(|i| (0..k).map(|j| u[i] * R[(i, j)] * u[j]).sum::<f64>()).sum();
-            let quad: f64 = (0..k).map(|i| (0..k).map(|j| e[i] * Sinv[(i, j)] * e[j]).sum::<f64>()).sum();
+            let xQx: f64 = (0..n)
+                .map(|i| (0..n).map(|j| x[i] * Q[(i, j)] * x[j]).sum::<f64>())
+                .sum();
+            let uRu: f64 = (0..k)
+                .map(|i| (0..k).map(|j| u[i] * R[(i, j)] * u[j]).sum::<f64>())
+                .sum();
+            let quad: f64 = (0..k)
+                .map(|i| (0..k).map(|j| e[i] * Sinv[(i, j)] * e[j]).sum::<f64>())
+                .sum();
             let log_pi = -0.5 * (k as f64 * log2pi + logdet + quad);
             c += disc * (xQx + uRu + tau * log_pi);
             for j in 0..n {
@@ -72,7 +85,9 @@ fn simulate(p: &lqc::Lqc, K: &Mat<f64>, Sigma: &Mat<f64>, m: usize, T: usize, se
             }
             for i in 0..n {
                 let wi: f64 = r.sample(StandardNormal);
-                xn[i] = (0..n).map(|j| A[(i, j)] * x[j]).sum::<f64>() + (0..k).map(|j| B[(i, j)] * u[j]).sum::<f64>() + w.sqrt() * wi;
+                xn[i] = (0..n).map(|j| A[(i, j)] * x[j]).sum::<f64>()
+                    + (0..k).map(|j| B[(i, j)] * u[j]).sum::<f64>()
+                    + w.sqrt() * wi;
             }
             std::mem::swap(&mut x, &mut xn);
             disc *= g;
@@ -89,16 +104,29 @@ fn simulate(p: &lqc::Lqc, K: &Mat<f64>, Sigma: &Mat<f64>, m: usize, T: usize, se
     let mean = costs.iter().sum::<f64>() / mf;
     let var = costs.iter().map(|c| (c - mean) * (c - mean)).sum::<f64>() / (mf - 1.0);
     let S_mean = Mat::from_fn(n, n, |i, j| S_sum[(i, j)] / mf);
-    let S_se = Mat::from_fn(n, n, |i, j| ((S_sq[(i, j)] / mf - S_mean[(i, j)].powi(2)) * mf / (mf - 1.0) / mf).sqrt());
-    Estimate { cost_mean: mean, cost_se: (var / mf).sqrt(), S_mean, S_se }
+    let S_se = Mat::from_fn(n, n, |i, j| {
+        ((S_sq[(i, j)] / mf - S_mean[(i, j)].powi(2)) * mf / (mf - 1.0) / mf).sqrt()
+    });
+    Estimate {
+        cost_mean: mean,
+        cost_se: (var / mf).sqrt(),
+        S_mean,
+        S_se,
+    }
 }
 
 #[test]
 fn cost_and_state_correlation_match_simulation() {
     let mut r = rng(21);
-    let base = lqc::random_problem(&lqc::RandomSpec { tau: Some(0.8), noise: 0.05, ..lqc::RandomSpec::new(3, 2, 21) }).unwrap();
+    let base = lqc::random_problem(&lqc::RandomSpec {
+        tau: Some(0.8),
+        noise: 0.05,
+        ..lqc::RandomSpec::new(3, 2, 21)
+    })
+    .unwrap();
     let p = base.with_D0(spd(&mut r, 3, 0.5)).unwrap();
-    let K = lqc::solve_optimal(&p).unwrap().policy.K().to_owned() + gaussian(&mut r, 2, 3) * faer::Scale(0.1);
+    let K = lqc::solve_optimal(&p).unwrap().policy.K().to_owned()
+        + gaussian(&mut r, 2, 3) * faer::Scale(0.1);
     let Sigma = spd(&mut r, 2, 0.2);
     let pol = lqc::GaussianPolicy::new(K.clone(), Sigma.clone()).unwrap();
     let ev = lqc::evaluate(&p, &pol).unwrap();
@@ -106,13 +134,29 @@ fn cost_and_state_correlation_match_simulation() {
     let T = ((1e-9f64).ln() / p.gamma().ln()).ceil() as usize;
     let est = simulate(&p, &K, &Sigma, 40_000, T, 99);
     let z = (est.cost_mean - ev.value.cost) / est.cost_se;
-    assert!(z.abs() < 4.0, "cost: MC {} ± {} vs exact {} (z = {z})", est.cost_mean, est.cost_se, ev.value.cost);
+    assert!(
+        z.abs() < 4.0,
+        "cost: MC {} ± {} vs exact {} (z = {z})",
+        est.cost_mean,
+        est.cost_se,
+        ev.value.cost
+    );
     // The interval is informative: a 2% error in C would be detected.
-    assert!(est.cost_se < 0.005 * ev.value.cost.abs(), "CI too wide: se {}", est.cost_se);
+    assert!(
+        est.cost_se < 0.005 * ev.value.cost.abs(),
+        "CI too wide: se {}",
+        est.cost_se
+    );
     for i in 0..3 {
         for j in 0..3 {
             let z = (est.S_mean[(i, j)] - ev.S[(i, j)]) / est.S_se[(i, j)];
-            assert!(z.abs() < 4.0, "S[{i},{j}]: MC {} ± {} vs exact {} (z = {z})", est.S_mean[(i, j)], est.S_se[(i, j)], ev.S[(i, j)]);
+            assert!(
+                z.abs() < 4.0,
+                "S[{i},{j}]: MC {} ± {} vs exact {} (z = {z})",
+                est.S_mean[(i, j)],
+                est.S_se[(i, j)],
+                ev.S[(i, j)]
+            );
         }
     }
 }

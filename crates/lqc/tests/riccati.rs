@@ -14,7 +14,11 @@ fn residual_sweep_over_sizes() {
     for &(n, k) in &[(1usize, 1usize), (2, 1), (5, 2), (50, 10), (200, 50)] {
         let p = random_problem(&RandomSpec::new(n, k, 3 + n as u64)).unwrap();
         let sol = solve_riccati(p.A(), p.B(), p.Q(), p.R(), p.gamma()).unwrap();
-        assert!(sol.residual <= RICCATI_TOLERANCE, "n={n}: residual {}", sol.residual);
+        assert!(
+            sol.residual <= RICCATI_TOLERANCE,
+            "n={n}: residual {}",
+            sol.residual
+        );
         let again = riccati_residual(p.A(), p.B(), p.Q(), p.R(), p.gamma(), sol.P.as_ref());
         assert!(again <= RICCATI_TOLERANCE);
         // Stabilizing: rho(sqrt(gamma)(A - B K)) < 1, computed independently.
@@ -37,14 +41,22 @@ fn open_loop_unstable_with_singular_q_takes_the_robust_path() {
     let g = 0.9;
     let sol = solve_riccati(A.as_ref(), B.as_ref(), Q.as_ref(), R.as_ref(), g).unwrap();
     let L = &A - &B * &sol.K;
-    assert!(g.sqrt() * rho(&L) < 1.0, "not stabilizing: {}", g.sqrt() * rho(&L));
+    assert!(
+        g.sqrt() * rho(&L) < 1.0,
+        "not stabilizing: {}",
+        g.sqrt() * rho(&L)
+    );
     assert!(sol.P.norm_l2() > 0.1);
     // Scalar-mode check: for the unstable mode a = 1.5 sqrt(g) the minimal-energy
     // stabilizing solution has closed-loop pole 1/a (mirror image).
     let ev = L.eigenvalues().unwrap();
     let mut moduli: Vec<f64> = ev.iter().map(|z| g.sqrt() * z.norm()).collect();
     moduli.sort_by(f64::total_cmp);
-    assert!((moduli[1] - 1.0 / (1.5 * g.sqrt())).abs() < 1e-8 || (moduli[0] - 1.0 / (1.5 * g.sqrt())).abs() < 1e-8, "{moduli:?}");
+    assert!(
+        (moduli[1] - 1.0 / (1.5 * g.sqrt())).abs() < 1e-8
+            || (moduli[0] - 1.0 / (1.5 * g.sqrt())).abs() < 1e-8,
+        "{moduli:?}"
+    );
 }
 
 #[test]
@@ -55,7 +67,9 @@ fn not_stabilizable_is_a_typed_error() {
     let Q = Mat::<f64>::identity(2, 2);
     let R = faer::mat![[1.0]];
     match solve_riccati(A.as_ref(), B.as_ref(), Q.as_ref(), R.as_ref(), 0.9) {
-        Err(e @ RiccatiError::NotStabilizable { .. }) => assert!(e.to_string().contains("stabilizable")),
+        Err(e @ RiccatiError::NotStabilizable { .. }) => {
+            assert!(e.to_string().contains("stabilizable"))
+        }
         other => panic!("expected NotStabilizable, got {other:?}"),
     }
     // Stabilizable thanks to the discount: sqrt(0.2) * 2 < 1.
@@ -66,10 +80,22 @@ fn not_stabilizable_is_a_typed_error() {
 fn scalar_riccati_matches_the_quadratic_formula() {
     // p = q + g a^2 p - g^2 a^2 b^2 p^2 / (r + g b^2 p)  =>  a quadratic in p.
     let (a, b, q, r, g) = (1.2f64, 0.7f64, 2.0f64, 0.5f64, 0.95f64);
-    let p = lqc::Lqc::new(faer::mat![[a]], faer::mat![[b]], faer::mat![[q]], faer::mat![[r]], g, 1.0).unwrap();
+    let p = lqc::Lqc::new(
+        faer::mat![[a]],
+        faer::mat![[b]],
+        faer::mat![[q]],
+        faer::mat![[r]],
+        g,
+        1.0,
+    )
+    .unwrap();
     let opt = solve_optimal(&p).unwrap();
     // g b^2 p^2 + (r - g a^2 r - q g b^2) p - q r = 0 (multiply through by r + g b^2 p).
     let (qa, qb, qc) = (g * b * b, r - g * a * a * r - q * g * b * b, -q * r);
     let exact = (-qb + (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa);
-    assert!((opt.P[(0, 0)] - exact).abs() < 1e-13 * exact, "{} vs {exact}", opt.P[(0, 0)]);
+    assert!(
+        (opt.P[(0, 0)] - exact).abs() < 1e-13 * exact,
+        "{} vs {exact}",
+        opt.P[(0, 0)]
+    );
 }

@@ -44,7 +44,11 @@ fn check(L: &Mat<f64>, label: &str) {
     let mut r = rng(7);
     let M = spd(&mut r, n, 0.1);
     let sol = solve_stein(L.as_ref(), M.as_ref(), GAMMA).unwrap_or_else(|e| panic!("{label}: {e}"));
-    assert!(sol.residual <= STEIN_TOLERANCE, "{label}: residual {}", sol.residual);
+    assert!(
+        sol.residual <= STEIN_TOLERANCE,
+        "{label}: residual {}",
+        sol.residual
+    );
     // The reported residual is recomputed independently here.
     let F = L * faer::Scale(GAMMA.sqrt());
     let res = stein_residual(F.as_ref(), M.as_ref(), sol.X.as_ref());
@@ -52,22 +56,41 @@ fn check(L: &Mat<f64>, label: &str) {
     // The transposed equation on L^T is the same equation.
     let Lt = L.transpose().to_owned();
     let solt = solve_stein_transposed(Lt.as_ref(), M.as_ref(), GAMMA).unwrap();
-    assert!(rel(&solt.X, &sol.X) < 1e-10, "{label}: transposed form differs");
+    assert!(
+        rel(&solt.X, &sol.X) < 1e-10,
+        "{label}: transposed form differs"
+    );
     // Against the Kronecker solve where it is affordable. Both are backward stable, so
     // they may differ by about cond * eps, with cond the Kronecker matrix's condition
     // number (1e2..1e4 for normal L, up to 1e10 for the non-normal cases).
     let bs = solve_stein_schur(L.as_ref(), M.as_ref(), GAMMA).unwrap();
     assert_eq!(bs.method, SteinMethod::BartelsStewart);
-    assert!(bs.residual <= STEIN_TOLERANCE, "{label}: Bartels–Stewart residual {}", bs.residual);
+    assert!(
+        bs.residual <= STEIN_TOLERANCE,
+        "{label}: Bartels–Stewart residual {}",
+        bs.residual
+    );
     if n <= 12 {
         let (Xk, cond) = stein_kronecker(L, &M, GAMMA);
         let tol = (1e3 * cond * f64::EPSILON).max(1e-12);
-        assert!(rel(&sol.X, &Xk) < tol, "{label}: differs from Kronecker by {} (cond {cond:.1e})", rel(&sol.X, &Xk));
-        assert!(rel(&bs.X, &Xk) < tol, "{label}: Bartels–Stewart differs from Kronecker by {}", rel(&bs.X, &Xk));
+        assert!(
+            rel(&sol.X, &Xk) < tol,
+            "{label}: differs from Kronecker by {} (cond {cond:.1e})",
+            rel(&sol.X, &Xk)
+        );
+        assert!(
+            rel(&bs.X, &Xk) < tol,
+            "{label}: Bartels–Stewart differs from Kronecker by {}",
+            rel(&bs.X, &Xk)
+        );
     } else {
         // No affordable condition number: the two methods (different algorithms, both
         // residual-checked) must still agree far beyond what a wrong answer would give.
-        assert!(rel(&bs.X, &sol.X) < 1e-6, "{label}: methods differ by {}", rel(&bs.X, &sol.X));
+        assert!(
+            rel(&bs.X, &sol.X) < 1e-6,
+            "{label}: methods differ by {}",
+            rel(&bs.X, &sol.X)
+        );
     }
 }
 
@@ -113,13 +136,19 @@ fn unstable_closed_loop_is_a_typed_error_with_the_radius() {
     let M = Mat::<f64>::identity(6, 6);
     match solve_stein(L.as_ref(), M.as_ref(), GAMMA) {
         Err(SteinError::NotStable { spectral_radius }) => {
-            assert!((spectral_radius - 1.2).abs() < 1e-8, "radius {spectral_radius}");
+            assert!(
+                (spectral_radius - 1.2).abs() < 1e-8,
+                "radius {spectral_radius}"
+            );
         }
         other => panic!("expected NotStable, got {other:?}"),
     }
     // Marginal case rho = 1 exactly is also rejected.
     let L = Mat::<f64>::identity(3, 3) * faer::Scale(1.0 / GAMMA.sqrt());
-    assert!(matches!(solve_stein(L.as_ref(), Mat::<f64>::identity(3, 3).as_ref(), GAMMA), Err(SteinError::NotStable { .. })));
+    assert!(matches!(
+        solve_stein(L.as_ref(), Mat::<f64>::identity(3, 3).as_ref(), GAMMA),
+        Err(SteinError::NotStable { .. })
+    ));
 }
 
 #[test]

@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
-use lqc::theory::{lemma_4_3_steps, optimum_summary, theorem_4_1_constants, theorem_5_1, theorem_5_3, RhoChoice};
+use lqc::theory::{
+    lemma_4_3_steps, optimum_summary, theorem_4_1_constants, theorem_5_1, theorem_5_3, RhoChoice,
+};
 use lqc::{evaluate_value, GaussianPolicy};
 use serde_json::{json, Value};
 
@@ -41,14 +43,22 @@ fn opt(v: Option<f64>) -> CliResult<Value> {
 pub fn run_cmd(args: &BoundsArgs) -> CliResult<()> {
     let problem = load_problem(&args.problem)?;
     if !(args.epsilon > 0.0 && args.epsilon.is_finite()) {
-        return Err(CliError::input(format!("--epsilon {}: must be a positive number", args.epsilon)));
+        return Err(CliError::input(format!(
+            "--epsilon {}: must be a positive number",
+            args.epsilon
+        )));
     }
     let init = match &args.policy {
         Some(p) => load_policy(p, &problem)?,
         None => GaussianPolicy::paper_initial(&problem),
     };
-    let label = args.policy.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| args.problem.display().to_string());
-    let ev = evaluate_value(&problem, &init).map_err(|e| CliError::input(format!("{label}: initial policy: {e}")))?;
+    let label = args
+        .policy
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .unwrap_or_else(|| args.problem.display().to_string());
+    let ev = evaluate_value(&problem, &init)
+        .map_err(|e| CliError::input(format!("{label}: initial policy: {e}")))?;
     let s = optimum_summary(&problem).map_err(|e| super::problem_error(&args.problem, e))?;
     let gap0 = ev.cost - s.optimum.cost;
     let t41 = theorem_4_1_constants(&problem, &init, ev.cost);

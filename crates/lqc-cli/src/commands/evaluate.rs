@@ -26,7 +26,8 @@ pub struct EvaluateArgs {
 pub fn run(args: &EvaluateArgs) -> CliResult<()> {
     let problem = load_problem(&args.problem)?;
     let policy = load_policy(&args.policy, &problem)?;
-    let ev = evaluate(&problem, &policy).map_err(|e| CliError::input(format!("{}: {e}", args.policy.display())))?;
+    let ev = evaluate(&problem, &policy)
+        .map_err(|e| CliError::input(format!("{}: {e}", args.policy.display())))?;
     let mut o = Object::new();
     o.num("cost", ev.value.cost)?
         .mat("P", &ev.value.P)?
@@ -40,7 +41,12 @@ pub fn run(args: &EvaluateArgs) -> CliResult<()> {
         .num("stein_residual_S", ev.stein_residual_S)?;
     write_json(args.output.as_deref(), &o.into_value())?;
     if let Some(p) = &args.output {
-        eprintln!("wrote {}: cost {:.12e}, rho(sqrt(gamma)(A-BK)) = {:.6}", p.display(), ev.value.cost, ev.spectral_radius);
+        eprintln!(
+            "wrote {}: cost {:.12e}, rho(sqrt(gamma)(A-BK)) = {:.6}",
+            p.display(),
+            ev.value.cost,
+            ev.spectral_radius
+        );
     }
     Ok(())
 }

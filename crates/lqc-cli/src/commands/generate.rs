@@ -45,24 +45,49 @@ pub struct GenerateArgs {
 /// Generate and write the problem file.
 pub fn run(args: &GenerateArgs) -> CliResult<()> {
     if args.output.extension().and_then(|e| e.to_str()) != Some("json") {
-        return Err(CliError::input(format!("--output {}: must end in .json", args.output.display())));
+        return Err(CliError::input(format!(
+            "--output {}: must end in .json",
+            args.output.display()
+        )));
     }
     if let Some(t) = args.tau {
         if !(t > 0.0 && t.is_finite()) {
-            return Err(CliError::input(format!("--tau {t}: must be a positive number")));
+            return Err(CliError::input(format!(
+                "--tau {t}: must be a positive number"
+            )));
         }
     }
     if !(args.noise >= 0.0 && args.noise.is_finite()) {
-        return Err(CliError::input(format!("--noise {}: must be a non-negative number", args.noise)));
+        return Err(CliError::input(format!(
+            "--noise {}: must be a non-negative number",
+            args.noise
+        )));
     }
     if !(args.a_scale > 0.0 && args.a_scale.is_finite()) {
-        return Err(CliError::input(format!("--a-scale {}: must be a positive number", args.a_scale)));
+        return Err(CliError::input(format!(
+            "--a-scale {}: must be a positive number",
+            args.a_scale
+        )));
     }
-    let spec = RandomSpec { tau: args.tau, noise: args.noise, a_scale: args.a_scale, gamma: args.gamma, ..RandomSpec::new(args.n, args.k, args.seed) };
-    let problem = random_problem(&spec).map_err(|e| CliError::input(format!("lqc generate: {e}")))?;
+    let spec = RandomSpec {
+        tau: args.tau,
+        noise: args.noise,
+        a_scale: args.a_scale,
+        gamma: args.gamma,
+        ..RandomSpec::new(args.n, args.k, args.seed)
+    };
+    let problem =
+        random_problem(&spec).map_err(|e| CliError::input(format!("lqc generate: {e}")))?;
     let value = problem_json(&problem, &spec, &args.output, args.npy)?;
     write_json(Some(&args.output), &value)?;
-    eprintln!("wrote {} (n = {}, k = {}, seed = {}, tau = {})", args.output.display(), args.n, args.k, args.seed, problem.tau());
+    eprintln!(
+        "wrote {} (n = {}, k = {}, seed = {}, tau = {})",
+        args.output.display(),
+        args.n,
+        args.k,
+        args.seed,
+        problem.tau()
+    );
     Ok(())
 }
 
@@ -70,7 +95,11 @@ pub fn run(args: &GenerateArgs) -> CliResult<()> {
 pub fn problem_json(problem: &Lqc, spec: &RandomSpec, path: &Path, npy: bool) -> CliResult<Value> {
     let mut o = Object::new();
     o.num("gamma", problem.gamma())?.num("tau", problem.tau())?;
-    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("problem").to_string();
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("problem")
+        .to_string();
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let mats: [(&str, Mat<f64>); 6] = [
         ("A", problem.A().to_owned()),

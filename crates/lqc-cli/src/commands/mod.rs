@@ -2,6 +2,7 @@
 
 pub mod bounds;
 pub mod evaluate;
+pub mod experiment;
 pub mod generate;
 pub mod solve;
 pub mod train;

@@ -65,10 +65,16 @@ pub struct RunFlags {
 impl RunFlags {
     /// Validated driver settings (`default_iterations` when `--iterations` is absent).
     pub fn settings(&self, default_iterations: usize) -> CliResult<Settings> {
-        for (name, v) in [("--tolerance", self.tolerance), ("--grad-tolerance", self.grad_tolerance), ("--max-seconds", self.max_seconds)] {
+        for (name, v) in [
+            ("--tolerance", self.tolerance),
+            ("--grad-tolerance", self.grad_tolerance),
+            ("--max-seconds", self.max_seconds),
+        ] {
             if let Some(x) = v {
                 if !(x > 0.0 && x.is_finite()) {
-                    return Err(CliError::input(format!("{name} {x}: must be a positive number")));
+                    return Err(CliError::input(format!(
+                        "{name} {x}: must be a positive number"
+                    )));
                 }
             }
         }
@@ -125,22 +131,34 @@ pub struct TrainArgs {
 pub fn update_from(args: &TrainArgs) -> CliResult<(Box<dyn Update>, Value)> {
     let bad = |e: lqc::AlgorithmError| CliError::input(format!("lqc train: {e}"));
     if args.algorithm != Algorithm::Rpg && (args.eta1.is_some() || args.step.is_some()) {
-        return Err(CliError::input("lqc train: --eta1/--eta2/--step apply to --algorithm rpg only"));
+        return Err(CliError::input(
+            "lqc train: --eta1/--eta2/--step apply to --algorithm rpg only",
+        ));
     }
     if args.algorithm != Algorithm::GaussNewton && args.sigma.is_some() {
-        return Err(CliError::input("lqc train: --sigma applies to --algorithm gauss-newton only"));
+        return Err(CliError::input(
+            "lqc train: --sigma applies to --algorithm gauss-newton only",
+        ));
     }
     Ok(match args.algorithm {
         Algorithm::Ipo => (Box::new(Ipo), json!({})),
         Algorithm::GaussNewton => {
             let sigma = args.sigma.unwrap_or(1.0);
-            (Box::new(GaussNewton::new(sigma).map_err(bad)?), json!({"sigma": sigma}))
+            (
+                Box::new(GaussNewton::new(sigma).map_err(bad)?),
+                json!({"sigma": sigma}),
+            )
         }
         Algorithm::Rpg => {
             let (rule, j) = match (args.eta1, args.eta2, args.step) {
-                (Some(eta1), Some(eta2), _) => (StepRule::Constant { eta1, eta2 }, json!({"step": "constant", "eta1": eta1, "eta2": eta2})),
+                (Some(eta1), Some(eta2), _) => (
+                    StepRule::Constant { eta1, eta2 },
+                    json!({"step": "constant", "eta1": eta1, "eta2": eta2}),
+                ),
                 (_, _, Some(StepArg::Theorem)) => (StepRule::Theorem, json!({"step": "theorem"})),
-                (_, _, Some(StepArg::Backtracking)) => (StepRule::Backtracking, json!({"step": "backtracking"})),
+                (_, _, Some(StepArg::Backtracking)) => {
+                    (StepRule::Backtracking, json!({"step": "backtracking"}))
+                }
                 _ => (StepRule::Lemma, json!({"step": "lemma"})),
             };
             (Box::new(Rpg::new(rule).map_err(bad)?), j)
@@ -154,16 +172,32 @@ pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
     let (mut update, alg_json) = update_from(args)?;
     let settings = args.run.settings(100)?;
     let (init, init_json) = match &args.policy {
-        Some(p) => (load_policy(p, &problem)?, Value::String(p.display().to_string())),
-        None => (GaussianPolicy::paper_initial(&problem), Value::String("K0 = 0.01 (every entry), Sigma0 = I".into())),
+        Some(p) => (
+            load_policy(p, &problem)?,
+            Value::String(p.display().to_string()),
+        ),
+        None => (
+            GaussianPolicy::paper_initial(&problem),
+            Value::String("K0 = 0.01 (every entry), Sigma0 = I".into()),
+        ),
     };
     let opt = solve_optimal(&problem).map_err(|e| super::problem_error(&args.problem, e))?;
     let mut progress = Progress::new(update.name(), settings.max_iterations, args.run.quiet);
-    let result = run(&problem, update.as_mut(), init, opt.cost, &settings, &mut progress);
+    let result = run(
+        &problem,
+        update.as_mut(),
+        init,
+        opt.cost,
+        &settings,
+        &mut progress,
+    );
     progress.finish();
     let result = result.map_err(|e| match &args.policy {
         Some(p) => CliError::input(format!("{}: initial policy: {e}", p.display())),
-        None => CliError::input(format!("{}: the default initial policy K0 = 0.01: {e}", args.problem.display())),
+        None => CliError::input(format!(
+            "{}: the default initial policy K0 = 0.01: {e}",
+            args.problem.display()
+        )),
     })?;
     let mut s = args.run.json(&settings);
     s["problem"] = Value::String(args.problem.display().to_string());

@@ -48,22 +48,37 @@ pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
             if (p.n(), p.k()) != (source.n(), source.k()) {
                 return Err(CliError::input(format!(
                     "{}: target has n = {}, k = {}, source has n = {}, k = {}",
-                    t.display(), p.n(), p.k(), source.n(), source.k()
+                    t.display(),
+                    p.n(),
+                    p.k(),
+                    source.n(),
+                    source.k()
                 )));
             }
             (p, json!({"target": t.display().to_string()}))
         }
         (None, Some(spec)) => {
-            let pert: Perturbation = spec.parse().map_err(|e: String| CliError::input(format!("--perturb: {e}")))?;
-            let p = perturb(&source, pert, args.seed).map_err(|e| CliError::input(format!("--perturb: {e}")))?;
+            let pert: Perturbation = spec
+                .parse()
+                .map_err(|e: String| CliError::input(format!("--perturb: {e}")))?;
+            let p = perturb(&source, pert, args.seed)
+                .map_err(|e| CliError::input(format!("--perturb: {e}")))?;
             (p, json!({"perturb": spec, "seed": args.seed}))
         }
-        (None, None) => return Err(CliError::input("lqc transfer: give --target T.json or --perturb uniform:LOW:HIGH")),
+        (None, None) => {
+            return Err(CliError::input(
+                "lqc transfer: give --target T.json or --perturb uniform:LOW:HIGH",
+            ))
+        }
     };
     let settings = args.run.settings(10)?;
     let rho = match args.rho {
         Some(r) if r > 0.0 && r.is_finite() => RhoChoice::Given(r),
-        Some(r) => return Err(CliError::input(format!("--rho {r}: must be a positive number"))),
+        Some(r) => {
+            return Err(CliError::input(format!(
+                "--rho {r}: must be a positive number"
+            )))
+        }
         None => RhoChoice::Best,
     };
     let mut progress = Progress::new("transfer", settings.max_iterations, args.run.quiet);
@@ -99,8 +114,14 @@ pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
     eprintln!(
         "Theorem 6.1: ||A - A'|| + ||B - B'|| = {:.3e} vs threshold {} ({})",
         b.distance,
-        b.threshold.map(|t| format!("{t:.3e}")).unwrap_or_else(|| "n/a".into()),
-        if b.satisfied { "satisfied" } else { "not satisfied: the theorem gives no guarantee" }
+        b.threshold
+            .map(|t| format!("{t:.3e}"))
+            .unwrap_or_else(|| "n/a".into()),
+        if b.satisfied {
+            "satisfied"
+        } else {
+            "not satisfied: the theorem gives no guarantee"
+        }
     );
     finish(&out.run, "lqc transfer")
 }

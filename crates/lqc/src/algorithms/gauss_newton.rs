@@ -21,7 +21,9 @@ impl GaussNewton {
     /// Gauss–Newton with `Sigma = sigma I`; `sigma` must be positive and finite.
     pub fn new(sigma: f64) -> Result<Self, AlgorithmError> {
         if !(sigma > 0.0 && sigma.is_finite()) {
-            return Err(AlgorithmError::InvalidSetting { what: format!("sigma = {sigma} must be a positive number") });
+            return Err(AlgorithmError::InvalidSetting {
+                what: format!("sigma = {sigma} must be a positive number"),
+            });
         }
         Ok(Self { sigma })
     }
@@ -33,10 +35,20 @@ impl Update for GaussNewton {
     }
 
     #[allow(non_snake_case)]
-    fn step(&mut self, problem: &Lqc, policy: &GaussianPolicy, eval: &ValueEvaluation) -> Result<Step, AlgorithmError> {
+    fn step(
+        &mut self,
+        problem: &Lqc,
+        policy: &GaussianPolicy,
+        eval: &ValueEvaluation,
+    ) -> Result<Step, AlgorithmError> {
         let K = policy.K().to_owned() - solve_H(eval.H.as_ref(), eval.E.as_ref())?;
         let k = problem.k();
         let Sigma = Mat::<f64>::identity(k, k) * faer::Scale(self.sigma);
-        Ok(Step { policy: GaussianPolicy::from_parts_unchecked(K, Sigma), eta1: None, eta2: None, evaluation: None })
+        Ok(Step {
+            policy: GaussianPolicy::from_parts_unchecked(K, Sigma),
+            eta1: None,
+            eta2: None,
+            evaluation: None,
+        })
     }
 }

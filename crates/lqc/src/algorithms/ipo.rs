@@ -21,12 +21,23 @@ impl Update for Ipo {
     }
 
     #[allow(non_snake_case)]
-    fn step(&mut self, problem: &Lqc, policy: &GaussianPolicy, eval: &ValueEvaluation) -> Result<Step, AlgorithmError> {
+    fn step(
+        &mut self,
+        problem: &Lqc,
+        policy: &GaussianPolicy,
+        eval: &ValueEvaluation,
+    ) -> Result<Step, AlgorithmError> {
         let K = policy.K().to_owned() - solve_H(eval.H.as_ref(), eval.E.as_ref())?;
-        let mut Sigma = inverse_spd(eval.H.as_ref())
-            .ok_or(AlgorithmError::NotPositiveDefinite { what: "H_K = R + gamma B^T P_K B" })?
-            * faer::Scale(0.5 * problem.tau());
+        let mut Sigma =
+            inverse_spd(eval.H.as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
+                what: "H_K = R + gamma B^T P_K B",
+            })? * faer::Scale(0.5 * problem.tau());
         symmetrize(&mut Sigma);
-        Ok(Step { policy: GaussianPolicy::from_parts_unchecked(K, Sigma), eta1: None, eta2: None, evaluation: None })
+        Ok(Step {
+            policy: GaussianPolicy::from_parts_unchecked(K, Sigma),
+            eta1: None,
+            eta2: None,
+            evaluation: None,
+        })
     }
 }

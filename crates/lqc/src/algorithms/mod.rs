@@ -38,12 +38,24 @@ pub trait Update {
     /// Short name, as in the CLI (`"rpg"`, `"ipo"`, `"gauss-newton"`).
     fn name(&self) -> &'static str;
     /// The next policy from `policy`, whose exact value evaluation is `eval`.
-    fn step(&mut self, problem: &Lqc, policy: &GaussianPolicy, eval: &ValueEvaluation) -> Result<Step, AlgorithmError>;
+    fn step(
+        &mut self,
+        problem: &Lqc,
+        policy: &GaussianPolicy,
+        eval: &ValueEvaluation,
+    ) -> Result<Step, AlgorithmError>;
 }
 
 /// `H^{-1} X` for the symmetric positive definite `H_K = R + gamma B^T P_K B`.
-pub(crate) fn solve_H(H: faer::MatRef<'_, f64>, X: faer::MatRef<'_, f64>) -> Result<faer::Mat<f64>, AlgorithmError> {
+pub(crate) fn solve_H(
+    H: faer::MatRef<'_, f64>,
+    X: faer::MatRef<'_, f64>,
+) -> Result<faer::Mat<f64>, AlgorithmError> {
     use faer::linalg::solvers::Solve;
-    let llt = H.llt(faer::Side::Lower).map_err(|_| AlgorithmError::NotPositiveDefinite { what: "H_K = R + gamma B^T P_K B" })?;
+    let llt = H
+        .llt(faer::Side::Lower)
+        .map_err(|_| AlgorithmError::NotPositiveDefinite {
+            what: "H_K = R + gamma B^T P_K B",
+        })?;
     Ok(llt.solve(X))
 }

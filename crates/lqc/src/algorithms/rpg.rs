@@ -3,7 +3,6 @@
 //! It is `K - eta1 grad_K C S^{-1}`, `Sigma - eta2 Sigma grad_Sigma C Sigma`, so no `S` solve
 //! is needed.
 
-
 use super::{Step, Update};
 use crate::error::AlgorithmError;
 use crate::evaluate::{evaluate_value, ValueEvaluation};
@@ -28,10 +27,10 @@ pub enum StepRule {
     /// Lemma 4.3, recomputed every iteration: `eta1 = 1/(2 ||H_K||)`,
     /// `a = 0.99 min{tau/(2 ||H_K||), sigma_min(Sigma)}`, `eta2 = 2 (1-gamma) a^2 / tau`.
     Lemma,
-    /// Beyond the paper: both steps scaled by `t` from `eta1 = t/(2||H_K||)`,
-    /// `eta2 = min(t (1-gamma) tau/(2 ||H_K||^2), 2(1-gamma)/tau)`; `t` doubles after each
-    /// accepted step and halves until the exact cost does not increase, Sigma stays PD
-    /// and K stays stabilizing.
+    /// Beyond the paper: `eta1 = t_K/(2||H_K||)`,
+    /// `eta2 = min(t_S (1-gamma) tau/(2 ||H_K||^2), 2(1-gamma)/tau)`; both scales double
+    /// after an accepted step; `t_S` halves while Sigma' is not PD, `t_K` while K' is not
+    /// stabilizing, both while the exact cost increases.
     Backtracking,
 }
 
@@ -41,6 +40,7 @@ pub struct Rpg {
     rule: StepRule,
     theorem_steps: Option<(f64, f64)>,
     scale: f64,
+    scale_sigma: f64,
 }
 
 /// Largest number of halvings in a backtracking step.
@@ -56,7 +56,12 @@ impl Rpg {
                 });
             }
         }
-        Ok(Self { rule, theorem_steps: None, scale: 1.0 })
+        Ok(Self {
+            rule,
+            theorem_steps: None,
+            scale: 1.0,
+            scale_sigma: 1.0,
+        })
     }
 
     /// The step rule.
@@ -82,8 +87,13 @@ pub fn rpg_step(
     let mut Sigma = S.to_owned() - D * faer::Scale(eta2 / (1.0 - problem.gamma()));
     symmetrize(&mut Sigma);
     if Sigma.llt(faer::Side::Lower).is_err() || !Sigma.is_all_finite() {
-        let min = eigenvalues_sym(Sigma.as_ref()).and_then(|e| e.first().copied()).unwrap_or(f64::NAN);
-        return Err(AlgorithmError::SigmaNotPositiveDefinite { eta2, min_eigenvalue: min });
+        let min = eigenvalues_sym(Sigma.as_ref())
+            .and_then(|e| e.first().copied())
+            .unwrap_or(f64::NAN);
+        return Err(AlgorithmError::SigmaNotPositiveDefinite {
+            eta2,
+            min_eigenvalue: min,
+        });
     }
     Ok(GaussianPolicy::from_parts_unchecked(K, Sigma))
 }
@@ -93,7 +103,12 @@ impl Update for Rpg {
         "rpg"
     }
 
-    fn step(&mut self, problem: &Lqc, policy: &GaussianPolicy, eval: &ValueEvaluation) -> Result<Step, AlgorithmError> {
+    fn step(
+        &mut self,
+        problem: &Lqc,
+        policy: &GaussianPolicy,
+        eval: &ValueEvaluation,
+    ) -> Result<Step, AlgorithmError> {
         let (eta1, eta2) = match self.rule {
             StepRule::Constant { eta1, eta2 } => (eta1, eta2),
             StepRule::Theorem => {
@@ -110,29 +125,57 @@ impl Update for Rpg {
             StepRule::Backtracking => return self.backtrack(problem, policy, eval),
         };
         let next = rpg_step(problem, policy, eval, eta1, eta2)?;
-        Ok(Step { policy: next, eta1: Some(eta1), eta2: Some(eta2), evaluation: None })
+        Ok(Step {
+            policy: next,
+            eta1: Some(eta1),
+            eta2: Some(eta2),
+            evaluation: None,
+        })
     }
 }
 
 impl Rpg {
-    fn backtrack(&mut self, problem: &Lqc, policy: &GaussianPolicy, eval: &ValueEvaluation) -> Result<Step, AlgorithmError> {
+    fn backtrack(
+        &mut self,
+        problem: &Lqc,
+        policy: &GaussianPolicy,
+        eval: &ValueEvaluation,
+    ) -> Result<Step, AlgorithmError> {
         let h = norm_2(eval.H.as_ref());
         let (g, tau) = (problem.gamma(), problem.tau());
-        let mut t = (2.0 * self.scale).min(1e12);
+        // Separate scales: a Sigma step that leaves the PD cone shrinks only t_S, a K step
+        // that destabilizes only t_K; a cost increase shrinks both.
+        let (mut t_K, mut t_S) = (
+            (2.0 * self.scale).min(1e12),
+            (2.0 * self.scale_sigma).min(1e12),
+        );
         for _ in 0..MAX_HALVINGS {
-            let eta1 = t / (2.0 * h);
-            let eta2 = (t * (1.0 - g) * tau / (2.0 * h * h)).min(2.0 * (1.0 - g) / tau);
-            if let Ok(next) = rpg_step(problem, policy, eval, eta1, eta2) {
-                if let Ok(ev) = evaluate_value(problem, &next) {
-                    if ev.cost <= eval.cost + 1e-14 * eval.cost.abs() {
-                        self.scale = t;
-                        return Ok(Step { policy: next, eta1: Some(eta1), eta2: Some(eta2), evaluation: Some(ev) });
+            let eta1 = t_K / (2.0 * h);
+            let eta2 = (t_S * (1.0 - g) * tau / (2.0 * h * h)).min(2.0 * (1.0 - g) / tau);
+            match rpg_step(problem, policy, eval, eta1, eta2) {
+                Err(AlgorithmError::SigmaNotPositiveDefinite { .. }) => t_S *= 0.5,
+                Err(e) => return Err(e),
+                Ok(next) => match evaluate_value(problem, &next) {
+                    Err(_) => t_K *= 0.5,
+                    Ok(ev) if ev.cost <= eval.cost + 1e-14 * eval.cost.abs() => {
+                        self.scale = t_K;
+                        self.scale_sigma = t_S;
+                        return Ok(Step {
+                            policy: next,
+                            eta1: Some(eta1),
+                            eta2: Some(eta2),
+                            evaluation: Some(ev),
+                        });
                     }
-                }
+                    Ok(_) => {
+                        t_K *= 0.5;
+                        t_S *= 0.5;
+                    }
+                },
             }
-            t *= 0.5;
         }
-        Err(AlgorithmError::NoDecrease { halvings: MAX_HALVINGS })
+        Err(AlgorithmError::NoDecrease {
+            halvings: MAX_HALVINGS,
+        })
     }
 }
-

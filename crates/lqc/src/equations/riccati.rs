@@ -75,8 +75,15 @@ pub fn solve_riccati(
     let s = gamma.sqrt();
     let At = Mat::from_fn(n, n, |i, j| s * A[(i, j)]);
     let Bt = Mat::from_fn(n, B.ncols(), |i, j| s * B[(i, j)]);
-    let Rinv = inverse_spd(R).ok_or(RiccatiError::Inaccurate { residual: f64::INFINITY, tolerance: RICCATI_TOLERANCE })?;
-    let G0 = mul_sym(mul(Bt.as_ref(), Rinv.as_ref()).as_ref(), Bt.transpose(), 1.0);
+    let Rinv = inverse_spd(R).ok_or(RiccatiError::Inaccurate {
+        residual: f64::INFINITY,
+        tolerance: RICCATI_TOLERANCE,
+    })?;
+    let G0 = mul_sym(
+        mul(Bt.as_ref(), Rinv.as_ref()).as_ref(),
+        Bt.transpose(),
+        1.0,
+    );
 
     // Fast path: SDA on the true Q, then one Newton step (more only if needed).
     let mut sda_steps = 0;
@@ -96,21 +103,32 @@ pub fn solve_riccati(
         Ok(ok) => ok,
         Err(SdaFailure::Diverged(step)) => {
             return Err(RiccatiError::NotStabilizable {
-                detail: format!("the doubling iteration on Q + {eps:.0e} I diverged at step {step}"),
+                detail: format!(
+                    "the doubling iteration on Q + {eps:.0e} I diverged at step {step}"
+                ),
             })
         }
         Err(SdaFailure::MaxSteps(residual)) => {
-            return Err(RiccatiError::NoConvergence { iterations: MAX_SDA_STEPS, residual })
+            return Err(RiccatiError::NoConvergence {
+                iterations: MAX_SDA_STEPS,
+                residual,
+            })
         }
     };
     sda_steps += steps;
     match newton(A, B, Q, R, gamma, Peps, MAX_NEWTON_STEPS, false) {
-        Ok((P, newton_steps)) => finish(A, B, Q, R, gamma, P.clone(), sda_steps, newton_steps).ok_or_else(|| {
-            RiccatiError::Inaccurate { residual: riccati_residual(A, B, Q, R, gamma, P.as_ref()), tolerance: RICCATI_TOLERANCE }
-        }),
-        Err(RiccatiError::Stein(SteinError::NotStable { spectral_radius })) => Err(RiccatiError::NotStabilizable {
-            detail: format!("the best gain found leaves rho(sqrt(gamma)(A - B K)) = {spectral_radius:.6}"),
-        }),
+        Ok((P, newton_steps)) => finish(A, B, Q, R, gamma, P.clone(), sda_steps, newton_steps)
+            .ok_or_else(|| RiccatiError::Inaccurate {
+                residual: riccati_residual(A, B, Q, R, gamma, P.as_ref()),
+                tolerance: RICCATI_TOLERANCE,
+            }),
+        Err(RiccatiError::Stein(SteinError::NotStable { spectral_radius })) => {
+            Err(RiccatiError::NotStabilizable {
+                detail: format!(
+                    "the best gain found leaves rho(sqrt(gamma)(A - B K)) = {spectral_radius:.6}"
+                ),
+            })
+        }
         Err(e) => Err(e),
     }
 }
@@ -128,10 +146,17 @@ fn finish(
     newton_steps: usize,
 ) -> Option<RiccatiSolution> {
     let parts = residual_parts(A, B, Q, R, gamma, P.as_ref());
-    if !(parts.residual <= RICCATI_TOLERANCE) {
+    if parts.residual.is_nan() || parts.residual > RICCATI_TOLERANCE {
         return None;
     }
-    Some(RiccatiSolution { P, K: parts.K, H: parts.H, residual: parts.residual, sda_steps, newton_steps })
+    Some(RiccatiSolution {
+        P,
+        K: parts.K,
+        H: parts.H,
+        residual: parts.residual,
+        sda_steps,
+        newton_steps,
+    })
 }
 
 /// What one evaluation of the Riccati operator at `P` gives.
@@ -172,9 +197,22 @@ fn residual_parts(
     Res -= &KtHK;
     Res -= P;
     let denom = fro(Q) + fro(AtPA.as_ref()) + fro(KtHK.as_ref()) + fro(P);
-    let residual = if denom == 0.0 { 0.0 } else { fro(Res.as_ref()) / denom };
-    let residual = if residual.is_finite() { residual } else { f64::INFINITY };
-    ResidualParts { K, H, Res, residual }
+    let residual = if denom == 0.0 {
+        0.0
+    } else {
+        fro(Res.as_ref()) / denom
+    };
+    let residual = if residual.is_finite() {
+        residual
+    } else {
+        f64::INFINITY
+    };
+    ResidualParts {
+        K,
+        H,
+        Res,
+        residual,
+    }
 }
 
 /// Relative residual of the discounted Riccati equation at `P`:
@@ -202,7 +240,12 @@ enum SdaFailure {
 
 /// SDA iteration (see the module docs).
 #[allow(non_snake_case)]
-fn sda(A0: MatRef<'_, f64>, G0: MatRef<'_, f64>, H0: MatRef<'_, f64>, max_steps: usize) -> Result<(Mat<f64>, usize), SdaFailure> {
+fn sda(
+    A0: MatRef<'_, f64>,
+    G0: MatRef<'_, f64>,
+    H0: MatRef<'_, f64>,
+    max_steps: usize,
+) -> Result<(Mat<f64>, usize), SdaFailure> {
     let n = A0.nrows();
     let mut Ak = A0.to_owned();
     let mut Gk = G0.to_owned();
@@ -225,7 +268,12 @@ fn sda(A0: MatRef<'_, f64>, G0: MatRef<'_, f64>, H0: MatRef<'_, f64>, max_steps:
             return Err(SdaFailure::Diverged(step));
         }
         // H_{j+1} = H_j + A_j^T (H_j W^{-1} A_j).
-        gemm_sym(&mut H_inc, Ak.transpose(), mul(Hk.as_ref(), WA.as_ref()).as_ref(), 1.0);
+        gemm_sym(
+            &mut H_inc,
+            Ak.transpose(),
+            mul(Hk.as_ref(), WA.as_ref()).as_ref(),
+            1.0,
+        );
         let inc = fro(H_inc.as_ref());
         Hk += &H_inc;
         let hn = fro(Hk.as_ref());
@@ -243,7 +291,12 @@ fn sda(A0: MatRef<'_, f64>, G0: MatRef<'_, f64>, H0: MatRef<'_, f64>, max_steps:
         // G_{j+1} = G_j + A_j (W^{-1} G_j) A_j^T,  A_{j+1} = A_j W^{-1} A_j.
         let mut WG = Gk.clone();
         lu.solve_in_place(WG.as_mut());
-        gemm_sym(&mut G_inc, mul(Ak.as_ref(), WG.as_ref()).as_ref(), Ak.transpose(), 1.0);
+        gemm_sym(
+            &mut G_inc,
+            mul(Ak.as_ref(), WG.as_ref()).as_ref(),
+            Ak.transpose(),
+            1.0,
+        );
         Gk += &G_inc;
         let A_next = mul(Ak.as_ref(), WA.as_ref());
         Ak = A_next;
@@ -283,7 +336,14 @@ fn newton(
             let F = L * faer::Scale(gamma.sqrt());
             match doubling(F.as_ref(), parts.Res.as_ref(), MAX_DOUBLING_STEPS, 1e-6) {
                 Some((D, _)) => D,
-                None => solve_stein((A - mul(B, parts.K.as_ref())).as_ref(), parts.Res.as_ref(), gamma)?.X,
+                None => {
+                    solve_stein(
+                        (A - mul(B, parts.K.as_ref())).as_ref(),
+                        parts.Res.as_ref(),
+                        gamma,
+                    )?
+                    .X
+                }
             }
         } else {
             solve_stein(L.as_ref(), parts.Res.as_ref(), gamma)?.X
@@ -301,5 +361,8 @@ fn newton(
         // Ran out of steps at rounding level: accept (the caller checks the residual).
         return Ok((P, max_steps));
     }
-    Err(RiccatiError::NoConvergence { iterations: max_steps, residual: last })
+    Err(RiccatiError::NoConvergence {
+        iterations: max_steps,
+        residual: last,
+    })
 }

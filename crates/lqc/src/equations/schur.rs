@@ -57,7 +57,11 @@ pub fn real_schur(A: MatRef<'_, f64>) -> Option<RealSchur> {
     qz_params.blocking_threshold = usize::MAX;
     let req = StackReq::any_of(&[
         hessenberg::hessenberg_in_place_scratch::<f64>(n, bs, parallel, Default::default()),
-        householder::apply_block_householder_sequence_on_the_right_in_place_scratch::<f64>(n - 1, bs, n - 1),
+        householder::apply_block_householder_sequence_on_the_right_in_place_scratch::<f64>(
+            n - 1,
+            bs,
+            n - 1,
+        ),
         qz_real::hessenberg_to_qz_scratch::<f64>(n, parallel, qz_params),
     ]);
     let mut buf = MemBuffer::new(req);

@@ -62,7 +62,11 @@ pub struct SteinSolution {
 /// Preconditions: `M` symmetric (only its symmetric part is used). Returns
 /// [`SteinError::NotStable`] when `rho(sqrt(gamma) L) >= 1`.
 #[allow(non_snake_case)]
-pub fn solve_stein(L: MatRef<'_, f64>, M: MatRef<'_, f64>, gamma: f64) -> Result<SteinSolution, SteinError> {
+pub fn solve_stein(
+    L: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    gamma: f64,
+) -> Result<SteinSolution, SteinError> {
     let n = L.nrows();
     if L.ncols() != n || M.nrows() != n || M.ncols() != n {
         return Err(SteinError::Shape {
@@ -87,24 +91,44 @@ pub fn solve_stein(L: MatRef<'_, f64>, M: MatRef<'_, f64>, gamma: f64) -> Result
 /// Solve `X = M + gamma L^T X L` by Bartels–Stewart on the real Schur form of
 /// `sqrt(gamma) L`, skipping doubling (the robust method alone; `O(n^3)` whatever `rho`).
 #[allow(non_snake_case)]
-pub fn solve_stein_schur(L: MatRef<'_, f64>, M: MatRef<'_, f64>, gamma: f64) -> Result<SteinSolution, SteinError> {
+pub fn solve_stein_schur(
+    L: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    gamma: f64,
+) -> Result<SteinSolution, SteinError> {
     let n = L.nrows();
     if L.ncols() != n || M.nrows() != n || M.ncols() != n {
-        return Err(SteinError::Shape { l_rows: L.nrows(), l_cols: L.ncols(), m_rows: M.nrows(), m_cols: M.ncols() });
+        return Err(SteinError::Shape {
+            l_rows: L.nrows(),
+            l_cols: L.ncols(),
+            m_rows: M.nrows(),
+            m_cols: M.ncols(),
+        });
     }
     let F = Mat::from_fn(n, n, |i, j| gamma.sqrt() * L[(i, j)]);
     let rho = spectral_radius(F.as_ref());
     if rho >= 1.0 || !rho.is_finite() {
-        return Err(SteinError::NotStable { spectral_radius: rho });
+        return Err(SteinError::NotStable {
+            spectral_radius: rho,
+        });
     }
     let mut Ms = M.to_owned();
     symmetrize(&mut Ms);
     let X = bartels_stewart(F.as_ref(), Ms.as_ref())?;
     let residual = stein_residual(F.as_ref(), Ms.as_ref(), X.as_ref());
     if residual <= STEIN_TOLERANCE {
-        Ok(SteinSolution { X, residual, method: SteinMethod::BartelsStewart, doubling_steps: 0 })
+        Ok(SteinSolution {
+            X,
+            residual,
+            method: SteinMethod::BartelsStewart,
+            doubling_steps: 0,
+        })
     } else {
-        Err(SteinError::Inaccurate { residual, tolerance: STEIN_TOLERANCE, spectral_radius: rho })
+        Err(SteinError::Inaccurate {
+            residual,
+            tolerance: STEIN_TOLERANCE,
+            spectral_radius: rho,
+        })
     }
 }
 
@@ -129,19 +153,35 @@ fn solve_scaled(F: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<SteinSolution,
         steps = s;
         let residual = stein_residual(F, M, X.as_ref());
         if residual <= STEIN_TOLERANCE {
-            return Ok(SteinSolution { X, residual, method: SteinMethod::Doubling, doubling_steps: s });
+            return Ok(SteinSolution {
+                X,
+                residual,
+                method: SteinMethod::Doubling,
+                doubling_steps: s,
+            });
         }
     }
     let rho = spectral_radius(F);
     if rho >= 1.0 || !rho.is_finite() {
-        return Err(SteinError::NotStable { spectral_radius: rho });
+        return Err(SteinError::NotStable {
+            spectral_radius: rho,
+        });
     }
     let X = bartels_stewart(F, M)?;
     let residual = stein_residual(F, M, X.as_ref());
     if residual <= STEIN_TOLERANCE {
-        return Ok(SteinSolution { X, residual, method: SteinMethod::BartelsStewart, doubling_steps: steps });
+        return Ok(SteinSolution {
+            X,
+            residual,
+            method: SteinMethod::BartelsStewart,
+            doubling_steps: steps,
+        });
     }
-    Err(SteinError::Inaccurate { residual, tolerance: STEIN_TOLERANCE, spectral_radius: rho })
+    Err(SteinError::Inaccurate {
+        residual,
+        tolerance: STEIN_TOLERANCE,
+        spectral_radius: rho,
+    })
 }
 
 /// Relative residual `||X - M - F^T X F||_F / (||X||_F + ||M||_F + ||F^T X F||_F)`
@@ -170,7 +210,12 @@ pub fn stein_residual(F: MatRef<'_, f64>, M: MatRef<'_, f64>, X: MatRef<'_, f64>
 /// neglected tail is smaller still). `None` if that does not happen within `max_steps`
 /// steps or the iterates blow up.
 #[allow(non_snake_case)]
-pub(crate) fn doubling(F: MatRef<'_, f64>, M: MatRef<'_, f64>, max_steps: usize, rel_tol: f64) -> Option<(Mat<f64>, usize)> {
+pub(crate) fn doubling(
+    F: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    max_steps: usize,
+    rel_tol: f64,
+) -> Option<(Mat<f64>, usize)> {
     let n = F.nrows();
     let mut X = M.to_owned();
     let mut Fk = F.to_owned();
@@ -214,7 +259,7 @@ pub(crate) fn doubling(F: MatRef<'_, f64>, M: MatRef<'_, f64>, max_steps: usize,
 }
 
 /// Bartels–Stewart for `X = M + F^T X F` on the real Schur form of `F`.
-#[allow(non_snake_case)]
+#[allow(non_snake_case, clippy::needless_range_loop)]
 fn bartels_stewart(F: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<Mat<f64>, SteinError> {
     let n = F.nrows();
     let schur = real_schur(F).ok_or(SteinError::Schur)?;
@@ -230,7 +275,10 @@ fn bartels_stewart(F: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<Mat<f64>, S
     for (jb, &(cj, bj)) in blocks.iter().enumerate() {
         // W = Y[0:cj, 0:cj] T[0:cj, J]: the terms sum_{l<J} Y[k,l] T[l,J] for rows k < J.
         let W = if cj > 0 {
-            mul(Y.as_ref().submatrix(0, 0, cj, cj), T.submatrix(0, cj, cj, bj))
+            mul(
+                Y.as_ref().submatrix(0, 0, cj, cj),
+                T.submatrix(0, cj, cj, bj),
+            )
         } else {
             Mat::zeros(0, bj)
         };
@@ -301,7 +349,7 @@ fn bartels_stewart(F: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<Mat<f64>, S
 
 /// Solve the `bi×bj` system `Y - T_II^T Y T_JJ = rhs` (at most 4 unknowns) by
 /// Gaussian elimination with partial pivoting.
-#[allow(non_snake_case)]
+#[allow(non_snake_case, clippy::needless_range_loop)]
 fn solve_small_stein(
     T: MatRef<'_, f64>,
     ci: usize,
@@ -325,9 +373,15 @@ fn solve_small_stein(
             a[row][4] = rhs[p][q];
         }
     }
-    let scale = a.iter().take(m).flat_map(|r| r[..m].iter()).fold(0.0f64, |s, v| s.max(v.abs()));
+    let scale = a
+        .iter()
+        .take(m)
+        .flat_map(|r| r[..m].iter())
+        .fold(0.0f64, |s, v| s.max(v.abs()));
     for c in 0..m {
-        let piv = (c..m).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs())).unwrap_or(c);
+        let piv = (c..m)
+            .max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))
+            .unwrap_or(c);
         if a[piv][c].abs() <= 1e-14 * scale {
             return Err(SteinError::Singular);
         }

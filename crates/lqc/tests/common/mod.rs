@@ -8,7 +8,11 @@ use rand_distr::StandardNormal;
 
 /// Relative Frobenius distance `||a - b||_F / max(||b||_F, tiny)`.
 pub fn rel(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
-    assert_eq!((a.nrows(), a.ncols()), (b.nrows(), b.ncols()), "shape mismatch");
+    assert_eq!(
+        (a.nrows(), a.ncols()),
+        (b.nrows(), b.ncols()),
+        "shape mismatch"
+    );
     (a - b).norm_l2() / b.norm_l2().max(1e-300)
 }
 
@@ -42,7 +46,11 @@ pub fn mat_json(v: &serde_json::Value) -> Mat<f64> {
 
 /// `rho(M)` computed independently of the library (via faer's eigenvalues).
 pub fn rho(M: &Mat<f64>) -> f64 {
-    M.eigenvalues().unwrap().iter().map(|z| z.norm()).fold(0.0, f64::max)
+    M.eigenvalues()
+        .unwrap()
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max)
 }
 
 /// Dense Kronecker solve of `X = M + gamma L^T X L` (independent reference, small n only):

@@ -1,0 +1,130 @@
+//! Log-scale convergence plots (normalized error against iteration) as SVG and PNG.
+//!
+//! Text in PNGs is rendered with the DejaVu Sans font embedded in the binary (crate
+//! `dejavu`), so no system font is needed.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+
+use crate::error::{CliError, CliResult};
+
+/// Errors at or below this are drawn at this floor (rounding level; may be <= 0).
+pub const FLOOR: f64 = 1e-17;
+
+/// One line of a plot.
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// `(iteration, normalized error)` points.
+    pub points: Vec<(f64, f64)>,
+}
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    series: &[Series],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let xmax = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.0))
+        .fold(1.0f64, f64::max);
+    let ymax = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .fold(FLOOR, f64::max)
+        .max(1e-16)
+        * 10.0;
+    let ymin = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1.max(FLOOR)))
+        .fold(ymax, f64::min)
+        .max(FLOOR)
+        / 10.0;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(75)
+        .build_cartesian_2d(0f64..xmax, (ymin..ymax).log_scale())
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .y_desc("normalized error (C - C*)/|C*|")
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (i, s) in series.iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        let pts: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (x, y.max(FLOOR))).collect();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+            .map_err(|e| e.to_string())?
+            .label(s.label.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+        if pts.len() <= 40 {
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// Write `<stem>.svg` and `<stem>.png` in `dir`.
+pub fn plot(dir: &Path, stem: &str, title: &str, series: &[Series]) -> CliResult<()> {
+    register_font();
+    let svg = dir.join(format!("{stem}.svg"));
+    let png = dir.join(format!("{stem}.png"));
+    draw(
+        SVGBackend::new(&svg, (800, 560)).into_drawing_area(),
+        title,
+        series,
+    )
+    .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", svg.display())))?;
+    draw(
+        BitMapBackend::new(&png, (800, 560)).into_drawing_area(),
+        title,
+        series,
+    )
+    .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", png.display())))?;
+    Ok(())
+}

@@ -1,0 +1,275 @@
+//! `lqc train`, `lqc transfer`, `lqc bounds` and `lqc experiment paper --quick`, run as a user would.
+
+use assert_cmd::Command;
+use serde_json::Value;
+use tempfile::TempDir;
+
+fn lqc() -> Command {
+    Command::cargo_bin("lqc").unwrap()
+}
+
+fn generate(dir: &TempDir, n: usize, k: usize) -> String {
+    let p = dir.path().join("p.json");
+    lqc()
+        .args([
+            "generate",
+            "--n",
+            &n.to_string(),
+            "--k",
+            &k.to_string(),
+            "--seed",
+            "3",
+            "--output",
+            p.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    p.to_str().unwrap().to_string()
+}
+
+fn json(path: &std::path::Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn train_writes_the_documented_run_format() {
+    let dir = TempDir::new().unwrap();
+    let p = generate(&dir, 8, 3);
+    for (alg, extra) in [
+        ("ipo", vec![]),
+        ("gauss-newton", vec!["--sigma", "0.5"]),
+        ("rpg", vec!["--step", "backtracking"]),
+        ("rpg", vec!["--eta1", "0.01", "--eta2", "0.01"]),
+    ] {
+        let out = dir.path().join("run.json");
+        let csv = dir.path().join("run.csv");
+        let mut args = vec![
+            "train",
+            "--problem",
+            &p,
+            "--algorithm",
+            alg,
+            "--iterations",
+            "12",
+            "--output",
+            out.to_str().unwrap(),
+            "--csv",
+            csv.to_str().unwrap(),
+        ];
+        args.extend(extra.iter());
+        lqc().args(&args).assert().success();
+        let v = json(&out);
+        assert_eq!(v["algorithm"], alg);
+        let it = v["iterations"].as_array().unwrap();
+        assert_eq!(it.len(), 13, "iterations[0] is the initial policy");
+        assert_eq!(it[0]["iter"], 0);
+        for key in [
+            "cost",
+            "normalized_error",
+            "grad_norm_K",
+            "grad_norm_Sigma",
+            "seconds",
+        ] {
+            assert!(it[0].get(key).is_some(), "missing {key}");
+        }
+        assert!(v["policy"]["K"].is_array() && v["policy"]["Sigma"].is_array());
+        assert!(v["optimal_cost"].is_number());
+        let csv_text = std::fs::read_to_string(&csv).unwrap();
+        assert_eq!(csv_text.lines().count(), 14);
+        if alg == "ipo" {
+            assert!(it[12]["normalized_error"].as_f64().unwrap().abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn train_tolerance_stops_early_and_bad_steps_fail_with_the_step_to_lower() {
+    let dir = TempDir::new().unwrap();
+    let p = generate(&dir, 8, 3);
+    let out = dir.path().join("run.json");
+    lqc()
+        .args([
+            "train",
+            "--problem",
+            &p,
+            "--algorithm",
+            "ipo",
+            "--iterations",
+            "50",
+            "--tolerance",
+            "1e-10",
+            "--output",
+            out.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    let v = json(&out);
+    assert_eq!(v["stop"]["reason"], "target_error");
+    assert!(v["iterations"].as_array().unwrap().len() < 10);
+    // A Sigma step that leaves the PD cone: exit 2, one line naming eta2, the partial run written.
+    let o = lqc()
+        .args([
+            "train",
+            "--problem",
+            &p,
+            "--algorithm",
+            "rpg",
+            "--eta1",
+            "1e-4",
+            "--eta2",
+            "100",
+            "--output",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("lower eta2") && err.contains("iteration 1"),
+        "{err}"
+    );
+    let v = json(&out);
+    assert_eq!(v["stop"]["reason"], "failed");
+    assert_eq!(v["iterations"].as_array().unwrap().len(), 1);
+    // Flags that do not belong to the algorithm are refused.
+    let o = lqc()
+        .args([
+            "train",
+            "--problem",
+            &p,
+            "--algorithm",
+            "ipo",
+            "--step",
+            "lemma",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    // Theorem 4.1's precondition tau <= 2 sigma_min(R) is checked.
+    let hot = dir.path().join("hot.json");
+    lqc()
+        .args([
+            "generate",
+            "--n",
+            "4",
+            "--k",
+            "2",
+            "--tau",
+            "50",
+            "--output",
+            hot.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    let o = lqc()
+        .args([
+            "train",
+            "--problem",
+            hot.to_str().unwrap(),
+            "--algorithm",
+            "rpg",
+            "--step",
+            "theorem",
+            "--output",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("sigma_min(R)"));
+}
+
+#[test]
+fn transfer_and_bounds() {
+    let dir = TempDir::new().unwrap();
+    let p = generate(&dir, 10, 4);
+    let out = dir.path().join("tr.json");
+    lqc()
+        .args([
+            "transfer",
+            "--problem",
+            &p,
+            "--perturb",
+            "uniform:0:1e-3",
+            "--seed",
+            "1",
+            "--iterations",
+            "4",
+            "--output",
+            out.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    let v = json(&out);
+    let it = v["iterations"].as_array().unwrap();
+    assert!(it[2]["normalized_error"].as_f64().unwrap().abs() < 1e-9);
+    let t = &v["transfer"]["theorem_6_1"];
+    assert!(t["distance"].as_f64().unwrap() > 0.0);
+    assert!(t["satisfied"].is_boolean());
+    let o = lqc()
+        .args(["transfer", "--problem", &p, "--perturb", "gauss:0:1"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("uniform:LOW:HIGH"));
+
+    let o = lqc().args(["bounds", "--problem", &p]).output().unwrap();
+    assert!(o.status.success());
+    let b: Value = serde_json::from_slice(&o.stdout).unwrap();
+    for sec in ["theorem_4_1", "lemma_4_3", "theorem_5_1", "theorem_5_3"] {
+        assert!(b[sec].is_object(), "missing {sec}");
+    }
+    assert!(b["theorem_4_1"]["eta1"].as_f64().unwrap() > 0.0);
+    let rate = b["theorem_5_1"]["rate_mu_over_norm_S"].as_f64().unwrap();
+    assert!(rate > 0.0 && rate <= 1.0);
+    assert!(b["theorem_5_3"]["rho_source"].is_string());
+}
+
+#[test]
+fn experiment_quick_writes_figures_data_spec_and_summary() {
+    let dir = TempDir::new().unwrap();
+    let out = dir.path().join("paper");
+    lqc()
+        .args([
+            "experiment",
+            "paper",
+            "--quick",
+            "--quiet",
+            "--output",
+            out.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    for f in [
+        "spec.json",
+        "summary.md",
+        "fig1.csv",
+        "fig1a_rpg.png",
+        "fig1a_rpg.svg",
+        "fig1b_ipo.png",
+        "fig1c_transfer.svg",
+        "fig2_k3.png",
+        "fig2_k10.csv",
+        "fig3_tau0.01.png",
+        "fig3_tau0.5.svg",
+    ] {
+        let path = out.join(f);
+        assert!(
+            path.exists() && std::fs::metadata(&path).unwrap().len() > 100,
+            "missing or empty {f}"
+        );
+    }
+    let png = std::fs::read(out.join("fig1b_ipo.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let svg = std::fs::read_to_string(out.join("fig1b_ipo.svg")).unwrap();
+    assert!(
+        svg.contains("normalized error") && svg.contains("iteration"),
+        "axis labels"
+    );
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("IPO below 1e-14") && summary.contains("transfer below 1e-12"));
+    let spec: Value = json(&out.join("spec.json"));
+    assert_eq!(spec["quick"], true);
+    assert_eq!(spec["common"]["gamma"], 0.9);
+}
