@@ -33,14 +33,74 @@ pub fn number(v: f64) -> CliResult<Value> {
         })
 }
 
-/// An ordered JSON object under construction.
+/// An ordered JSON object under construction. Large matrices can be added with
+/// [`Object::mat_direct`]: they are written straight to text by [`Object::render`]
+/// (no JSON tree of a million numbers).
 #[derive(Default)]
-pub struct Object(pub Map<String, Value>);
+pub struct Object(pub Map<String, Value>, Vec<(String, Mat<f64>)>);
 
 impl Object {
     /// Empty object.
     pub fn new() -> Self {
-        Self(Map::new())
+        Self(Map::new(), Vec::new())
+    }
+
+    /// Add a matrix that is rendered directly (checked finite). Keys added this way
+    /// come after the keys added with the other methods.
+    pub fn mat_direct(&mut self, key: &str, m: MatRef<'_, f64>) -> CliResult<&mut Self> {
+        for j in 0..m.ncols() {
+            for i in 0..m.nrows() {
+                number(m[(i, j)])?;
+            }
+        }
+        self.1.push((key.to_string(), m.to_owned()));
+        Ok(self)
+    }
+
+    /// Render as text: the JSON fields, then the direct matrices, in insertion order.
+    pub fn render(&self) -> String {
+        if self.1.is_empty() {
+            return render(&Value::Object(self.0.clone()));
+        }
+        let mut out = String::from("{\n");
+        let mut first = true;
+        for (k, v) in &self.0 {
+            if !first {
+                out.push_str(",\n");
+            }
+            first = false;
+            out.push_str("  ");
+            out.push_str(&Value::String(k.clone()).to_string());
+            out.push_str(": ");
+            render_into(v, 2, &mut out);
+        }
+        let mut buf = ryu::Buffer::new();
+        for (k, m) in &self.1 {
+            if !first {
+                out.push_str(",\n");
+            }
+            first = false;
+            out.push_str("  ");
+            out.push_str(&Value::String(k.clone()).to_string());
+            out.push_str(": [\n");
+            for i in 0..m.nrows() {
+                out.push_str("    [");
+                for j in 0..m.ncols() {
+                    if j > 0 {
+                        out.push_str(", ");
+                    }
+                    out.push_str(buf.format_finite(m[(i, j)]));
+                }
+                out.push(']');
+                if i + 1 != m.nrows() {
+                    out.push(',');
+                }
+                out.push('\n');
+            }
+            out.push_str("  ]");
+        }
+        out.push_str("\n}\n");
+        out
     }
     /// Add a finite number.
     pub fn num(&mut self, key: &str, v: f64) -> CliResult<&mut Self> {
@@ -51,11 +111,6 @@ impl Object {
     pub fn int(&mut self, key: &str, v: usize) -> &mut Self {
         self.0.insert(key.to_string(), Value::from(v));
         self
-    }
-    /// Add a matrix.
-    pub fn mat(&mut self, key: &str, m: &Mat<f64>) -> CliResult<&mut Self> {
-        self.0.insert(key.to_string(), matrix(m.as_ref())?);
-        Ok(self)
     }
     /// Add any JSON value.
     pub fn val(&mut self, key: &str, v: Value) -> &mut Self {
@@ -138,7 +193,15 @@ fn render_into(v: &Value, indent: usize, out: &mut String) {
 
 /// Write JSON to `path`, or to stdout when `path` is `None`.
 pub fn write_json(path: Option<&Path>, v: &Value) -> CliResult<()> {
-    let text = render(v);
+    write_text(path, render(v))
+}
+
+/// Write an [`Object`] (with its direct matrices) to `path` or stdout.
+pub fn write_object(path: Option<&Path>, o: &Object) -> CliResult<()> {
+    write_text(path, o.render())
+}
+
+fn write_text(path: Option<&Path>, text: String) -> CliResult<()> {
     match path {
         Some(p) => std::fs::write(p, text)
             .map_err(|e| CliError::failure(format!("cannot write {}: {e}", p.display()))),

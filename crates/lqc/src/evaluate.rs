@@ -11,7 +11,7 @@
 
 use faer::{Mat, MatRef};
 
-use crate::equations::stein::{solve_stein, solve_stein_transposed};
+use crate::equations::stein::{solve_stein, solve_stein_pair, solve_stein_transposed};
 use crate::error::EvalError;
 use crate::linalg::{inverse_spd, logdet_spd, mul, spectral_radius, symmetrize, trace_of_product};
 use crate::policy::GaussianPolicy;
@@ -101,50 +101,53 @@ pub fn q_constant(
 /// Errors: [`EvalError::NotStabilizing`] with `rho(sqrt(gamma)(A - BK))` when the cost is
 /// infinite; [`EvalError::Policy`] for a policy of the wrong shape.
 #[allow(non_snake_case)]
-pub fn evaluate_value(
-    problem: &Lqc,
-    policy: &GaussianPolicy,
-) -> Result<ValueEvaluation, EvalError> {
+pub fn evaluate_value(problem: &Lqc, policy: &GaussianPolicy) -> Result<ValueEvaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
+    let L = closed_loop(problem, policy.K());
+    let sol = solve_stein(L.as_ref(), value_rhs(problem, policy).as_ref(), problem.gamma())?;
+    value_from_P(problem, policy, sol.X, sol.residual)
+}
+
+/// `Q + K^T R K`, the right-hand side of the equation of `P_K`.
+fn value_rhs(problem: &Lqc, policy: &GaussianPolicy) -> Mat<f64> {
     let K = policy.K();
-    let (A, B, Q, R, g) = (
-        problem.A(),
-        problem.B(),
-        problem.Q(),
-        problem.R(),
-        problem.gamma(),
-    );
-    let L = closed_loop(problem, K);
-    let mut M = mul(mul(K.transpose(), R).as_ref(), K);
-    M += Q;
+    let mut M = mul(mul(K.transpose(), problem.R()).as_ref(), K);
+    M += problem.Q();
     symmetrize(&mut M);
-    let sol = solve_stein(L.as_ref(), M.as_ref(), g)?;
-    let P = sol.X;
+    M
+}
+
+/// `D0 + gamma/(1-gamma) (B Sigma B^T + W)`, the right-hand side of the equation of `S`.
+fn correlation_rhs(problem: &Lqc, policy: &GaussianPolicy) -> Mat<f64> {
+    let g = problem.gamma();
+    let B = problem.B();
+    let mut M = mul(mul(B, policy.Sigma()).as_ref(), B.transpose());
+    M += problem.W();
+    let mut M = M * faer::Scale(g / (1.0 - g));
+    M += problem.D0();
+    symmetrize(&mut M);
+    M
+}
+
+/// `H_K = R + gamma B^T P_K B`, `E_K = H_K K - gamma B^T P_K A`, `q` and `C` from `P_K`.
+#[allow(non_snake_case)]
+fn value_from_P(problem: &Lqc, policy: &GaussianPolicy, P: Mat<f64>, stein_residual: f64) -> Result<ValueEvaluation, EvalError> {
+    let (A, B, R, g) = (problem.A(), problem.B(), problem.R(), problem.gamma());
+    let K = policy.K();
     let PB = mul(P.as_ref(), B);
     let mut H = mul(B.transpose(), PB.as_ref()) * faer::Scale(g);
     H += R;
     symmetrize(&mut H);
     let E = mul(H.as_ref(), K) - mul(PB.transpose(), A) * faer::Scale(g);
-    let logdet = logdet_spd(policy.Sigma()).ok_or(EvalError::Policy(
-        crate::ProblemError::NotPositiveDefinite {
-            matrix: "Sigma",
-            min_eigenvalue: f64::NAN,
-        },
-    ))?;
+    let logdet = logdet_spd(policy.Sigma())
+        .ok_or(EvalError::Policy(crate::ProblemError::NotPositiveDefinite { matrix: "Sigma", min_eigenvalue: f64::NAN }))?;
     let q = q_constant(problem, policy.Sigma(), logdet, H.as_ref(), P.as_ref());
     let cost = trace_of_product(P.as_ref(), problem.D0()) + q;
-    Ok(ValueEvaluation {
-        P,
-        H,
-        E,
-        q,
-        cost,
-        stein_residual: sol.residual,
-    })
+    Ok(ValueEvaluation { P, H, E, q, cost, stein_residual })
 }
 
 /// Full exact evaluation: value, `S_{K,Sigma}`, both gradients (Lemma 3.1) and the
-/// discounted spectral radius (two Stein solves and one eigenvalue computation).
+/// discounted spectral radius (a pair of Stein solves and one eigenvalue computation).
 #[allow(non_snake_case)]
 pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
@@ -152,47 +155,32 @@ pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, Ev
     let (spectral_radius, solves) = rayon::join(
         || discounted_spectral_radius(problem, policy.K()),
         || -> Result<_, EvalError> {
-            Ok((
-                evaluate_value(problem, policy)?,
-                state_correlation(problem, policy)?,
-            ))
+            let L = closed_loop(problem, policy.K());
+            let (P_sol, S_sol) = solve_stein_pair(
+                L.as_ref(),
+                value_rhs(problem, policy).as_ref(),
+                correlation_rhs(problem, policy).as_ref(),
+                problem.gamma(),
+            )?;
+            Ok((value_from_P(problem, policy, P_sol.X, P_sol.residual)?, (S_sol.X, S_sol.residual)))
         },
     );
     let (value, S_sol) = match solves {
         Ok(v) => v,
-        Err(EvalError::NotStabilizing { .. }) => {
-            return Err(EvalError::NotStabilizing { spectral_radius })
-        }
+        Err(EvalError::NotStabilizing { .. }) => return Err(EvalError::NotStabilizing { spectral_radius }),
         Err(e) => return Err(e),
     };
     let grad_K = mul(value.E.as_ref(), S_sol.0.as_ref()) * faer::Scale(2.0);
     let grad_Sigma = covariance_gradient(problem, policy, value.H.as_ref());
-    Ok(Evaluation {
-        value,
-        S: S_sol.0,
-        grad_K,
-        grad_Sigma,
-        spectral_radius,
-        stein_residual_S: S_sol.1,
-    })
+    Ok(Evaluation { value, S: S_sol.0, grad_K, grad_Sigma, spectral_radius, stein_residual_S: S_sol.1 })
 }
 
 /// `S_{K,Sigma}` solving `S = D0 + gamma L S L^T + gamma/(1-gamma) (B Sigma B^T + W)`,
 /// with the relative residual of its Stein solve.
 #[allow(non_snake_case)]
-pub fn state_correlation(
-    problem: &Lqc,
-    policy: &GaussianPolicy,
-) -> Result<(Mat<f64>, f64), EvalError> {
-    let g = problem.gamma();
+pub fn state_correlation(problem: &Lqc, policy: &GaussianPolicy) -> Result<(Mat<f64>, f64), EvalError> {
     let L = closed_loop(problem, policy.K());
-    let B = problem.B();
-    let mut M = mul(mul(B, policy.Sigma()).as_ref(), B.transpose());
-    M += problem.W();
-    let mut M = M * faer::Scale(g / (1.0 - g));
-    M += problem.D0();
-    symmetrize(&mut M);
-    let sol = solve_stein_transposed(L.as_ref(), M.as_ref(), g)?;
+    let sol = solve_stein_transposed(L.as_ref(), correlation_rhs(problem, policy).as_ref(), problem.gamma())?;
     Ok((sol.X, sol.residual))
 }
 

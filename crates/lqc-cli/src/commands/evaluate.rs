@@ -6,7 +6,7 @@ use lqc::evaluate;
 
 use crate::error::{CliError, CliResult};
 use crate::input::{load_policy, load_problem};
-use crate::output::{write_json, Object};
+use crate::output::{write_object, Object};
 
 /// Flags of `lqc evaluate`.
 #[derive(clap::Args, Debug)]
@@ -30,16 +30,16 @@ pub fn run(args: &EvaluateArgs) -> CliResult<()> {
         .map_err(|e| CliError::input(format!("{}: {e}", args.policy.display())))?;
     let mut o = Object::new();
     o.num("cost", ev.value.cost)?
-        .mat("P", &ev.value.P)?
         .num("q", ev.value.q)?
-        .mat("S", &ev.S)?
-        .mat("grad_K", &ev.grad_K)?
-        .mat("grad_Sigma", &ev.grad_Sigma)?
-        .mat("E_K", &ev.value.E)?
         .num("spectral_radius", ev.spectral_radius)?
         .num("stein_residual_P", ev.value.stein_residual)?
-        .num("stein_residual_S", ev.stein_residual_S)?;
-    write_json(args.output.as_deref(), &o.into_value())?;
+        .num("stein_residual_S", ev.stein_residual_S)?
+        .mat_direct("P", ev.value.P.as_ref())?
+        .mat_direct("S", ev.S.as_ref())?
+        .mat_direct("grad_K", ev.grad_K.as_ref())?
+        .mat_direct("grad_Sigma", ev.grad_Sigma.as_ref())?
+        .mat_direct("E_K", ev.value.E.as_ref())?;
+    write_object(args.output.as_deref(), &o)?;
     if let Some(p) = &args.output {
         eprintln!(
             "wrote {}: cost {:.12e}, rho(sqrt(gamma)(A-BK)) = {:.6}",

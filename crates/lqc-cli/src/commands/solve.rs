@@ -6,7 +6,7 @@ use lqc::solve_optimal;
 
 use crate::error::CliResult;
 use crate::input::load_problem;
-use crate::output::{write_json, Object};
+use crate::output::{write_object, Object};
 
 /// Flags of `lqc solve`.
 #[derive(clap::Args, Debug)]
@@ -24,16 +24,16 @@ pub fn run(args: &SolveArgs) -> CliResult<()> {
     let problem = load_problem(&args.problem)?;
     let opt = solve_optimal(&problem).map_err(|e| super::problem_error(&args.problem, e))?;
     let mut o = Object::new();
-    o.mat("K", &opt.policy.K().to_owned())?
-        .mat("Sigma", &opt.policy.Sigma().to_owned())?
-        .mat("P", &opt.P)?
-        .num("q", opt.q)?
+    o.num("q", opt.q)?
         .num("cost", opt.cost)?
         .num("riccati_residual", opt.riccati_residual)?
         .num("spectral_radius", opt.spectral_radius)?
         .int("sda_steps", opt.sda_steps)
-        .int("newton_steps", opt.newton_steps);
-    write_json(args.output.as_deref(), &o.into_value())?;
+        .int("newton_steps", opt.newton_steps)
+        .mat_direct("K", opt.policy.K())?
+        .mat_direct("Sigma", opt.policy.Sigma())?
+        .mat_direct("P", opt.P.as_ref())?;
+    write_object(args.output.as_deref(), &o)?;
     if let Some(p) = &args.output {
         eprintln!(
             "wrote {}: optimal cost {:.12e}, Riccati residual {:.1e}, rho(sqrt(gamma)(A-BK*)) = {:.6}",

@@ -145,6 +145,63 @@ pub fn solve_stein_transposed(
     solve_stein(Lt.as_ref(), M, gamma)
 }
 
+/// Solve both `X = M + gamma L^T X L` and `Y = N + gamma L Y L^T` (the equations of
+/// `P_K` and `S_{K,Sigma}`, which share `L`). The doubling iterations share the powers
+/// `F^(2^j)`, 4 matrix products per step instead of 5; each solution is residual-checked
+/// and falls back to [`solve_stein`] / [`solve_stein_transposed`] on its own.
+#[allow(non_snake_case)]
+pub fn solve_stein_pair(
+    L: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    N: MatRef<'_, f64>,
+    gamma: f64,
+) -> Result<(SteinSolution, SteinSolution), SteinError> {
+    let n = L.nrows();
+    for m in [M, N] {
+        if L.ncols() != n || m.nrows() != n || m.ncols() != n {
+            return Err(SteinError::Shape { l_rows: L.nrows(), l_cols: L.ncols(), m_rows: m.nrows(), m_cols: m.ncols() });
+        }
+    }
+    let F = Mat::from_fn(n, n, |i, j| gamma.sqrt() * L[(i, j)]);
+    let (mut Ms, mut Ns) = (M.to_owned(), N.to_owned());
+    symmetrize(&mut Ms);
+    symmetrize(&mut Ns);
+    if fro(Ms.as_ref()) > 0.0 && fro(Ns.as_ref()) > 0.0 {
+        let mut X = Ms.clone();
+        let mut Y = Ns.clone();
+        let mut Fk = F.clone();
+        let mut T1 = Mat::<f64>::zeros(n, n);
+        let mut inc = Mat::<f64>::zeros(n, n);
+        for step in 0..MAX_DOUBLING_STEPS {
+            gemm(T1.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref(), 1.0);
+            gemm_sym(&mut inc, Fk.transpose(), T1.as_ref(), 1.0);
+            let ix = fro(inc.as_ref());
+            X += &inc;
+            gemm(T1.as_mut(), Accum::Replace, Y.as_ref(), Fk.transpose(), 1.0);
+            gemm_sym(&mut inc, Fk.as_ref(), T1.as_ref(), 1.0);
+            let iy = fro(inc.as_ref());
+            Y += &inc;
+            let (xn, yn, f_norm) = (fro(X.as_ref()), fro(Y.as_ref()), fro(Fk.as_ref()));
+            if !(xn.is_finite() && yn.is_finite()) || !f_norm.is_finite() || f_norm > 1e150 {
+                break;
+            }
+            if ix <= 1e-17 * xn && iy <= 1e-17 * yn && f_norm <= 0.5 {
+                let rx = stein_residual(F.as_ref(), Ms.as_ref(), X.as_ref());
+                let Ft = F.transpose().to_owned();
+                let ry = stein_residual(Ft.as_ref(), Ns.as_ref(), Y.as_ref());
+                if rx <= STEIN_TOLERANCE && ry <= STEIN_TOLERANCE {
+                    let mk = |X, residual| SteinSolution { X, residual, method: SteinMethod::Doubling, doubling_steps: step + 1 };
+                    return Ok((mk(X, rx), mk(Y, ry)));
+                }
+                break;
+            }
+            gemm(T1.as_mut(), Accum::Replace, Fk.as_ref(), Fk.as_ref(), 1.0);
+            std::mem::swap(&mut Fk, &mut T1);
+        }
+    }
+    Ok((solve_stein(L, M, gamma)?, solve_stein_transposed(L, N, gamma)?))
+}
+
 /// Solve `X = M + F^T X F` with `M` symmetric: doubling, then Bartels–Stewart.
 #[allow(non_snake_case)]
 fn solve_scaled(F: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<SteinSolution, SteinError> {
