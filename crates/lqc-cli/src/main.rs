@@ -38,6 +38,8 @@ enum Command {
     Transfer(commands::transfer::TransferArgs),
     /// Constants and bounds of the convergence theory.
     Bounds(commands::bounds::BoundsArgs),
+    /// Learn from a simulator only: model-free RPG (Algorithm 1) or IPO (LSTD-Q).
+    ModelFree(commands::model_free::ModelFreeArgs),
     /// Reproduce the paper's experiments (Figures 1–3) with plots and a summary.
     Experiment(commands::experiment::ExperimentArgs),
 }
@@ -50,6 +52,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Train(a) => commands::train::run_cmd(a),
         Command::Transfer(a) => commands::transfer::run_cmd(a),
         Command::Bounds(a) => commands::bounds::run_cmd(a),
+        Command::ModelFree(a) => commands::model_free::run_cmd(a),
         Command::Experiment(a) => commands::experiment::run_cmd(a),
     }
 }

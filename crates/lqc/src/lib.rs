@@ -42,6 +42,7 @@ pub mod error;
 pub mod evaluate;
 pub mod generate;
 pub mod linalg;
+pub mod model_free;
 pub mod optimal;
 pub mod policy;
 pub mod problem;

@@ -4,6 +4,7 @@ pub mod bounds;
 pub mod evaluate;
 pub mod experiment;
 pub mod generate;
+pub mod model_free;
 pub mod solve;
 pub mod train;
 pub mod transfer;

@@ -1,0 +1,21 @@
+//! Learning without `A, B, Q, R`: the learner interacts with an [`Environment`]
+//! (reset, step -> next states and costs) and never sees the matrices — the types
+//! enforce it: learners take `&mut dyn Environment` and an [`Objective`] (`gamma`,
+//! `tau`: the definition of the cost being minimized, not the model).
+//!
+//! * [`Simulator`]: the environment `x' = A x + B u + w`, many rollouts as one n×m matrix;
+//! * [`rollout`]: batched rollouts of a Gaussian policy, seeded per chunk of rollouts;
+//! * [`estimate_gradients`]: Algorithm 1 (zeroth-order gradients and `S`), corrected;
+//! * [`ModelFreeRpg`], [`ModelFreeIpo`] (LSTD-Q): learners; [`learn`]: their driver.
+
+mod env;
+mod estimator;
+mod learner;
+mod lstdq;
+mod rollout;
+
+pub use env::{Environment, Objective, Simulator};
+pub use estimator::{cholesky_chain_rule, estimate_gradients, EntropyMode, GradientEstimate, Smoothing};
+pub use learner::{iteration_seed, learn, LearnSettings, MfRecord, ModelFreeIpo, ModelFreeLearner, ModelFreeRpg, ModelFreeRun};
+pub use lstdq::{lstdq, QFunction};
+pub use rollout::{rollout, stream_rng, RolloutStats, CHUNK};
