@@ -273,3 +273,125 @@ fn experiment_quick_writes_figures_data_spec_and_summary() {
     assert_eq!(spec["quick"], true);
     assert_eq!(spec["common"]["gamma"], 0.9);
 }
+
+#[test]
+fn model_free_ipo_meets_its_target_and_is_reproducible() {
+    let dir = TempDir::new().unwrap();
+    let p = dir.path().join("p.json");
+    lqc()
+        .args([
+            "generate",
+            "--n",
+            "3",
+            "--k",
+            "2",
+            "--seed",
+            "5",
+            "--output",
+            p.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    let out1 = dir.path().join("a.json");
+    let out2 = dir.path().join("b.json");
+    for o in [&out1, &out2] {
+        lqc()
+            .args([
+                "model-free",
+                "--problem",
+                p.to_str().unwrap(),
+                "--algorithm",
+                "ipo",
+                "--seed",
+                "3",
+                "--quiet",
+                "--output",
+                o.to_str().unwrap(),
+            ])
+            .assert()
+            .success();
+    }
+    let (a, b) = (json(&out1), json(&out2));
+    let costs = |v: &Value| {
+        v["iterations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["cost"].clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(costs(&a), costs(&b), "same seed, same run");
+    assert_eq!(a["policy"], b["policy"]);
+    let it = a["iterations"].as_array().unwrap();
+    let last = &it[it.len() - 1];
+    assert!(
+        last["normalized_error"].as_f64().unwrap().abs() <= 1e-3,
+        "{last}"
+    );
+    assert!(last["samples"].as_u64().unwrap() > 0);
+    assert_eq!(a["settings"]["seed"], 3);
+    // A short RPG run works and records samples; bad settings exit 2.
+    let r = dir.path().join("r.json");
+    lqc()
+        .args([
+            "model-free",
+            "--problem",
+            p.to_str().unwrap(),
+            "--algorithm",
+            "rpg",
+            "--iterations",
+            "5",
+            "--rollouts",
+            "20",
+            "--quiet",
+            "--output",
+            r.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    assert_eq!(json(&r)["iterations"].as_array().unwrap().len(), 6);
+    let o = lqc()
+        .args([
+            "model-free",
+            "--problem",
+            p.to_str().unwrap(),
+            "--algorithm",
+            "rpg",
+            "--radius",
+            "5",
+            "--iterations",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("radius"));
+}
+
+#[test]
+fn model_free_experiment_quick() {
+    let dir = TempDir::new().unwrap();
+    let out = dir.path().join("mf");
+    lqc()
+        .args([
+            "experiment",
+            "model-free",
+            "--quick",
+            "--quiet",
+            "--output",
+            out.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    for f in [
+        "spec.json",
+        "summary.md",
+        "model_free.csv",
+        "model_free.png",
+        "model_free.svg",
+    ] {
+        assert!(out.join(f).exists(), "missing {f}");
+    }
+    let csv = std::fs::read_to_string(out.join("model_free.csv")).unwrap();
+    assert!(csv.lines().next().unwrap() == "method,seed,iter,samples,normalized_error");
+}

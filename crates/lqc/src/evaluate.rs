@@ -101,10 +101,17 @@ pub fn q_constant(
 /// Errors: [`EvalError::NotStabilizing`] with `rho(sqrt(gamma)(A - BK))` when the cost is
 /// infinite; [`EvalError::Policy`] for a policy of the wrong shape.
 #[allow(non_snake_case)]
-pub fn evaluate_value(problem: &Lqc, policy: &GaussianPolicy) -> Result<ValueEvaluation, EvalError> {
+pub fn evaluate_value(
+    problem: &Lqc,
+    policy: &GaussianPolicy,
+) -> Result<ValueEvaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
     let L = closed_loop(problem, policy.K());
-    let sol = solve_stein(L.as_ref(), value_rhs(problem, policy).as_ref(), problem.gamma())?;
+    let sol = solve_stein(
+        L.as_ref(),
+        value_rhs(problem, policy).as_ref(),
+        problem.gamma(),
+    )?;
     value_from_P(problem, policy, sol.X, sol.residual)
 }
 
@@ -131,7 +138,12 @@ fn correlation_rhs(problem: &Lqc, policy: &GaussianPolicy) -> Mat<f64> {
 
 /// `H_K = R + gamma B^T P_K B`, `E_K = H_K K - gamma B^T P_K A`, `q` and `C` from `P_K`.
 #[allow(non_snake_case)]
-fn value_from_P(problem: &Lqc, policy: &GaussianPolicy, P: Mat<f64>, stein_residual: f64) -> Result<ValueEvaluation, EvalError> {
+fn value_from_P(
+    problem: &Lqc,
+    policy: &GaussianPolicy,
+    P: Mat<f64>,
+    stein_residual: f64,
+) -> Result<ValueEvaluation, EvalError> {
     let (A, B, R, g) = (problem.A(), problem.B(), problem.R(), problem.gamma());
     let K = policy.K();
     let PB = mul(P.as_ref(), B);
@@ -139,11 +151,22 @@ fn value_from_P(problem: &Lqc, policy: &GaussianPolicy, P: Mat<f64>, stein_resid
     H += R;
     symmetrize(&mut H);
     let E = mul(H.as_ref(), K) - mul(PB.transpose(), A) * faer::Scale(g);
-    let logdet = logdet_spd(policy.Sigma())
-        .ok_or(EvalError::Policy(crate::ProblemError::NotPositiveDefinite { matrix: "Sigma", min_eigenvalue: f64::NAN }))?;
+    let logdet = logdet_spd(policy.Sigma()).ok_or(EvalError::Policy(
+        crate::ProblemError::NotPositiveDefinite {
+            matrix: "Sigma",
+            min_eigenvalue: f64::NAN,
+        },
+    ))?;
     let q = q_constant(problem, policy.Sigma(), logdet, H.as_ref(), P.as_ref());
     let cost = trace_of_product(P.as_ref(), problem.D0()) + q;
-    Ok(ValueEvaluation { P, H, E, q, cost, stein_residual })
+    Ok(ValueEvaluation {
+        P,
+        H,
+        E,
+        q,
+        cost,
+        stein_residual,
+    })
 }
 
 /// Full exact evaluation: value, `S_{K,Sigma}`, both gradients (Lemma 3.1) and the
@@ -162,25 +185,44 @@ pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, Ev
                 correlation_rhs(problem, policy).as_ref(),
                 problem.gamma(),
             )?;
-            Ok((value_from_P(problem, policy, P_sol.X, P_sol.residual)?, (S_sol.X, S_sol.residual)))
+            Ok((
+                value_from_P(problem, policy, P_sol.X, P_sol.residual)?,
+                (S_sol.X, S_sol.residual),
+            ))
         },
     );
     let (value, S_sol) = match solves {
         Ok(v) => v,
-        Err(EvalError::NotStabilizing { .. }) => return Err(EvalError::NotStabilizing { spectral_radius }),
+        Err(EvalError::NotStabilizing { .. }) => {
+            return Err(EvalError::NotStabilizing { spectral_radius })
+        }
         Err(e) => return Err(e),
     };
     let grad_K = mul(value.E.as_ref(), S_sol.0.as_ref()) * faer::Scale(2.0);
     let grad_Sigma = covariance_gradient(problem, policy, value.H.as_ref());
-    Ok(Evaluation { value, S: S_sol.0, grad_K, grad_Sigma, spectral_radius, stein_residual_S: S_sol.1 })
+    Ok(Evaluation {
+        value,
+        S: S_sol.0,
+        grad_K,
+        grad_Sigma,
+        spectral_radius,
+        stein_residual_S: S_sol.1,
+    })
 }
 
 /// `S_{K,Sigma}` solving `S = D0 + gamma L S L^T + gamma/(1-gamma) (B Sigma B^T + W)`,
 /// with the relative residual of its Stein solve.
 #[allow(non_snake_case)]
-pub fn state_correlation(problem: &Lqc, policy: &GaussianPolicy) -> Result<(Mat<f64>, f64), EvalError> {
+pub fn state_correlation(
+    problem: &Lqc,
+    policy: &GaussianPolicy,
+) -> Result<(Mat<f64>, f64), EvalError> {
     let L = closed_loop(problem, policy.K());
-    let sol = solve_stein_transposed(L.as_ref(), correlation_rhs(problem, policy).as_ref(), problem.gamma())?;
+    let sol = solve_stein_transposed(
+        L.as_ref(),
+        correlation_rhs(problem, policy).as_ref(),
+        problem.gamma(),
+    )?;
     Ok((sol.X, sol.residual))
 }
 

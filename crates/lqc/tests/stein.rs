@@ -167,7 +167,9 @@ fn paired_solve_equals_the_two_single_solves() {
         let L = with_radius(n as u64 + 7, n, target);
         let mut r = rng(3);
         let (M, N) = (spd(&mut r, n, 0.1), spd(&mut r, n, 0.2));
-        let (x, y) = lqc::equations::stein::solve_stein_pair(L.as_ref(), M.as_ref(), N.as_ref(), GAMMA).unwrap();
+        let (x, y) =
+            lqc::equations::stein::solve_stein_pair(L.as_ref(), M.as_ref(), N.as_ref(), GAMMA)
+                .unwrap();
         let xs = solve_stein(L.as_ref(), M.as_ref(), GAMMA).unwrap();
         let ys = solve_stein_transposed(L.as_ref(), N.as_ref(), GAMMA).unwrap();
         assert!(x.residual <= STEIN_TOLERANCE && y.residual <= STEIN_TOLERANCE);
@@ -175,5 +177,8 @@ fn paired_solve_equals_the_two_single_solves() {
     }
     let L = with_radius(1, 4, 1.1);
     let I = Mat::<f64>::identity(4, 4);
-    assert!(matches!(lqc::equations::stein::solve_stein_pair(L.as_ref(), I.as_ref(), I.as_ref(), GAMMA), Err(SteinError::NotStable { .. })));
+    assert!(matches!(
+        lqc::equations::stein::solve_stein_pair(L.as_ref(), I.as_ref(), I.as_ref(), GAMMA),
+        Err(SteinError::NotStable { .. })
+    ));
 }

@@ -3,7 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
-use lqc::model_free::{learn, EntropyMode, LearnSettings, MfRecord, ModelFreeIpo, ModelFreeLearner, ModelFreeRpg, ModelFreeRun, Objective, Simulator, Smoothing};
+use lqc::model_free::{
+    learn, EntropyMode, LearnSettings, MfRecord, ModelFreeIpo, ModelFreeLearner, ModelFreeRpg,
+    ModelFreeRun, Objective, Simulator, Smoothing,
+};
 use lqc::{evaluate_value, solve_optimal, AlgorithmError, GaussianPolicy, Lqc, Stop};
 use serde_json::{json, Value};
 
@@ -103,16 +106,26 @@ pub fn learner_for(
     problem_gamma: f64,
     a: &ModelFreeArgs,
 ) -> CliResult<(Box<dyn ModelFreeLearner>, Value, usize)> {
-    let horizon = a.horizon.unwrap_or_else(|| (((1e-3f64).ln() / problem_gamma.ln()).ceil() as usize).clamp(1, 200));
-    for (name, v) in [("--radius", a.radius), ("--eta1", a.eta1), ("--eta2", a.eta2)] {
+    let horizon = a
+        .horizon
+        .unwrap_or_else(|| (((1e-3f64).ln() / problem_gamma.ln()).ceil() as usize).clamp(1, 200));
+    for (name, v) in [
+        ("--radius", a.radius),
+        ("--eta1", a.eta1),
+        ("--eta2", a.eta2),
+    ] {
         if let Some(x) = v {
             if !(x > 0.0 && x.is_finite()) {
-                return Err(CliError::input(format!("{name} {x}: must be a positive number")));
+                return Err(CliError::input(format!(
+                    "{name} {x}: must be a positive number"
+                )));
             }
         }
     }
     if matches!(a.rollouts, Some(0)) || matches!(a.horizon, Some(0)) {
-        return Err(CliError::input("--rollouts and --horizon must be at least 1"));
+        return Err(CliError::input(
+            "--rollouts and --horizon must be at least 1",
+        ));
     }
     Ok(match algorithm {
         MfAlgorithm::Rpg => {
@@ -127,7 +140,11 @@ pub fn learner_for(
                     SmoothingArg::Antithetic => Smoothing::Antithetic,
                     SmoothingArg::Regression => Smoothing::Regression,
                 },
-                entropy: if a.entropy == EntropyArg::Sampled { EntropyMode::Sampled } else { EntropyMode::Exact },
+                entropy: if a.entropy == EntropyArg::Sampled {
+                    EntropyMode::Sampled
+                } else {
+                    EntropyMode::Exact
+                },
                 decay_after: (a.decay_after > 0).then_some(a.decay_after),
                 step_scale: a.step_scale,
                 t: 0,
@@ -138,7 +155,10 @@ pub fn learner_for(
             (Box::new(l), j, a.iterations.unwrap_or(500))
         }
         MfAlgorithm::Ipo => {
-            let l = ModelFreeIpo { rollouts: a.rollouts.unwrap_or(1000), horizon };
+            let l = ModelFreeIpo {
+                rollouts: a.rollouts.unwrap_or(1000),
+                horizon,
+            };
             let j = json!({"rollouts": l.rollouts, "horizon": l.horizon, "estimator": "LSTD-Q, quadratic features, expected next features, exact entropy mean"});
             (Box::new(l), j, a.iterations.unwrap_or(8))
         }
@@ -146,7 +166,10 @@ pub fn learner_for(
 }
 
 /// The exact evaluator used for reporting only.
-pub fn reporter(problem: &Lqc, optimal_cost: f64) -> impl FnMut(&GaussianPolicy) -> Result<(f64, f64), AlgorithmError> + '_ {
+pub fn reporter(
+    problem: &Lqc,
+    optimal_cost: f64,
+) -> impl FnMut(&GaussianPolicy) -> Result<(f64, f64), AlgorithmError> + '_ {
     move |p: &GaussianPolicy| {
         let v = evaluate_value(problem, p)?;
         Ok((v.cost, lqc::run::normalized_error(v.cost, optimal_cost)))
@@ -161,7 +184,9 @@ pub fn run_json(run: &ModelFreeRun, settings: Value, optimal_cost: f64) -> CliRe
             "samples": r.samples, "seconds": number(r.seconds)?, "sigma_shortened": r.sigma_shortened}));
     }
     let stop = match &run.stop {
-        Stop::Failed { iteration, cause } => json!({"reason": "failed", "iteration": iteration, "message": cause.to_string()}),
+        Stop::Failed { iteration, cause } => {
+            json!({"reason": "failed", "iteration": iteration, "message": cause.to_string()})
+        }
         s => json!({"reason": s.name()}),
     };
     Ok(json!({
@@ -175,9 +200,13 @@ pub fn run_json(run: &ModelFreeRun, settings: Value, optimal_cost: f64) -> CliRe
 pub fn write_csv(path: &Path, run: &ModelFreeRun) -> CliResult<()> {
     let mut s = String::from("iter,cost,normalized_error,samples,seconds,sigma_shortened\n");
     for r in &run.history {
-        s.push_str(&format!("{},{:e},{:e},{},{:.6},{}\n", r.iter, r.cost, r.normalized_error, r.samples, r.seconds, r.sigma_shortened));
+        s.push_str(&format!(
+            "{},{:e},{:e},{},{:.6},{}\n",
+            r.iter, r.cost, r.normalized_error, r.samples, r.seconds, r.sigma_shortened
+        ));
     }
-    std::fs::write(path, s).map_err(|e| CliError::failure(format!("cannot write {}: {e}", path.display())))
+    std::fs::write(path, s)
+        .map_err(|e| CliError::failure(format!("cannot write {}: {e}", path.display())))
 }
 
 /// Run `lqc model-free`.
@@ -189,17 +218,40 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
     };
     let (mut learner, mut s, iterations) = learner_for(a.algorithm, problem.gamma(), a)?;
     let opt = solve_optimal(&problem).map_err(|e| super::problem_error(&a.problem, e))?;
-    let objective = Objective { gamma: problem.gamma(), tau: problem.tau() };
+    let objective = Objective {
+        gamma: problem.gamma(),
+        tau: problem.tau(),
+    };
     let mut env = Simulator::new(problem.clone());
     let mut report = reporter(&problem, opt.cost);
     let mut progress = Progress::new(learner.name(), iterations, a.quiet);
     let mut observe = |r: &MfRecord| {
         use lqc::Observer;
-        progress.observe(&lqc::Record { iter: r.iter, cost: r.cost, normalized_error: r.normalized_error, grad_norm_K: None, grad_norm_Sigma: 0.0, seconds: r.seconds, eta1: None, eta2: None })
+        progress.observe(&lqc::Record {
+            iter: r.iter,
+            cost: r.cost,
+            normalized_error: r.normalized_error,
+            grad_norm_K: None,
+            grad_norm_Sigma: 0.0,
+            seconds: r.seconds,
+            eta1: None,
+            eta2: None,
+        })
     };
-    let settings = LearnSettings { iterations, seed: a.seed };
-    let run = learn(&mut env, objective, learner.as_mut(), init, &settings, &mut report, &mut observe)
-        .map_err(|e| CliError::input(format!("{}: initial policy: {e}", a.problem.display())))?;
+    let settings = LearnSettings {
+        iterations,
+        seed: a.seed,
+    };
+    let run = learn(
+        &mut env,
+        objective,
+        learner.as_mut(),
+        init,
+        &settings,
+        &mut report,
+        &mut observe,
+    )
+    .map_err(|e| CliError::input(format!("{}: initial policy: {e}", a.problem.display())))?;
     progress.finish();
     s["problem"] = Value::String(a.problem.display().to_string());
     s["iterations"] = json!(iterations);

@@ -159,7 +159,12 @@ pub fn solve_stein_pair(
     let n = L.nrows();
     for m in [M, N] {
         if L.ncols() != n || m.nrows() != n || m.ncols() != n {
-            return Err(SteinError::Shape { l_rows: L.nrows(), l_cols: L.ncols(), m_rows: m.nrows(), m_cols: m.ncols() });
+            return Err(SteinError::Shape {
+                l_rows: L.nrows(),
+                l_cols: L.ncols(),
+                m_rows: m.nrows(),
+                m_cols: m.ncols(),
+            });
         }
     }
     let F = Mat::from_fn(n, n, |i, j| gamma.sqrt() * L[(i, j)]);
@@ -182,7 +187,7 @@ pub fn solve_stein_pair(
             let iy = fro(inc.as_ref());
             Y += &inc;
             let (xn, yn, f_norm) = (fro(X.as_ref()), fro(Y.as_ref()), fro(Fk.as_ref()));
-            if !(xn.is_finite() && yn.is_finite()) || !f_norm.is_finite() || f_norm > 1e150 {
+            if !(xn.is_finite() && yn.is_finite() && f_norm.is_finite()) || f_norm > 1e150 {
                 break;
             }
             if ix <= 1e-17 * xn && iy <= 1e-17 * yn && f_norm <= 0.5 {
@@ -190,7 +195,12 @@ pub fn solve_stein_pair(
                 let Ft = F.transpose().to_owned();
                 let ry = stein_residual(Ft.as_ref(), Ns.as_ref(), Y.as_ref());
                 if rx <= STEIN_TOLERANCE && ry <= STEIN_TOLERANCE {
-                    let mk = |X, residual| SteinSolution { X, residual, method: SteinMethod::Doubling, doubling_steps: step + 1 };
+                    let mk = |X, residual| SteinSolution {
+                        X,
+                        residual,
+                        method: SteinMethod::Doubling,
+                        doubling_steps: step + 1,
+                    };
                     return Ok((mk(X, rx), mk(Y, ry)));
                 }
                 break;
@@ -199,7 +209,10 @@ pub fn solve_stein_pair(
             std::mem::swap(&mut Fk, &mut T1);
         }
     }
-    Ok((solve_stein(L, M, gamma)?, solve_stein_transposed(L, N, gamma)?))
+    Ok((
+        solve_stein(L, M, gamma)?,
+        solve_stein_transposed(L, N, gamma)?,
+    ))
 }
 
 /// Solve `X = M + F^T X F` with `M` symmetric: doubling, then Bartels–Stewart.

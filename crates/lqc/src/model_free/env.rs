@@ -52,7 +52,9 @@ pub struct Simulator {
 /// Symmetric PSD square root via the eigendecomposition.
 #[allow(non_snake_case)]
 fn psd_sqrt(W: MatRef<'_, f64>) -> Mat<f64> {
-    let eig = W.self_adjoint_eigen(faer::Side::Lower).expect("W is symmetric");
+    let eig = W
+        .self_adjoint_eigen(faer::Side::Lower)
+        .expect("W is symmetric");
     let (U, s) = (eig.U(), eig.S().column_vector());
     let n = W.nrows();
     let US = Mat::from_fn(n, n, |i, j| U[(i, j)] * s[j].max(0.0).sqrt());
@@ -77,7 +79,14 @@ impl Simulator {
             let _ = eigenvalues_sym(W);
             (Some(psd_sqrt(W)), None)
         };
-        Self { problem, w_half, w_scalar, d0_chol, rngs: Vec::new(), samples: 0 }
+        Self {
+            problem,
+            w_half,
+            w_scalar,
+            d0_chol,
+            rngs: Vec::new(),
+            samples: 0,
+        }
     }
 }
 
@@ -99,13 +108,19 @@ pub(crate) fn fill_normals(Z: &mut Mat<f64>, rngs: &mut [ChaCha8Rng]) {
         rest = right;
         start += w;
     }
-    cols.into_par_iter().zip(rngs.par_iter_mut()).for_each(|(mut block, rng)| {
+    let fill = |(mut block, rng): (faer::MatMut<'_, f64>, &mut ChaCha8Rng)| {
         for j in 0..block.ncols() {
             for i in 0..r {
                 block[(i, j)] = rng.sample(StandardNormal);
             }
         }
-    });
+    };
+    // Same streams either way: parallel only when the batch is large enough to pay for it.
+    if r * m >= 1 << 14 {
+        cols.into_par_iter().zip(rngs.par_iter_mut()).for_each(fill);
+    } else {
+        cols.into_iter().zip(rngs.iter_mut()).for_each(fill);
+    }
 }
 
 impl Environment for Simulator {
@@ -153,7 +168,9 @@ impl Environment for Simulator {
             fill_normals(&mut Z, &mut self.rngs);
             match (&self.w_half, self.w_scalar) {
                 (_, Some(s)) => Xn += Z * faer::Scale(s),
-                (Some(Wh), None) => crate::linalg::gemm(Xn.as_mut(), faer::Accum::Add, Wh.as_ref(), Z.as_ref(), 1.0),
+                (Some(Wh), None) => {
+                    crate::linalg::gemm(Xn.as_mut(), faer::Accum::Add, Wh.as_ref(), Z.as_ref(), 1.0)
+                }
                 (None, None) => {}
             }
         }

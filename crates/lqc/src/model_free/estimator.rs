@@ -51,7 +51,10 @@ pub enum Smoothing {
 fn regress(dirs: &[Mat<f64>], y: &[f64], mask: impl Fn(usize, usize) -> bool) -> Mat<f64> {
     use faer::linalg::solvers::Solve;
     let (r, c) = (dirs[0].nrows(), dirs[0].ncols());
-    let idx: Vec<(usize, usize)> = (0..c).flat_map(|j| (0..r).map(move |i| (i, j))).filter(|&(i, j)| mask(i, j)).collect();
+    let idx: Vec<(usize, usize)> = (0..c)
+        .flat_map(|j| (0..r).map(move |i| (i, j)))
+        .filter(|&(i, j)| mask(i, j))
+        .collect();
     let d = idx.len();
     let X = Mat::from_fn(dirs.len(), d, |i, p| dirs[i][idx[p]]);
     let yv = Mat::from_fn(dirs.len(), 1, |i, _| y[i]);
@@ -144,10 +147,17 @@ pub fn estimate_gradients(
 ) -> Result<GradientEstimate, AlgorithmError> {
     let (n, k) = (env.state_dim(), env.action_dim());
     if smoothing == Smoothing::Regression && m < k * n {
-        return Err(AlgorithmError::InvalidSetting { what: format!("regression smoothing needs at least k n = {} rollouts, got {m}", k * n) });
+        return Err(AlgorithmError::InvalidSetting {
+            what: format!(
+                "regression smoothing needs at least k n = {} rollouts, got {m}",
+                k * n
+            ),
+        });
     }
     if m == 0 || horizon == 0 || !(radius > 0.0 && radius.is_finite()) {
-        return Err(AlgorithmError::InvalidSetting { what: format!("rollouts {m}, horizon {horizon}, radius {radius} must be positive") });
+        return Err(AlgorithmError::InvalidSetting {
+            what: format!("rollouts {m}, horizon {horizon}, radius {radius} must be positive"),
+        });
     }
     let L = cholesky_lower(Sigma).ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
     let min_diag = (0..k).map(|i| L[(i, i)]).fold(f64::INFINITY, f64::min);
@@ -158,37 +168,76 @@ pub fn estimate_gradients(
     }
     let before = env.samples();
     let mut rng = stream_rng(seed, u64::MAX); // perturbation directions: their own stream
-    let V: Vec<Mat<f64>> = (0..m).map(|_| sphere(&mut rng, k, n, radius, false)).collect();
-    let U: Vec<Mat<f64>> = (0..m).map(|_| sphere(&mut rng, k, k, radius, true)).collect();
+    let V: Vec<Mat<f64>> = (0..m)
+        .map(|_| sphere(&mut rng, k, n, radius, false))
+        .collect();
+    let U: Vec<Mat<f64>> = (0..m)
+        .map(|_| sphere(&mut rng, k, k, radius, true))
+        .collect();
     let (dK, dS) = ((k * n) as f64, (k * (k + 1) / 2) as f64);
-    let (seed_k, seed_s) = (seed.wrapping_mul(2).wrapping_add(1), seed.wrapping_mul(2).wrapping_add(2));
+    let (seed_k, seed_s) = (
+        seed.wrapping_mul(2).wrapping_add(1),
+        seed.wrapping_mul(2).wrapping_add(2),
+    );
     let shift = |base: MatRef<'_, f64>, d: &[Mat<f64>], sign: f64| -> Vec<Mat<f64>> {
-        d.iter().map(|x| base.to_owned() + x * faer::Scale(sign)).collect()
+        d.iter()
+            .map(|x| base.to_owned() + x * faer::Scale(sign))
+            .collect()
     };
     let Ls_base = vec![L.clone(); m];
     let Ks_base = vec![K.to_owned(); m];
-    let run = |env: &mut dyn Environment, Ks: &[Mat<f64>], Ls: &[Mat<f64>], seed: u64, want_S: bool| {
-        rollout(env, objective, &PolicyBatch::PerRollout { Ks, Ls }, m, horizon, seed, entropy, want_S, false)
-    };
+    let run =
+        |env: &mut dyn Environment, Ks: &[Mat<f64>], Ls: &[Mat<f64>], seed: u64, want_S: bool| {
+            rollout(
+                env,
+                objective,
+                &PolicyBatch::PerRollout { Ks, Ls },
+                m,
+                horizon,
+                seed,
+                entropy,
+                want_S,
+                false,
+            )
+        };
     let plus_K = run(env, &shift(K, &V, 1.0), &Ls_base, seed_k, true);
     let plus_S = run(env, &Ks_base, &shift(L.as_ref(), &U, 1.0), seed_s, false);
     let (wK, wS, S, cost): (Vec<f64>, Vec<f64>, Mat<f64>, f64) = match smoothing {
         Smoothing::OnePoint => {
             let cost = plus_K.costs.iter().sum::<f64>() / m as f64;
-            (plus_K.costs.clone(), plus_S.costs.clone(), plus_K.S.expect("requested"), cost)
+            (
+                plus_K.costs.clone(),
+                plus_S.costs.clone(),
+                plus_K.S.expect("requested"),
+                cost,
+            )
         }
         Smoothing::Antithetic | Smoothing::Regression => {
             let minus_K = run(env, &shift(K, &V, -1.0), &Ls_base, seed_k, true);
             let minus_S = run(env, &Ks_base, &shift(L.as_ref(), &U, -1.0), seed_s, false);
-            let wK = plus_K.costs.iter().zip(&minus_K.costs).map(|(a, b)| 0.5 * (a - b)).collect();
-            let wS = plus_S.costs.iter().zip(&minus_S.costs).map(|(a, b)| 0.5 * (a - b)).collect();
-            let S = (plus_K.S.expect("requested") + minus_K.S.expect("requested")) * faer::Scale(0.5);
+            let wK = plus_K
+                .costs
+                .iter()
+                .zip(&minus_K.costs)
+                .map(|(a, b)| 0.5 * (a - b))
+                .collect();
+            let wS = plus_S
+                .costs
+                .iter()
+                .zip(&minus_S.costs)
+                .map(|(a, b)| 0.5 * (a - b))
+                .collect();
+            let S =
+                (plus_K.S.expect("requested") + minus_K.S.expect("requested")) * faer::Scale(0.5);
             let cost = plus_K.costs.iter().chain(&minus_K.costs).sum::<f64>() / (2 * m) as f64;
             (wK, wS, S, cost)
         }
     };
     let (grad_K, g_L) = if smoothing == Smoothing::Regression {
-        (regress(&V, &wK, |_, _| true), regress(&U, &wS, |i, j| i >= j))
+        (
+            regress(&V, &wK, |_, _| true),
+            regress(&U, &wS, |i, j| i >= j),
+        )
     } else {
         let mut grad_K = Mat::<f64>::zeros(k, n);
         for (w, v) in wK.iter().zip(&V) {
@@ -201,5 +250,11 @@ pub fn estimate_gradients(
         (grad_K, g_L)
     };
     let grad_Sigma = cholesky_chain_rule(L.as_ref(), g_L.as_ref());
-    Ok(GradientEstimate { grad_K, grad_Sigma, S, cost, samples: env.samples() - before })
+    Ok(GradientEstimate {
+        grad_K,
+        grad_Sigma,
+        S,
+        cost,
+        samples: env.samples() - before,
+    })
 }

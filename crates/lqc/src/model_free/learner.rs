@@ -13,8 +13,6 @@
 
 use std::time::Instant;
 
-
-
 use super::env::{Environment, Objective};
 use super::estimator::{estimate_gradients, EntropyMode, Smoothing};
 use super::lstdq::lstdq;
@@ -29,8 +27,13 @@ pub trait ModelFreeLearner {
     /// `"rpg"` or `"ipo"`.
     fn name(&self) -> &'static str;
     /// The next policy, and how many times the Sigma step was halved.
-    fn step(&mut self, env: &mut dyn Environment, objective: Objective, policy: &GaussianPolicy, seed: u64)
-        -> Result<(GaussianPolicy, usize), AlgorithmError>;
+    fn step(
+        &mut self,
+        env: &mut dyn Environment,
+        objective: Objective,
+        policy: &GaussianPolicy,
+        seed: u64,
+    ) -> Result<(GaussianPolicy, usize), AlgorithmError>;
 }
 
 /// Model-free RPG (Algorithm 1 estimates in eq. (RPG)).
@@ -67,31 +70,58 @@ impl ModelFreeLearner for ModelFreeRpg {
     }
 
     #[allow(non_snake_case)]
-    fn step(&mut self, env: &mut dyn Environment, objective: Objective, policy: &GaussianPolicy, seed: u64)
-        -> Result<(GaussianPolicy, usize), AlgorithmError> {
+    fn step(
+        &mut self,
+        env: &mut dyn Environment,
+        objective: Objective,
+        policy: &GaussianPolicy,
+        seed: u64,
+    ) -> Result<(GaussianPolicy, usize), AlgorithmError> {
         let est = estimate_gradients(
-            env, objective, policy.K(), policy.Sigma(), self.rollouts, self.horizon, self.radius, self.smoothing, self.entropy, seed,
+            env,
+            objective,
+            policy.K(),
+            policy.Sigma(),
+            self.rollouts,
+            self.horizon,
+            self.radius,
+            self.smoothing,
+            self.entropy,
+            seed,
         )?;
         self.t += 1;
-        let scale = self.decay_after.map_or(1.0, |T| (T as f64 / self.t as f64).min(1.0));
+        let scale = self
+            .decay_after
+            .map_or(1.0, |T| (T as f64 / self.t as f64).min(1.0));
         // Lemma 4.3's steps from the estimate of H_K.
         let (g, tau) = (objective.gamma, objective.tau);
-        let Sig_inv = inverse_spd(policy.Sigma()).ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
-        let H_hat = est.grad_Sigma.as_ref() * faer::Scale(1.0 - g) + Sig_inv * faer::Scale(0.5 * tau);
+        let Sig_inv = inverse_spd(policy.Sigma())
+            .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
+        let H_hat =
+            est.grad_Sigma.as_ref() * faer::Scale(1.0 - g) + Sig_inv * faer::Scale(0.5 * tau);
         let h = crate::linalg::norm_2(H_hat.as_ref()).max(f64::MIN_POSITIVE);
-        let smin = crate::linalg::eigenvalues_sym(policy.Sigma()).and_then(|e| e.first().copied()).unwrap_or(0.0);
+        let smin = crate::linalg::eigenvalues_sym(policy.Sigma())
+            .and_then(|e| e.first().copied())
+            .unwrap_or(0.0);
         let a = 0.99 * (tau / (2.0 * h)).min(smin);
         let eta1 = self.eta1.unwrap_or(self.step_scale / (2.0 * h));
-        let eta2_base = self.eta2.unwrap_or(self.step_scale * 2.0 * (1.0 - g) * a * a / tau);
-        let Sinv = inverse_spd(est.S.as_ref()).ok_or(AlgorithmError::NotPositiveDefinite { what: "the estimate of S" })?;
-        let K = policy.K().to_owned() - mul(est.grad_K.as_ref(), Sinv.as_ref()) * faer::Scale(eta1 * scale);
+        let eta2_base = self
+            .eta2
+            .unwrap_or(self.step_scale * 2.0 * (1.0 - g) * a * a / tau);
+        let Sinv = inverse_spd(est.S.as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
+            what: "the estimate of S",
+        })?;
+        let K = policy.K().to_owned()
+            - mul(est.grad_K.as_ref(), Sinv.as_ref()) * faer::Scale(eta1 * scale);
         let S = policy.Sigma();
         let D = mul(mul(S, est.grad_Sigma.as_ref()).as_ref(), S);
         let mut eta2 = eta2_base * scale;
         for halvings in 0..40 {
             let mut Sigma = S.to_owned() - &D * faer::Scale(eta2);
             symmetrize(&mut Sigma);
-            if cholesky_lower(Sigma.as_ref()).is_some_and(|L| (0..L.nrows()).all(|i| L[(i, i)] > 1e-8)) {
+            if cholesky_lower(Sigma.as_ref())
+                .is_some_and(|L| (0..L.nrows()).all(|i| L[(i, i)] > 1e-8))
+            {
                 return Ok((GaussianPolicy::from_parts_unchecked(K, Sigma), halvings));
             }
             eta2 *= 0.5;
@@ -115,13 +145,22 @@ impl ModelFreeLearner for ModelFreeIpo {
     }
 
     #[allow(non_snake_case)]
-    fn step(&mut self, env: &mut dyn Environment, objective: Objective, policy: &GaussianPolicy, seed: u64)
-        -> Result<(GaussianPolicy, usize), AlgorithmError> {
-        let L = cholesky_lower(policy.Sigma()).ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
+    fn step(
+        &mut self,
+        env: &mut dyn Environment,
+        objective: Objective,
+        policy: &GaussianPolicy,
+        seed: u64,
+    ) -> Result<(GaussianPolicy, usize), AlgorithmError> {
+        let L = cholesky_lower(policy.Sigma())
+            .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
         let stats = rollout(
             env,
             objective,
-            &PolicyBatch::Shared { K: policy.K(), L: L.as_ref() },
+            &PolicyBatch::Shared {
+                K: policy.K(),
+                L: L.as_ref(),
+            },
             self.rollouts,
             self.horizon,
             seed,
@@ -180,6 +219,9 @@ pub struct ModelFreeRun {
     pub stop: Stop,
 }
 
+/// Reports an iterate: `(cost, normalized error)`, or why it cannot be evaluated.
+pub type Reporter<'a> = dyn FnMut(&GaussianPolicy) -> Result<(f64, f64), AlgorithmError> + 'a;
+
 /// The seed of iteration `t` (SplitMix64 of the master seed and `t`).
 pub fn iteration_seed(seed: u64, t: usize) -> u64 {
     let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(t as u64 + 1));
@@ -197,29 +239,43 @@ pub fn learn(
     learner: &mut dyn ModelFreeLearner,
     init: GaussianPolicy,
     settings: &LearnSettings,
-    report: &mut dyn FnMut(&GaussianPolicy) -> Result<(f64, f64), AlgorithmError>,
+    report: &mut Reporter<'_>,
     observe: &mut dyn FnMut(&MfRecord) -> bool,
 ) -> Result<ModelFreeRun, AlgorithmError> {
     let start = Instant::now();
     let (c0, e0) = report(&init)?;
-    let mut history = vec![MfRecord { iter: 0, cost: c0, normalized_error: e0, samples: env.samples(), seconds: 0.0, sigma_shortened: 0 }];
+    let mut history = vec![MfRecord {
+        iter: 0,
+        cost: c0,
+        normalized_error: e0,
+        samples: env.samples(),
+        seconds: 0.0,
+        sigma_shortened: 0,
+    }];
     let mut policy = init;
     let mut stop = Stop::MaxIterations;
     if !observe(&history[0]) {
         stop = Stop::Interrupted;
     } else {
         for t in 1..=settings.iterations {
-            let (next, shortened) = match learner.step(env, objective, &policy, iteration_seed(settings.seed, t)) {
-                Ok(s) => s,
-                Err(cause) => {
-                    stop = Stop::Failed { iteration: t, cause };
-                    break;
-                }
-            };
+            let (next, shortened) =
+                match learner.step(env, objective, &policy, iteration_seed(settings.seed, t)) {
+                    Ok(s) => s,
+                    Err(cause) => {
+                        stop = Stop::Failed {
+                            iteration: t,
+                            cause,
+                        };
+                        break;
+                    }
+                };
             let (cost, err) = match report(&next) {
                 Ok(v) => v,
                 Err(cause) => {
-                    stop = Stop::Failed { iteration: t, cause };
+                    stop = Stop::Failed {
+                        iteration: t,
+                        cause,
+                    };
                     break;
                 }
             };
@@ -238,6 +294,10 @@ pub fn learn(
             }
         }
     }
-    Ok(ModelFreeRun { algorithm: learner.name(), history, policy, stop })
+    Ok(ModelFreeRun {
+        algorithm: learner.name(),
+        history,
+        policy,
+        stop,
+    })
 }
-

@@ -16,6 +16,7 @@
 use faer::{Mat, MatRef};
 
 use super::env::Objective;
+use super::rollout::Transition;
 use crate::error::AlgorithmError;
 use crate::linalg::logdet_spd;
 
@@ -36,12 +37,18 @@ impl QFunction {
     /// `H_uu` (k×k): the estimate of `R + gamma B^T P_K B`.
     pub fn H_uu(&self) -> Mat<f64> {
         let d = self.Theta.nrows();
-        self.Theta.as_ref().submatrix(self.n, self.n, d - self.n, d - self.n).to_owned()
+        self.Theta
+            .as_ref()
+            .submatrix(self.n, self.n, d - self.n, d - self.n)
+            .to_owned()
     }
     /// `H_ux` (k×n): the estimate of `gamma B^T P_K A`.
     pub fn H_ux(&self) -> Mat<f64> {
         let d = self.Theta.nrows();
-        self.Theta.as_ref().submatrix(self.n, 0, d - self.n, self.n).to_owned()
+        self.Theta
+            .as_ref()
+            .submatrix(self.n, 0, d - self.n, self.n)
+            .to_owned()
     }
 }
 
@@ -60,7 +67,7 @@ fn features_of(Zc: &Mat<f64>, out: &mut [f64]) {
 /// Estimate the Q-function of `(K, Sigma)` from transitions `(X_t, U_t, c_t, X_{t+1})`.
 #[allow(non_snake_case)]
 pub fn lstdq(
-    transitions: &[(Mat<f64>, Mat<f64>, Vec<f64>, Mat<f64>)],
+    transitions: &[Transition],
     K: MatRef<'_, f64>,
     Sigma: MatRef<'_, f64>,
     objective: Objective,
@@ -91,7 +98,9 @@ pub fn lstdq(
             features_of(&zz, &mut phi);
             // E[z' z'^T] under u' ~ N(-K x', Sigma)
             let x: Vec<f64> = (0..n).map(|i| Xn[(i, j)]).collect();
-            let kx: Vec<f64> = (0..k).map(|i| -(0..n).map(|c| K[(i, c)] * x[c]).sum::<f64>()).collect();
+            let kx: Vec<f64> = (0..k)
+                .map(|i| -(0..n).map(|c| K[(i, c)] * x[c]).sum::<f64>())
+                .collect();
             for a in 0..d {
                 for bb in a..d {
                     nz[(a, bb)] = match (a < n, bb < n) {
@@ -118,7 +127,9 @@ pub fn lstdq(
     }
     let theta = A.partial_piv_lu().solve(&b);
     if !theta.is_all_finite() {
-        return Err(AlgorithmError::InvalidSetting { what: "LSTD-Q system is singular: more rollouts or a longer horizon are needed".into() });
+        return Err(AlgorithmError::InvalidSetting {
+            what: "LSTD-Q system is singular: more rollouts or a longer horizon are needed".into(),
+        });
     }
     let mut Theta = Mat::<f64>::zeros(d, d);
     let mut p = 0;
@@ -129,5 +140,9 @@ pub fn lstdq(
             p += 1;
         }
     }
-    Ok(QFunction { Theta, c: theta[(p, 0)], n })
+    Ok(QFunction {
+        Theta,
+        c: theta[(p, 0)],
+        n,
+    })
 }

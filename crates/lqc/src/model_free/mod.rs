@@ -15,7 +15,14 @@ mod lstdq;
 mod rollout;
 
 pub use env::{Environment, Objective, Simulator};
-pub use estimator::{cholesky_chain_rule, estimate_gradients, EntropyMode, GradientEstimate, Smoothing};
-pub use learner::{iteration_seed, learn, LearnSettings, MfRecord, ModelFreeIpo, ModelFreeLearner, ModelFreeRpg, ModelFreeRun};
+pub use estimator::{
+    cholesky_chain_rule, estimate_gradients, EntropyMode, GradientEstimate, Smoothing,
+};
+pub use learner::{
+    iteration_seed, learn, LearnSettings, MfRecord, ModelFreeIpo, ModelFreeLearner, ModelFreeRpg,
+    ModelFreeRun,
+};
 pub use lstdq::{lstdq, QFunction};
-pub use rollout::{rollout, stream_rng, RolloutStats, CHUNK};
+pub use rollout::{
+    rollout, rollout_shared, stream_rng, PolicyBatch, RolloutStats, Transition, CHUNK,
+};

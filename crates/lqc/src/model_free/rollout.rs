@@ -40,6 +40,15 @@ pub enum PolicyBatch<'a> {
     },
 }
 
+/// One step of a batch: states `X_t` (n×m), actions `U_t` (k×m), stage costs `c_t`, next states `X_{t+1}`.
+pub type Transition = (Mat<f64>, Mat<f64>, Vec<f64>, Mat<f64>);
+
+/// All rollouts with the same `(K, L)`.
+#[allow(non_snake_case)]
+pub fn rollout_shared<'a>(K: MatRef<'a, f64>, L: MatRef<'a, f64>) -> PolicyBatch<'a> {
+    PolicyBatch::Shared { K, L }
+}
+
 /// What a batch of rollouts measured.
 pub struct RolloutStats {
     /// `sum_{t<l} gamma^t (c_t + tau log pi(u_t|x_t))` per rollout (or with the exact
@@ -48,7 +57,7 @@ pub struct RolloutStats {
     /// `(1/m) sum_i sum_t gamma^t x_t x_t^T`, if requested.
     pub S: Option<Mat<f64>>,
     /// `(X_t, U_t, c_t, X_{t+1})` for every step, if requested (for LSTD-Q).
-    pub transitions: Vec<(Mat<f64>, Mat<f64>, Vec<f64>, Mat<f64>)>,
+    pub transitions: Vec<Transition>,
 }
 
 fn log_det_chol(L: MatRef<'_, f64>) -> f64 {
@@ -71,13 +80,21 @@ pub fn rollout(
     let (n, k) = (env.state_dim(), env.action_dim());
     let mut X = env.reset(m, seed);
     let chunks = m.div_ceil(CHUNK);
-    let mut rngs: Vec<ChaCha8Rng> = (0..chunks).map(|c| stream_rng(seed, 2 * c as u64)).collect();
+    let mut rngs: Vec<ChaCha8Rng> = (0..chunks)
+        .map(|c| stream_rng(seed, 2 * c as u64))
+        .collect();
     let log2pi = (2.0 * std::f64::consts::PI).ln();
     let logdets: Vec<f64> = match policies {
         PolicyBatch::Shared { L, .. } => vec![log_det_chol(*L)],
         PolicyBatch::PerRollout { Ls, .. } => Ls.iter().map(|L| log_det_chol(L.as_ref())).collect(),
     };
-    let logdet = |j: usize| if logdets.len() == 1 { logdets[0] } else { logdets[j] };
+    let logdet = |j: usize| {
+        if logdets.len() == 1 {
+            logdets[0]
+        } else {
+            logdets[j]
+        }
+    };
     let mut costs = vec![0.0; m];
     let mut S = want_S.then(|| Mat::<f64>::zeros(n, n));
     let mut transitions = Vec::new();
@@ -104,7 +121,13 @@ pub fn rollout(
             }),
         };
         if let Some(S) = S.as_mut() {
-            gemm(S.as_mut(), faer::Accum::Add, X.as_ref(), X.transpose(), disc / m as f64);
+            gemm(
+                S.as_mut(),
+                faer::Accum::Add,
+                X.as_ref(),
+                X.transpose(),
+                disc / m as f64,
+            );
         }
         let (Xn, c) = env.step(X.as_ref(), U.as_ref());
         for j in 0..m {
@@ -123,5 +146,9 @@ pub fn rollout(
         X = Xn;
         disc *= objective.gamma;
     }
-    RolloutStats { costs, S, transitions }
+    RolloutStats {
+        costs,
+        S,
+        transitions,
+    }
 }

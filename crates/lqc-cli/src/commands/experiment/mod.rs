@@ -1,5 +1,6 @@
 //! `lqc experiment paper`: the numerical experiments of Section 7 (Figures 1–3).
 
+mod model_free;
 mod paper;
 mod plot;
 mod summary;
@@ -20,6 +21,22 @@ pub struct ExperimentArgs {
 pub enum Which {
     /// Figures 1–3 of the paper: RPG, IPO, transfer, the effect of tau, IPO vs Gauss–Newton.
     Paper(PaperArgs),
+    /// Model-free RPG and IPO: normalized error against samples over several seeds.
+    ModelFree(ModelFreeExpArgs),
+}
+
+/// Flags of `lqc experiment model-free`.
+#[derive(clap::Args, Debug)]
+pub struct ModelFreeExpArgs {
+    /// Fewer seeds and iterations.
+    #[arg(long)]
+    pub quick: bool,
+    /// Output folder.
+    #[arg(long, default_value = "results/model-free")]
+    pub output: PathBuf,
+    /// No progress lines.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Flags of `lqc experiment paper`.
@@ -40,5 +57,6 @@ pub struct PaperArgs {
 pub fn run_cmd(args: &ExperimentArgs) -> CliResult<()> {
     match &args.which {
         Which::Paper(a) => paper::run(a),
+        Which::ModelFree(a) => model_free::run(a),
     }
 }

@@ -246,12 +246,25 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
             p1.tau()
         )
     };
-    plot(dir, "fig1a_rpg", &title("Fig. 1a: RPG"), &series(&a))?;
-    plot(dir, "fig1b_ipo", &title("Fig. 1b: IPO"), &series(&b))?;
+    plot(
+        dir,
+        "fig1a_rpg",
+        &title("Fig. 1a: RPG"),
+        "iteration",
+        &series(&a),
+    )?;
+    plot(
+        dir,
+        "fig1b_ipo",
+        &title("Fig. 1b: IPO"),
+        "iteration",
+        &series(&b),
+    )?;
     plot(
         dir,
         "fig1c_transfer",
         &title("Fig. 1c: transfer"),
+        "iteration",
         &series(&c),
     )?;
     let fig1: Vec<Labelled> = a.into_iter().chain(b).chain(c).collect();
@@ -285,6 +298,7 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
                 "Fig. 2: RPG for several tau (n = {}, k = {k2})",
                 spec.fig2_n
             ),
+            "iteration",
             &series(&runs),
         )?;
         write_csv(dir, &stem, &runs)?;
@@ -325,6 +339,7 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
             dir,
             &stem,
             &format!("Fig. 3: IPO vs Gauss-Newton (n = {n3}, k = {k3}, tau = {tau})"),
+            "iteration",
             &series(&runs),
         )?;
         write_csv(dir, &stem, &runs)?;

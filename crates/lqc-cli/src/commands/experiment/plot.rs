@@ -44,6 +44,7 @@ const COLORS: [RGBColor; 6] = [
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
+    xlabel: &str,
     series: &[Series],
 ) -> Result<(), String>
 where
@@ -66,6 +67,13 @@ where
         .fold(ymax, f64::min)
         .max(FLOOR)
         / 10.0;
+    let xfmt = |v: &f64| {
+        if xmax >= 1e5 {
+            format!("{v:.1e}")
+        } else {
+            format!("{v}")
+        }
+    };
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
         .margin(12)
@@ -75,9 +83,10 @@ where
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
-        .x_desc("iteration")
+        .x_desc(xlabel)
         .y_desc("normalized error (C - C*)/|C*|")
         .y_label_formatter(&|v| format!("{v:.0e}"))
+        .x_label_formatter(&xfmt)
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|e| e.to_string())?;
@@ -110,19 +119,21 @@ where
 }
 
 /// Write `<stem>.svg` and `<stem>.png` in `dir`.
-pub fn plot(dir: &Path, stem: &str, title: &str, series: &[Series]) -> CliResult<()> {
+pub fn plot(dir: &Path, stem: &str, title: &str, xlabel: &str, series: &[Series]) -> CliResult<()> {
     register_font();
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
     draw(
         SVGBackend::new(&svg, (800, 560)).into_drawing_area(),
         title,
+        xlabel,
         series,
     )
     .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", svg.display())))?;
     draw(
         BitMapBackend::new(&png, (800, 560)).into_drawing_area(),
         title,
+        xlabel,
         series,
     )
     .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", png.display())))?;

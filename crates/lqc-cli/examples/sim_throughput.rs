@@ -1,0 +1,50 @@
+//! Throughput of the batched simulator (state-steps per second) for `bench/compare.py`:
+//! `m` rollouts of the policy `u = -K0 x + z`, `K0 = 0.01`, `Sigma = I`, advanced together.
+//!
+//! Usage: sim_throughput <dir> <stem> <gamma> <m> <steps> <repeats>
+#![allow(non_snake_case)]
+
+use std::path::Path;
+
+use faer::Mat;
+use lqc::model_free::{rollout, rollout_shared, EntropyMode, Objective, Simulator};
+
+#[path = "common/timing.rs"]
+mod timing;
+use timing::{median, read, time};
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let (dir, stem) = (Path::new(&a[1]), &a[2]);
+    let gamma: f64 = a[3].parse().unwrap();
+    let (m, steps, reps): (usize, usize, usize) = (
+        a[4].parse().unwrap(),
+        a[5].parse().unwrap(),
+        a[6].parse().unwrap(),
+    );
+    let m_ = |s: &str| read(&dir.join(format!("{stem}_{s}.npy")));
+    let p = lqc::Lqc::new(m_("A"), m_("B"), m_("Q"), m_("R"), gamma, 1.0)
+        .unwrap()
+        .with_W(m_("W"))
+        .unwrap();
+    let (n, k) = (p.n(), p.k());
+    let K = Mat::from_fn(k, n, |_, _| 0.01);
+    let L = Mat::<f64>::identity(k, k);
+    let obj = Objective { gamma, tau: 1.0 };
+    let mut env = Simulator::new(p);
+    let (times, _) = time(reps, || {
+        rollout(
+            &mut env,
+            obj,
+            &rollout_shared(K.as_ref(), L.as_ref()),
+            m,
+            steps,
+            1,
+            EntropyMode::Sampled,
+            false,
+            false,
+        )
+    });
+    let med = median(times.clone());
+    println!("{{\"n\": {n}, \"k\": {k}, \"m\": {m}, \"steps\": {steps}, \"seconds\": {med}, \"state_steps_per_second\": {}, \"times\": {times:?}}}", (m * steps) as f64 / med);
+}

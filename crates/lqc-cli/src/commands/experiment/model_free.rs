@@ -1,0 +1,174 @@
+//! `lqc experiment model-free`: normalized error against samples for model-free RPG
+//! (Algorithm 1) and model-free IPO (LSTD-Q) over several seeds: median and spread.
+
+use std::fmt::Write as _;
+use std::time::Instant;
+
+use lqc::model_free::{
+    learn, EntropyMode, LearnSettings, ModelFreeIpo, ModelFreeLearner, ModelFreeRpg, ModelFreeRun,
+    Objective, Simulator, Smoothing,
+};
+use lqc::{random_problem, solve_optimal, GaussianPolicy, RandomSpec};
+use serde_json::json;
+
+use super::plot::{plot, Series};
+use super::ModelFreeExpArgs;
+use crate::commands::model_free::reporter;
+use crate::error::{CliError, CliResult};
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Run the experiment.
+pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
+    let start = Instant::now();
+    let dir = &args.output;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::input(format!("--output {}: cannot create: {e}", dir.display())))?;
+    let (n, k, pseed) = (4usize, 2usize, 7u64);
+    let seeds: Vec<u64> = (0..if args.quick { 2 } else { 5 }).collect();
+    // RPG as `lqc model-free` defaults: 200 perturbations, 500 updates, decay after 200.
+    let (rpg_iters, rpg_m) = if args.quick { (60, 60) } else { (500, 200) };
+    let problem = random_problem(&RandomSpec::new(n, k, pseed))
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    let horizon = ((1e-3f64).ln() / problem.gamma().ln()).ceil() as usize;
+    let spec = json!({
+        "problem": {"generator": "lqc generate (paper setup, see README)", "n": n, "k": k, "seed": pseed, "gamma": problem.gamma(), "tau": problem.tau()},
+        "seeds": seeds, "horizon": horizon,
+        "rpg": {"rollouts": rpg_m, "iterations": rpg_iters, "radius": 0.05, "smoothing": "antithetic", "entropy": "exact", "steps": "Lemma 4.3 with estimated H_K", "decay_after": rpg_iters * 2 / 5},
+        "ipo": {"rollouts": 1000, "iterations": 8, "estimator": "LSTD-Q"},
+        "reporting": "exact normalized error (C - C*)/|C*| of each iterate; the learners see only the simulator",
+    });
+    std::fs::write(dir.join("spec.json"), crate::output::render(&spec))
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    let opt = solve_optimal(&problem).map_err(|e| CliError::failure(e.to_string()))?;
+    let objective = Objective {
+        gamma: problem.gamma(),
+        tau: problem.tau(),
+    };
+    let mut runs: Vec<(&'static str, u64, ModelFreeRun)> = Vec::new();
+    let mut csv = String::from("method,seed,iter,samples,normalized_error\n");
+    for &seed in &seeds {
+        for method in ["ipo", "rpg"] {
+            let mut learner: Box<dyn ModelFreeLearner> = if method == "ipo" {
+                Box::new(ModelFreeIpo {
+                    rollouts: 1000,
+                    horizon,
+                })
+            } else {
+                Box::new(ModelFreeRpg {
+                    rollouts: rpg_m,
+                    horizon,
+                    radius: 0.05,
+                    eta1: None,
+                    eta2: None,
+                    smoothing: Smoothing::Antithetic,
+                    entropy: EntropyMode::Exact,
+                    decay_after: Some(rpg_iters * 2 / 5),
+                    step_scale: 1.0,
+                    t: 0,
+                })
+            };
+            let iterations = if method == "ipo" { 8 } else { rpg_iters };
+            let mut env = Simulator::new(problem.clone());
+            let mut rep = reporter(&problem, opt.cost);
+            if !args.quiet {
+                eprintln!("model-free {method}, seed {seed} ...");
+            }
+            let run = learn(
+                &mut env,
+                objective,
+                learner.as_mut(),
+                GaussianPolicy::paper_initial(&problem),
+                &LearnSettings { iterations, seed },
+                &mut rep,
+                &mut |_| true,
+            )
+            .map_err(|e| CliError::failure(format!("model-free {method} seed {seed}: {e}")))?;
+            for r in &run.history {
+                let _ = writeln!(
+                    csv,
+                    "{method},{seed},{},{},{:e}",
+                    r.iter, r.samples, r.normalized_error
+                );
+            }
+            runs.push((method, seed, run));
+        }
+    }
+    std::fs::write(dir.join("model_free.csv"), &csv)
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    // Median and spread per method, per iteration (sample counts are the same for every seed).
+    let mut series = Vec::new();
+    let mut summary = String::new();
+    let _ = writeln!(
+        summary,
+        "# Model-free learning: `lqc experiment model-free{}`\n",
+        if args.quick { " --quick" } else { "" }
+    );
+    let _ = writeln!(summary, "Problem: paper setup, n = {n}, k = {k} (seed {pseed}), tau = {:.4}; {} seeds; wall time {:.1} s. Settings: `spec.json`; data: `model_free.csv`.\n", problem.tau(), seeds.len(), start.elapsed().as_secs_f64());
+    let _ = writeln!(summary, "| method | samples | median final error | min | max | target | verdict |\n|---|---|---|---|---|---|---|");
+    for (method, target) in [("ipo", 1e-3), ("rpg", 5e-2)] {
+        let these: Vec<&ModelFreeRun> = runs
+            .iter()
+            .filter(|r| r.0 == method)
+            .map(|r| &r.2)
+            .collect();
+        let len = these.iter().map(|r| r.history.len()).min().unwrap_or(0);
+        let (mut med, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new());
+        for t in 0..len {
+            let x = these[0].history[t].samples as f64;
+            let mut e: Vec<f64> = these
+                .iter()
+                .map(|r| r.history[t].normalized_error)
+                .collect();
+            let m = median(&mut e);
+            med.push((x, m));
+            lo.push((x, e[0]));
+            hi.push((x, e[e.len() - 1]));
+        }
+        let label = if method == "ipo" {
+            "IPO (LSTD-Q)"
+        } else {
+            "RPG (Algorithm 1)"
+        };
+        let (fm, fl, fh) = (med[len - 1].1, lo[len - 1].1, hi[len - 1].1);
+        let _ = writeln!(
+            summary,
+            "| {label} | {} | {fm:.2e} | {fl:.2e} | {fh:.2e} | {target:.0e} | {} |",
+            med[len - 1].0,
+            if fm <= target { "met" } else { "not met" }
+        );
+        series.push(Series {
+            label: format!("{label}: median"),
+            points: med,
+        });
+        series.push(Series {
+            label: format!("{label}: min over seeds"),
+            points: lo,
+        });
+        series.push(Series {
+            label: format!("{label}: max over seeds"),
+            points: hi,
+        });
+    }
+    plot(
+        dir,
+        "model_free",
+        &format!(
+            "Model-free learning (n = {n}, k = {k}), {} seeds",
+            seeds.len()
+        ),
+        "samples (state-steps simulated)",
+        &series,
+    )?;
+    std::fs::write(dir.join("summary.md"), summary)
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    eprintln!(
+        "lqc experiment model-free: wrote {} ({:.1} s)",
+        dir.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -1,0 +1,262 @@
+//! Model-free side: Algorithm 1's estimates against the exact gradients (error shrinking
+//! with m), the Cholesky chain rule, LSTD-Q against the exact Q-function, thread-count
+//! independence, and learning through the environment interface only.
+#![allow(non_snake_case)]
+
+mod common;
+
+use common::*;
+use faer::Mat;
+use lqc::model_free::{
+    cholesky_chain_rule, estimate_gradients, learn, lstdq, rollout, EntropyMode, Environment,
+    LearnSettings, ModelFreeIpo, ModelFreeRpg, Objective, Simulator, Smoothing,
+};
+use lqc::{evaluate, random_problem, solve_optimal, GaussianPolicy, Lqc, RandomSpec};
+
+fn problem() -> Lqc {
+    random_problem(&RandomSpec {
+        tau: Some(0.8),
+        noise: 0.01,
+        ..RandomSpec::new(3, 2, 21)
+    })
+    .unwrap()
+}
+
+fn policy(p: &Lqc) -> GaussianPolicy {
+    let opt = solve_optimal(p).unwrap();
+    let mut r = rng(4);
+    let K = opt.policy.K().to_owned() + gaussian(&mut r, 2, 3) * faer::Scale(0.2);
+    GaussianPolicy::new(K, faer::mat![[0.6, 0.1], [0.1, 0.5]]).unwrap()
+}
+
+fn objective(p: &Lqc) -> Objective {
+    Objective {
+        gamma: p.gamma(),
+        tau: p.tau(),
+    }
+}
+
+#[test]
+fn gradient_estimates_converge_to_the_exact_gradients_as_m_grows() {
+    let p = problem();
+    let pol = policy(&p);
+    let ev = evaluate(&p, &pol).unwrap();
+    let horizon = 250; // gamma^250 ~ 4e-12: truncation bias negligible
+    let err = |m: usize, seed: u64| {
+        let mut env = Simulator::new(p.clone());
+        let e = estimate_gradients(
+            &mut env,
+            objective(&p),
+            pol.K(),
+            pol.Sigma(),
+            m,
+            horizon,
+            0.02,
+            Smoothing::Antithetic,
+            EntropyMode::Exact,
+            seed,
+        )
+        .unwrap();
+        (
+            rel(&e.grad_K, &ev.grad_K),
+            rel(&e.grad_Sigma, &ev.grad_Sigma),
+            rel(&e.S, &ev.S),
+        )
+    };
+    // Average the error over 3 seeds at each m to make the comparison robust.
+    let avg = |m: usize| {
+        let v: Vec<(f64, f64, f64)> = (0..3).map(|s| err(m, 100 + s)).collect();
+        let f = |i: usize| v.iter().map(|t| [t.0, t.1, t.2][i]).sum::<f64>() / 3.0;
+        (f(0), f(1), f(2))
+    };
+    let (k1, s1, S1) = avg(100);
+    let (k2, s2, S2) = avg(1600);
+    // Standard errors scale as 1/sqrt(m): 16x more rollouts should cut errors by ~4x; ask for 2x.
+    assert!(k2 < 0.5 * k1, "grad_K error {k1} -> {k2}");
+    assert!(s2 < 0.5 * s1, "grad_Sigma error {s1} -> {s2}");
+    assert!(S2 < 0.5 * S1, "S error {S1} -> {S2}");
+    assert!(
+        k2 < 0.15 && s2 < 0.15 && S2 < 0.05,
+        "errors at m = 1600: {k2} {s2} {S2}"
+    );
+}
+
+#[test]
+fn cholesky_chain_rule_inverts_the_exact_map_and_matches_finite_differences() {
+    let p = problem();
+    let pol = policy(&p);
+    let ev = evaluate(&p, &pol).unwrap();
+    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
+    // grad_L C = tril(2 G L) for the exact G = grad_Sigma C ...
+    let GL = &ev.grad_Sigma * &L * faer::Scale(2.0);
+    let g_L = Mat::from_fn(2, 2, |i, j| if i >= j { GL[(i, j)] } else { 0.0 });
+    // ... agrees with central differences of C(L L^T) in the lower entries of L,
+    let h = 1e-6;
+    for (i, j) in [(0, 0), (1, 0), (1, 1)] {
+        let c = |d: f64| {
+            let mut Lp = L.clone();
+            Lp[(i, j)] += d;
+            let S = &Lp * Lp.transpose();
+            lqc::evaluate_value(&p, &GaussianPolicy::new(pol.K().to_owned(), S).unwrap())
+                .unwrap()
+                .cost
+        };
+        let fd = (c(h) - c(-h)) / (2.0 * h);
+        assert!(
+            (fd - g_L[(i, j)]).abs() < 1e-6 * fd.abs().max(1.0),
+            "({i},{j}): {fd} vs {}",
+            g_L[(i, j)]
+        );
+    }
+    // ... and the inverse map recovers G.
+    let G = cholesky_chain_rule(L.as_ref(), g_L.as_ref());
+    assert!(
+        rel(&G, &ev.grad_Sigma) < 1e-12,
+        "{}",
+        rel(&G, &ev.grad_Sigma)
+    );
+}
+
+#[test]
+fn lstdq_recovers_the_exact_q_function_with_error_shrinking_in_samples() {
+    let p = problem();
+    let pol = policy(&p);
+    let ev = lqc::evaluate_value(&p, &pol).unwrap();
+    let Hux = p.B().transpose() * &ev.P * p.A() * faer::Scale(p.gamma());
+    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
+    let err = |m: usize| {
+        let mut env = Simulator::new(p.clone());
+        let stats = rollout(
+            &mut env,
+            objective(&p),
+            &lqc::model_free::rollout_shared(pol.K(), L.as_ref()),
+            m,
+            60,
+            3,
+            EntropyMode::Exact,
+            false,
+            true,
+        );
+        let q = lstdq(&stats.transitions, pol.K(), pol.Sigma(), objective(&p)).unwrap();
+        (rel(&q.H_uu(), &ev.H), rel(&q.H_ux(), &Hux))
+    };
+    let (a1, b1) = err(20);
+    let (a2, b2) = err(2000);
+    assert!(
+        a2 < 0.3 * a1 && b2 < 0.3 * b1,
+        "H_uu {a1} -> {a2}, H_ux {b1} -> {b2}"
+    );
+    // 2000 rollouts x 60 steps = 120k transitions: about 1e-2 relative (statistical).
+    assert!(a2 < 0.01 && b2 < 0.03, "{a2} {b2}");
+}
+
+#[test]
+fn same_seed_same_run_with_one_or_two_threads() {
+    let p = problem();
+    let go = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut env = Simulator::new(p.clone());
+            let mut learner = ModelFreeRpg {
+                rollouts: 40,
+                horizon: 30,
+                radius: 0.05,
+                eta1: None,
+                eta2: None,
+                smoothing: Smoothing::Antithetic,
+                entropy: EntropyMode::Sampled,
+                decay_after: None,
+                step_scale: 1.0,
+                t: 0,
+            };
+            let opt = solve_optimal(&p).unwrap();
+            let mut rep = |pol: &GaussianPolicy| {
+                lqc::evaluate_value(&p, pol)
+                    .map(|v| (v.cost, v.cost - opt.cost))
+                    .map_err(Into::into)
+            };
+            learn(
+                &mut env,
+                objective(&p),
+                &mut learner,
+                GaussianPolicy::paper_initial(&p),
+                &LearnSettings {
+                    iterations: 5,
+                    seed: 9,
+                },
+                &mut rep,
+                &mut |_| true,
+            )
+            .unwrap()
+        })
+    };
+    let (a, b) = (go(1), go(2));
+    assert_eq!(a.history.len(), b.history.len());
+    for (x, y) in a.history.iter().zip(&b.history) {
+        assert_eq!(x.cost.to_bits(), y.cost.to_bits(), "iteration {}", x.iter);
+    }
+    assert_eq!(a.policy.K().to_owned(), b.policy.K().to_owned());
+}
+
+/// An environment wrapper that only forwards: the learner works through the trait alone.
+struct Counting {
+    inner: Simulator,
+    steps: usize,
+}
+
+impl Environment for Counting {
+    fn state_dim(&self) -> usize {
+        self.inner.state_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.inner.action_dim()
+    }
+    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64> {
+        self.inner.reset(m, seed)
+    }
+    fn step(&mut self, X: faer::MatRef<'_, f64>, U: faer::MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
+        self.steps += 1;
+        self.inner.step(X, U)
+    }
+    fn samples(&self) -> u64 {
+        self.inner.samples()
+    }
+}
+
+#[test]
+fn model_free_ipo_learns_through_the_interface_only() {
+    let p = problem();
+    let opt = solve_optimal(&p).unwrap();
+    let mut env = Counting {
+        inner: Simulator::new(p.clone()),
+        steps: 0,
+    };
+    let mut rep = |pol: &GaussianPolicy| {
+        lqc::evaluate_value(&p, pol)
+            .map(|v| (v.cost, lqc::run::normalized_error(v.cost, opt.cost)))
+            .map_err(Into::into)
+    };
+    let run = learn(
+        &mut env,
+        objective(&p),
+        &mut ModelFreeIpo {
+            rollouts: 500,
+            horizon: 60,
+        },
+        GaussianPolicy::paper_initial(&p),
+        &LearnSettings {
+            iterations: 6,
+            seed: 1,
+        },
+        &mut rep,
+        &mut |_| true,
+    )
+    .unwrap();
+    assert_eq!(env.steps, 6 * 60);
+    let e = run.history.last().unwrap().normalized_error;
+    assert!(e.abs() < 1e-3, "model-free IPO error {e}");
+    assert_eq!(run.history.last().unwrap().samples, 6 * 60 * 500);
+}
