@@ -190,7 +190,7 @@ pub fn solve_stein_pair(
             if !(xn.is_finite() && yn.is_finite() && f_norm.is_finite()) || f_norm > 1e150 {
                 break;
             }
-            if ix <= 1e-17 * xn && iy <= 1e-17 * yn && f_norm <= 0.5 {
+            if f_norm.powi(4) <= 1e-17 || (ix <= 1e-17 * xn && iy <= 1e-17 * yn && f_norm <= 0.5) {
                 let rx = stein_residual(F.as_ref(), Ms.as_ref(), X.as_ref());
                 let Ft = F.transpose().to_owned();
                 let ry = stein_residual(Ft.as_ref(), Ns.as_ref(), Y.as_ref());
@@ -275,9 +275,9 @@ pub fn stein_residual(F: MatRef<'_, f64>, M: MatRef<'_, f64>, X: MatRef<'_, f64>
     }
 }
 
-/// Smith doubling for `X = M + F^T X F`, stopping when the last increment is below
-/// `rel_tol * ||X||_F` and `||F^(2^j)||_F <= 1/2` (which certifies `rho(F) < 1`, so the
-/// neglected tail is smaller still). `None` if that does not happen within `max_steps`
+/// Smith doubling for `X = M + F^T X F`, stopping when `||F^(2^j)||_F^4 <= rel_tol` (a
+/// rigorous bound on the neglected tail relative to `||X||`), or when the last increment
+/// is below `rel_tol * ||X||_F` with `||F^(2^j)||_F <= 1/2`; either certifies `rho(F) < 1`. `None` if that does not happen within `max_steps`
 /// steps or the iterates blow up.
 #[allow(non_snake_case)]
 pub(crate) fn doubling(
@@ -316,7 +316,9 @@ pub(crate) fn doubling(
             return None;
         }
         let f_norm = fro(Fk.as_ref());
-        if inc_norm <= rel_tol * x_norm && f_norm <= 0.5 {
+        // The neglected tail is X_inf - X_{j+1} = F_{j+1}^T X_inf F_{j+1} with
+        // ||F_{j+1}||_2 <= ||F_j||_F^2, so ||F_j||_F^4 <= rel_tol bounds it rigorously.
+        if f_norm.powi(4) <= rel_tol || (inc_norm <= rel_tol * x_norm && f_norm <= 0.5) {
             return Some((X, step + 1));
         }
         if !f_norm.is_finite() || f_norm > 1e150 {
