@@ -1,0 +1,171 @@
+"""Tests of the Python package: agreement with SciPy and the CLI, errors, layouts, GIL."""
+import json
+import math
+import os
+import shutil
+import subprocess
+import threading
+
+import numpy as np
+import pytest
+import scipy
+import scipy.linalg as sl
+
+import lqc
+
+
+def random_problem(seed, n=6, k=3):
+    rng = np.random.default_rng(seed)
+    G = rng.standard_normal((n, n))
+    g = 0.9
+    A = G / np.linalg.norm(G, 2) * 0.9 / math.sqrt(g)
+    B = rng.standard_normal((n, k)) / math.sqrt(n)
+    GQ = rng.standard_normal((n, n))
+    Q = GQ.T @ GQ / n + 0.1 * np.eye(n)
+    GR = rng.standard_normal((k, k))
+    R = np.eye(k) + GR.T @ GR / k
+    return A, B, Q, R, g
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_solve_agrees_with_scipy(seed):
+    A, B, Q, R, g = random_problem(seed)
+    tau = 0.7
+    sol = lqc.Problem(A, B, Q, R, gamma=g, tau=tau).solve()
+    P = sl.solve_discrete_are(math.sqrt(g) * A, math.sqrt(g) * B, Q, R)
+    H = R + g * B.T @ P @ B
+    K = g * np.linalg.solve(H, B.T @ P @ A)
+    assert np.linalg.norm(sol.P - P) <= 1e-9 * np.linalg.norm(P)
+    assert np.linalg.norm(sol.K - K) <= 1e-9 * np.linalg.norm(K)
+    assert np.allclose(sol.Sigma, 0.5 * tau * np.linalg.inv(H), rtol=1e-9, atol=0)
+    assert sol.riccati_residual <= 1e-12
+    assert isinstance(sol.cost, float) and isinstance(sol.q, float)
+
+
+def test_evaluate_agrees_with_scipy_lyapunov():
+    A, B, Q, R, g = random_problem(3)
+    p = lqc.Problem(A, B, Q, R, gamma=g, tau=1.0)
+    k, n = B.shape[1], B.shape[0]
+    K = np.full((k, n), 0.01)
+    Sigma = np.eye(k)
+    ev = p.evaluate(K, Sigma)
+    L = A - B @ K
+    P = sl.solve_discrete_lyapunov(math.sqrt(g) * L.T, Q + K.T @ R @ K)
+    S = sl.solve_discrete_lyapunov(math.sqrt(g) * L, np.eye(n) + g / (1 - g) * (B @ Sigma @ B.T))
+    H = R + g * B.T @ P @ B
+    E = H @ K - g * B.T @ P @ A
+    assert np.allclose(ev.P, P, rtol=1e-9, atol=1e-12)
+    assert np.allclose(ev.S, S, rtol=1e-9, atol=1e-12)
+    assert np.allclose(ev.grad_K, 2 * E @ S, rtol=1e-8, atol=1e-10)
+    assert ev.spectral_radius == pytest.approx(math.sqrt(g) * max(abs(np.linalg.eigvals(L))), rel=1e-9)
+
+
+@pytest.mark.parametrize("layout", ["C", "F", "strided", "int"])
+def test_array_layouts_give_the_same_answer(layout):
+    A, B, Q, R, g = random_problem(4)
+    ref = lqc.Problem(A, B, Q, R, gamma=g, tau=1.0).solve()
+
+    def conv(M):
+        if layout == "C":
+            return np.ascontiguousarray(M)
+        if layout == "F":
+            return np.asfortranarray(M)
+        if layout == "strided":
+            big = np.zeros((2 * M.shape[0], 2 * M.shape[1]))
+            big[::2, ::2] = M
+            return big[::2, ::2]
+        return M  # "int" handled below
+
+    if layout == "int":
+        R2 = np.rint(R * 0 + np.eye(R.shape[0]) * 2).astype(np.int64)
+        Q2 = np.eye(Q.shape[0], dtype=np.int32)
+        p = lqc.Problem(A, B, Q2, R2, gamma=g, tau=1.0)
+        p_f = lqc.Problem(A, B, Q2.astype(float), R2.astype(float), gamma=g, tau=1.0)
+        assert np.array_equal(p.solve().K, p_f.solve().K)
+        return
+    sol = lqc.Problem(conv(A), conv(B), conv(Q), conv(R), gamma=g, tau=1.0).solve()
+    assert np.array_equal(sol.K, ref.K)
+
+
+def test_errors_are_typed_and_name_the_matrix():
+    A, B, Q, R, g = random_problem(5)
+    with pytest.raises(lqc.InvalidInputError, match="R is not positive definite") as e:
+        lqc.Problem(A, B, Q, -np.eye(R.shape[0]), gamma=g, tau=1.0)
+    assert isinstance(e.value, ValueError) and isinstance(e.value, lqc.LqcError)
+    with pytest.raises(lqc.InvalidInputError, match="A has shape"):
+        lqc.Problem(A[:, :-1], B, Q, R, gamma=g, tau=1.0)
+    with pytest.raises(lqc.InvalidInputError, match="Q is not symmetric"):
+        lqc.Problem(A, B, Q + np.triu(np.ones_like(Q), 1), R, gamma=g, tau=1.0)
+    with pytest.raises(lqc.InvalidInputError, match="gamma"):
+        lqc.Problem(A, B, Q, R, gamma=1.5, tau=1.0)
+    with pytest.raises(lqc.InvalidInputError, match="non-finite"):
+        A2 = A.copy()
+        A2[0, 1] = np.nan
+        lqc.Problem(A2, B, Q, R, gamma=g, tau=1.0)
+    with pytest.raises(lqc.InvalidInputError, match="2-D"):
+        lqc.Problem(A, B, Q, 1.0, gamma=g, tau=1.0)
+    p = lqc.Problem(A, B, Q, R, gamma=g, tau=1.0)
+    with pytest.raises(lqc.NotStabilizingError) as e:
+        p.evaluate(np.full((B.shape[1], A.shape[0]), -50.0), np.eye(B.shape[1]))
+    assert e.value.spectral_radius >= 1.0 and isinstance(e.value, ValueError)
+    with pytest.raises(lqc.InvalidInputError, match="Sigma is not positive definite"):
+        p.evaluate(np.zeros((B.shape[1], A.shape[0])), -np.eye(B.shape[1]))
+    with pytest.raises(lqc.NotStabilizableError, match="stabilizable"):
+        lqc.Problem(np.diag([2.0, 0.5]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1), gamma=0.9, tau=1.0).solve()
+    with pytest.raises(lqc.AlgorithmError, match="lower eta2"):
+        r = p.train("rpg", iterations=5, eta1=1e-4, eta2=100.0)
+        raise lqc.AlgorithmError(r.stop) if r.stop.startswith("failed") else AssertionError("no failure")
+
+
+def test_train_transfer_bounds_model_free():
+    p = lqc.generate(8, 3, seed=2)
+    r = p.train("ipo", iterations=8)
+    assert r.normalized_errors.shape == (9,) and abs(r.normalized_errors[-1]) < 1e-12
+    gn = p.train("gauss-newton", iterations=4, sigma=0.5)
+    assert np.allclose(gn.policy.Sigma, 0.5 * np.eye(3))
+    rpg = p.train("rpg", iterations=20, step="lemma")
+    assert rpg.costs[-1] < rpg.costs[0]
+    q = lqc.Problem(p.A + 1e-4, p.B, p.Q, p.R, gamma=p.gamma, tau=p.tau, W=p.W)
+    t = p.transfer(q, iterations=3)
+    assert abs(t.normalized_errors[-1]) < 1e-10 and "distance" in t.extra
+    b = p.bounds()
+    assert 0 < b["theorem_5_1_rate"] <= 1
+    mf = lqc.generate(3, 2, seed=5).model_free("ipo", seed=1)
+    assert abs(mf.normalized_errors[-1]) < 1e-3 and mf.extra["samples"][-1] > 0
+
+
+def test_agrees_with_the_cli(tmp_path):
+    exe = os.environ.get("LQC_CLI") or shutil.which("lqc")
+    if exe is None:
+        pytest.skip("the lqc binary is not built (set LQC_CLI)")
+    p = tmp_path / "p.json"
+    subprocess.run([exe, "generate", "--n", "5", "--k", "2", "--seed", "9", "--output", str(p)], check=True, capture_output=True)
+    cli = json.loads(subprocess.run([exe, "solve", "--problem", str(p)], check=True, capture_output=True, text=True).stdout)
+    py = lqc.generate(5, 2, seed=9).solve()
+    # Same core, separately compiled (the wheel vs the binary): agreement to rounding.
+    assert np.allclose(np.array(cli["K"]), py.K, rtol=1e-12, atol=1e-15)
+    assert cli["cost"] == pytest.approx(py.cost, rel=1e-13)
+
+
+def test_the_gil_is_released():
+    # While a long solve runs in a thread, the main thread keeps executing Python.
+    p = lqc.generate(300, 150, seed=1)
+    done = threading.Event()
+    ticks = []
+
+    def work():
+        for _ in range(3):
+            p.solve()
+        done.set()
+
+    t = threading.Thread(target=work)
+    t.start()
+    while not done.is_set():
+        ticks.append(1)
+        done.wait(0.001)
+    t.join()
+    assert len(ticks) > 20, f"main thread starved: {len(ticks)} ticks"
+
+
+def test_scipy_version_recorded():
+    assert scipy.__version__
