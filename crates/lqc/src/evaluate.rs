@@ -175,38 +175,43 @@ fn value_from_P(
 pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
     // The eigenvalue computation is mostly sequential; overlap it with the Stein solves.
-    let (spectral_radius, solves) = rayon::join(
+    let (spectral_radius, ev) = rayon::join(
         || discounted_spectral_radius(problem, policy.K()),
-        || -> Result<_, EvalError> {
-            let L = closed_loop(problem, policy.K());
-            let (P_sol, S_sol) = solve_stein_pair(
-                L.as_ref(),
-                value_rhs(problem, policy).as_ref(),
-                correlation_rhs(problem, policy).as_ref(),
-                problem.gamma(),
-            )?;
-            Ok((
-                value_from_P(problem, policy, P_sol.X, P_sol.residual)?,
-                (S_sol.X, S_sol.residual),
-            ))
-        },
+        || evaluate_no_radius(problem, policy),
     );
-    let (value, S_sol) = match solves {
-        Ok(v) => v,
-        Err(EvalError::NotStabilizing { .. }) => {
-            return Err(EvalError::NotStabilizing { spectral_radius })
+    match ev {
+        Ok(mut e) => {
+            e.spectral_radius = spectral_radius;
+            Ok(e)
         }
-        Err(e) => return Err(e),
-    };
-    let grad_K = mul(value.E.as_ref(), S_sol.0.as_ref()) * faer::Scale(2.0);
+        Err(EvalError::NotStabilizing { .. }) => Err(EvalError::NotStabilizing { spectral_radius }),
+        Err(e) => Err(e),
+    }
+}
+
+/// [`evaluate`] without the eigenvalue computation: `spectral_radius` is NaN (callers that
+/// overlap [`discounted_spectral_radius`] with other work fill it in). A non-stabilizing
+/// `K` is still an error.
+#[allow(non_snake_case)]
+pub fn evaluate_no_radius(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
+    policy.check_for(problem).map_err(EvalError::Policy)?;
+    let L = closed_loop(problem, policy.K());
+    let (P_sol, S_sol) = solve_stein_pair(
+        L.as_ref(),
+        value_rhs(problem, policy).as_ref(),
+        correlation_rhs(problem, policy).as_ref(),
+        problem.gamma(),
+    )?;
+    let value = value_from_P(problem, policy, P_sol.X, P_sol.residual)?;
+    let grad_K = mul(value.E.as_ref(), S_sol.X.as_ref()) * faer::Scale(2.0);
     let grad_Sigma = covariance_gradient(problem, policy, value.H.as_ref());
     Ok(Evaluation {
         value,
-        S: S_sol.0,
+        S: S_sol.X,
         grad_K,
         grad_Sigma,
-        spectral_radius,
-        stein_residual_S: S_sol.1,
+        spectral_radius: f64::NAN,
+        stein_residual_S: S_sol.residual,
     })
 }
 

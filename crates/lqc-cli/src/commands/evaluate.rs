@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use lqc::evaluate;
+use lqc::evaluate::evaluate_no_radius;
 
 use crate::error::{CliError, CliResult};
 use crate::input::{load_policy, load_problem};
@@ -26,19 +26,28 @@ pub struct EvaluateArgs {
 pub fn run(args: &EvaluateArgs) -> CliResult<()> {
     let problem = load_problem(&args.problem)?;
     let policy = load_policy(&args.policy, &problem)?;
-    let ev = evaluate(&problem, &policy)
-        .map_err(|e| CliError::input(format!("{}: {e}", args.policy.display())))?;
-    let mut o = Object::new();
-    o.num("cost", ev.value.cost)?
-        .num("q", ev.value.q)?
-        .num("spectral_radius", ev.spectral_radius)?
-        .num("stein_residual_P", ev.value.stein_residual)?
-        .num("stein_residual_S", ev.stein_residual_S)?
-        .mat_direct("P", ev.value.P.as_ref())?
-        .mat_direct("S", ev.S.as_ref())?
-        .mat_direct("grad_K", ev.grad_K.as_ref())?
-        .mat_direct("grad_Sigma", ev.grad_Sigma.as_ref())?
-        .mat_direct("E_K", ev.value.E.as_ref())?;
+    // The spectral radius (an eigenvalue computation, mostly sequential) runs beside the
+    // Stein solves and the rendering of the matrices.
+    let (spectral_radius, rendered) = rayon::join(
+        || lqc::evaluate::discounted_spectral_radius(&problem, policy.K()),
+        || -> CliResult<(lqc::Evaluation, Object)> {
+            let ev = evaluate_no_radius(&problem, &policy)
+                .map_err(|e| CliError::input(format!("{}: {e}", args.policy.display())))?;
+            let mut o = Object::new();
+            o.num("cost", ev.value.cost)?
+                .num("q", ev.value.q)?
+                .num("stein_residual_P", ev.value.stein_residual)?
+                .num("stein_residual_S", ev.stein_residual_S)?
+                .mat_direct("P", ev.value.P.as_ref())?
+                .mat_direct("S", ev.S.as_ref())?
+                .mat_direct("grad_K", ev.grad_K.as_ref())?
+                .mat_direct("grad_Sigma", ev.grad_Sigma.as_ref())?
+                .mat_direct("E_K", ev.value.E.as_ref())?;
+            Ok((ev, o))
+        },
+    );
+    let (ev, mut o) = rendered?;
+    o.num("spectral_radius", spectral_radius)?;
     write_object(args.output.as_deref(), &o)?;
     if let Some(p) = &args.output {
         eprintln!(
