@@ -4,7 +4,7 @@
 
 use faer::Mat;
 
-use super::{solve_H, Step, Update};
+use super::{newton_gain, Step, Update};
 use crate::error::AlgorithmError;
 use crate::evaluate::ValueEvaluation;
 use crate::policy::GaussianPolicy;
@@ -41,7 +41,7 @@ impl Update for GaussNewton {
         policy: &GaussianPolicy,
         eval: &ValueEvaluation,
     ) -> Result<Step, AlgorithmError> {
-        let K = policy.K().to_owned() - solve_H(eval.H.as_ref(), eval.E.as_ref())?;
+        let K = newton_gain(policy, eval)?;
         let k = problem.k();
         let Sigma = Mat::<f64>::identity(k, k) * faer::Scale(self.sigma);
         Ok(Step {

@@ -4,7 +4,7 @@
 //! with step 1). Global contraction `1 - mu/||S*||` (Lemma 5.2), local order 1.5
 //! (Theorem 5.3). Needs a stabilizing `K0`.
 
-use super::{solve_H, Step, Update};
+use super::{newton_gain, Step, Update};
 use crate::error::AlgorithmError;
 use crate::evaluate::ValueEvaluation;
 use crate::linalg::{inverse_spd, symmetrize};
@@ -27,7 +27,7 @@ impl Update for Ipo {
         policy: &GaussianPolicy,
         eval: &ValueEvaluation,
     ) -> Result<Step, AlgorithmError> {
-        let K = policy.K().to_owned() - solve_H(eval.H.as_ref(), eval.E.as_ref())?;
+        let K = newton_gain(policy, eval)?;
         let mut Sigma =
             inverse_spd(eval.H.as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
                 what: "H_K = R + gamma B^T P_K B",

@@ -46,6 +46,15 @@ pub trait Update {
     ) -> Result<Step, AlgorithmError>;
 }
 
+/// The Gauss–Newton / policy-iteration gain `K - H_K^{-1} E_K = gamma H_K^{-1} B^T P_K A`,
+/// shared by IPO and Gauss–Newton (their K-steps are the same, eq. (IPO) and (7.1)).
+pub(crate) fn newton_gain(
+    policy: &GaussianPolicy,
+    eval: &ValueEvaluation,
+) -> Result<faer::Mat<f64>, AlgorithmError> {
+    Ok(policy.K().to_owned() - solve_H(eval.H.as_ref(), eval.E.as_ref())?)
+}
+
 /// `H^{-1} X` for the symmetric positive definite `H_K = R + gamma B^T P_K B`.
 pub(crate) fn solve_H(
     H: faer::MatRef<'_, f64>,

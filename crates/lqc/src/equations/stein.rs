@@ -57,6 +57,21 @@ pub struct SteinSolution {
     pub doubling_steps: usize,
 }
 
+/// `L` and `M` must both be n×n.
+#[allow(non_snake_case)]
+fn check_shapes(L: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<(), SteinError> {
+    let n = L.nrows();
+    if L.ncols() != n || M.nrows() != n || M.ncols() != n {
+        return Err(SteinError::Shape {
+            l_rows: L.nrows(),
+            l_cols: L.ncols(),
+            m_rows: M.nrows(),
+            m_cols: M.ncols(),
+        });
+    }
+    Ok(())
+}
+
 /// Solve `X = M + gamma L^T X L` for symmetric `M` (n×n), `L` (n×n), `0 < gamma`.
 ///
 /// Preconditions: `M` symmetric (only its symmetric part is used). Returns
@@ -68,14 +83,7 @@ pub fn solve_stein(
     gamma: f64,
 ) -> Result<SteinSolution, SteinError> {
     let n = L.nrows();
-    if L.ncols() != n || M.nrows() != n || M.ncols() != n {
-        return Err(SteinError::Shape {
-            l_rows: L.nrows(),
-            l_cols: L.ncols(),
-            m_rows: M.nrows(),
-            m_cols: M.ncols(),
-        });
-    }
+    check_shapes(L, M)?;
     let mut F = L.to_owned();
     let s = gamma.sqrt();
     for j in 0..n {
@@ -97,14 +105,7 @@ pub fn solve_stein_schur(
     gamma: f64,
 ) -> Result<SteinSolution, SteinError> {
     let n = L.nrows();
-    if L.ncols() != n || M.nrows() != n || M.ncols() != n {
-        return Err(SteinError::Shape {
-            l_rows: L.nrows(),
-            l_cols: L.ncols(),
-            m_rows: M.nrows(),
-            m_cols: M.ncols(),
-        });
-    }
+    check_shapes(L, M)?;
     let F = Mat::from_fn(n, n, |i, j| gamma.sqrt() * L[(i, j)]);
     let rho = spectral_radius(F.as_ref());
     if rho >= 1.0 || !rho.is_finite() {
@@ -158,14 +159,7 @@ pub fn solve_stein_pair(
 ) -> Result<(SteinSolution, SteinSolution), SteinError> {
     let n = L.nrows();
     for m in [M, N] {
-        if L.ncols() != n || m.nrows() != n || m.ncols() != n {
-            return Err(SteinError::Shape {
-                l_rows: L.nrows(),
-                l_cols: L.ncols(),
-                m_rows: m.nrows(),
-                m_cols: m.ncols(),
-            });
-        }
+        check_shapes(L, m)?;
     }
     let F = Mat::from_fn(n, n, |i, j| gamma.sqrt() * L[(i, j)]);
     let (mut Ms, mut Ns) = (M.to_owned(), N.to_owned());

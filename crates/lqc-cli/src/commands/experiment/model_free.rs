@@ -118,7 +118,8 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         let len = these.iter().map(|r| r.history.len()).min().unwrap_or(0);
         let (mut med, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new());
         for t in 0..len {
-            let x = these[0].history[t].samples as f64;
+            // log10 of the samples (both methods span two orders of magnitude); 1 at the start.
+            let x = (these[0].history[t].samples.max(1) as f64).log10();
             let mut e: Vec<f64> = these
                 .iter()
                 .map(|r| r.history[t].normalized_error)
