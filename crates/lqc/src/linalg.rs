@@ -102,13 +102,42 @@ pub fn eigenvalues_sym(a: MatRef<'_, f64>) -> Option<Vec<f64>> {
 
 /// Spectral radius `rho(A) = max |lambda_i(A)|` of a square matrix.
 ///
+/// Eigenvalues only (Hessenberg + multishift QR), run sequentially: measured at n = 500,
+/// 0.115 s sequential against 0.18–0.21 s with faer's rayon parallelism on this 2-core
+/// machine, and it leaves the other core to work done beside it (see `evaluate`).
 /// Returns `f64::INFINITY` if the eigenvalue iteration fails (only on non-finite input).
 pub fn spectral_radius(a: MatRef<'_, f64>) -> f64 {
-    if a.nrows() == 0 {
+    use faer::diag::Diag;
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::evd::{self, ComputeEigenvectors, EvdParams};
+    let n = a.nrows();
+    if n == 0 {
         return 0.0;
     }
-    match a.eigenvalues() {
-        Ok(ev) => ev.iter().map(|z| z.re.hypot(z.im)).fold(0.0, f64::max),
+    if !a.is_all_finite() {
+        return f64::INFINITY;
+    }
+    let params: EvdParams = faer::auto!(f64);
+    let (mut re, mut im) = (Diag::<f64>::zeros(n), Diag::<f64>::zeros(n));
+    let req = evd::evd_scratch::<f64>(
+        n,
+        ComputeEigenvectors::No,
+        ComputeEigenvectors::No,
+        Par::Seq,
+        params.into(),
+    );
+    let mut buf = MemBuffer::new(req);
+    match evd::evd_real(
+        a,
+        re.as_mut(),
+        im.as_mut(),
+        None,
+        None,
+        Par::Seq,
+        MemStack::new(&mut buf),
+        params.into(),
+    ) {
+        Ok(()) => (0..n).map(|i| re[i].hypot(im[i])).fold(0.0, f64::max),
         Err(_) => f64::INFINITY,
     }
 }
