@@ -89,15 +89,8 @@ pub struct ModelFreeArgs {
     /// Initial policy (default K0 = 0.01, Sigma0 = I).
     #[arg(long)]
     pub policy: Option<PathBuf>,
-    /// Write the run here (JSON).
-    #[arg(long)]
-    pub output: Option<PathBuf>,
-    /// Also write the history as CSV.
-    #[arg(long)]
-    pub csv: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub out: super::train::OutputFlags,
 }
 
 /// The learner and its settings JSON, from flags (shared with the experiment).
@@ -224,7 +217,7 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
     };
     let mut env = Simulator::new(problem.clone());
     let mut report = reporter(&problem, opt.cost);
-    let mut progress = Progress::new(learner.name(), iterations, a.quiet);
+    let mut progress = Progress::new(learner.name(), iterations, a.out.quiet);
     let mut observe = |r: &MfRecord| {
         use lqc::Observer;
         progress.observe(&lqc::Record {
@@ -258,8 +251,8 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
     s["seed"] = json!(a.seed);
     s["rng"] = json!("ChaCha8; iteration t uses SplitMix64(seed, t); rollout chunks of 32 use streams 2c (actions) and 2c+1 (environment)");
     let value = run_json(&run, s, opt.cost)?;
-    write_json(a.output.as_deref(), &value)?;
-    if let Some(csv) = &a.csv {
+    write_json(a.out.output.as_deref(), &value)?;
+    if let Some(csv) = &a.out.csv {
         write_csv(csv, &run)?;
     }
     let last = run.history.last().expect("initial record");

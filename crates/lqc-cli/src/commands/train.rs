@@ -51,6 +51,13 @@ pub struct RunFlags {
     /// Do not compute ||grad_K C|| (saves one Stein solve per iteration).
     #[arg(long)]
     pub no_gradients: bool,
+    #[command(flatten)]
+    pub out: OutputFlags,
+}
+
+/// Where a run is written and whether progress is shown (shared by `train`, `transfer`, `model-free`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct OutputFlags {
     /// Write the run here (JSON).
     #[arg(long)]
     pub output: Option<PathBuf>,
@@ -182,7 +189,7 @@ pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
         ),
     };
     let opt = solve_optimal(&problem).map_err(|e| super::problem_error(&args.problem, e))?;
-    let mut progress = Progress::new(update.name(), settings.max_iterations, args.run.quiet);
+    let mut progress = Progress::new(update.name(), settings.max_iterations, args.run.out.quiet);
     let result = run(
         &problem,
         update.as_mut(),
@@ -206,8 +213,8 @@ pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
         dst.extend(src);
     }
     let value = run_json(&result, s)?;
-    write_json(args.run.output.as_deref(), &value)?;
-    if let Some(csv) = &args.run.csv {
+    write_json(args.run.out.output.as_deref(), &value)?;
+    if let Some(csv) = &args.run.out.csv {
         write_csv(csv, &result)?;
     }
     finish(&result, &format!("lqc train {}", update.name()))

@@ -81,7 +81,7 @@ pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
         }
         None => RhoChoice::Best,
     };
-    let mut progress = Progress::new("transfer", settings.max_iterations, args.run.quiet);
+    let mut progress = Progress::new("transfer", settings.max_iterations, args.run.out.quiet);
     let out = transfer(&source, &target, &settings, &mut progress, rho);
     progress.finish();
     let out = out.map_err(|e| CliError::input(format!("lqc transfer: {e}")))?;
@@ -107,8 +107,8 @@ pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
             "assumptions_hold": b.assumptions_hold,
         }
     });
-    write_json(args.run.output.as_deref(), &value)?;
-    if let Some(csv) = &args.run.csv {
+    write_json(args.run.out.output.as_deref(), &value)?;
+    if let Some(csv) = &args.run.out.csv {
         write_csv(csv, &out.run)?;
     }
     eprintln!(

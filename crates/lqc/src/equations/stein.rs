@@ -72,6 +72,21 @@ fn check_shapes(L: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<(), SteinError
     Ok(())
 }
 
+/// The scaled inputs of every method: `F = sqrt(gamma) L` and the symmetric part of `M`.
+#[allow(non_snake_case)]
+fn scaled(
+    L: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    gamma: f64,
+) -> Result<(Mat<f64>, Mat<f64>), SteinError> {
+    check_shapes(L, M)?;
+    let s = gamma.sqrt();
+    let F = Mat::from_fn(L.nrows(), L.ncols(), |i, j| s * L[(i, j)]);
+    let mut Ms = M.to_owned();
+    symmetrize(&mut Ms);
+    Ok((F, Ms))
+}
+
 /// Solve `X = M + gamma L^T X L` for symmetric `M` (n×n), `L` (n×n), `0 < gamma`.
 ///
 /// Preconditions: `M` symmetric (only its symmetric part is used). Returns
@@ -82,17 +97,7 @@ pub fn solve_stein(
     M: MatRef<'_, f64>,
     gamma: f64,
 ) -> Result<SteinSolution, SteinError> {
-    let n = L.nrows();
-    check_shapes(L, M)?;
-    let mut F = L.to_owned();
-    let s = gamma.sqrt();
-    for j in 0..n {
-        for i in 0..n {
-            F[(i, j)] *= s;
-        }
-    }
-    let mut Ms = M.to_owned();
-    symmetrize(&mut Ms);
+    let (F, Ms) = scaled(L, M, gamma)?;
     solve_scaled(F.as_ref(), Ms.as_ref())
 }
 
@@ -104,17 +109,13 @@ pub fn solve_stein_schur(
     M: MatRef<'_, f64>,
     gamma: f64,
 ) -> Result<SteinSolution, SteinError> {
-    let n = L.nrows();
-    check_shapes(L, M)?;
-    let F = Mat::from_fn(n, n, |i, j| gamma.sqrt() * L[(i, j)]);
+    let (F, Ms) = scaled(L, M, gamma)?;
     let rho = spectral_radius(F.as_ref());
     if rho >= 1.0 || !rho.is_finite() {
         return Err(SteinError::NotStable {
             spectral_radius: rho,
         });
     }
-    let mut Ms = M.to_owned();
-    symmetrize(&mut Ms);
     let X = bartels_stewart(F.as_ref(), Ms.as_ref())?;
     let residual = stein_residual(F.as_ref(), Ms.as_ref(), X.as_ref());
     if residual <= STEIN_TOLERANCE {
@@ -158,12 +159,9 @@ pub fn solve_stein_pair(
     gamma: f64,
 ) -> Result<(SteinSolution, SteinSolution), SteinError> {
     let n = L.nrows();
-    for m in [M, N] {
-        check_shapes(L, m)?;
-    }
-    let F = Mat::from_fn(n, n, |i, j| gamma.sqrt() * L[(i, j)]);
-    let (mut Ms, mut Ns) = (M.to_owned(), N.to_owned());
-    symmetrize(&mut Ms);
+    let (F, Ms) = scaled(L, M, gamma)?;
+    check_shapes(L, N)?;
+    let mut Ns = N.to_owned();
     symmetrize(&mut Ns);
     if fro(Ms.as_ref()) > 0.0 && fro(Ns.as_ref()) > 0.0 {
         let mut X = Ms.clone();
