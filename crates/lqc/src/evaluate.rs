@@ -9,11 +9,15 @@
 //! * `E_K = H_K K - gamma B^T P_K A`;
 //! * `grad_K C = 2 E_K S`, `grad_Sigma C = (H_K - tau/2 Sigma^{-1}) / (1 - gamma)` (Lemma 3.1).
 
-use faer::{Mat, MatRef};
+use faer::{Accum, Mat, MatRef};
 
-use crate::equations::stein::{solve_stein, solve_stein_pair, solve_stein_transposed};
+use crate::equations::stein::{solve_stein_pair, solve_stein_scaled, solve_stein_transposed};
+use crate::equations::Verification;
 use crate::error::EvalError;
-use crate::linalg::{inverse_spd, logdet_spd, mul, spectral_radius, symmetrize, trace_of_product};
+use crate::linalg::{
+    gemm, gemm_sym_add, inverse_spd, logdet_spd, mul, mul_sym, spectral_radius, symmetrize,
+    trace_of_product,
+};
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
@@ -31,7 +35,8 @@ pub struct ValueEvaluation {
     pub q: f64,
     /// `C(K, Sigma) = Tr(P_K D0) + q`.
     pub cost: f64,
-    /// Relative residual of the Stein solve for `P_K`.
+    /// Relative residual of the Stein solve for `P_K`: exact from [`evaluate`], a probe
+    /// estimate from [`evaluate_value`] (see [`crate::equations::stein_residual`]).
     pub stein_residual: f64,
 }
 
@@ -71,7 +76,9 @@ pub struct Evaluation {
 /// `L = A - B K`.
 #[allow(non_snake_case)]
 pub fn closed_loop(problem: &Lqc, K: MatRef<'_, f64>) -> Mat<f64> {
-    problem.A() - mul(problem.B(), K)
+    let mut L = problem.A().to_owned();
+    gemm(L.as_mut(), Accum::Add, problem.B(), K, -1.0);
+    L
 }
 
 /// `rho(sqrt(gamma) (A - B K))`, the discounted closed loop's spectral radius.
@@ -98,6 +105,11 @@ pub fn q_constant(
 
 /// Evaluate `P_K`, `H_K`, `E_K`, `q` and `C(K, Sigma)` (one Stein solve).
 ///
+/// This is the evaluation of every iteration of the learning algorithms, so the Stein
+/// solution is verified by the `O(n^2)` probe check ([`Verification::Probed`], the same
+/// `1e-12` tolerance with probability `1 - 1e-8`) rather than the exact residual, which
+/// would cost a tenth of the solve.
+///
 /// Errors: [`EvalError::NotStabilizing`] with `rho(sqrt(gamma)(A - BK))` when the cost is
 /// infinite; [`EvalError::Policy`] for a policy of the wrong shape.
 #[allow(non_snake_case)]
@@ -106,11 +118,14 @@ pub fn evaluate_value(
     policy: &GaussianPolicy,
 ) -> Result<ValueEvaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
-    let L = closed_loop(problem, policy.K());
-    let sol = solve_stein(
-        L.as_ref(),
+    // F = sqrt(gamma) (A - B K) in one pass, handed to the solver already scaled.
+    let s = problem.gamma().sqrt();
+    let mut F = problem.A() * faer::Scale(s);
+    gemm(F.as_mut(), Accum::Add, problem.B(), policy.K(), -s);
+    let sol = solve_stein_scaled(
+        F.as_ref(),
         value_rhs(problem, policy).as_ref(),
-        problem.gamma(),
+        Verification::Probed,
     )?;
     value_from_P(problem, policy, sol.X, sol.residual)
 }
@@ -118,9 +133,9 @@ pub fn evaluate_value(
 /// `Q + K^T R K`, the right-hand side of the equation of `P_K`.
 fn value_rhs(problem: &Lqc, policy: &GaussianPolicy) -> Mat<f64> {
     let K = policy.K();
-    let mut M = mul(mul(K.transpose(), problem.R()).as_ref(), K);
-    M += problem.Q();
-    symmetrize(&mut M);
+    let RK = mul(problem.R(), K);
+    let mut M = problem.Q().to_owned();
+    gemm_sym_add(&mut M, K.transpose(), RK.as_ref(), 1.0);
     M
 }
 
@@ -147,10 +162,11 @@ fn value_from_P(
     let (A, B, R, g) = (problem.A(), problem.B(), problem.R(), problem.gamma());
     let K = policy.K();
     let PB = mul(P.as_ref(), B);
-    let mut H = mul(B.transpose(), PB.as_ref()) * faer::Scale(g);
+    let mut H = mul_sym(B.transpose(), PB.as_ref(), g);
     H += R;
     symmetrize(&mut H);
-    let E = mul(H.as_ref(), K) - mul(PB.transpose(), A) * faer::Scale(g);
+    let mut E = mul(H.as_ref(), K);
+    gemm(E.as_mut(), Accum::Add, PB.transpose(), A, -g);
     let logdet = logdet_spd(policy.Sigma()).ok_or(EvalError::Policy(
         crate::ProblemError::NotPositiveDefinite {
             matrix: "Sigma",

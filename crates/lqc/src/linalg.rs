@@ -31,36 +31,55 @@ pub(crate) fn mul(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     c
 }
 
-/// `(M + M^T) / 2`, in place.
-pub(crate) fn symmetrize(m: &mut Mat<f64>) {
+/// Side of the square tiles in which [`symmetrize`] and [`mirror_lower`] walk a matrix,
+/// so that both the column-major reads and the transposed writes stay in cache.
+const TILE: usize = 32;
+
+/// Apply `f(lower, upper)` to every pair `(m[i,j], m[j,i])` with `i > j`, tile by tile.
+fn for_each_pair(m: &mut Mat<f64>, f: impl Fn(&mut f64, &mut f64)) {
     let n = m.nrows();
-    for j in 0..n {
-        for i in (j + 1)..n {
-            let v = 0.5 * (m[(i, j)] + m[(j, i)]);
-            m[(i, j)] = v;
-            m[(j, i)] = v;
+    for jb in (0..n).step_by(TILE) {
+        for ib in (jb..n).step_by(TILE) {
+            for j in jb..(jb + TILE).min(n) {
+                for i in ib.max(j + 1)..(ib + TILE).min(n) {
+                    let (mut lo, mut up) = (m[(i, j)], m[(j, i)]);
+                    f(&mut lo, &mut up);
+                    m[(i, j)] = lo;
+                    m[(j, i)] = up;
+                }
+            }
         }
     }
+}
+
+/// `(M + M^T) / 2`, in place.
+pub(crate) fn symmetrize(m: &mut Mat<f64>) {
+    for_each_pair(m, |lo, up| {
+        let v = 0.5 * (*lo + *up);
+        *lo = v;
+        *up = v;
+    });
 }
 
 /// Copy the lower triangle onto the upper triangle, in place.
 pub(crate) fn mirror_lower(m: &mut Mat<f64>) {
-    let n = m.nrows();
-    for j in 0..n {
-        for i in (j + 1)..n {
-            m[(j, i)] = m[(i, j)];
-        }
-    }
+    for_each_pair(m, |lo, up| *up = *lo);
 }
 
-/// `Tr(A B) = sum_ij A_ij B_ji` without forming the product.
+/// `Tr(A B) = sum_ij A_ij B_ji` without forming the product (walked in square tiles so
+/// the transposed reads of `B` stay in cache).
 pub fn trace_of_product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> f64 {
     assert_eq!(a.ncols(), b.nrows());
     assert_eq!(a.nrows(), b.ncols());
+    let (rows, cols) = (a.nrows(), a.ncols());
     let mut s = 0.0;
-    for i in 0..a.nrows() {
-        for j in 0..a.ncols() {
-            s += a[(i, j)] * b[(j, i)];
+    for jb in (0..cols).step_by(TILE) {
+        for ib in (0..rows).step_by(TILE) {
+            for j in jb..(jb + TILE).min(cols) {
+                for i in ib..(ib + TILE).min(rows) {
+                    s += a[(i, j)] * b[(j, i)];
+                }
+            }
         }
     }
     s
@@ -314,6 +333,29 @@ pub(crate) fn gemm_sym(dst: &mut Mat<f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_,
         dst.as_mut(),
         BlockStructure::TriangularLower,
         Accum::Replace,
+        lhs,
+        BlockStructure::Rectangular,
+        rhs,
+        BlockStructure::Rectangular,
+        alpha,
+        par(),
+    );
+    mirror_lower(dst);
+}
+
+/// `dst += alpha * lhs * rhs` for symmetric `dst` and a product known to be symmetric:
+/// only the lower triangle is updated (half the flops), then mirrored.
+pub(crate) fn gemm_sym_add(
+    dst: &mut Mat<f64>,
+    lhs: MatRef<'_, f64>,
+    rhs: MatRef<'_, f64>,
+    alpha: f64,
+) {
+    use faer::linalg::matmul::triangular::{self, BlockStructure};
+    triangular::matmul(
+        dst.as_mut(),
+        BlockStructure::TriangularLower,
+        Accum::Add,
         lhs,
         BlockStructure::Rectangular,
         rhs,

@@ -182,3 +182,62 @@ fn paired_solve_equals_the_two_single_solves() {
         Err(SteinError::NotStable { .. })
     ));
 }
+
+#[test]
+fn probed_residual_tracks_the_exact_one_and_catches_a_wrong_solution() {
+    use lqc::equations::stein_residual::{probe_residual, PROBES};
+    use lqc::equations::{solve_stein_with, Verification};
+    for &(n, target) in &[(5usize, 0.5), (50, 0.99), (200, 0.5)] {
+        let L = with_radius(n as u64 + 11, n, target);
+        let mut r = rng(5);
+        let M = spd(&mut r, n, 0.1);
+        let F = &L * faer::Scale(GAMMA.sqrt());
+        let sol = solve_stein_with(L.as_ref(), M.as_ref(), GAMMA, Verification::Probed).unwrap();
+        assert_eq!(sol.verification, Verification::Probed, "n={n}");
+        let exact = solve_stein(L.as_ref(), M.as_ref(), GAMMA).unwrap();
+        assert!(rel(&sol.X, &exact.X) == 0.0, "same X whatever the check");
+        // Perturb X by a known symmetric E: the residual is then about ||E - F^T E F|| /
+        // (3 ||X||), far above rounding; the probe estimate (unbiased for the squared
+        // Frobenius norm, PROBES = 8 draws) must be within a factor 3 of it, and the
+        // bound above it.
+        for &size in &[1e-6, 1e-10] {
+            let E = spd(&mut r, n, 0.0) * faer::Scale(size * exact.X.norm_l2() / n as f64);
+            let Xw = &exact.X + &E;
+            let truth = stein_residual(F.as_ref(), M.as_ref(), Xw.as_ref());
+            let p = probe_residual(F.as_ref(), M.as_ref(), Xw.as_ref());
+            assert!(
+                p.value > truth / 3.0 && p.value < truth * 3.0,
+                "n={n} size={size}: probe {} vs exact {truth} ({PROBES} probes)",
+                p.value
+            );
+            assert!(
+                p.bound >= truth,
+                "n={n}: bound {} below exact {truth}",
+                p.bound
+            );
+            assert!(
+                p.bound > STEIN_TOLERANCE,
+                "n={n} size={size}: a wrong X passes"
+            );
+        }
+    }
+}
+
+#[test]
+fn doubling_stops_on_the_tail_bound_with_full_accuracy() {
+    // The stopping rule bounds the neglected tail by ||F_j||_F^2 ||D_j|| / (1 - ||F_j||_F^2).
+    // Check that stopping there loses nothing: the solution agrees with Bartels–Stewart to
+    // rounding, and the step count is what the bound predicts (5 for rho = 0.5, n = 200).
+    let L = with_radius(77, 200, 0.5);
+    let mut r = rng(9);
+    let M = spd(&mut r, 200, 0.1);
+    let d = solve_stein(L.as_ref(), M.as_ref(), GAMMA).unwrap();
+    let b = solve_stein_schur(L.as_ref(), M.as_ref(), GAMMA).unwrap();
+    assert_eq!(d.method, SteinMethod::Doubling);
+    assert!(d.doubling_steps <= 5, "steps {}", d.doubling_steps);
+    assert!(
+        rel(&d.X, &b.X) < 1e-13,
+        "differs from Bartels–Stewart by {}",
+        rel(&d.X, &b.X)
+    );
+}

@@ -41,7 +41,7 @@ impl Update for GaussNewton {
         policy: &GaussianPolicy,
         eval: &ValueEvaluation,
     ) -> Result<Step, AlgorithmError> {
-        let K = newton_gain(policy, eval)?;
+        let (K, _) = newton_gain(policy, eval)?;
         let k = problem.k();
         let Sigma = Mat::<f64>::identity(k, k) * faer::Scale(self.sigma);
         Ok(Step {

@@ -7,7 +7,7 @@
 use super::{newton_gain, Step, Update};
 use crate::error::AlgorithmError;
 use crate::evaluate::ValueEvaluation;
-use crate::linalg::{inverse_spd, symmetrize};
+use crate::linalg::symmetrize;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
@@ -27,11 +27,8 @@ impl Update for Ipo {
         policy: &GaussianPolicy,
         eval: &ValueEvaluation,
     ) -> Result<Step, AlgorithmError> {
-        let K = newton_gain(policy, eval)?;
-        let mut Sigma =
-            inverse_spd(eval.H.as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
-                what: "H_K = R + gamma B^T P_K B",
-            })? * faer::Scale(0.5 * problem.tau());
+        let (K, Hinv) = newton_gain(policy, eval)?;
+        let mut Sigma = Hinv * faer::Scale(0.5 * problem.tau());
         symmetrize(&mut Sigma);
         Ok(Step {
             policy: GaussianPolicy::from_parts_unchecked(K, Sigma),

@@ -4,6 +4,10 @@
 pub mod riccati;
 pub mod schur;
 pub mod stein;
+pub mod stein_residual;
 
 pub use riccati::{solve_riccati, RiccatiSolution};
-pub use stein::{solve_stein, solve_stein_transposed, SteinMethod, SteinSolution};
+pub use stein::{
+    solve_stein, solve_stein_transposed, solve_stein_with, SteinMethod, SteinSolution,
+};
+pub use stein_residual::Verification;

@@ -9,8 +9,8 @@
 //! Two methods, chosen automatically:
 //! 1. **Smith doubling** (fast path, matrix products only):
 //!    `X_{j+1} = X_j + F_j^T X_j F_j`, `F_{j+1} = F_j^2`, so `X_j` sums the first
-//!    `2^j` terms. It needs `log2(log(eps)/log(rho))` steps: 6 for `rho = 0.5`, 16 for
-//!    `rho = 0.999`. Each step costs 2.5 matrix products (the symmetric product
+//!    `2^j` terms. It needs about `log2(log(eps)/log(rho)) - 1` steps (more for non-normal `F`): 5 for
+//!    `rho = 0.5`, 15 for `rho = 0.999`. Each step costs 2.5 matrix products (the symmetric product
 //!    `F_j^T (X_j F_j)` computes one triangle).
 //! 2. **Bartels–Stewart** on the real Schur form `F = Z T Z^T` (robust path, for
 //!    nearly unstable or strongly non-normal `F`, where doubling does not converge
@@ -25,8 +25,10 @@
 use faer::{Accum, Mat, MatRef};
 
 use super::schur::real_schur;
+pub use super::stein_residual::stein_residual;
+use super::stein_residual::{verify, Verification};
 use crate::error::SteinError;
-use crate::linalg::{fro, gemm, gemm_sym, mul, mul_sym, spectral_radius, symmetrize};
+use crate::linalg::{fro, gemm, gemm_sym, mul, spectral_radius, symmetrize};
 
 /// Relative residual every returned Stein solution meets.
 pub const STEIN_TOLERANCE: f64 = 1e-12;
@@ -49,8 +51,11 @@ pub enum SteinMethod {
 pub struct SteinSolution {
     /// The symmetric solution `X`.
     pub X: Mat<f64>,
-    /// Relative residual `||X - M - F^T X F||_F / (||X||_F + ||M||_F + ||F^T X F||_F)`.
+    /// Relative residual `||X - M - F^T X F||_F / (||X||_F + ||M||_F + ||F^T X F||_F)`:
+    /// exact, or its probe estimate when `verification` is [`Verification::Probed`].
     pub residual: f64,
+    /// How the residual was verified (see [`super::stein_residual`]).
+    pub verification: Verification,
     /// The method that produced `X`.
     pub method: SteinMethod,
     /// Doubling steps taken (0 for Bartels–Stewart alone).
@@ -97,8 +102,22 @@ pub fn solve_stein(
     M: MatRef<'_, f64>,
     gamma: f64,
 ) -> Result<SteinSolution, SteinError> {
+    solve_stein_with(L, M, gamma, Verification::Exact)
+}
+
+/// [`solve_stein`] with a chosen verification of the doubling solution: `Exact` (the
+/// residual, 1.5 matrix products) or `Probed` (an `O(n^2)` estimate with a
+/// high-probability bound; see [`super::stein_residual`]). A probed check that fails is
+/// redone exactly before falling back to Bartels–Stewart, whose residual is always exact.
+#[allow(non_snake_case)]
+pub fn solve_stein_with(
+    L: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    gamma: f64,
+    verification: Verification,
+) -> Result<SteinSolution, SteinError> {
     let (F, Ms) = scaled(L, M, gamma)?;
-    solve_scaled(F.as_ref(), Ms.as_ref())
+    solve_scaled(F.as_ref(), Ms.as_ref(), verification)
 }
 
 /// Solve `X = M + gamma L^T X L` by Bartels–Stewart on the real Schur form of
@@ -122,6 +141,7 @@ pub fn solve_stein_schur(
         Ok(SteinSolution {
             X,
             residual,
+            verification: Verification::Exact,
             method: SteinMethod::BartelsStewart,
             doubling_steps: 0,
         })
@@ -182,7 +202,10 @@ pub fn solve_stein_pair(
             if !(xn.is_finite() && yn.is_finite() && f_norm.is_finite()) || f_norm > 1e150 {
                 break;
             }
-            if f_norm.powi(4) <= 1e-17 || (ix <= 1e-17 * xn && iy <= 1e-17 * yn && f_norm <= 0.5) {
+            let tol = 1e-17;
+            if (tail_bound(f_norm, ix) <= tol * xn && tail_bound(f_norm, iy) <= tol * yn)
+                || (ix <= tol * xn && iy <= tol * yn && f_norm <= 0.5)
+            {
                 let rx = stein_residual(F.as_ref(), Ms.as_ref(), X.as_ref());
                 let Ft = F.transpose().to_owned();
                 let ry = stein_residual(Ft.as_ref(), Ns.as_ref(), Y.as_ref());
@@ -190,6 +213,7 @@ pub fn solve_stein_pair(
                     let mk = |X, residual| SteinSolution {
                         X,
                         residual,
+                        verification: Verification::Exact,
                         method: SteinMethod::Doubling,
                         doubling_steps: step + 1,
                     };
@@ -207,17 +231,38 @@ pub fn solve_stein_pair(
     ))
 }
 
+/// Solve `X = M + F^T X F` for an already scaled `F = sqrt(gamma) L` and a symmetric `M`
+/// (both n×n, unchecked: for callers that build `F` directly, as the evaluation does).
+#[allow(non_snake_case)]
+pub(crate) fn solve_stein_scaled(
+    F: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    verification: Verification,
+) -> Result<SteinSolution, SteinError> {
+    solve_scaled(F, M, verification)
+}
+
 /// Solve `X = M + F^T X F` with `M` symmetric: doubling, then Bartels–Stewart.
 #[allow(non_snake_case)]
-fn solve_scaled(F: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<SteinSolution, SteinError> {
+fn solve_scaled(
+    F: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    verification: Verification,
+) -> Result<SteinSolution, SteinError> {
     let mut steps = 0;
     if let Some((X, s)) = doubling(F, M, MAX_DOUBLING_STEPS, 1e-17) {
         steps = s;
-        let residual = stein_residual(F, M, X.as_ref());
-        if residual <= STEIN_TOLERANCE {
+        let mut how = verification;
+        let mut r = verify(F, M, X.as_ref(), how);
+        if r.bound > STEIN_TOLERANCE && how == Verification::Probed {
+            how = Verification::Exact;
+            r = verify(F, M, X.as_ref(), how);
+        }
+        if r.bound <= STEIN_TOLERANCE {
             return Ok(SteinSolution {
                 X,
-                residual,
+                residual: r.value,
+                verification: how,
                 method: SteinMethod::Doubling,
                 doubling_steps: s,
             });
@@ -235,6 +280,7 @@ fn solve_scaled(F: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<SteinSolution,
         return Ok(SteinSolution {
             X,
             residual,
+            verification: Verification::Exact,
             method: SteinMethod::BartelsStewart,
             doubling_steps: steps,
         });
@@ -246,31 +292,29 @@ fn solve_scaled(F: MatRef<'_, f64>, M: MatRef<'_, f64>) -> Result<SteinSolution,
     })
 }
 
-/// Relative residual `||X - M - F^T X F||_F / (||X||_F + ||M||_F + ||F^T X F||_F)`
-/// for symmetric `X` and `M`.
-#[allow(non_snake_case)]
-pub fn stein_residual(F: MatRef<'_, f64>, M: MatRef<'_, f64>, X: MatRef<'_, f64>) -> f64 {
-    let XF = mul(X, F);
-    let FtXF = mul_sym(F.transpose(), XF.as_ref(), 1.0);
-    let mut R = X.to_owned();
-    R -= M;
-    R -= &FtXF;
-    let denom = fro(X) + fro(M) + fro(FtXF.as_ref());
-    if denom == 0.0 {
-        return 0.0;
-    }
-    let r = fro(R.as_ref()) / denom;
-    if r.is_finite() {
-        r
+/// A rigorous bound on the Frobenius norm of the tail neglected after a doubling step.
+///
+/// After step `j` (`X_{j+1} = X_j + D_j` with the increment `D_j = F_j^T X_j F_j` and
+/// `F_j = F^(2^j)`), the neglected tail `T_{j+1} = X_inf - X_{j+1}` satisfies
+/// `T_{j+1} = F_j^T T_j F_j` and `T_j = D_j + T_{j+1}`, so with `f = ||F_j||_F >= ||F_j||_2`:
+/// `||T_{j+1}||_F <= f^2 (||D_j||_F + ||T_{j+1}||_F)`, i.e.
+/// `||T_{j+1}||_F <= f^2 ||D_j||_F / (1 - f^2)` when `f < 1` (infinite otherwise).
+/// It is never weaker than `f^4 ||X|| / (1 - f^2)` (as `||D_j||_F <= f^2 ||X_j||_F`) and
+/// typically smaller by `||F_j||_F^2 / ||F_j||_2^2`, which saves a doubling step.
+fn tail_bound(f_norm: f64, inc_norm: f64) -> f64 {
+    let f2 = f_norm * f_norm;
+    if f2 < 1.0 {
+        f2 * inc_norm / (1.0 - f2)
     } else {
         f64::INFINITY
     }
 }
 
-/// Smith doubling for `X = M + F^T X F`, stopping when `||F^(2^j)||_F^4 <= rel_tol` (a
-/// rigorous bound on the neglected tail relative to `||X||`), or when the last increment
-/// is below `rel_tol * ||X||_F` with `||F^(2^j)||_F <= 1/2`; either certifies `rho(F) < 1`. `None` if that does not happen within `max_steps`
-/// steps or the iterates blow up.
+/// Smith doubling for `X = M + F^T X F`, stopping when the neglected tail is at most
+/// `rel_tol * ||X||_F` by the rigorous bound [`tail_bound`], or when the last increment
+/// is below `rel_tol * ||X||_F` with `||F^(2^j)||_F <= 1/2`; either certifies
+/// `rho(F) < 1`. `None` if that does not happen within `max_steps` steps or the iterates
+/// blow up.
 #[allow(non_snake_case)]
 pub(crate) fn doubling(
     F: MatRef<'_, f64>,
@@ -308,9 +352,9 @@ pub(crate) fn doubling(
             return None;
         }
         let f_norm = fro(Fk.as_ref());
-        // The neglected tail is X_inf - X_{j+1} = F_{j+1}^T X_inf F_{j+1} with
-        // ||F_{j+1}||_2 <= ||F_j||_F^2, so ||F_j||_F^4 <= rel_tol bounds it rigorously.
-        if f_norm.powi(4) <= rel_tol || (inc_norm <= rel_tol * x_norm && f_norm <= 0.5) {
+        if tail_bound(f_norm, inc_norm) <= rel_tol * x_norm
+            || (inc_norm <= rel_tol * x_norm && f_norm <= 0.5)
+        {
             return Some((X, step + 1));
         }
         if !f_norm.is_finite() || f_norm > 1e150 {

@@ -1,0 +1,116 @@
+//! Verification of a Stein solution `X = M + F^T X F` by its relative residual
+//!
+//! `r(X) = ||X - M - F^T X F||_F / (||X||_F + ||M||_F + ||F^T X F||_F)`.
+//!
+//! * [`stein_residual`] computes it exactly: 1.5 matrix products (`X F`, and one triangle
+//!   of `F^T (X F)`), about a tenth of a doubling solve.
+//! * [`probe_residual`] estimates it from [`PROBES`] Gaussian probe vectors `Omega`
+//!   (`n x PROBES`), at `O(n^2)` cost: `Y = R Omega` with `R = X - M - F^T X F` needs
+//!   five products with the thin `Omega`. `||Y||_F^2 / PROBES` is an unbiased estimate of
+//!   `||R||_F^2`, and by Halko, Martinsson & Tropp (SIAM Review 2011, Lemma 4.1)
+//!   `||R||_2 <= 10 sqrt(2/pi) max_i ||R omega_i||` with probability at least
+//!   `1 - 10^(-PROBES)`; with `||R||_F <= sqrt(n) ||R||_2` this gives the bound that the
+//!   acceptance test uses. The probes come from a fixed seed, so results are reproducible.
+//!
+//! The probed check is what the iterative algorithms use (one Stein solve per iteration,
+//! where the exact check would cost ~10% of the iteration); every user-facing solve
+//! (`solve_stein`, the evaluation pair of `lqc evaluate`) reports the exact residual.
+
+use faer::{Accum, Mat, MatRef};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::linalg::{fro, gemm, mul, mul_sym};
+
+/// Number of Gaussian probe vectors of [`probe_residual`] (failure probability `1e-8`).
+pub const PROBES: usize = 8;
+
+/// How a Stein solution was verified.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verification {
+    /// The exact relative residual ([`stein_residual`]).
+    Exact,
+    /// The probe estimate and its high-probability bound ([`probe_residual`]).
+    Probed,
+}
+
+/// A verified residual: the value reported and the value compared with the tolerance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Residual {
+    /// The relative residual (exact, or the probe estimate).
+    pub value: f64,
+    /// What the tolerance is checked against: `value` itself when exact, the
+    /// high-probability upper bound when probed.
+    pub bound: f64,
+}
+
+/// Exact relative residual `||X - M - F^T X F||_F / (||X||_F + ||M||_F + ||F^T X F||_F)`
+/// for symmetric `X` and `M` (0 when the denominator is 0; `inf` when not finite).
+#[allow(non_snake_case)]
+pub fn stein_residual(F: MatRef<'_, f64>, M: MatRef<'_, f64>, X: MatRef<'_, f64>) -> f64 {
+    let XF = mul(X, F);
+    let FtXF = mul_sym(F.transpose(), XF.as_ref(), 1.0);
+    let mut R = X.to_owned();
+    R -= M;
+    R -= &FtXF;
+    relative(fro(R.as_ref()), fro(X) + fro(M) + fro(FtXF.as_ref()))
+}
+
+/// Probe estimate of the relative residual and its bound, holding with probability at
+/// least `1 - 10^(-PROBES)`: `10 sqrt(2/pi) sqrt(n) max_i ||R omega_i|| / (||X||_F + ||M||_F)`.
+#[allow(non_snake_case)]
+pub fn probe_residual(F: MatRef<'_, f64>, M: MatRef<'_, f64>, X: MatRef<'_, f64>) -> Residual {
+    let n = F.nrows();
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5731_6e72_6573_6964);
+    let Omega = Mat::<f64>::from_fn(n, PROBES, |_, _| StandardNormal.sample(&mut rng));
+    // Z = F^T X F Omega, Y = X Omega - M Omega - Z.
+    let XFO = mul(X, mul(F, Omega.as_ref()).as_ref());
+    let Z = mul(F.transpose(), XFO.as_ref());
+    let mut Y = mul(X, Omega.as_ref());
+    gemm(Y.as_mut(), Accum::Add, M, Omega.as_ref(), -1.0);
+    Y -= &Z;
+    let p = PROBES as f64;
+    let (x_norm, m_norm) = (fro(X), fro(M));
+    let value = relative(
+        fro(Y.as_ref()) / p.sqrt(),
+        x_norm + m_norm + fro(Z.as_ref()) / p.sqrt(),
+    );
+    let worst = (0..PROBES).map(|i| Y.col(i).norm_l2()).fold(0.0, f64::max);
+    let c = 10.0 * (2.0 / std::f64::consts::PI).sqrt() * (n as f64).sqrt();
+    let bound = relative(c * worst, x_norm + m_norm);
+    Residual {
+        value,
+        bound: bound.max(value),
+    }
+}
+
+/// Verify by the chosen method.
+#[allow(non_snake_case)]
+pub fn verify(
+    F: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    X: MatRef<'_, f64>,
+    how: Verification,
+) -> Residual {
+    match how {
+        Verification::Exact => {
+            let r = stein_residual(F, M, X);
+            Residual { value: r, bound: r }
+        }
+        Verification::Probed => probe_residual(F, M, X),
+    }
+}
+
+/// `num / denom`, 0 for a zero denominator, `inf` when not finite.
+fn relative(num: f64, denom: f64) -> f64 {
+    if denom == 0.0 {
+        return 0.0;
+    }
+    let r = num / denom;
+    if r.is_finite() {
+        r
+    } else {
+        f64::INFINITY
+    }
+}
