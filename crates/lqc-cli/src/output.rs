@@ -3,7 +3,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use faer::{Mat, MatRef};
+use faer::MatRef;
 use serde_json::{Map, Value};
 
 use crate::error::{CliError, CliResult};
@@ -34,10 +34,11 @@ pub fn number(v: f64) -> CliResult<Value> {
 }
 
 /// An ordered JSON object under construction. Large matrices can be added with
-/// [`Object::mat_direct`]: they are written straight to text by [`Object::render`]
-/// (no JSON tree of a million numbers).
+/// [`Object::mat_direct`]: they are rendered to text at once, where it is called (so a
+/// command can render them on one core while the other computes), with no JSON tree of a
+/// million numbers.
 #[derive(Default)]
-pub struct Object(pub Map<String, Value>, Vec<(String, Mat<f64>)>);
+pub struct Object(pub Map<String, Value>, Vec<(String, String)>);
 
 impl Object {
     /// Empty object.
@@ -45,15 +46,32 @@ impl Object {
         Self(Map::new(), Vec::new())
     }
 
-    /// Add a matrix that is rendered directly (checked finite). Keys added this way
-    /// come after the keys added with the other methods.
+    /// Add a matrix as a list of rows, one row a line, rendered now (checked finite).
+    /// Keys added this way come after the keys added with the other methods.
     pub fn mat_direct(&mut self, key: &str, m: MatRef<'_, f64>) -> CliResult<&mut Self> {
-        for j in 0..m.ncols() {
-            for i in 0..m.nrows() {
-                number(m[(i, j)])?;
+        let mut out = String::with_capacity(24 * m.nrows() * m.ncols() + 8 * m.nrows() + 8);
+        let mut buf = ryu::Buffer::new();
+        out.push_str("[\n");
+        for i in 0..m.nrows() {
+            out.push_str("    [");
+            for j in 0..m.ncols() {
+                if j > 0 {
+                    out.push_str(", ");
+                }
+                let v = m[(i, j)];
+                if !v.is_finite() {
+                    number(v)?;
+                }
+                out.push_str(buf.format_finite(v));
             }
+            out.push(']');
+            if i + 1 != m.nrows() {
+                out.push(',');
+            }
+            out.push('\n');
         }
-        self.1.push((key.to_string(), m.to_owned()));
+        out.push_str("  ]");
+        self.1.push((key.to_string(), out));
         Ok(self)
     }
 
@@ -62,7 +80,9 @@ impl Object {
         if self.1.is_empty() {
             return render(&Value::Object(self.0.clone()));
         }
-        let mut out = String::from("{\n");
+        let mut out =
+            String::with_capacity(self.1.iter().map(|(_, t)| t.len() + 16).sum::<usize>() + 1024);
+        out.push_str("{\n");
         let mut first = true;
         for (k, v) in &self.0 {
             if !first {
@@ -74,30 +94,15 @@ impl Object {
             out.push_str(": ");
             render_into(v, 2, &mut out);
         }
-        let mut buf = ryu::Buffer::new();
-        for (k, m) in &self.1 {
+        for (k, text) in &self.1 {
             if !first {
                 out.push_str(",\n");
             }
             first = false;
             out.push_str("  ");
             out.push_str(&Value::String(k.clone()).to_string());
-            out.push_str(": [\n");
-            for i in 0..m.nrows() {
-                out.push_str("    [");
-                for j in 0..m.ncols() {
-                    if j > 0 {
-                        out.push_str(", ");
-                    }
-                    out.push_str(buf.format_finite(m[(i, j)]));
-                }
-                out.push(']');
-                if i + 1 != m.nrows() {
-                    out.push(',');
-                }
-                out.push('\n');
-            }
-            out.push_str("  ]");
+            out.push_str(": ");
+            out.push_str(text);
         }
         out.push_str("\n}\n");
         out

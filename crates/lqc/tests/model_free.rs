@@ -260,3 +260,50 @@ fn model_free_ipo_learns_through_the_interface_only() {
     assert!(e.abs() < 1e-3, "model-free IPO error {e}");
     assert_eq!(run.history.last().unwrap().samples, 6 * 60 * 500);
 }
+
+#[test]
+fn batched_rollouts_are_bitwise_identical_for_one_two_and_three_threads() {
+    // m = 200 rollouts: the simulator and the action computation split the columns on
+    // chunk boundaries across threads (2 and 3 blocks here); the draws must not change.
+    use lqc::model_free::{rollout, rollout_shared};
+    let p0 = problem();
+    let n0 = p0.n();
+    let p = p0
+        .with_W(Mat::<f64>::identity(n0, n0) * faer::Scale(0.01))
+        .unwrap();
+    let (n, k) = (p.n(), p.k());
+    let K = Mat::from_fn(k, n, |i, j| 0.01 * (1 + i + j) as f64);
+    let L = Mat::from_fn(k, k, |i, j| {
+        if i == j {
+            0.5
+        } else if i > j {
+            0.1
+        } else {
+            0.0
+        }
+    });
+    let go = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let mut env = Simulator::new(p.clone());
+                rollout(
+                    &mut env,
+                    objective(&p),
+                    &rollout_shared(K.as_ref(), L.as_ref()),
+                    200,
+                    25,
+                    42,
+                    EntropyMode::Sampled,
+                    true,
+                    false,
+                )
+            })
+    };
+    let (a, b, c) = (go(1), go(2), go(3));
+    assert_eq!(a.costs, b.costs);
+    assert_eq!(a.costs, c.costs);
+    assert_eq!(a.S.unwrap(), b.S.unwrap());
+}

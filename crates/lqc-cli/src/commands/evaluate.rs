@@ -27,7 +27,7 @@ pub fn run(args: &EvaluateArgs) -> CliResult<()> {
     let problem = load_problem(&args.problem)?;
     let policy = load_policy(&args.policy, &problem)?;
     // The spectral radius (an eigenvalue computation, mostly sequential) runs beside the
-    // Stein solves and the rendering of the matrices.
+    // Stein solves and the rendering of the matrices (`mat_direct` renders at once).
     let (spectral_radius, rendered) = rayon::join(
         || lqc::evaluate::discounted_spectral_radius(&problem, policy.K()),
         || -> CliResult<(lqc::Evaluation, Object)> {
@@ -54,7 +54,7 @@ pub fn run(args: &EvaluateArgs) -> CliResult<()> {
             "wrote {}: cost {:.12e}, rho(sqrt(gamma)(A-BK)) = {:.6}",
             p.display(),
             ev.value.cost,
-            ev.spectral_radius
+            spectral_radius
         );
     }
     Ok(())

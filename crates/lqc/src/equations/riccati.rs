@@ -89,8 +89,8 @@ pub fn solve_riccati(
     let mut sda_steps = 0;
     if let Ok((P0, steps)) = sda(At.as_ref(), G0.as_ref(), Q, MAX_SDA_STEPS) {
         sda_steps = steps;
-        if let Ok((P, newton_steps)) = newton(A, B, Q, R, gamma, P0, 3, true) {
-            if let Some(sol) = finish(A, B, Q, R, gamma, P, sda_steps, newton_steps) {
+        if let Ok((P, newton_steps, parts)) = newton(A, B, Q, R, gamma, P0, 3, true) {
+            if let Some(sol) = finish(A, B, Q, R, gamma, P, parts, sda_steps, newton_steps) {
                 return Ok(sol);
             }
         }
@@ -117,11 +117,14 @@ pub fn solve_riccati(
     };
     sda_steps += steps;
     match newton(A, B, Q, R, gamma, Peps, MAX_NEWTON_STEPS, false) {
-        Ok((P, newton_steps)) => finish(A, B, Q, R, gamma, P.clone(), sda_steps, newton_steps)
-            .ok_or_else(|| RiccatiError::Inaccurate {
-                residual: riccati_residual(A, B, Q, R, gamma, P.as_ref()),
-                tolerance: RICCATI_TOLERANCE,
-            }),
+        Ok((P, newton_steps, parts)) => {
+            finish(A, B, Q, R, gamma, P.clone(), parts, sda_steps, newton_steps).ok_or_else(|| {
+                RiccatiError::Inaccurate {
+                    residual: riccati_residual(A, B, Q, R, gamma, P.as_ref()),
+                    tolerance: RICCATI_TOLERANCE,
+                }
+            })
+        }
         Err(RiccatiError::Stein(SteinError::NotStable { spectral_radius })) => {
             Err(RiccatiError::NotStabilizable {
                 detail: format!(
@@ -133,7 +136,8 @@ pub fn solve_riccati(
     }
 }
 
-/// The solution at `P` if its residual meets [`RICCATI_TOLERANCE`].
+/// The solution at `P` if its residual meets [`RICCATI_TOLERANCE`]; `parts` are those of
+/// this `P` when the caller already evaluated them (the Newton polish does).
 #[allow(non_snake_case, clippy::too_many_arguments)]
 fn finish(
     A: MatRef<'_, f64>,
@@ -142,10 +146,11 @@ fn finish(
     R: MatRef<'_, f64>,
     gamma: f64,
     P: Mat<f64>,
+    parts: Option<ResidualParts>,
     sda_steps: usize,
     newton_steps: usize,
 ) -> Option<RiccatiSolution> {
-    let parts = residual_parts(A, B, Q, R, gamma, P.as_ref());
+    let parts = parts.unwrap_or_else(|| residual_parts(A, B, Q, R, gamma, P.as_ref()));
     if parts.residual.is_nan() || parts.residual > RICCATI_TOLERANCE {
         return None;
     }
@@ -308,7 +313,9 @@ fn sda(
 }
 
 /// Newton (Hewer) iteration in correction form from `P`, at most `max_steps` steps:
-/// `P <- P + D` with `D = Res(P) + gamma L^T D L`, `L = A - B K(P)`.
+/// `P <- P + D` with `D = Res(P) + gamma L^T D L`, `L = A - B K(P)`. Returns the final
+/// `P`, the steps taken, and the Riccati operator's parts at that `P` when the stopping
+/// test evaluated them.
 ///
 /// With `polish`, `P` is already accurate (from SDA): the correction equation is solved by
 /// doubling to a loose relative accuracy (`1e-6` of a correction that is itself at rounding
@@ -324,12 +331,12 @@ fn newton(
     mut P: Mat<f64>,
     max_steps: usize,
     polish: bool,
-) -> Result<(Mat<f64>, usize), RiccatiError> {
+) -> Result<(Mat<f64>, usize, Option<ResidualParts>), RiccatiError> {
     let mut last = f64::INFINITY;
     for step in 0..max_steps {
         let parts = residual_parts(A, B, Q, R, gamma, P.as_ref());
         if polish && step > 0 && parts.residual <= 0.1 * RICCATI_TOLERANCE {
-            return Ok((P, step));
+            return Ok((P, step, Some(parts)));
         }
         let L = A - mul(B, parts.K.as_ref());
         let D = if polish {
@@ -354,12 +361,12 @@ fn newton(
         let pn = fro(P.as_ref());
         last = dn / pn.max(f64::MIN_POSITIVE);
         if dn <= 1e-15 * pn || dn == 0.0 || (polish && step + 1 == max_steps) {
-            return Ok((P, step + 1));
+            return Ok((P, step + 1, None));
         }
     }
     if last <= 1e-12 {
         // Ran out of steps at rounding level: accept (the caller checks the residual).
-        return Ok((P, max_steps));
+        return Ok((P, max_steps, None));
     }
     Err(RiccatiError::NoConvergence {
         iterations: max_steps,

@@ -1,12 +1,10 @@
-//! The environment interface and the simulator that implements it.
+//! The environment interface, and the parallel, stream-seeded Gaussian draws that the
+//! rollouts and the simulator share.
 
-use faer::{Mat, MatRef};
-use rand::SeedableRng;
+use faer::reborrow::ReborrowMut;
+use faer::{Mat, MatMut, MatRef};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-
-use crate::linalg::{cholesky_lower, eigenvalues_sym, mul};
-use crate::problem::Lqc;
 
 /// What is being minimized: `E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t))`.
 /// The learner knows these (they define its objective), not the dynamics or `Q, R`.
@@ -31,63 +29,22 @@ pub trait Environment: Send {
     /// Apply actions `U` (k×m) in states `X` (n×m): next states and each rollout's
     /// stage cost `x^T Q x + u^T R u` (the entropy term is the learner's own).
     fn step(&mut self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>);
+    /// [`Environment::step`] into caller-owned buffers: `X_next` (n×m) and `costs` (m).
+    /// Batched loops call this; the default forwards to `step`, and an environment that
+    /// can avoid the allocations (the [`super::Simulator`] does) overrides it.
+    fn step_into(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        mut X_next: MatMut<'_, f64>,
+        costs: &mut [f64],
+    ) {
+        let (Xn, c) = self.step(X, U);
+        X_next.copy_from(&Xn);
+        costs.copy_from_slice(&c);
+    }
     /// State-steps simulated so far (rollouts × steps).
     fn samples(&self) -> u64;
-}
-
-/// The linear system `x' = A x + B u + w`, `w ~ N(0, W)`, `x_0 ~ N(0, D0)`, with stage
-/// cost `x^T Q x + u^T R u`. The problem is private: a learner holding a `Simulator`
-/// through `&mut dyn Environment` cannot read it.
-pub struct Simulator {
-    problem: Lqc,
-    /// `W^{1/2}` (symmetric square root; W may be singular), or `None` when `W = 0`.
-    w_half: Option<Mat<f64>>,
-    /// `W = w I` exactly: scale instead of multiply.
-    w_scalar: Option<f64>,
-    d0_chol: Mat<f64>,
-    rngs: Vec<ChaCha8Rng>,
-    samples: u64,
-}
-
-/// Symmetric PSD square root via the eigendecomposition.
-#[allow(non_snake_case)]
-fn psd_sqrt(W: MatRef<'_, f64>) -> Mat<f64> {
-    let eig = W
-        .self_adjoint_eigen(faer::Side::Lower)
-        .expect("W is symmetric");
-    let (U, s) = (eig.U(), eig.S().column_vector());
-    let n = W.nrows();
-    let US = Mat::from_fn(n, n, |i, j| U[(i, j)] * s[j].max(0.0).sqrt());
-    mul(US.as_ref(), U.transpose())
-}
-
-impl Simulator {
-    /// A simulator of `problem`.
-    #[allow(non_snake_case)]
-    pub fn new(problem: Lqc) -> Self {
-        let n = problem.n();
-        let W = problem.W();
-        let is_zero = (0..n).all(|j| (0..n).all(|i| W[(i, j)] == 0.0));
-        let w0 = W[(0, 0)];
-        let is_scalar = (0..n).all(|j| (0..n).all(|i| W[(i, j)] == if i == j { w0 } else { 0.0 }));
-        let d0_chol = cholesky_lower(problem.D0()).expect("D0 is PD by construction");
-        let (w_half, w_scalar) = if is_zero {
-            (None, None)
-        } else if is_scalar {
-            (None, Some(w0.sqrt()))
-        } else {
-            let _ = eigenvalues_sym(W);
-            (Some(psd_sqrt(W)), None)
-        };
-        Self {
-            problem,
-            w_half,
-            w_scalar,
-            d0_chol,
-            rngs: Vec::new(),
-            samples: 0,
-        }
-    }
 }
 
 /// Fill `Z` (r×m) with standard normals, column chunk `c` from `rngs[c]`, in parallel.
@@ -123,62 +80,36 @@ pub(crate) fn fill_normals(Z: &mut Mat<f64>, rngs: &mut [ChaCha8Rng]) {
     }
 }
 
-impl Environment for Simulator {
-    fn state_dim(&self) -> usize {
-        self.problem.n()
-    }
-
-    fn action_dim(&self) -> usize {
-        self.problem.k()
-    }
-
-    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64> {
-        let chunks = m.div_ceil(super::rollout::CHUNK);
-        self.rngs = (0..chunks)
-            .map(|c| {
-                let mut r = ChaCha8Rng::seed_from_u64(seed);
-                r.set_stream(2 * c as u64 + 1); // odd streams: environment; even: learner
-                r
-            })
-            .collect();
-        let mut Z = Mat::<f64>::zeros(self.problem.n(), m);
-        fill_normals(&mut Z, &mut self.rngs);
-        mul(self.d0_chol.as_ref(), Z.as_ref())
-    }
-
-    #[allow(non_snake_case)]
-    fn step(&mut self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
-        let p = &self.problem;
-        let (n, m) = (p.n(), X.ncols());
-        // Stage costs x^T Q x + u^T R u, column by column.
-        let QX = mul(p.Q(), X);
-        let RU = mul(p.R(), U);
-        let costs: Vec<f64> = (0..m)
-            .map(|j| {
-                let (x, qx, u, ru) = (X.col(j), QX.col(j), U.col(j), RU.col(j));
-                let a: f64 = (0..n).map(|i| x[i] * qx[i]).sum();
-                let b: f64 = (0..U.nrows()).map(|i| u[i] * ru[i]).sum();
-                a + b
-            })
-            .collect();
-        let mut Xn = mul(p.A(), X);
-        crate::linalg::gemm(Xn.as_mut(), faer::Accum::Add, p.B(), U, 1.0);
-        if self.w_half.is_some() || self.w_scalar.is_some() {
-            let mut Z = Mat::<f64>::zeros(n, m);
-            fill_normals(&mut Z, &mut self.rngs);
-            match (&self.w_half, self.w_scalar) {
-                (_, Some(s)) => Xn += Z * faer::Scale(s),
-                (Some(Wh), None) => {
-                    crate::linalg::gemm(Xn.as_mut(), faer::Accum::Add, Wh.as_ref(), Z.as_ref(), 1.0)
-                }
-                (None, None) => {}
-            }
+/// Fill the column block `Z` with standard normals, sequentially: its chunk `c` of
+/// [`super::rollout::CHUNK`] columns from `rngs[c]` (`Z` starts at a chunk boundary).
+/// The draws are those of [`fill_normals`] on the same columns and streams.
+pub(crate) fn fill_normals_block(mut Z: MatMut<'_, f64>, rngs: &mut [ChaCha8Rng]) {
+    use rand::Rng;
+    use rand_distr::StandardNormal;
+    let chunk = super::rollout::CHUNK;
+    for j in 0..Z.ncols() {
+        let rng = &mut rngs[j / chunk];
+        let col = Z.rb_mut().col_mut(j);
+        let col = col
+            .try_as_col_major_mut()
+            .expect("faer columns are contiguous");
+        for v in col.as_slice_mut() {
+            *v = rng.sample(StandardNormal);
         }
-        self.samples += m as u64;
-        (Xn, costs)
     }
+}
 
-    fn samples(&self) -> u64 {
-        self.samples
+/// Where to split `m` rollout columns for `threads` workers: the chunk-aligned midpoint,
+/// or `None` when the block is at most `ceil(m_total / threads)` columns, rounded up to
+/// whole chunks (then it runs on
+/// one thread). Splitting on chunk boundaries keeps every chunk's random stream whole, so
+/// results do not depend on the number of threads.
+pub(crate) fn split_columns(m: usize, m_total: usize, threads: usize) -> Option<usize> {
+    let chunk = super::rollout::CHUNK;
+    let target = m_total.div_ceil(threads.max(1)).div_ceil(chunk) * chunk;
+    if m <= target || m <= chunk {
+        return None;
     }
+    let chunks = m.div_ceil(chunk);
+    Some((chunks / 2) * chunk)
 }

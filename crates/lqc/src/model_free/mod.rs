@@ -13,8 +13,9 @@ mod estimator;
 mod learner;
 mod lstdq;
 mod rollout;
+mod simulator;
 
-pub use env::{Environment, Objective, Simulator};
+pub use env::{Environment, Objective};
 pub use estimator::{
     cholesky_chain_rule, estimate_gradients, EntropyMode, GradientEstimate, Smoothing,
 };
@@ -26,3 +27,4 @@ pub use lstdq::{lstdq, QFunction};
 pub use rollout::{
     rollout, rollout_shared, stream_rng, PolicyBatch, RolloutStats, Transition, CHUNK,
 };
+pub use simulator::Simulator;

@@ -4,13 +4,16 @@
 //! its action noise from ChaCha8 stream `2c` and the environment its noise from stream
 //! `2c + 1` of the same seed, so results do not depend on the number of threads.
 
-use faer::{Mat, MatRef};
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::{Mat, MatMut, MatRef, Par};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::env::{fill_normals, Environment, Objective};
+use super::env::{fill_normals, fill_normals_block, split_columns, Environment, Objective};
 use super::estimator::EntropyMode;
-use crate::linalg::{gemm, mul};
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+
+use crate::linalg::gemm;
 
 /// Rollouts per random stream.
 pub const CHUNK: usize = 32;
@@ -64,6 +67,46 @@ fn log_det_chol(L: MatRef<'_, f64>) -> f64 {
     (0..L.nrows()).map(|i| 2.0 * L[(i, i)].abs().ln()).sum()
 }
 
+/// Actions `U = L Z - K X` of a column block, with fresh draws `Z` from the block's
+/// chunk streams: split across threads on chunk boundaries, then sequential kernels
+/// (`L` lower triangular: half the flops of a full product).
+#[allow(non_snake_case, clippy::too_many_arguments)]
+fn actions_block(
+    K: MatRef<'_, f64>,
+    L: MatRef<'_, f64>,
+    X: MatRef<'_, f64>,
+    mut Z: MatMut<'_, f64>,
+    mut U: MatMut<'_, f64>,
+    rngs: &mut [ChaCha8Rng],
+    m_total: usize,
+    threads: usize,
+) {
+    if let Some(at) = split_columns(X.ncols(), m_total, threads) {
+        let (X0, X1) = X.split_at_col(at);
+        let (Z0, Z1) = Z.split_at_col_mut(at);
+        let (U0, U1) = U.split_at_col_mut(at);
+        let (r0, r1) = rngs.split_at_mut(at / CHUNK);
+        rayon::join(
+            || actions_block(K, L, X0, Z0, U0, r0, m_total, threads),
+            || actions_block(K, L, X1, Z1, U1, r1, m_total, threads),
+        );
+        return;
+    }
+    fill_normals_block(Z.rb_mut(), rngs);
+    triangular::matmul(
+        U.rb_mut(),
+        BlockStructure::Rectangular,
+        faer::Accum::Replace,
+        L,
+        BlockStructure::TriangularLower,
+        Z.rb(),
+        BlockStructure::Rectangular,
+        1.0,
+        Par::Seq,
+    );
+    faer::linalg::matmul::matmul(U.rb_mut(), faer::Accum::Add, K, X, -1.0, Par::Seq);
+}
+
 /// Run `m` rollouts of `horizon` steps from the environment's initial distribution.
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn rollout(
@@ -99,27 +142,40 @@ pub fn rollout(
     let mut S = want_S.then(|| Mat::<f64>::zeros(n, n));
     let mut transitions = Vec::new();
     let mut Z = Mat::<f64>::zeros(k, m);
+    let mut U = Mat::<f64>::zeros(k, m);
+    let mut Xn = Mat::<f64>::zeros(n, m);
+    let mut c = vec![0.0; m];
     let mut disc = 1.0;
+    let threads = rayon::current_num_threads();
     for _ in 0..horizon {
-        fill_normals(&mut Z, &mut rngs);
-        let U = match policies {
-            PolicyBatch::Shared { K, L } => {
-                let mut U = mul(*L, Z.as_ref());
-                gemm(U.as_mut(), faer::Accum::Add, *K, X.as_ref(), -1.0);
-                U
+        match policies {
+            PolicyBatch::Shared { K, L } => actions_block(
+                *K,
+                *L,
+                X.as_ref(),
+                Z.as_mut(),
+                U.as_mut(),
+                &mut rngs,
+                m,
+                threads,
+            ),
+            PolicyBatch::PerRollout { Ks, Ls } => {
+                fill_normals(&mut Z, &mut rngs);
+                for j in 0..m {
+                    let (Kj, Lj) = (&Ks[j], &Ls[j]);
+                    for i in 0..k {
+                        let mut v = 0.0;
+                        for c in 0..n {
+                            v -= Kj[(i, c)] * X[(c, j)];
+                        }
+                        for c in 0..=i {
+                            v += Lj[(i, c)] * Z[(c, j)];
+                        }
+                        U[(i, j)] = v;
+                    }
+                }
             }
-            PolicyBatch::PerRollout { Ks, Ls } => Mat::from_fn(k, m, |i, j| {
-                let (Kj, Lj) = (&Ks[j], &Ls[j]);
-                let mut v = 0.0;
-                for c in 0..n {
-                    v -= Kj[(i, c)] * X[(c, j)];
-                }
-                for c in 0..=i {
-                    v += Lj[(i, c)] * Z[(c, j)];
-                }
-                v
-            }),
-        };
+        }
         if let Some(S) = S.as_mut() {
             gemm(
                 S.as_mut(),
@@ -129,11 +185,12 @@ pub fn rollout(
                 disc / m as f64,
             );
         }
-        let (Xn, c) = env.step(X.as_ref(), U.as_ref());
+        env.step_into(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c);
         for j in 0..m {
             let log_pi = match entropy {
                 EntropyMode::Sampled => {
-                    let zz: f64 = (0..k).map(|i| Z[(i, j)] * Z[(i, j)]).sum();
+                    let z = Z.col(j);
+                    let zz: f64 = (0..k).map(|i| z[i] * z[i]).sum();
                     -0.5 * (k as f64 * log2pi + logdet(j) + zz)
                 }
                 EntropyMode::Exact => -0.5 * (k as f64 * (1.0 + log2pi) + logdet(j)),
@@ -141,9 +198,9 @@ pub fn rollout(
             costs[j] += disc * (c[j] + objective.tau * log_pi);
         }
         if want_transitions {
-            transitions.push((X.clone(), U.clone(), c, Xn.clone()));
+            transitions.push((X.clone(), U.clone(), c.clone(), Xn.clone()));
         }
-        X = Xn;
+        std::mem::swap(&mut X, &mut Xn);
         disc *= objective.gamma;
     }
     RolloutStats {

@@ -1,0 +1,319 @@
+//! The simulator: the linear system `x' = A x + B u + w`, `w ~ N(0, W)`, `x_0 ~ N(0, D0)`,
+//! with stage cost `x^T Q x + u^T R u`, advancing m rollouts as one n×m state matrix.
+//!
+//! Per step (n states, k actions, m rollouts) it does `A X + B U` (`(n^2 + nk) m`
+//! multiply-adds), the quadratic costs with half the flops of `Q X` and `R U` (see
+//! [`QuadraticForm`]), and the noise: none for `W = 0`, a scale for `W = w I`, one product
+//! with `W^{1/2}` otherwise. Its buffers are kept between steps.
+
+use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::env::{fill_normals, fill_normals_block, split_columns, Environment};
+use super::rollout::CHUNK;
+use crate::linalg::{cholesky_lower, mul};
+use crate::problem::Lqc;
+
+/// The quadratic form `x^T S x` of a symmetric `S`, evaluated column by column for a
+/// batch `X` with half the flops of `S X`: `x^T S x = x^T T x` with the lower-triangular
+/// `T = tril(S) + tril(S, -1)` (the strictly lower part doubled), and `T X` is a
+/// triangular product.
+#[allow(non_snake_case)]
+pub(crate) struct QuadraticForm {
+    T: Mat<f64>,
+}
+
+impl QuadraticForm {
+    /// The form of the symmetric `S` (only its lower triangle is read).
+    #[allow(non_snake_case)]
+    pub(crate) fn new(S: MatRef<'_, f64>) -> Self {
+        let n = S.nrows();
+        let T = Mat::from_fn(n, n, |i, j| match i.cmp(&j) {
+            std::cmp::Ordering::Greater => 2.0 * S[(i, j)],
+            std::cmp::Ordering::Equal => S[(i, i)],
+            std::cmp::Ordering::Less => 0.0,
+        });
+        Self { T }
+    }
+
+    /// `out[j] += x_j^T S x_j` for the columns `x_j` of `X`, using `scratch` (same shape as `X`).
+    #[allow(non_snake_case)]
+    pub(crate) fn add_to(
+        &self,
+        X: MatRef<'_, f64>,
+        mut scratch: MatMut<'_, f64>,
+        out: &mut [f64],
+        par: Par,
+    ) {
+        triangular::matmul(
+            scratch.rb_mut(),
+            BlockStructure::Rectangular,
+            Accum::Replace,
+            self.T.as_ref(),
+            BlockStructure::TriangularLower,
+            X,
+            BlockStructure::Rectangular,
+            1.0,
+            par,
+        );
+        for (j, o) in out.iter_mut().enumerate() {
+            let (x, y) = (X.col(j), scratch.rb().col(j));
+            let mut s = 0.0;
+            for i in 0..x.nrows() {
+                s += x[i] * y[i];
+            }
+            *o += s;
+        }
+    }
+}
+
+/// The noise `w ~ N(0, W)` as it is applied.
+enum Noise {
+    /// `W = 0`.
+    None,
+    /// `W = w I`: `w = sqrt(w) z`.
+    Scalar(f64),
+    /// `w = W^{1/2} z` with the symmetric PSD square root (W may be singular).
+    Root(Mat<f64>),
+}
+
+/// What a step needs to read: the model and its prepared forms.
+struct Dynamics {
+    problem: Lqc,
+    noise: Noise,
+    cost_Q: QuadraticForm,
+    cost_R: QuadraticForm,
+}
+
+/// The linear system `x' = A x + B u + w`, `w ~ N(0, W)`, `x_0 ~ N(0, D0)`, with stage
+/// cost `x^T Q x + u^T R u`. The problem is private: a learner holding a `Simulator`
+/// through `&mut dyn Environment` cannot read it.
+///
+/// A step runs on column blocks of the rollouts, one block a thread with sequential
+/// kernels (one fork-join a step instead of one a kernel); blocks start on chunk
+/// boundaries so each chunk keeps its random stream whatever the number of threads.
+pub struct Simulator {
+    dynamics: Dynamics,
+    d0_chol: Mat<f64>,
+    rngs: Vec<ChaCha8Rng>,
+    samples: u64,
+    /// Scratch of the step: `T_Q X` (n×m), `T_R U` (k×m), the noise draws (n×m, or 0×m).
+    scratch_x: Mat<f64>,
+    scratch_u: Mat<f64>,
+    draws: Mat<f64>,
+}
+
+/// The mutable parts of one column block of a step.
+#[allow(non_snake_case)]
+struct StepBlock<'a> {
+    X: MatRef<'a, f64>,
+    U: MatRef<'a, f64>,
+    X_next: MatMut<'a, f64>,
+    costs: &'a mut [f64],
+    scratch_x: MatMut<'a, f64>,
+    scratch_u: MatMut<'a, f64>,
+    draws: MatMut<'a, f64>,
+    rngs: &'a mut [ChaCha8Rng],
+}
+
+impl<'a> StepBlock<'a> {
+    /// Split at column `at` (a multiple of [`CHUNK`]).
+    fn split(self, at: usize) -> (Self, Self) {
+        let (X0, X1) = self.X.split_at_col(at);
+        let (U0, U1) = self.U.split_at_col(at);
+        let (N0, N1) = self.X_next.split_at_col_mut(at);
+        let (c0, c1) = self.costs.split_at_mut(at);
+        let (sx0, sx1) = self.scratch_x.split_at_col_mut(at);
+        let (su0, su1) = self.scratch_u.split_at_col_mut(at);
+        let (d0, d1) = self.draws.split_at_col_mut(at);
+        let (r0, r1) = self.rngs.split_at_mut(at / CHUNK);
+        let block = |X, U, X_next, costs, scratch_x, scratch_u, draws, rngs| StepBlock {
+            X,
+            U,
+            X_next,
+            costs,
+            scratch_x,
+            scratch_u,
+            draws,
+            rngs,
+        };
+        (
+            block(X0, U0, N0, c0, sx0, su0, d0, r0),
+            block(X1, U1, N1, c1, sx1, su1, d1, r1),
+        )
+    }
+}
+
+impl Dynamics {
+    /// Costs and next states of a block: split across threads, then sequential kernels.
+    #[allow(non_snake_case)]
+    fn step_block(&self, mut b: StepBlock<'_>, m_total: usize, threads: usize) {
+        if let Some(at) = split_columns(b.X.ncols(), m_total, threads) {
+            let (l, r) = b.split(at);
+            rayon::join(
+                || self.step_block(l, m_total, threads),
+                || self.step_block(r, m_total, threads),
+            );
+            return;
+        }
+        let seq = Par::Seq;
+        b.costs.iter_mut().for_each(|c| *c = 0.0);
+        self.cost_Q.add_to(b.X, b.scratch_x.rb_mut(), b.costs, seq);
+        self.cost_R.add_to(b.U, b.scratch_u.rb_mut(), b.costs, seq);
+        let p = &self.problem;
+        matmul(b.X_next.rb_mut(), Accum::Replace, p.A(), b.X, 1.0, seq);
+        matmul(b.X_next.rb_mut(), Accum::Add, p.B(), b.U, 1.0, seq);
+        match &self.noise {
+            Noise::None => {}
+            Noise::Scalar(s) => {
+                fill_normals_block(b.draws.rb_mut(), b.rngs);
+                for j in 0..b.X.ncols() {
+                    let (mut x, z) = (b.X_next.rb_mut().col_mut(j), b.draws.rb().col(j));
+                    for i in 0..x.nrows() {
+                        x[i] += s * z[i];
+                    }
+                }
+            }
+            Noise::Root(Wh) => {
+                fill_normals_block(b.draws.rb_mut(), b.rngs);
+                matmul(
+                    b.X_next.rb_mut(),
+                    Accum::Add,
+                    Wh.as_ref(),
+                    b.draws.rb(),
+                    1.0,
+                    seq,
+                );
+            }
+        }
+    }
+}
+
+/// Symmetric PSD square root via the eigendecomposition.
+#[allow(non_snake_case)]
+fn psd_sqrt(W: MatRef<'_, f64>) -> Mat<f64> {
+    let eig = W
+        .self_adjoint_eigen(faer::Side::Lower)
+        .expect("W is symmetric");
+    let (U, s) = (eig.U(), eig.S().column_vector());
+    let n = W.nrows();
+    let US = Mat::from_fn(n, n, |i, j| U[(i, j)] * s[j].max(0.0).sqrt());
+    mul(US.as_ref(), U.transpose())
+}
+
+/// Resize `m` to `rows × cols` if it is not already (contents unspecified after).
+fn ensure_shape(m: &mut Mat<f64>, rows: usize, cols: usize) {
+    if m.nrows() != rows || m.ncols() != cols {
+        *m = Mat::zeros(rows, cols);
+    }
+}
+
+impl Simulator {
+    /// A simulator of `problem`.
+    #[allow(non_snake_case)]
+    pub fn new(problem: Lqc) -> Self {
+        let n = problem.n();
+        let W = problem.W();
+        let is_zero = (0..n).all(|j| (0..n).all(|i| W[(i, j)] == 0.0));
+        let w0 = W[(0, 0)];
+        let is_scalar = (0..n).all(|j| (0..n).all(|i| W[(i, j)] == if i == j { w0 } else { 0.0 }));
+        let noise = if is_zero {
+            Noise::None
+        } else if is_scalar {
+            Noise::Scalar(w0.sqrt())
+        } else {
+            Noise::Root(psd_sqrt(W))
+        };
+        let d0_chol = cholesky_lower(problem.D0()).expect("D0 is PD by construction");
+        Self {
+            dynamics: Dynamics {
+                cost_Q: QuadraticForm::new(problem.Q()),
+                cost_R: QuadraticForm::new(problem.R()),
+                problem,
+                noise,
+            },
+            d0_chol,
+            rngs: Vec::new(),
+            samples: 0,
+            scratch_x: Mat::zeros(0, 0),
+            scratch_u: Mat::zeros(0, 0),
+            draws: Mat::zeros(0, 0),
+        }
+    }
+}
+
+impl Environment for Simulator {
+    fn state_dim(&self) -> usize {
+        self.dynamics.problem.n()
+    }
+
+    fn action_dim(&self) -> usize {
+        self.dynamics.problem.k()
+    }
+
+    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64> {
+        let chunks = m.div_ceil(CHUNK);
+        self.rngs = (0..chunks)
+            .map(|c| {
+                let mut r = ChaCha8Rng::seed_from_u64(seed);
+                r.set_stream(2 * c as u64 + 1); // odd streams: environment; even: learner
+                r
+            })
+            .collect();
+        let mut Z = Mat::<f64>::zeros(self.dynamics.problem.n(), m);
+        fill_normals(&mut Z, &mut self.rngs);
+        mul(self.d0_chol.as_ref(), Z.as_ref())
+    }
+
+    #[allow(non_snake_case)]
+    fn step(&mut self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
+        let mut Xn = Mat::<f64>::zeros(X.nrows(), X.ncols());
+        let mut costs = vec![0.0; X.ncols()];
+        self.step_into(X, U, Xn.as_mut(), &mut costs);
+        (Xn, costs)
+    }
+
+    #[allow(non_snake_case)]
+    fn step_into(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        X_next: MatMut<'_, f64>,
+        costs: &mut [f64],
+    ) {
+        let (n, k, m) = (
+            self.dynamics.problem.n(),
+            self.dynamics.problem.k(),
+            X.ncols(),
+        );
+        let noise_rows = if matches!(self.dynamics.noise, Noise::None) {
+            0
+        } else {
+            n
+        };
+        ensure_shape(&mut self.scratch_x, n, m);
+        ensure_shape(&mut self.scratch_u, k, m);
+        ensure_shape(&mut self.draws, noise_rows, m);
+        let block = StepBlock {
+            X,
+            U,
+            X_next,
+            costs,
+            scratch_x: self.scratch_x.as_mut(),
+            scratch_u: self.scratch_u.as_mut(),
+            draws: self.draws.as_mut(),
+            rngs: &mut self.rngs,
+        };
+        self.dynamics
+            .step_block(block, m, rayon::current_num_threads());
+        self.samples += m as u64;
+    }
+
+    fn samples(&self) -> u64 {
+        self.samples
+    }
+}
