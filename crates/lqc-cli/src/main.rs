@@ -7,6 +7,7 @@
 mod commands;
 mod error;
 mod input;
+mod json_stream;
 mod npy;
 mod output;
 mod progress;

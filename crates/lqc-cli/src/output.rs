@@ -33,79 +33,15 @@ pub fn number(v: f64) -> CliResult<Value> {
         })
 }
 
-/// An ordered JSON object under construction. Large matrices can be added with
-/// [`Object::mat_direct`]: they are rendered to text at once, where it is called (so a
-/// command can render them on one core while the other computes), with no JSON tree of a
-/// million numbers.
+/// An ordered JSON object under construction (for the large outputs of `solve` and
+/// `evaluate`, see [`crate::json_stream::JsonStream`]).
 #[derive(Default)]
-pub struct Object(pub Map<String, Value>, Vec<(String, String)>);
+pub struct Object(pub Map<String, Value>);
 
 impl Object {
     /// Empty object.
     pub fn new() -> Self {
-        Self(Map::new(), Vec::new())
-    }
-
-    /// Add a matrix as a list of rows, one row a line, rendered now (checked finite).
-    /// Keys added this way come after the keys added with the other methods.
-    pub fn mat_direct(&mut self, key: &str, m: MatRef<'_, f64>) -> CliResult<&mut Self> {
-        let mut out = String::with_capacity(24 * m.nrows() * m.ncols() + 8 * m.nrows() + 8);
-        let mut buf = ryu::Buffer::new();
-        out.push_str("[\n");
-        for i in 0..m.nrows() {
-            out.push_str("    [");
-            for j in 0..m.ncols() {
-                if j > 0 {
-                    out.push_str(", ");
-                }
-                let v = m[(i, j)];
-                if !v.is_finite() {
-                    number(v)?;
-                }
-                out.push_str(buf.format_finite(v));
-            }
-            out.push(']');
-            if i + 1 != m.nrows() {
-                out.push(',');
-            }
-            out.push('\n');
-        }
-        out.push_str("  ]");
-        self.1.push((key.to_string(), out));
-        Ok(self)
-    }
-
-    /// Render as text: the JSON fields, then the direct matrices, in insertion order.
-    pub fn render(&self) -> String {
-        if self.1.is_empty() {
-            return render(&Value::Object(self.0.clone()));
-        }
-        let mut out =
-            String::with_capacity(self.1.iter().map(|(_, t)| t.len() + 16).sum::<usize>() + 1024);
-        out.push_str("{\n");
-        let mut first = true;
-        for (k, v) in &self.0 {
-            if !first {
-                out.push_str(",\n");
-            }
-            first = false;
-            out.push_str("  ");
-            out.push_str(&Value::String(k.clone()).to_string());
-            out.push_str(": ");
-            render_into(v, 2, &mut out);
-        }
-        for (k, text) in &self.1 {
-            if !first {
-                out.push_str(",\n");
-            }
-            first = false;
-            out.push_str("  ");
-            out.push_str(&Value::String(k.clone()).to_string());
-            out.push_str(": ");
-            out.push_str(text);
-        }
-        out.push_str("\n}\n");
-        out
+        Self(Map::new())
     }
     /// Add a finite number.
     pub fn num(&mut self, key: &str, v: f64) -> CliResult<&mut Self> {
@@ -199,11 +135,6 @@ fn render_into(v: &Value, indent: usize, out: &mut String) {
 /// Write JSON to `path`, or to stdout when `path` is `None`.
 pub fn write_json(path: Option<&Path>, v: &Value) -> CliResult<()> {
     write_text(path, render(v))
-}
-
-/// Write an [`Object`] (with its direct matrices) to `path` or stdout.
-pub fn write_object(path: Option<&Path>, o: &Object) -> CliResult<()> {
-    write_text(path, o.render())
 }
 
 fn write_text(path: Option<&Path>, text: String) -> CliResult<()> {

@@ -259,12 +259,36 @@ fn definiteness_tol(a: MatRef<'_, f64>) -> f64 {
     1e2 * f64::EPSILON * (a.nrows() as f64) * a.norm_max()
 }
 
+/// The diagonal of `a` if every off-diagonal entry is exactly zero (`W = w I`, `D0 = I`
+/// and other diagonal inputs are common; their definiteness is read off the diagonal).
+fn diagonal(a: MatRef<'_, f64>) -> Option<Vec<f64>> {
+    for j in 0..a.ncols() {
+        for i in 0..a.nrows() {
+            if i != j && a[(i, j)] != 0.0 {
+                return None;
+            }
+        }
+    }
+    Some((0..a.nrows()).map(|i| a[(i, i)]).collect())
+}
+
 /// Check positive semidefiniteness up to rounding (`lambda_min >= -100 n eps max|a_ij|`).
 ///
-/// Fast path: a Cholesky factorization of `A + tol I` succeeds (`n^3/3` flops); only when
-/// it fails is the smallest eigenvalue computed, to decide and to report it.
+/// Fast paths: a diagonal matrix is read off its diagonal; otherwise a Cholesky
+/// factorization of `A + tol I` succeeds (`n^3/3` flops). Only when it fails is the
+/// smallest eigenvalue computed, to decide and to report it.
 pub(crate) fn check_psd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), ProblemError> {
     let tol = definiteness_tol(a).max(f64::MIN_POSITIVE);
+    if let Some(d) = diagonal(a) {
+        let min = d.iter().copied().fold(f64::INFINITY, f64::min);
+        if min < -tol {
+            return Err(ProblemError::NotPositiveSemidefinite {
+                matrix: name,
+                min_eigenvalue: min,
+            });
+        }
+        return Ok(());
+    }
     let shifted = Mat::from_fn(a.nrows(), a.ncols(), |i, j| {
         a[(i, j)] + if i == j { tol } else { 0.0 }
     });
@@ -286,6 +310,17 @@ pub(crate) fn check_psd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), Pr
 /// is computed for the message.
 pub(crate) fn check_pd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), ProblemError> {
     let tol = definiteness_tol(a);
+    if let Some(d) = diagonal(a) {
+        // The same test as the Cholesky pivots below: l_ii^2 = a_ii > tol.
+        let min = d.iter().copied().fold(f64::INFINITY, f64::min);
+        if d.iter().all(|&v| v > tol) {
+            return Ok(());
+        }
+        return Err(ProblemError::NotPositiveDefinite {
+            matrix: name,
+            min_eigenvalue: min,
+        });
+    }
     if let Ok(llt) = a.llt(Side::Lower) {
         let l = llt.L();
         if (0..a.nrows()).all(|i| l[(i, i)] * l[(i, i)] > tol) {

@@ -169,3 +169,45 @@ fn policy_validation_names_the_matrix() {
         "{not_pd}"
     );
 }
+
+#[test]
+fn diagonal_w_and_d0_are_validated_from_their_diagonal() {
+    // W = w I and D0 = I take a fast path (no factorization); it must decide exactly as
+    // the general one and report the smallest eigenvalue.
+    use lqc::ProblemError;
+    let base = || {
+        Lqc::new(
+            faer::mat![[0.5, 0.1], [0.0, 0.4]],
+            faer::mat![[1.0], [0.5]],
+            Mat::<f64>::identity(2, 2),
+            faer::mat![[1.0]],
+            0.9,
+            1.0,
+        )
+        .unwrap()
+    };
+    assert!(base().with_W(faer::mat![[0.01, 0.0], [0.0, 0.0]]).is_ok());
+    match base().with_W(faer::mat![[0.01, 0.0], [0.0, -0.2]]) {
+        Err(ProblemError::NotPositiveSemidefinite {
+            matrix: "W",
+            min_eigenvalue,
+        }) => {
+            assert_eq!(min_eigenvalue, -0.2)
+        }
+        other => panic!("expected W not PSD, got {other:?}"),
+    }
+    match base().with_D0(faer::mat![[1.0, 0.0], [0.0, 0.0]]) {
+        Err(ProblemError::NotPositiveDefinite {
+            matrix: "D0",
+            min_eigenvalue,
+        }) => {
+            assert_eq!(min_eigenvalue, 0.0)
+        }
+        other => panic!("expected D0 not PD, got {other:?}"),
+    }
+    // A non-diagonal indefinite W still goes through the general path.
+    assert!(matches!(
+        base().with_W(faer::mat![[0.01, 0.1], [0.1, 0.01]]),
+        Err(ProblemError::NotPositiveSemidefinite { matrix: "W", .. })
+    ));
+}

@@ -7,7 +7,7 @@ use lqc::optimal::solve_optimal_no_radius;
 
 use crate::error::CliResult;
 use crate::input::load_problem;
-use crate::output::{write_object, Object};
+use crate::json_stream::JsonStream;
 
 /// Flags of `lqc solve`.
 #[derive(clap::Args, Debug)]
@@ -20,31 +20,33 @@ pub struct SolveArgs {
     pub output: Option<PathBuf>,
 }
 
-/// Solve and write `K`, `Sigma`, `P`, `q`, `cost`, `riccati_residual`, `spectral_radius`.
+/// Solve and write `q`, `cost`, `riccati_residual`, the step counts, `K`, `Sigma`, `P` and
+/// `spectral_radius`.
 pub fn run(args: &SolveArgs) -> CliResult<()> {
     let problem = load_problem(&args.problem)?;
     let opt =
         solve_optimal_no_radius(&problem).map_err(|e| super::problem_error(&args.problem, e))?;
     // The spectral radius of the optimal closed loop (an eigenvalue computation, mostly
-    // sequential) runs on one core while the matrices are rendered on the other.
-    let (spectral_radius, rendered) = rayon::join(
+    // sequential) runs on one core while the other renders and writes the matrices; it
+    // comes last in the file.
+    let (spectral_radius, written) = rayon::join(
         || discounted_spectral_radius(&problem, opt.policy.K()),
-        || -> CliResult<Object> {
-            let mut o = Object::new();
-            o.mat_direct("K", opt.policy.K())?
-                .mat_direct("Sigma", opt.policy.Sigma())?
-                .mat_direct("P", opt.P.as_ref())?;
+        || -> CliResult<JsonStream> {
+            let mut o = JsonStream::create(args.output.as_deref())?;
+            o.num("q", opt.q)?
+                .num("cost", opt.cost)?
+                .num("riccati_residual", opt.riccati_residual)?
+                .int("sda_steps", opt.sda_steps)?
+                .int("newton_steps", opt.newton_steps)?
+                .mat("K", opt.policy.K())?
+                .mat("Sigma", opt.policy.Sigma())?
+                .mat("P", opt.P.as_ref())?;
             Ok(o)
         },
     );
-    let mut o = rendered?;
-    o.num("q", opt.q)?
-        .num("cost", opt.cost)?
-        .num("riccati_residual", opt.riccati_residual)?
-        .num("spectral_radius", spectral_radius)?
-        .int("sda_steps", opt.sda_steps)
-        .int("newton_steps", opt.newton_steps);
-    write_object(args.output.as_deref(), &o)?;
+    let mut o = written?;
+    o.num("spectral_radius", spectral_radius)?;
+    o.finish()?;
     if let Some(p) = &args.output {
         eprintln!(
             "wrote {}: optimal cost {:.12e}, Riccati residual {:.1e}, rho(sqrt(gamma)(A-BK*)) = {:.6}",

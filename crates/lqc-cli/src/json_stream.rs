@@ -1,0 +1,123 @@
+//! JSON written as it is produced: a flat object of numbers and matrices (lists of rows,
+//! one row a line), rendered row by row into a buffered writer. For the commands whose
+//! output is large (`solve`, `evaluate`: up to millions of numbers): no text of the
+//! whole file in memory, and the rendering and writing can run on one core while the
+//! other computes (the spectral radius).
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use faer::MatRef;
+
+use crate::error::{CliError, CliResult};
+
+/// A JSON object being written to a file or stdout.
+pub struct JsonStream {
+    out: BufWriter<Box<dyn Write + Send>>,
+    target: Option<PathBuf>,
+    first: bool,
+    number: ryu::Buffer,
+}
+
+impl JsonStream {
+    /// Start an object in `path` (created or truncated), or on stdout when `None`.
+    pub fn create(path: Option<&Path>) -> CliResult<Self> {
+        let sink: Box<dyn Write + Send> = match path {
+            Some(p) => Box::new(
+                File::create(p)
+                    .map_err(|e| CliError::failure(format!("cannot write {}: {e}", p.display())))?,
+            ),
+            None => Box::new(std::io::stdout()),
+        };
+        let mut s = Self {
+            out: BufWriter::with_capacity(1 << 20, sink),
+            target: path.map(Path::to_path_buf),
+            first: true,
+            number: ryu::Buffer::new(),
+        };
+        s.put("{\n")?;
+        Ok(s)
+    }
+
+    fn io_error(&self, e: std::io::Error) -> CliError {
+        match &self.target {
+            Some(p) => CliError::failure(format!("cannot write {}: {e}", p.display())),
+            None => CliError::failure(format!("cannot write to stdout: {e}")),
+        }
+    }
+
+    fn put(&mut self, text: &str) -> CliResult<()> {
+        self.out
+            .write_all(text.as_bytes())
+            .map_err(|e| self.io_error(e))
+    }
+
+    fn key(&mut self, key: &str) -> CliResult<()> {
+        let sep = if self.first { "  " } else { ",\n  " };
+        self.first = false;
+        self.put(sep)?;
+        let quoted = serde_json::Value::String(key.to_string()).to_string();
+        self.put(&quoted)?;
+        self.put(": ")
+    }
+
+    /// A finite number (a non-finite one is an internal error, reported, not printed).
+    pub fn num(&mut self, key: &str, v: f64) -> CliResult<&mut Self> {
+        finite(key, v)?;
+        self.key(key)?;
+        let text = self.number.format_finite(v).to_string();
+        self.put(&text)?;
+        Ok(self)
+    }
+
+    /// A count.
+    pub fn int(&mut self, key: &str, v: usize) -> CliResult<&mut Self> {
+        self.key(key)?;
+        self.put(&v.to_string())?;
+        Ok(self)
+    }
+
+    /// A matrix as a list of rows, one row a line (shortest round-trip numbers).
+    pub fn mat(&mut self, key: &str, m: MatRef<'_, f64>) -> CliResult<&mut Self> {
+        self.key(key)?;
+        self.put("[\n")?;
+        let mut row = String::with_capacity(24 * m.ncols() + 8);
+        for i in 0..m.nrows() {
+            row.clear();
+            row.push_str("    [");
+            for j in 0..m.ncols() {
+                if j > 0 {
+                    row.push_str(", ");
+                }
+                let v = m[(i, j)];
+                finite(key, v)?;
+                row.push_str(self.number.format_finite(v));
+            }
+            row.push(']');
+            if i + 1 != m.nrows() {
+                row.push(',');
+            }
+            row.push('\n');
+            self.put(&row)?;
+        }
+        self.put("  ]")?;
+        Ok(self)
+    }
+
+    /// Close the object and flush.
+    pub fn finish(mut self) -> CliResult<()> {
+        self.put("\n}\n")?;
+        self.out.flush().map_err(|e| self.io_error(e))
+    }
+}
+
+fn finite(key: &str, v: f64) -> CliResult<()> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(CliError::failure(format!(
+            "internal error: non-finite value {v} in the output ({key})"
+        )))
+    }
+}
