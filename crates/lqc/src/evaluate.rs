@@ -143,11 +143,10 @@ fn value_rhs(problem: &Lqc, policy: &GaussianPolicy) -> Mat<f64> {
 fn correlation_rhs(problem: &Lqc, policy: &GaussianPolicy) -> Mat<f64> {
     let g = problem.gamma();
     let B = problem.B();
-    let mut M = mul(mul(B, policy.Sigma()).as_ref(), B.transpose());
-    M += problem.W();
-    let mut M = M * faer::Scale(g / (1.0 - g));
+    let mut M = problem.W().to_owned();
+    gemm_sym_add(&mut M, mul(B, policy.Sigma()).as_ref(), B.transpose(), 1.0);
+    M *= faer::Scale(g / (1.0 - g));
     M += problem.D0();
-    symmetrize(&mut M);
     M
 }
 
@@ -219,7 +218,14 @@ pub fn evaluate_no_radius(problem: &Lqc, policy: &GaussianPolicy) -> Result<Eval
         problem.gamma(),
     )?;
     let value = value_from_P(problem, policy, P_sol.X, P_sol.residual)?;
-    let grad_K = mul(value.E.as_ref(), S_sol.X.as_ref()) * faer::Scale(2.0);
+    let mut grad_K = Mat::<f64>::zeros(problem.k(), problem.n());
+    gemm(
+        grad_K.as_mut(),
+        Accum::Replace,
+        value.E.as_ref(),
+        S_sol.X.as_ref(),
+        2.0,
+    );
     let grad_Sigma = covariance_gradient(problem, policy, value.H.as_ref());
     Ok(Evaluation {
         value,

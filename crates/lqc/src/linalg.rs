@@ -378,6 +378,58 @@ pub(crate) fn gemm_sym(dst: &mut Mat<f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_,
     mirror_lower(dst);
 }
 
+/// `dst = alpha * lhs * rhs` into the lower triangle of `dst` only (the upper triangle is
+/// left as it was): half the flops of the product, for a product known to be symmetric.
+pub(crate) fn gemm_lower(
+    dst: &mut Mat<f64>,
+    lhs: MatRef<'_, f64>,
+    rhs: MatRef<'_, f64>,
+    alpha: f64,
+) {
+    use faer::linalg::matmul::triangular::{self, BlockStructure};
+    triangular::matmul(
+        dst.as_mut(),
+        BlockStructure::TriangularLower,
+        Accum::Replace,
+        lhs,
+        BlockStructure::Rectangular,
+        rhs,
+        BlockStructure::Rectangular,
+        alpha,
+        par(),
+    );
+}
+
+/// `X += D` for a symmetric `X` and a symmetric increment `D` of which only the lower
+/// triangle is read, in one tiled pass that also writes `X`'s upper triangle; returns
+/// `(||D||_F, ||X + D||_F)`. (Fuses the mirror, the addition and both norms of a
+/// doubling step.)
+pub(crate) fn add_symmetric_lower(X: &mut Mat<f64>, D: &Mat<f64>) -> (f64, f64) {
+    let n = X.nrows();
+    let (mut d2, mut x2) = (0.0, 0.0);
+    for i in 0..n {
+        let v = X[(i, i)] + D[(i, i)];
+        X[(i, i)] = v;
+        d2 += D[(i, i)] * D[(i, i)];
+        x2 += v * v;
+    }
+    for jb in (0..n).step_by(TILE) {
+        for ib in (jb..n).step_by(TILE) {
+            for j in jb..(jb + TILE).min(n) {
+                for i in ib.max(j + 1)..(ib + TILE).min(n) {
+                    let d = D[(i, j)];
+                    let v = X[(i, j)] + d;
+                    X[(i, j)] = v;
+                    X[(j, i)] = v;
+                    d2 += 2.0 * d * d;
+                    x2 += 2.0 * v * v;
+                }
+            }
+        }
+    }
+    (d2.sqrt(), x2.sqrt())
+}
+
 /// `dst += alpha * lhs * rhs` for symmetric `dst` and a product known to be symmetric:
 /// only the lower triangle is updated (half the flops), then mirrored.
 pub(crate) fn gemm_sym_add(

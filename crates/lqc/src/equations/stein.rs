@@ -28,7 +28,7 @@ use super::schur::real_schur;
 pub use super::stein_residual::stein_residual;
 use super::stein_residual::{verify, Verification};
 use crate::error::SteinError;
-use crate::linalg::{fro, gemm, gemm_sym, mul, spectral_radius, symmetrize};
+use crate::linalg::{add_symmetric_lower, fro, gemm, gemm_lower, mul, spectral_radius, symmetrize};
 
 /// Relative residual every returned Stein solution meets.
 pub const STEIN_TOLERANCE: f64 = 1e-12;
@@ -191,14 +191,12 @@ pub fn solve_stein_pair(
         let mut inc = Mat::<f64>::zeros(n, n);
         for step in 0..MAX_DOUBLING_STEPS {
             gemm(T1.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref(), 1.0);
-            gemm_sym(&mut inc, Fk.transpose(), T1.as_ref(), 1.0);
-            let ix = fro(inc.as_ref());
-            X += &inc;
+            gemm_lower(&mut inc, Fk.transpose(), T1.as_ref(), 1.0);
+            let (ix, xn) = add_symmetric_lower(&mut X, &inc);
             gemm(T1.as_mut(), Accum::Replace, Y.as_ref(), Fk.transpose(), 1.0);
-            gemm_sym(&mut inc, Fk.as_ref(), T1.as_ref(), 1.0);
-            let iy = fro(inc.as_ref());
-            Y += &inc;
-            let (xn, yn, f_norm) = (fro(X.as_ref()), fro(Y.as_ref()), fro(Fk.as_ref()));
+            gemm_lower(&mut inc, Fk.as_ref(), T1.as_ref(), 1.0);
+            let (iy, yn) = add_symmetric_lower(&mut Y, &inc);
+            let f_norm = fro(Fk.as_ref());
             if !(xn.is_finite() && yn.is_finite() && f_norm.is_finite()) || f_norm > 1e150 {
                 break;
             }
@@ -344,10 +342,8 @@ pub(crate) fn doubling(
     let mut F2 = Mat::<f64>::zeros(n, n);
     for step in 0..max_steps {
         gemm(XF.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref(), 1.0);
-        gemm_sym(&mut inc, Fk.transpose(), XF.as_ref(), 1.0);
-        let inc_norm = fro(inc.as_ref());
-        X += &inc;
-        let x_norm = fro(X.as_ref());
+        gemm_lower(&mut inc, Fk.transpose(), XF.as_ref(), 1.0);
+        let (inc_norm, x_norm) = add_symmetric_lower(&mut X, &inc);
         if !x_norm.is_finite() {
             return None;
         }
