@@ -360,28 +360,12 @@ pub(crate) fn fro(a: MatRef<'_, f64>) -> f64 {
     s.sqrt()
 }
 
-/// `dst = alpha * lhs * rhs` where the product is known to be symmetric: only the
-/// lower triangle is computed (half the flops), then mirrored.
-pub(crate) fn gemm_sym(dst: &mut Mat<f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>, alpha: f64) {
-    use faer::linalg::matmul::triangular::{self, BlockStructure};
-    triangular::matmul(
-        dst.as_mut(),
-        BlockStructure::TriangularLower,
-        Accum::Replace,
-        lhs,
-        BlockStructure::Rectangular,
-        rhs,
-        BlockStructure::Rectangular,
-        alpha,
-        par(),
-    );
-    mirror_lower(dst);
-}
-
-/// `dst = alpha * lhs * rhs` into the lower triangle of `dst` only (the upper triangle is
-/// left as it was): half the flops of the product, for a product known to be symmetric.
+/// `dst = alpha * lhs * rhs` (or `dst += ...` with `Accum::Add`) into the lower triangle of
+/// `dst` only (the upper triangle is left as it was): half the flops of the product, for a
+/// product known to be symmetric.
 pub(crate) fn gemm_lower(
     dst: &mut Mat<f64>,
+    accum: Accum,
     lhs: MatRef<'_, f64>,
     rhs: MatRef<'_, f64>,
     alpha: f64,
@@ -390,7 +374,7 @@ pub(crate) fn gemm_lower(
     triangular::matmul(
         dst.as_mut(),
         BlockStructure::TriangularLower,
-        Accum::Replace,
+        accum,
         lhs,
         BlockStructure::Rectangular,
         rhs,
@@ -398,6 +382,13 @@ pub(crate) fn gemm_lower(
         alpha,
         par(),
     );
+}
+
+/// `dst = alpha * lhs * rhs` where the product is known to be symmetric: only the
+/// lower triangle is computed (half the flops), then mirrored.
+pub(crate) fn gemm_sym(dst: &mut Mat<f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>, alpha: f64) {
+    gemm_lower(dst, Accum::Replace, lhs, rhs, alpha);
+    mirror_lower(dst);
 }
 
 /// `X += D` for a symmetric `X` and a symmetric increment `D` of which only the lower
@@ -438,18 +429,7 @@ pub(crate) fn gemm_sym_add(
     rhs: MatRef<'_, f64>,
     alpha: f64,
 ) {
-    use faer::linalg::matmul::triangular::{self, BlockStructure};
-    triangular::matmul(
-        dst.as_mut(),
-        BlockStructure::TriangularLower,
-        Accum::Add,
-        lhs,
-        BlockStructure::Rectangular,
-        rhs,
-        BlockStructure::Rectangular,
-        alpha,
-        par(),
-    );
+    gemm_lower(dst, Accum::Add, lhs, rhs, alpha);
     mirror_lower(dst);
 }
 

@@ -191,10 +191,10 @@ pub fn solve_stein_pair(
         let mut inc = Mat::<f64>::zeros(n, n);
         for step in 0..MAX_DOUBLING_STEPS {
             gemm(T1.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref(), 1.0);
-            gemm_lower(&mut inc, Fk.transpose(), T1.as_ref(), 1.0);
+            gemm_lower(&mut inc, Accum::Replace, Fk.transpose(), T1.as_ref(), 1.0);
             let (ix, xn) = add_symmetric_lower(&mut X, &inc);
             gemm(T1.as_mut(), Accum::Replace, Y.as_ref(), Fk.transpose(), 1.0);
-            gemm_lower(&mut inc, Fk.as_ref(), T1.as_ref(), 1.0);
+            gemm_lower(&mut inc, Accum::Replace, Fk.as_ref(), T1.as_ref(), 1.0);
             let (iy, yn) = add_symmetric_lower(&mut Y, &inc);
             let f_norm = fro(Fk.as_ref());
             if !(xn.is_finite() && yn.is_finite() && f_norm.is_finite()) || f_norm > 1e150 {
@@ -342,7 +342,7 @@ pub(crate) fn doubling(
     let mut F2 = Mat::<f64>::zeros(n, n);
     for step in 0..max_steps {
         gemm(XF.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref(), 1.0);
-        gemm_lower(&mut inc, Fk.transpose(), XF.as_ref(), 1.0);
+        gemm_lower(&mut inc, Accum::Replace, Fk.transpose(), XF.as_ref(), 1.0);
         let (inc_norm, x_norm) = add_symmetric_lower(&mut X, &inc);
         if !x_norm.is_finite() {
             return None;
