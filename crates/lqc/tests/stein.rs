@@ -241,3 +241,30 @@ fn doubling_stops_on_the_tail_bound_with_full_accuracy() {
         rel(&d.X, &b.X)
     );
 }
+
+#[test]
+fn probed_verification_falls_back_to_exact_and_never_accepts_a_bad_residual() {
+    use lqc::equations::{solve_stein_with, Verification};
+    // Hard cases (rho near 1, strongly non-normal): the probe bound, 8 sqrt(n) times the
+    // probe estimate, may exceed the tolerance when the true residual is near it; the
+    // solver then checks exactly. Either way the exact residual must meet the tolerance.
+    let cases = [
+        with_radius(3, 50, 0.999),
+        non_normal(150, 50, 0.99, 1.0),
+        with_radius(4, 200, 0.99),
+    ];
+    for (c, L) in cases.iter().enumerate() {
+        let mut r = rng(11);
+        let M = spd(&mut r, L.nrows(), 0.1);
+        let sol = solve_stein_with(L.as_ref(), M.as_ref(), GAMMA, Verification::Probed)
+            .unwrap_or_else(|e| panic!("case {c}: {e}"));
+        let F = L * faer::Scale(GAMMA.sqrt());
+        let exact = stein_residual(F.as_ref(), M.as_ref(), sol.X.as_ref());
+        assert!(exact <= STEIN_TOLERANCE, "case {c}: exact residual {exact}");
+        let reference = solve_stein(L.as_ref(), M.as_ref(), GAMMA).unwrap();
+        assert!(
+            rel(&sol.X, &reference.X) < 1e-12,
+            "case {c}: differs from the exact-checked solve"
+        );
+    }
+}
