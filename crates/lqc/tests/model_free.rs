@@ -263,8 +263,10 @@ fn model_free_ipo_learns_through_the_interface_only() {
 
 #[test]
 fn batched_rollouts_are_bitwise_identical_for_one_two_and_three_threads() {
-    // m = 200 rollouts: the simulator and the action computation split the columns on
-    // chunk boundaries across threads (2 and 3 blocks here); the draws must not change.
+    // m = 20000 rollouts (enough entries to be worth splitting, see MIN_SPLIT_ENTRIES):
+    // the simulator and the action computation split the columns on chunk boundaries
+    // across the threads (2 blocks with 2 threads, and the taller action block into 4
+    // with 3); the draws must not change.
     use lqc::model_free::{rollout, rollout_shared};
     let p0 = problem();
     let n0 = p0.n();
@@ -293,8 +295,8 @@ fn batched_rollouts_are_bitwise_identical_for_one_two_and_three_threads() {
                     &mut env,
                     objective(&p),
                     &rollout_shared(K.as_ref(), L.as_ref()),
-                    200,
-                    25,
+                    20000,
+                    10,
                     42,
                     EntropyMode::Sampled,
                     true,

@@ -99,17 +99,28 @@ pub(crate) fn fill_normals_block(mut Z: MatMut<'_, f64>, rngs: &mut [ChaCha8Rng]
     }
 }
 
-/// Where to split `m` rollout columns for `threads` workers: the chunk-aligned midpoint,
-/// or `None` when the block is at most `ceil(m_total / threads)` columns, rounded up to
-/// whole chunks (then it runs on
-/// one thread). Splitting on chunk boundaries keeps every chunk's random stream whole, so
-/// results do not depend on the number of threads.
-pub(crate) fn split_columns(m: usize, m_total: usize, threads: usize) -> Option<usize> {
+/// Where to split a block of `m` rollout columns (each `rows` tall) for `threads` workers:
+/// the chunk-aligned midpoint, or `None` when the block is at most `ceil(m_total /
+/// threads)` columns, rounded up to whole chunks, or too small to pay for a fork-join
+/// (fewer than [`MIN_SPLIT_ENTRIES`] entries a half; then it runs on one thread).
+/// Splitting on chunk boundaries keeps every chunk's random stream whole, so results do
+/// not depend on the number of threads.
+pub(crate) fn split_columns(
+    m: usize,
+    m_total: usize,
+    threads: usize,
+    rows: usize,
+) -> Option<usize> {
     let chunk = super::rollout::CHUNK;
     let target = m_total.div_ceil(threads.max(1)).div_ceil(chunk) * chunk;
-    if m <= target || m <= chunk {
+    if m <= target || m <= chunk || rows * m < 2 * MIN_SPLIT_ENTRIES {
         return None;
     }
     let chunks = m.div_ceil(chunk);
     Some((chunks / 2) * chunk)
 }
+
+/// Smallest half-block (entries of the state matrix) worth a fork-join: below it the
+/// wake-up of a second thread costs more than the work (measured: a model-free RPG run on
+/// n = 4 spent 4 of its 6.4 s in the kernel with every step split).
+pub(crate) const MIN_SPLIT_ENTRIES: usize = 1 << 14;

@@ -81,7 +81,7 @@ fn actions_block(
     m_total: usize,
     threads: usize,
 ) {
-    if let Some(at) = split_columns(X.ncols(), m_total, threads) {
+    if let Some(at) = split_columns(X.ncols(), m_total, threads, X.nrows() + U.nrows()) {
         let (X0, X1) = X.split_at_col(at);
         let (Z0, Z1) = Z.split_at_col_mut(at);
         let (U0, U1) = U.split_at_col_mut(at);

@@ -152,7 +152,7 @@ impl Dynamics {
     /// Costs and next states of a block: split across threads, then sequential kernels.
     #[allow(non_snake_case)]
     fn step_block(&self, mut b: StepBlock<'_>, m_total: usize, threads: usize) {
-        if let Some(at) = split_columns(b.X.ncols(), m_total, threads) {
+        if let Some(at) = split_columns(b.X.ncols(), m_total, threads, b.X.nrows()) {
             let (l, r) = b.split(at);
             rayon::join(
                 || self.step_block(l, m_total, threads),
