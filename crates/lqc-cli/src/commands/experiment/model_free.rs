@@ -135,10 +135,11 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
             "RPG (Algorithm 1)"
         };
         let (fm, fl, fh) = (med[len - 1].1, lo[len - 1].1, hi[len - 1].1);
+        // The plot's x is log10(samples); the table gives the samples themselves.
+        let samples = these[0].history[len - 1].samples as f64;
         let _ = writeln!(
             summary,
-            "| {label} | {} | {fm:.2e} | {fl:.2e} | {fh:.2e} | {target:.0e} | {} |",
-            med[len - 1].0,
+            "| {label} | {samples:.2e} | {fm:.2e} | {fl:.2e} | {fh:.2e} | {target:.0e} | {} |",
             if fm <= target { "met" } else { "not met" }
         );
         series.push(Series {
