@@ -43,7 +43,7 @@ impl JsonStream {
     fn io_error(&self, e: std::io::Error) -> CliError {
         match &self.target {
             Some(p) => CliError::failure(format!("cannot write {}: {e}", p.display())),
-            None => CliError::failure(format!("cannot write to stdout: {e}")),
+            None => crate::output::stdout_error(&e),
         }
     }
 

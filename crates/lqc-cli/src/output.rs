@@ -146,7 +146,17 @@ fn write_text(path: Option<&Path>, text: String) -> CliResult<()> {
             let mut lock = stdout.lock();
             lock.write_all(text.as_bytes())
                 .and_then(|_| lock.flush())
-                .map_err(|e| CliError::failure(format!("cannot write to stdout: {e}")))
+                .map_err(|e| stdout_error(&e))
         }
     }
+}
+
+/// The error for a failed write to stdout. A closed pipe (`lqc solve | head`) is how the
+/// reader says it has read enough: the process ends quietly with status 0, as `cat` and
+/// `ripgrep` do, instead of reporting an error.
+pub fn stdout_error(e: &std::io::Error) -> CliError {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::process::exit(0);
+    }
+    CliError::failure(format!("cannot write to stdout: {e}"))
 }
