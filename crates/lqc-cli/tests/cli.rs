@@ -511,3 +511,38 @@ fn unknown_field_is_rejected() {
         &["p.json", "unknown field 'gama'"],
     );
 }
+
+#[test]
+fn a_closed_stdout_pipe_ends_quietly() {
+    // `lqc solve | head`: the reader closes the pipe after a few bytes of a ~3 MB output;
+    // lqc must stop with status 0 and nothing on stderr, not report a write error.
+    use std::io::Read;
+    use std::process::Stdio;
+    let dir = TempDir::new().unwrap();
+    let p = dir.path().join("p.json");
+    lqc()
+        .args([
+            "generate", "--n", "300", "--k", "150", "--seed", "1", "--output",
+        ])
+        .arg(&p)
+        .assert()
+        .success();
+    let bin = assert_cmd::cargo::cargo_bin("lqc");
+    let mut child = std::process::Command::new(bin)
+        .args(["solve", "--problem"])
+        .arg(&p)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 16];
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap(); // then dropped: closed
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "status {:?}", out.status);
+    assert!(
+        out.stderr.is_empty(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(first.starts_with(b"{"));
+}
