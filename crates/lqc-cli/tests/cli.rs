@@ -47,6 +47,23 @@ fn fails(args: &[&str], needles: &[&str]) {
     assert!(out.stdout.is_empty(), "no results on failure");
 }
 
+/// `lqc evaluate` of the good problem with this policy file fails as [`fails`] checks.
+fn policy_fails(policy: &str, needles: &[&str]) {
+    let dir = TempDir::new().unwrap();
+    let p = write(&dir, "p.json", GOOD);
+    let pol = write(&dir, "pol.json", policy);
+    fails(
+        &[
+            "evaluate",
+            "--problem",
+            p.to_str().unwrap(),
+            "--policy",
+            pol.to_str().unwrap(),
+        ],
+        needles,
+    );
+}
+
 fn solve_json(p: &Path) -> Value {
     let out = lqc()
         .args(["solve", "--problem", p.to_str().unwrap()])
@@ -310,21 +327,8 @@ fn ragged_rows() {
 
 #[test]
 fn k_wrong_shape() {
-    let dir = TempDir::new().unwrap();
-    let p = write(&dir, "p.json", GOOD);
-    let pol = write(
-        &dir,
-        "pol.json",
+    policy_fails(
         r#"{"K": [[0.1, 0.2, 0.3]], "Sigma": [[1.0]]}"#,
-    );
-    fails(
-        &[
-            "evaluate",
-            "--problem",
-            p.to_str().unwrap(),
-            "--policy",
-            pol.to_str().unwrap(),
-        ],
         &["pol.json", "K has shape 1x3, expected 1x2"],
     );
 }
@@ -465,39 +469,17 @@ fn non_stabilizable_system() {
 
 #[test]
 fn non_stabilizing_policy() {
-    let dir = TempDir::new().unwrap();
-    let p = write(&dir, "p.json", GOOD);
-    let pol = write(
-        &dir,
-        "pol.json",
-        r#"{"K": [[0.0, -3.0]], "Sigma": [[1.0]]}"#,
-    );
     // sqrt(0.9) * |0.4 + 3| = 3.2255...
-    fails(
-        &[
-            "evaluate",
-            "--problem",
-            p.to_str().unwrap(),
-            "--policy",
-            pol.to_str().unwrap(),
-        ],
+    policy_fails(
+        r#"{"K": [[0.0, -3.0]], "Sigma": [[1.0]]}"#,
         &["pol.json", "not stabilizing", "3.2255"],
     );
 }
 
 #[test]
 fn sigma_not_positive_definite() {
-    let dir = TempDir::new().unwrap();
-    let p = write(&dir, "p.json", GOOD);
-    let pol = write(&dir, "pol.json", r#"{"K": [[0.0, 0.0]], "Sigma": [[0.0]]}"#);
-    fails(
-        &[
-            "evaluate",
-            "--problem",
-            p.to_str().unwrap(),
-            "--policy",
-            pol.to_str().unwrap(),
-        ],
+    policy_fails(
+        r#"{"K": [[0.0, 0.0]], "Sigma": [[0.0]]}"#,
         &["pol.json", "Sigma is not positive definite"],
     );
 }

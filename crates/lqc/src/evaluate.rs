@@ -11,7 +11,7 @@
 
 use faer::{Accum, Mat, MatRef};
 
-use crate::equations::stein::{solve_stein_pair, solve_stein_scaled, solve_stein_transposed};
+use crate::equations::stein::{solve_scaled, solve_stein_pair, solve_stein_transposed};
 use crate::equations::Verification;
 use crate::error::EvalError;
 use crate::linalg::{
@@ -122,7 +122,7 @@ pub fn evaluate_value(
     let s = problem.gamma().sqrt();
     let mut F = problem.A() * faer::Scale(s);
     gemm(F.as_mut(), Accum::Add, problem.B(), policy.K(), -s);
-    let sol = solve_stein_scaled(
+    let sol = solve_scaled(
         F.as_ref(),
         value_rhs(problem, policy).as_ref(),
         Verification::Probed,

@@ -35,21 +35,27 @@ pub(crate) fn mul(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
 /// so that both the column-major reads and the transposed writes stay in cache.
 const TILE: usize = 32;
 
-/// Apply `f(lower, upper)` to every pair `(m[i,j], m[j,i])` with `i > j`, tile by tile.
-fn for_each_pair(m: &mut Mat<f64>, f: impl Fn(&mut f64, &mut f64)) {
-    let n = m.nrows();
+/// Visit every strictly-lower index `(i, j)`, `i > j`, of an n×n matrix tile by tile.
+fn for_each_lower(n: usize, mut f: impl FnMut(usize, usize)) {
     for jb in (0..n).step_by(TILE) {
         for ib in (jb..n).step_by(TILE) {
             for j in jb..(jb + TILE).min(n) {
                 for i in ib.max(j + 1)..(ib + TILE).min(n) {
-                    let (mut lo, mut up) = (m[(i, j)], m[(j, i)]);
-                    f(&mut lo, &mut up);
-                    m[(i, j)] = lo;
-                    m[(j, i)] = up;
+                    f(i, j);
                 }
             }
         }
     }
+}
+
+/// Apply `f(lower, upper)` to every pair `(m[i,j], m[j,i])` with `i > j`, tile by tile.
+fn for_each_pair(m: &mut Mat<f64>, f: impl Fn(&mut f64, &mut f64)) {
+    for_each_lower(m.nrows(), |i, j| {
+        let (mut lo, mut up) = (m[(i, j)], m[(j, i)]);
+        f(&mut lo, &mut up);
+        m[(i, j)] = lo;
+        m[(j, i)] = up;
+    });
 }
 
 /// `(M + M^T) / 2`, in place.
@@ -404,20 +410,14 @@ pub(crate) fn add_symmetric_lower(X: &mut Mat<f64>, D: &Mat<f64>) -> (f64, f64) 
         d2 += D[(i, i)] * D[(i, i)];
         x2 += v * v;
     }
-    for jb in (0..n).step_by(TILE) {
-        for ib in (jb..n).step_by(TILE) {
-            for j in jb..(jb + TILE).min(n) {
-                for i in ib.max(j + 1)..(ib + TILE).min(n) {
-                    let d = D[(i, j)];
-                    let v = X[(i, j)] + d;
-                    X[(i, j)] = v;
-                    X[(j, i)] = v;
-                    d2 += 2.0 * d * d;
-                    x2 += 2.0 * v * v;
-                }
-            }
-        }
-    }
+    for_each_lower(n, |i, j| {
+        let d = D[(i, j)];
+        let v = X[(i, j)] + d;
+        X[(i, j)] = v;
+        X[(j, i)] = v;
+        d2 += 2.0 * d * d;
+        x2 += 2.0 * v * v;
+    });
     (d2.sqrt(), x2.sqrt())
 }
 

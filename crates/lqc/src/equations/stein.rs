@@ -129,29 +129,7 @@ pub fn solve_stein_schur(
     gamma: f64,
 ) -> Result<SteinSolution, SteinError> {
     let (F, Ms) = scaled(L, M, gamma)?;
-    let rho = spectral_radius(F.as_ref());
-    if rho >= 1.0 || !rho.is_finite() {
-        return Err(SteinError::NotStable {
-            spectral_radius: rho,
-        });
-    }
-    let X = bartels_stewart(F.as_ref(), Ms.as_ref())?;
-    let residual = stein_residual(F.as_ref(), Ms.as_ref(), X.as_ref());
-    if residual <= STEIN_TOLERANCE {
-        Ok(SteinSolution {
-            X,
-            residual,
-            verification: Verification::Exact,
-            method: SteinMethod::BartelsStewart,
-            doubling_steps: 0,
-        })
-    } else {
-        Err(SteinError::Inaccurate {
-            residual,
-            tolerance: STEIN_TOLERANCE,
-            spectral_radius: rho,
-        })
-    }
+    bartels_stewart_checked(F.as_ref(), Ms.as_ref(), 0)
 }
 
 /// Solve `X = M + gamma L X L^T` (the transposed form, used for `S_{K,Sigma}`).
@@ -163,8 +141,7 @@ pub fn solve_stein_transposed(
     M: MatRef<'_, f64>,
     gamma: f64,
 ) -> Result<SteinSolution, SteinError> {
-    let Lt = L.transpose().to_owned();
-    solve_stein(Lt.as_ref(), M, gamma)
+    solve_stein(L.transpose(), M, gamma)
 }
 
 /// Solve both `X = M + gamma L^T X L` and `Y = N + gamma L Y L^T` (the equations of
@@ -205,8 +182,7 @@ pub fn solve_stein_pair(
                 || (ix <= tol * xn && iy <= tol * yn && f_norm <= 0.5)
             {
                 let rx = stein_residual(F.as_ref(), Ms.as_ref(), X.as_ref());
-                let Ft = F.transpose().to_owned();
-                let ry = stein_residual(Ft.as_ref(), Ns.as_ref(), Y.as_ref());
+                let ry = stein_residual(F.transpose(), Ns.as_ref(), Y.as_ref());
                 if rx <= STEIN_TOLERANCE && ry <= STEIN_TOLERANCE {
                     let mk = |X, residual| SteinSolution {
                         X,
@@ -230,19 +206,10 @@ pub fn solve_stein_pair(
 }
 
 /// Solve `X = M + F^T X F` for an already scaled `F = sqrt(gamma) L` and a symmetric `M`
-/// (both n×n, unchecked: for callers that build `F` directly, as the evaluation does).
+/// (both n×n, unchecked: the public solvers and the evaluation, which builds `F` directly,
+/// come here): doubling, then Bartels–Stewart.
 #[allow(non_snake_case)]
-pub(crate) fn solve_stein_scaled(
-    F: MatRef<'_, f64>,
-    M: MatRef<'_, f64>,
-    verification: Verification,
-) -> Result<SteinSolution, SteinError> {
-    solve_scaled(F, M, verification)
-}
-
-/// Solve `X = M + F^T X F` with `M` symmetric: doubling, then Bartels–Stewart.
-#[allow(non_snake_case)]
-fn solve_scaled(
+pub(crate) fn solve_scaled(
     F: MatRef<'_, f64>,
     M: MatRef<'_, f64>,
     verification: Verification,
@@ -266,6 +233,18 @@ fn solve_scaled(
             });
         }
     }
+    bartels_stewart_checked(F, M, steps)
+}
+
+/// The robust path: certify `rho(F) < 1` (else [`SteinError::NotStable`] with it), solve by
+/// Bartels–Stewart and check the exact residual (else [`SteinError::Inaccurate`]).
+/// `doubling_steps` records the doubling tried before, if any.
+#[allow(non_snake_case)]
+fn bartels_stewart_checked(
+    F: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    doubling_steps: usize,
+) -> Result<SteinSolution, SteinError> {
     let rho = spectral_radius(F);
     if rho >= 1.0 || !rho.is_finite() {
         return Err(SteinError::NotStable {
@@ -280,7 +259,7 @@ fn solve_scaled(
             residual,
             verification: Verification::Exact,
             method: SteinMethod::BartelsStewart,
-            doubling_steps: steps,
+            doubling_steps,
         });
     }
     Err(SteinError::Inaccurate {

@@ -47,37 +47,25 @@ pub trait Environment: Send {
     fn samples(&self) -> u64;
 }
 
-/// Fill `Z` (r×m) with standard normals, column chunk `c` from `rngs[c]`, in parallel.
+/// Fill `Z` (r×m) with standard normals, column chunk `c` from `rngs[c]`, the chunks in
+/// parallel when the batch is large enough to pay for it (the same draws either way).
 pub(crate) fn fill_normals(Z: &mut Mat<f64>, rngs: &mut [ChaCha8Rng]) {
-    use rand::Rng;
-    use rand_distr::StandardNormal;
-    let r = Z.nrows();
-    let m = Z.ncols();
     let chunk = super::rollout::CHUNK;
-    // Columns are contiguous in faer's column-major storage; hand out column chunks.
-    let mut cols: Vec<faer::MatMut<'_, f64>> = Vec::new();
+    if Z.nrows() * Z.ncols() < 1 << 14 {
+        fill_normals_block(Z.as_mut(), rngs);
+        return;
+    }
+    let mut cols: Vec<MatMut<'_, f64>> = Vec::new();
     let mut rest = Z.as_mut();
-    let mut start = 0;
-    while start < m {
-        let w = chunk.min(m - start);
+    while rest.ncols() > 0 {
+        let w = chunk.min(rest.ncols());
         let (left, right) = rest.split_at_col_mut(w);
         cols.push(left);
         rest = right;
-        start += w;
     }
-    let fill = |(mut block, rng): (faer::MatMut<'_, f64>, &mut ChaCha8Rng)| {
-        for j in 0..block.ncols() {
-            for i in 0..r {
-                block[(i, j)] = rng.sample(StandardNormal);
-            }
-        }
-    };
-    // Same streams either way: parallel only when the batch is large enough to pay for it.
-    if r * m >= 1 << 14 {
-        cols.into_par_iter().zip(rngs.par_iter_mut()).for_each(fill);
-    } else {
-        cols.into_iter().zip(rngs.iter_mut()).for_each(fill);
-    }
+    cols.into_par_iter()
+        .zip(rngs.par_chunks_mut(1))
+        .for_each(|(block, rng)| fill_normals_block(block, rng));
 }
 
 /// Fill the column block `Z` with standard normals, sequentially: its chunk `c` of

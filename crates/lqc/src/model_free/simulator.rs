@@ -131,19 +131,27 @@ impl<'a> StepBlock<'a> {
         let (su0, su1) = self.scratch_u.split_at_col_mut(at);
         let (d0, d1) = self.draws.split_at_col_mut(at);
         let (r0, r1) = self.rngs.split_at_mut(at / CHUNK);
-        let block = |X, U, X_next, costs, scratch_x, scratch_u, draws, rngs| StepBlock {
-            X,
-            U,
-            X_next,
-            costs,
-            scratch_x,
-            scratch_u,
-            draws,
-            rngs,
-        };
         (
-            block(X0, U0, N0, c0, sx0, su0, d0, r0),
-            block(X1, U1, N1, c1, sx1, su1, d1, r1),
+            StepBlock {
+                X: X0,
+                U: U0,
+                X_next: N0,
+                costs: c0,
+                scratch_x: sx0,
+                scratch_u: su0,
+                draws: d0,
+                rngs: r0,
+            },
+            StepBlock {
+                X: X1,
+                U: U1,
+                X_next: N1,
+                costs: c1,
+                scratch_x: sx1,
+                scratch_u: su1,
+                draws: d1,
+                rngs: r1,
+            },
         )
     }
 }
