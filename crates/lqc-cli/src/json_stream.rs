@@ -1,8 +1,7 @@
 //! JSON written as it is produced: a flat object of numbers and matrices (lists of rows,
-//! one row a line), rendered row by row into a buffered writer. For the commands whose
-//! output is large (`solve`, `evaluate`: up to millions of numbers): no text of the
-//! whole file in memory, and the rendering and writing can run on one core while the
-//! other computes (the spectral radius).
+//! one row a line), rendered in blocks of rows into a buffered writer. For the commands
+//! whose output is large (`solve`, `evaluate`: up to millions of numbers): the text of
+//! one matrix at a time in memory, its blocks rendered on all cores.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -78,28 +77,24 @@ impl JsonStream {
         Ok(self)
     }
 
-    /// A matrix as a list of rows, one row a line (shortest round-trip numbers).
+    /// A matrix as a list of rows, one row a line (shortest round-trip numbers). Blocks of
+    /// rows are rendered in parallel (formatting the numbers is most of the writing) and
+    /// written in order.
     pub fn mat(&mut self, key: &str, m: MatRef<'_, f64>) -> CliResult<&mut Self> {
+        use rayon::prelude::*;
+        const ROWS: usize = 16;
         self.key(key)?;
         self.put("[\n")?;
-        let mut row = String::with_capacity(24 * m.ncols() + 8);
-        for i in 0..m.nrows() {
-            row.clear();
-            row.push_str("    [");
-            for j in 0..m.ncols() {
-                if j > 0 {
-                    row.push_str(", ");
-                }
-                let v = m[(i, j)];
-                finite(key, v)?;
-                row.push_str(self.number.format_finite(v));
+        // Groups of 16 blocks: the text of at most 256 rows in memory at a time.
+        let blocks: Vec<usize> = (0..m.nrows()).step_by(ROWS).collect();
+        for group in blocks.chunks(16) {
+            let texts: Vec<CliResult<String>> = group
+                .par_iter()
+                .map(|&first| render_rows(key, m, first..(first + ROWS).min(m.nrows())))
+                .collect();
+            for text in texts {
+                self.put(&text?)?;
             }
-            row.push(']');
-            if i + 1 != m.nrows() {
-                row.push(',');
-            }
-            row.push('\n');
-            self.put(&row)?;
         }
         self.put("  ]")?;
         Ok(self)
@@ -110,6 +105,29 @@ impl JsonStream {
         self.put("\n}\n")?;
         self.out.flush().map_err(|e| self.io_error(e))
     }
+}
+
+/// Rows `rows` of `m`, one a line, each but the matrix's last followed by a comma.
+fn render_rows(key: &str, m: MatRef<'_, f64>, rows: std::ops::Range<usize>) -> CliResult<String> {
+    let mut number = ryu::Buffer::new();
+    let mut text = String::with_capacity(24 * m.ncols() * rows.len() + 8);
+    for i in rows {
+        text.push_str("    [");
+        for j in 0..m.ncols() {
+            if j > 0 {
+                text.push_str(", ");
+            }
+            let v = m[(i, j)];
+            finite(key, v)?;
+            text.push_str(number.format_finite(v));
+        }
+        text.push(']');
+        if i + 1 != m.nrows() {
+            text.push(',');
+        }
+        text.push('\n');
+    }
+    Ok(text)
 }
 
 fn finite(key: &str, v: f64) -> CliResult<()> {

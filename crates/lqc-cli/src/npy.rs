@@ -61,8 +61,9 @@ pub fn read_matrix(path: &Path, what: &str) -> CliResult<Mat<f64>> {
         )));
     }
     Ok(match order {
-        npyz::Order::C => Mat::from_fn(rows, cols, |i, j| data[i * cols + j]),
-        npyz::Order::Fortran => Mat::from_fn(rows, cols, |i, j| data[j * rows + i]),
+        // faer copies the row-major view in cache-sized blocks.
+        npyz::Order::C => faer::MatRef::from_row_major_slice(&data, rows, cols).to_owned(),
+        npyz::Order::Fortran => faer::MatRef::from_column_major_slice(&data, rows, cols).to_owned(),
     })
 }
 

@@ -189,8 +189,10 @@ fn value_from_P(
 #[allow(non_snake_case)]
 pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
-    // The eigenvalue computation is mostly sequential; overlap it with the Stein solves.
-    let (spectral_radius, ev) = rayon::join(
+    // The eigenvalue computation is sequential: it takes one core while the Stein pair
+    // starts on the other with sequential kernels, which go parallel once it is done
+    // (measured at n = 500: the radius 0.09 s; the pair 0.105 s on both cores, 0.15 s on one).
+    let (spectral_radius, ev) = crate::linalg::beside(
         || discounted_spectral_radius(problem, policy.K()),
         || evaluate_no_radius(problem, policy),
     );

@@ -4,13 +4,64 @@
 //! more than its result.
 
 use faer::linalg::matmul::matmul;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
 use faer::{Accum, Mat, MatRef, Par, Side};
 
 use crate::error::ProblemError;
 
-/// The parallelism used for dense kernels (faer's global setting: rayon by default).
+thread_local! {
+    /// Set inside [`beside`] on the thread that runs its main work: while the flag is
+    /// true (the companion task still runs), this thread's kernels are sequential.
+    static COMPANION_BUSY: std::cell::RefCell<Option<Arc<AtomicBool>>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// The parallelism used for dense kernels: faer's global setting (rayon by default), or
+/// `Par::Seq` inside [`beside`] while its companion task holds the other core.
 pub(crate) fn par() -> Par {
-    faer::get_global_parallelism()
+    let busy =
+        COMPANION_BUSY.with_borrow(|b| b.as_ref().is_some_and(|b| b.load(Ordering::Acquire)));
+    if busy {
+        Par::Seq
+    } else {
+        faer::get_global_parallelism()
+    }
+}
+
+/// Run a sequential `companion` task (the eigenvalues of the spectral radius) beside
+/// `main` work made of dense kernels: `main`'s kernels run sequentially while the
+/// companion holds a core, and in parallel again from the first kernel after it is done
+/// (a parallel product started beside it would wait at its barriers for the busy core).
+/// With a single thread, one after the other.
+pub(crate) fn beside<A: Send, B: Send>(
+    companion: impl FnOnce() -> A + Send,
+    main: impl FnOnce() -> B + Send,
+) -> (A, B) {
+    if rayon::current_num_threads() < 2 {
+        return (companion(), main());
+    }
+    let busy = Arc::new(AtomicBool::new(true));
+    let flag = busy.clone();
+    rayon::join(
+        move || {
+            let a = companion();
+            flag.store(false, Ordering::Release);
+            a
+        },
+        move || {
+            struct Restore(Option<Arc<AtomicBool>>);
+            impl Drop for Restore {
+                fn drop(&mut self) {
+                    let previous = self.0.take();
+                    COMPANION_BUSY.with_borrow_mut(|b| *b = previous);
+                }
+            }
+            let _restore = Restore(COMPANION_BUSY.with_borrow_mut(|b| b.replace(busy)));
+            main()
+        },
+    )
 }
 
 /// `dst = alpha * a * b` (or `dst += alpha * a * b` with `Accum::Add`).
@@ -438,4 +489,48 @@ pub(crate) fn mul_sym(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>, alpha: f64) ->
     let mut d = Mat::zeros(lhs.nrows(), rhs.ncols());
     gemm_sym(&mut d, lhs, rhs, alpha);
     d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::mpsc;
+
+    /// `main`'s kernels are sequential exactly while the companion runs, and the global
+    /// parallelism is back after `beside`.
+    #[test]
+    fn beside_makes_kernels_sequential_while_the_companion_runs() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let (go, wait) = mpsc::channel::<()>();
+            let (done, finished) = mpsc::channel::<()>();
+            let (_, seen) = beside(
+                move || {
+                    wait.recv().unwrap();
+                    done.send(()).unwrap();
+                },
+                move || {
+                    let during = par();
+                    go.send(()).unwrap();
+                    finished.recv().unwrap();
+                    // The flag is cleared right after the companion returns.
+                    let mut after = par();
+                    for _ in 0..1000 {
+                        if after != Par::Seq {
+                            break;
+                        }
+                        std::thread::sleep(std::time::Duration::from_millis(1));
+                        after = par();
+                    }
+                    (during, after)
+                },
+            );
+            assert_eq!(seen.0, Par::Seq);
+            assert_eq!(seen.1, faer::get_global_parallelism());
+            assert_eq!(par(), faer::get_global_parallelism());
+        });
+    }
 }
