@@ -263,10 +263,9 @@ fn model_free_ipo_learns_through_the_interface_only() {
 
 #[test]
 fn batched_rollouts_are_bitwise_identical_for_one_two_and_three_threads() {
-    // m = 20000 rollouts (enough entries to be worth splitting, see MIN_SPLIT_ENTRIES):
-    // the simulator and the action computation split the columns on chunk boundaries
-    // across the threads (2 blocks with 2 threads, and the taller action block into 4
-    // with 3); the draws must not change.
+    // m = 20000 rollouts: the simulator is split into 8 column groups of whole chunks,
+    // each with its own loop over the horizon, run on 1, 2 or 3 threads; the draws and
+    // the sums must not change.
     use lqc::model_free::{rollout, rollout_shared};
     let p0 = problem();
     let n0 = p0.n();
@@ -308,4 +307,64 @@ fn batched_rollouts_are_bitwise_identical_for_one_two_and_three_threads() {
     assert_eq!(a.costs, b.costs);
     assert_eq!(a.costs, c.costs);
     assert_eq!(a.S.unwrap(), b.S.unwrap());
+}
+
+#[test]
+fn split_rollouts_agree_with_stepping_the_whole_batch() {
+    // The Simulator splits into column groups (one loop each); the forwarding wrapper
+    // cannot split, so the same rollouts advance as one batch: the same draws and the same
+    // rollouts, up to rounding (products of other widths may order their sums otherwise).
+    use lqc::model_free::{rollout, rollout_shared};
+    let p = problem();
+    let pol = policy(&p);
+    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
+    let (m, horizon) = (1000, 12);
+    let go = |env: &mut dyn Environment| {
+        rollout(
+            env,
+            objective(&p),
+            &rollout_shared(pol.K(), L.as_ref()),
+            m,
+            horizon,
+            7,
+            EntropyMode::Sampled,
+            true,
+            true,
+        )
+    };
+    let split = go(&mut Simulator::new(p.clone()));
+    let mut whole_env = Counting {
+        inner: Simulator::new(p.clone()),
+        steps: 0,
+    };
+    let whole = go(&mut whole_env);
+    assert_eq!(
+        whole_env.steps, horizon,
+        "the wrapper must have stepped the whole batch"
+    );
+    let close = |a: &[f64], b: &[f64], what: &str| {
+        assert_eq!(a.len(), b.len(), "{what}: lengths");
+        for (j, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                (x - y).abs() <= 1e-12 * (1.0 + y.abs()),
+                "{what}[{j}]: {x} vs {y}"
+            );
+        }
+    };
+    let flat = |M: &Mat<f64>| -> Vec<f64> {
+        (0..M.ncols())
+            .flat_map(|j| (0..M.nrows()).map(move |i| M[(i, j)]))
+            .collect()
+    };
+    close(&split.costs, &whole.costs, "costs");
+    assert_eq!(split.transitions.len(), horizon);
+    for (a, b) in split.transitions.iter().zip(&whole.transitions) {
+        close(&flat(&a.0), &flat(&b.0), "X_t");
+        close(&flat(&a.1), &flat(&b.1), "U_t");
+        close(&a.2, &b.2, "c_t");
+        close(&flat(&a.3), &flat(&b.3), "X_t+1");
+    }
+    let (Ss, Sw) = (split.S.unwrap(), whole.S.unwrap());
+    let rel = (&Ss - &Sw).norm_l2() / Sw.norm_l2();
+    assert!(rel < 1e-13, "S differs by {rel:e}");
 }

@@ -45,6 +45,30 @@ pub trait Environment: Send {
     }
     /// State-steps simulated so far (rollouts × steps).
     fn samples(&self) -> u64;
+    /// Split the rollouts started by the last [`Environment::reset`] into independent
+    /// parts, consecutive column blocks of the given `widths` (each a multiple of
+    /// [`super::CHUNK`] but the last; they sum to the batch size). Each part steps only its
+    /// own rollouts, with their own random streams, exactly as stepping the whole batch
+    /// would, so [`super::rollout`] runs one loop over the horizon a part, in parallel,
+    /// with no synchronization between steps. `None` (the default): the environment is
+    /// stepped as a whole.
+    fn split(&mut self, widths: &[usize]) -> Option<Vec<Box<dyn EnvironmentPart + '_>>> {
+        let _ = widths;
+        None
+    }
+}
+
+/// One part of a split [`Environment`]: a block of its rollouts, stepped on its own.
+pub trait EnvironmentPart: Send {
+    /// [`Environment::step_into`] for this part's rollouts (`X` n×w, `U` k×w), on the
+    /// calling thread.
+    fn step_into(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        X_next: MatMut<'_, f64>,
+        costs: &mut [f64],
+    );
 }
 
 /// Fill `Z` (r×m) with standard normals, column chunk `c` from `rngs[c]`, the chunks in

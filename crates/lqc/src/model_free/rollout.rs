@@ -9,11 +9,13 @@ use faer::{Mat, MatMut, MatRef, Par};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::env::{fill_normals, fill_normals_block, split_columns, Environment, Objective};
+use super::env::{
+    fill_normals, fill_normals_block, split_columns, Environment, EnvironmentPart, Objective,
+};
 use super::estimator::EntropyMode;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
 
-use crate::linalg::gemm;
+use rayon::prelude::*;
 
 /// Rollouts per random stream.
 pub const CHUNK: usize = 32;
@@ -107,25 +109,78 @@ fn actions_block(
     faer::linalg::matmul::matmul(U.rb_mut(), faer::Accum::Add, K, X, -1.0, Par::Seq);
 }
 
-/// Run `m` rollouts of `horizon` steps from the environment's initial distribution.
-#[allow(non_snake_case, clippy::too_many_arguments)]
-pub fn rollout(
-    env: &mut dyn Environment,
+/// Rollouts are advanced in groups of consecutive columns, one loop over the horizon a
+/// group (see [`Environment::split`]): at most this many groups.
+const GROUPS: usize = 8;
+
+/// The widths of the column groups of `m` rollouts: at most [`GROUPS`], whole chunks but
+/// the last. They depend on `m` alone, not on the number of threads, so every sum over
+/// groups (the estimate of `S`) is the same whatever the number of threads.
+fn group_widths(m: usize) -> Vec<usize> {
+    let width = m.div_ceil(GROUPS).div_ceil(CHUNK).max(1) * CHUNK;
+    let mut widths = vec![width; m / width];
+    if !m.is_multiple_of(width) {
+        widths.push(m % width);
+    }
+    widths
+}
+
+/// The policies of the rollouts `first..first + width` of a batch.
+fn policy_block<'a>(policies: &PolicyBatch<'a>, first: usize, width: usize) -> PolicyBatch<'a> {
+    match policies {
+        PolicyBatch::Shared { K, L } => PolicyBatch::Shared { K: *K, L: *L },
+        PolicyBatch::PerRollout { Ks, Ls } => PolicyBatch::PerRollout {
+            Ks: &Ks[first..first + width],
+            Ls: &Ls[first..first + width],
+        },
+    }
+}
+
+/// An unsplit environment seen as its one part.
+struct Whole<'a>(&'a mut dyn Environment);
+
+impl EnvironmentPart for Whole<'_> {
+    fn step_into(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        X_next: MatMut<'_, f64>,
+        costs: &mut [f64],
+    ) {
+        self.0.step_into(X, U, X_next, costs);
+    }
+}
+
+/// What a rollout loop needs besides its own part, rollouts and streams.
+struct LoopSpec {
     objective: Objective,
-    policies: &PolicyBatch<'_>,
-    m: usize,
     horizon: usize,
-    seed: u64,
     entropy: EntropyMode,
     want_S: bool,
     want_transitions: bool,
+    /// The batch size (the `1/m` of `S`).
+    m_total: usize,
+}
+
+/// The loop over the horizon for one group of rollouts (columns of `X`, the initial
+/// states): actions, the environment's step, the discounted costs with the entropy
+/// term, the group's part of `S` and its transitions. `threads` splits the actions
+/// (1 inside a parallel group), `par` the product of `S`.
+#[allow(clippy::too_many_arguments)]
+fn rollout_loop(
+    spec: &LoopSpec,
+    part: &mut dyn EnvironmentPart,
+    policies: &PolicyBatch<'_>,
+    mut X: Mat<f64>,
+    rngs: &mut [ChaCha8Rng],
+    threads: usize,
+    par: Par,
 ) -> RolloutStats {
-    let (n, k) = (env.state_dim(), env.action_dim());
-    let mut X = env.reset(m, seed);
-    let chunks = m.div_ceil(CHUNK);
-    let mut rngs: Vec<ChaCha8Rng> = (0..chunks)
-        .map(|c| stream_rng(seed, 2 * c as u64))
-        .collect();
+    let (n, m) = (X.nrows(), X.ncols());
+    let k = match policies {
+        PolicyBatch::Shared { K, .. } => K.nrows(),
+        PolicyBatch::PerRollout { Ks, .. } => Ks.first().map_or(0, |K| K.nrows()),
+    };
     let log2pi = (2.0 * std::f64::consts::PI).ln();
     let logdets: Vec<f64> = match policies {
         PolicyBatch::Shared { L, .. } => vec![log_det_chol(*L)],
@@ -139,28 +194,24 @@ pub fn rollout(
         }
     };
     let mut costs = vec![0.0; m];
-    let mut S = want_S.then(|| Mat::<f64>::zeros(n, n));
+    let mut S = spec.want_S.then(|| Mat::<f64>::zeros(n, n));
     let mut transitions = Vec::new();
     let mut Z = Mat::<f64>::zeros(k, m);
     let mut U = Mat::<f64>::zeros(k, m);
     let mut Xn = Mat::<f64>::zeros(n, m);
     let mut c = vec![0.0; m];
     let mut disc = 1.0;
-    let threads = rayon::current_num_threads();
-    for _ in 0..horizon {
+    for _ in 0..spec.horizon {
         match policies {
-            PolicyBatch::Shared { K, L } => actions_block(
-                *K,
-                *L,
-                X.as_ref(),
-                Z.as_mut(),
-                U.as_mut(),
-                &mut rngs,
-                m,
-                threads,
-            ),
+            PolicyBatch::Shared { K, L } => {
+                actions_block(*K, *L, X.as_ref(), Z.as_mut(), U.as_mut(), rngs, m, threads)
+            }
             PolicyBatch::PerRollout { Ks, Ls } => {
-                fill_normals(&mut Z, &mut rngs);
+                if threads > 1 {
+                    fill_normals(&mut Z, rngs);
+                } else {
+                    fill_normals_block(Z.as_mut(), rngs);
+                }
                 for j in 0..m {
                     let (Kj, Lj) = (&Ks[j], &Ls[j]);
                     for i in 0..k {
@@ -177,17 +228,18 @@ pub fn rollout(
             }
         }
         if let Some(S) = S.as_mut() {
-            gemm(
+            faer::linalg::matmul::matmul(
                 S.as_mut(),
                 faer::Accum::Add,
                 X.as_ref(),
                 X.transpose(),
-                disc / m as f64,
+                disc / spec.m_total as f64,
+                par,
             );
         }
-        env.step_into(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c);
+        part.step_into(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c);
         for j in 0..m {
-            let log_pi = match entropy {
+            let log_pi = match spec.entropy {
                 EntropyMode::Sampled => {
                     let z = Z.col(j);
                     let zz: f64 = (0..k).map(|i| z[i] * z[i]).sum();
@@ -195,17 +247,129 @@ pub fn rollout(
                 }
                 EntropyMode::Exact => -0.5 * (k as f64 * (1.0 + log2pi) + logdet(j)),
             };
-            costs[j] += disc * (c[j] + objective.tau * log_pi);
+            costs[j] += disc * (c[j] + spec.objective.tau * log_pi);
         }
-        if want_transitions {
+        if spec.want_transitions {
             transitions.push((X.clone(), U.clone(), c.clone(), Xn.clone()));
         }
         std::mem::swap(&mut X, &mut Xn);
-        disc *= objective.gamma;
+        disc *= spec.objective.gamma;
     }
     RolloutStats {
         costs,
         S,
         transitions,
     }
+}
+
+/// The statistics of the whole batch from those of its groups, in column order (`S`
+/// summed in group order).
+fn merge(groups: Vec<RolloutStats>) -> RolloutStats {
+    let mut costs = Vec::new();
+    let mut S: Option<Mat<f64>> = None;
+    for g in &groups {
+        costs.extend_from_slice(&g.costs);
+        if let Some(Sg) = &g.S {
+            match S.as_mut() {
+                Some(S) => *S += Sg,
+                None => S = Some(Sg.clone()),
+            }
+        }
+    }
+    let steps = groups[0].transitions.len();
+    let hcat = |part: &dyn Fn(&Transition) -> &Mat<f64>, t: usize| {
+        let blocks: Vec<&Mat<f64>> = groups.iter().map(|g| part(&g.transitions[t])).collect();
+        let m = blocks.iter().map(|b| b.ncols()).sum();
+        let mut out = Mat::<f64>::zeros(blocks[0].nrows(), m);
+        let mut first = 0;
+        for b in blocks {
+            out.as_mut().subcols_mut(first, b.ncols()).copy_from(b);
+            first += b.ncols();
+        }
+        out
+    };
+    let transitions = (0..steps)
+        .map(|t| {
+            let c = groups
+                .iter()
+                .flat_map(|g| g.transitions[t].2.iter().copied())
+                .collect();
+            (
+                hcat(&|x| &x.0, t),
+                hcat(&|x| &x.1, t),
+                c,
+                hcat(&|x| &x.3, t),
+            )
+        })
+        .collect();
+    RolloutStats {
+        costs,
+        S,
+        transitions,
+    }
+}
+
+/// Run `m` rollouts of `horizon` steps from the environment's initial distribution.
+///
+/// The rollouts advance in column groups ([`group_widths`]), each with its own loop over
+/// the horizon, in parallel, when the environment can be split ([`Environment::split`];
+/// the [`super::Simulator`] can): one fork-join for the whole run instead of two a step,
+/// and each group's matrices stay in cache. Otherwise the batch advances as a whole. The
+/// results do not depend on the number of threads.
+#[allow(non_snake_case, clippy::too_many_arguments)]
+pub fn rollout(
+    env: &mut dyn Environment,
+    objective: Objective,
+    policies: &PolicyBatch<'_>,
+    m: usize,
+    horizon: usize,
+    seed: u64,
+    entropy: EntropyMode,
+    want_S: bool,
+    want_transitions: bool,
+) -> RolloutStats {
+    let X = env.reset(m, seed);
+    let chunks = m.div_ceil(CHUNK);
+    let mut rngs: Vec<ChaCha8Rng> = (0..chunks)
+        .map(|c| stream_rng(seed, 2 * c as u64))
+        .collect();
+    let spec = LoopSpec {
+        objective,
+        horizon,
+        entropy,
+        want_S,
+        want_transitions,
+        m_total: m,
+    };
+    let widths = group_widths(m);
+    if widths.len() > 1 {
+        if let Some(parts) = env.split(&widths) {
+            let mut groups = Vec::with_capacity(widths.len());
+            let (mut first, mut streams) = (0, rngs.as_mut_slice());
+            for (part, &w) in parts.into_iter().zip(&widths) {
+                let (mine, rest) = std::mem::take(&mut streams).split_at_mut(w.div_ceil(CHUNK));
+                streams = rest;
+                groups.push((part, X.subcols(first, w).to_owned(), mine, first, w));
+                first += w;
+            }
+            let stats: Vec<RolloutStats> = groups
+                .into_par_iter()
+                .map(|(mut part, X0, streams, first, w)| {
+                    let policies = policy_block(policies, first, w);
+                    rollout_loop(&spec, part.as_mut(), &policies, X0, streams, 1, Par::Seq)
+                })
+                .collect();
+            return merge(stats);
+        }
+    }
+    let threads = rayon::current_num_threads();
+    rollout_loop(
+        &spec,
+        &mut Whole(env),
+        policies,
+        X,
+        &mut rngs,
+        threads,
+        crate::linalg::par(),
+    )
 }

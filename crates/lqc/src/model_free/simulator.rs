@@ -13,7 +13,9 @@ use faer::{Accum, Mat, MatMut, MatRef, Par};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::env::{fill_normals, fill_normals_block, split_columns, Environment};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use super::env::{fill_normals, fill_normals_block, split_columns, Environment, EnvironmentPart};
 use super::rollout::CHUNK;
 use crate::linalg::{cholesky_lower, mul};
 use crate::problem::Lqc;
@@ -100,7 +102,7 @@ pub struct Simulator {
     dynamics: Dynamics,
     d0_chol: Mat<f64>,
     rngs: Vec<ChaCha8Rng>,
-    samples: u64,
+    samples: AtomicU64,
     /// Scratch of the step: `T_Q X` (n×m), `T_R U` (k×m), the noise draws (n×m, or 0×m).
     scratch_x: Mat<f64>,
     scratch_u: Mat<f64>,
@@ -246,7 +248,7 @@ impl Simulator {
             },
             d0_chol,
             rngs: Vec::new(),
-            samples: 0,
+            samples: AtomicU64::new(0),
             scratch_x: Mat::zeros(0, 0),
             scratch_u: Mat::zeros(0, 0),
             draws: Mat::zeros(0, 0),
@@ -318,10 +320,76 @@ impl Environment for Simulator {
         };
         self.dynamics
             .step_block(block, m, rayon::current_num_threads());
-        self.samples += m as u64;
+        self.samples.fetch_add(m as u64, Ordering::Relaxed);
     }
 
     fn samples(&self) -> u64 {
-        self.samples
+        self.samples.load(Ordering::Relaxed)
+    }
+
+    fn split(&mut self, widths: &[usize]) -> Option<Vec<Box<dyn EnvironmentPart + '_>>> {
+        let chunks_whole = widths.iter().rev().skip(1).all(|w| w % CHUNK == 0);
+        let m: usize = widths.iter().sum();
+        if !chunks_whole || m.div_ceil(CHUNK) != self.rngs.len() {
+            return None;
+        }
+        let (n, k) = (self.dynamics.problem.n(), self.dynamics.problem.k());
+        let noise_rows = if matches!(self.dynamics.noise, Noise::None) {
+            0
+        } else {
+            n
+        };
+        let (dynamics, samples) = (&self.dynamics, &self.samples);
+        let mut rngs = self.rngs.as_mut_slice();
+        let mut parts: Vec<Box<dyn EnvironmentPart + '_>> = Vec::with_capacity(widths.len());
+        for &w in widths {
+            let (mine, rest) = std::mem::take(&mut rngs).split_at_mut(w.div_ceil(CHUNK));
+            rngs = rest;
+            parts.push(Box::new(SimulatorPart {
+                dynamics,
+                samples,
+                rngs: mine,
+                scratch_x: Mat::zeros(n, w),
+                scratch_u: Mat::zeros(k, w),
+                draws: Mat::zeros(noise_rows, w),
+            }));
+        }
+        Some(parts)
+    }
+}
+
+/// A block of a [`Simulator`]'s rollouts with their random streams (see
+/// [`Environment::split`]); its steps run sequentially on the calling thread.
+struct SimulatorPart<'a> {
+    dynamics: &'a Dynamics,
+    samples: &'a AtomicU64,
+    rngs: &'a mut [ChaCha8Rng],
+    scratch_x: Mat<f64>,
+    scratch_u: Mat<f64>,
+    draws: Mat<f64>,
+}
+
+impl EnvironmentPart for SimulatorPart<'_> {
+    #[allow(non_snake_case)]
+    fn step_into(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        X_next: MatMut<'_, f64>,
+        costs: &mut [f64],
+    ) {
+        let m = X.ncols();
+        let block = StepBlock {
+            X,
+            U,
+            X_next,
+            costs,
+            scratch_x: self.scratch_x.as_mut().subcols_mut(0, m),
+            scratch_u: self.scratch_u.as_mut().subcols_mut(0, m),
+            draws: self.draws.as_mut().subcols_mut(0, m),
+            rngs: self.rngs,
+        };
+        self.dynamics.step_block(block, m, 1);
+        self.samples.fetch_add(m as u64, Ordering::Relaxed);
     }
 }
