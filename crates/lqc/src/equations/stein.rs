@@ -301,9 +301,9 @@ pub(crate) fn doubling(
 ) -> Option<(Mat<f64>, usize)> {
     let n = F.nrows();
     let mut X = M.to_owned();
-    let mut Fk = F.to_owned();
     if fro(M) == 0.0 {
         // X = 0, but only if rho(F) < 1: certify by squaring until ||F^(2^j)||_F <= 1/2.
+        let mut Fk = F.to_owned();
         for step in 0..max_steps {
             let f_norm = fro(Fk.as_ref());
             if f_norm <= 0.5 {
@@ -318,15 +318,18 @@ pub(crate) fn doubling(
     }
     let mut XF = Mat::<f64>::zeros(n, n);
     let mut inc = Mat::<f64>::zeros(n, n);
-    let mut F2 = Mat::<f64>::zeros(n, n);
+    // F^(2^j) lives in `power` from the first squaring on (step 0 reads F itself), the
+    // next square goes to `spare`.
+    let (mut power, mut spare) = (Mat::<f64>::zeros(0, 0), Mat::<f64>::zeros(0, 0));
     for step in 0..max_steps {
-        gemm(XF.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref(), 1.0);
+        let Fk = if step == 0 { F } else { power.as_ref() };
+        gemm(XF.as_mut(), Accum::Replace, X.as_ref(), Fk, 1.0);
         gemm_lower(&mut inc, Accum::Replace, Fk.transpose(), XF.as_ref(), 1.0);
         let (inc_norm, x_norm) = add_symmetric_lower(&mut X, &inc);
         if !x_norm.is_finite() {
             return None;
         }
-        let f_norm = fro(Fk.as_ref());
+        let f_norm = fro(Fk);
         if tail_bound(f_norm, inc_norm) <= rel_tol * x_norm
             || (inc_norm <= rel_tol * x_norm && f_norm <= 0.5)
         {
@@ -335,8 +338,11 @@ pub(crate) fn doubling(
         if !f_norm.is_finite() || f_norm > 1e150 {
             return None;
         }
-        gemm(F2.as_mut(), Accum::Replace, Fk.as_ref(), Fk.as_ref(), 1.0);
-        std::mem::swap(&mut Fk, &mut F2);
+        if spare.nrows() != n {
+            spare = Mat::zeros(n, n);
+        }
+        gemm(spare.as_mut(), Accum::Replace, Fk, Fk, 1.0);
+        std::mem::swap(&mut power, &mut spare);
     }
     None
 }
