@@ -1,7 +1,7 @@
 //! Throughput of the batched simulator (state-steps per second) for `bench/compare.py`:
 //! `m` rollouts of the policy `u = -K0 x + z`, `K0 = 0.01`, `Sigma = I`, advanced together.
 //!
-//! Usage: sim_throughput <dir> <stem> <gamma> <m> <steps> <repeats>
+//! Usage: sim_throughput <dir> <stem> <gamma> <m> <steps> <repeats> (after one warm-up run)
 #![allow(non_snake_case)]
 
 use std::path::Path;
@@ -32,7 +32,7 @@ fn main() {
     let L = Mat::<f64>::identity(k, k);
     let obj = Objective { gamma, tau: 1.0 };
     let mut env = Simulator::new(p);
-    let (times, _) = time(reps, || {
+    let mut run = || {
         rollout(
             &mut env,
             obj,
@@ -44,7 +44,9 @@ fn main() {
             false,
             false,
         )
-    });
+    };
+    run(); // warm-up: the buffers' first touch is not part of the throughput
+    let (times, _) = time(reps, run);
     let med = median(times.clone());
     println!("{{\"n\": {n}, \"k\": {k}, \"m\": {m}, \"steps\": {steps}, \"seconds\": {med}, \"state_steps_per_second\": {}, \"times\": {times:?}}}", (m * steps) as f64 / med);
 }
