@@ -122,21 +122,19 @@ pub fn evaluate_value(
     let s = problem.gamma().sqrt();
     let mut F = problem.A() * faer::Scale(s);
     gemm(F.as_mut(), Accum::Add, problem.B(), policy.K(), -s);
-    let sol = solve_scaled(
-        F.as_ref(),
-        value_rhs(problem, policy).as_ref(),
-        Verification::Probed,
-    )?;
-    value_from_P(problem, policy, sol.X, sol.residual)
+    let (M, RK) = value_rhs(problem, policy);
+    let sol = solve_scaled(F.as_ref(), M.as_ref(), Verification::Probed)?;
+    // gamma L = sqrt(gamma) F.
+    value_from_P(problem, policy, sol.X, sol.residual, &RK, (F.as_ref(), s))
 }
 
-/// `Q + K^T R K`, the right-hand side of the equation of `P_K`.
-fn value_rhs(problem: &Lqc, policy: &GaussianPolicy) -> Mat<f64> {
+/// `Q + K^T R K`, the right-hand side of the equation of `P_K`, and `R K` (reused by `E_K`).
+fn value_rhs(problem: &Lqc, policy: &GaussianPolicy) -> (Mat<f64>, Mat<f64>) {
     let K = policy.K();
     let RK = mul(problem.R(), K);
     let mut M = problem.Q().to_owned();
     gemm_sym_add(&mut M, K.transpose(), RK.as_ref(), 1.0);
-    M
+    (M, RK)
 }
 
 /// `D0 + gamma/(1-gamma) (B Sigma B^T + W)`, the right-hand side of the equation of `S`.
@@ -150,22 +148,27 @@ fn correlation_rhs(problem: &Lqc, policy: &GaussianPolicy) -> Mat<f64> {
     M
 }
 
-/// `H_K = R + gamma B^T P_K B`, `E_K = H_K K - gamma B^T P_K A`, `q` and `C` from `P_K`.
+/// `H_K = R + gamma B^T P_K B`, `E_K`, `q` and `C` from `P_K`.
+///
+/// `E_K = H_K K - gamma B^T P_K A = R K - gamma (P_K B)^T L` (expand `H_K`; `L = A - B K`),
+/// one product fewer than the first form. `closed = (G, c)` with `c G = gamma L` (`G = L`,
+/// `c = gamma`; or `G = F = sqrt(gamma) L`, `c = sqrt(gamma)`).
 #[allow(non_snake_case)]
 fn value_from_P(
     problem: &Lqc,
     policy: &GaussianPolicy,
     P: Mat<f64>,
     stein_residual: f64,
+    RK: &Mat<f64>,
+    closed: (MatRef<'_, f64>, f64),
 ) -> Result<ValueEvaluation, EvalError> {
-    let (A, B, R, g) = (problem.A(), problem.B(), problem.R(), problem.gamma());
-    let K = policy.K();
+    let (B, R, g) = (problem.B(), problem.R(), problem.gamma());
     let PB = mul(P.as_ref(), B);
     let mut H = mul_sym(B.transpose(), PB.as_ref(), g);
     H += R;
     symmetrize(&mut H);
-    let mut E = mul(H.as_ref(), K);
-    gemm(E.as_mut(), Accum::Add, PB.transpose(), A, -g);
+    let mut E = RK.clone();
+    gemm(E.as_mut(), Accum::Add, PB.transpose(), closed.0, -closed.1);
     let logdet = logdet_spd(policy.Sigma()).ok_or(EvalError::Policy(
         crate::ProblemError::NotPositiveDefinite {
             matrix: "Sigma",
@@ -213,13 +216,22 @@ pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, Ev
 pub fn evaluate_no_radius(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
     let L = closed_loop(problem, policy.K());
+    let (M, RK) = value_rhs(problem, policy);
     let (P_sol, S_sol) = solve_stein_pair(
         L.as_ref(),
-        value_rhs(problem, policy).as_ref(),
+        M.as_ref(),
         correlation_rhs(problem, policy).as_ref(),
         problem.gamma(),
     )?;
-    let value = value_from_P(problem, policy, P_sol.X, P_sol.residual)?;
+    let g = problem.gamma();
+    let value = value_from_P(
+        problem,
+        policy,
+        P_sol.X,
+        P_sol.residual,
+        &RK,
+        (L.as_ref(), g),
+    )?;
     let mut grad_K = Mat::<f64>::zeros(problem.k(), problem.n());
     gemm(
         grad_K.as_mut(),

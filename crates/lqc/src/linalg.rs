@@ -227,8 +227,16 @@ pub fn inverse_spd(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
     Some(inv)
 }
 
-/// `log det A` of a symmetric positive definite matrix via Cholesky; `None` if not PD.
+/// `log det A` of a symmetric positive definite matrix via Cholesky (a diagonal `A` read off
+/// its diagonal); `None` if not PD.
 pub fn logdet_spd(a: MatRef<'_, f64>) -> Option<f64> {
+    // A diagonal matrix (the paper's Sigma0 = I, a diagonal policy) needs no factorization.
+    if let Some(d) = diagonal(a) {
+        return d
+            .iter()
+            .all(|&v| v > 0.0)
+            .then(|| d.iter().map(|v| v.ln()).sum());
+    }
     let llt = a.llt(Side::Lower).ok()?;
     let l = llt.L();
     Some((0..a.nrows()).map(|i| 2.0 * l[(i, i)].ln()).sum())
@@ -495,6 +503,23 @@ pub(crate) fn mul_sym(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>, alpha: f64) ->
 mod tests {
     use super::*;
     use std::sync::mpsc;
+
+    /// The diagonal fast path of `logdet_spd` agrees with the Cholesky path.
+    #[test]
+    fn logdet_of_diagonal_and_full_matrices() {
+        let d = faer::mat![[2.0, 0.0], [0.0, 3.0]];
+        assert!((logdet_spd(d.as_ref()).unwrap() - 6f64.ln()).abs() < 1e-15);
+        assert_eq!(
+            logdet_spd(faer::mat![[1.0, 0.0], [0.0, -1.0]].as_ref()),
+            None
+        );
+        assert_eq!(
+            logdet_spd(faer::mat![[1.0, 0.0], [0.0, 0.0]].as_ref()),
+            None
+        );
+        let a = faer::mat![[2.0, 0.5], [0.5, 3.0]];
+        assert!((logdet_spd(a.as_ref()).unwrap() - 5.75f64.ln()).abs() < 1e-15);
+    }
 
     /// `main`'s kernels are sequential exactly while the companion runs, and the global
     /// parallelism is back after `beside`.
