@@ -195,9 +195,11 @@ pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, Ev
     // The eigenvalue computation is sequential: it takes one core while the Stein pair
     // starts on the other with sequential kernels, which go parallel once it is done
     // (measured at n = 500: the radius 0.09 s; the pair 0.105 s on both cores, 0.15 s on one).
+    // Both read the one closed loop L.
+    let L = closed_loop(problem, policy.K());
     let (spectral_radius, ev) = crate::linalg::beside(
-        || discounted_spectral_radius(problem, policy.K()),
-        || evaluate_no_radius(problem, policy),
+        || problem.gamma().sqrt() * spectral_radius(L.as_ref()),
+        || evaluate_at(problem, policy, L.as_ref()),
     );
     match ev {
         Ok(mut e) => {
@@ -215,23 +217,25 @@ pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, Ev
 #[allow(non_snake_case)]
 pub fn evaluate_no_radius(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
-    let L = closed_loop(problem, policy.K());
+    evaluate_at(problem, policy, closed_loop(problem, policy.K()).as_ref())
+}
+
+/// [`evaluate_no_radius`] for a checked policy whose closed loop `L = A - B K` is given.
+#[allow(non_snake_case)]
+fn evaluate_at(
+    problem: &Lqc,
+    policy: &GaussianPolicy,
+    L: MatRef<'_, f64>,
+) -> Result<Evaluation, EvalError> {
     let (M, RK) = value_rhs(problem, policy);
     let (P_sol, S_sol) = solve_stein_pair(
-        L.as_ref(),
+        L,
         M.as_ref(),
         correlation_rhs(problem, policy).as_ref(),
         problem.gamma(),
     )?;
     let g = problem.gamma();
-    let value = value_from_P(
-        problem,
-        policy,
-        P_sol.X,
-        P_sol.residual,
-        &RK,
-        (L.as_ref(), g),
-    )?;
+    let value = value_from_P(problem, policy, P_sol.X, P_sol.residual, &RK, (L, g))?;
     let mut grad_K = Mat::<f64>::zeros(problem.k(), problem.n());
     gemm(
         grad_K.as_mut(),

@@ -33,6 +33,9 @@ use crate::linalg::{add_symmetric_lower, fro, gemm, gemm_lower, mul, spectral_ra
 /// Relative residual every returned Stein solution meets.
 pub const STEIN_TOLERANCE: f64 = 1e-12;
 
+/// Relative size of the neglected tail at which doubling stops (below rounding in `X`).
+const DOUBLING_TOL: f64 = 1e-17;
+
 /// Doubling steps tried before switching to Bartels–Stewart (covers `rho(F)` up to `1 - 2e-6`).
 pub const MAX_DOUBLING_STEPS: usize = 24;
 
@@ -177,7 +180,8 @@ pub fn solve_stein_pair(
             if !(xn.is_finite() && yn.is_finite() && f_norm.is_finite()) || f_norm > 1e150 {
                 break;
             }
-            let tol = 1e-17;
+            // `doubling`'s test, for both equations by the same one of its two criteria.
+            let tol = DOUBLING_TOL;
             if (tail_bound(f_norm, ix) <= tol * xn && tail_bound(f_norm, iy) <= tol * yn)
                 || (ix <= tol * xn && iy <= tol * yn && f_norm <= 0.5)
             {
@@ -215,7 +219,7 @@ pub(crate) fn solve_scaled(
     verification: Verification,
 ) -> Result<SteinSolution, SteinError> {
     let mut steps = 0;
-    if let Some((X, s)) = doubling(F, M, MAX_DOUBLING_STEPS, 1e-17) {
+    if let Some((X, s)) = doubling(F, M, MAX_DOUBLING_STEPS, DOUBLING_TOL) {
         steps = s;
         let mut how = verification;
         let mut r = verify(F, M, X.as_ref(), how);

@@ -28,6 +28,7 @@ pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
 }
 
 /// The policies of a batch: one for all rollouts, or one per rollout.
+#[derive(Clone, Copy)]
 pub enum PolicyBatch<'a> {
     /// All rollouts use `(K, L)`.
     Shared {
@@ -127,8 +128,8 @@ fn group_widths(m: usize) -> Vec<usize> {
 
 /// The policies of the rollouts `first..first + width` of a batch.
 fn policy_block<'a>(policies: &PolicyBatch<'a>, first: usize, width: usize) -> PolicyBatch<'a> {
-    match policies {
-        PolicyBatch::Shared { K, L } => PolicyBatch::Shared { K: *K, L: *L },
+    match *policies {
+        PolicyBatch::Shared { .. } => *policies,
         PolicyBatch::PerRollout { Ks, Ls } => PolicyBatch::PerRollout {
             Ks: &Ks[first..first + width],
             Ls: &Ls[first..first + width],

@@ -103,10 +103,26 @@ pub struct Simulator {
     d0_chol: Mat<f64>,
     rngs: Vec<ChaCha8Rng>,
     samples: AtomicU64,
-    /// Scratch of the step: `T_Q X` (n×m), `T_R U` (k×m), the noise draws (n×m, or 0×m).
-    scratch_x: Mat<f64>,
-    scratch_u: Mat<f64>,
+    scratch: Scratch,
+}
+
+/// Buffers of a step, kept between steps: `T_Q X` (n×m), `T_R U` (k×m), the noise draws
+/// (n×m, or 0×m without noise).
+struct Scratch {
+    x: Mat<f64>,
+    u: Mat<f64>,
     draws: Mat<f64>,
+}
+
+impl Scratch {
+    /// No buffers yet: the first step sizes them.
+    fn empty() -> Self {
+        Self {
+            x: Mat::zeros(0, 0),
+            u: Mat::zeros(0, 0),
+            draws: Mat::zeros(0, 0),
+        }
+    }
 }
 
 /// The mutable parts of one column block of a step.
@@ -159,6 +175,41 @@ impl<'a> StepBlock<'a> {
 }
 
 impl Dynamics {
+    /// Costs and next states of the rollouts `X` (n×m) with `rngs` their chunks' streams,
+    /// in `scratch` (resized to m columns if needed), split across `threads`.
+    #[allow(non_snake_case, clippy::too_many_arguments)]
+    fn step(
+        &self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        X_next: MatMut<'_, f64>,
+        costs: &mut [f64],
+        scratch: &mut Scratch,
+        rngs: &mut [ChaCha8Rng],
+        threads: usize,
+    ) {
+        let (n, k, m) = (self.problem.n(), self.problem.k(), X.ncols());
+        let noise_rows = if matches!(self.noise, Noise::None) {
+            0
+        } else {
+            n
+        };
+        ensure_shape(&mut scratch.x, n, m);
+        ensure_shape(&mut scratch.u, k, m);
+        ensure_shape(&mut scratch.draws, noise_rows, m);
+        let block = StepBlock {
+            X,
+            U,
+            X_next,
+            costs,
+            scratch_x: scratch.x.as_mut(),
+            scratch_u: scratch.u.as_mut(),
+            draws: scratch.draws.as_mut(),
+            rngs,
+        };
+        self.step_block(block, m, threads);
+    }
+
     /// Costs and next states of a block: split across threads, then sequential kernels.
     #[allow(non_snake_case)]
     fn step_block(&self, mut b: StepBlock<'_>, m_total: usize, threads: usize) {
@@ -249,9 +300,7 @@ impl Simulator {
             d0_chol,
             rngs: Vec::new(),
             samples: AtomicU64::new(0),
-            scratch_x: Mat::zeros(0, 0),
-            scratch_u: Mat::zeros(0, 0),
-            draws: Mat::zeros(0, 0),
+            scratch: Scratch::empty(),
         }
     }
 }
@@ -295,31 +344,16 @@ impl Environment for Simulator {
         X_next: MatMut<'_, f64>,
         costs: &mut [f64],
     ) {
-        let (n, k, m) = (
-            self.dynamics.problem.n(),
-            self.dynamics.problem.k(),
-            X.ncols(),
-        );
-        let noise_rows = if matches!(self.dynamics.noise, Noise::None) {
-            0
-        } else {
-            n
-        };
-        ensure_shape(&mut self.scratch_x, n, m);
-        ensure_shape(&mut self.scratch_u, k, m);
-        ensure_shape(&mut self.draws, noise_rows, m);
-        let block = StepBlock {
+        let m = X.ncols();
+        self.dynamics.step(
             X,
             U,
             X_next,
             costs,
-            scratch_x: self.scratch_x.as_mut(),
-            scratch_u: self.scratch_u.as_mut(),
-            draws: self.draws.as_mut(),
-            rngs: &mut self.rngs,
-        };
-        self.dynamics
-            .step_block(block, m, rayon::current_num_threads());
+            &mut self.scratch,
+            &mut self.rngs,
+            rayon::current_num_threads(),
+        );
         self.samples.fetch_add(m as u64, Ordering::Relaxed);
     }
 
@@ -333,12 +367,6 @@ impl Environment for Simulator {
         if !chunks_whole || m.div_ceil(CHUNK) != self.rngs.len() {
             return None;
         }
-        let (n, k) = (self.dynamics.problem.n(), self.dynamics.problem.k());
-        let noise_rows = if matches!(self.dynamics.noise, Noise::None) {
-            0
-        } else {
-            n
-        };
         let (dynamics, samples) = (&self.dynamics, &self.samples);
         let mut rngs = self.rngs.as_mut_slice();
         let mut parts: Vec<Box<dyn EnvironmentPart + '_>> = Vec::with_capacity(widths.len());
@@ -349,9 +377,7 @@ impl Environment for Simulator {
                 dynamics,
                 samples,
                 rngs: mine,
-                scratch_x: Mat::zeros(n, w),
-                scratch_u: Mat::zeros(k, w),
-                draws: Mat::zeros(noise_rows, w),
+                scratch: Scratch::empty(),
             }));
         }
         Some(parts)
@@ -364,9 +390,7 @@ struct SimulatorPart<'a> {
     dynamics: &'a Dynamics,
     samples: &'a AtomicU64,
     rngs: &'a mut [ChaCha8Rng],
-    scratch_x: Mat<f64>,
-    scratch_u: Mat<f64>,
-    draws: Mat<f64>,
+    scratch: Scratch,
 }
 
 impl EnvironmentPart for SimulatorPart<'_> {
@@ -379,17 +403,8 @@ impl EnvironmentPart for SimulatorPart<'_> {
         costs: &mut [f64],
     ) {
         let m = X.ncols();
-        let block = StepBlock {
-            X,
-            U,
-            X_next,
-            costs,
-            scratch_x: self.scratch_x.as_mut().subcols_mut(0, m),
-            scratch_u: self.scratch_u.as_mut().subcols_mut(0, m),
-            draws: self.draws.as_mut().subcols_mut(0, m),
-            rngs: self.rngs,
-        };
-        self.dynamics.step_block(block, m, 1);
+        let (scratch, rngs) = (&mut self.scratch, &mut *self.rngs);
+        self.dynamics.step(X, U, X_next, costs, scratch, rngs, 1);
         self.samples.fetch_add(m as u64, Ordering::Relaxed);
     }
 }
