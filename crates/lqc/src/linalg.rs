@@ -64,6 +64,28 @@ pub(crate) fn beside<A: Send, B: Send>(
     )
 }
 
+/// Clear the upper halves of the vector registers (`vzeroupper`) where the CPU has AVX.
+///
+/// faer's AVX-512 product kernels return with those halves in use. Until they are
+/// cleared, every legacy-SSE instruction (all of this crate's scalar floating-point code,
+/// compiled for baseline x86-64, and libm's `exp`) waits on a merge with them: measured
+/// here, the simulator's Gaussian draws right after its products ran 10–15x slower in
+/// their `exp` calls, ~17% of a step. Called after products that scalar loops follow.
+#[inline]
+pub(crate) fn clear_simd_upper() {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX (checked just above), which `vzeroupper` needs.
+        unsafe { vzeroupper() }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn vzeroupper() {
+    std::arch::x86_64::_mm256_zeroupper();
+}
+
 /// `dst = alpha * a * b` (or `dst += alpha * a * b` with `Accum::Add`).
 pub(crate) fn gemm(
     dst: faer::MatMut<'_, f64>,
@@ -73,6 +95,7 @@ pub(crate) fn gemm(
     alpha: f64,
 ) {
     matmul(dst, accum, a, b, alpha, par());
+    clear_simd_upper();
 }
 
 /// `a * b` as a new matrix.
@@ -447,6 +470,7 @@ pub(crate) fn gemm_lower(
         alpha,
         par(),
     );
+    clear_simd_upper();
 }
 
 /// `dst = alpha * lhs * rhs` where the product is known to be symmetric: only the

@@ -249,7 +249,10 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
     s["problem"] = Value::String(a.problem.display().to_string());
     s["iterations"] = json!(iterations);
     s["seed"] = json!(a.seed);
-    s["rng"] = json!("ChaCha8; iteration t uses SplitMix64(seed, t); rollout chunks of 32 use streams 2c (actions) and 2c+1 (environment)");
+    s["rng"] = json!(format!(
+        "iteration t uses SplitMix64(seed, t); {}",
+        lqc::model_free::STREAMS
+    ));
     let value = run_json(&run, s, opt.cost)?;
     write_json(a.out.output.as_deref(), &value)?;
     if let Some(csv) = &a.out.csv {

@@ -1,10 +1,6 @@
-//! The environment interface, and the parallel, stream-seeded Gaussian draws that the
-//! rollouts and the simulator share.
+//! The environment interface, and where a batch of rollouts is split across threads.
 
-use faer::reborrow::ReborrowMut;
 use faer::{Mat, MatMut, MatRef};
-use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 
 /// What is being minimized: `E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t))`.
 /// The learner knows these (they define its objective), not the dynamics or `Q, R`.
@@ -71,46 +67,6 @@ pub trait EnvironmentPart: Send {
     );
 }
 
-/// Fill `Z` (r×m) with standard normals, column chunk `c` from `rngs[c]`, the chunks in
-/// parallel when the batch is large enough to pay for it (the same draws either way).
-pub(crate) fn fill_normals(Z: &mut Mat<f64>, rngs: &mut [ChaCha8Rng]) {
-    let chunk = super::rollout::CHUNK;
-    if Z.nrows() * Z.ncols() < 1 << 14 {
-        fill_normals_block(Z.as_mut(), rngs);
-        return;
-    }
-    let mut cols: Vec<MatMut<'_, f64>> = Vec::new();
-    let mut rest = Z.as_mut();
-    while rest.ncols() > 0 {
-        let w = chunk.min(rest.ncols());
-        let (left, right) = rest.split_at_col_mut(w);
-        cols.push(left);
-        rest = right;
-    }
-    cols.into_par_iter()
-        .zip(rngs.par_chunks_mut(1))
-        .for_each(|(block, rng)| fill_normals_block(block, rng));
-}
-
-/// Fill the column block `Z` with standard normals, sequentially: its chunk `c` of
-/// [`super::rollout::CHUNK`] columns from `rngs[c]` (`Z` starts at a chunk boundary).
-/// The draws are those of [`fill_normals`] on the same columns and streams.
-pub(crate) fn fill_normals_block(mut Z: MatMut<'_, f64>, rngs: &mut [ChaCha8Rng]) {
-    use rand::Rng;
-    use rand_distr::StandardNormal;
-    let chunk = super::rollout::CHUNK;
-    for j in 0..Z.ncols() {
-        let rng = &mut rngs[j / chunk];
-        let col = Z.rb_mut().col_mut(j);
-        let col = col
-            .try_as_col_major_mut()
-            .expect("faer columns are contiguous");
-        for v in col.as_slice_mut() {
-            *v = rng.sample(StandardNormal);
-        }
-    }
-}
-
 /// Where to split a block of `m` rollout columns (each `rows` tall) for `threads` workers:
 /// the chunk-aligned midpoint, or `None` when the block is at most `ceil(m_total /
 /// threads)` columns, rounded up to whole chunks, or too small to pay for a fork-join
@@ -123,7 +79,7 @@ pub(crate) fn split_columns(
     threads: usize,
     rows: usize,
 ) -> Option<usize> {
-    let chunk = super::rollout::CHUNK;
+    let chunk = super::streams::CHUNK;
     let target = m_total.div_ceil(threads.max(1)).div_ceil(chunk) * chunk;
     if m <= target || m <= chunk || rows * m < 2 * MIN_SPLIT_ENTRIES {
         return None;

@@ -19,7 +19,8 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 use super::env::{Environment, Objective};
-use super::rollout::{rollout, stream_rng, PolicyBatch};
+use super::rollout::{rollout, PolicyBatch};
+use super::streams::stream_rng;
 use crate::error::AlgorithmError;
 use crate::linalg::cholesky_lower;
 

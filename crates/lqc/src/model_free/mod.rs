@@ -11,9 +11,11 @@
 mod env;
 mod estimator;
 mod learner;
+mod lower;
 mod lstdq;
 mod rollout;
 mod simulator;
+mod streams;
 
 pub use env::{Environment, Objective};
 pub use estimator::{
@@ -24,7 +26,6 @@ pub use learner::{
     ModelFreeRun,
 };
 pub use lstdq::{lstdq, QFunction};
-pub use rollout::{
-    rollout, rollout_shared, stream_rng, PolicyBatch, RolloutStats, Transition, CHUNK,
-};
+pub use rollout::{rollout, rollout_shared, PolicyBatch, RolloutStats, Transition};
 pub use simulator::Simulator;
+pub use streams::{stream_rng, StreamRng, CHUNK, STREAMS};

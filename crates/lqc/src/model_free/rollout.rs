@@ -1,31 +1,19 @@
 //! Batched rollouts of Gaussian policies `u = -K x + L z`, `z ~ N(0, I)`, `Sigma = L L^T`.
 //!
 //! Reproducibility: rollouts are split in chunks of [`CHUNK`] columns; chunk `c` draws
-//! its action noise from ChaCha8 stream `2c` and the environment its noise from stream
-//! `2c + 1` of the same seed, so results do not depend on the number of threads.
+//! its action noise from stream `2c` and the environment its noise from stream `2c + 1`
+//! of the same seed (see [`super::streams`]), so results do not depend on the number of
+//! threads.
 
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Mat, MatMut, MatRef, Par};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
-use super::env::{
-    fill_normals, fill_normals_block, split_columns, Environment, EnvironmentPart, Objective,
-};
+use super::env::{split_columns, Environment, EnvironmentPart, Objective};
 use super::estimator::EntropyMode;
-use faer::linalg::matmul::triangular::{self, BlockStructure};
+use super::lower::LowerFactor;
+use super::streams::{fill_normals, fill_normals_block, stream_rng, StreamRng, CHUNK};
 
 use rayon::prelude::*;
-
-/// Rollouts per random stream.
-pub const CHUNK: usize = 32;
-
-/// The ChaCha8 generator of `seed` on `stream`.
-pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
-    let mut r = ChaCha8Rng::seed_from_u64(seed);
-    r.set_stream(stream);
-    r
-}
 
 /// The policies of a batch: one for all rollouts, or one per rollout.
 #[derive(Clone, Copy)]
@@ -72,15 +60,15 @@ fn log_det_chol(L: MatRef<'_, f64>) -> f64 {
 
 /// Actions `U = L Z - K X` of a column block, with fresh draws `Z` from the block's
 /// chunk streams: split across threads on chunk boundaries, then sequential kernels
-/// (`L` lower triangular: half the flops of a full product).
+/// (`L` lower triangular, see [`LowerFactor`]).
 #[allow(non_snake_case, clippy::too_many_arguments)]
 fn actions_block(
     K: MatRef<'_, f64>,
-    L: MatRef<'_, f64>,
+    L: &LowerFactor,
     X: MatRef<'_, f64>,
     mut Z: MatMut<'_, f64>,
     mut U: MatMut<'_, f64>,
-    rngs: &mut [ChaCha8Rng],
+    rngs: &mut [StreamRng],
     m_total: usize,
     threads: usize,
 ) {
@@ -96,18 +84,9 @@ fn actions_block(
         return;
     }
     fill_normals_block(Z.rb_mut(), rngs);
-    triangular::matmul(
-        U.rb_mut(),
-        BlockStructure::Rectangular,
-        faer::Accum::Replace,
-        L,
-        BlockStructure::TriangularLower,
-        Z.rb(),
-        BlockStructure::Rectangular,
-        1.0,
-        Par::Seq,
-    );
+    L.mul_into(U.rb_mut(), Z.rb(), Par::Seq);
     faer::linalg::matmul::matmul(U.rb_mut(), faer::Accum::Add, K, X, -1.0, Par::Seq);
+    crate::linalg::clear_simd_upper();
 }
 
 /// Rollouts are advanced in groups of consecutive columns, one loop over the horizon a
@@ -173,7 +152,7 @@ fn rollout_loop(
     part: &mut dyn EnvironmentPart,
     policies: &PolicyBatch<'_>,
     mut X: Mat<f64>,
-    rngs: &mut [ChaCha8Rng],
+    rngs: &mut [StreamRng],
     threads: usize,
     par: Par,
 ) -> RolloutStats {
@@ -202,10 +181,15 @@ fn rollout_loop(
     let mut Xn = Mat::<f64>::zeros(n, m);
     let mut c = vec![0.0; m];
     let mut disc = 1.0;
+    let shared_L = match policies {
+        PolicyBatch::Shared { L, .. } => Some(LowerFactor::new(*L)),
+        PolicyBatch::PerRollout { .. } => None,
+    };
     for _ in 0..spec.horizon {
         match policies {
-            PolicyBatch::Shared { K, L } => {
-                actions_block(*K, *L, X.as_ref(), Z.as_mut(), U.as_mut(), rngs, m, threads)
+            PolicyBatch::Shared { K, .. } => {
+                let L = shared_L.as_ref().expect("built for a shared policy");
+                actions_block(*K, L, X.as_ref(), Z.as_mut(), U.as_mut(), rngs, m, threads)
             }
             PolicyBatch::PerRollout { Ks, Ls } => {
                 if threads > 1 {
@@ -239,6 +223,7 @@ fn rollout_loop(
             );
         }
         part.step_into(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c);
+        crate::linalg::clear_simd_upper();
         for j in 0..m {
             let log_pi = match spec.entropy {
                 EntropyMode::Sampled => {
@@ -331,7 +316,7 @@ pub fn rollout(
 ) -> RolloutStats {
     let X = env.reset(m, seed);
     let chunks = m.div_ceil(CHUNK);
-    let mut rngs: Vec<ChaCha8Rng> = (0..chunks)
+    let mut rngs: Vec<StreamRng> = (0..chunks)
         .map(|c| stream_rng(seed, 2 * c as u64))
         .collect();
     let spec = LoopSpec {

@@ -2,76 +2,21 @@
 //! with stage cost `x^T Q x + u^T R u`, advancing m rollouts as one n×m state matrix.
 //!
 //! Per step (n states, k actions, m rollouts) it does `A X + B U` (`(n^2 + nk) m`
-//! multiply-adds), the quadratic costs with half the flops of `Q X` and `R U` (see
+//! multiply-adds), the quadratic costs with ~3/4 of the flops of `Q X` and `R U` (see
 //! [`QuadraticForm`]), and the noise: none for `W = 0`, a scale for `W = w I`, one product
 //! with `W^{1/2}` otherwise. Its buffers are kept between steps.
 
 use faer::linalg::matmul::matmul;
-use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use super::env::{fill_normals, fill_normals_block, split_columns, Environment, EnvironmentPart};
-use super::rollout::CHUNK;
+use super::env::{split_columns, Environment, EnvironmentPart};
+use super::lower::QuadraticForm;
+use super::streams::{fill_normals, fill_normals_block, stream_rng, StreamRng, CHUNK};
 use crate::linalg::{cholesky_lower, mul};
 use crate::problem::Lqc;
-
-/// The quadratic form `x^T S x` of a symmetric `S`, evaluated column by column for a
-/// batch `X` with half the flops of `S X`: `x^T S x = x^T T x` with the lower-triangular
-/// `T = tril(S) + tril(S, -1)` (the strictly lower part doubled), and `T X` is a
-/// triangular product.
-#[allow(non_snake_case)]
-pub(crate) struct QuadraticForm {
-    T: Mat<f64>,
-}
-
-impl QuadraticForm {
-    /// The form of the symmetric `S` (only its lower triangle is read).
-    #[allow(non_snake_case)]
-    pub(crate) fn new(S: MatRef<'_, f64>) -> Self {
-        let n = S.nrows();
-        let T = Mat::from_fn(n, n, |i, j| match i.cmp(&j) {
-            std::cmp::Ordering::Greater => 2.0 * S[(i, j)],
-            std::cmp::Ordering::Equal => S[(i, i)],
-            std::cmp::Ordering::Less => 0.0,
-        });
-        Self { T }
-    }
-
-    /// `out[j] += x_j^T S x_j` for the columns `x_j` of `X`, using `scratch` (same shape as `X`).
-    #[allow(non_snake_case)]
-    pub(crate) fn add_to(
-        &self,
-        X: MatRef<'_, f64>,
-        mut scratch: MatMut<'_, f64>,
-        out: &mut [f64],
-        par: Par,
-    ) {
-        triangular::matmul(
-            scratch.rb_mut(),
-            BlockStructure::Rectangular,
-            Accum::Replace,
-            self.T.as_ref(),
-            BlockStructure::TriangularLower,
-            X,
-            BlockStructure::Rectangular,
-            1.0,
-            par,
-        );
-        for (j, o) in out.iter_mut().enumerate() {
-            let (x, y) = (X.col(j), scratch.rb().col(j));
-            let mut s = 0.0;
-            for i in 0..x.nrows() {
-                s += x[i] * y[i];
-            }
-            *o += s;
-        }
-    }
-}
 
 /// The noise `w ~ N(0, W)` as it is applied.
 enum Noise {
@@ -101,7 +46,7 @@ struct Dynamics {
 pub struct Simulator {
     dynamics: Dynamics,
     d0_chol: Mat<f64>,
-    rngs: Vec<ChaCha8Rng>,
+    rngs: Vec<StreamRng>,
     samples: AtomicU64,
     scratch: Scratch,
 }
@@ -135,7 +80,7 @@ struct StepBlock<'a> {
     scratch_x: MatMut<'a, f64>,
     scratch_u: MatMut<'a, f64>,
     draws: MatMut<'a, f64>,
-    rngs: &'a mut [ChaCha8Rng],
+    rngs: &'a mut [StreamRng],
 }
 
 impl<'a> StepBlock<'a> {
@@ -185,7 +130,7 @@ impl Dynamics {
         X_next: MatMut<'_, f64>,
         costs: &mut [f64],
         scratch: &mut Scratch,
-        rngs: &mut [ChaCha8Rng],
+        rngs: &mut [StreamRng],
         threads: usize,
     ) {
         let (n, k, m) = (self.problem.n(), self.problem.k(), X.ncols());
@@ -317,11 +262,7 @@ impl Environment for Simulator {
     fn reset(&mut self, m: usize, seed: u64) -> Mat<f64> {
         let chunks = m.div_ceil(CHUNK);
         self.rngs = (0..chunks)
-            .map(|c| {
-                let mut r = ChaCha8Rng::seed_from_u64(seed);
-                r.set_stream(2 * c as u64 + 1); // odd streams: environment; even: learner
-                r
-            })
+            .map(|c| stream_rng(seed, 2 * c as u64 + 1)) // odd streams: environment; even: learner
             .collect();
         let mut Z = Mat::<f64>::zeros(self.dynamics.problem.n(), m);
         fill_normals(&mut Z, &mut self.rngs);
@@ -389,7 +330,7 @@ impl Environment for Simulator {
 struct SimulatorPart<'a> {
     dynamics: &'a Dynamics,
     samples: &'a AtomicU64,
-    rngs: &'a mut [ChaCha8Rng],
+    rngs: &'a mut [StreamRng],
     scratch: Scratch,
 }
 

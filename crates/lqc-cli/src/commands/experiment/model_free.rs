@@ -39,6 +39,7 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         "seeds": seeds, "horizon": horizon,
         "rpg": {"rollouts": rpg_m, "iterations": rpg_iters, "radius": 0.05, "smoothing": "antithetic", "entropy": "exact", "steps": "Lemma 4.3 with estimated H_K", "decay_after": rpg_iters * 2 / 5},
         "ipo": {"rollouts": 1000, "iterations": 8, "estimator": "LSTD-Q"},
+        "rng": format!("run seed s: iteration t uses SplitMix64(s, t); {}", lqc::model_free::STREAMS),
         "reporting": "exact normalized error (C - C*)/|C*| of each iterate; the learners see only the simulator",
     });
     std::fs::write(dir.join("spec.json"), crate::output::render(&spec))
