@@ -21,11 +21,15 @@ use lqc::equations::riccati::solve_riccati;
 use lqc::equations::stein::solve_stein;
 use lqc::Update;
 
+#[path = "../src/allocator.rs"]
+mod allocator;
 #[path = "common/timing.rs"]
 mod timing;
 use timing::read;
 
 fn main() {
+    // As the `lqc` process does (see allocator.rs).
+    allocator::keep_freed_memory();
     let args: Vec<String> = std::env::args().collect();
     let dir = Path::new(&args[1]);
     let stem = &args[2];

@@ -9,11 +9,15 @@ use std::path::Path;
 use faer::Mat;
 use lqc::model_free::{rollout, rollout_shared, EntropyMode, Objective, Simulator};
 
+#[path = "../src/allocator.rs"]
+mod allocator;
 #[path = "common/timing.rs"]
 mod timing;
 use timing::{median, read, time};
 
 fn main() {
+    // As the `lqc` process does (see allocator.rs).
+    allocator::keep_freed_memory();
     let a: Vec<String> = std::env::args().collect();
     let (dir, stem) = (Path::new(&a[1]), &a[2]);
     let gamma: f64 = a[3].parse().unwrap();

@@ -4,6 +4,7 @@
 //! write JSON. Results go to stdout (or `--output`), progress and errors to stderr.
 //! Exit code 0 on success, 2 for bad input, 1 for other failures.
 
+mod allocator;
 mod commands;
 mod error;
 mod input;
@@ -59,6 +60,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
 }
 
 fn main() {
+    allocator::keep_freed_memory();
     let cli = Cli::parse();
     // A panic is a bug: report it on one line, never with a backtrace.
     std::panic::set_hook(Box::new(|info| {
