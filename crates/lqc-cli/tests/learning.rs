@@ -274,6 +274,36 @@ fn experiment_quick_writes_figures_data_spec_and_summary() {
     assert_eq!(spec["common"]["gamma"], 0.9);
 }
 
+/// Issue #4's target with the defaults alone: model-free RPG reaches a normalized error
+/// of 5e-2 or better on a small system of the paper's setup (n = 4, k = 2; a sweep of 10
+/// such systems measured 1e-4 to 1.7e-2 with these defaults, 6-10 s each in release).
+#[test]
+fn model_free_rpg_defaults_meet_the_target() {
+    let dir = TempDir::new().unwrap();
+    let p = dir.path().join("p.json");
+    lqc()
+        .args([
+            "generate", "--n", "4", "--k", "2", "--seed", "23", "--output",
+        ])
+        .arg(&p)
+        .assert()
+        .success();
+    let o = dir.path().join("rpg.json");
+    lqc()
+        .args(["model-free", "--algorithm", "rpg", "--quiet", "--problem"])
+        .arg(&p)
+        .arg("--output")
+        .arg(&o)
+        .assert()
+        .success();
+    let run = json(&o);
+    let it = run["iterations"].as_array().unwrap();
+    let last = &it[it.len() - 1];
+    let err = last["normalized_error"].as_f64().unwrap();
+    assert!(err.abs() <= 5e-2, "RPG with the defaults ended at {err}");
+    assert_eq!(run["settings"]["rollouts"], 1000);
+}
+
 #[test]
 fn model_free_ipo_meets_its_target_and_is_reproducible() {
     let dir = TempDir::new().unwrap();

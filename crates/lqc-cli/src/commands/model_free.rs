@@ -56,7 +56,7 @@ pub struct ModelFreeArgs {
     /// Updates (default: rpg 500, ipo 8).
     #[arg(long)]
     pub iterations: Option<usize>,
-    /// Rollouts per update (rpg: perturbations m; default rpg 200, ipo 1000).
+    /// Rollouts per update (rpg: perturbations m; default rpg 1000, ipo 1000).
     #[arg(long)]
     pub rollouts: Option<usize>,
     /// Rollout length l (default: gamma^l <= 1e-3, at most 200).
@@ -123,7 +123,10 @@ pub fn learner_for(
     Ok(match algorithm {
         MfAlgorithm::Rpg => {
             let l = ModelFreeRpg {
-                rollouts: a.rollouts.unwrap_or(200),
+                // 1000: 200 left 2 of 14 small problems above RPG's 5e-2 target (up to
+                // 1.8e-1); 1000 kept all 10 of a sweep over n <= 5, k <= 3 within 1.7e-2 in
+                // 6-10 s each.
+                rollouts: a.rollouts.unwrap_or(1000),
                 horizon,
                 radius: a.radius.unwrap_or(0.05),
                 eta1: a.eta1,

@@ -29,8 +29,8 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         .map_err(|e| CliError::input(format!("--output {}: cannot create: {e}", dir.display())))?;
     let (n, k, pseed) = (4usize, 2usize, 7u64);
     let seeds: Vec<u64> = (0..if args.quick { 2 } else { 5 }).collect();
-    // RPG as `lqc model-free` defaults: 200 perturbations, 500 updates, decay after 200.
-    let (rpg_iters, rpg_m) = if args.quick { (60, 60) } else { (500, 200) };
+    // RPG as `lqc model-free` defaults: 1000 perturbations, 500 updates, decay after 200.
+    let (rpg_iters, rpg_m) = if args.quick { (60, 60) } else { (500, 1000) };
     let problem = random_problem(&RandomSpec::new(n, k, pseed))
         .map_err(|e| CliError::failure(e.to_string()))?;
     let horizon = ((1e-3f64).ln() / problem.gamma().ln()).ceil() as usize;
@@ -163,7 +163,7 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
             "Model-free learning (n = {n}, k = {k}), {} seeds",
             seeds.len()
         ),
-        "samples (state-steps simulated)",
+        "log10 of samples (state-steps simulated)",
         &series,
     )?;
     std::fs::write(dir.join("summary.md"), summary)
