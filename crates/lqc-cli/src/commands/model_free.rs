@@ -123,9 +123,9 @@ pub fn learner_for(
     Ok(match algorithm {
         MfAlgorithm::Rpg => {
             let l = ModelFreeRpg {
-                // 1000: 200 left 2 of 14 small problems above RPG's 5e-2 target (up to
-                // 1.8e-1); 1000 kept all 10 of a sweep over n <= 5, k <= 3 within 1.7e-2 in
-                // 6-10 s each.
+                // 1000: with 200, 2 of 4 systems with n = 5, k = 3 ended above RPG's 5e-2
+                // target (6.5e-2, 1.8e-1); with 1000 all 10 of a sweep over n <= 5, k <= 3
+                // ended within 1.7e-2, in 6-10 s each.
                 rollouts: a.rollouts.unwrap_or(1000),
                 horizon,
                 radius: a.radius.unwrap_or(0.05),
