@@ -54,9 +54,12 @@ impl LowerFactor {
     #[allow(non_snake_case)]
     pub(crate) fn mul_into(&self, mut dst: MatMut<'_, f64>, X: MatRef<'_, f64>, par: Par) {
         if self.diagonal {
+            let d: Vec<f64> = (0..X.nrows()).map(|i| self.T[(i, i)]).collect();
             for j in 0..X.ncols() {
-                for i in 0..X.nrows() {
-                    dst[(i, j)] = self.T[(i, i)] * X[(i, j)];
+                let x = column(X, j);
+                let y = column_mut(dst.rb_mut(), j);
+                for ((y, x), d) in y.iter_mut().zip(x).zip(&d) {
+                    *y = d * x;
                 }
             }
             return;
@@ -109,14 +112,43 @@ impl QuadraticForm {
     ) {
         self.lower.mul_into(scratch.rb_mut(), X, par);
         for (j, o) in out.iter_mut().enumerate() {
-            let (x, y) = (X.col(j), scratch.rb().col(j));
-            let mut s = 0.0;
-            for i in 0..x.nrows() {
-                s += x[i] * y[i];
-            }
-            *o += s;
+            *o += dot(column(X, j), column(scratch.rb(), j));
         }
     }
+}
+
+/// Column `j` of a column-major matrix as a slice.
+fn column<'a>(X: MatRef<'a, f64>, j: usize) -> &'a [f64] {
+    X.col(j)
+        .try_as_col_major()
+        .expect("faer columns are contiguous")
+        .as_slice()
+}
+
+/// Column `j` of a column-major matrix as a mutable slice.
+fn column_mut<'a>(X: MatMut<'a, f64>, j: usize) -> &'a mut [f64] {
+    X.col_mut(j)
+        .try_as_col_major_mut()
+        .expect("faer columns are contiguous")
+        .as_slice_mut()
+}
+
+/// `x . y` with four running sums (independent chains the compiler can pipeline).
+pub(crate) fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let mut s = [0.0f64; 4];
+    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
+    let tail: f64 = xc
+        .remainder()
+        .iter()
+        .zip(yc.remainder())
+        .map(|(a, b)| a * b)
+        .sum();
+    for (a, b) in xc.zip(yc) {
+        for l in 0..4 {
+            s[l] += a[l] * b[l];
+        }
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
 #[cfg(test)]

@@ -227,8 +227,8 @@ fn rollout_loop(
         for j in 0..m {
             let log_pi = match spec.entropy {
                 EntropyMode::Sampled => {
-                    let z = Z.col(j);
-                    let zz: f64 = (0..k).map(|i| z[i] * z[i]).sum();
+                    let z = Z.col(j).try_as_col_major().expect("contiguous").as_slice();
+                    let zz = super::lower::dot(z, z);
                     -0.5 * (k as f64 * log2pi + logdet(j) + zz)
                 }
                 EntropyMode::Exact => -0.5 * (k as f64 * (1.0 + log2pi) + logdet(j)),
