@@ -360,7 +360,9 @@ fn model_free_ipo_meets_its_target_and_is_reproducible() {
     );
     assert!(last["samples"].as_u64().unwrap() > 0);
     assert_eq!(a["settings"]["seed"], 3);
-    // A short RPG run works and records samples; bad settings exit 2.
+    // A short RPG run works and records samples; bad settings exit 2. (50 perturbations: with
+    // 20, 2 of 10 seeds on this system diverged in 5 iterations, 1 of 10 with the generator
+    // before the xoshiro streams: too few for the 9 parameters of K and Sigma.)
     let r = dir.path().join("r.json");
     lqc()
         .args([
@@ -372,7 +374,7 @@ fn model_free_ipo_meets_its_target_and_is_reproducible() {
             "--iterations",
             "5",
             "--rollouts",
-            "20",
+            "50",
             "--quiet",
             "--output",
             r.to_str().unwrap(),

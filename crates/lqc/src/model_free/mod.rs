@@ -10,6 +10,7 @@
 
 mod env;
 mod estimator;
+mod lanes;
 mod learner;
 mod lower;
 mod lstdq;

@@ -4,14 +4,17 @@
 //! from stream `2c` and the environment its noise from stream `2c + 1` of the run's seed,
 //! so results do not depend on the number of threads.
 //!
-//! A stream is a xoshiro256++ generator (Blackman and Vigna, 2018; `rand_xoshiro`) whose
-//! 256-bit state is the first 32 bytes of ChaCha8 stream `stream` of `seed`
-//! (`rand_chacha`): ChaCha's independent streams give well-separated starting points, and
-//! xoshiro256++ draws a `u64` in ~1.3 ns here against ~3 ns for ChaCha8 (the Gaussian
-//! draws were ~38% of a simulator step). The normals are those of `rand_distr`'s
-//! `StandardNormal` (the ZIGNOR ziggurat of Doornik, 2005), drawn by the same algorithm
-//! inlined with the generator's state kept in registers ([`standard_normal`]; the test
-//! `ziggurat_draws_equal_rand_distr` checks they are the same numbers).
+//! A stream ([`StreamRng`]) is seeded from ChaCha8 stream `stream` of `seed`
+//! (`rand_chacha`), whose independent streams give well-separated starting points: its
+//! first 32 bytes are the state of a xoshiro256++ generator (Blackman and Vigna, 2018;
+//! `rand_xoshiro`), the next 256 bytes those of eight interleaved xoshiro256++ lanes
+//! ([`Lanes`], vectorized). Gaussian draws ([`fill_normals`]) take their bits from the
+//! lanes, eight `u64`s at a time, and turn them into normals by the ZIGNOR ziggurat
+//! (Doornik, 2005) as `rand_distr`'s `StandardNormal` does; its rare branches (~1.5% of
+//! draws) and every other use of the stream ([`RngCore`]) draw from the scalar generator.
+//! Why: the draws were ~38% of a simulator step with ChaCha8 and `rand_distr` (~3 ns a `u64`,
+//! 4.7 ns a normal); 2.2 ns with one xoshiro256++ inlined, ~1.5 ns with the lanes (measured
+//! on this project's machine).
 
 use faer::reborrow::ReborrowMut;
 use faer::{Mat, MatMut};
@@ -24,23 +27,50 @@ use rand_distr::StandardNormal;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
+use super::lanes::Lanes;
+
 /// The streams in words, for the records of runs (`spec.json`, run files).
-pub const STREAMS: &str = "rollout chunks of 32 use streams 2c (actions) and 2c+1 (environment) of the seed; stream s is xoshiro256++ started from the first 32 bytes of ChaCha8 stream s; normals by the ZIGNOR ziggurat (rand_distr's StandardNormal)";
+pub const STREAMS: &str = "rollout chunks of 32 use streams 2c (actions) and 2c+1 (environment) of the seed; stream s is seeded from ChaCha8 stream s: its first 32 bytes start a xoshiro256++ generator, the next 256 bytes eight interleaved xoshiro256++ lanes; normals by the ZIGNOR ziggurat from the lanes' bits, its rare branches from the single generator";
 
 /// Rollouts per random stream.
 pub const CHUNK: usize = 32;
 
-/// The generator of one stream of the rollouts.
-pub type StreamRng = Xoshiro256PlusPlus;
+/// The generator of one stream of the rollouts: eight vectorized xoshiro256++ lanes for
+/// the bulk of the Gaussian draws and one xoshiro256++ for everything else (see the
+/// module documentation). As an [`RngCore`] it is the single generator.
+#[derive(Clone, Debug)]
+pub struct StreamRng {
+    lanes: Lanes,
+    single: Xoshiro256PlusPlus,
+}
 
-/// The generator of `seed` on `stream`: xoshiro256++ started from the first 32 bytes of
-/// ChaCha8 stream `stream` of `seed`.
+impl RngCore for StreamRng {
+    fn next_u32(&mut self) -> u32 {
+        self.single.next_u32()
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        self.single.next_u64()
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        self.single.fill_bytes(dst)
+    }
+}
+
+/// The generator of `seed` on `stream`: the single generator from the first 32 bytes of
+/// ChaCha8 stream `stream` of `seed`, the lanes from the next 256.
 pub fn stream_rng(seed: u64, stream: u64) -> StreamRng {
     let mut chacha = ChaCha8Rng::seed_from_u64(seed);
     chacha.set_stream(stream);
     let mut state = [0u8; 32];
     chacha.fill_bytes(&mut state);
-    Xoshiro256PlusPlus::from_seed(state)
+    let mut lanes = [0u8; 256];
+    chacha.fill_bytes(&mut lanes);
+    StreamRng {
+        lanes: Lanes::from_bytes(&lanes),
+        single: Xoshiro256PlusPlus::from_seed(state),
+    }
 }
 
 /// Fill `Z` (r×m) with standard normals, column chunk `c` from `rngs[c]`, the chunks in
@@ -74,14 +104,81 @@ pub(crate) fn fill_normals_block(mut Z: MatMut<'_, f64>, rngs: &mut [StreamRng])
         let col = col
             .try_as_col_major_mut()
             .expect("faer columns are contiguous");
-        let rng = &mut rngs[j / CHUNK];
-        // The generator's state as a local value: it stays in registers through the loop.
-        let mut r = rng.clone();
-        for v in col.as_slice_mut() {
-            *v = standard_normal(&mut r, zig);
-        }
-        *rng = r;
+        fill_column(&mut rngs[j / CHUNK], col.as_slice_mut(), zig);
     }
+}
+
+/// Fill `out` with standard normals from `rng`, with the widest instruction set the CPU
+/// has (the same numbers on every path: integer steps, then IEEE multiplications and
+/// comparisons only).
+fn fill_column(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F (checked just above).
+            return unsafe { fill_column_avx512(rng, out, zig) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { fill_column_avx2(rng, out, zig) };
+        }
+    }
+    fill_column_portable(rng, out, zig);
+}
+
+/// [`fill_column`] compiled for AVX-512F (the ziggurat's table reads become gathers).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn fill_column_avx512(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
+    fill_column_portable(rng, out, zig);
+    // Leave no dirty upper register halves behind for the scalar code that follows.
+    std::arch::x86_64::_mm256_zeroupper();
+}
+
+/// [`fill_column`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn fill_column_avx2(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
+    fill_column_portable(rng, out, zig);
+    std::arch::x86_64::_mm256_zeroupper();
+}
+
+/// Bits from the lanes, 64 at a time (whole blocks of 8; those past the end of `out` are
+/// dropped); then the ziggurat's fast path on all of them at once (a loop without branches
+/// that vectorizes), marking rejections with NaN; then the rejected ones, in order, by
+/// [`standard_normal_slow`] with bits from the single generator.
+#[inline(always)]
+fn fill_column_portable(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
+    let mut bits = [0u64; 64];
+    for piece in out.chunks_mut(64) {
+        let drawn = piece.len().div_ceil(8) * 8;
+        rng.lanes.fill_portable(&mut bits[..drawn]);
+        for (v, &b) in piece.iter_mut().zip(&bits) {
+            let (i, u) = layer_and_uniform(b);
+            let x = u * zig.x[i];
+            *v = if x.abs() < zig.x[i + 1] { x } else { f64::NAN };
+        }
+        // Where the rejections are, as the bits of one word (a loop that vectorizes too).
+        let mut rejected = 0u64;
+        for (k, v) in piece.iter().enumerate() {
+            rejected |= u64::from(v.is_nan()) << k;
+        }
+        while rejected != 0 {
+            let k = rejected.trailing_zeros() as usize;
+            rejected &= rejected - 1;
+            let (i, u) = layer_and_uniform(bits[k]);
+            piece[k] = standard_normal_slow(&mut rng.single, zig, i, u, u * zig.x[i]);
+        }
+    }
+}
+
+/// The ziggurat's layer `i` (low 8 bits) and `u` in `[-1, 1)` (top 52 bits) of a `u64`, as
+/// `rand_distr`'s `StandardNormal` takes them from its first `u64`.
+#[inline(always)]
+fn layer_and_uniform(bits: u64) -> (usize, f64) {
+    let i = (bits & 0xff) as usize;
+    let u = f64::from_bits((bits >> 12) | 0x4000_0000_0000_0000) - 3.0;
+    (i, u)
 }
 
 /// Layers of the ziggurat: `x[0] = v / f(r)`, `x[1] = r`, `x[i + 1] = f^{-1}(v / x[i] + f(x[i]))`,
@@ -113,33 +210,34 @@ fn ziggurat() -> &'static Ziggurat {
 /// Right end `r` of the ziggurat's base layer.
 const ZIG_R: f64 = 3.654152885361009;
 
-/// One standard normal by the ZIGNOR ziggurat (Doornik, 2005) as `rand_distr` draws it,
-/// the same numbers from the same generator state: the low 8 bits of a `u64` pick the
-/// layer `i`, its top 52 bits `u` in `[-1, 1)`; `x = u x[i]` is accepted at once when
-/// `|x| < x[i + 1]` (98.5% of draws), else [`standard_normal_slow`] decides. Only a copy
-/// of the state goes to that (not inlined) function, so that the caller's state never
-/// has its address taken and stays in registers.
-#[inline(always)]
-fn standard_normal(rng: &mut StreamRng, zig: &Ziggurat) -> f64 {
-    let bits = rng.next_u64();
-    let i = (bits & 0xff) as usize;
-    let u = f64::from_bits((bits >> 12) | 0x4000_0000_0000_0000) - 3.0;
+/// One standard normal by the ZIGNOR ziggurat (Doornik, 2005) from the `u64` `bits`, as
+/// `rand_distr`'s `StandardNormal` turns its first `u64`: `x = u x[i]` is accepted at once
+/// when `|x| < x[i + 1]` (98.5% of draws), else [`standard_normal_slow`] decides with more
+/// bits from `rng`. (What [`fill_column`] computes for each of its draws.)
+#[cfg(test)]
+fn normal_from_bits(bits: u64, zig: &Ziggurat, rng: &mut Xoshiro256PlusPlus) -> f64 {
+    let (i, u) = layer_and_uniform(bits);
     let x = u * zig.x[i];
     if x.abs() < zig.x[i + 1] {
         return x;
     }
-    let mut spill = rng.clone();
-    let z = standard_normal_slow(&mut spill, zig, i, u, x);
-    *rng = spill;
-    z
+    standard_normal_slow(rng, zig, i, u, x)
 }
 
-/// The rare branches of [`standard_normal`]: the tail beyond `r` for the base layer
-/// (Marsaglia's exponential method), the wedge test against `f(x)` for the others, and on
-/// rejection a fresh draw, exactly as `rand_distr`'s `StandardNormal`.
+/// The rare branches of the ziggurat, as `rand_distr`'s `StandardNormal` takes
+/// them: the tail beyond `r` for the base layer (Marsaglia's exponential method), the wedge
+/// test against `f(x)` for the others, and on rejection a fresh draw (of `rand_distr`'s
+/// `StandardNormal` from `rng`: rejection restarts are independent, so any independent
+/// source gives the same distribution).
 #[cold]
 #[inline(never)]
-fn standard_normal_slow(rng: &mut StreamRng, zig: &Ziggurat, i: usize, u: f64, x: f64) -> f64 {
+fn standard_normal_slow(
+    rng: &mut Xoshiro256PlusPlus,
+    zig: &Ziggurat,
+    i: usize,
+    u: f64,
+    x: f64,
+) -> f64 {
     if i == 0 {
         let (mut tx, mut ty) = (1.0f64, 0.0f64);
         while -2.0 * ty < tx * tx {
@@ -212,36 +310,93 @@ mod tests {
         }
         // 13 degrees of freedom: P(chi2 > 40) ≈ 1e-4.
         assert!(chi2 < 40.0, "chi-square {chi2} over 14 bins");
+        // The tail beyond r (the base layer's own branch): P(|z| > r) = erfc(r / sqrt 2).
+        let tail = (0..Z.ncols())
+            .flat_map(|j| (0..Z.nrows()).map(move |i| (i, j)))
+            .filter(|&(i, j)| Z[(i, j)].abs() > ZIG_R)
+            .count() as f64;
+        let expected = N * libm_erfc(ZIG_R / std::f64::consts::SQRT_2);
+        assert!(
+            (tail - expected).abs() < 5.0 * expected.sqrt(),
+            "{tail} draws beyond r, expected {expected}"
+        );
         // Distinct streams draw distinct numbers.
         assert_ne!(Z[(0, 0)], Z[(0, CHUNK)]);
     }
 
-    /// The inlined ziggurat draws the numbers of `rand_distr`'s `StandardNormal` from the
-    /// same stream, bit for bit: 10^6 draws (the tail beyond `r` and the wedge test
-    /// included), and a block filled column by column from one stream.
+    /// A `u64` source that replays given words (for `rand_distr`'s reference draws).
+    struct Replay(Vec<u64>);
+
+    impl RngCore for Replay {
+        fn next_u32(&mut self) -> u32 {
+            self.next_u64() as u32
+        }
+        fn next_u64(&mut self) -> u64 {
+            self.0.remove(0)
+        }
+        fn fill_bytes(&mut self, _: &mut [u8]) {
+            unimplemented!("not used by StandardNormal")
+        }
+    }
+
+    /// Where the ziggurat accepts at once, the normal of a `u64` is `rand_distr`'s normal of
+    /// the same `u64`, bit for bit (10^5 words; the rest go to the rare branches, which
+    /// follow `rand_distr`'s code and are checked by the distribution test above).
+    #[test]
+    fn ziggurat_fast_path_equals_rand_distr() {
+        let zig = ziggurat();
+        let mut words = stream_rng(3, 5);
+        let mut fast = 0;
+        for _ in 0..100_000 {
+            let bits = words.next_u64();
+            let i = (bits & 0xff) as usize;
+            let u = f64::from_bits((bits >> 12) | 0x4000_0000_0000_0000) - 3.0;
+            if (u * zig.x[i]).abs() >= zig.x[i + 1] {
+                continue;
+            }
+            fast += 1;
+            let mut unused = stream_rng(0, 0).single;
+            let ours = normal_from_bits(bits, zig, &mut unused);
+            let reference: f64 = Replay(vec![bits]).sample(StandardNormal);
+            assert_eq!(ours.to_bits(), reference.to_bits(), "bits {bits:#x}");
+        }
+        assert!(fast > 98_000, "{fast} fast draws of 100000");
+    }
+
+    /// A block is filled column by column from its chunk's stream, whatever its width: the
+    /// first 32 columns of a 64-wide block from stream 0, the next from stream 1, and a
+    /// column's draws do not depend on the columns beside it.
     #[test]
     #[allow(non_snake_case)]
-    fn ziggurat_draws_equal_rand_distr() {
-        let mut reference = stream_rng(3, 5);
-        let mut state = reference.clone();
-        let zig = ziggurat();
-        let mut tail = 0;
-        for i in 0..1_000_000 {
-            let z = standard_normal(&mut state, zig);
-            let expected: f64 = reference.sample(StandardNormal);
-            assert_eq!(z.to_bits(), expected.to_bits(), "draw {i}");
-            tail += usize::from(z.abs() > ZIG_R);
-        }
-        assert!(tail > 100, "the tail branch ran {tail} times");
-        let mut rngs = [stream_rng(4, 1)];
-        let mut Z = Mat::<f64>::zeros(37, CHUNK);
+    fn blocks_draw_from_their_chunks_streams() {
+        let mut rngs = [stream_rng(4, 0), stream_rng(4, 1)];
+        let mut Z = Mat::<f64>::zeros(37, 2 * CHUNK);
         fill_normals_block(Z.as_mut(), &mut rngs);
-        let mut reference = stream_rng(4, 1);
+        let mut again = [stream_rng(4, 1)];
+        let mut Y = Mat::<f64>::zeros(37, CHUNK);
+        fill_normals_block(Y.as_mut(), &mut again);
         for j in 0..CHUNK {
             for i in 0..37 {
-                let expected: f64 = reference.sample(StandardNormal);
-                assert_eq!(Z[(i, j)].to_bits(), expected.to_bits(), "entry ({i}, {j})");
+                assert_eq!(Z[(i, CHUNK + j)].to_bits(), Y[(i, j)].to_bits());
             }
+        }
+    }
+
+    /// The dispatched fill (AVX-512 or AVX2 where the CPU has them) and the portable one
+    /// give the same numbers, rejections included.
+    #[test]
+    fn dispatch_does_not_change_the_normals() {
+        let zig = ziggurat();
+        let (mut a, mut b) = (stream_rng(8, 2), stream_rng(8, 2));
+        for len in [1, 7, 50, 64, 100, 1000] {
+            let (mut x, mut y) = (vec![0.0; len], vec![0.0; len]);
+            fill_column(&mut a, &mut x, zig);
+            fill_column_portable(&mut b, &mut y, zig);
+            let (x, y): (Vec<u64>, Vec<u64>) = (
+                x.iter().map(|v| v.to_bits()).collect(),
+                y.iter().map(|v| v.to_bits()).collect(),
+            );
+            assert_eq!(x, y, "length {len}");
         }
     }
 
