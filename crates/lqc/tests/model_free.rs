@@ -124,24 +124,33 @@ fn lstdq_recovers_the_exact_q_function_with_error_shrinking_in_samples() {
     let ev = lqc::evaluate_value(&p, &pol).unwrap();
     let Hux = p.B().transpose() * &ev.P * p.A() * faer::Scale(p.gamma());
     let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
+    // Mean relative errors over 4 seeds: one run's error is itself random (seed 3 alone
+    // once drew an H_uu error at m = 20 below the one at m = 2000's typical 1.5e-3).
     let err = |m: usize| {
-        let mut env = Simulator::new(p.clone());
-        let stats = rollout(
-            &mut env,
-            objective(&p),
-            &lqc::model_free::rollout_shared(pol.K(), L.as_ref()),
-            m,
-            60,
-            3,
-            EntropyMode::Exact,
-            false,
-            true,
-        );
-        let q = lstdq(&stats.transitions, pol.K(), pol.Sigma(), objective(&p)).unwrap();
-        (rel(&q.H_uu(), &ev.H), rel(&q.H_ux(), &Hux))
+        let (mut a, mut b) = (0.0, 0.0);
+        for seed in 1..=4 {
+            let mut env = Simulator::new(p.clone());
+            let stats = rollout(
+                &mut env,
+                objective(&p),
+                &lqc::model_free::rollout_shared(pol.K(), L.as_ref()),
+                m,
+                60,
+                seed,
+                EntropyMode::Exact,
+                false,
+                true,
+            );
+            let q = lstdq(&stats.transitions, pol.K(), pol.Sigma(), objective(&p)).unwrap();
+            a += rel(&q.H_uu(), &ev.H) / 4.0;
+            b += rel(&q.H_ux(), &Hux) / 4.0;
+        }
+        (a, b)
     };
     let (a1, b1) = err(20);
     let (a2, b2) = err(2000);
+    // 100x the samples: the errors' spread shrinks ~10x; measured (seeds 1-5) H_uu
+    // 2e-3..1.9e-2 -> 1.1e-3..3.1e-3, H_ux 5.7e-2..1.5e-1 -> 5.6e-3..1.4e-2.
     assert!(
         a2 < 0.3 * a1 && b2 < 0.3 * b1,
         "H_uu {a1} -> {a2}, H_ux {b1} -> {b2}"

@@ -99,13 +99,37 @@ pub(crate) fn fill_normals(Z: &mut Mat<f64>, rngs: &mut [StreamRng]) {
 pub(crate) fn fill_normals_block(mut Z: MatMut<'_, f64>, rngs: &mut [StreamRng]) {
     crate::linalg::clear_simd_upper();
     let zig = ziggurat();
-    for j in 0..Z.ncols() {
-        let col = Z.rb_mut().col_mut(j);
-        let col = col
-            .try_as_col_major_mut()
-            .expect("faer columns are contiguous");
-        fill_column(&mut rngs[j / CHUNK], col.as_slice_mut(), zig);
+    let rows = Z.nrows();
+    if rows >= SHORT_COLUMNS {
+        for j in 0..Z.ncols() {
+            fill_column(&mut rngs[j / CHUNK], column_mut(Z.rb_mut(), j), zig);
+        }
+        return;
     }
+    // Short columns: each chunk's columns are drawn as one run, column after column (a
+    // column of a few entries alone would pay a dispatch and a block of 8 lanes).
+    let mut run = Vec::new();
+    let mut j = 0;
+    while j < Z.ncols() {
+        let end = ((j / CHUNK + 1) * CHUNK).min(Z.ncols());
+        run.resize(rows * (end - j), 0.0);
+        fill_column(&mut rngs[j / CHUNK], &mut run, zig);
+        for (t, draws) in run.chunks_exact(rows.max(1)).enumerate() {
+            column_mut(Z.rb_mut(), j + t).copy_from_slice(draws);
+        }
+        j = end;
+    }
+}
+
+/// Columns shorter than this are drawn a chunk at a time (see [`fill_normals_block`]).
+const SHORT_COLUMNS: usize = 32;
+
+/// Column `j` of `Z` as a slice.
+fn column_mut(Z: MatMut<'_, f64>, j: usize) -> &mut [f64] {
+    Z.col_mut(j)
+        .try_as_col_major_mut()
+        .expect("faer columns are contiguous")
+        .as_slice_mut()
 }
 
 /// Fill `out` with standard normals from `rng`, with the widest instruction set the CPU
@@ -378,6 +402,27 @@ mod tests {
         for j in 0..CHUNK {
             for i in 0..37 {
                 assert_eq!(Z[(i, CHUNK + j)].to_bits(), Y[(i, j)].to_bits());
+            }
+        }
+    }
+
+    /// Short columns are a chunk's run of draws, column after column; a block of two chunks
+    /// draws each from its own stream.
+    #[test]
+    #[allow(non_snake_case)]
+    fn short_columns_draw_their_chunk_as_one_run() {
+        let rows = 3;
+        let mut rngs = [stream_rng(6, 0), stream_rng(6, 1)];
+        let mut Z = Mat::<f64>::zeros(rows, CHUNK + 5);
+        fill_normals_block(Z.as_mut(), &mut rngs);
+        let zig = ziggurat();
+        for (c, width) in [(0, CHUNK), (1, 5)] {
+            let mut run = vec![0.0; rows * width];
+            fill_column(&mut stream_rng(6, c as u64), &mut run, zig);
+            for t in 0..width {
+                for i in 0..rows {
+                    assert_eq!(Z[(i, c * CHUNK + t)], run[t * rows + i], "chunk {c}");
+                }
             }
         }
     }
