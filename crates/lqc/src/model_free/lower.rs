@@ -38,11 +38,11 @@ impl LowerFactor {
         let n = T.nrows();
         let T = Mat::from_fn(n, n, |i, j| if i >= j { T[(i, j)] } else { 0.0 });
         let diagonal = (0..n).all(|j| (j + 1..n).all(|i| T[(i, j)] == 0.0));
+        // Blocks of exactly ROW_BLOCK rows (faer's full kernels), the last one taking the
+        // rest (n = 100: 48 + 52 rows).
         let blocks = (n / ROW_BLOCK).max(1);
-        let height = n.div_ceil(blocks).div_ceil(8) * 8;
-        let mut starts: Vec<usize> = (0..blocks).map(|b| (b * height).min(n)).collect();
+        let mut starts: Vec<usize> = (0..blocks).map(|b| b * ROW_BLOCK).collect();
         starts.push(n);
-        starts.dedup();
         Self {
             T,
             starts,
