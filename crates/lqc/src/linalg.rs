@@ -86,6 +86,40 @@ unsafe fn vzeroupper() {
     std::arch::x86_64::_mm256_zeroupper();
 }
 
+/// Column `j` of a column-major matrix as a slice.
+pub(crate) fn column<'a>(X: MatRef<'a, f64>, j: usize) -> &'a [f64] {
+    X.col(j)
+        .try_as_col_major()
+        .expect("faer columns are contiguous")
+        .as_slice()
+}
+
+/// Column `j` of a column-major matrix as a mutable slice.
+pub(crate) fn column_mut<'a>(X: faer::MatMut<'a, f64>, j: usize) -> &'a mut [f64] {
+    X.col_mut(j)
+        .try_as_col_major_mut()
+        .expect("faer columns are contiguous")
+        .as_slice_mut()
+}
+
+/// `x . y` with four running sums (independent chains the compiler can pipeline).
+pub(crate) fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let mut s = [0.0f64; 4];
+    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
+    let tail: f64 = xc
+        .remainder()
+        .iter()
+        .zip(yc.remainder())
+        .map(|(a, b)| a * b)
+        .sum();
+    for (a, b) in xc.zip(yc) {
+        for l in 0..4 {
+            s[l] += a[l] * b[l];
+        }
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
+}
+
 /// `dst = alpha * a * b` (or `dst += alpha * a * b` with `Accum::Add`).
 pub(crate) fn gemm(
     dst: faer::MatMut<'_, f64>,

@@ -15,6 +15,8 @@ use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
+use crate::linalg::{column, column_mut, dot};
+
 /// Fewest rows of a block: the height of faer's widest product kernel on AVX-512 (48);
 /// thinner blocks run its masked edge kernels.
 const ROW_BLOCK: usize = 48;
@@ -115,40 +117,6 @@ impl QuadraticForm {
             *o += dot(column(X, j), column(scratch.rb(), j));
         }
     }
-}
-
-/// Column `j` of a column-major matrix as a slice.
-fn column<'a>(X: MatRef<'a, f64>, j: usize) -> &'a [f64] {
-    X.col(j)
-        .try_as_col_major()
-        .expect("faer columns are contiguous")
-        .as_slice()
-}
-
-/// Column `j` of a column-major matrix as a mutable slice.
-fn column_mut<'a>(X: MatMut<'a, f64>, j: usize) -> &'a mut [f64] {
-    X.col_mut(j)
-        .try_as_col_major_mut()
-        .expect("faer columns are contiguous")
-        .as_slice_mut()
-}
-
-/// `x . y` with four running sums (independent chains the compiler can pipeline).
-pub(crate) fn dot(x: &[f64], y: &[f64]) -> f64 {
-    let mut s = [0.0f64; 4];
-    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
-    let tail: f64 = xc
-        .remainder()
-        .iter()
-        .zip(yc.remainder())
-        .map(|(a, b)| a * b)
-        .sum();
-    for (a, b) in xc.zip(yc) {
-        for l in 0..4 {
-            s[l] += a[l] * b[l];
-        }
-    }
-    (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
 #[cfg(test)]

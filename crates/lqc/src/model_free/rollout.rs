@@ -227,8 +227,8 @@ fn rollout_loop(
         for j in 0..m {
             let log_pi = match spec.entropy {
                 EntropyMode::Sampled => {
-                    let z = Z.col(j).try_as_col_major().expect("contiguous").as_slice();
-                    let zz = super::lower::dot(z, z);
+                    let z = crate::linalg::column(Z.as_ref(), j);
+                    let zz = crate::linalg::dot(z, z);
                     -0.5 * (k as f64 * log2pi + logdet(j) + zz)
                 }
                 EntropyMode::Exact => -0.5 * (k as f64 * (1.0 + log2pi) + logdet(j)),

@@ -28,6 +28,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
 use super::lanes::Lanes;
+use crate::linalg::column_mut;
 
 /// The streams in words, for the records of runs (`spec.json`, run files).
 pub const STREAMS: &str = "rollout chunks of 32 use streams 2c (actions) and 2c+1 (environment) of the seed; stream s is seeded from ChaCha8 stream s: its first 32 bytes start a xoshiro256++ generator, the next 256 bytes eight interleaved xoshiro256++ lanes; normals by the ZIGNOR ziggurat from the lanes' bits, its rare branches from the single generator";
@@ -123,14 +124,6 @@ pub(crate) fn fill_normals_block(mut Z: MatMut<'_, f64>, rngs: &mut [StreamRng])
 
 /// Columns shorter than this are drawn a chunk at a time (see [`fill_normals_block`]).
 const SHORT_COLUMNS: usize = 32;
-
-/// Column `j` of `Z` as a slice.
-fn column_mut(Z: MatMut<'_, f64>, j: usize) -> &mut [f64] {
-    Z.col_mut(j)
-        .try_as_col_major_mut()
-        .expect("faer columns are contiguous")
-        .as_slice_mut()
-}
 
 /// Fill `out` with standard normals from `rng`, with the widest instruction set the CPU
 /// has (the same numbers on every path: integer steps, then IEEE multiplications and
