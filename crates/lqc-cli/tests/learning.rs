@@ -9,6 +9,11 @@ fn lqc() -> Command {
 }
 
 fn generate(dir: &TempDir, n: usize, k: usize) -> String {
+    generate_seeded(dir, n, k, 3)
+}
+
+/// `lqc generate` of the paper's setup with `seed` into `dir/p.json`; its path.
+fn generate_seeded(dir: &TempDir, n: usize, k: usize, seed: u64) -> String {
     let p = dir.path().join("p.json");
     lqc()
         .args([
@@ -18,7 +23,7 @@ fn generate(dir: &TempDir, n: usize, k: usize) -> String {
             "--k",
             &k.to_string(),
             "--seed",
-            "3",
+            &seed.to_string(),
             "--output",
             p.to_str().unwrap(),
         ])
@@ -280,14 +285,7 @@ fn experiment_quick_writes_figures_data_spec_and_summary() {
 #[test]
 fn model_free_rpg_defaults_meet_the_target() {
     let dir = TempDir::new().unwrap();
-    let p = dir.path().join("p.json");
-    lqc()
-        .args([
-            "generate", "--n", "4", "--k", "2", "--seed", "23", "--output",
-        ])
-        .arg(&p)
-        .assert()
-        .success();
+    let p = generate_seeded(&dir, 4, 2, 23);
     let o = dir.path().join("rpg.json");
     lqc()
         .args(["model-free", "--algorithm", "rpg", "--quiet", "--problem"])
@@ -307,21 +305,7 @@ fn model_free_rpg_defaults_meet_the_target() {
 #[test]
 fn model_free_ipo_meets_its_target_and_is_reproducible() {
     let dir = TempDir::new().unwrap();
-    let p = dir.path().join("p.json");
-    lqc()
-        .args([
-            "generate",
-            "--n",
-            "3",
-            "--k",
-            "2",
-            "--seed",
-            "5",
-            "--output",
-            p.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
+    let p = std::path::PathBuf::from(generate_seeded(&dir, 3, 2, 5));
     let out1 = dir.path().join("a.json");
     let out2 = dir.path().join("b.json");
     for o in [&out1, &out2] {

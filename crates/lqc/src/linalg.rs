@@ -70,7 +70,8 @@ pub(crate) fn beside<A: Send, B: Send>(
 /// cleared, every legacy-SSE instruction (all of this crate's scalar floating-point code,
 /// compiled for baseline x86-64, and libm's `exp`) waits on a merge with them: measured
 /// here, the simulator's Gaussian draws right after its products ran 10–15x slower in
-/// their `exp` calls, ~17% of a step. Called after products that scalar loops follow.
+/// their `exp` calls, ~17% of a step. Called by the product wrappers ([`gemm_with`],
+/// [`gemm_lower`]) and on entry to the Gaussian draws.
 #[inline]
 pub(crate) fn clear_simd_upper() {
     #[cfg(target_arch = "x86_64")]
@@ -128,7 +129,21 @@ pub(crate) fn gemm(
     b: MatRef<'_, f64>,
     alpha: f64,
 ) {
-    matmul(dst, accum, a, b, alpha, par());
+    gemm_with(dst, accum, a, b, alpha, par());
+}
+
+/// [`gemm`] with the given parallelism (`Par::Seq` inside a thread's block of rollouts).
+/// Every product of the crate goes through here or [`gemm_lower`], which leave the vector
+/// registers clean ([`clear_simd_upper`]) for the scalar code that follows.
+pub(crate) fn gemm_with(
+    dst: faer::MatMut<'_, f64>,
+    accum: Accum,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    alpha: f64,
+    par: Par,
+) {
+    matmul(dst, accum, a, b, alpha, par);
     clear_simd_upper();
 }
 

@@ -11,11 +11,10 @@
 //! product (75% of the full flops at n = 100, at full-product speed); a diagonal factor
 //! (`Sigma = sigma I`, `Q = I`) is a row scaling.
 
-use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
-use crate::linalg::{column, column_mut, dot};
+use crate::linalg::{column, column_mut, dot, gemm_with};
 
 /// Fewest rows of a block: the height of faer's widest product kernel on AVX-512 (48);
 /// thinner blocks run its masked edge kernels.
@@ -29,8 +28,8 @@ pub(crate) struct LowerFactor {
     T: Mat<f64>,
     /// Row `b` of the blocks is `starts[b]..starts[b + 1]`.
     starts: Vec<usize>,
-    /// `T` is diagonal.
-    diagonal: bool,
+    /// `T`'s diagonal, when `T` is diagonal.
+    diagonal: Option<Vec<f64>>,
 }
 
 impl LowerFactor {
@@ -39,7 +38,9 @@ impl LowerFactor {
     pub(crate) fn new(T: MatRef<'_, f64>) -> Self {
         let n = T.nrows();
         let T = Mat::from_fn(n, n, |i, j| if i >= j { T[(i, j)] } else { 0.0 });
-        let diagonal = (0..n).all(|j| (j + 1..n).all(|i| T[(i, j)] == 0.0));
+        let diagonal = (0..n)
+            .all(|j| (j + 1..n).all(|i| T[(i, j)] == 0.0))
+            .then(|| (0..n).map(|i| T[(i, i)]).collect());
         // Blocks of exactly ROW_BLOCK rows (faer's full kernels), the last one taking the
         // rest (n = 100: 48 + 52 rows).
         let blocks = (n / ROW_BLOCK).max(1);
@@ -55,12 +56,11 @@ impl LowerFactor {
     /// `dst = T X` (`X` n×w, `dst` n×w), with `par` for the products.
     #[allow(non_snake_case)]
     pub(crate) fn mul_into(&self, mut dst: MatMut<'_, f64>, X: MatRef<'_, f64>, par: Par) {
-        if self.diagonal {
-            let d: Vec<f64> = (0..X.nrows()).map(|i| self.T[(i, i)]).collect();
+        if let Some(d) = &self.diagonal {
             for j in 0..X.ncols() {
                 let x = column(X, j);
                 let y = column_mut(dst.rb_mut(), j);
-                for ((y, x), d) in y.iter_mut().zip(x).zip(&d) {
+                for ((y, x), d) in y.iter_mut().zip(x).zip(d) {
                     *y = d * x;
                 }
             }
@@ -68,7 +68,7 @@ impl LowerFactor {
         }
         for b in self.starts.windows(2) {
             let (r0, r1) = (b[0], b[1]);
-            matmul(
+            gemm_with(
                 dst.rb_mut().subrows_mut(r0, r1 - r0),
                 Accum::Replace,
                 self.T.as_ref().submatrix(r0, 0, r1 - r0, r1),
@@ -77,7 +77,6 @@ impl LowerFactor {
                 par,
             );
         }
-        crate::linalg::clear_simd_upper();
     }
 }
 
@@ -148,7 +147,7 @@ mod tests {
             );
             let D = Mat::from_fn(n, n, |i, j| if i == j { S[(i, i)] } else { 0.0 });
             let factor = LowerFactor::new(D.as_ref());
-            assert!(factor.diagonal);
+            assert!(factor.diagonal.is_some());
             factor.mul_into(got.as_mut(), X.as_ref(), Par::Seq);
             assert_eq!(got, &D * &X, "diagonal n {n}");
         }

@@ -12,6 +12,7 @@ use super::env::{split_columns, Environment, EnvironmentPart, Objective};
 use super::estimator::EntropyMode;
 use super::lower::LowerFactor;
 use super::streams::{fill_normals, fill_normals_block, stream_rng, StreamRng, CHUNK};
+use crate::linalg::gemm_with;
 
 use rayon::prelude::*;
 
@@ -85,8 +86,7 @@ fn actions_block(
     }
     fill_normals_block(Z.rb_mut(), rngs);
     L.mul_into(U.rb_mut(), Z.rb(), Par::Seq);
-    faer::linalg::matmul::matmul(U.rb_mut(), faer::Accum::Add, K, X, -1.0, Par::Seq);
-    crate::linalg::clear_simd_upper();
+    gemm_with(U.rb_mut(), faer::Accum::Add, K, X, -1.0, Par::Seq);
 }
 
 /// Rollouts are advanced in groups of consecutive columns, one loop over the horizon a
@@ -213,7 +213,7 @@ fn rollout_loop(
             }
         }
         if let Some(S) = S.as_mut() {
-            faer::linalg::matmul::matmul(
+            gemm_with(
                 S.as_mut(),
                 faer::Accum::Add,
                 X.as_ref(),
@@ -223,7 +223,6 @@ fn rollout_loop(
             );
         }
         part.step_into(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c);
-        crate::linalg::clear_simd_upper();
         for j in 0..m {
             let log_pi = match spec.entropy {
                 EntropyMode::Sampled => {

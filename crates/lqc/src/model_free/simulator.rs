@@ -6,7 +6,6 @@
 //! [`QuadraticForm`]), and the noise: none for `W = 0`, a scale for `W = w I`, one product
 //! with `W^{1/2}` otherwise. Its buffers are kept between steps.
 
-use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
@@ -15,7 +14,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use super::env::{split_columns, Environment, EnvironmentPart};
 use super::lower::QuadraticForm;
 use super::streams::{fill_normals, fill_normals_block, stream_rng, StreamRng, CHUNK};
-use crate::linalg::{cholesky_lower, mul};
+use crate::linalg::{cholesky_lower, gemm_with, mul};
 use crate::problem::Lqc;
 
 /// The noise `w ~ N(0, W)` as it is applied.
@@ -171,8 +170,8 @@ impl Dynamics {
         self.cost_Q.add_to(b.X, b.scratch_x.rb_mut(), b.costs, seq);
         self.cost_R.add_to(b.U, b.scratch_u.rb_mut(), b.costs, seq);
         let p = &self.problem;
-        matmul(b.X_next.rb_mut(), Accum::Replace, p.A(), b.X, 1.0, seq);
-        matmul(b.X_next.rb_mut(), Accum::Add, p.B(), b.U, 1.0, seq);
+        gemm_with(b.X_next.rb_mut(), Accum::Replace, p.A(), b.X, 1.0, seq);
+        gemm_with(b.X_next.rb_mut(), Accum::Add, p.B(), b.U, 1.0, seq);
         match &self.noise {
             Noise::None => {}
             Noise::Scalar(s) => {
@@ -186,7 +185,7 @@ impl Dynamics {
             }
             Noise::Root(Wh) => {
                 fill_normals_block(b.draws.rb_mut(), b.rngs);
-                matmul(
+                gemm_with(
                     b.X_next.rb_mut(),
                     Accum::Add,
                     Wh.as_ref(),

@@ -227,20 +227,6 @@ fn ziggurat() -> &'static Ziggurat {
 /// Right end `r` of the ziggurat's base layer.
 const ZIG_R: f64 = 3.654152885361009;
 
-/// One standard normal by the ZIGNOR ziggurat (Doornik, 2005) from the `u64` `bits`, as
-/// `rand_distr`'s `StandardNormal` turns its first `u64`: `x = u x[i]` is accepted at once
-/// when `|x| < x[i + 1]` (98.5% of draws), else [`standard_normal_slow`] decides with more
-/// bits from `rng`. (What [`fill_column`] computes for each of its draws.)
-#[cfg(test)]
-fn normal_from_bits(bits: u64, zig: &Ziggurat, rng: &mut Xoshiro256PlusPlus) -> f64 {
-    let (i, u) = layer_and_uniform(bits);
-    let x = u * zig.x[i];
-    if x.abs() < zig.x[i + 1] {
-        return x;
-    }
-    standard_normal_slow(rng, zig, i, u, x)
-}
-
 /// The rare branches of the ziggurat, as `rand_distr`'s `StandardNormal` takes
 /// them: the tail beyond `r` for the base layer (Marsaglia's exponential method), the wedge
 /// test against `f(x)` for the others, and on rejection a fresh draw (of `rand_distr`'s
@@ -356,28 +342,30 @@ mod tests {
         }
     }
 
-    /// Where the ziggurat accepts at once, the normal of a `u64` is `rand_distr`'s normal of
-    /// the same `u64`, bit for bit (10^5 words; the rest go to the rare branches, which
-    /// follow `rand_distr`'s code and are checked by the distribution test above).
+    /// Where the ziggurat accepts at once, each normal that `fill_column` writes is
+    /// `rand_distr`'s normal of the lane word it used, bit for bit (10^5 words; the rest go to
+    /// the rare branches, which follow `rand_distr`'s code and are checked by the
+    /// distribution test above).
     #[test]
     fn ziggurat_fast_path_equals_rand_distr() {
         let zig = ziggurat();
-        let mut words = stream_rng(3, 5);
+        let len = 64 * 1563; // whole pieces of 64: every lane word drawn is used, in order
+        let rng = stream_rng(3, 5);
+        let mut words = vec![0u64; len];
+        rng.lanes.clone().fill_portable(&mut words);
+        let mut out = vec![0.0; len];
+        fill_column(&mut rng.clone(), &mut out, zig);
         let mut fast = 0;
-        for _ in 0..100_000 {
-            let bits = words.next_u64();
-            let i = (bits & 0xff) as usize;
-            let u = f64::from_bits((bits >> 12) | 0x4000_0000_0000_0000) - 3.0;
+        for (&bits, &ours) in words.iter().zip(&out) {
+            let (i, u) = layer_and_uniform(bits);
             if (u * zig.x[i]).abs() >= zig.x[i + 1] {
                 continue;
             }
             fast += 1;
-            let mut unused = stream_rng(0, 0).single;
-            let ours = normal_from_bits(bits, zig, &mut unused);
             let reference: f64 = Replay(vec![bits]).sample(StandardNormal);
             assert_eq!(ours.to_bits(), reference.to_bits(), "bits {bits:#x}");
         }
-        assert!(fast > 98_000, "{fast} fast draws of 100000");
+        assert!(fast > 98_000, "{fast} fast draws of {len}");
     }
 
     /// A block is filled column by column from its chunk's stream, whatever its width: the
