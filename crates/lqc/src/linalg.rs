@@ -103,24 +103,6 @@ pub(crate) fn column_mut<'a>(X: faer::MatMut<'a, f64>, j: usize) -> &'a mut [f64
         .as_slice_mut()
 }
 
-/// `x . y` with four running sums (independent chains the compiler can pipeline).
-pub(crate) fn dot(x: &[f64], y: &[f64]) -> f64 {
-    let mut s = [0.0f64; 4];
-    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
-    let tail: f64 = xc
-        .remainder()
-        .iter()
-        .zip(yc.remainder())
-        .map(|(a, b)| a * b)
-        .sum();
-    for (a, b) in xc.zip(yc) {
-        for l in 0..4 {
-            s[l] += a[l] * b[l];
-        }
-    }
-    (s[0] + s[1]) + (s[2] + s[3]) + tail
-}
-
 /// `dst = alpha * a * b` (or `dst += alpha * a * b` with `Accum::Add`).
 pub(crate) fn gemm(
     dst: faer::MatMut<'_, f64>,

@@ -6,18 +6,24 @@
 //! (k×w or n×w, `w` ~ 128 rollouts a thread), sequentially. faer's triangular product
 //! recurses down to small blocks there and measured as slow as the full product
 //! (n = 100, w = 128: 38.5 µs against 38.0 µs; k = 50: 13.9 µs against 9.8 µs).
-//! [`LowerFactor`] instead cuts the rows into a few blocks of at least [`ROW_BLOCK`] rows
-//! and multiplies each block row by the columns left of the diagonal with one full
-//! product (75% of the full flops at n = 100, at full-product speed); a diagonal factor
-//! (`Sigma = sigma I`, `Q = I`) is a row scaling.
+//! [`LowerFactor`] instead cuts the rows into blocks of [`ROW_BLOCK`] rows and multiplies
+//! each block row by the columns left of the diagonal with one full product (n = 100:
+//! blocks of 48 and 48 rows and an edge of 4, 73% of the full flops). Every block is a
+//! multiple of 8 rows tall; the last `n % 8` rows go through an [`EdgeRows`] product (see
+//! [`super::aligned`]: faer's masked edge kernels measured 2–4x slower than their share).
+//! A diagonal factor (`Sigma = sigma I`, `Q = I`) is a row scaling.
 
-use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::reborrow::ReborrowMut;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
-use crate::linalg::{column, column_mut, dot, gemm_with};
+use super::aligned::{EdgeRows, KERNEL_ROWS};
+use super::columns::{add_column_dots, scale_rows};
+use crate::linalg::gemm_with;
 
-/// Fewest rows of a block: the height of faer's widest product kernel on AVX-512 (48);
-/// thinner blocks run its masked edge kernels.
+/// Rows of a block: the height of faer's widest product kernel. Blocks of 24 rows save
+/// flops (62% of the full product at n = 100, against 73%) but run shorter products:
+/// the simulator measured the same either way (medians of 10 interleaved runs, 0.160 s
+/// and 0.162 s), and 48 makes fewer calls.
 const ROW_BLOCK: usize = 48;
 
 /// A lower-triangular matrix `T` (only its lower triangle is read) prepared for the
@@ -26,8 +32,10 @@ const ROW_BLOCK: usize = 48;
 pub(crate) struct LowerFactor {
     /// `T` with zeros above the diagonal.
     T: Mat<f64>,
-    /// Row `b` of the blocks is `starts[b]..starts[b + 1]`.
+    /// Row `b` of the blocks is `starts[b]..starts[b + 1]`, up to the edge.
     starts: Vec<usize>,
+    /// The last `n % 8` rows.
+    edge: Option<EdgeRows>,
     /// `T`'s diagonal, when `T` is diagonal.
     diagonal: Option<Vec<f64>>,
 }
@@ -41,29 +49,32 @@ impl LowerFactor {
         let diagonal = (0..n)
             .all(|j| (j + 1..n).all(|i| T[(i, j)] == 0.0))
             .then(|| (0..n).map(|i| T[(i, i)]).collect());
-        // Blocks of exactly ROW_BLOCK rows (faer's full kernels), the last one taking the
-        // rest (n = 100: 48 + 52 rows).
-        let blocks = (n / ROW_BLOCK).max(1);
+        // Blocks of ROW_BLOCK rows over the rows above the edge, the last one taking the
+        // rest (a multiple of 8 too); n = 100: 48 and 48 rows, then the edge of 4.
+        let aligned = n - n % KERNEL_ROWS;
+        let blocks = (aligned / ROW_BLOCK).max(usize::from(aligned > 0));
         let mut starts: Vec<usize> = (0..blocks).map(|b| b * ROW_BLOCK).collect();
-        starts.push(n);
+        starts.push(aligned);
         Self {
+            edge: EdgeRows::of(T.as_ref()),
             T,
             starts,
             diagonal,
         }
     }
 
-    /// `dst = T X` (`X` n×w, `dst` n×w), with `par` for the products.
+    /// The last `n % 8` rows, when the product uses them (not for a diagonal factor).
+    pub(crate) fn edge(&self) -> Option<&EdgeRows> {
+        self.edge.as_ref().filter(|_| self.diagonal.is_none())
+    }
+
+    /// `dst = T X` (`X` n×w, `dst` n×w) but for the rows of [`LowerFactor::edge`], which
+    /// are not touched (the caller stacks them with another product's, see
+    /// [`super::aligned::StackedEdges`]).
     #[allow(non_snake_case)]
-    pub(crate) fn mul_into(&self, mut dst: MatMut<'_, f64>, X: MatRef<'_, f64>, par: Par) {
+    pub(crate) fn mul_aligned_into(&self, mut dst: MatMut<'_, f64>, X: MatRef<'_, f64>, par: Par) {
         if let Some(d) = &self.diagonal {
-            for j in 0..X.ncols() {
-                let x = column(X, j);
-                let y = column_mut(dst.rb_mut(), j);
-                for ((y, x), d) in y.iter_mut().zip(x).zip(d) {
-                    *y = d * x;
-                }
-            }
+            scale_rows(dst, d, X);
             return;
         }
         for b in self.starts.windows(2) {
@@ -76,6 +87,24 @@ impl LowerFactor {
                 1.0,
                 par,
             );
+        }
+    }
+
+    /// `dst = T X` (`X` n×w, `dst` n×w), with `par` for the products and `scratch` (at
+    /// least 8 × w) for the edge rows.
+    #[allow(non_snake_case)]
+    pub(crate) fn mul_into(
+        &self,
+        mut dst: MatMut<'_, f64>,
+        X: MatRef<'_, f64>,
+        par: Par,
+        scratch: MatMut<'_, f64>,
+    ) {
+        self.mul_aligned_into(dst.rb_mut(), X, par);
+        if let Some(edge) = self.edge() {
+            let (first, n) = (edge.first(), self.T.nrows());
+            let dst = dst.subrows_mut(first, n - first);
+            edge.mul_into(dst, Accum::Replace, X, 1.0, par, scratch);
         }
     }
 }
@@ -102,19 +131,21 @@ impl QuadraticForm {
         }
     }
 
-    /// `out[j] += x_j^T S x_j` for the columns `x_j` of `X`, using `scratch` (same shape as `X`).
+    /// The factor `T` of the form: `x^T S x = x^T (T x)`.
+    pub(crate) fn factor(&self) -> &LowerFactor {
+        &self.lower
+    }
+
+    /// `out[j] += x_j^T S x_j` for the columns `x_j` of `X`, from `TX` = `T X` (see
+    /// [`QuadraticForm::factor`]).
     #[allow(non_snake_case)]
-    pub(crate) fn add_to(
+    pub(crate) fn add_from_product(
         &self,
         X: MatRef<'_, f64>,
-        mut scratch: MatMut<'_, f64>,
+        TX: MatRef<'_, f64>,
         out: &mut [f64],
-        par: Par,
     ) {
-        self.lower.mul_into(scratch.rb_mut(), X, par);
-        for (j, o) in out.iter_mut().enumerate() {
-            *o += dot(column(X, j), column(scratch.rb(), j));
-        }
+        add_column_dots(X, TX, out);
     }
 }
 
@@ -133,13 +164,28 @@ mod tests {
     #[test]
     #[allow(non_snake_case)]
     fn lower_products_equal_the_full_product() {
-        for (n, w) in [(1, 3), (7, 5), (50, 33), (100, 128), (131, 40), (250, 17)] {
+        for (n, w) in [
+            (1, 3),
+            (7, 5),
+            (8, 2),
+            (30, 9),
+            (50, 33),
+            (100, 128),
+            (131, 40),
+            (250, 17),
+        ] {
             let S = matrix(n, n, n);
             let X = matrix(n, w, w);
             let T = Mat::from_fn(n, n, |i, j| if i >= j { S[(i, j)] } else { 0.0 });
             let expected = &T * &X;
             let mut got = Mat::<f64>::zeros(n, w);
-            LowerFactor::new(S.as_ref()).mul_into(got.as_mut(), X.as_ref(), Par::Seq);
+            let mut edge = Mat::<f64>::zeros(KERNEL_ROWS, w);
+            LowerFactor::new(S.as_ref()).mul_into(
+                got.as_mut(),
+                X.as_ref(),
+                Par::Seq,
+                edge.as_mut(),
+            );
             let err = (&got - &expected).norm_max();
             assert!(
                 err <= 1e-12 * expected.norm_max().max(1.0),
@@ -148,7 +194,7 @@ mod tests {
             let D = Mat::from_fn(n, n, |i, j| if i == j { S[(i, i)] } else { 0.0 });
             let factor = LowerFactor::new(D.as_ref());
             assert!(factor.diagonal.is_some());
-            factor.mul_into(got.as_mut(), X.as_ref(), Par::Seq);
+            factor.mul_into(got.as_mut(), X.as_ref(), Par::Seq, edge.as_mut());
             assert_eq!(got, &D * &X, "diagonal n {n}");
         }
     }
@@ -164,7 +210,12 @@ mod tests {
         let direct = X.transpose() * &S * &X;
         let mut out = vec![1.0; w];
         let mut scratch = Mat::<f64>::zeros(n, w);
-        QuadraticForm::new(S.as_ref()).add_to(X.as_ref(), scratch.as_mut(), &mut out, Par::Seq);
+        let mut edge = Mat::<f64>::zeros(KERNEL_ROWS, w);
+        let form = QuadraticForm::new(S.as_ref());
+        let edge = edge.as_mut();
+        form.factor()
+            .mul_into(scratch.as_mut(), X.as_ref(), Par::Seq, edge);
+        form.add_from_product(X.as_ref(), scratch.as_ref(), &mut out);
         for j in 0..w {
             let want = 1.0 + direct[(j, j)];
             assert!((out[j] - want).abs() <= 1e-12 * want.abs(), "column {j}");

@@ -8,6 +8,8 @@
 //! * [`estimate_gradients`]: Algorithm 1 (zeroth-order gradients and `S`), corrected;
 //! * [`ModelFreeRpg`], [`ModelFreeIpo`] (LSTD-Q): learners; [`learn`]: their driver.
 
+mod aligned;
+mod columns;
 mod env;
 mod estimator;
 mod lanes;

@@ -8,6 +8,8 @@
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Mat, MatMut, MatRef, Par};
 
+use super::aligned::{AlignedProduct, KERNEL_ROWS};
+use super::columns::add_column_dots;
 use super::env::{split_columns, Environment, EnvironmentPart, Objective};
 use super::estimator::EntropyMode;
 use super::lower::LowerFactor;
@@ -59,16 +61,24 @@ fn log_det_chol(L: MatRef<'_, f64>) -> f64 {
     (0..L.nrows()).map(|i| 2.0 * L[(i, i)].abs().ln()).sum()
 }
 
+/// A shared policy prepared for batched actions: `K` and `L` as products with wide
+/// batches (see [`AlignedProduct`], [`LowerFactor`]).
+#[allow(non_snake_case)]
+struct SharedPolicy {
+    K: AlignedProduct,
+    L: LowerFactor,
+}
+
 /// Actions `U = L Z - K X` of a column block, with fresh draws `Z` from the block's
-/// chunk streams: split across threads on chunk boundaries, then sequential kernels
-/// (`L` lower triangular, see [`LowerFactor`]).
+/// chunk streams: split across threads on chunk boundaries, then sequential kernels;
+/// `edge` (8 rows, as wide as `X`) is the products' scratch.
 #[allow(non_snake_case, clippy::too_many_arguments)]
 fn actions_block(
-    K: MatRef<'_, f64>,
-    L: &LowerFactor,
+    policy: &SharedPolicy,
     X: MatRef<'_, f64>,
     mut Z: MatMut<'_, f64>,
     mut U: MatMut<'_, f64>,
+    mut edge: MatMut<'_, f64>,
     rngs: &mut [StreamRng],
     m_total: usize,
     threads: usize,
@@ -77,16 +87,21 @@ fn actions_block(
         let (X0, X1) = X.split_at_col(at);
         let (Z0, Z1) = Z.split_at_col_mut(at);
         let (U0, U1) = U.split_at_col_mut(at);
+        let (e0, e1) = edge.split_at_col_mut(at);
         let (r0, r1) = rngs.split_at_mut(at / CHUNK);
         rayon::join(
-            || actions_block(K, L, X0, Z0, U0, r0, m_total, threads),
-            || actions_block(K, L, X1, Z1, U1, r1, m_total, threads),
+            || actions_block(policy, X0, Z0, U0, e0, r0, m_total, threads),
+            || actions_block(policy, X1, Z1, U1, e1, r1, m_total, threads),
         );
         return;
     }
     fill_normals_block(Z.rb_mut(), rngs);
-    L.mul_into(U.rb_mut(), Z.rb(), Par::Seq);
-    gemm_with(U.rb_mut(), faer::Accum::Add, K, X, -1.0, Par::Seq);
+    policy
+        .L
+        .mul_into(U.rb_mut(), Z.rb(), Par::Seq, edge.rb_mut());
+    policy
+        .K
+        .mul_into(U, faer::Accum::Add, X, -1.0, Par::Seq, edge);
 }
 
 /// Rollouts are advanced in groups of consecutive columns, one loop over the horizon a
@@ -179,17 +194,23 @@ fn rollout_loop(
     let mut Z = Mat::<f64>::zeros(k, m);
     let mut U = Mat::<f64>::zeros(k, m);
     let mut Xn = Mat::<f64>::zeros(n, m);
+    let mut edge = Mat::<f64>::zeros(KERNEL_ROWS, m);
     let mut c = vec![0.0; m];
+    let mut zz = vec![0.0; m];
     let mut disc = 1.0;
-    let shared_L = match policies {
-        PolicyBatch::Shared { L, .. } => Some(LowerFactor::new(*L)),
+    let shared = match policies {
+        PolicyBatch::Shared { K, L } => Some(SharedPolicy {
+            K: AlignedProduct::new(*K),
+            L: LowerFactor::new(*L),
+        }),
         PolicyBatch::PerRollout { .. } => None,
     };
     for _ in 0..spec.horizon {
         match policies {
-            PolicyBatch::Shared { K, .. } => {
-                let L = shared_L.as_ref().expect("built for a shared policy");
-                actions_block(*K, L, X.as_ref(), Z.as_mut(), U.as_mut(), rngs, m, threads)
+            PolicyBatch::Shared { .. } => {
+                let policy = shared.as_ref().expect("built for a shared policy");
+                let (X, Z, U) = (X.as_ref(), Z.as_mut(), U.as_mut());
+                actions_block(policy, X, Z, U, edge.as_mut(), rngs, m, threads)
             }
             PolicyBatch::PerRollout { Ks, Ls } => {
                 if threads > 1 {
@@ -223,13 +244,13 @@ fn rollout_loop(
             );
         }
         part.step_into(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c);
+        if spec.entropy == EntropyMode::Sampled {
+            zz.iter_mut().for_each(|v| *v = 0.0);
+            add_column_dots(Z.as_ref(), Z.as_ref(), &mut zz);
+        }
         for j in 0..m {
             let log_pi = match spec.entropy {
-                EntropyMode::Sampled => {
-                    let z = crate::linalg::column(Z.as_ref(), j);
-                    let zz = crate::linalg::dot(z, z);
-                    -0.5 * (k as f64 * log2pi + logdet(j) + zz)
-                }
+                EntropyMode::Sampled => -0.5 * (k as f64 * log2pi + logdet(j) + zz[j]),
                 EntropyMode::Exact => -0.5 * (k as f64 * (1.0 + log2pi) + logdet(j)),
             };
             costs[j] += disc * (c[j] + spec.objective.tau * log_pi);

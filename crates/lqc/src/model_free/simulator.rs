@@ -11,10 +11,12 @@ use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use super::aligned::{AlignedProduct, StackedEdges, KERNEL_ROWS};
+use super::columns::add_scaled;
 use super::env::{split_columns, Environment, EnvironmentPart};
 use super::lower::QuadraticForm;
 use super::streams::{fill_normals, fill_normals_block, stream_rng, StreamRng, CHUNK};
-use crate::linalg::{cholesky_lower, gemm_with, mul};
+use crate::linalg::{cholesky_lower, mul};
 use crate::problem::Lqc;
 
 /// The noise `w ~ N(0, W)` as it is applied.
@@ -24,15 +26,21 @@ enum Noise {
     /// `W = w I`: `w = sqrt(w) z`.
     Scalar(f64),
     /// `w = W^{1/2} z` with the symmetric PSD square root (W may be singular).
-    Root(Mat<f64>),
+    Root(AlignedProduct),
 }
 
 /// What a step needs to read: the model and its prepared forms.
 struct Dynamics {
     problem: Lqc,
+    A: AlignedProduct,
+    B: AlignedProduct,
     noise: Noise,
     cost_Q: QuadraticForm,
     cost_R: QuadraticForm,
+    /// The edge rows (see [`super::aligned`]) of `A X` with those of `T_Q X`, and of
+    /// `B U` with those of `T_R U`: one 8-row product each at n = 100, k = 50.
+    edges_X: Option<StackedEdges>,
+    edges_U: Option<StackedEdges>,
 }
 
 /// The linear system `x' = A x + B u + w`, `w ~ N(0, W)`, `x_0 ~ N(0, D0)`, with stage
@@ -51,11 +59,13 @@ pub struct Simulator {
 }
 
 /// Buffers of a step, kept between steps: `T_Q X` (n×m), `T_R U` (k×m), the noise draws
-/// (n×m, or 0×m without noise).
+/// (n×m, or 0×m without noise), the edge rows of the products (8×m, see
+/// [`super::aligned`]).
 struct Scratch {
     x: Mat<f64>,
     u: Mat<f64>,
     draws: Mat<f64>,
+    edge: Mat<f64>,
 }
 
 impl Scratch {
@@ -65,6 +75,7 @@ impl Scratch {
             x: Mat::zeros(0, 0),
             u: Mat::zeros(0, 0),
             draws: Mat::zeros(0, 0),
+            edge: Mat::zeros(0, 0),
         }
     }
 }
@@ -79,6 +90,7 @@ struct StepBlock<'a> {
     scratch_x: MatMut<'a, f64>,
     scratch_u: MatMut<'a, f64>,
     draws: MatMut<'a, f64>,
+    edge: MatMut<'a, f64>,
     rngs: &'a mut [StreamRng],
 }
 
@@ -92,6 +104,7 @@ impl<'a> StepBlock<'a> {
         let (sx0, sx1) = self.scratch_x.split_at_col_mut(at);
         let (su0, su1) = self.scratch_u.split_at_col_mut(at);
         let (d0, d1) = self.draws.split_at_col_mut(at);
+        let (e0, e1) = self.edge.split_at_col_mut(at);
         let (r0, r1) = self.rngs.split_at_mut(at / CHUNK);
         (
             StepBlock {
@@ -102,6 +115,7 @@ impl<'a> StepBlock<'a> {
                 scratch_x: sx0,
                 scratch_u: su0,
                 draws: d0,
+                edge: e0,
                 rngs: r0,
             },
             StepBlock {
@@ -112,6 +126,7 @@ impl<'a> StepBlock<'a> {
                 scratch_x: sx1,
                 scratch_u: su1,
                 draws: d1,
+                edge: e1,
                 rngs: r1,
             },
         )
@@ -141,6 +156,7 @@ impl Dynamics {
         ensure_shape(&mut scratch.x, n, m);
         ensure_shape(&mut scratch.u, k, m);
         ensure_shape(&mut scratch.draws, noise_rows, m);
+        ensure_shape(&mut scratch.edge, self.edge_rows(), m);
         let block = StepBlock {
             X,
             U,
@@ -149,6 +165,7 @@ impl Dynamics {
             scratch_x: scratch.x.as_mut(),
             scratch_u: scratch.u.as_mut(),
             draws: scratch.draws.as_mut(),
+            edge: scratch.edge.as_mut(),
             rngs,
         };
         self.step_block(block, m, threads);
@@ -167,34 +184,96 @@ impl Dynamics {
         }
         let seq = Par::Seq;
         b.costs.iter_mut().for_each(|c| *c = 0.0);
-        self.cost_Q.add_to(b.X, b.scratch_x.rb_mut(), b.costs, seq);
-        self.cost_R.add_to(b.U, b.scratch_u.rb_mut(), b.costs, seq);
-        let p = &self.problem;
-        gemm_with(b.X_next.rb_mut(), Accum::Replace, p.A(), b.X, 1.0, seq);
-        gemm_with(b.X_next.rb_mut(), Accum::Add, p.B(), b.U, 1.0, seq);
+        let (edge, next) = (&mut b.edge, &mut b.X_next);
+        let (TQX, TRU) = (&mut b.scratch_x, &mut b.scratch_u);
+        // The products with X: A X into the next states, T_Q X for x^T Q x.
+        self.A
+            .mul_aligned_into(next.rb_mut(), Accum::Replace, b.X, 1.0, seq);
+        self.cost_Q
+            .factor()
+            .mul_aligned_into(TQX.rb_mut(), b.X, seq);
+        if let Some(stack) = &self.edges_X {
+            let dsts = [
+                (edge_rows(next.rb_mut(), &self.A), Accum::Replace),
+                (
+                    edge_rows(TQX.rb_mut(), self.cost_Q.factor()),
+                    Accum::Replace,
+                ),
+            ];
+            stack.mul_into(dsts, b.X, seq, edge.rb_mut());
+        }
+        self.cost_Q.add_from_product(b.X, TQX.as_ref(), b.costs);
+        // The products with U: B U added to the next states, T_R U for u^T R u.
+        self.B
+            .mul_aligned_into(next.rb_mut(), Accum::Add, b.U, 1.0, seq);
+        self.cost_R
+            .factor()
+            .mul_aligned_into(TRU.rb_mut(), b.U, seq);
+        if let Some(stack) = &self.edges_U {
+            let dsts = [
+                (edge_rows(next.rb_mut(), &self.B), Accum::Add),
+                (
+                    edge_rows(TRU.rb_mut(), self.cost_R.factor()),
+                    Accum::Replace,
+                ),
+            ];
+            stack.mul_into(dsts, b.U, seq, edge.rb_mut());
+        }
+        self.cost_R.add_from_product(b.U, TRU.as_ref(), b.costs);
         match &self.noise {
             Noise::None => {}
             Noise::Scalar(s) => {
                 fill_normals_block(b.draws.rb_mut(), b.rngs);
-                for j in 0..b.X.ncols() {
-                    let (mut x, z) = (b.X_next.rb_mut().col_mut(j), b.draws.rb().col(j));
-                    for i in 0..x.nrows() {
-                        x[i] += s * z[i];
-                    }
-                }
+                add_scaled(next.rb_mut(), *s, b.draws.rb());
             }
             Noise::Root(Wh) => {
                 fill_normals_block(b.draws.rb_mut(), b.rngs);
-                gemm_with(
-                    b.X_next.rb_mut(),
+                Wh.mul_into(
+                    next.rb_mut(),
                     Accum::Add,
-                    Wh.as_ref(),
                     b.draws.rb(),
                     1.0,
                     seq,
+                    edge.rb_mut(),
                 );
             }
         }
+    }
+}
+
+impl Dynamics {
+    /// Rows of the edge scratch: the tallest stacked edge product, and 8 for `W^{1/2}`.
+    fn edge_rows(&self) -> usize {
+        [&self.edges_X, &self.edges_U]
+            .iter()
+            .filter_map(|e| e.as_ref().map(StackedEdges::height))
+            .fold(KERNEL_ROWS, usize::max)
+    }
+}
+
+/// The rows of `dst` (r×w) that an edge covers: those below the edge's first row
+/// (none when `edge` is `None`).
+fn edge_rows<'a>(dst: MatMut<'a, f64>, edge: &impl HasEdge) -> MatMut<'a, f64> {
+    let r = dst.nrows();
+    let first = edge.edge_first().unwrap_or(r);
+    dst.subrows_mut(first, r - first)
+}
+
+/// A product whose last rows may be an [`super::aligned::EdgeRows`].
+trait HasEdge {
+    /// The first row of the edge, if there is one.
+    fn edge_first(&self) -> Option<usize>;
+}
+
+impl HasEdge for AlignedProduct {
+    fn edge_first(&self) -> Option<usize> {
+        self.edge().map(|e| e.first())
+    }
+}
+
+impl HasEdge for super::lower::LowerFactor {
+    fn edge_first(&self) -> Option<usize> {
+        self.edge().map(|e| e.first())
     }
 }
 
@@ -231,13 +310,27 @@ impl Simulator {
         } else if is_scalar {
             Noise::Scalar(w0.sqrt())
         } else {
-            Noise::Root(psd_sqrt(W))
+            Noise::Root(AlignedProduct::new(psd_sqrt(W).as_ref()))
         };
         let d0_chol = cholesky_lower(problem.D0()).expect("D0 is PD by construction");
+        let (cost_Q, cost_R) = (
+            QuadraticForm::new(problem.Q()),
+            QuadraticForm::new(problem.R()),
+        );
+        let (A, B) = (
+            AlignedProduct::new(problem.A()),
+            AlignedProduct::new(problem.B()),
+        );
+        let edges_X = StackedEdges::new(&[A.edge(), cost_Q.factor().edge()]);
+        let edges_U = StackedEdges::new(&[B.edge(), cost_R.factor().edge()]);
         Self {
             dynamics: Dynamics {
-                cost_Q: QuadraticForm::new(problem.Q()),
-                cost_R: QuadraticForm::new(problem.R()),
+                cost_Q,
+                cost_R,
+                A,
+                B,
+                edges_X,
+                edges_U,
                 problem,
                 noise,
             },
@@ -346,5 +439,62 @@ impl EnvironmentPart for SimulatorPart<'_> {
         let (scratch, rngs) = (&mut self.scratch, &mut *self.rngs);
         self.dynamics.step(X, U, X_next, costs, scratch, rngs, 1);
         self.samples.fetch_add(m as u64, Ordering::Relaxed);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn matrix(r: usize, c: usize, seed: usize) -> Mat<f64> {
+        Mat::from_fn(r, c, |i, j| {
+            (((i * 31 + j * 17 + seed * 7) % 23) as f64) / 23.0 - 0.5
+        })
+    }
+
+    /// Without noise, a step is `A X + B U` with costs `diag(X^T Q X + U^T R U)`, on
+    /// sizes with and without edge rows (n, k not multiples of 8), a diagonal `Q`, and on
+    /// the whole batch split across threads.
+    #[test]
+    #[allow(non_snake_case)]
+    fn a_noiseless_step_is_the_linear_system_and_its_quadratic_cost() {
+        for (n, k, m, diagonal_Q) in [
+            (100, 50, 400, false),
+            (13, 3, 9, true),
+            (16, 8, 40, false),
+            (3, 2, 5, false),
+        ] {
+            let A = matrix(n, n, 1) * faer::Scale(0.3);
+            let B = matrix(n, k, 2);
+            let G = matrix(n, n, 3);
+            let Q = if diagonal_Q {
+                Mat::from_fn(n, n, |i, j| if i == j { 1.0 + i as f64 } else { 0.0 })
+            } else {
+                G.transpose() * &G
+            };
+            let H = matrix(k, k, 4);
+            let R = H.transpose() * &H + Mat::<f64>::identity(k, k);
+            let p = Lqc::new(A.clone(), B.clone(), Q.clone(), R.clone(), 0.9, 1.0)
+                .unwrap()
+                .with_W(Mat::zeros(n, n))
+                .unwrap();
+            let mut env = Simulator::new(p);
+            let X = env.reset(m, 1);
+            let U = matrix(k, m, 5);
+            let (Xn, costs) = env.step(X.as_ref(), U.as_ref());
+            let want = &A * &X + &B * &U;
+            assert!(
+                (&Xn - &want).norm_max() <= 1e-12 * want.norm_max(),
+                "n {n} k {k}: next states"
+            );
+            let (xQx, uRu) = (X.transpose() * &Q * &X, U.transpose() * &R * &U);
+            for j in 0..m {
+                let c = xQx[(j, j)] + uRu[(j, j)];
+                assert!(
+                    (costs[j] - c).abs() <= 1e-12 * c.abs(),
+                    "n {n} k {k}: cost {j}"
+                );
+            }
+        }
     }
 }
