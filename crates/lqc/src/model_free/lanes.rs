@@ -4,10 +4,11 @@
 //! xoshiro256++ (Blackman and Vigna, 2018) is additions, shifts, rotations and xors of
 //! `u64`s: eight independent lanes kept as four arrays of eight words vectorize to one
 //! AVX-512 register (or two AVX2 registers) per state word. The caller picks the widest
-//! instruction set the CPU has at run time (`streams::fill_column`); every path computes
-//! the same integers, so the draws do not depend on the machine. Measured here: 1.47 ns a
-//! Gaussian draw (AVX-512, with the ziggurat of `streams.rs`) against 2.2 ns for one
-//! scalar generator.
+//! instruction set the CPU has at run time (`streams::fill_column`); with AVX-512 the
+//! state is held in four registers ([`Registers`]) while a column is drawn. Every path
+//! computes the same integers, so the draws do not depend on the machine. Measured here:
+//! 1.3–1.5 ns a Gaussian draw (AVX-512, with the ziggurat of `streams.rs`) against 2.2 ns
+//! for one scalar generator.
 
 /// Eight xoshiro256++ states, word `w` of lane `l` at `s[w][l]`.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -57,6 +58,55 @@ impl Lanes {
     }
 }
 
+/// The lanes held in four AVX-512 registers (one a state word) while a column is drawn.
+#[cfg(target_arch = "x86_64")]
+pub(crate) struct Registers {
+    s: [std::arch::x86_64::__m512i; 4],
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Registers {
+    /// Load the lanes' state.
+    #[target_feature(enable = "avx512f")]
+    pub(crate) fn load(lanes: &Lanes) -> Self {
+        use std::arch::x86_64::_mm512_loadu_si512;
+        // SAFETY: each state word array is eight u64s, 64 bytes (unaligned loads).
+        let s = lanes
+            .s
+            .each_ref()
+            .map(|w| unsafe { _mm512_loadu_si512(w.as_ptr().cast()) });
+        Self { s }
+    }
+
+    /// Store the state back into the lanes.
+    #[target_feature(enable = "avx512f")]
+    pub(crate) fn store(&self, lanes: &mut Lanes) {
+        use std::arch::x86_64::_mm512_storeu_si512;
+        for (w, r) in lanes.s.iter_mut().zip(&self.s) {
+            // SAFETY: as in `load`.
+            unsafe { _mm512_storeu_si512(w.as_mut_ptr().cast(), *r) };
+        }
+    }
+
+    /// The next output of the eight lanes (lane `l` in element `l`): the step of
+    /// [`Lanes::fill_portable`], word for word.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub(crate) fn next(&mut self) -> std::arch::x86_64::__m512i {
+        use std::arch::x86_64::*;
+        let [s0, s1, s2, s3] = &mut self.s;
+        let out = _mm512_add_epi64(_mm512_rol_epi64::<23>(_mm512_add_epi64(*s0, *s3)), *s0);
+        let t = _mm512_slli_epi64::<17>(*s1);
+        *s2 = _mm512_xor_si512(*s2, *s0);
+        *s3 = _mm512_xor_si512(*s3, *s1);
+        *s1 = _mm512_xor_si512(*s1, *s2);
+        *s0 = _mm512_xor_si512(*s0, *s3);
+        *s2 = _mm512_xor_si512(*s2, t);
+        *s3 = _mm512_rol_epi64::<45>(*s3);
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -80,5 +130,35 @@ mod tests {
                 assert_eq!(out[8 * k + l], reference.next_u64(), "lane {l}, draw {k}");
             }
         }
+    }
+
+    /// The AVX-512 registers step the lanes as the portable code does (where the CPU has
+    /// AVX-512), and store back the same state.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn registers_step_as_the_portable_lanes() {
+        if !std::arch::is_x86_feature_detected!("avx512f") {
+            return;
+        }
+        let (mut portable, mut stored) =
+            (Lanes::from_bytes(&bytes(5)), Lanes::from_bytes(&bytes(5)));
+        let mut want = vec![0u64; 8 * 50];
+        portable.fill_portable(&mut want);
+        let mut got = vec![0u64; 8 * 50];
+        // SAFETY: the CPU has AVX-512F (checked above).
+        unsafe { step_with_registers(&mut stored, &mut got) };
+        assert_eq!(got, want);
+        assert_eq!(stored, portable);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn step_with_registers(lanes: &mut Lanes, out: &mut [u64]) {
+        let mut r = Registers::load(lanes);
+        for block in out.chunks_exact_mut(8) {
+            // SAFETY: `block` is 8 u64s, 64 bytes.
+            unsafe { std::arch::x86_64::_mm512_storeu_si512(block.as_mut_ptr().cast(), r.next()) };
+        }
+        r.store(lanes);
     }
 }

@@ -13,7 +13,7 @@
 //! (Doornik, 2005) as `rand_distr`'s `StandardNormal` does; its rare branches (~1.5% of
 //! draws) and every other use of the stream ([`RngCore`]) draw from the scalar generator.
 //! Why: the draws were ~38% of a simulator step with ChaCha8 and `rand_distr` (~3 ns a `u64`,
-//! 4.7 ns a normal); 2.2 ns with one xoshiro256++ inlined, ~1.5 ns with the lanes (measured
+//! 4.7 ns a normal); 2.2 ns with one xoshiro256++ inlined, ~1.3 ns with the lanes (measured
 //! on this project's machine).
 
 use faer::reborrow::ReborrowMut;
@@ -143,13 +143,68 @@ fn fill_column(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
     fill_column_portable(rng, out, zig);
 }
 
-/// [`fill_column`] compiled for AVX-512F (the ziggurat's table reads become gathers).
+/// [`fill_column`] with AVX-512 intrinsics: the lanes in registers, and the ziggurat's
+/// fast path on 8 draws at a time in one pass (two gathers of the layer table, a multiply,
+/// a compare), then the rejected draws of each piece of 64 by [`standard_normal_slow`], in
+/// order.
+/// The same integer steps, multiplications and comparisons as
+/// [`fill_column_portable`], so the same numbers (checked by a test). Measured side by
+/// side on columns of 100: 1.29–1.34 ns a draw, against 1.48–1.53 ns for the portable body
+/// compiled for AVX-512 (~0.5 ns of it the xoshiro steps and the gathers, ~0.4 ns the rare
+/// branches).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn fill_column_avx512(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
-    fill_column_portable(rng, out, zig);
+fn fill_column_avx512(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
+    use std::arch::x86_64::*;
+    let mut lanes = super::lanes::Registers::load(&rng.lanes);
+    let layer_mask = _mm512_set1_epi64(0xff);
+    let exponent = _mm512_set1_epi64(0x4000_0000_0000_0000);
+    let three = _mm512_set1_pd(3.0);
+    let x = zig.x.as_ptr();
+    let mut words = [0u64; 64];
+    for piece in out.chunks_mut(64) {
+        // The fast path on the piece (no calls: the lanes stay in registers) ...
+        let mut rejected = 0u64;
+        for (b, block) in piece.chunks_mut(8).enumerate() {
+            let bits = lanes.next();
+            // SAFETY: `words` has 8 blocks of 8 words.
+            unsafe { _mm512_storeu_si512(words.as_mut_ptr().add(8 * b).cast(), bits) };
+            let i = _mm512_and_si512(bits, layer_mask);
+            let u = _mm512_sub_pd(
+                _mm512_castsi512_pd(_mm512_or_si512(_mm512_srli_epi64::<12>(bits), exponent)),
+                three,
+            );
+            // SAFETY: the layers `i` are 0..=255 and `x` has 257 entries, so `x[i]` and
+            // `x[i + 1]` are in the table.
+            let (xi, xi1) = unsafe {
+                (
+                    _mm512_i64gather_pd::<8>(i, x.cast()),
+                    _mm512_i64gather_pd::<8>(i, x.add(1).cast()),
+                )
+            };
+            let v = _mm512_mul_pd(u, xi);
+            let accepted = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(v), xi1);
+            let n = block.len();
+            let valid: __mmask8 = if n == 8 { 0xff } else { (1u8 << n) - 1 };
+            // SAFETY: the mask covers the `n` entries of `block` only.
+            unsafe { _mm512_mask_storeu_pd(block.as_mut_ptr(), valid, v) };
+            rejected |= u64::from(!accepted & valid) << (8 * b);
+        }
+        // ... then its rejected draws, in order (scalar code: clear the upper register
+        // halves first, see `crate::linalg::clear_simd_upper`).
+        if rejected != 0 {
+            _mm256_zeroupper();
+        }
+        while rejected != 0 {
+            let k = rejected.trailing_zeros() as usize;
+            rejected &= rejected - 1;
+            let (i, u) = layer_and_uniform(words[k]);
+            piece[k] = standard_normal_slow(&mut rng.single, zig, i, u, u * zig.x[i]);
+        }
+    }
+    lanes.store(&mut rng.lanes);
     // Leave no dirty upper register halves behind for the scalar code that follows.
-    std::arch::x86_64::_mm256_zeroupper();
+    _mm256_zeroupper();
 }
 
 /// [`fill_column`] compiled for AVX2.
@@ -414,7 +469,7 @@ mod tests {
     fn dispatch_does_not_change_the_normals() {
         let zig = ziggurat();
         let (mut a, mut b) = (stream_rng(8, 2), stream_rng(8, 2));
-        for len in [1, 7, 50, 64, 100, 1000] {
+        for len in [1, 7, 50, 64, 100, 1000, 6403] {
             let (mut x, mut y) = (vec![0.0; len], vec![0.0; len]);
             fill_column(&mut a, &mut x, zig);
             fill_column_portable(&mut b, &mut y, zig);
