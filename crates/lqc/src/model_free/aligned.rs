@@ -33,15 +33,24 @@ fn padded_stack(parts: &[MatRef<'_, f64>]) -> Mat<f64> {
     padded
 }
 
-/// `dst = src` or `dst += src` (same shape).
+/// `dst = src` or `dst += src` (same shape; both with contiguous columns, as row blocks of
+/// column-major matrices are).
 fn write(mut dst: MatMut<'_, f64>, accum: Accum, src: MatRef<'_, f64>) {
     for j in 0..dst.ncols() {
-        for i in 0..dst.nrows() {
-            let v = src[(i, j)];
-            match accum {
-                Accum::Replace => dst[(i, j)] = v,
-                Accum::Add => dst[(i, j)] += v,
-            }
+        let d = dst
+            .rb_mut()
+            .col_mut(j)
+            .try_as_col_major_mut()
+            .expect("contiguous columns")
+            .as_slice_mut();
+        let s = src
+            .col(j)
+            .try_as_col_major()
+            .expect("contiguous columns")
+            .as_slice();
+        match accum {
+            Accum::Replace => d.copy_from_slice(s),
+            Accum::Add => d.iter_mut().zip(s).for_each(|(d, s)| *d += s),
         }
     }
 }

@@ -1,4 +1,4 @@
-//! Per-rollout loops over the columns of a batch (dot products, scalings), compiled for
+//! Per-rollout loops over the columns of a batch (dot products, row scalings), compiled for
 //! the widest instruction set the CPU has, chosen at run time.
 //!
 //! The crate is built for baseline x86-64, where these loops run on 2-wide SSE2: the
@@ -75,9 +75,14 @@ fn dots(x: [&[f64]; COLUMNS], y: [&[f64]; COLUMNS]) -> [f64; COLUMNS] {
         }
         i += LANES;
     }
+    // The rest (fewer than LANES entries), lane by lane: a loop of fixed length with
+    // fixed indices (masked loads where the CPU has them), so the sums stay in registers.
     for c in 0..COLUMNS {
-        for l in 0..len - full {
-            s[c][l] += x[c][full + l] * y[c][full + l];
+        let (a, b) = (&x[c][full..], &y[c][full..]);
+        for l in 0..LANES {
+            if l < a.len() {
+                s[c][l] += a[l] * b[l];
+            }
         }
     }
     s.map(|mut s| {
@@ -106,19 +111,6 @@ dispatched! {
                 out[j + c] += d[c];
             }
             j += COLUMNS;
-        }
-    }
-}
-
-dispatched! {
-    /// `dst += s Z` (same shape).
-    fn add_scaled(dst: MatMut<'_, f64>, s: f64, Z: MatRef<'_, f64>) {
-        let mut dst = dst;
-        for j in 0..Z.ncols() {
-            let y = column_mut(faer::reborrow::ReborrowMut::rb_mut(&mut dst), j);
-            for (y, z) in y.iter_mut().zip(column(Z, j)) {
-                *y += s * z;
-            }
         }
     }
 }
@@ -158,8 +150,6 @@ mod tests {
                 );
             }
             let mut dst = Y.clone();
-            add_scaled(dst.as_mut(), 0.5, X.as_ref());
-            assert_eq!(dst, &Y + &X * faer::Scale(0.5));
             let d: Vec<f64> = (0..rows).map(|i| i as f64 - 3.0).collect();
             scale_rows(dst.as_mut(), &d, X.as_ref());
             assert_eq!(dst, Mat::from_fn(rows, 5, |i, j| d[i] * X[(i, j)]));

@@ -12,10 +12,11 @@ use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::aligned::{AlignedProduct, StackedEdges, KERNEL_ROWS};
-use super::columns::add_scaled;
 use super::env::{split_columns, Environment, EnvironmentPart};
 use super::lower::QuadraticForm;
-use super::streams::{fill_normals, fill_normals_block, stream_rng, StreamRng, CHUNK};
+use super::streams::{
+    fill_normals, fill_normals_block, fill_scaled_normals_block, stream_rng, StreamRng, CHUNK,
+};
 use crate::linalg::{cholesky_lower, mul};
 use crate::problem::Lqc;
 
@@ -59,7 +60,8 @@ pub struct Simulator {
 }
 
 /// Buffers of a step, kept between steps: `T_Q X` (n×m), `T_R U` (k×m), the noise draws
-/// (n×m, or 0×m without noise), the edge rows of the products (8×m, see
+/// for `W^{1/2} z` (n×m; 0×m for `W = 0` and `W = w I`, whose draws go straight into the
+/// next states), the edge rows of the products (8×m, see
 /// [`super::aligned`]).
 struct Scratch {
     x: Mat<f64>,
@@ -148,10 +150,10 @@ impl Dynamics {
         threads: usize,
     ) {
         let (n, k, m) = (self.problem.n(), self.problem.k(), X.ncols());
-        let noise_rows = if matches!(self.noise, Noise::None) {
-            0
-        } else {
+        let noise_rows = if matches!(self.noise, Noise::Root(_)) {
             n
+        } else {
+            0
         };
         ensure_shape(&mut scratch.x, n, m);
         ensure_shape(&mut scratch.u, k, m);
@@ -186,15 +188,36 @@ impl Dynamics {
         b.costs.iter_mut().for_each(|c| *c = 0.0);
         let (edge, next) = (&mut b.edge, &mut b.X_next);
         let (TQX, TRU) = (&mut b.scratch_x, &mut b.scratch_u);
+        // The noise first, written into the next states (w = sqrt(w) z as it is drawn, or
+        // W^{1/2} z), so that A X and B U add onto it (no pass of its own).
+        let accum_A = match &self.noise {
+            Noise::None => Accum::Replace,
+            Noise::Scalar(s) => {
+                fill_scaled_normals_block(next.rb_mut(), *s, b.rngs);
+                Accum::Add
+            }
+            Noise::Root(Wh) => {
+                fill_normals_block(b.draws.rb_mut(), b.rngs);
+                Wh.mul_into(
+                    next.rb_mut(),
+                    Accum::Replace,
+                    b.draws.rb(),
+                    1.0,
+                    seq,
+                    edge.rb_mut(),
+                );
+                Accum::Add
+            }
+        };
         // The products with X: A X into the next states, T_Q X for x^T Q x.
         self.A
-            .mul_aligned_into(next.rb_mut(), Accum::Replace, b.X, 1.0, seq);
+            .mul_aligned_into(next.rb_mut(), accum_A, b.X, 1.0, seq);
         self.cost_Q
             .factor()
             .mul_aligned_into(TQX.rb_mut(), b.X, seq);
         if let Some(stack) = &self.edges_X {
             let dsts = [
-                (edge_rows(next.rb_mut(), &self.A), Accum::Replace),
+                (edge_rows(next.rb_mut(), &self.A), accum_A),
                 (
                     edge_rows(TQX.rb_mut(), self.cost_Q.factor()),
                     Accum::Replace,
@@ -220,24 +243,6 @@ impl Dynamics {
             stack.mul_into(dsts, b.U, seq, edge.rb_mut());
         }
         self.cost_R.add_from_product(b.U, TRU.as_ref(), b.costs);
-        match &self.noise {
-            Noise::None => {}
-            Noise::Scalar(s) => {
-                fill_normals_block(b.draws.rb_mut(), b.rngs);
-                add_scaled(next.rb_mut(), *s, b.draws.rb());
-            }
-            Noise::Root(Wh) => {
-                fill_normals_block(b.draws.rb_mut(), b.rngs);
-                Wh.mul_into(
-                    next.rb_mut(),
-                    Accum::Add,
-                    b.draws.rb(),
-                    1.0,
-                    seq,
-                    edge.rb_mut(),
-                );
-            }
-        }
     }
 }
 

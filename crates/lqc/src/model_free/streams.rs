@@ -97,13 +97,23 @@ pub(crate) fn fill_normals(Z: &mut Mat<f64>, rngs: &mut [StreamRng]) {
 /// Fill the column block `Z` with standard normals, sequentially: its chunk `c` of
 /// [`CHUNK`] columns from `rngs[c]` (`Z` starts at a chunk boundary).
 /// The draws are those of [`fill_normals`] on the same columns and streams.
-pub(crate) fn fill_normals_block(mut Z: MatMut<'_, f64>, rngs: &mut [StreamRng]) {
+pub(crate) fn fill_normals_block(Z: MatMut<'_, f64>, rngs: &mut [StreamRng]) {
+    fill_scaled_normals_block(Z, 1.0, rngs);
+}
+
+/// [`fill_normals_block`] with every draw multiplied by `scale` as it is written (the
+/// simulator's noise `sqrt(w) z` for `W = w I`, without a pass of its own).
+pub(crate) fn fill_scaled_normals_block(
+    mut Z: MatMut<'_, f64>,
+    scale: f64,
+    rngs: &mut [StreamRng],
+) {
     crate::linalg::clear_simd_upper();
     let zig = ziggurat();
     let rows = Z.nrows();
     if rows >= SHORT_COLUMNS {
         for j in 0..Z.ncols() {
-            fill_column(&mut rngs[j / CHUNK], column_mut(Z.rb_mut(), j), zig);
+            fill_column(&mut rngs[j / CHUNK], column_mut(Z.rb_mut(), j), zig, scale);
         }
         return;
     }
@@ -114,7 +124,7 @@ pub(crate) fn fill_normals_block(mut Z: MatMut<'_, f64>, rngs: &mut [StreamRng])
     while j < Z.ncols() {
         let end = ((j / CHUNK + 1) * CHUNK).min(Z.ncols());
         run.resize(rows * (end - j), 0.0);
-        fill_column(&mut rngs[j / CHUNK], &mut run, zig);
+        fill_column(&mut rngs[j / CHUNK], &mut run, zig, scale);
         for (t, draws) in run.chunks_exact(rows.max(1)).enumerate() {
             column_mut(Z.rb_mut(), j + t).copy_from_slice(draws);
         }
@@ -125,22 +135,22 @@ pub(crate) fn fill_normals_block(mut Z: MatMut<'_, f64>, rngs: &mut [StreamRng])
 /// Columns shorter than this are drawn a chunk at a time (see [`fill_normals_block`]).
 const SHORT_COLUMNS: usize = 32;
 
-/// Fill `out` with standard normals from `rng`, with the widest instruction set the CPU
-/// has (the same numbers on every path: integer steps, then IEEE multiplications and
-/// comparisons only).
-fn fill_column(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
+/// Fill `out` with standard normals from `rng`, each multiplied by `scale`, with the widest
+/// instruction set the CPU has (the same numbers on every path: integer steps, then IEEE
+/// multiplications and comparisons only).
+fn fill_column(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat, scale: f64) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F (checked just above).
-            return unsafe { fill_column_avx512(rng, out, zig) };
+            return unsafe { fill_column_avx512(rng, out, zig, scale) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (checked just above).
-            return unsafe { fill_column_avx2(rng, out, zig) };
+            return unsafe { fill_column_avx2(rng, out, zig, scale) };
         }
     }
-    fill_column_portable(rng, out, zig);
+    fill_column_portable(rng, out, zig, scale);
 }
 
 /// [`fill_column`] with AVX-512 intrinsics: the lanes in registers, and the ziggurat's
@@ -154,12 +164,13 @@ fn fill_column(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
 /// branches).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn fill_column_avx512(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
+fn fill_column_avx512(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat, scale: f64) {
     use std::arch::x86_64::*;
     let mut lanes = super::lanes::Registers::load(&rng.lanes);
     let layer_mask = _mm512_set1_epi64(0xff);
     let exponent = _mm512_set1_epi64(0x4000_0000_0000_0000);
     let three = _mm512_set1_pd(3.0);
+    let scales = _mm512_set1_pd(scale);
     let x = zig.x.as_ptr();
     let mut words = [0u64; 64];
     for piece in out.chunks_mut(64) {
@@ -187,7 +198,7 @@ fn fill_column_avx512(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
             let n = block.len();
             let valid: __mmask8 = if n == 8 { 0xff } else { (1u8 << n) - 1 };
             // SAFETY: the mask covers the `n` entries of `block` only.
-            unsafe { _mm512_mask_storeu_pd(block.as_mut_ptr(), valid, v) };
+            unsafe { _mm512_mask_storeu_pd(block.as_mut_ptr(), valid, _mm512_mul_pd(v, scales)) };
             rejected |= u64::from(!accepted & valid) << (8 * b);
         }
         // ... then its rejected draws, in order (scalar code: clear the upper register
@@ -199,7 +210,7 @@ fn fill_column_avx512(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
             let k = rejected.trailing_zeros() as usize;
             rejected &= rejected - 1;
             let (i, u) = layer_and_uniform(words[k]);
-            piece[k] = standard_normal_slow(&mut rng.single, zig, i, u, u * zig.x[i]);
+            piece[k] = standard_normal_slow(&mut rng.single, zig, i, u, u * zig.x[i]) * scale;
         }
     }
     lanes.store(&mut rng.lanes);
@@ -210,17 +221,17 @@ fn fill_column_avx512(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
 /// [`fill_column`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn fill_column_avx2(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
-    fill_column_portable(rng, out, zig);
+unsafe fn fill_column_avx2(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat, scale: f64) {
+    fill_column_portable(rng, out, zig, scale);
     std::arch::x86_64::_mm256_zeroupper();
 }
 
 /// Bits from the lanes, 64 at a time (whole blocks of 8; those past the end of `out` are
 /// dropped); then the ziggurat's fast path on all of them at once (a loop without branches
 /// that vectorizes), marking rejections with NaN; then the rejected ones, in order, by
-/// [`standard_normal_slow`] with bits from the single generator.
+/// [`standard_normal_slow`] with bits from the single generator; then the scaling.
 #[inline(always)]
-fn fill_column_portable(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
+fn fill_column_portable(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat, scale: f64) {
     let mut bits = [0u64; 64];
     for piece in out.chunks_mut(64) {
         let drawn = piece.len().div_ceil(8) * 8;
@@ -240,6 +251,9 @@ fn fill_column_portable(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat) {
             rejected &= rejected - 1;
             let (i, u) = layer_and_uniform(bits[k]);
             piece[k] = standard_normal_slow(&mut rng.single, zig, i, u, u * zig.x[i]);
+        }
+        if scale != 1.0 {
+            piece.iter_mut().for_each(|v| *v *= scale);
         }
     }
 }
@@ -409,7 +423,7 @@ mod tests {
         let mut words = vec![0u64; len];
         rng.lanes.clone().fill_portable(&mut words);
         let mut out = vec![0.0; len];
-        fill_column(&mut rng.clone(), &mut out, zig);
+        fill_column(&mut rng.clone(), &mut out, zig, 1.0);
         let mut fast = 0;
         for (&bits, &ours) in words.iter().zip(&out) {
             let (i, u) = layer_and_uniform(bits);
@@ -454,7 +468,7 @@ mod tests {
         let zig = ziggurat();
         for (c, width) in [(0, CHUNK), (1, 5)] {
             let mut run = vec![0.0; rows * width];
-            fill_column(&mut stream_rng(6, c as u64), &mut run, zig);
+            fill_column(&mut stream_rng(6, c as u64), &mut run, zig, 1.0);
             for t in 0..width {
                 for i in 0..rows {
                     assert_eq!(Z[(i, c * CHUNK + t)], run[t * rows + i], "chunk {c}");
@@ -471,8 +485,10 @@ mod tests {
         let (mut a, mut b) = (stream_rng(8, 2), stream_rng(8, 2));
         for len in [1, 7, 50, 64, 100, 1000, 6403] {
             let (mut x, mut y) = (vec![0.0; len], vec![0.0; len]);
-            fill_column(&mut a, &mut x, zig);
-            fill_column_portable(&mut b, &mut y, zig);
+            // Scaled too: the scaling is the last operation on every path.
+            let scale = if len % 2 == 0 { 1.0 } else { 0.1 };
+            fill_column(&mut a, &mut x, zig, scale);
+            fill_column_portable(&mut b, &mut y, zig, scale);
             let (x, y): (Vec<u64>, Vec<u64>) = (
                 x.iter().map(|v| v.to_bits()).collect(),
                 y.iter().map(|v| v.to_bits()).collect(),
