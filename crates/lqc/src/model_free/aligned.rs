@@ -9,7 +9,8 @@
 //! 46.8 µs for 96 rows. So a product is cut in two: the first `r - r % 8` rows straight
 //! into the destination, and the last `r % 8` rows as one 8-row product of a zero-padded
 //! copy ([`EdgeRows`]) into a scratch block, copied out. The result is the same product
-//! (each entry is the same dot product of a row with a column).
+//! (each entry is the same dot product of a row with a column). Products of fewer than 8
+//! rows are left to faer as they are.
 
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
@@ -66,12 +67,14 @@ pub(crate) struct EdgeRows {
 }
 
 impl EdgeRows {
-    /// The edge of `M`, or `None` when its row count is a multiple of 8.
+    /// The edge of `M`, or `None` when its row count is a multiple of 8 or below 8 (a
+    /// product of fewer than 8 rows is one masked kernel either way: the padded copy would
+    /// only add the copying out).
     #[allow(non_snake_case)]
     pub(crate) fn of(M: MatRef<'_, f64>) -> Option<Self> {
         let r = M.nrows();
         let first = r - r % KERNEL_ROWS;
-        (first < r).then(|| Self {
+        (first > 0 && first < r).then(|| Self {
             first,
             len: r - first,
             padded: padded_stack(&[M.subrows(first, r - first)]),
@@ -289,17 +292,26 @@ mod tests {
     }
 
     /// Two products' edges as one stacked product: each destination gets its own rows,
-    /// whether the edges fill 8 rows, fewer, more, or one product has none.
+    /// whether the edges fill 8 rows, fewer, more, or one product has none (a multiple of
+    /// 8 rows, or fewer than 8).
     #[test]
     #[allow(non_snake_case)]
     fn stacked_edges_equal_each_products_edge() {
-        for (r1, r2) in [(100, 100), (100, 50), (13, 16), (7, 5)] {
+        for (r1, r2) in [(100, 100), (100, 50), (13, 16), (9, 3)] {
             let (c, w) = (9, 21);
             let (M1, M2, X) = (matrix(r1, c, 1), matrix(r2, c, 2), matrix(c, w, 3));
             let (e1, e2) = (EdgeRows::of(M1.as_ref()), EdgeRows::of(M2.as_ref()));
             let stack = StackedEdges::new(&[e1.as_ref(), e2.as_ref()]).expect("an edge");
             let mut scratch = Mat::<f64>::zeros(stack.height(), w);
-            let (f1, f2) = (r1 - r1 % 8, r2 - r2 % 8);
+            // Where each edge starts (no edge below 8 rows: an empty destination).
+            let first = |r: usize| {
+                if r < KERNEL_ROWS {
+                    r
+                } else {
+                    r - r % KERNEL_ROWS
+                }
+            };
+            let (f1, f2) = (first(r1), first(r2));
             let (mut D1, mut D2) = (matrix(r1 - f1, w, 4), matrix(r2 - f2, w, 5));
             let before = D2.clone();
             stack.mul_into(

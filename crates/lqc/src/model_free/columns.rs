@@ -99,8 +99,16 @@ fn dots(x: [&[f64]; COLUMNS], y: [&[f64]; COLUMNS]) -> [f64; COLUMNS] {
 
 dispatched! {
     /// `out[j] += x_j . y_j` for the columns of `X` and `Y` (same shape, `out` as long as
-    /// they are wide); the same sums whatever the number of columns.
+    /// they are wide); the same sums whatever the number of columns. Columns shorter than
+    /// [`LANES`] are summed in one running sum.
     fn add_column_dots(X: MatRef<'_, f64>, Y: MatRef<'_, f64>, out: &mut [f64]) {
+        if X.nrows() < LANES {
+            // Short columns (small systems): one running sum each, in index order.
+            for (j, o) in out.iter_mut().enumerate() {
+                *o += column(X, j).iter().zip(column(Y, j)).map(|(a, b)| a * b).sum::<f64>();
+            }
+            return;
+        }
         let m = out.len();
         let mut j = 0;
         while j < m {

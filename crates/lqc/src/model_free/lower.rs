@@ -16,7 +16,7 @@
 use faer::reborrow::ReborrowMut;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
-use super::aligned::{EdgeRows, KERNEL_ROWS};
+use super::aligned::EdgeRows;
 use super::columns::{add_column_dots, scale_rows};
 use crate::linalg::gemm_with;
 
@@ -49,14 +49,15 @@ impl LowerFactor {
         let diagonal = (0..n)
             .all(|j| (j + 1..n).all(|i| T[(i, j)] == 0.0))
             .then(|| (0..n).map(|i| T[(i, i)]).collect());
-        // Blocks of ROW_BLOCK rows over the rows above the edge, the last one taking the
-        // rest (a multiple of 8 too); n = 100: 48 and 48 rows, then the edge of 4.
-        let aligned = n - n % KERNEL_ROWS;
+        // Blocks of ROW_BLOCK rows over the rows above the edge (all rows without one),
+        // the last block taking the rest; n = 100: 48 and 48 rows, then the edge of 4.
+        let edge = EdgeRows::of(T.as_ref());
+        let aligned = edge.as_ref().map_or(n, EdgeRows::first);
         let blocks = (aligned / ROW_BLOCK).max(usize::from(aligned > 0));
         let mut starts: Vec<usize> = (0..blocks).map(|b| b * ROW_BLOCK).collect();
         starts.push(aligned);
         Self {
-            edge: EdgeRows::of(T.as_ref()),
+            edge,
             T,
             starts,
             diagonal,
@@ -152,6 +153,7 @@ impl QuadraticForm {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model_free::aligned::KERNEL_ROWS;
 
     fn matrix(r: usize, c: usize, seed: usize) -> Mat<f64> {
         Mat::from_fn(r, c, |i, j| {

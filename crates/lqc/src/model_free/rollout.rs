@@ -14,7 +14,7 @@ use super::env::{split_columns, Environment, EnvironmentPart, Objective};
 use super::estimator::EntropyMode;
 use super::lower::LowerFactor;
 use super::streams::{fill_normals, fill_normals_block, stream_rng, StreamRng, CHUNK};
-use crate::linalg::gemm_with;
+use crate::linalg::{column, column_mut, gemm_with};
 
 use rayon::prelude::*;
 
@@ -103,6 +103,56 @@ fn actions_block(
         .K
         .mul_into(U, faer::Accum::Add, X, -1.0, Par::Seq, edge);
 }
+
+/// `u = L z - K x` for one rollout's own policy, column by column of `K` and `L` (each
+/// entry `u_i` sums `-K_ic x_c` over `c`, then `L_ic z_c` over `c <= i`, in that order).
+/// Up to [`SMALL_ACTIONS`] actions, the sums are kept in a fixed-size array (registers)
+/// instead of going through `u` in memory at every `c`.
+#[allow(non_snake_case)]
+fn per_rollout_action(K: MatRef<'_, f64>, L: MatRef<'_, f64>, x: &[f64], z: &[f64], u: &mut [f64]) {
+    let k = u.len();
+    if k <= SMALL_ACTIONS {
+        let mut acc = [0.0f64; SMALL_ACTIONS];
+        for (c, &xc) in x.iter().enumerate() {
+            let kc = column(K, c);
+            for i in 0..SMALL_ACTIONS {
+                if i < k {
+                    acc[i] -= kc[i] * xc;
+                }
+            }
+        }
+        for (c, &zc) in z.iter().enumerate() {
+            let lc = column(L, c);
+            for i in 0..SMALL_ACTIONS {
+                if c <= i && i < k {
+                    acc[i] += lc[i] * zc;
+                }
+            }
+        }
+        // A fixed-length loop, not `copy_from_slice` (a call to memmove for 2–8 numbers).
+        for (i, &a) in acc.iter().enumerate() {
+            if i < k {
+                u[i] = a;
+            }
+        }
+        return;
+    }
+    u.iter_mut().for_each(|v| *v = 0.0);
+    for (c, &xc) in x.iter().enumerate() {
+        for (v, &kc) in u.iter_mut().zip(column(K, c)) {
+            *v -= kc * xc;
+        }
+    }
+    for (c, &zc) in z.iter().enumerate() {
+        for (v, &lc) in u[c..].iter_mut().zip(&column(L, c)[c..]) {
+            *v += lc * zc;
+        }
+    }
+}
+
+/// Action dimensions whose per-rollout sums are kept in registers (see
+/// [`per_rollout_action`]).
+const SMALL_ACTIONS: usize = 8;
 
 /// Rollouts are advanced in groups of consecutive columns, one loop over the horizon a
 /// group (see [`Environment::split`]): at most this many groups.
@@ -219,17 +269,13 @@ fn rollout_loop(
                     fill_normals_block(Z.as_mut(), rngs);
                 }
                 for j in 0..m {
-                    let (Kj, Lj) = (&Ks[j], &Ls[j]);
-                    for i in 0..k {
-                        let mut v = 0.0;
-                        for c in 0..n {
-                            v -= Kj[(i, c)] * X[(c, j)];
-                        }
-                        for c in 0..=i {
-                            v += Lj[(i, c)] * Z[(c, j)];
-                        }
-                        U[(i, j)] = v;
-                    }
+                    per_rollout_action(
+                        Ks[j].as_ref(),
+                        Ls[j].as_ref(),
+                        column(X.as_ref(), j),
+                        column(Z.as_ref(), j),
+                        column_mut(U.as_mut(), j),
+                    );
                 }
             }
         }

@@ -118,15 +118,22 @@ pub(crate) fn fill_scaled_normals_block(
         return;
     }
     // Short columns: each chunk's columns are drawn as one run, column after column (a
-    // column of a few entries alone would pay a dispatch and a block of 8 lanes).
-    let mut run = Vec::new();
+    // column of a few entries alone would pay a dispatch and a block of 8 lanes), into a
+    // buffer on the stack, then copied by fixed-length loops (`copy_from_slice` would call
+    // memmove for every column of a few numbers).
+    let mut run = [0.0f64; CHUNK * SHORT_COLUMNS];
     let mut j = 0;
     while j < Z.ncols() {
         let end = ((j / CHUNK + 1) * CHUNK).min(Z.ncols());
-        run.resize(rows * (end - j), 0.0);
-        fill_column(&mut rngs[j / CHUNK], &mut run, zig, scale);
+        let run = &mut run[..rows * (end - j)];
+        fill_column(&mut rngs[j / CHUNK], run, zig, scale);
         for (t, draws) in run.chunks_exact(rows.max(1)).enumerate() {
-            column_mut(Z.rb_mut(), j + t).copy_from_slice(draws);
+            let column = column_mut(Z.rb_mut(), j + t);
+            for i in 0..SHORT_COLUMNS {
+                if i < rows {
+                    column[i] = draws[i];
+                }
+            }
         }
         j = end;
     }
