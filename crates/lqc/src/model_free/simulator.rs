@@ -502,4 +502,51 @@ mod tests {
             }
         }
     }
+
+    /// With a general `W` (applied through `W^{1/2}`), `x' - A x - B u` is `N(0, W)`:
+    /// its sample mean and covariance over 20000 rollouts within 5 standard errors
+    /// (n = 10 has edge rows).
+    #[test]
+    #[allow(non_snake_case)]
+    fn a_general_noise_covariance_is_applied_through_its_square_root() {
+        let (n, k, m) = (10, 3, 20_000);
+        let A = matrix(n, n, 1) * faer::Scale(0.3);
+        let B = matrix(n, k, 2);
+        let G = matrix(n, n, 3);
+        let W = G.transpose() * &G * faer::Scale(0.1);
+        let p = Lqc::new(
+            A.clone(),
+            B.clone(),
+            Mat::identity(n, n),
+            Mat::identity(k, k),
+            0.9,
+            1.0,
+        )
+        .unwrap()
+        .with_W(W.clone())
+        .unwrap();
+        let mut env = Simulator::new(p);
+        let X = env.reset(m, 2);
+        let U = matrix(k, m, 5);
+        let (Xn, _) = env.step(X.as_ref(), U.as_ref());
+        let noise = &Xn - (&A * &X + &B * &U);
+        let cov = &noise * noise.transpose() * faer::Scale(1.0 / m as f64);
+        for i in 0..n {
+            let mean = (0..m).map(|j| noise[(i, j)]).sum::<f64>() / m as f64;
+            assert!(
+                mean.abs() < 5.0 * (W[(i, i)] / m as f64).sqrt(),
+                "mean {i}: {mean}"
+            );
+            for j in 0..n {
+                let se = ((W[(i, i)] * W[(j, j)] + W[(i, j)].powi(2)) / m as f64).sqrt();
+                let err = (cov[(i, j)] - W[(i, j)]).abs();
+                assert!(
+                    err < 5.0 * se,
+                    "cov ({i}, {j}): {} against {}",
+                    cov[(i, j)],
+                    W[(i, j)]
+                );
+            }
+        }
+    }
 }
