@@ -12,13 +12,18 @@
 //! Normal equations `sum_t phi_t (phi_t - gamma phibar_{t+1})^T theta = sum_t phi_t (c_t + gamma tau l)`,
 //! solved by LU. With `N` transitions the error is `O(1/sqrt(N))`; noise-free dynamics
 //! (`W = 0`) recover `Theta` exactly once the features are excited.
+//!
+//! Cost: `D = (n+k)(n+k+1)/2 + 1` features; accumulating the normal equations is `N D^2`
+//! multiply-adds (done as products, blocks of 256 transitions), the solve `2/3 D^3`. At
+//! n = 20, k = 10 (D = 466, N = 66000 by default) an iteration takes ~0.8 s here; at
+//! n + k = 150 (D = 11326) the D×D system alone is 1 GB.
 
-use faer::{Mat, MatRef};
+use faer::{Accum, Mat, MatRef};
 
 use super::env::Objective;
 use super::rollout::Transition;
 use crate::error::AlgorithmError;
-use crate::linalg::logdet_spd;
+use crate::linalg::{column, column_mut, gemm, logdet_spd};
 
 /// An estimated quadratic Q-function `z^T Theta z + c`.
 #[allow(non_snake_case)]
@@ -64,6 +69,29 @@ fn features_of(Zc: &Mat<f64>, out: &mut [f64]) {
     out[p] = 1.0;
 }
 
+/// `A += Phi Delta^T`, `b += Phi y` over the first `filled` transitions of a block (their
+/// features `Phi`, `Delta = Phi - gamma Phibar` as columns, targets `y`).
+#[allow(non_snake_case)]
+fn accumulate(
+    A: &mut Mat<f64>,
+    b: &mut Mat<f64>,
+    Phi: &Mat<f64>,
+    Delta: &Mat<f64>,
+    y: &Mat<f64>,
+    filled: usize,
+) {
+    let P = Phi.as_ref().subcols(0, filled);
+    let D = Delta.as_ref().subcols(0, filled);
+    gemm(A.as_mut(), Accum::Add, P, D.transpose(), 1.0);
+    gemm(
+        b.as_mut(),
+        Accum::Add,
+        P,
+        y.as_ref().subrows(0, filled),
+        1.0,
+    );
+}
+
 /// Estimate the Q-function of `(K, Sigma)` from transitions `(X_t, U_t, c_t, X_{t+1})`.
 #[allow(non_snake_case)]
 pub fn lstdq(
@@ -79,12 +107,20 @@ pub fn lstdq(
     let g = objective.gamma;
     let logdet = logdet_spd(Sigma).ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
     let ell = -0.5 * (k as f64 * (1.0 + (2.0 * std::f64::consts::PI).ln()) + logdet);
+    // The normal equations accumulate a block of transitions at a time as products:
+    // `A += Phi (Phi - gamma Phibar)^T`, `b += Phi y` with the features of the block's
+    // transitions as columns (D×BLOCK). One transition at a time, `A` was D^2 scalar
+    // updates each: at n + k = 40 (D = 821) ~1 min an iteration.
+    const BLOCK: usize = 256;
     let mut A = Mat::<f64>::zeros(D, D);
     let mut b = Mat::<f64>::zeros(D, 1);
-    let mut phi = vec![0.0; D];
+    let mut Phi = Mat::<f64>::zeros(D, BLOCK);
+    let mut Delta = Mat::<f64>::zeros(D, BLOCK);
+    let mut y = Mat::<f64>::zeros(BLOCK, 1);
     let mut phibar = vec![0.0; D];
     let mut zz = Mat::<f64>::zeros(d, d);
     let mut nz = Mat::<f64>::zeros(d, d);
+    let mut filled = 0;
     for (X, U, c, Xn) in transitions {
         for j in 0..X.ncols() {
             // phi(z_t) with z = [x; u]
@@ -95,7 +131,8 @@ pub fn lstdq(
                     zz[(a, bb)] = za * zb;
                 }
             }
-            features_of(&zz, &mut phi);
+            let phi = column_mut(Phi.as_mut(), filled);
+            features_of(&zz, phi);
             // E[z' z'^T] under u' ~ N(-K x', Sigma)
             let x: Vec<f64> = (0..n).map(|i| Xn[(i, j)]).collect();
             let kx: Vec<f64> = (0..k)
@@ -112,18 +149,21 @@ pub fn lstdq(
                 }
             }
             features_of(&nz, &mut phibar);
-            let y = c[j] + g * objective.tau * ell;
-            for r in 0..D {
-                let pr = phi[r];
-                if pr == 0.0 {
-                    continue;
-                }
-                b[(r, 0)] += pr * y;
-                for s in 0..D {
-                    A[(r, s)] += pr * (phi[s] - g * phibar[s]);
-                }
+            let phi = column(Phi.as_ref(), filled);
+            let delta = column_mut(Delta.as_mut(), filled);
+            for ((dl, p), pb) in delta.iter_mut().zip(phi).zip(&phibar) {
+                *dl = p - g * pb;
+            }
+            y[(filled, 0)] = c[j] + g * objective.tau * ell;
+            filled += 1;
+            if filled == BLOCK {
+                accumulate(&mut A, &mut b, &Phi, &Delta, &y, filled);
+                filled = 0;
             }
         }
+    }
+    if filled > 0 {
+        accumulate(&mut A, &mut b, &Phi, &Delta, &y, filled);
     }
     let theta = A.partial_piv_lu().solve(&b);
     if !theta.is_all_finite() {
