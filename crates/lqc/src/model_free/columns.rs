@@ -6,7 +6,8 @@
 //! Each function here is one portable body, always inlined into copies compiled for
 //! AVX-512 and AVX2. The floating-point operations and their order are fixed by the body
 //! (16 partial sums, lane `l` taking the entries `i ≡ l mod 16`, then a fixed pairwise
-//! tree; separate multiplications and additions), so every copy gives the same numbers.
+//! tree; columns of fewer than 16 entries in one running sum; separate multiplications and
+//! additions), so every copy gives the same numbers.
 
 use faer::{MatMut, MatRef};
 
