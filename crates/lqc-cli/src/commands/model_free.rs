@@ -161,6 +161,25 @@ pub fn learner_for(
     })
 }
 
+/// A warning before a model-free IPO run whose LSTD-Q system is large: its `D = (n+k)(n+k+1)/2
+/// + 1` features make a D×D system and `N D^2 + 2/3 D^3` multiply-adds an iteration (`N`
+/// transitions), growing as `(n+k)^4`. `None` below ~1e11 multiply-adds (seconds here).
+fn lstdq_cost_note(n: usize, k: usize, settings: &Value) -> Option<String> {
+    let d = (n + k) as f64;
+    let features = d * (d + 1.0) / 2.0 + 1.0;
+    let transitions = settings["rollouts"].as_f64()? * settings["horizon"].as_f64()?;
+    let work = transitions * features * features + 2.0 / 3.0 * features.powi(3);
+    (work >= 1e11).then(|| {
+        format!(
+            "note: model-free IPO estimates {features} Q-function features by LSTD-Q (n + k = {}): \
+             a {:.2} GB system and ~{work:.1e} multiply-adds an iteration, growing as (n + k)^4 \
+             (--algorithm rpg: as (n + k)^2 a sample)",
+            n + k,
+            features * features * 8.0 / 1e9
+        )
+    })
+}
+
 /// The exact evaluator used for reporting only.
 pub fn reporter(
     problem: &Lqc,
@@ -213,6 +232,11 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
         None => GaussianPolicy::paper_initial(&problem),
     };
     let (mut learner, mut s, iterations) = learner_for(a.algorithm, problem.gamma(), a)?;
+    if matches!(a.algorithm, MfAlgorithm::Ipo) && !a.out.quiet {
+        if let Some(note) = lstdq_cost_note(problem.n(), problem.k(), &s) {
+            eprintln!("{note}");
+        }
+    }
     let opt = solve_optimal(&problem).map_err(|e| super::problem_error(&a.problem, e))?;
     let objective = Objective {
         gamma: problem.gamma(),
@@ -272,5 +296,28 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
             eprintln!("lqc model-free {}: {} iterations, {} samples, normalized error {:.3e}, stopped by {}", run.algorithm, run.history.len() - 1, last.samples, last.normalized_error, stop.name());
             Ok(())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The LSTD-Q warning names the features and the system's size for a large system, and
+    /// stays silent for the small systems of the defaults.
+    #[test]
+    fn lstdq_cost_note_warns_for_large_systems_only() {
+        let settings = json!({"rollouts": 1000, "horizon": 66});
+        let note = lstdq_cost_note(50, 10, &settings).expect("n + k = 60 is large");
+        assert!(
+            note.contains("1831 Q-function features") && note.contains("n + k = 60"),
+            "{note}"
+        );
+        assert!(note.contains("0.03 GB"), "{note}");
+        assert_eq!(lstdq_cost_note(5, 3, &settings), None);
+        assert_eq!(
+            lstdq_cost_note(50, 10, &json!({"rollouts": 10, "horizon": 66})),
+            None
+        );
     }
 }
