@@ -15,7 +15,7 @@
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
-use crate::linalg::gemm_with;
+use crate::linalg::{column, column_mut, gemm_with};
 
 /// Height of faer's smallest f64 product kernel: row counts that are multiples of it run
 /// unmasked kernels only.
@@ -38,17 +38,7 @@ fn padded_stack(parts: &[MatRef<'_, f64>]) -> Mat<f64> {
 /// column-major matrices are).
 fn write(mut dst: MatMut<'_, f64>, accum: Accum, src: MatRef<'_, f64>) {
     for j in 0..dst.ncols() {
-        let d = dst
-            .rb_mut()
-            .col_mut(j)
-            .try_as_col_major_mut()
-            .expect("contiguous columns")
-            .as_slice_mut();
-        let s = src
-            .col(j)
-            .try_as_col_major()
-            .expect("contiguous columns")
-            .as_slice();
+        let (d, s) = (column_mut(dst.rb_mut(), j), column(src, j));
         match accum {
             Accum::Replace => d.copy_from_slice(s),
             Accum::Add => d.iter_mut().zip(s).for_each(|(d, s)| *d += s),
@@ -91,8 +81,9 @@ impl EdgeRows {
         self.padded.as_ref().subrows(0, self.len)
     }
 
-    /// `dst = alpha E X` (or `+=` with `Accum::Add`) for the edge rows `E` (`dst` is the
-    /// destination's edge: `r % 8` rows), through `scratch` (at least 8 × `X.ncols()`).
+    /// `dst = alpha E X` (or `+=` with `Accum::Add`) on the edge rows of the whole
+    /// destination `dst` (r×w; the rows above are not touched), through `scratch` (at
+    /// least 8 × `X.ncols()`).
     #[allow(non_snake_case)]
     pub(crate) fn mul_into(
         &self,
@@ -112,7 +103,11 @@ impl EdgeRows {
             alpha,
             par,
         );
-        write(dst, accum, s.rb().subrows(0, self.len));
+        write(
+            dst.subrows_mut(self.first, self.len),
+            accum,
+            s.rb().subrows(0, self.len),
+        );
     }
 }
 
@@ -121,19 +116,19 @@ impl EdgeRows {
 /// the edges of `A X` and `T_Q X` (4 rows each at n = 100) make one 8-row product instead
 /// of two, each 8 rows with half of them padding.
 pub(crate) struct StackedEdges {
-    /// The rows of each product's edge (0 for a product without one).
-    lens: Vec<usize>,
+    /// Each product's edge as (first row, rows); no rows for a product without one.
+    parts: [(usize, usize); 2],
     /// The edges stacked, then zero rows.
     padded: Mat<f64>,
 }
 
 impl StackedEdges {
-    /// The stack of `edges` (in order; `None` for a product without an edge), or `None`
-    /// when none has one.
-    pub(crate) fn new(edges: &[Option<&EdgeRows>]) -> Option<Self> {
+    /// The stack of the two products' `edges` (in order; `None` for a product without
+    /// one), or `None` when neither has one.
+    pub(crate) fn new(edges: [Option<&EdgeRows>; 2]) -> Option<Self> {
         let parts: Vec<MatRef<'_, f64>> = edges.iter().flatten().map(|e| e.rows()).collect();
         (!parts.is_empty()).then(|| Self {
-            lens: edges.iter().map(|e| e.map_or(0, |e| e.len)).collect(),
+            parts: edges.map(|e| e.map_or((0, 0), |e| (e.first, e.len))),
             padded: padded_stack(&parts),
         })
     }
@@ -143,8 +138,9 @@ impl StackedEdges {
         self.padded.nrows()
     }
 
-    /// `dst_p = E_p X` (or `+=`, with `dsts[p] = (dst_p, accum_p)`; `dst_p` has the rows of
-    /// edge `p`), through `scratch` (at least [`StackedEdges::height`] × `X.ncols()`).
+    /// `dst_p = E_p X` on the edge rows of each whole destination (or `+=`, with
+    /// `dsts[p] = (dst_p, accum_p)`; the rows above the edges are not touched), through
+    /// `scratch` (at least [`StackedEdges::height`] × `X.ncols()`).
     #[allow(non_snake_case)]
     pub(crate) fn mul_into(
         &self,
@@ -153,7 +149,6 @@ impl StackedEdges {
         par: Par,
         scratch: MatMut<'_, f64>,
     ) {
-        debug_assert_eq!(self.lens.len(), 2);
         let mut s = scratch.submatrix_mut(0, 0, self.height(), X.ncols());
         gemm_with(
             s.rb_mut(),
@@ -164,8 +159,8 @@ impl StackedEdges {
             par,
         );
         let mut at = 0;
-        for ((dst, accum), &len) in dsts.into_iter().zip(&self.lens) {
-            write(dst, accum, s.rb().subrows(at, len));
+        for ((dst, accum), &(first, len)) in dsts.into_iter().zip(&self.parts) {
+            write(dst.subrows_mut(first, len), accum, s.rb().subrows(at, len));
             at += len;
         }
     }
@@ -230,8 +225,6 @@ impl AlignedProduct {
     ) {
         self.mul_aligned_into(dst.rb_mut(), accum, X, alpha, par);
         if let Some(edge) = &self.edge {
-            let (first, r) = (edge.first(), self.M.nrows());
-            let dst = dst.subrows_mut(first, r - first);
             edge.mul_into(dst, accum, X, alpha, par, scratch);
         }
     }
@@ -241,11 +234,7 @@ impl AlignedProduct {
 mod tests {
     use super::*;
 
-    fn matrix(r: usize, c: usize, seed: usize) -> Mat<f64> {
-        Mat::from_fn(r, c, |i, j| {
-            (((i * 31 + j * 17 + seed * 7) % 23) as f64) / 23.0 - 0.5
-        })
-    }
+    use crate::model_free::test_matrix as matrix;
 
     /// The cut product equals faer's product, for row counts below, at and above
     /// multiples of 8, with both accumulations.
@@ -291,7 +280,8 @@ mod tests {
         }
     }
 
-    /// Two products' edges as one stacked product: each destination gets its own rows,
+    /// Two products' edges as one stacked product: each destination gets its own edge rows
+    /// (the rows above stay as they were),
     /// whether the edges fill 8 rows, fewer, more, or one product has none (a multiple of
     /// 8 rows, or fewer than 8).
     #[test]
@@ -301,9 +291,9 @@ mod tests {
             let (c, w) = (9, 21);
             let (M1, M2, X) = (matrix(r1, c, 1), matrix(r2, c, 2), matrix(c, w, 3));
             let (e1, e2) = (EdgeRows::of(M1.as_ref()), EdgeRows::of(M2.as_ref()));
-            let stack = StackedEdges::new(&[e1.as_ref(), e2.as_ref()]).expect("an edge");
+            let stack = StackedEdges::new([e1.as_ref(), e2.as_ref()]).expect("an edge");
             let mut scratch = Mat::<f64>::zeros(stack.height(), w);
-            // Where each edge starts (no edge below 8 rows: an empty destination).
+            // Where each edge starts (no edge below 8 rows: no rows written).
             let first = |r: usize| {
                 if r < KERNEL_ROWS {
                     r
@@ -312,18 +302,25 @@ mod tests {
                 }
             };
             let (f1, f2) = (first(r1), first(r2));
-            let (mut D1, mut D2) = (matrix(r1 - f1, w, 4), matrix(r2 - f2, w, 5));
-            let before = D2.clone();
+            let (mut W1, mut W2) = (matrix(r1, w, 4), matrix(r2, w, 5));
+            let (above1, before) = (W1.clone(), W2.clone());
             stack.mul_into(
-                [(D1.as_mut(), Accum::Replace), (D2.as_mut(), Accum::Add)],
+                [(W1.as_mut(), Accum::Replace), (W2.as_mut(), Accum::Add)],
                 X.as_ref(),
                 Par::Seq,
                 scratch.as_mut(),
             );
+            assert_eq!(W1.as_ref().subrows(0, f1), above1.as_ref().subrows(0, f1));
+            assert_eq!(W2.as_ref().subrows(0, f2), before.as_ref().subrows(0, f2));
+            let (D1, D2) = (
+                W1.as_ref().subrows(f1, r1 - f1),
+                W2.as_ref().subrows(f2, r2 - f2),
+            );
+            let before = before.as_ref().subrows(f2, r2 - f2);
             let want1 = M1.as_ref().subrows(f1, r1 - f1) * &X;
-            let want2 = &before + M2.as_ref().subrows(f2, r2 - f2) * &X;
-            assert!((&D1 - &want1).norm_max() <= 1e-13, "{r1}, {r2}: first");
-            assert!((&D2 - &want2).norm_max() <= 1e-13, "{r1}, {r2}: second");
+            let want2 = before + M2.as_ref().subrows(f2, r2 - f2) * &X;
+            assert!((D1 - &want1).norm_max() <= 1e-13, "{r1}, {r2}: first");
+            assert!((D2 - &want2).norm_max() <= 1e-13, "{r1}, {r2}: second");
         }
     }
 }

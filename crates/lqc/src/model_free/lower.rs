@@ -103,8 +103,6 @@ impl LowerFactor {
     ) {
         self.mul_aligned_into(dst.rb_mut(), X, par);
         if let Some(edge) = self.edge() {
-            let (first, n) = (edge.first(), self.T.nrows());
-            let dst = dst.subrows_mut(first, n - first);
             edge.mul_into(dst, Accum::Replace, X, 1.0, par, scratch);
         }
     }
@@ -155,11 +153,7 @@ mod tests {
     use super::*;
     use crate::model_free::aligned::KERNEL_ROWS;
 
-    fn matrix(r: usize, c: usize, seed: usize) -> Mat<f64> {
-        Mat::from_fn(r, c, |i, j| {
-            (((i * 31 + j * 17 + seed * 7) % 23) as f64) / 23.0 - 0.5
-        })
-    }
+    use crate::model_free::test_matrix as matrix;
 
     /// Blocked and diagonal products against the full product of the lower triangle, for
     /// sizes with one, two and several blocks and ragged last blocks.

@@ -32,3 +32,11 @@ pub use lstdq::{lstdq, QFunction};
 pub use rollout::{rollout, rollout_shared, PolicyBatch, RolloutStats, Transition};
 pub use simulator::Simulator;
 pub use streams::{stream_rng, StreamRng, CHUNK, STREAMS};
+
+/// A deterministic r×c test matrix with entries in [-0.5, 0.5), varied by `seed`.
+#[cfg(test)]
+pub(crate) fn test_matrix(r: usize, c: usize, seed: usize) -> faer::Mat<f64> {
+    faer::Mat::from_fn(r, c, |i, j| {
+        (((i * 31 + j * 17 + seed * 7) % 23) as f64) / 23.0 - 0.5
+    })
+}

@@ -216,13 +216,7 @@ impl Dynamics {
             .factor()
             .mul_aligned_into(TQX.rb_mut(), b.X, seq);
         if let Some(stack) = &self.edges_X {
-            let dsts = [
-                (edge_rows(next.rb_mut(), &self.A), accum_A),
-                (
-                    edge_rows(TQX.rb_mut(), self.cost_Q.factor()),
-                    Accum::Replace,
-                ),
-            ];
+            let dsts = [(next.rb_mut(), accum_A), (TQX.rb_mut(), Accum::Replace)];
             stack.mul_into(dsts, b.X, seq, edge.rb_mut());
         }
         self.cost_Q.add_from_product(b.X, TQX.as_ref(), b.costs);
@@ -233,13 +227,7 @@ impl Dynamics {
             .factor()
             .mul_aligned_into(TRU.rb_mut(), b.U, seq);
         if let Some(stack) = &self.edges_U {
-            let dsts = [
-                (edge_rows(next.rb_mut(), &self.B), Accum::Add),
-                (
-                    edge_rows(TRU.rb_mut(), self.cost_R.factor()),
-                    Accum::Replace,
-                ),
-            ];
+            let dsts = [(next.rb_mut(), Accum::Add), (TRU.rb_mut(), Accum::Replace)];
             stack.mul_into(dsts, b.U, seq, edge.rb_mut());
         }
         self.cost_R.add_from_product(b.U, TRU.as_ref(), b.costs);
@@ -253,32 +241,6 @@ impl Dynamics {
             .iter()
             .filter_map(|e| e.as_ref().map(StackedEdges::height))
             .fold(KERNEL_ROWS, usize::max)
-    }
-}
-
-/// The rows of `dst` (r×w) that an edge covers: those below the edge's first row
-/// (none when `edge` is `None`).
-fn edge_rows<'a>(dst: MatMut<'a, f64>, edge: &impl HasEdge) -> MatMut<'a, f64> {
-    let r = dst.nrows();
-    let first = edge.edge_first().unwrap_or(r);
-    dst.subrows_mut(first, r - first)
-}
-
-/// A product whose last rows may be an [`super::aligned::EdgeRows`].
-trait HasEdge {
-    /// The first row of the edge, if there is one.
-    fn edge_first(&self) -> Option<usize>;
-}
-
-impl HasEdge for AlignedProduct {
-    fn edge_first(&self) -> Option<usize> {
-        self.edge().map(|e| e.first())
-    }
-}
-
-impl HasEdge for super::lower::LowerFactor {
-    fn edge_first(&self) -> Option<usize> {
-        self.edge().map(|e| e.first())
     }
 }
 
@@ -326,8 +288,8 @@ impl Simulator {
             AlignedProduct::new(problem.A()),
             AlignedProduct::new(problem.B()),
         );
-        let edges_X = StackedEdges::new(&[A.edge(), cost_Q.factor().edge()]);
-        let edges_U = StackedEdges::new(&[B.edge(), cost_R.factor().edge()]);
+        let edges_X = StackedEdges::new([A.edge(), cost_Q.factor().edge()]);
+        let edges_U = StackedEdges::new([B.edge(), cost_R.factor().edge()]);
         Self {
             dynamics: Dynamics {
                 cost_Q,
@@ -451,11 +413,7 @@ impl EnvironmentPart for SimulatorPart<'_> {
 mod tests {
     use super::*;
 
-    fn matrix(r: usize, c: usize, seed: usize) -> Mat<f64> {
-        Mat::from_fn(r, c, |i, j| {
-            (((i * 31 + j * 17 + seed * 7) % 23) as f64) / 23.0 - 0.5
-        })
-    }
+    use crate::model_free::test_matrix as matrix;
 
     /// Without noise, a step is `A X + B U` with costs `diag(X^T Q X + U^T R U)`, on
     /// sizes with and without edge rows (n, k not multiples of 8), a diagonal `Q`, and on
