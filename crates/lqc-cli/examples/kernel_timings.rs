@@ -12,6 +12,7 @@
 //! this shared machine's load, each warm as in a loop of iterations.
 #![allow(non_snake_case)]
 
+use lqc::Update;
 use std::io::{BufRead, Write};
 use std::path::Path;
 use std::time::Instant;
@@ -19,7 +20,7 @@ use std::time::Instant;
 use faer::Mat;
 use lqc::equations::riccati::solve_riccati;
 use lqc::equations::stein::solve_stein;
-use lqc::Update;
+
 
 #[path = "../src/allocator.rs"]
 mod allocator;
@@ -62,7 +63,8 @@ fn main() {
             Some((name, r)) => (name, r.trim().parse::<usize>().unwrap()),
             None => (kernel, 1),
         };
-        let run = || -> (f64, usize) {
+        let mut model = problem.clone();
+        let mut run = || -> (f64, usize) {
             match kernel {
                 "stein" => {
                     let s = solve_stein(L.as_ref(), M.as_ref(), gamma).unwrap();
@@ -80,7 +82,8 @@ fn main() {
                 // One IPO iteration from K0 = 0.01, Sigma0 = I: evaluate P_K (Stein), then the update.
                 "ipo" => {
                     let ev = lqc::evaluate_value(&problem, &pol).unwrap();
-                    let _ = lqc::Ipo.step(&problem, &pol, &ev).unwrap();
+                    let at = lqc::Iterate::exact_at(&pol, &ev);
+                    let _ = Update::step(&mut lqc::Ipo, &mut model, &at).unwrap();
                     (ev.stein_residual, 0)
                 }
                 other => panic!("unknown kernel {other}"),

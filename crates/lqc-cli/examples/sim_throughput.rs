@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use faer::Mat;
-use lqc::model_free::{rollout, rollout_shared, EntropyMode, Objective, Simulator};
+use lqc::model_free::{EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, Simulator};
 
 #[path = "../src/allocator.rs"]
 mod allocator;
@@ -35,19 +35,21 @@ fn main() {
     let K = Mat::from_fn(k, n, |_, _| 0.01);
     let L = Mat::<f64>::identity(k, k);
     let obj = Objective { gamma, tau: 1.0 };
-    let mut env = Simulator::new(p);
+    let mut env = Simulator::new(&p);
     let mut run = || {
-        rollout(
-            &mut env,
-            obj,
-            &rollout_shared(K.as_ref(), L.as_ref()),
-            m,
-            steps,
-            1,
-            EntropyMode::Sampled,
-            false,
-            false,
-        )
+        env.rollout(&RolloutRequest {
+            policies: PolicyBatch::Shared {
+                K: K.as_ref(),
+                L: L.as_ref(),
+            },
+            rollouts: m,
+            horizon: steps,
+            seed: 1,
+            objective: obj,
+            entropy: EntropyMode::Sampled,
+            want_S: false,
+            want_transitions: false,
+        })
     };
     run(); // warm-up: the buffers' first touch is not part of the throughput
     let (times, _) = time(reps, run);

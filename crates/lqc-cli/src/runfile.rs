@@ -28,7 +28,15 @@ pub fn run_json(run: &Run, settings: Value) -> CliResult<Value> {
             .num("grad_norm_Sigma", r.grad_norm_Sigma)?
             .num("seconds", r.seconds)?
             .val("eta1", opt(r.eta1)?)
-            .val("eta2", opt(r.eta2)?);
+            .val("eta2", opt(r.eta2)?)
+            .int("sigma_halvings", r.sigma_halvings);
+        if let Some(samples) = r.samples {
+            // A model-free run: the samples so far, the learner's own cost estimate, and
+            // `sigma_shortened`, the earlier name of `sigma_halvings`.
+            o.val("samples", json!(samples))
+                .val("estimated_cost", opt(r.estimated_cost)?)
+                .int("sigma_shortened", r.sigma_halvings);
+        }
         iters.push(o.into_value());
     }
     let stop = match &run.stop {
@@ -50,23 +58,34 @@ pub fn run_json(run: &Run, settings: Value) -> CliResult<Value> {
     Ok(o.into_value())
 }
 
-/// The history as CSV: `iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2`.
+/// The history as CSV: `iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2`;
+/// for a model-free run `iter,cost,normalized_error,samples,seconds,sigma_shortened`.
 pub fn write_csv(path: &Path, run: &Run) -> CliResult<()> {
     let f = |v: Option<f64>| v.map(|x| format!("{x:e}")).unwrap_or_default();
-    let mut s =
-        String::from("iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2\n");
+    let model_free = run.history.first().is_some_and(|r| r.samples.is_some());
+    let mut s = String::from(if model_free {
+        "iter,cost,normalized_error,samples,seconds,sigma_shortened\n"
+    } else {
+        "iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2\n"
+    });
     for r in &run.history {
-        s.push_str(&format!(
-            "{},{:e},{:e},{},{:e},{:.6},{},{}\n",
-            r.iter,
-            r.cost,
-            r.normalized_error,
-            f(r.grad_norm_K),
-            r.grad_norm_Sigma,
-            r.seconds,
-            f(r.eta1),
-            f(r.eta2)
-        ));
+        s.push_str(&match r.samples {
+            Some(samples) => format!(
+                "{},{:e},{:e},{},{:.6},{}\n",
+                r.iter, r.cost, r.normalized_error, samples, r.seconds, r.sigma_halvings
+            ),
+            None => format!(
+                "{},{:e},{:e},{},{:e},{:.6},{},{}\n",
+                r.iter,
+                r.cost,
+                r.normalized_error,
+                f(r.grad_norm_K),
+                r.grad_norm_Sigma,
+                r.seconds,
+                f(r.eta1),
+                f(r.eta2)
+            ),
+        });
     }
     std::fs::write(path, s)
         .map_err(|e| CliError::failure(format!("cannot write {}: {e}", path.display())))

@@ -7,11 +7,12 @@
 #![allow(non_snake_case)]
 
 use faer::Mat;
-use lqc::model_free::{learn, EntropyMode, LearnSettings, ModelFreeIpo, ModelFreeLearner, ModelFreeRpg, Objective, Simulator, Smoothing};
-use lqc::theory::{lemma_4_3_steps, optimum_summary, theorem_4_1_constants, theorem_5_1, theorem_5_3, RhoChoice};
+use lqc::model_free::learn_on_problem;
+use lqc::settings::ModelFreeSettings;
+use lqc::theory::{bounds, RhoChoice};
 use lqc::{
-    evaluate, evaluate_value, random_problem, run, solve_optimal, AlgorithmError, EvalError, GaussNewton, GaussianPolicy, Ipo, Lqc,
-    OptimalError, ProblemError, RandomSpec, RiccatiError, Rpg, Settings, StepRule, Stop, Update,
+    evaluate, random_problem, run, solve_optimal, AlgorithmError, EvalError, GaussNewton, GaussNewtonSettings, GaussianPolicy, Ipo,
+    Lqc, OptimalError, ProblemError, RandomSpec, RiccatiError, Rpg, RpgSettings, SettingsError, Settings, StepRule, Stop, Update,
 };
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -38,6 +39,7 @@ fn not_stabilizing(py: Python<'_>, msg: String, rho: f64) -> PyErr {
 /// Map the library's errors to Python exceptions.
 enum Failure {
     Problem(ProblemError),
+    Settings(SettingsError),
     Eval(EvalError),
     Optimal(OptimalError),
     Algorithm(AlgorithmError),
@@ -48,6 +50,7 @@ impl Failure {
     fn into_py(self, py: Python<'_>) -> PyErr {
         match self {
             Failure::Problem(e) => raise(py, "InvalidInputError", e.to_string()),
+            Failure::Settings(e) => raise(py, "InvalidInputError", e.to_string()),
             Failure::Input(m) => raise(py, "InvalidInputError", m),
             Failure::Eval(EvalError::NotStabilizing { spectral_radius }) => {
                 not_stabilizing(py, EvalError::NotStabilizing { spectral_radius }.to_string(), spectral_radius)
@@ -55,7 +58,6 @@ impl Failure {
             Failure::Eval(EvalError::Policy(e)) => raise(py, "InvalidInputError", e.to_string()),
             Failure::Eval(e) => raise(py, "LqcError", e.to_string()),
             Failure::Optimal(OptimalError::Riccati(e @ RiccatiError::NotStabilizable { .. })) => raise(py, "NotStabilizableError", e.to_string()),
-            Failure::Optimal(OptimalError::Eval(e)) => Failure::Eval(e).into_py(py),
             Failure::Optimal(e) => raise(py, "LqcError", e.to_string()),
             Failure::Algorithm(AlgorithmError::NotStabilizing { spectral_radius, eta1 }) => {
                 let m = AlgorithmError::NotStabilizing { spectral_radius, eta1 }.to_string();
@@ -63,7 +65,8 @@ impl Failure {
             }
             Failure::Algorithm(AlgorithmError::Optimal(e)) => Failure::Optimal(e).into_py(py),
             Failure::Algorithm(AlgorithmError::Eval(e)) => Failure::Eval(e).into_py(py),
-            Failure::Algorithm(e @ (AlgorithmError::InvalidSetting { .. } | AlgorithmError::Precondition { .. })) => {
+            Failure::Algorithm(AlgorithmError::Settings(e)) => Failure::Settings(e).into_py(py),
+            Failure::Algorithm(e @ (AlgorithmError::Transfer(_) | AlgorithmError::Precondition { .. })) => {
                 raise(py, "InvalidInputError", e.to_string())
             }
             Failure::Algorithm(e) => raise(py, "AlgorithmError", e.to_string()),
@@ -71,14 +74,54 @@ impl Failure {
     }
 }
 
-/// Run `f` without the GIL; panics become `LqcError`.
-fn compute<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T, Failure> + Send) -> PyResult<T> {
-    let out = py.detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)));
+/// Run `f` without the GIL on `threads` threads (`None`: `LQC_THREADS`, else every
+/// core); panics become `LqcError`.
+fn compute_on<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce() -> Result<T, Failure> + Send) -> PyResult<T> {
+    let out = py.detach(|| {
+        lqc::parallel::with_threads(threads, || std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)))
+    });
+    let out = match out {
+        Ok(v) => v,
+        Err(e) => return Err(Failure::Settings(e).into_py(py)),
+    };
     match out {
         Ok(Ok(v)) => Ok(v),
         Ok(Err(e)) => Err(e.into_py(py)),
         Err(_) => Err(raise(py, "LqcError", "internal error (a panic in the Rust core); please report it".into())),
     }
+}
+
+/// [`compute_on`] with the default thread count.
+fn compute<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T, Failure> + Send) -> PyResult<T> {
+    compute_on(py, None, f)
+}
+
+/// A Python value as JSON (numbers, strings, booleans, None) for settings overrides.
+fn json_of(v: &Bound<'_, PyAny>) -> Result<serde_json::Value, Failure> {
+    use serde_json::Value;
+    if v.is_none() {
+        Ok(Value::Null)
+    } else if let Ok(b) = v.extract::<bool>() {
+        Ok(Value::Bool(b))
+    } else if let Ok(i) = v.extract::<u64>() {
+        Ok(Value::from(i))
+    } else if let Ok(x) = v.extract::<f64>() {
+        serde_json::Number::from_f64(x).map(Value::Number).ok_or_else(|| Failure::Input(format!("{x} is not a finite number")))
+    } else if let Ok(t) = v.extract::<String>() {
+        Ok(Value::String(t))
+    } else {
+        Err(Failure::Input(format!("setting value {v} must be a number, a string, a boolean or None")))
+    }
+}
+
+/// `defaults` with the fields named in `overrides` replaced, validated by the settings'
+/// own deserializer (an unknown name or a wrong type is an error that names it).
+fn with_overrides<T: serde::Serialize + serde::de::DeserializeOwned>(defaults: &T, overrides: &[(String, serde_json::Value)]) -> Result<T, Failure> {
+    let mut v = serde_json::to_value(defaults).map_err(|e| Failure::Input(e.to_string()))?;
+    for (key, value) in overrides {
+        v[key.as_str()] = value.clone();
+    }
+    serde_json::from_value(v).map_err(|e| Failure::Settings(SettingsError::Malformed(e.to_string())))
 }
 
 fn to_mat(a: &PyReadonlyArray2<'_, f64>) -> Mat<f64> {
@@ -208,12 +251,12 @@ impl Problem {
     }
 
     /// Train with "rpg" | "ipo" | "gauss-newton"; a dict with the history and the policy.
-    #[pyo3(signature = (algorithm, iterations=100, tolerance=None, eta1=None, eta2=None, step=None, sigma=None, K0=None, Sigma0=None))]
+    #[pyo3(signature = (algorithm, iterations=None, tolerance=None, eta1=None, eta2=None, step=None, sigma=None, K0=None, Sigma0=None, threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn train<'py>(
         &self,
         algorithm: &str,
-        iterations: usize,
+        iterations: Option<usize>,
         tolerance: Option<f64>,
         eta1: Option<f64>,
         eta2: Option<f64>,
@@ -221,27 +264,41 @@ impl Problem {
         sigma: Option<f64>,
         K0: Option<PyReadonlyArray2<'_, f64>>,
         Sigma0: Option<PyReadonlyArray2<'_, f64>>,
+        threads: Option<usize>,
         py: Python<'py>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let p = self.inner.clone();
         let init = policy_from(&p, K0, Sigma0).map_err(|e| e.into_py(py))?;
+        let fail = |e: SettingsError| Failure::Settings(e).into_py(py);
+        let inapplicable = |setting: &str| fail(SettingsError::NotApplicable { setting: setting.to_string(), algorithm: "this algorithm" });
+        if algorithm != "rpg" && (eta1.is_some() || eta2.is_some() || step.is_some()) {
+            return Err(inapplicable("eta1/eta2/step (rpg only)"));
+        }
+        if algorithm != "gauss-newton" && sigma.is_some() {
+            return Err(inapplicable("sigma (gauss-newton only)"));
+        }
         let mut update: Box<dyn Update + Send> = match algorithm {
             "ipo" => Box::new(Ipo),
-            "gauss-newton" => Box::new(GaussNewton::new(sigma.unwrap_or(1.0)).map_err(|e| Failure::Algorithm(e).into_py(py))?),
+            "gauss-newton" => {
+                let mut s = GaussNewtonSettings::default();
+                if let Some(sigma) = sigma {
+                    s.sigma = sigma;
+                }
+                Box::new(GaussNewton::new(s).map_err(fail)?)
+            }
             "rpg" => {
-                let rule = match (eta1, eta2, step) {
-                    (Some(a), Some(b), None) => StepRule::Constant { eta1: a, eta2: b },
-                    (None, None, None) | (None, None, Some("lemma")) => StepRule::Lemma,
-                    (None, None, Some("theorem")) => StepRule::Theorem,
-                    (None, None, Some("backtracking")) => StepRule::Backtracking,
-                    _ => return Err(raise(py, "InvalidInputError", "rpg takes eta1 and eta2 together, or step = 'theorem' | 'lemma' | 'backtracking'".into())),
-                };
-                Box::new(Rpg::new(rule).map_err(|e| Failure::Algorithm(e).into_py(py))?)
+                let s = RpgSettings { step: StepRule::from_options(eta1, eta2, step).map_err(fail)?, ..RpgSettings::default() };
+                Box::new(Rpg::new(s).map_err(fail)?)
             }
             other => return Err(raise(py, "InvalidInputError", format!("algorithm '{other}': expected 'rpg', 'ipo' or 'gauss-newton'"))),
         };
-        let settings = Settings { max_iterations: iterations, target_error: tolerance, grad_tolerance: None, max_seconds: None, record_gradients: false };
-        let r = compute(py, move || {
+        let settings = Settings {
+            max_iterations: iterations.unwrap_or(lqc::settings::EXACT_ITERATIONS),
+            target_error: tolerance,
+            ..Settings::default()
+        };
+        settings.validate().map_err(fail)?;
+        let r = compute_on(py, threads, move || {
             let opt = solve_optimal(&p).map_err(Failure::Optimal)?;
             run(&p, update.as_mut(), init, opt.cost, &settings, &mut lqc::run::Silent).map_err(Failure::Algorithm)
         })?;
@@ -249,14 +306,11 @@ impl Problem {
     }
 
     /// Transfer: IPO on `target` from this problem's optimum.
-    #[pyo3(signature = (target, iterations=10))]
-    fn transfer<'py>(&self, target: &Problem, iterations: usize, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    #[pyo3(signature = (target, iterations=None, threads=None))]
+    fn transfer<'py>(&self, target: &Problem, iterations: Option<usize>, threads: Option<usize>, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let (s, t) = (self.inner.clone(), target.inner.clone());
-        if (s.n(), s.k()) != (t.n(), t.k()) {
-            return Err(raise(py, "InvalidInputError", format!("target has n = {}, k = {}; source has n = {}, k = {}", t.n(), t.k(), s.n(), s.k())));
-        }
-        let settings = Settings { max_iterations: iterations, target_error: None, grad_tolerance: None, max_seconds: None, record_gradients: false };
-        let out = compute(py, move || lqc::transfer(&s, &t, &settings, &mut lqc::run::Silent, RhoChoice::Best).map_err(Failure::Algorithm))?;
+        let settings = Settings::with_iterations(iterations.unwrap_or(lqc::settings::TRANSFER_ITERATIONS));
+        let out = compute_on(py, threads, move || lqc::transfer(&s, &t, &settings, &mut lqc::run::Silent, RhoChoice::Best).map_err(Failure::Algorithm))?;
         let d = run_dict(py, &out.run)?;
         d.set_item("threshold", out.bound.threshold)?;
         d.set_item("distance", out.bound.distance)?;
@@ -267,14 +321,11 @@ impl Problem {
     /// Constants of Theorems 4.1, 5.1, 5.3 and Lemma 4.3 at the paper's initial policy.
     fn bounds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let p = self.inner.clone();
-        let (t41, l43, zeta, rate, t53, gap0) = compute(py, move || {
+        let b = compute(py, move || {
             let init = GaussianPolicy::paper_initial(&p);
-            let ev = evaluate_value(&p, &init).map_err(Failure::Eval)?;
-            let s = optimum_summary(&p).map_err(Failure::Algorithm)?;
-            let l43 = lemma_4_3_steps(&p, &init, &ev);
-            let zeta = l43.zeta(&p, s.S_norm);
-            Ok((theorem_4_1_constants(&p, &init, ev.cost), l43, zeta, theorem_5_1(&p, &s).rate, theorem_5_3(&p, &s, RhoChoice::Best), ev.cost - s.optimum.cost))
+            bounds(&p, &init, RhoChoice::Best, 1e-8).map_err(Failure::Algorithm)
         })?;
+        let (t41, l43, zeta, rate, t53, gap0) = (&b.theorem_4_1, &b.lemma_4_3, b.lemma_4_3_zeta, b.theorem_5_1.rate, &b.theorem_5_3, b.initial_gap);
         let d = PyDict::new(py);
         let t = PyDict::new(py);
         t.set_item("M_tau", t41.M_tau)?;
@@ -301,36 +352,53 @@ impl Problem {
     }
 
     /// Learn from the simulator only ("rpg" | "ipo"); the exact evaluator reports errors.
-    #[pyo3(signature = (algorithm, iterations=None, rollouts=None, horizon=None, seed=0))]
-    fn model_free<'py>(&self, algorithm: &str, iterations: Option<usize>, rollouts: Option<usize>, horizon: Option<usize>, seed: u64, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    /// Every setting left out is the library's default (`lqc model-free`'s); `settings`
+    /// override fields of the learner's settings by name (`radius=0.02`, `decay_after=None`).
+    #[pyo3(signature = (algorithm, iterations=None, rollouts=None, horizon=None, seed=0, threads=None, **settings))]
+    #[allow(clippy::too_many_arguments)]
+    fn model_free<'py>(
+        &self,
+        algorithm: &str,
+        iterations: Option<usize>,
+        rollouts: Option<usize>,
+        horizon: Option<usize>,
+        seed: u64,
+        threads: Option<usize>,
+        settings: Option<&Bound<'py, PyDict>>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let p = self.inner.clone();
-        let horizon = horizon.unwrap_or_else(|| (((1e-3f64).ln() / p.gamma().ln()).ceil() as usize).clamp(1, 200));
-        let (mut learner, iterations): (Box<dyn ModelFreeLearner + Send>, usize) = match algorithm {
-            "ipo" => (Box::new(ModelFreeIpo { rollouts: rollouts.unwrap_or(1000), horizon }), iterations.unwrap_or(8)),
-            "rpg" => (
-                Box::new(ModelFreeRpg {
-                    rollouts: rollouts.unwrap_or(200), horizon, radius: 0.05, eta1: None, eta2: None, smoothing: Smoothing::Antithetic,
-                    entropy: EntropyMode::Exact, decay_after: Some(200), step_scale: 1.0, t: 0,
-                }),
-                iterations.unwrap_or(500),
-            ),
-            other => return Err(raise(py, "InvalidInputError", format!("algorithm '{other}': expected 'rpg' or 'ipo'"))),
+        let fail = |e: Failure| e.into_py(py);
+        let defaults = ModelFreeSettings::default_for(algorithm).map_err(|e| fail(Failure::Settings(e)))?;
+        let mut overrides: Vec<(String, serde_json::Value)> = Vec::new();
+        if let Some(m) = rollouts {
+            overrides.push(("rollouts".into(), m.into()));
+        }
+        if let Some(l) = horizon {
+            overrides.push(("horizon".into(), l.into()));
+        }
+        if let Some(kw) = settings {
+            for (k, v) in kw.iter() {
+                let key: String = k.extract()?;
+                overrides.push((key, json_of(&v).map_err(fail)?));
+            }
+        }
+        let learner = match &defaults {
+            ModelFreeSettings::Rpg(s) => ModelFreeSettings::Rpg(with_overrides(s, &overrides).map_err(fail)?),
+            ModelFreeSettings::Ipo(s) => ModelFreeSettings::Ipo(with_overrides(s, &overrides).map_err(fail)?),
         };
-        let r = compute(py, move || {
-            let opt = solve_optimal(&p).map_err(Failure::Optimal)?;
-            let mut env = Simulator::new(p.clone());
-            let obj = Objective { gamma: p.gamma(), tau: p.tau() };
-            let mut rep = |pol: &GaussianPolicy| evaluate_value(&p, pol).map(|v| (v.cost, lqc::run::normalized_error(v.cost, opt.cost))).map_err(Into::into);
-            learn(&mut env, obj, learner.as_mut(), GaussianPolicy::paper_initial(&p), &LearnSettings { iterations, seed }, &mut rep, &mut |_| true)
-                .map_err(Failure::Algorithm)
+        let mut run_settings = learner.default_run();
+        if let Some(n) = iterations {
+            run_settings.max_iterations = n;
+        }
+        run_settings.seed = seed;
+        let (r, resolved) = compute_on(py, threads, move || {
+            learn_on_problem(&p, &learner, None, &run_settings, &mut lqc::run::Silent).map_err(Failure::Algorithm)
         })?;
-        let d = PyDict::new(py);
-        d.set_item("costs", PyArray1::from_vec(py, r.history.iter().map(|h| h.cost).collect()))?;
-        d.set_item("normalized_errors", PyArray1::from_vec(py, r.history.iter().map(|h| h.normalized_error).collect()))?;
-        d.set_item("samples", PyArray1::from_vec(py, r.history.iter().map(|h| h.samples as f64).collect()))?;
-        d.set_item("K", to_np(py, r.policy.K())?)?;
-        d.set_item("Sigma", to_np(py, r.policy.Sigma())?)?;
-        d.set_item("stop", stop_name(&r.stop))?;
+        let d = run_dict(py, &r)?;
+        d.set_item("samples", PyArray1::from_vec(py, r.history.iter().map(|h| h.samples.unwrap_or(0) as f64).collect()))?;
+        d.set_item("estimated_costs", PyArray1::from_vec(py, r.history.iter().map(|h| h.estimated_cost.unwrap_or(f64::NAN)).collect()))?;
+        d.set_item("settings", serde_json::to_string(&resolved).map_err(|e| fail(Failure::Input(e.to_string())))?)?;
         Ok(d)
     }
 }
@@ -348,6 +416,8 @@ fn run_dict<'py>(py: Python<'py>, r: &lqc::Run) -> PyResult<Bound<'py, PyDict>> 
     d.set_item("normalized_errors", PyArray1::from_vec(py, r.history.iter().map(|h| h.normalized_error).collect()))?;
     d.set_item("K", to_np(py, r.policy.K())?)?;
     d.set_item("Sigma", to_np(py, r.policy.Sigma())?)?;
+    d.set_item("grad_norms_K", PyArray1::from_vec(py, r.history.iter().map(|h| h.grad_norm_K.unwrap_or(f64::NAN)).collect()))?;
+    d.set_item("sigma_halvings", PyArray1::from_vec(py, r.history.iter().map(|h| h.sigma_halvings as f64).collect()))?;
     d.set_item("optimal_cost", r.optimal_cost)?;
     d.set_item("stop", stop_name(&r.stop))?;
     Ok(d)

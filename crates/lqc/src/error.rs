@@ -136,9 +136,59 @@ pub enum OptimalError {
     /// The Riccati solve failed.
     #[error("{0}")]
     Riccati(#[from] RiccatiError),
-    /// Evaluating the optimal policy failed.
+}
+
+/// Why a learner's settings were rejected (see [`crate::settings`]).
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SettingsError {
+    /// A setting that must be a positive finite number is not.
+    #[error("{setting} = {value} must be a positive number")]
+    NotPositive { setting: &'static str, value: f64 },
+    /// A count that must be at least 1 is 0.
+    #[error("{setting} must be at least 1")]
+    Zero { setting: &'static str },
+    /// A named choice is not one of the known ones.
+    #[error("{setting} '{value}' is not known; expected {expected}")]
+    Unknown {
+        setting: &'static str,
+        value: String,
+        expected: &'static str,
+    },
+    /// Settings that cannot be given together (or only together).
+    #[error("conflicting settings: {what}")]
+    Conflict { what: &'static str },
+    /// A setting that does not apply to the algorithm.
+    #[error("{setting} does not apply to {algorithm}")]
+    NotApplicable {
+        setting: String,
+        algorithm: &'static str,
+    },
+    /// Regression smoothing fits `k n` unknowns and needs at least as many rollouts.
+    #[error("regression smoothing needs at least k n = {needed} rollouts, got {got}")]
+    TooFewRollouts { needed: usize, got: usize },
+    /// The smoothing radius must stay below the smallest diagonal entry of `chol(Sigma)`,
+    /// so that `L ± U` is a valid Cholesky factor.
+    #[error("radius {radius:e} must be below the smallest diagonal entry of chol(Sigma), {min_diagonal:e}, so that L ± U stays a valid factor")]
+    RadiusTooLarge { radius: f64, min_diagonal: f64 },
+    /// A settings value could not be read (wrong type, unknown key).
     #[error("{0}")]
-    Eval(#[from] EvalError),
+    Malformed(String),
+}
+
+/// Why a transfer (Section 6) cannot run between two problems.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum TransferError {
+    /// The target's dimensions differ from the source's.
+    #[error("the target has n = {target_n}, k = {target_k}; the source has n = {source_n}, k = {source_k}")]
+    Shape {
+        source_n: usize,
+        source_k: usize,
+        target_n: usize,
+        target_k: usize,
+    },
+    /// A part of the problem other than `(A, B)` differs (Theorem 6.1 perturbs `A, B` only).
+    #[error("the target's {what} differs from the source's (a transfer changes A and B only)")]
+    Model { what: &'static str },
 }
 
 /// Why a policy-learning update could not produce the next policy.
@@ -147,9 +197,14 @@ pub enum AlgorithmError {
     /// A matrix that must be positive definite (e.g. `H_K`) is not.
     #[error("{what} is not positive definite")]
     NotPositiveDefinite { what: &'static str },
-    /// The RPG Sigma-step left `Sigma` not positive definite.
-    #[error("the Sigma step with eta2 = {eta2:e} left Sigma not positive definite (smallest eigenvalue {min_eigenvalue:e}); lower eta2")]
-    SigmaNotPositiveDefinite { eta2: f64, min_eigenvalue: f64 },
+    /// The RPG Sigma-step left `Sigma` not positive definite, after `halvings` halvings of
+    /// `eta2` (the last one tried; see `settings::SIGMA_PIVOT_FLOOR`).
+    #[error("the Sigma step with eta2 = {eta2:e} left Sigma not positive definite (smallest eigenvalue {min_eigenvalue:e}) after {halvings} halvings; lower eta2")]
+    SigmaNotPositiveDefinite {
+        eta2: f64,
+        min_eigenvalue: f64,
+        halvings: usize,
+    },
     /// The K-step left `K` not stabilizing.
     #[error("the K step{} left K not stabilizing: rho(sqrt(gamma)(A - B K)) = {spectral_radius} >= 1{}", .eta1.map(|e| format!(" with eta1 = {e:e}")).unwrap_or_default(), if .eta1.is_some() { "; lower eta1" } else { "" })]
     NotStabilizing {
@@ -160,8 +215,15 @@ pub enum AlgorithmError {
     #[error("precondition of {rule} fails: {what}")]
     Precondition { rule: &'static str, what: String },
     /// A setting is invalid.
-    #[error("invalid setting: {what}")]
-    InvalidSetting { what: String },
+    #[error("invalid setting: {0}")]
+    Settings(#[from] SettingsError),
+    /// The two problems of a transfer do not fit together.
+    #[error("transfer: {0}")]
+    Transfer(#[from] TransferError),
+    /// The LSTD-Q normal equations are singular: the transitions do not excite every
+    /// feature.
+    #[error("the LSTD-Q system ({features} features) is singular (estimated condition number {condition:e}): more rollouts or a longer horizon are needed")]
+    SingularLstdq { features: usize, condition: f64 },
     /// Backtracking found no step that does not increase the cost.
     #[error("backtracking found no decrease of the cost after {halvings} halvings (converged to rounding level?)")]
     NoDecrease { halvings: usize },

@@ -11,10 +11,11 @@
 
 use faer::{Accum, Mat, MatRef};
 
-use crate::equations::stein::{solve_scaled, solve_stein_pair, solve_stein_transposed};
+use crate::equations::stein::{solve_scaled, solve_stein_pair_in, solve_stein_transposed};
 use crate::equations::Verification;
 use crate::error::EvalError;
 use crate::linalg::{
+    Kernels,
     gemm, gemm_sym_add, inverse_spd, logdet_spd, mul, mul_sym, spectral_radius, symmetrize,
     trace_of_product,
 };
@@ -193,13 +194,12 @@ fn value_from_P(
 pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
     // The eigenvalue computation is sequential: it takes one core while the Stein pair
-    // starts on the other with sequential kernels, which go parallel once it is done
-    // (measured at n = 500: the radius 0.09 s; the pair 0.105 s on both cores, 0.15 s on one).
-    // Both read the one closed loop L.
+    // runs on the others, which get that core back once it is done (BENCHMARKS.md,
+    // "Parallelism"). Both read the one closed loop L.
     let L = closed_loop(problem, policy.K());
     let (spectral_radius, ev) = crate::linalg::beside(
         || problem.gamma().sqrt() * spectral_radius(L.as_ref()),
-        || evaluate_at(problem, policy, L.as_ref()),
+        |kernels| evaluate_at(kernels, problem, policy, L.as_ref()),
     );
     match ev {
         Ok(mut e) => {
@@ -217,18 +217,25 @@ pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, Ev
 #[allow(non_snake_case)]
 pub fn evaluate_no_radius(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
-    evaluate_at(problem, policy, closed_loop(problem, policy.K()).as_ref())
+    evaluate_at(
+        Kernels::all(),
+        problem,
+        policy,
+        closed_loop(problem, policy.K()).as_ref(),
+    )
 }
 
 /// [`evaluate_no_radius`] for a checked policy whose closed loop `L = A - B K` is given.
 #[allow(non_snake_case)]
 fn evaluate_at(
+    kernels: Kernels<'_>,
     problem: &Lqc,
     policy: &GaussianPolicy,
     L: MatRef<'_, f64>,
 ) -> Result<Evaluation, EvalError> {
     let (M, RK) = value_rhs(problem, policy);
-    let (P_sol, S_sol) = solve_stein_pair(
+    let (P_sol, S_sol) = solve_stein_pair_in(
+        kernels,
         L,
         M.as_ref(),
         correlation_rhs(problem, policy).as_ref(),

@@ -35,6 +35,7 @@
 //! ```
 #![allow(non_snake_case)]
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod algorithms;
 pub mod equations;
@@ -46,17 +47,29 @@ pub mod model_free;
 pub mod optimal;
 pub mod policy;
 pub mod problem;
+pub mod parallel;
 pub mod run;
+pub mod settings;
 pub mod theory;
 pub mod transfer;
 
-pub use algorithms::{GaussNewton, Ipo, Rpg, StepRule, Update};
+pub use algorithms::{GaussNewton, Ipo, Iterate, Rpg, Source, Step, StepRule, Update};
 pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
-pub use error::{AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SteinError};
+pub use error::{
+    AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SettingsError,
+    SteinError, TransferError,
+};
 pub use evaluate::{evaluate, evaluate_value, Evaluation, ValueEvaluation};
 pub use generate::{random_problem, RandomSpec};
 pub use optimal::{solve_optimal, Optimum};
 pub use policy::GaussianPolicy;
 pub use problem::Lqc;
-pub use run::{run, Observer, Record, Run, Settings, Stop};
+pub use run::{
+    execute, learn, run, Assessment, Evaluator, ExactEvaluator, Observer, Record, Run, RunSettings,
+    Settings, Stop,
+};
+pub use settings::{
+    GaussNewtonSettings, IpoSettings, ModelFreeIpoSettings, ModelFreeRpgSettings,
+    ModelFreeSettings, RpgSettings,
+};
 pub use transfer::{perturb, transfer, Perturbation, TransferOutcome};

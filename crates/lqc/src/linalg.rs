@@ -3,105 +3,77 @@
 //! Everything here works on `faer::Mat<f64>` / `MatRef<f64>`; nothing allocates
 //! more than its result.
 
-use faer::linalg::matmul::matmul;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 use faer::{Accum, Mat, MatRef, Par, Side};
 
 use crate::error::ProblemError;
 
-thread_local! {
-    /// Set inside [`beside`] on the thread that runs its main work: while the flag is
-    /// true (the companion task still runs), this thread's kernels are sequential.
-    static COMPANION_BUSY: std::cell::RefCell<Option<Arc<AtomicBool>>> =
-        const { std::cell::RefCell::new(None) };
+pub(crate) use lqc_sim::kernels::gemm_with;
+
+/// The parallelism of dense kernels: the threads of the rayon pool the call runs in
+/// (set from one place: `--threads`, `LQC_THREADS`, Python's `threads=`).
+pub(crate) fn par() -> Par {
+    lqc_sim::kernels::par()
 }
 
-/// The parallelism used for dense kernels: faer's global setting (rayon by default), or
-/// `Par::Seq` inside [`beside`] while its companion task holds the other core.
-pub(crate) fn par() -> Par {
-    let busy =
-        COMPANION_BUSY.with_borrow(|b| b.as_ref().is_some_and(|b| b.load(Ordering::Acquire)));
-    if busy {
-        Par::Seq
-    } else {
-        faer::get_global_parallelism()
+/// The parallelism of kernels, passed explicitly: all the pool's threads, or one fewer
+/// while a sequential companion task (the eigenvalues of a spectral radius, see
+/// [`beside`]) holds a core, and all again from the first kernel after it is done (a
+/// parallel product that counted on the busy core would wait for it at its barriers).
+#[derive(Clone, Copy)]
+pub(crate) struct Kernels<'a> {
+    threads: usize,
+    companion_busy: Option<&'a AtomicBool>,
+}
+
+impl Kernels<'_> {
+    /// Every thread of the current pool.
+    pub(crate) fn all() -> Kernels<'static> {
+        Kernels {
+            threads: rayon::current_num_threads(),
+            companion_busy: None,
+        }
+    }
+
+    /// The parallelism for the next kernel.
+    pub(crate) fn par(&self) -> Par {
+        let busy = self
+            .companion_busy
+            .is_some_and(|b| b.load(Ordering::Acquire));
+        match self.threads - usize::from(busy) {
+            0 | 1 => Par::Seq,
+            t => Par::rayon(t),
+        }
     }
 }
 
-/// Run a sequential `companion` task (the eigenvalues of the spectral radius) beside
-/// `main` work made of dense kernels: `main`'s kernels run sequentially while the
-/// companion holds a core, and in parallel again from the first kernel after it is done
-/// (a parallel product started beside it would wait at its barriers for the busy core).
-/// With a single thread, one after the other.
+/// Run a sequential `companion` task beside `main`, whose kernels get the
+/// [`Kernels`] that leave the companion its core while it runs. With one thread, one
+/// after the other.
 pub(crate) fn beside<A: Send, B: Send>(
     companion: impl FnOnce() -> A + Send,
-    main: impl FnOnce() -> B + Send,
+    main: impl FnOnce(Kernels<'_>) -> B + Send,
 ) -> (A, B) {
-    if rayon::current_num_threads() < 2 {
-        return (companion(), main());
+    let threads = rayon::current_num_threads();
+    if threads < 2 {
+        return (companion(), main(Kernels::all()));
     }
-    let busy = Arc::new(AtomicBool::new(true));
-    let flag = busy.clone();
+    let busy = AtomicBool::new(true);
+    let kernels = Kernels {
+        threads,
+        companion_busy: Some(&busy),
+    };
     rayon::join(
-        move || {
+        || {
             let a = companion();
-            flag.store(false, Ordering::Release);
+            busy.store(false, Ordering::Release);
             a
         },
-        move || {
-            struct Restore(Option<Arc<AtomicBool>>);
-            impl Drop for Restore {
-                fn drop(&mut self) {
-                    let previous = self.0.take();
-                    COMPANION_BUSY.with_borrow_mut(|b| *b = previous);
-                }
-            }
-            let _restore = Restore(COMPANION_BUSY.with_borrow_mut(|b| b.replace(busy)));
-            main()
-        },
+        || main(kernels),
     )
 }
 
-/// Clear the upper halves of the vector registers (`vzeroupper`) where the CPU has AVX.
-///
-/// faer's AVX-512 product kernels return with those halves in use. Until they are
-/// cleared, every legacy-SSE instruction (all of this crate's scalar floating-point code,
-/// compiled for baseline x86-64, and libm's `exp`) waits on a merge with them: measured
-/// here, the simulator's Gaussian draws right after its products ran 10–15x slower in
-/// their `exp` calls, ~17% of a step. Called by the product wrappers ([`gemm_with`],
-/// [`gemm_lower`]) and on entry to the Gaussian draws.
-#[inline]
-pub(crate) fn clear_simd_upper() {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: the CPU has AVX (checked just above), which `vzeroupper` needs.
-        unsafe { vzeroupper() }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn vzeroupper() {
-    std::arch::x86_64::_mm256_zeroupper();
-}
-
-/// Column `j` of a column-major matrix as a slice.
-pub(crate) fn column<'a>(X: MatRef<'a, f64>, j: usize) -> &'a [f64] {
-    X.col(j)
-        .try_as_col_major()
-        .expect("faer columns are contiguous")
-        .as_slice()
-}
-
-/// Column `j` of a column-major matrix as a mutable slice.
-pub(crate) fn column_mut<'a>(X: faer::MatMut<'a, f64>, j: usize) -> &'a mut [f64] {
-    X.col_mut(j)
-        .try_as_col_major_mut()
-        .expect("faer columns are contiguous")
-        .as_slice_mut()
-}
 
 /// `dst = alpha * a * b` (or `dst += alpha * a * b` with `Accum::Add`).
 pub(crate) fn gemm(
@@ -114,19 +86,16 @@ pub(crate) fn gemm(
     gemm_with(dst, accum, a, b, alpha, par());
 }
 
-/// [`gemm`] with the given parallelism (`Par::Seq` inside a thread's block of rollouts).
-/// Every product of the crate goes through here or [`gemm_lower`], which leave the vector
-/// registers clean ([`clear_simd_upper`]) for the scalar code that follows.
-pub(crate) fn gemm_with(
+/// [`gemm`] with the parallelism of `kernels`.
+pub(crate) fn gemm_in(
+    kernels: Kernels<'_>,
     dst: faer::MatMut<'_, f64>,
     accum: Accum,
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
     alpha: f64,
-    par: Par,
 ) {
-    matmul(dst, accum, a, b, alpha, par);
-    clear_simd_upper();
+    gemm_with(dst, accum, a, b, alpha, kernels.par());
 }
 
 /// `a * b` as a new matrix.
@@ -489,6 +458,18 @@ pub(crate) fn gemm_lower(
     rhs: MatRef<'_, f64>,
     alpha: f64,
 ) {
+    gemm_lower_in(Kernels::all(), dst, accum, lhs, rhs, alpha)
+}
+
+/// [`gemm_lower`] with the parallelism of `kernels`.
+pub(crate) fn gemm_lower_in(
+    kernels: Kernels<'_>,
+    dst: &mut Mat<f64>,
+    accum: Accum,
+    lhs: MatRef<'_, f64>,
+    rhs: MatRef<'_, f64>,
+    alpha: f64,
+) {
     use faer::linalg::matmul::triangular::{self, BlockStructure};
     triangular::matmul(
         dst.as_mut(),
@@ -499,9 +480,9 @@ pub(crate) fn gemm_lower(
         rhs,
         BlockStructure::Rectangular,
         alpha,
-        par(),
+        kernels.par(),
     );
-    clear_simd_upper();
+    lqc_sim::kernels::clear_simd_upper();
 }
 
 /// `dst = alpha * lhs * rhs` where the product is known to be symmetric: only the
@@ -557,7 +538,6 @@ pub(crate) fn mul_sym(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>, alpha: f64) ->
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::mpsc;
 
     /// The diagonal fast path of `logdet_spd` agrees with the Cholesky path.
     #[test]
@@ -576,12 +556,13 @@ mod tests {
         assert!((logdet_spd(a.as_ref()).unwrap() - 5.75f64.ln()).abs() < 1e-15);
     }
 
-    /// `main`'s kernels are sequential exactly while the companion runs, and the global
-    /// parallelism is back after `beside`.
+    /// `main`'s kernels leave the companion its core exactly while it runs, and get every
+    /// thread again after.
     #[test]
-    fn beside_makes_kernels_sequential_while_the_companion_runs() {
+    fn beside_leaves_the_companion_its_core_while_it_runs() {
+        use std::sync::mpsc;
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
+            .num_threads(3)
             .build()
             .unwrap();
         pool.install(|| {
@@ -592,25 +573,23 @@ mod tests {
                     wait.recv().unwrap();
                     done.send(()).unwrap();
                 },
-                move || {
-                    let during = par();
+                move |kernels| {
+                    let during = kernels.par();
                     go.send(()).unwrap();
                     finished.recv().unwrap();
-                    // The flag is cleared right after the companion returns.
-                    let mut after = par();
+                    let mut after = kernels.par();
                     for _ in 0..1000 {
-                        if after != Par::Seq {
+                        if after == Par::rayon(3) {
                             break;
                         }
                         std::thread::sleep(std::time::Duration::from_millis(1));
-                        after = par();
+                        after = kernels.par();
                     }
                     (during, after)
                 },
             );
-            assert_eq!(seen.0, Par::Seq);
-            assert_eq!(seen.1, faer::get_global_parallelism());
-            assert_eq!(par(), faer::get_global_parallelism());
+            assert_eq!(seen.0, Par::rayon(2));
+            assert_eq!(seen.1, Par::rayon(3));
         });
     }
 }

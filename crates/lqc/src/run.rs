@@ -1,52 +1,33 @@
-//! The driver: iterate an [`Update`] from an initial policy, evaluate every iterate
-//! exactly, record the history, stop by rule, and never lose what was computed.
+//! THE driver: iterate an [`Update`] from an initial policy, evaluate every iterate for
+//! the record, keep the history, stop by rule, and never lose what was computed — for
+//! exact and model-free learners alike (argmin's executor/solver split: the update is
+//! the only per-algorithm part).
 //!
-//! `iterations[0]` is the initial policy. On failure (a step that leaves `Sigma` not PD
-//! or `K` not stabilizing, ...) the run stops with [`Stop::Failed`], which names the
-//! iteration and the cause; the history and the last good policy are kept.
+//! `history[0]` is the initial policy. On failure (a step that leaves `Sigma` not PD or
+//! `K` not stabilizing, a singular estimate, ...) the run stops with [`Stop::Failed`],
+//! which names the iteration and the cause; the history and the last good policy are kept.
 
 use std::time::Instant;
 
-use crate::algorithms::Update;
+use crate::algorithms::{Iterate, Source, Step, Update};
 use crate::error::AlgorithmError;
 use crate::evaluate::{covariance_gradient, evaluate_value, state_correlation, ValueEvaluation};
 use crate::linalg::{fro, mul};
+use crate::model_free::{iteration_seed, Environment};
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
-/// Stopping rules and what to record.
-#[derive(Clone, Debug)]
-pub struct Settings {
-    /// Largest number of updates.
-    pub max_iterations: usize,
-    /// Stop when `(C - C*)/|C*| <= target_error`.
-    pub target_error: Option<f64>,
-    /// Stop when `||grad_K C||_F + ||grad_Sigma C||_F <= grad_tolerance` (forces gradients on).
-    pub grad_tolerance: Option<f64>,
-    /// Stop after this many seconds (checked after each iteration).
-    pub max_seconds: Option<f64>,
-    /// Record `||grad_K C||_F = ||2 E_K S||_F` (one more Stein solve per iteration).
-    pub record_gradients: bool,
-}
+pub use crate::settings::RunSettings;
 
-impl Default for Settings {
-    fn default() -> Self {
-        Self {
-            max_iterations: 100,
-            target_error: None,
-            grad_tolerance: None,
-            max_seconds: None,
-            record_gradients: true,
-        }
-    }
-}
+/// The driver's settings (the name of earlier releases).
+pub type Settings = RunSettings;
 
 /// One row of the history.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Record {
     /// Iteration number (0 = initial policy).
     pub iter: usize,
-    /// `C(K, Sigma)`.
+    /// `C(K, Sigma)`, exact.
     pub cost: f64,
     /// `(C - C*)/|C*|`.
     pub normalized_error: f64,
@@ -58,8 +39,15 @@ pub struct Record {
     pub seconds: f64,
     /// K step size of the update that produced this iterate (RPG).
     pub eta1: Option<f64>,
-    /// Sigma step size of the update that produced this iterate (RPG).
+    /// Sigma step size of the update that produced this iterate (RPG, after halvings).
     pub eta2: Option<f64>,
+    /// Halvings of the Sigma step in the update that produced this iterate.
+    pub sigma_halvings: usize,
+    /// State-steps simulated so far (model-free runs).
+    pub samples: Option<u64>,
+    /// The update's own estimate, from rollouts, of the cost of the policy it started
+    /// from (model-free runs).
+    pub estimated_cost: Option<f64>,
 }
 
 /// Why a run stopped.
@@ -128,151 +116,192 @@ impl Observer for Silent {
     }
 }
 
+impl<F: FnMut(&Record) -> bool> Observer for F {
+    fn observe(&mut self, record: &Record) -> bool {
+        self(record)
+    }
+}
+
 /// `(C - C*)/|C*|` (`C*` can be negative: entropy bonus).
 pub fn normalized_error(cost: f64, optimal_cost: f64) -> f64 {
     (cost - optimal_cost) / optimal_cost.abs().max(f64::MIN_POSITIVE)
 }
 
-#[allow(non_snake_case, clippy::too_many_arguments)]
-fn record(
-    problem: &Lqc,
-    policy: &GaussianPolicy,
-    eval: &ValueEvaluation,
-    iter: usize,
-    optimal_cost: f64,
-    settings: &Settings,
-    start: &Instant,
-    etas: (Option<f64>, Option<f64>),
-) -> Result<Record, AlgorithmError> {
-    let grad_norm_Sigma = fro(covariance_gradient(problem, policy, eval.H.as_ref()).as_ref());
-    let grad_norm_K = if settings.record_gradients || settings.grad_tolerance.is_some() {
-        let (S, _) = state_correlation(problem, policy)?;
-        Some(2.0 * fro(mul(eval.E.as_ref(), S.as_ref()).as_ref()))
-    } else {
-        None
-    };
-    Ok(Record {
-        iter,
-        cost: eval.cost,
-        normalized_error: normalized_error(eval.cost, optimal_cost),
-        grad_norm_K,
-        grad_norm_Sigma,
-        seconds: start.elapsed().as_secs_f64(),
-        eta1: etas.0,
-        eta2: etas.1,
-    })
+/// What the driver records of an iterate.
+pub struct Assessment {
+    /// `C(K, Sigma)`.
+    pub cost: f64,
+    /// `(C - C*)/|C*|`.
+    pub normalized_error: f64,
+    /// `||grad_K C||_F`, if computed.
+    pub grad_norm_K: Option<f64>,
+    /// `||grad_Sigma C||_F`.
+    pub grad_norm_Sigma: f64,
+    /// The exact value evaluation (handed to exact updates).
+    pub value: ValueEvaluation,
 }
 
-/// Run `update` from `init` on `problem`. `optimal_cost` is `C*` (for normalized errors).
-///
-/// Errors at iteration 0 (the initial policy is not stabilizing, has the wrong shape)
-/// are returned as `Err`; later failures end the run with [`Stop::Failed`].
-pub fn run(
-    problem: &Lqc,
-    update: &mut dyn Update,
-    init: GaussianPolicy,
+/// Evaluates iterates for the record (and, in exact runs, for the update).
+pub trait Evaluator {
+    /// `C*` of the normalized errors.
+    fn optimal_cost(&self) -> f64;
+    /// Assess `policy`; `known` is its value evaluation when an update already computed it.
+    fn assess(
+        &mut self,
+        policy: &GaussianPolicy,
+        known: Option<ValueEvaluation>,
+    ) -> Result<Assessment, AlgorithmError>;
+}
+
+/// The exact evaluator of a problem: cost, normalized error against `C*`, `||grad_Sigma||`,
+/// and `||grad_K|| = ||2 E_K S||` when `record_gradients` (one more Stein solve). In a
+/// model-free run it reports only; the learner never sees it.
+pub struct ExactEvaluator<'a> {
+    problem: &'a Lqc,
     optimal_cost: f64,
-    settings: &Settings,
+    record_gradients: bool,
+}
+
+impl<'a> ExactEvaluator<'a> {
+    /// The evaluator of `problem` with optimum `optimal_cost`.
+    pub fn new(problem: &'a Lqc, optimal_cost: f64, record_gradients: bool) -> Self {
+        Self {
+            problem,
+            optimal_cost,
+            record_gradients,
+        }
+    }
+}
+
+impl Evaluator for ExactEvaluator<'_> {
+    fn optimal_cost(&self) -> f64 {
+        self.optimal_cost
+    }
+
+    fn assess(
+        &mut self,
+        policy: &GaussianPolicy,
+        known: Option<ValueEvaluation>,
+    ) -> Result<Assessment, AlgorithmError> {
+        let value = match known {
+            Some(v) => v,
+            None => evaluate_value(self.problem, policy)?,
+        };
+        let grad_norm_Sigma =
+            fro(covariance_gradient(self.problem, policy, value.H.as_ref()).as_ref());
+        let grad_norm_K = if self.record_gradients {
+            let (S, _) = state_correlation(self.problem, policy)?;
+            Some(2.0 * fro(mul(value.E.as_ref(), S.as_ref()).as_ref()))
+        } else {
+            None
+        };
+        Ok(Assessment {
+            cost: value.cost,
+            normalized_error: normalized_error(value.cost, self.optimal_cost),
+            grad_norm_K,
+            grad_norm_Sigma,
+            value,
+        })
+    }
+}
+
+fn record(t: usize, a: &Assessment, step: Option<&Step>, samples: Option<u64>, start: &Instant) -> Record {
+    Record {
+        iter: t,
+        cost: a.cost,
+        normalized_error: a.normalized_error,
+        grad_norm_K: a.grad_norm_K,
+        grad_norm_Sigma: a.grad_norm_Sigma,
+        seconds: start.elapsed().as_secs_f64(),
+        eta1: step.and_then(|s| s.eta1),
+        eta2: step.and_then(|s| s.eta2),
+        sigma_halvings: step.map_or(0, |s| s.sigma_halvings),
+        samples,
+        estimated_cost: step.and_then(|s| s.estimated_cost),
+    }
+}
+
+/// The stopping rule that `r` meets, if any.
+fn done(settings: &RunSettings, r: &Record) -> Option<Stop> {
+    if settings.target_error.is_some_and(|t| r.normalized_error <= t) {
+        return Some(Stop::TargetError);
+    }
+    if let (Some(tol), Some(gk)) = (settings.grad_tolerance, r.grad_norm_K) {
+        if gk + r.grad_norm_Sigma <= tol {
+            return Some(Stop::GradientTolerance);
+        }
+    }
+    if settings.max_seconds.is_some_and(|s| r.seconds >= s) {
+        return Some(Stop::WallTime);
+    }
+    None
+}
+
+/// Run `update`, learning from `data`, from `init`: the one driver.
+///
+/// Every iterate is assessed by `evaluator` (exact updates receive its value evaluation;
+/// model-free ones never do). Iteration `t` gets the seed
+/// [`iteration_seed`]`(settings.seed, t)`. Errors at iteration 0 (the initial policy is
+/// not stabilizing, has the wrong shape) are returned as `Err`; later failures end the run
+/// with [`Stop::Failed`].
+pub fn execute<D: ?Sized + Source>(
+    data: &mut D,
+    update: &mut dyn Update<D>,
+    init: GaussianPolicy,
+    settings: &RunSettings,
+    evaluator: &mut dyn Evaluator,
     observer: &mut dyn Observer,
 ) -> Result<Run, AlgorithmError> {
     let start = Instant::now();
     let mut policy = init;
-    let mut eval = evaluate_value(problem, &policy)?;
-    let first = record(
-        problem,
-        &policy,
-        &eval,
-        0,
-        optimal_cost,
-        settings,
-        &start,
-        (None, None),
-    )?;
-    let mut history = vec![first];
+    let mut current = evaluator.assess(&policy, None)?;
+    let mut history = vec![record(0, &current, None, data.samples(), &start)];
     let mut stop = Stop::MaxIterations;
-    let done = |r: &Record| -> Option<Stop> {
-        if settings
-            .target_error
-            .is_some_and(|t| r.normalized_error <= t)
-        {
-            return Some(Stop::TargetError);
-        }
-        if let (Some(tol), Some(gk)) = (settings.grad_tolerance, r.grad_norm_K) {
-            if gk + r.grad_norm_Sigma <= tol {
-                return Some(Stop::GradientTolerance);
-            }
-        }
-        if settings.max_seconds.is_some_and(|s| r.seconds >= s) {
-            return Some(Stop::WallTime);
-        }
-        None
-    };
     if !observer.observe(&history[0]) {
         stop = Stop::Interrupted;
-    } else if let Some(s) = done(&history[0]) {
+    } else if let Some(s) = done(settings, &history[0]) {
         stop = s;
     } else {
-        for iter in 1..=settings.max_iterations {
-            let step = match update.step(problem, &policy, &eval) {
+        for t in 1..=settings.max_iterations {
+            let at = Iterate {
+                t,
+                policy: &policy,
+                evaluation: D::EXACT.then_some(&current.value),
+                seed: iteration_seed(settings.seed, t),
+            };
+            let mut step = match update.step(data, &at) {
                 Ok(s) => s,
                 Err(cause) => {
-                    stop = Stop::Failed {
-                        iteration: iter,
-                        cause,
-                    };
+                    stop = Stop::Failed { iteration: t, cause };
                     break;
                 }
             };
-            let next_eval = match step.evaluation {
-                Some(ev) => ev,
-                None => match evaluate_value(problem, &step.policy) {
-                    Ok(ev) => ev,
-                    Err(e) => {
-                        let cause = match AlgorithmError::from(e) {
+            let known = step.evaluation.take();
+            let next = match evaluator.assess(&step.policy, known) {
+                Ok(a) => a,
+                Err(cause) => {
+                    let cause = match cause {
+                        AlgorithmError::NotStabilizing { spectral_radius, .. } => {
                             AlgorithmError::NotStabilizing {
-                                spectral_radius, ..
-                            } => AlgorithmError::NotStabilizing {
                                 spectral_radius,
                                 eta1: step.eta1,
-                            },
-                            other => other,
-                        };
-                        stop = Stop::Failed {
-                            iteration: iter,
-                            cause,
-                        };
-                        break;
-                    }
-                },
-            };
-            let rec = match record(
-                problem,
-                &step.policy,
-                &next_eval,
-                iter,
-                optimal_cost,
-                settings,
-                &start,
-                (step.eta1, step.eta2),
-            ) {
-                Ok(r) => r,
-                Err(cause) => {
-                    stop = Stop::Failed {
-                        iteration: iter,
-                        cause,
+                            }
+                        }
+                        other => other,
                     };
+                    stop = Stop::Failed { iteration: t, cause };
                     break;
                 }
             };
+            history.push(record(t, &next, Some(&step), data.samples(), &start));
             policy = step.policy;
-            eval = next_eval;
-            history.push(rec);
+            current = next;
             let last = history.last().expect("just pushed");
             if !observer.observe(last) {
                 stop = Stop::Interrupted;
                 break;
             }
-            if let Some(s) = done(last) {
+            if let Some(s) = done(settings, last) {
                 stop = s;
                 break;
             }
@@ -283,6 +312,34 @@ pub fn run(
         history,
         policy,
         stop,
-        optimal_cost,
+        optimal_cost: evaluator.optimal_cost(),
     })
+}
+
+/// An exact run: `update` on `problem` from `init`, every iterate evaluated exactly;
+/// `optimal_cost` is `C*` (for normalized errors).
+pub fn run(
+    problem: &Lqc,
+    update: &mut dyn Update<Lqc>,
+    init: GaussianPolicy,
+    optimal_cost: f64,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+) -> Result<Run, AlgorithmError> {
+    let mut evaluator = ExactEvaluator::new(problem, optimal_cost, settings.record_gradients || settings.grad_tolerance.is_some());
+    let mut model = problem.clone();
+    execute(&mut model, update, init, settings, &mut evaluator, observer)
+}
+
+/// A model-free run: `update` learns from `env` only; `evaluator` assesses the iterates for
+/// the record (e.g. the [`ExactEvaluator`] of the problem behind a simulator).
+pub fn learn<'a>(
+    env: &mut (dyn Environment + 'a),
+    update: &mut dyn Update<dyn Environment + 'a>,
+    init: GaussianPolicy,
+    settings: &RunSettings,
+    evaluator: &mut dyn Evaluator,
+    observer: &mut dyn Observer,
+) -> Result<Run, AlgorithmError> {
+    execute(env, update, init, settings, evaluator, observer)
 }

@@ -171,11 +171,19 @@ pub fn lemma_4_3_steps(problem: &Lqc, policy: &GaussianPolicy, eval: &ValueEvalu
     let smin = eigenvalues_sym(policy.Sigma())
         .and_then(|e| e.first().copied())
         .unwrap_or(f64::NAN);
-    let a = 0.99 * (problem.tau() / (2.0 * h)).min(smin);
+    lemma_4_3(h, smin, problem.gamma(), problem.tau())
+}
+
+/// Lemma 4.3's step sizes from `h = ||H_K||` (exact, or the model-free estimate
+/// `||Ĥ_K||`) and `sigma_min(Sigma)`: `eta1 = 1/(2h)`, `a = 0.99 min{tau/(2h),
+/// sigma_min(Sigma)}`, `eta2 = 2 (1-gamma) a^2 / tau`. The one place these steps are
+/// computed.
+pub fn lemma_4_3(h: f64, sigma_min_Sigma: f64, gamma: f64, tau: f64) -> Lemma43 {
+    let a = 0.99 * (tau / (2.0 * h)).min(sigma_min_Sigma);
     Lemma43 {
         eta1: 1.0 / (2.0 * h),
         a,
-        eta2: 2.0 * (1.0 - problem.gamma()) * a * a / problem.tau(),
+        eta2: 2.0 * (1.0 - gamma) * a * a / tau,
     }
 }
 
@@ -419,4 +427,68 @@ pub fn theorem_6_1(
             best
         }
     }
+}
+
+/// Every constant and bound of the theory at an initial policy: what `lqc bounds` and
+/// Python's `Problem.bounds()` report.
+#[derive(Clone, Debug)]
+pub struct BoundsReport {
+    /// The optimum and its norms.
+    pub summary: OptimumSummary,
+    /// `C(K0, Sigma0)`.
+    pub initial_cost: f64,
+    /// `C(K0, Sigma0) - C*`.
+    pub initial_gap: f64,
+    /// The target gap of the iteration bounds.
+    pub epsilon: f64,
+    /// Theorem 4.1's constants.
+    pub theorem_4_1: Theorem41,
+    /// Theorem 4.1's iteration bound for `epsilon`.
+    pub theorem_4_1_iterations: Option<f64>,
+    /// Lemma 4.3's steps at the initial policy.
+    pub lemma_4_3: Lemma43,
+    /// Lemma 4.3's contraction `zeta`.
+    pub lemma_4_3_zeta: f64,
+    /// Theorem 5.1's rate.
+    pub theorem_5_1: Theorem51,
+    /// Theorem 5.1's iteration bound for `epsilon`.
+    pub theorem_5_1_iterations: Option<f64>,
+    /// Theorem 5.3's constants.
+    pub theorem_5_3: Theorem53,
+    /// Whether the initial gap lies in Theorem 5.3's super-linear region.
+    pub initial_in_region: bool,
+}
+
+/// The [`BoundsReport`] of `problem` at `init`, for the target gap `epsilon > 0`.
+pub fn bounds(
+    problem: &Lqc,
+    init: &GaussianPolicy,
+    rho: RhoChoice,
+    epsilon: f64,
+) -> Result<BoundsReport, AlgorithmError> {
+    crate::settings::positive("epsilon", epsilon)?;
+    if let RhoChoice::Given(r) = rho {
+        crate::settings::positive("rho", r)?;
+    }
+    let ev = crate::evaluate::evaluate_value(problem, init)?;
+    let summary = optimum_summary(problem)?;
+    let gap0 = ev.cost - summary.optimum.cost;
+    let t41 = theorem_4_1_constants(problem, init, ev.cost);
+    let l43 = lemma_4_3_steps(problem, init, &ev);
+    let t51 = theorem_5_1(problem, &summary);
+    let t53 = theorem_5_3(problem, &summary, rho);
+    Ok(BoundsReport {
+        initial_cost: ev.cost,
+        initial_gap: gap0,
+        epsilon,
+        theorem_4_1_iterations: t41.iteration_bound(problem, summary.S_norm, gap0, epsilon),
+        theorem_4_1: t41,
+        lemma_4_3_zeta: l43.zeta(problem, summary.S_norm),
+        lemma_4_3: l43,
+        theorem_5_1_iterations: t51.iteration_bound(gap0, epsilon),
+        theorem_5_1: t51,
+        initial_in_region: t53.region.is_some_and(|r| gap0 <= r),
+        theorem_5_3: t53,
+        summary,
+    })
 }

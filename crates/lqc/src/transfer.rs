@@ -6,7 +6,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::algorithms::Ipo;
-use crate::error::{AlgorithmError, ProblemError};
+use crate::error::{AlgorithmError, ProblemError, TransferError};
 use crate::problem::Lqc;
 use crate::run::{run, Observer, Run, Settings};
 use crate::theory::{optimum_summary, theorem_6_1, OptimumSummary, RhoChoice, Theorem61};
@@ -86,7 +86,38 @@ pub struct TransferOutcome {
     pub bound: Theorem61,
 }
 
+/// Check that `target` is `source` with other dynamics: the same `n, k` and the same
+/// `Q, R, W, D0, gamma, tau` (Theorem 6.1 perturbs `A` and `B` only).
+pub fn check_transfer(source: &Lqc, target: &Lqc) -> Result<(), TransferError> {
+    if (source.n(), source.k()) != (target.n(), target.k()) {
+        return Err(TransferError::Shape {
+            source_n: source.n(),
+            source_k: source.k(),
+            target_n: target.n(),
+            target_k: target.k(),
+        });
+    }
+    for (what, a, b) in [
+        ("Q", source.Q(), target.Q()),
+        ("R", source.R(), target.R()),
+        ("W", source.W(), target.W()),
+        ("D0", source.D0(), target.D0()),
+    ] {
+        if a != b {
+            return Err(TransferError::Model { what });
+        }
+    }
+    if source.gamma() != target.gamma() {
+        return Err(TransferError::Model { what: "gamma" });
+    }
+    if source.tau() != target.tau() {
+        return Err(TransferError::Model { what: "tau" });
+    }
+    Ok(())
+}
+
 /// Transfer from `source` to `target`: IPO on the target from the source's optimum.
+/// The problems must differ in `A, B` only ([`check_transfer`]).
 pub fn transfer(
     source: &Lqc,
     target: &Lqc,
@@ -94,6 +125,7 @@ pub fn transfer(
     observer: &mut dyn Observer,
     rho: RhoChoice,
 ) -> Result<TransferOutcome, AlgorithmError> {
+    check_transfer(source, target)?;
     let s = optimum_summary(source)?;
     let t = optimum_summary(target)?;
     let bound = theorem_6_1(source, &s, target, &t, rho);

@@ -10,6 +10,7 @@ use faer::Mat;
 use lqc::run::Silent;
 use lqc::theory::{lemma_4_3_steps, optimum_summary, theorem_4_1, theorem_5_1};
 use lqc::{
+    GaussNewtonSettings, Iterate,
     evaluate, evaluate_value, perturb, random_problem, run, transfer, AlgorithmError, GaussNewton,
     GaussianPolicy, Ipo, Lqc, Perturbation, RandomSpec, Rpg, Settings, StepRule, Stop, Update,
 };
@@ -86,7 +87,10 @@ fn rpg_with_lemma_steps_contracts_by_one_minus_zeta() {
             let ev = evaluate_value(&p, &pol).unwrap();
             let zeta = lemma_4_3_steps(&p, &pol, &ev).zeta(&p, s.S_norm);
             assert!(zeta > 0.0 && zeta < 1.0, "zeta = {zeta}");
-            let next = rpg.step(&p, &pol, &ev).unwrap().policy;
+            let next = rpg
+                .step(&mut p.clone(), &Iterate::exact_at(&pol, &ev))
+                .unwrap()
+                .policy;
             // Lemma 4.3 also guarantees a I <= Sigma' <= I.
             let ev_sigma = lqc::linalg::eigenvalues_sym(next.Sigma()).unwrap();
             assert!(*ev_sigma.last().unwrap() <= 1.0 + 1e-12, "Sigma' not <= I");
@@ -206,12 +210,18 @@ fn gauss_newton_k_iterates_equal_ipo() {
     let p = &problems()[2];
     let mut pi = GaussianPolicy::paper_initial(p);
     let mut pg = pi.clone();
-    let mut gn = GaussNewton::new(0.7).unwrap();
+    let mut gn = GaussNewton::new(GaussNewtonSettings { sigma: 0.7 }).unwrap();
     for t in 0..6 {
         let ei = evaluate_value(p, &pi).unwrap();
         let eg = evaluate_value(p, &pg).unwrap();
-        pi = Ipo.step(p, &pi, &ei).unwrap().policy;
-        pg = gn.step(p, &pg, &eg).unwrap().policy;
+        pi = Ipo
+            .step(&mut p.clone(), &Iterate::exact_at(&pi, &ei))
+            .unwrap()
+            .policy;
+        pg = gn
+            .step(&mut p.clone(), &Iterate::exact_at(&pg, &eg))
+            .unwrap()
+            .policy;
         let d = rel(&pg.K().to_owned(), &pi.K().to_owned());
         assert!(d < 1e-12, "iteration {t}: K differs by {d}");
         assert!(

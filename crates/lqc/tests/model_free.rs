@@ -8,10 +8,13 @@ mod common;
 use common::*;
 use faer::Mat;
 use lqc::model_free::{
-    cholesky_chain_rule, estimate_gradients, learn, lstdq, rollout, EntropyMode, Environment,
-    LearnSettings, ModelFreeIpo, ModelFreeRpg, Objective, Simulator, Smoothing,
+    cholesky_chain_rule, estimate_gradients, lstdq, EntropyMode, Environment, ModelFreeIpo,
+    ModelFreeRpg, Objective, PolicyBatch, RolloutRequest, Simulator, Smoothing,
 };
-use lqc::{evaluate, random_problem, solve_optimal, GaussianPolicy, Lqc, RandomSpec};
+use lqc::{
+    evaluate, learn, random_problem, solve_optimal, ExactEvaluator, GaussianPolicy, Lqc,
+    ModelFreeIpoSettings, ModelFreeRpgSettings, RandomSpec, RunSettings,
+};
 
 fn problem() -> Lqc {
     random_problem(&RandomSpec {
@@ -43,7 +46,7 @@ fn gradient_estimates_converge_to_the_exact_gradients_as_m_grows() {
     let ev = evaluate(&p, &pol).unwrap();
     let horizon = 250; // gamma^250 ~ 4e-12: truncation bias negligible
     let err = |m: usize, seed: u64| {
-        let mut env = Simulator::new(p.clone());
+        let mut env = Simulator::new(&p);
         let e = estimate_gradients(
             &mut env,
             objective(&p),
@@ -129,18 +132,20 @@ fn lstdq_recovers_the_exact_q_function_with_error_shrinking_in_samples() {
     let err = |m: usize| {
         let (mut a, mut b) = (0.0, 0.0);
         for seed in 1..=4 {
-            let mut env = Simulator::new(p.clone());
-            let stats = rollout(
-                &mut env,
-                objective(&p),
-                &lqc::model_free::rollout_shared(pol.K(), L.as_ref()),
-                m,
-                60,
+            let mut env = Simulator::new(&p);
+            let stats = env.rollout(&RolloutRequest {
+                policies: PolicyBatch::Shared {
+                    K: pol.K(),
+                    L: L.as_ref(),
+                },
+                rollouts: m,
+                horizon: 60,
                 seed,
-                EntropyMode::Exact,
-                false,
-                true,
-            );
+                objective: objective(&p),
+                entropy: EntropyMode::Exact,
+                want_S: false,
+                want_transitions: true,
+            });
             let q = lstdq(&stats.transitions, pol.K(), pol.Sigma(), objective(&p)).unwrap();
             a += rel(&q.H_uu(), &ev.H) / 4.0;
             b += rel(&q.H_ux(), &Hux) / 4.0;
@@ -168,36 +173,27 @@ fn same_seed_same_run_with_one_or_two_threads() {
             .build()
             .unwrap();
         pool.install(|| {
-            let mut env = Simulator::new(p.clone());
-            let mut learner = ModelFreeRpg {
+            let mut env = Simulator::new(&p);
+            let settings = ModelFreeRpgSettings {
                 rollouts: 40,
-                horizon: 30,
-                radius: 0.05,
-                eta1: None,
-                eta2: None,
-                smoothing: Smoothing::Antithetic,
+                horizon: Some(30),
                 entropy: EntropyMode::Sampled,
                 decay_after: None,
-                step_scale: 1.0,
-                t: 0,
+                ..ModelFreeRpgSettings::default()
             };
+            let mut learner = ModelFreeRpg::new(settings, objective(&p)).unwrap();
             let opt = solve_optimal(&p).unwrap();
-            let mut rep = |pol: &GaussianPolicy| {
-                lqc::evaluate_value(&p, pol)
-                    .map(|v| (v.cost, v.cost - opt.cost))
-                    .map_err(Into::into)
-            };
             learn(
                 &mut env,
-                objective(&p),
                 &mut learner,
                 GaussianPolicy::paper_initial(&p),
-                &LearnSettings {
-                    iterations: 5,
+                &RunSettings {
                     seed: 9,
+                    record_gradients: false,
+                    ..RunSettings::with_iterations(5)
                 },
-                &mut rep,
-                &mut |_| true,
+                &mut ExactEvaluator::new(&p, opt.cost, false),
+                &mut lqc::run::Silent,
             )
             .unwrap()
         })
@@ -240,140 +236,33 @@ fn model_free_ipo_learns_through_the_interface_only() {
     let p = problem();
     let opt = solve_optimal(&p).unwrap();
     let mut env = Counting {
-        inner: Simulator::new(p.clone()),
+        inner: Simulator::new(&p),
         steps: 0,
     };
-    let mut rep = |pol: &GaussianPolicy| {
-        lqc::evaluate_value(&p, pol)
-            .map(|v| (v.cost, lqc::run::normalized_error(v.cost, opt.cost)))
-            .map_err(Into::into)
-    };
+    let mut learner = ModelFreeIpo::new(
+        ModelFreeIpoSettings {
+            rollouts: 500,
+            horizon: Some(60),
+        },
+        objective(&p),
+    )
+    .unwrap();
     let run = learn(
         &mut env,
-        objective(&p),
-        &mut ModelFreeIpo {
-            rollouts: 500,
-            horizon: 60,
-        },
+        &mut learner,
         GaussianPolicy::paper_initial(&p),
-        &LearnSettings {
-            iterations: 6,
+        &RunSettings {
             seed: 1,
+            record_gradients: false,
+            ..RunSettings::with_iterations(6)
         },
-        &mut rep,
-        &mut |_| true,
+        &mut ExactEvaluator::new(&p, opt.cost, false),
+        &mut lqc::run::Silent,
     )
     .unwrap();
     assert_eq!(env.steps, 6 * 60);
     let e = run.history.last().unwrap().normalized_error;
     assert!(e.abs() < 1e-3, "model-free IPO error {e}");
-    assert_eq!(run.history.last().unwrap().samples, 6 * 60 * 500);
+    assert_eq!(run.history.last().unwrap().samples, Some(6 * 60 * 500));
 }
 
-#[test]
-fn batched_rollouts_are_bitwise_identical_for_one_two_and_three_threads() {
-    // m = 20000 rollouts: the simulator is split into 8 column groups of whole chunks,
-    // each with its own loop over the horizon, run on 1, 2 or 3 threads; the draws and
-    // the sums must not change.
-    use lqc::model_free::{rollout, rollout_shared};
-    let p0 = problem();
-    let n0 = p0.n();
-    let p = p0
-        .with_W(Mat::<f64>::identity(n0, n0) * faer::Scale(0.01))
-        .unwrap();
-    let (n, k) = (p.n(), p.k());
-    let K = Mat::from_fn(k, n, |i, j| 0.01 * (1 + i + j) as f64);
-    let L = Mat::from_fn(k, k, |i, j| {
-        if i == j {
-            0.5
-        } else if i > j {
-            0.1
-        } else {
-            0.0
-        }
-    });
-    let go = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let mut env = Simulator::new(p.clone());
-                rollout(
-                    &mut env,
-                    objective(&p),
-                    &rollout_shared(K.as_ref(), L.as_ref()),
-                    20000,
-                    10,
-                    42,
-                    EntropyMode::Sampled,
-                    true,
-                    false,
-                )
-            })
-    };
-    let (a, b, c) = (go(1), go(2), go(3));
-    assert_eq!(a.costs, b.costs);
-    assert_eq!(a.costs, c.costs);
-    assert_eq!(a.S.unwrap(), b.S.unwrap());
-}
-
-#[test]
-fn split_rollouts_agree_with_stepping_the_whole_batch() {
-    // The Simulator splits into column groups (one loop each); the forwarding wrapper
-    // cannot split, so the same rollouts advance as one batch: the same draws and the same
-    // rollouts, up to rounding (products of other widths may order their sums otherwise).
-    use lqc::model_free::{rollout, rollout_shared};
-    let p = problem();
-    let pol = policy(&p);
-    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
-    let (m, horizon) = (1000, 12);
-    let go = |env: &mut dyn Environment| {
-        rollout(
-            env,
-            objective(&p),
-            &rollout_shared(pol.K(), L.as_ref()),
-            m,
-            horizon,
-            7,
-            EntropyMode::Sampled,
-            true,
-            true,
-        )
-    };
-    let split = go(&mut Simulator::new(p.clone()));
-    let mut whole_env = Counting {
-        inner: Simulator::new(p.clone()),
-        steps: 0,
-    };
-    let whole = go(&mut whole_env);
-    assert_eq!(
-        whole_env.steps, horizon,
-        "the wrapper must have stepped the whole batch"
-    );
-    let close = |a: &[f64], b: &[f64], what: &str| {
-        assert_eq!(a.len(), b.len(), "{what}: lengths");
-        for (j, (x, y)) in a.iter().zip(b).enumerate() {
-            assert!(
-                (x - y).abs() <= 1e-12 * (1.0 + y.abs()),
-                "{what}[{j}]: {x} vs {y}"
-            );
-        }
-    };
-    let flat = |M: &Mat<f64>| -> Vec<f64> {
-        (0..M.ncols())
-            .flat_map(|j| (0..M.nrows()).map(move |i| M[(i, j)]))
-            .collect()
-    };
-    close(&split.costs, &whole.costs, "costs");
-    assert_eq!(split.transitions.len(), horizon);
-    for (a, b) in split.transitions.iter().zip(&whole.transitions) {
-        close(&flat(&a.0), &flat(&b.0), "X_t");
-        close(&flat(&a.1), &flat(&b.1), "U_t");
-        close(&a.2, &b.2, "c_t");
-        close(&flat(&a.3), &flat(&b.3), "X_t+1");
-    }
-    let (Ss, Sw) = (split.S.unwrap(), whole.S.unwrap());
-    let rel = (&Ss - &Sw).norm_l2() / Sw.norm_l2();
-    assert!(rel < 1e-13, "S differs by {rel:e}");
-}

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use lqc::{run, solve_optimal, GaussNewton, GaussianPolicy, Ipo, Rpg, Settings, StepRule, Update};
-use serde_json::{json, Value};
+use serde_json::Value;
 
 use crate::error::{CliError, CliResult};
 use crate::input::{load_policy, load_problem};
@@ -70,39 +70,25 @@ pub struct OutputFlags {
 }
 
 impl RunFlags {
-    /// Validated driver settings (`default_iterations` when `--iterations` is absent).
+    /// The library's driver settings with `default_iterations` updates, the flags applied
+    /// and validated.
     pub fn settings(&self, default_iterations: usize) -> CliResult<Settings> {
-        for (name, v) in [
-            ("--tolerance", self.tolerance),
-            ("--grad-tolerance", self.grad_tolerance),
-            ("--max-seconds", self.max_seconds),
-        ] {
-            if let Some(x) = v {
-                if !(x > 0.0 && x.is_finite()) {
-                    return Err(CliError::input(format!(
-                        "{name} {x}: must be a positive number"
-                    )));
-                }
-            }
-        }
-        Ok(Settings {
+        let s = Settings {
             max_iterations: self.iterations.unwrap_or(default_iterations),
             target_error: self.tolerance,
             grad_tolerance: self.grad_tolerance,
             max_seconds: self.max_seconds,
             record_gradients: !self.no_gradients,
-        })
+            ..Settings::default()
+        };
+        s.validate()
+            .map_err(|e| CliError::input(format!("--{}", e.to_string().replace('_', "-"))))?;
+        Ok(s)
     }
 
     /// The settings as JSON for the output file.
     pub fn json(&self, s: &Settings) -> Value {
-        json!({
-            "iterations": s.max_iterations,
-            "tolerance": s.target_error,
-            "grad_tolerance": s.grad_tolerance,
-            "max_seconds": s.max_seconds,
-            "record_gradients": s.record_gradients,
-        })
+        serde_json::to_value(s).expect("settings serialize")
     }
 }
 
@@ -136,7 +122,7 @@ pub struct TrainArgs {
 
 /// Build the update from the flags, with its settings JSON.
 pub fn update_from(args: &TrainArgs) -> CliResult<(Box<dyn Update>, Value)> {
-    let bad = |e: lqc::AlgorithmError| CliError::input(format!("lqc train: {e}"));
+    let bad = |e: lqc::SettingsError| CliError::input(format!("lqc train: {e}"));
     if args.algorithm != Algorithm::Rpg && (args.eta1.is_some() || args.step.is_some()) {
         return Err(CliError::input(
             "lqc train: --eta1/--eta2/--step apply to --algorithm rpg only",
@@ -147,28 +133,31 @@ pub fn update_from(args: &TrainArgs) -> CliResult<(Box<dyn Update>, Value)> {
             "lqc train: --sigma applies to --algorithm gauss-newton only",
         ));
     }
+    fn to_json(v: &impl serde::Serialize) -> Value {
+        serde_json::to_value(v).expect("settings serialize")
+    }
     Ok(match args.algorithm {
-        Algorithm::Ipo => (Box::new(Ipo), json!({})),
+        Algorithm::Ipo => (Box::new(Ipo), to_json(&lqc::IpoSettings::default())),
         Algorithm::GaussNewton => {
-            let sigma = args.sigma.unwrap_or(1.0);
-            (
-                Box::new(GaussNewton::new(sigma).map_err(bad)?),
-                json!({"sigma": sigma}),
-            )
+            let mut settings = lqc::GaussNewtonSettings::default();
+            if let Some(sigma) = args.sigma {
+                settings.sigma = sigma;
+            }
+            let j = to_json(&settings);
+            (Box::new(GaussNewton::new(settings).map_err(bad)?), j)
         }
         Algorithm::Rpg => {
-            let (rule, j) = match (args.eta1, args.eta2, args.step) {
-                (Some(eta1), Some(eta2), _) => (
-                    StepRule::Constant { eta1, eta2 },
-                    json!({"step": "constant", "eta1": eta1, "eta2": eta2}),
-                ),
-                (_, _, Some(StepArg::Theorem)) => (StepRule::Theorem, json!({"step": "theorem"})),
-                (_, _, Some(StepArg::Backtracking)) => {
-                    (StepRule::Backtracking, json!({"step": "backtracking"}))
-                }
-                _ => (StepRule::Lemma, json!({"step": "lemma"})),
+            let step = args.step.map(|s| match s {
+                StepArg::Theorem => "theorem",
+                StepArg::Lemma => "lemma",
+                StepArg::Backtracking => "backtracking",
+            });
+            let settings = lqc::RpgSettings {
+                step: StepRule::from_options(args.eta1, args.eta2, step).map_err(bad)?,
+                ..lqc::RpgSettings::default()
             };
-            (Box::new(Rpg::new(rule).map_err(bad)?), j)
+            let j = to_json(&settings);
+            (Box::new(Rpg::new(settings).map_err(bad)?), j)
         }
     })
 }
@@ -177,7 +166,7 @@ pub fn update_from(args: &TrainArgs) -> CliResult<(Box<dyn Update>, Value)> {
 pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
     let problem = load_problem(&args.problem)?;
     let (mut update, alg_json) = update_from(args)?;
-    let settings = args.run.settings(100)?;
+    let settings = args.run.settings(lqc::settings::EXACT_ITERATIONS)?;
     let (init, init_json) = match &args.policy {
         Some(p) => (
             load_policy(p, &problem)?,

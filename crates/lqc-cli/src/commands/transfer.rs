@@ -45,16 +45,8 @@ pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
     let (target, target_json) = match (&args.target, &args.perturb) {
         (Some(t), _) => {
             let p = load_problem(t)?;
-            if (p.n(), p.k()) != (source.n(), source.k()) {
-                return Err(CliError::input(format!(
-                    "{}: target has n = {}, k = {}, source has n = {}, k = {}",
-                    t.display(),
-                    p.n(),
-                    p.k(),
-                    source.n(),
-                    source.k()
-                )));
-            }
+            lqc::transfer::check_transfer(&source, &p)
+                .map_err(|e| CliError::input(format!("{}: {e}", t.display())))?;
             (p, json!({"target": t.display().to_string()}))
         }
         (None, Some(spec)) => {
@@ -71,7 +63,7 @@ pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
             ))
         }
     };
-    let settings = args.run.settings(10)?;
+    let settings = args.run.settings(lqc::settings::TRANSFER_ITERATIONS)?;
     let rho = match args.rho {
         Some(r) if r > 0.0 && r.is_finite() => RhoChoice::Given(r),
         Some(r) => {

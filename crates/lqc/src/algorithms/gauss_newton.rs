@@ -4,28 +4,30 @@
 
 use faer::Mat;
 
-use super::{newton_gain, Step, Update};
-use crate::error::AlgorithmError;
-use crate::evaluate::ValueEvaluation;
+use super::{newton_gain, Iterate, Step, Update};
+use crate::error::{AlgorithmError, SettingsError};
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
+use crate::settings::GaussNewtonSettings;
 
 /// The Gauss–Newton update with `Sigma = sigma I` held fixed.
 #[derive(Clone, Debug)]
 pub struct GaussNewton {
-    /// The fixed covariance scale `sigma > 0`.
-    pub sigma: f64,
+    sigma: f64,
 }
 
 impl GaussNewton {
     /// Gauss–Newton with `Sigma = sigma I`; `sigma` must be positive and finite.
-    pub fn new(sigma: f64) -> Result<Self, AlgorithmError> {
-        if !(sigma > 0.0 && sigma.is_finite()) {
-            return Err(AlgorithmError::InvalidSetting {
-                what: format!("sigma = {sigma} must be a positive number"),
-            });
-        }
-        Ok(Self { sigma })
+    pub fn new(settings: GaussNewtonSettings) -> Result<Self, SettingsError> {
+        settings.validate()?;
+        Ok(Self {
+            sigma: settings.sigma,
+        })
+    }
+
+    /// The fixed covariance scale.
+    pub fn sigma(&self) -> f64 {
+        self.sigma
     }
 }
 
@@ -35,20 +37,10 @@ impl Update for GaussNewton {
     }
 
     #[allow(non_snake_case)]
-    fn step(
-        &mut self,
-        problem: &Lqc,
-        policy: &GaussianPolicy,
-        eval: &ValueEvaluation,
-    ) -> Result<Step, AlgorithmError> {
-        let (K, _) = newton_gain(policy, eval)?;
+    fn step(&mut self, problem: &mut Lqc, at: &Iterate<'_>) -> Result<Step, AlgorithmError> {
+        let (K, _) = newton_gain(at.policy, at.exact())?;
         let k = problem.k();
         let Sigma = Mat::<f64>::identity(k, k) * faer::Scale(self.sigma);
-        Ok(Step {
-            policy: GaussianPolicy::from_parts_unchecked(K, Sigma),
-            eta1: None,
-            eta2: None,
-            evaluation: None,
-        })
+        Ok(Step::to(GaussianPolicy::from_parts_unchecked(K, Sigma)))
     }
 }

@@ -4,16 +4,34 @@
 //! with step 1). Global contraction `1 - mu/||S*||` (Lemma 5.2), local order 1.5
 //! (Theorem 5.3). Needs a stabilizing `K0`.
 
-use super::{newton_gain, Step, Update};
+use faer::Mat;
+
+use super::{newton_gain, Iterate, Step, Update};
 use crate::error::AlgorithmError;
-use crate::evaluate::ValueEvaluation;
 use crate::linalg::symmetrize;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
+use crate::settings::IpoSettings;
 
 /// The IPO update.
 #[derive(Clone, Debug, Default)]
 pub struct Ipo;
+
+impl Ipo {
+    /// IPO (it has no settings).
+    pub fn new(_settings: IpoSettings) -> Self {
+        Ipo
+    }
+}
+
+/// IPO's covariance `Sigma' = tau/2 H^{-1}` (symmetrized) from `H^{-1}`, exact (`H_K`) or
+/// estimated (LSTD-Q's `H_uu`).
+#[allow(non_snake_case)]
+pub fn ipo_covariance(Hinv: Mat<f64>, tau: f64) -> Mat<f64> {
+    let mut Sigma = Hinv * faer::Scale(0.5 * tau);
+    symmetrize(&mut Sigma);
+    Sigma
+}
 
 impl Update for Ipo {
     fn name(&self) -> &'static str {
@@ -21,20 +39,9 @@ impl Update for Ipo {
     }
 
     #[allow(non_snake_case)]
-    fn step(
-        &mut self,
-        problem: &Lqc,
-        policy: &GaussianPolicy,
-        eval: &ValueEvaluation,
-    ) -> Result<Step, AlgorithmError> {
-        let (K, Hinv) = newton_gain(policy, eval)?;
-        let mut Sigma = Hinv * faer::Scale(0.5 * problem.tau());
-        symmetrize(&mut Sigma);
-        Ok(Step {
-            policy: GaussianPolicy::from_parts_unchecked(K, Sigma),
-            eta1: None,
-            eta2: None,
-            evaluation: None,
-        })
+    fn step(&mut self, problem: &mut Lqc, at: &Iterate<'_>) -> Result<Step, AlgorithmError> {
+        let (K, Hinv) = newton_gain(at.policy, at.exact())?;
+        let Sigma = ipo_covariance(Hinv, problem.tau());
+        Ok(Step::to(GaussianPolicy::from_parts_unchecked(K, Sigma)))
     }
 }

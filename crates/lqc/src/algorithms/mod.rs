@@ -1,22 +1,28 @@
 //! Policy-learning updates. Each algorithm is one small [`Update`]: from the current
-//! policy and its exact value evaluation to the next policy. The driver
-//! ([`crate::run`]) owns stopping rules, timing, history and observers.
+//! iterate to the next policy. The one driver ([`crate::run`]) owns stopping rules,
+//! timing, history and observers, for exact and model-free learners alike.
 //!
 //! * [`Rpg`]: regularized policy gradient, eq. (RPG), with step-size rules [`StepRule`];
 //! * [`Ipo`]: iterative policy optimization, eq. (IPO);
-//! * [`GaussNewton`]: IPO's K-step with a fixed covariance `sigma I`, eq. (7.1).
+//! * [`GaussNewton`]: IPO's K-step with a fixed covariance `sigma I`, eq. (7.1);
+//! * the model-free updates ([`crate::model_free::ModelFreeRpg`],
+//!   [`crate::model_free::ModelFreeIpo`]) use the same formulas ([`rpg_update`],
+//!   [`ipo_covariance`]) on estimates instead of the exact evaluation.
 
 mod gauss_newton;
 mod ipo;
 mod rpg;
 
 pub use gauss_newton::GaussNewton;
-pub use ipo::Ipo;
-pub use rpg::{Rpg, StepRule};
+pub use ipo::{ipo_covariance, Ipo};
+pub use rpg::{rpg_update, Rpg, RpgDirection, MAX_HALVINGS};
+
+pub use crate::settings::StepRule;
 
 use crate::error::AlgorithmError;
 use crate::evaluate::ValueEvaluation;
 use crate::linalg::{gemm, inverse_spd};
+use crate::model_free::Environment;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
@@ -29,29 +35,97 @@ pub struct Step {
     pub eta1: Option<f64>,
     /// The Sigma step size used (RPG), if any.
     pub eta2: Option<f64>,
-    /// The next policy's value evaluation, when the update already computed it
+    /// Halvings of the Sigma step (RPG's safeguard, `settings::SIGMA_PIVOT_FLOOR`).
+    pub sigma_halvings: usize,
+    /// The next policy's exact value evaluation, when the update already computed it
     /// (backtracking does); saves the driver one Stein solve.
     pub evaluation: Option<ValueEvaluation>,
+    /// The update's own estimate of the current policy's cost, from rollouts (model-free).
+    pub estimated_cost: Option<f64>,
 }
 
-/// One iteration of a policy-learning algorithm.
-pub trait Update {
+impl Step {
+    /// A step to `policy` with nothing else to report.
+    pub fn to(policy: GaussianPolicy) -> Self {
+        Self {
+            policy,
+            eta1: None,
+            eta2: None,
+            sigma_halvings: 0,
+            evaluation: None,
+            estimated_cost: None,
+        }
+    }
+}
+
+/// What the driver hands an update about the current iterate.
+#[derive(Clone, Copy)]
+pub struct Iterate<'a> {
+    /// The number of the iterate the update produces (1 for the first update).
+    pub t: usize,
+    /// The current policy.
+    pub policy: &'a GaussianPolicy,
+    /// Its exact value evaluation: given to exact updates only (their
+    /// [`Source::EXACT`] is true); a model-free update never sees it.
+    pub evaluation: Option<&'a ValueEvaluation>,
+    /// The seed of this update's random draws ([`crate::model_free::iteration_seed`]).
+    pub seed: u64,
+}
+
+impl<'a> Iterate<'a> {
+    /// The first iterate of an exact run at `policy`, whose exact evaluation is `evaluation`
+    /// (for calling an exact update directly).
+    pub fn exact_at(policy: &'a GaussianPolicy, evaluation: &'a ValueEvaluation) -> Self {
+        Self {
+            t: 1,
+            policy,
+            evaluation: Some(evaluation),
+            seed: 0,
+        }
+    }
+
+    /// The exact evaluation of an exact update's iterate.
+    pub fn exact(&self) -> &ValueEvaluation {
+        self.evaluation
+            .expect("the driver evaluates every iterate of an exact run")
+    }
+}
+
+/// What updates learn from: the model itself (exact updates) or an environment
+/// (model-free updates).
+pub trait Source {
+    /// Whether updates receive the exact evaluation of the current policy.
+    const EXACT: bool;
+    /// State-steps simulated so far (model-free sources).
+    fn samples(&self) -> Option<u64>;
+}
+
+impl Source for Lqc {
+    const EXACT: bool = true;
+    fn samples(&self) -> Option<u64> {
+        None
+    }
+}
+
+impl Source for dyn Environment + '_ {
+    const EXACT: bool = false;
+    fn samples(&self) -> Option<u64> {
+        Some(Environment::samples(self))
+    }
+}
+
+/// One iteration of a policy-learning algorithm that learns from `D`.
+pub trait Update<D: ?Sized + Source = Lqc> {
     /// Short name, as in the CLI (`"rpg"`, `"ipo"`, `"gauss-newton"`).
     fn name(&self) -> &'static str;
-    /// The next policy from `policy`, whose exact value evaluation is `eval`.
-    fn step(
-        &mut self,
-        problem: &Lqc,
-        policy: &GaussianPolicy,
-        eval: &ValueEvaluation,
-    ) -> Result<Step, AlgorithmError>;
+    /// The next policy from the iterate `at`, learning from `data`.
+    fn step(&mut self, data: &mut D, at: &Iterate<'_>) -> Result<Step, AlgorithmError>;
 }
 
 /// The Gauss–Newton / policy-iteration gain `K - H_K^{-1} E_K = gamma H_K^{-1} B^T P_K A`,
 /// shared by IPO and Gauss–Newton (their K-steps are the same, eq. (IPO) and (7.1)),
-/// returned with `H_K^{-1}` (IPO's next covariance is `tau/2 H_K^{-1}`). One Cholesky
-/// factorization and inverse of the k×k matrix `H_K`, then one product: at k = 200,
-/// n = 400 this measured 1.3 ms against 2.1 ms for a Cholesky solve plus a separate inverse.
+/// returned with `H_K^{-1}` (IPO's next covariance is `tau/2 H_K^{-1}`): one Cholesky
+/// factorization and inverse of the k×k matrix `H_K`, then one product.
 pub(crate) fn newton_gain(
     policy: &GaussianPolicy,
     eval: &ValueEvaluation,

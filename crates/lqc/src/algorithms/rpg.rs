@@ -1,63 +1,117 @@
 //! Regularized policy gradient, eq. (RPG):
-//! `K' = K - 2 eta1 E_K`, `Sigma' = Sigma - eta2/(1-gamma) Sigma (H_K - tau/2 Sigma^{-1}) Sigma`.
-//! It is `K - eta1 grad_K C S^{-1}`, `Sigma - eta2 Sigma grad_Sigma C Sigma`, so no `S` solve
-//! is needed.
+//! `K' = K - eta1 grad_K C S^{-1}`, `Sigma' = Sigma - eta2 Sigma grad_Sigma C Sigma`.
+//! Exactly, `grad_K C S^{-1} = 2 E_K` and `Sigma grad_Sigma C Sigma = (Sigma H_K Sigma -
+//! tau/2 Sigma)/(1-gamma)`, so no `S` solve is needed; model-free, the same update
+//! ([`rpg_update`]) takes Algorithm 1's estimates.
 
-use super::{Step, Update};
-use crate::error::AlgorithmError;
+use faer::Mat;
+
+use super::{Iterate, Step, Update};
+use crate::error::{AlgorithmError, SettingsError};
 use crate::evaluate::{evaluate_value, ValueEvaluation};
-use crate::linalg::{eigenvalues_sym, mul, norm_2, symmetrize};
+use crate::linalg::{cholesky_lower, eigenvalues_sym, mul, norm_2, symmetrize};
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
+use crate::settings::{RpgSettings, StepRule, SIGMA_PIVOT_FLOOR};
 use crate::theory;
 
-/// How RPG chooses `(eta1, eta2)`.
-#[derive(Clone, Debug, PartialEq)]
-pub enum StepRule {
-    /// Fixed step sizes.
-    Constant {
-        /// K step size.
-        eta1: f64,
-        /// Sigma step size.
-        eta2: f64,
-    },
-    /// Theorem 4.1: `eta1 = 1/(2 r0)`, `eta2 = tau (1-gamma)/(2 r0^2)` from the initial
-    /// policy; requires `tau <= 2 sigma_min(R)` and `Sigma0 <= I` (checked).
-    Theorem,
-    /// Lemma 4.3, recomputed every iteration: `eta1 = 1/(2 ||H_K||)`,
-    /// `a = 0.99 min{tau/(2 ||H_K||), sigma_min(Sigma)}`, `eta2 = 2 (1-gamma) a^2 / tau`.
-    Lemma,
-    /// Beyond the paper: `eta1 = t_K/(2||H_K||)`,
-    /// `eta2 = min(t_S (1-gamma) tau/(2 ||H_K||^2), 2(1-gamma)/tau)`; both scales double
-    /// after an accepted step; `t_S` halves while Sigma' is not PD, `t_K` while K' is not
-    /// stabilizing, both while the exact cost increases.
-    Backtracking,
+/// The directions of eq. (RPG): `K' = K - eta1 G_K`,
+/// `Sigma' = Sigma - (eta2 / sigma_divisor) D_Sigma`.
+#[allow(non_snake_case)]
+pub struct RpgDirection {
+    /// `G_K = grad_K C S^{-1}` (k×n): `2 E_K` exactly, `grad_K_hat S_hat^{-1}` estimated.
+    pub G_K: Mat<f64>,
+    /// `D_Sigma` (k×k) with `Sigma grad_Sigma C Sigma = D_Sigma / sigma_divisor`.
+    pub D_Sigma: Mat<f64>,
+    /// `1 - gamma` exactly (`D_Sigma = Sigma H_K Sigma - tau/2 Sigma`), 1 estimated.
+    pub sigma_divisor: f64,
 }
 
-/// The RPG update with a step-size rule.
-#[derive(Clone, Debug)]
-pub struct Rpg {
-    rule: StepRule,
-    theorem_steps: Option<(f64, f64)>,
-    scale: f64,
-    scale_sigma: f64,
+impl RpgDirection {
+    /// The exact directions at a policy from its value evaluation.
+    #[allow(non_snake_case)]
+    pub fn exact(problem: &Lqc, policy: &GaussianPolicy, eval: &ValueEvaluation) -> Self {
+        let S = policy.Sigma();
+        let mut D = mul(mul(S, eval.H.as_ref()).as_ref(), S);
+        D -= S.to_owned() * faer::Scale(0.5 * problem.tau());
+        Self {
+            G_K: eval.E.as_ref() * faer::Scale(2.0),
+            D_Sigma: D,
+            sigma_divisor: 1.0 - problem.gamma(),
+        }
+    }
 }
 
 /// Largest number of halvings in a backtracking step.
 pub const MAX_HALVINGS: usize = 50;
 
-impl Rpg {
-    /// RPG with the given rule; constant step sizes must be positive.
-    pub fn new(rule: StepRule) -> Result<Self, AlgorithmError> {
-        if let StepRule::Constant { eta1, eta2 } = rule {
-            if !(eta1 > 0.0 && eta1.is_finite() && eta2 > 0.0 && eta2.is_finite()) {
-                return Err(AlgorithmError::InvalidSetting {
-                    what: format!("eta1 = {eta1}, eta2 = {eta2} must be positive numbers"),
-                });
-            }
+/// Eq. (RPG) with step sizes `(eta1, eta2)` and the Sigma safeguard: while `Sigma'` is not
+/// positive definite (a Cholesky pivot at or below [`SIGMA_PIVOT_FLOOR`], or a non-finite
+/// entry), `eta2` halves, at most `max_halvings` times; then
+/// [`AlgorithmError::SigmaNotPositiveDefinite`] with the last `eta2` tried. Returns the next
+/// policy and the halvings made.
+#[allow(non_snake_case)]
+pub fn rpg_update(
+    policy: &GaussianPolicy,
+    direction: &RpgDirection,
+    eta1: f64,
+    eta2: f64,
+    max_halvings: usize,
+) -> Result<(GaussianPolicy, usize), AlgorithmError> {
+    let K = policy.K().to_owned() - &direction.G_K * faer::Scale(eta1);
+    let S = policy.Sigma();
+    let mut eta2 = eta2;
+    for halvings in 0..=max_halvings {
+        let mut Sigma =
+            S.to_owned() - &direction.D_Sigma * faer::Scale(eta2 / direction.sigma_divisor);
+        symmetrize(&mut Sigma);
+        let pd = Sigma.is_all_finite()
+            && cholesky_lower(Sigma.as_ref())
+                .is_some_and(|L| (0..L.nrows()).all(|i| L[(i, i)] > SIGMA_PIVOT_FLOOR));
+        if pd {
+            return Ok((GaussianPolicy::from_parts_unchecked(K, Sigma), halvings));
         }
+        if halvings == max_halvings {
+            let min_eigenvalue = eigenvalues_sym(Sigma.as_ref())
+                .and_then(|e| e.first().copied())
+                .unwrap_or(f64::NAN);
+            return Err(AlgorithmError::SigmaNotPositiveDefinite {
+                eta2,
+                min_eigenvalue,
+                halvings,
+            });
+        }
+        eta2 *= 0.5;
+    }
+    unreachable!("the loop returns at halvings == max_halvings")
+}
+
+/// The RPG update with a step-size rule.
+#[derive(Clone, Debug)]
+pub struct Rpg {
+    settings: RpgSettings,
+    theorem_steps: Option<(f64, f64)>,
+    scale: f64,
+    scale_sigma: f64,
+}
+
+impl From<StepRule> for RpgSettings {
+    fn from(step: StepRule) -> Self {
+        RpgSettings {
+            step,
+            ..RpgSettings::default()
+        }
+    }
+}
+
+impl Rpg {
+    /// RPG with the given settings (or just a step rule); constant step sizes must be
+    /// positive.
+    pub fn new(settings: impl Into<RpgSettings>) -> Result<Self, SettingsError> {
+        let settings = settings.into();
+        settings.validate()?;
         Ok(Self {
-            rule,
+            settings,
             theorem_steps: None,
             scale: 1.0,
             scale_sigma: 1.0,
@@ -66,36 +120,8 @@ impl Rpg {
 
     /// The step rule.
     pub fn rule(&self) -> &StepRule {
-        &self.rule
+        &self.settings.step
     }
-}
-
-/// `(K', Sigma')` of eq. (RPG) for given step sizes; Sigma' is checked to be PD.
-#[allow(non_snake_case)]
-pub fn rpg_step(
-    problem: &Lqc,
-    policy: &GaussianPolicy,
-    eval: &ValueEvaluation,
-    eta1: f64,
-    eta2: f64,
-) -> Result<GaussianPolicy, AlgorithmError> {
-    let K = policy.K().to_owned() - eval.E.as_ref() * faer::Scale(2.0 * eta1);
-    let S = policy.Sigma();
-    // Sigma H Sigma - tau/2 Sigma
-    let mut D = mul(mul(S, eval.H.as_ref()).as_ref(), S);
-    D -= S.to_owned() * faer::Scale(0.5 * problem.tau());
-    let mut Sigma = S.to_owned() - D * faer::Scale(eta2 / (1.0 - problem.gamma()));
-    symmetrize(&mut Sigma);
-    if Sigma.llt(faer::Side::Lower).is_err() || !Sigma.is_all_finite() {
-        let min = eigenvalues_sym(Sigma.as_ref())
-            .and_then(|e| e.first().copied())
-            .unwrap_or(f64::NAN);
-        return Err(AlgorithmError::SigmaNotPositiveDefinite {
-            eta2,
-            min_eigenvalue: min,
-        });
-    }
-    Ok(GaussianPolicy::from_parts_unchecked(K, Sigma))
 }
 
 impl Update for Rpg {
@@ -103,13 +129,9 @@ impl Update for Rpg {
         "rpg"
     }
 
-    fn step(
-        &mut self,
-        problem: &Lqc,
-        policy: &GaussianPolicy,
-        eval: &ValueEvaluation,
-    ) -> Result<Step, AlgorithmError> {
-        let (eta1, eta2) = match self.rule {
+    fn step(&mut self, problem: &mut Lqc, at: &Iterate<'_>) -> Result<Step, AlgorithmError> {
+        let (policy, eval) = (at.policy, at.exact());
+        let (eta1, eta2) = match self.settings.step {
             StepRule::Constant { eta1, eta2 } => (eta1, eta2),
             StepRule::Theorem => {
                 if self.theorem_steps.is_none() {
@@ -124,12 +146,14 @@ impl Update for Rpg {
             }
             StepRule::Backtracking => return self.backtrack(problem, policy, eval),
         };
-        let next = rpg_step(problem, policy, eval, eta1, eta2)?;
+        let direction = RpgDirection::exact(problem, policy, eval);
+        let (next, sigma_halvings) =
+            rpg_update(policy, &direction, eta1, eta2, self.settings.sigma_halvings)?;
         Ok(Step {
-            policy: next,
             eta1: Some(eta1),
-            eta2: Some(eta2),
-            evaluation: None,
+            eta2: Some(eta2 * 0.5f64.powi(sigma_halvings as i32)),
+            sigma_halvings,
+            ..Step::to(next)
         })
     }
 }
@@ -143,6 +167,7 @@ impl Rpg {
     ) -> Result<Step, AlgorithmError> {
         let h = norm_2(eval.H.as_ref());
         let (g, tau) = (problem.gamma(), problem.tau());
+        let direction = RpgDirection::exact(problem, policy, eval);
         // Separate scales: a Sigma step that leaves the PD cone shrinks only t_S, a K step
         // that destabilizes only t_K; a cost increase shrinks both.
         let (mut t_K, mut t_S) = (
@@ -152,19 +177,19 @@ impl Rpg {
         for _ in 0..MAX_HALVINGS {
             let eta1 = t_K / (2.0 * h);
             let eta2 = (t_S * (1.0 - g) * tau / (2.0 * h * h)).min(2.0 * (1.0 - g) / tau);
-            match rpg_step(problem, policy, eval, eta1, eta2) {
+            match rpg_update(policy, &direction, eta1, eta2, 0) {
                 Err(AlgorithmError::SigmaNotPositiveDefinite { .. }) => t_S *= 0.5,
                 Err(e) => return Err(e),
-                Ok(next) => match evaluate_value(problem, &next) {
+                Ok((next, _)) => match evaluate_value(problem, &next) {
                     Err(_) => t_K *= 0.5,
                     Ok(ev) if ev.cost <= eval.cost + 1e-14 * eval.cost.abs() => {
                         self.scale = t_K;
                         self.scale_sigma = t_S;
                         return Ok(Step {
-                            policy: next,
                             eta1: Some(eta1),
                             eta2: Some(eta2),
                             evaluation: Some(ev),
+                            ..Step::to(next)
                         });
                     }
                     Ok(_) => {

@@ -28,7 +28,10 @@ use super::schur::real_schur;
 pub use super::stein_residual::stein_residual;
 use super::stein_residual::{verify, Verification};
 use crate::error::SteinError;
-use crate::linalg::{add_symmetric_lower, fro, gemm, gemm_lower, mul, spectral_radius, symmetrize};
+use crate::linalg::{
+    add_symmetric_lower, fro, gemm, gemm_in, gemm_lower, gemm_lower_in, mul, spectral_radius,
+    symmetrize, Kernels,
+};
 
 /// Relative residual every returned Stein solution meets.
 pub const STEIN_TOLERANCE: f64 = 1e-12;
@@ -158,6 +161,18 @@ pub fn solve_stein_pair(
     N: MatRef<'_, f64>,
     gamma: f64,
 ) -> Result<(SteinSolution, SteinSolution), SteinError> {
+    solve_stein_pair_in(Kernels::all(), L, M, N, gamma)
+}
+
+/// [`solve_stein_pair`] with its doubling products on `kernels`.
+#[allow(non_snake_case)]
+pub(crate) fn solve_stein_pair_in(
+    kernels: Kernels<'_>,
+    L: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    N: MatRef<'_, f64>,
+    gamma: f64,
+) -> Result<(SteinSolution, SteinSolution), SteinError> {
     let n = L.nrows();
     let (F, Ms) = scaled(L, M, gamma)?;
     check_shapes(L, N)?;
@@ -170,11 +185,11 @@ pub fn solve_stein_pair(
         let mut T1 = Mat::<f64>::zeros(n, n);
         let mut inc = Mat::<f64>::zeros(n, n);
         for step in 0..MAX_DOUBLING_STEPS {
-            gemm(T1.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref(), 1.0);
-            gemm_lower(&mut inc, Accum::Replace, Fk.transpose(), T1.as_ref(), 1.0);
+            gemm_in(kernels, T1.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref(), 1.0);
+            gemm_lower_in(kernels, &mut inc, Accum::Replace, Fk.transpose(), T1.as_ref(), 1.0);
             let (ix, xn) = add_symmetric_lower(&mut X, &inc);
-            gemm(T1.as_mut(), Accum::Replace, Y.as_ref(), Fk.transpose(), 1.0);
-            gemm_lower(&mut inc, Accum::Replace, Fk.as_ref(), T1.as_ref(), 1.0);
+            gemm_in(kernels, T1.as_mut(), Accum::Replace, Y.as_ref(), Fk.transpose(), 1.0);
+            gemm_lower_in(kernels, &mut inc, Accum::Replace, Fk.as_ref(), T1.as_ref(), 1.0);
             let (iy, yn) = add_symmetric_lower(&mut Y, &inc);
             let f_norm = fro(Fk.as_ref());
             if !(xn.is_finite() && yn.is_finite() && f_norm.is_finite()) || f_norm > 1e150 {
@@ -199,7 +214,7 @@ pub fn solve_stein_pair(
                 }
                 break;
             }
-            gemm(T1.as_mut(), Accum::Replace, Fk.as_ref(), Fk.as_ref(), 1.0);
+            gemm_in(kernels, T1.as_mut(), Accum::Replace, Fk.as_ref(), Fk.as_ref(), 1.0);
             std::mem::swap(&mut Fk, &mut T1);
         }
     }

@@ -1,94 +1,69 @@
-//! The environment interface, and where a batch of rollouts is split across threads.
+//! The simulator of a problem, and the rollout horizon rule.
 
 use faer::{Mat, MatMut, MatRef};
+use lqc_sim::{Environment, LinearSystem, RolloutRequest, RolloutStats};
 
-/// What is being minimized: `E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t))`.
-/// The learner knows these (they define its objective), not the dynamics or `Q, R`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Objective {
-    /// Discount factor.
-    pub gamma: f64,
-    /// Entropy weight.
-    pub tau: f64,
-}
+use crate::problem::Lqc;
 
-/// An environment with state dimension n and action dimension k, advancing m
-/// rollouts at once (states are the columns of an n×m matrix).
-pub trait Environment: Send {
-    /// State dimension n.
-    fn state_dim(&self) -> usize;
-    /// Action dimension k.
-    fn action_dim(&self) -> usize;
-    /// Start `m` rollouts: initial states (n×m) drawn from the initial distribution; the
-    /// environment's noise for these rollouts comes from streams seeded by `seed`.
-    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64>;
-    /// Apply actions `U` (k×m) in states `X` (n×m): next states and each rollout's
-    /// stage cost `x^T Q x + u^T R u` (the entropy term is the learner's own).
-    fn step(&mut self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>);
-    /// [`Environment::step`] into caller-owned buffers: `X_next` (n×m) and `costs` (m).
-    /// Batched loops call this; the default forwards to `step`, and an environment that
-    /// can avoid the allocations (the [`super::Simulator`] does) overrides it.
-    fn step_into(
-        &mut self,
-        X: MatRef<'_, f64>,
-        U: MatRef<'_, f64>,
-        mut X_next: MatMut<'_, f64>,
-        costs: &mut [f64],
-    ) {
-        let (Xn, c) = self.step(X, U);
-        X_next.copy_from(&Xn);
-        costs.copy_from_slice(&c);
-    }
-    /// State-steps simulated so far (rollouts × steps).
-    fn samples(&self) -> u64;
-    /// Split the rollouts started by the last [`Environment::reset`] into independent
-    /// parts, consecutive column blocks of the given `widths` (each a multiple of
-    /// [`super::CHUNK`] but the last; they sum to the batch size). Each part steps only its
-    /// own rollouts, with their own random streams, exactly as stepping the whole batch
-    /// would, so [`super::rollout`] runs one loop over the horizon a part, in parallel,
-    /// with no synchronization between steps. `None` (the default): the environment is
-    /// stepped as a whole.
-    fn split(&mut self, widths: &[usize]) -> Option<Vec<Box<dyn EnvironmentPart + '_>>> {
-        let _ = widths;
-        None
+/// The linear system `x' = A x + B u + w`, `w ~ N(0, W)`, `x_0 ~ N(0, D0)`, with stage
+/// cost `x^T Q x + u^T R u`, of a problem, on the fast engine of `lqc-sim`. The problem
+/// stays private: a learner holding a `Simulator` through `&mut dyn Environment` cannot
+/// read it.
+pub struct Simulator(lqc_sim::Simulator);
+
+impl Simulator {
+    /// The simulator of `problem`.
+    pub fn new(problem: &Lqc) -> Self {
+        let system = LinearSystem::new(
+            problem.A(),
+            problem.B(),
+            problem.Q(),
+            problem.R(),
+            problem.W(),
+            problem.D0(),
+        )
+        .expect("a validated problem has consistent shapes, a PD D0 and a symmetric W");
+        Self(lqc_sim::Simulator::new(system).expect("W is symmetric PSD by construction"))
     }
 }
 
-/// One part of a split [`Environment`]: a block of its rollouts, stepped on its own.
-pub trait EnvironmentPart: Send {
-    /// [`Environment::step_into`] for this part's rollouts (`X` n×w, `U` k×w), on the
-    /// calling thread.
+impl Environment for Simulator {
+    fn state_dim(&self) -> usize {
+        self.0.state_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.0.action_dim()
+    }
+    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64> {
+        self.0.reset(m, seed)
+    }
+    fn step(&mut self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
+        self.0.step(X, U)
+    }
     fn step_into(
         &mut self,
         X: MatRef<'_, f64>,
         U: MatRef<'_, f64>,
         X_next: MatMut<'_, f64>,
         costs: &mut [f64],
-    );
-}
-
-/// Where to split a block of `m` rollout columns (each `rows` tall) for `threads` workers:
-/// the chunk-aligned midpoint, or `None` when the block is at most `ceil(m_total /
-/// threads)` columns, rounded up to whole chunks, or too small to pay for a fork-join
-/// (fewer than [`MIN_SPLIT_ENTRIES`] entries a half; then it runs on one thread).
-/// Splitting on chunk boundaries keeps every chunk's random stream whole, so results do
-/// not depend on the number of threads.
-pub(crate) fn split_columns(
-    m: usize,
-    m_total: usize,
-    threads: usize,
-    rows: usize,
-) -> Option<usize> {
-    let chunk = super::streams::CHUNK;
-    let target = m_total.div_ceil(threads.max(1)).div_ceil(chunk) * chunk;
-    if m <= target || m <= chunk || rows * m < 2 * MIN_SPLIT_ENTRIES {
-        return None;
+    ) {
+        self.0.step_into(X, U, X_next, costs)
     }
-    let chunks = m.div_ceil(chunk);
-    Some((chunks / 2) * chunk)
+    fn samples(&self) -> u64 {
+        self.0.samples()
+    }
+    fn rollout(&mut self, request: &RolloutRequest<'_>) -> RolloutStats {
+        self.0.rollout(request)
+    }
 }
 
-/// Smallest half-block (entries of the state matrix) worth a fork-join: below it the
-/// wake-up of a second thread costs more than the work (measured: a model-free RPG run on
-/// n = 4 spent 4 of its 6.4 s in the kernel with every step split).
-pub(crate) const MIN_SPLIT_ENTRIES: usize = 1 << 14;
+/// The default rollout length: the smallest `l` with `gamma^l <= 1e-3` (the truncation
+/// bias of a discounted cost is `O(gamma^l)`), between 1 and 200.
+pub fn default_horizon(gamma: f64) -> usize {
+    let l = ((1e-3f64).ln() / gamma.ln()).ceil();
+    if l.is_finite() && l >= 1.0 {
+        (l as usize).min(200)
+    } else {
+        1
+    }
+}

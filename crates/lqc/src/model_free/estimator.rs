@@ -18,23 +18,16 @@ use faer::{Mat, MatRef};
 use rand::Rng;
 use rand_distr::StandardNormal;
 
-use super::env::{Environment, Objective};
-use super::rollout::{rollout, PolicyBatch};
-use super::streams::stream_rng;
-use crate::error::AlgorithmError;
+use serde::{Deserialize, Serialize};
+
+use super::seeds;
+use super::{EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest};
+use crate::error::{AlgorithmError, SettingsError};
 use crate::linalg::cholesky_lower;
 
-/// How the entropy term `tau log pi(u_t|x_t)` enters the sampled cost.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum EntropyMode {
-    /// The sampled `tau log pi(u_t|x_t)` (the paper's Algorithm 1).
-    Sampled,
-    /// Its exact mean `-tau/2 (k + log((2 pi)^k det Sigma))`: same expectation, less variance.
-    Exact,
-}
-
 /// One-point (the paper), antithetic two-point smoothing, or regression.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Smoothing {
     /// `(D/r^2) Ĉ(θ + U) U`.
     OnePoint,
@@ -148,27 +141,26 @@ pub fn estimate_gradients(
 ) -> Result<GradientEstimate, AlgorithmError> {
     let (n, k) = (env.state_dim(), env.action_dim());
     if smoothing == Smoothing::Regression && m < k * n {
-        return Err(AlgorithmError::InvalidSetting {
-            what: format!(
-                "regression smoothing needs at least k n = {} rollouts, got {m}",
-                k * n
-            ),
-        });
+        return Err(SettingsError::TooFewRollouts {
+            needed: k * n,
+            got: m,
+        }
+        .into());
     }
-    if m == 0 || horizon == 0 || !(radius > 0.0 && radius.is_finite()) {
-        return Err(AlgorithmError::InvalidSetting {
-            what: format!("rollouts {m}, horizon {horizon}, radius {radius} must be positive"),
-        });
-    }
+    crate::settings::at_least_one("rollouts", m)?;
+    crate::settings::at_least_one("horizon", horizon)?;
+    crate::settings::positive("radius", radius)?;
     let L = cholesky_lower(Sigma).ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
-    let min_diag = (0..k).map(|i| L[(i, i)]).fold(f64::INFINITY, f64::min);
-    if radius >= min_diag {
-        return Err(AlgorithmError::InvalidSetting {
-            what: format!("radius {radius:e} must be below the smallest diagonal entry of chol(Sigma), {min_diag:e}, so that L ± U stays a valid factor"),
-        });
+    let min_diagonal = (0..k).map(|i| L[(i, i)]).fold(f64::INFINITY, f64::min);
+    if radius >= min_diagonal {
+        return Err(SettingsError::RadiusTooLarge {
+            radius,
+            min_diagonal,
+        }
+        .into());
     }
     let before = env.samples();
-    let mut rng = stream_rng(seed, u64::MAX); // perturbation directions: their own stream
+    let mut rng = lqc_sim::stream_rng(seed, seeds::DIRECTIONS);
     let V: Vec<Mat<f64>> = (0..m)
         .map(|_| sphere(&mut rng, k, n, radius, false))
         .collect();
@@ -176,10 +168,7 @@ pub fn estimate_gradients(
         .map(|_| sphere(&mut rng, k, k, radius, true))
         .collect();
     let (dK, dS) = ((k * n) as f64, (k * (k + 1) / 2) as f64);
-    let (seed_k, seed_s) = (
-        seed.wrapping_mul(2).wrapping_add(1),
-        seed.wrapping_mul(2).wrapping_add(2),
-    );
+    let (seed_k, seed_s) = (seeds::k_rollouts(seed), seeds::sigma_rollouts(seed));
     let shift = |base: MatRef<'_, f64>, d: &[Mat<f64>], sign: f64| -> Vec<Mat<f64>> {
         d.iter()
             .map(|x| base.to_owned() + x * faer::Scale(sign))
@@ -189,17 +178,16 @@ pub fn estimate_gradients(
     let Ks_base = vec![K.to_owned(); m];
     let run =
         |env: &mut dyn Environment, Ks: &[Mat<f64>], Ls: &[Mat<f64>], seed: u64, want_S: bool| {
-            rollout(
-                env,
-                objective,
-                &PolicyBatch::PerRollout { Ks, Ls },
-                m,
+            env.rollout(&RolloutRequest {
+                policies: PolicyBatch::PerRollout { Ks, Ls },
+                rollouts: m,
                 horizon,
                 seed,
+                objective,
                 entropy,
                 want_S,
-                false,
-            )
+                want_transitions: false,
+            })
         };
     let plus_K = run(env, &shift(K, &V, 1.0), &Ls_base, seed_k, true);
     let plus_S = run(env, &Ks_base, &shift(L.as_ref(), &U, 1.0), seed_s, false);

@@ -14,16 +14,16 @@
 //! (`W = 0`) recover `Theta` exactly once the features are excited.
 //!
 //! Cost: `D = (n+k)(n+k+1)/2 + 1` features; accumulating the normal equations is `N D^2`
-//! multiply-adds (done as products, blocks of 256 transitions), the solve `2/3 D^3`. At
-//! n = 20, k = 10 (D = 466, N = 66000 by default) an iteration takes ~0.8 s here; at
-//! n + k = 150 (D = 11326) the D×D system alone is 1 GB.
+//! multiply-adds (done as products, blocks of 256 transitions), the solve `2/3 D^3`; at
+//! n + k = 150 (D = 11326) the D×D system alone is 1 GB (timings: BENCHMARKS.md).
 
 use faer::{Accum, Mat, MatRef};
 
-use super::env::Objective;
-use super::rollout::Transition;
+use lqc_sim::kernels::{column, column_mut};
+
+use super::{Objective, Transition};
 use crate::error::AlgorithmError;
-use crate::linalg::{column, column_mut, gemm, logdet_spd};
+use crate::linalg::{gemm, logdet_spd};
 
 /// An estimated quadratic Q-function `z^T Theta z + c`.
 #[allow(non_snake_case)]
@@ -109,8 +109,7 @@ pub fn lstdq(
     let ell = -0.5 * (k as f64 * (1.0 + (2.0 * std::f64::consts::PI).ln()) + logdet);
     // The normal equations accumulate a block of transitions at a time as products:
     // `A += Phi (Phi - gamma Phibar)^T`, `b += Phi y` with the features of the block's
-    // transitions as columns (D×BLOCK). One transition at a time, `A` was D^2 scalar
-    // updates each: at n + k = 40 (D = 821) ~1 min an iteration.
+    // transitions as columns (D×BLOCK), instead of D^2 scalar updates a transition.
     const BLOCK: usize = 256;
     let mut A = Mat::<f64>::zeros(D, D);
     let mut b = Mat::<f64>::zeros(D, 1);
@@ -165,10 +164,18 @@ pub fn lstdq(
     if filled > 0 {
         accumulate(&mut A, &mut b, &Phi, &Delta, &y, filled);
     }
-    let theta = A.partial_piv_lu().solve(&b);
+    let lu = A.partial_piv_lu();
+    let theta = lu.solve(&b);
     if !theta.is_all_finite() {
-        return Err(AlgorithmError::InvalidSetting {
-            what: "LSTD-Q system is singular: more rollouts or a longer horizon are needed".into(),
+        // |u_11| / |u_DD| of the LU factor: a lower bound of the condition number.
+        let U = lu.U();
+        let diag: Vec<f64> = (0..D).map(|i| U[(i, i)].abs()).collect();
+        let (max, min) = diag
+            .iter()
+            .fold((0.0f64, f64::INFINITY), |(a, b), &v| (a.max(v), b.min(v)));
+        return Err(AlgorithmError::SingularLstdq {
+            features: D,
+            condition: if min > 0.0 { max / min } else { f64::INFINITY },
         });
     }
     let mut Theta = Mat::<f64>::zeros(d, d);

@@ -1,42 +1,30 @@
-//! Learning without `A, B, Q, R`: the learner interacts with an [`Environment`]
-//! (reset, step -> next states and costs) and never sees the matrices — the types
-//! enforce it: learners take `&mut dyn Environment` and an [`Objective`] (`gamma`,
-//! `tau`: the definition of the cost being minimized, not the model).
+//! Learning without `A, B, Q, R` (Section 6): the learner interacts with an
+//! [`Environment`] (reset, step -> next states and costs) and never sees the matrices —
+//! the types enforce it: learners take `&mut dyn Environment` and an [`Objective`]
+//! (`gamma`, `tau`: the definition of the cost being minimized, not the model).
 //!
-//! * [`Simulator`]: the environment `x' = A x + B u + w`, many rollouts as one n×m matrix;
-//! * [`rollout`]: batched rollouts of a Gaussian policy, seeded per chunk of rollouts;
+//! * [`Environment`], [`Simulator`]: the interface, and the system `x' = A x + B u + w`
+//!   of a problem; rollouts run on the engines of `lqc-sim`;
 //! * [`estimate_gradients`]: Algorithm 1 (zeroth-order gradients and `S`), corrected;
-//! * [`ModelFreeRpg`], [`ModelFreeIpo`] (LSTD-Q): learners; [`learn`]: their driver.
+//! * [`lstdq`]: the Q-function of a policy from its transitions (model-free IPO);
+//! * [`ModelFreeRpg`], [`ModelFreeIpo`]: the updates of eq. (RPG) and (IPO) on those
+//!   estimates, run by the one driver [`crate::run`];
+//! * [`seeds`]: how every random draw derives from the run's seed.
 
-mod aligned;
-mod columns;
 mod env;
 mod estimator;
-mod lanes;
 mod learner;
-mod lower;
 mod lstdq;
-mod rollout;
-mod simulator;
-mod streams;
+mod on_problem;
+pub mod seeds;
 
-pub use env::{Environment, Objective};
-pub use estimator::{
-    cholesky_chain_rule, estimate_gradients, EntropyMode, GradientEstimate, Smoothing,
-};
-pub use learner::{
-    iteration_seed, learn, LearnSettings, MfRecord, ModelFreeIpo, ModelFreeLearner, ModelFreeRpg,
-    ModelFreeRun,
+pub use env::{default_horizon, Simulator};
+pub use estimator::{cholesky_chain_rule, estimate_gradients, GradientEstimate, Smoothing};
+pub use learner::{ModelFreeIpo, ModelFreeRpg};
+pub use lqc_sim::{
+    EntropyMode, Environment, Objective, PolicyBatch, ReferenceSimulator, RolloutRequest,
+    RolloutStats, Transition,
 };
 pub use lstdq::{lstdq, QFunction};
-pub use rollout::{rollout, rollout_shared, PolicyBatch, RolloutStats, Transition};
-pub use simulator::Simulator;
-pub use streams::{stream_rng, StreamRng, CHUNK, STREAMS};
-
-/// A deterministic r×c test matrix with entries in [-0.5, 0.5), varied by `seed`.
-#[cfg(test)]
-pub(crate) fn test_matrix(r: usize, c: usize, seed: usize) -> faer::Mat<f64> {
-    faer::Mat::from_fn(r, c, |i, j| {
-        (((i * 31 + j * 17 + seed * 7) % 23) as f64) / 23.0 - 0.5
-    })
-}
+pub use on_problem::{learn_on_problem, learner, lstdq_size};
+pub use seeds::iteration_seed;

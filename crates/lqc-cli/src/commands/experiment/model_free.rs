@@ -4,16 +4,13 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use lqc::model_free::{
-    learn, EntropyMode, LearnSettings, ModelFreeIpo, ModelFreeLearner, ModelFreeRpg, ModelFreeRun,
-    Objective, Simulator, Smoothing,
-};
-use lqc::{random_problem, solve_optimal, GaussianPolicy, RandomSpec};
+use lqc::model_free::learn_on_problem;
+use lqc::settings::{ModelFreeRpgSettings, ModelFreeSettings};
+use lqc::{random_problem, RandomSpec, Run as ModelFreeRun, RunSettings};
 use serde_json::json;
 
 use super::plot::{plot, Series};
 use super::ModelFreeExpArgs;
-use crate::commands::model_free::reporter;
 use crate::error::{CliError, CliResult};
 
 fn median(v: &mut [f64]) -> f64 {
@@ -30,69 +27,63 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
     let (n, k, pseed) = (4usize, 2usize, 7u64);
     let seeds: Vec<u64> = (0..if args.quick { 2 } else { 5 }).collect();
     // RPG as `lqc model-free` defaults: 1000 perturbations, 500 updates, decay after 200.
-    let (rpg_iters, rpg_m) = if args.quick { (60, 60) } else { (500, 1000) };
+    // RPG and IPO with the library's defaults (`lqc model-free`); --quick shortens RPG to
+    // 60 updates of 60 perturbations, with the decay after 2/5 of them as the defaults do.
+    let defaults = ModelFreeRpgSettings::default();
+    let (rpg_iters, rpg_m) = if args.quick {
+        (60, 60)
+    } else {
+        (lqc::settings::MODEL_FREE_RPG_ITERATIONS, defaults.rollouts)
+    };
+    let rpg = ModelFreeSettings::Rpg(ModelFreeRpgSettings {
+        rollouts: rpg_m,
+        decay_after: Some(rpg_iters * 2 / 5),
+        ..defaults
+    });
+    let ipo = ModelFreeSettings::default_for("ipo").map_err(|e| CliError::failure(e.to_string()))?;
     let problem = random_problem(&RandomSpec::new(n, k, pseed))
         .map_err(|e| CliError::failure(e.to_string()))?;
-    let horizon = ((1e-3f64).ln() / problem.gamma().ln()).ceil() as usize;
+    let horizon = lqc::model_free::default_horizon(problem.gamma());
     let spec = json!({
         "problem": {"generator": "lqc generate (paper setup, see README)", "n": n, "k": k, "seed": pseed, "gamma": problem.gamma(), "tau": problem.tau()},
         "seeds": seeds, "horizon": horizon,
-        "rpg": {"rollouts": rpg_m, "iterations": rpg_iters, "radius": 0.05, "smoothing": "antithetic", "entropy": "exact", "steps": "Lemma 4.3 with estimated H_K", "decay_after": rpg_iters * 2 / 5},
-        "ipo": {"rollouts": 1000, "iterations": 8, "estimator": "LSTD-Q"},
-        "rng": format!("run seed s: iteration t uses SplitMix64(s, t); {}", lqc::model_free::STREAMS),
+        "rpg": {"settings": rpg, "iterations": rpg_iters, "steps": "Lemma 4.3 with estimated H_K"},
+        "ipo": {"settings": ipo, "iterations": ipo.default_iterations(), "estimator": "LSTD-Q"},
+        "rng": format!("run seed s: {}", lqc::model_free::seeds::description()),
         "reporting": "exact normalized error (C - C*)/|C*| of each iterate; the learners see only the simulator",
     });
     std::fs::write(dir.join("spec.json"), crate::output::render(&spec))
         .map_err(|e| CliError::failure(e.to_string()))?;
-    let opt = solve_optimal(&problem).map_err(|e| CliError::failure(e.to_string()))?;
-    let objective = Objective {
-        gamma: problem.gamma(),
-        tau: problem.tau(),
-    };
     let mut runs: Vec<(&'static str, u64, ModelFreeRun)> = Vec::new();
     let mut csv = String::from("method,seed,iter,samples,normalized_error\n");
     for &seed in &seeds {
         for method in ["ipo", "rpg"] {
-            let mut learner: Box<dyn ModelFreeLearner> = if method == "ipo" {
-                Box::new(ModelFreeIpo {
-                    rollouts: 1000,
-                    horizon,
-                })
+            let (settings, iterations) = if method == "ipo" {
+                (&ipo, ipo.default_iterations())
             } else {
-                Box::new(ModelFreeRpg {
-                    rollouts: rpg_m,
-                    horizon,
-                    radius: 0.05,
-                    eta1: None,
-                    eta2: None,
-                    smoothing: Smoothing::Antithetic,
-                    entropy: EntropyMode::Exact,
-                    decay_after: Some(rpg_iters * 2 / 5),
-                    step_scale: 1.0,
-                    t: 0,
-                })
+                (&rpg, rpg_iters)
             };
-            let iterations = if method == "ipo" { 8 } else { rpg_iters };
-            let mut env = Simulator::new(problem.clone());
-            let mut rep = reporter(&problem, opt.cost);
             if !args.quiet {
                 eprintln!("model-free {method}, seed {seed} ...");
             }
-            let run = learn(
-                &mut env,
-                objective,
-                learner.as_mut(),
-                GaussianPolicy::paper_initial(&problem),
-                &LearnSettings { iterations, seed },
-                &mut rep,
-                &mut |_| true,
+            let run_settings = RunSettings {
+                seed,
+                max_iterations: iterations,
+                ..settings.default_run()
+            };
+            let (run, _) = learn_on_problem(
+                &problem,
+                settings,
+                None,
+                &run_settings,
+                &mut lqc::run::Silent,
             )
             .map_err(|e| CliError::failure(format!("model-free {method} seed {seed}: {e}")))?;
             for r in &run.history {
                 let _ = writeln!(
                     csv,
                     "{method},{seed},{},{},{:e}",
-                    r.iter, r.samples, r.normalized_error
+                    r.iter, r.samples.unwrap_or(0), r.normalized_error
                 );
             }
             runs.push((method, seed, run));
@@ -120,7 +111,7 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         let (mut med, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new());
         for t in 0..len {
             // log10 of the samples (both methods span two orders of magnitude); 1 at the start.
-            let x = (these[0].history[t].samples.max(1) as f64).log10();
+            let x = (these[0].history[t].samples.unwrap_or(0).max(1) as f64).log10();
             let mut e: Vec<f64> = these
                 .iter()
                 .map(|r| r.history[t].normalized_error)
@@ -137,7 +128,7 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         };
         let (fm, fl, fh) = (med[len - 1].1, lo[len - 1].1, hi[len - 1].1);
         // The plot's x is log10(samples); the table gives the samples themselves.
-        let samples = these[0].history[len - 1].samples as f64;
+        let samples = these[0].history[len - 1].samples.unwrap_or(0) as f64;
         let _ = writeln!(
             summary,
             "| {label} | {samples:.2e} | {fm:.2e} | {fl:.2e} | {fh:.2e} | {target:.0e} | {} |",

@@ -120,11 +120,8 @@ pub struct Labelled {
 
 fn settings(iterations: usize) -> Settings {
     Settings {
-        max_iterations: iterations,
-        target_error: None,
-        grad_tolerance: None,
-        max_seconds: None,
         record_gradients: false,
+        ..Settings::with_iterations(iterations)
     }
 }
 
@@ -315,7 +312,9 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
         let p = problem(&spec, n3, k3, seed3, Some(tau))?;
         let ipo = train(&p, &mut Ipo, spec.ipo_iterations, "IPO", q)?;
         let mut gn_update =
-            GaussNewton::new(spec.gn_sigma).map_err(|e| CliError::failure(e.to_string()))?;
+            GaussNewton::new(lqc::GaussNewtonSettings {
+            sigma: spec.gn_sigma,
+        }).map_err(|e| CliError::failure(e.to_string()))?;
         let gn = train(
             &p,
             &mut gn_update,

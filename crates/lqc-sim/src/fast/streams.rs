@@ -28,7 +28,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
 use super::lanes::Lanes;
-use crate::linalg::column_mut;
+use crate::kernels::column_mut;
 
 /// The streams in words, for the records of runs (`spec.json`, run files).
 pub const STREAMS: &str = "rollout chunks of 32 use streams 2c (actions) and 2c+1 (environment) of the seed; stream s is seeded from ChaCha8 stream s: its first 32 bytes start a xoshiro256++ generator, the next 256 bytes eight interleaved xoshiro256++ lanes; normals by the ZIGNOR ziggurat from the lanes' bits, its rare branches from the single generator";
@@ -108,7 +108,7 @@ pub(crate) fn fill_scaled_normals_block(
     scale: f64,
     rngs: &mut [StreamRng],
 ) {
-    crate::linalg::clear_simd_upper();
+    crate::kernels::clear_simd_upper();
     let zig = ziggurat();
     let rows = Z.nrows();
     if rows >= SHORT_COLUMNS {
@@ -209,7 +209,7 @@ fn fill_column_avx512(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat, scal
             rejected |= u64::from(!accepted & valid) << (8 * b);
         }
         // ... then its rejected draws, in order (scalar code: clear the upper register
-        // halves first, see `crate::linalg::clear_simd_upper`).
+        // halves first, see `crate::kernels::clear_simd_upper`).
         if rejected != 0 {
             _mm256_zeroupper();
         }

@@ -18,7 +18,7 @@ use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 use super::aligned::EdgeRows;
 use super::columns::{add_column_dots, scale_rows};
-use crate::linalg::gemm_with;
+use crate::kernels::gemm_with;
 
 /// Rows of a block: the height of faer's widest product kernel. Blocks of 24 rows save
 /// flops (62% of the full product at n = 100, against 73%) but run shorter products:
@@ -151,9 +151,9 @@ impl QuadraticForm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model_free::aligned::KERNEL_ROWS;
+    use crate::fast::aligned::KERNEL_ROWS;
 
-    use crate::model_free::test_matrix as matrix;
+    use crate::test_matrix as matrix;
 
     /// Blocked and diagonal products against the full product of the lower triangle, for
     /// sizes with one, two and several blocks and ragged last blocks.

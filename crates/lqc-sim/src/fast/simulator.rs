@@ -12,13 +12,14 @@ use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::aligned::{AlignedProduct, StackedEdges, KERNEL_ROWS};
-use super::env::{split_columns, Environment, EnvironmentPart};
 use super::lower::QuadraticForm;
 use super::streams::{
     fill_normals, fill_normals_block, fill_scaled_normals_block, stream_rng, StreamRng, CHUNK,
 };
-use crate::linalg::{cholesky_lower, mul};
-use crate::problem::Lqc;
+use super::{split_columns, Part};
+use crate::environment::{Environment, RolloutRequest, RolloutStats};
+use crate::kernels::{gemm_with, par};
+use crate::system::{LinearSystem, SystemError};
 
 /// The noise `w ~ N(0, W)` as it is applied.
 enum Noise {
@@ -32,7 +33,8 @@ enum Noise {
 
 /// What a step needs to read: the model and its prepared forms.
 struct Dynamics {
-    problem: Lqc,
+    n: usize,
+    k: usize,
     A: AlignedProduct,
     B: AlignedProduct,
     noise: Noise,
@@ -149,7 +151,7 @@ impl Dynamics {
         rngs: &mut [StreamRng],
         threads: usize,
     ) {
-        let (n, k, m) = (self.problem.n(), self.problem.k(), X.ncols());
+        let (n, k, m) = (self.n, self.k, X.ncols());
         let noise_rows = if matches!(self.noise, Noise::Root(_)) {
             n
         } else {
@@ -244,18 +246,6 @@ impl Dynamics {
     }
 }
 
-/// Symmetric PSD square root via the eigendecomposition.
-#[allow(non_snake_case)]
-fn psd_sqrt(W: MatRef<'_, f64>) -> Mat<f64> {
-    let eig = W
-        .self_adjoint_eigen(faer::Side::Lower)
-        .expect("W is symmetric");
-    let (U, s) = (eig.U(), eig.S().column_vector());
-    let n = W.nrows();
-    let US = Mat::from_fn(n, n, |i, j| U[(i, j)] * s[j].max(0.0).sqrt());
-    mul(US.as_ref(), U.transpose())
-}
-
 /// Resize `m` to `rows × cols` if it is not already (contents unspecified after).
 fn ensure_shape(m: &mut Mat<f64>, rows: usize, cols: usize) {
     if m.nrows() != rows || m.ncols() != cols {
@@ -264,11 +254,10 @@ fn ensure_shape(m: &mut Mat<f64>, rows: usize, cols: usize) {
 }
 
 impl Simulator {
-    /// A simulator of `problem`.
-    #[allow(non_snake_case)]
-    pub fn new(problem: Lqc) -> Self {
-        let n = problem.n();
-        let W = problem.W();
+    /// The fast simulator of `system`.
+    pub fn new(system: LinearSystem) -> Result<Self, SystemError> {
+        let n = system.n();
+        let W = system.W.as_ref();
         let is_zero = (0..n).all(|j| (0..n).all(|i| W[(i, j)] == 0.0));
         let w0 = W[(0, 0)];
         let is_scalar = (0..n).all(|j| (0..n).all(|i| W[(i, j)] == if i == j { w0 } else { 0.0 }));
@@ -277,20 +266,19 @@ impl Simulator {
         } else if is_scalar {
             Noise::Scalar(w0.sqrt())
         } else {
-            Noise::Root(AlignedProduct::new(psd_sqrt(W).as_ref()))
+            Noise::Root(AlignedProduct::new(system.W_sqrt()?.as_ref()))
         };
-        let d0_chol = cholesky_lower(problem.D0()).expect("D0 is PD by construction");
         let (cost_Q, cost_R) = (
-            QuadraticForm::new(problem.Q()),
-            QuadraticForm::new(problem.R()),
+            QuadraticForm::new(system.Q.as_ref()),
+            QuadraticForm::new(system.R.as_ref()),
         );
         let (A, B) = (
-            AlignedProduct::new(problem.A()),
-            AlignedProduct::new(problem.B()),
+            AlignedProduct::new(system.A.as_ref()),
+            AlignedProduct::new(system.B.as_ref()),
         );
         let edges_X = StackedEdges::new([A.edge(), cost_Q.factor().edge()]);
         let edges_U = StackedEdges::new([B.edge(), cost_R.factor().edge()]);
-        Self {
+        Ok(Self {
             dynamics: Dynamics {
                 cost_Q,
                 cost_R,
@@ -298,24 +286,52 @@ impl Simulator {
                 B,
                 edges_X,
                 edges_U,
-                problem,
+                n,
+                k: system.k(),
                 noise,
             },
-            d0_chol,
+            d0_chol: system.D0_chol,
             rngs: Vec::new(),
             samples: AtomicU64::new(0),
             scratch: Scratch::empty(),
+        })
+    }
+
+    /// Split the rollouts started by the last reset into independent parts, consecutive
+    /// column blocks of the given `widths` (each a multiple of [`CHUNK`] but the last;
+    /// they sum to the batch size). Each part steps only its own rollouts, with their own
+    /// random streams, exactly as stepping the whole batch would. `None` when the widths
+    /// do not fit the batch.
+    pub(crate) fn split(&mut self, widths: &[usize]) -> Option<Vec<SimulatorPart<'_>>> {
+        let chunks_whole = widths.iter().rev().skip(1).all(|w| w % CHUNK == 0);
+        let m: usize = widths.iter().sum();
+        if !chunks_whole || m.div_ceil(CHUNK) != self.rngs.len() {
+            return None;
         }
+        let (dynamics, samples) = (&self.dynamics, &self.samples);
+        let mut rngs = self.rngs.as_mut_slice();
+        let mut parts = Vec::with_capacity(widths.len());
+        for &w in widths {
+            let (mine, rest) = std::mem::take(&mut rngs).split_at_mut(w.div_ceil(CHUNK));
+            rngs = rest;
+            parts.push(SimulatorPart {
+                dynamics,
+                samples,
+                rngs: mine,
+                scratch: Scratch::empty(),
+            });
+        }
+        Some(parts)
     }
 }
 
 impl Environment for Simulator {
     fn state_dim(&self) -> usize {
-        self.dynamics.problem.n()
+        self.dynamics.n
     }
 
     fn action_dim(&self) -> usize {
-        self.dynamics.problem.k()
+        self.dynamics.k
     }
 
     fn reset(&mut self, m: usize, seed: u64) -> Mat<f64> {
@@ -323,9 +339,11 @@ impl Environment for Simulator {
         self.rngs = (0..chunks)
             .map(|c| stream_rng(seed, 2 * c as u64 + 1)) // odd streams: environment; even: learner
             .collect();
-        let mut Z = Mat::<f64>::zeros(self.dynamics.problem.n(), m);
+        let mut Z = Mat::<f64>::zeros(self.dynamics.n, m);
         fill_normals(&mut Z, &mut self.rngs);
-        mul(self.d0_chol.as_ref(), Z.as_ref())
+        let mut X = Mat::<f64>::zeros(self.dynamics.n, m);
+        gemm_with(X.as_mut(), Accum::Replace, self.d0_chol.as_ref(), Z.as_ref(), 1.0, par());
+        X
     }
 
     #[allow(non_snake_case)]
@@ -361,39 +379,21 @@ impl Environment for Simulator {
         self.samples.load(Ordering::Relaxed)
     }
 
-    fn split(&mut self, widths: &[usize]) -> Option<Vec<Box<dyn EnvironmentPart + '_>>> {
-        let chunks_whole = widths.iter().rev().skip(1).all(|w| w % CHUNK == 0);
-        let m: usize = widths.iter().sum();
-        if !chunks_whole || m.div_ceil(CHUNK) != self.rngs.len() {
-            return None;
-        }
-        let (dynamics, samples) = (&self.dynamics, &self.samples);
-        let mut rngs = self.rngs.as_mut_slice();
-        let mut parts: Vec<Box<dyn EnvironmentPart + '_>> = Vec::with_capacity(widths.len());
-        for &w in widths {
-            let (mine, rest) = std::mem::take(&mut rngs).split_at_mut(w.div_ceil(CHUNK));
-            rngs = rest;
-            parts.push(Box::new(SimulatorPart {
-                dynamics,
-                samples,
-                rngs: mine,
-                scratch: Scratch::empty(),
-            }));
-        }
-        Some(parts)
+    fn rollout(&mut self, request: &RolloutRequest<'_>) -> RolloutStats {
+        super::rollout::rollout(self, request)
     }
 }
 
 /// A block of a [`Simulator`]'s rollouts with their random streams (see
-/// [`Environment::split`]); its steps run sequentially on the calling thread.
-struct SimulatorPart<'a> {
+/// [`Simulator::split`]); its steps run sequentially on the calling thread.
+pub(crate) struct SimulatorPart<'a> {
     dynamics: &'a Dynamics,
     samples: &'a AtomicU64,
     rngs: &'a mut [StreamRng],
     scratch: Scratch,
 }
 
-impl EnvironmentPart for SimulatorPart<'_> {
+impl Part for SimulatorPart<'_> {
     #[allow(non_snake_case)]
     fn step_into(
         &mut self,
@@ -413,7 +413,7 @@ impl EnvironmentPart for SimulatorPart<'_> {
 mod tests {
     use super::*;
 
-    use crate::model_free::test_matrix as matrix;
+    use crate::test_matrix as matrix;
 
     /// Without noise, a step is `A X + B U` with costs `diag(X^T Q X + U^T R U)`, on
     /// sizes with and without edge rows (n, k not multiples of 8), a diagonal `Q`, and on
@@ -437,11 +437,10 @@ mod tests {
             };
             let H = matrix(k, k, 4);
             let R = H.transpose() * &H + Mat::<f64>::identity(k, k);
-            let p = Lqc::new(A.clone(), B.clone(), Q.clone(), R.clone(), 0.9, 1.0)
-                .unwrap()
-                .with_W(Mat::zeros(n, n))
+            let (W, D0) = (Mat::zeros(n, n), Mat::identity(n, n));
+            let p = LinearSystem::new(A.as_ref(), B.as_ref(), Q.as_ref(), R.as_ref(), W.as_ref(), D0.as_ref())
                 .unwrap();
-            let mut env = Simulator::new(p);
+            let mut env = Simulator::new(p).unwrap();
             let X = env.reset(m, 1);
             let U = matrix(k, m, 5);
             let (Xn, costs) = env.step(X.as_ref(), U.as_ref());
@@ -472,18 +471,10 @@ mod tests {
         let B = matrix(n, k, 2);
         let G = matrix(n, n, 3);
         let W = G.transpose() * &G * faer::Scale(0.1);
-        let p = Lqc::new(
-            A.clone(),
-            B.clone(),
-            Mat::identity(n, n),
-            Mat::identity(k, k),
-            0.9,
-            1.0,
-        )
-        .unwrap()
-        .with_W(W.clone())
-        .unwrap();
-        let mut env = Simulator::new(p);
+        let (Q, R, D0) = (Mat::identity(n, n), Mat::identity(k, k), Mat::identity(n, n));
+        let p = LinearSystem::new(A.as_ref(), B.as_ref(), Q.as_ref(), R.as_ref(), W.as_ref(), D0.as_ref())
+            .unwrap();
+        let mut env = Simulator::new(p).unwrap();
         let X = env.reset(m, 2);
         let U = matrix(k, m, 5);
         let (Xn, _) = env.step(X.as_ref(), U.as_ref());

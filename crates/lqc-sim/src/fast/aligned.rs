@@ -15,7 +15,7 @@
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
-use crate::linalg::{column, column_mut, gemm_with};
+use crate::kernels::{column, column_mut, gemm_with};
 
 /// Height of faer's smallest f64 product kernel: row counts that are multiples of it run
 /// unmasked kernels only.
@@ -234,7 +234,7 @@ impl AlignedProduct {
 mod tests {
     use super::*;
 
-    use crate::model_free::test_matrix as matrix;
+    use crate::test_matrix as matrix;
 
     /// The cut product equals faer's product, for row counts below, at and above
     /// multiples of 8, with both accumulations.

@@ -11,11 +11,11 @@
 
 use faer::{MatMut, MatRef};
 
-use crate::linalg::{column, column_mut};
+use crate::kernels::{column, column_mut};
 
 /// Define `pub(crate) fn $name` from an always-inlined portable body, dispatched at run
 /// time to copies compiled for AVX-512 and AVX2 (which leave the upper register halves
-/// clean, see [`crate::linalg::clear_simd_upper`]).
+/// clean, see [`crate::kernels::clear_simd_upper`]).
 macro_rules! dispatched {
     ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
         $(#[$doc])*

@@ -10,52 +10,15 @@ use faer::{Mat, MatMut, MatRef, Par};
 
 use super::aligned::{AlignedProduct, KERNEL_ROWS};
 use super::columns::add_column_dots;
-use super::env::{split_columns, Environment, EnvironmentPart, Objective};
-use super::estimator::EntropyMode;
 use super::lower::LowerFactor;
 use super::streams::{fill_normals, fill_normals_block, stream_rng, StreamRng, CHUNK};
-use crate::linalg::{column, column_mut, gemm_with};
+use super::{split_columns, Part, Simulator};
+use crate::environment::{
+    EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats, Transition,
+};
+use crate::kernels::{column, column_mut, gemm_with};
 
 use rayon::prelude::*;
-
-/// The policies of a batch: one for all rollouts, or one per rollout.
-#[derive(Clone, Copy)]
-pub enum PolicyBatch<'a> {
-    /// All rollouts use `(K, L)`.
-    Shared {
-        /// Gain (k×n).
-        K: MatRef<'a, f64>,
-        /// Lower Cholesky factor of Sigma (k×k).
-        L: MatRef<'a, f64>,
-    },
-    /// Rollout `j` uses `(Ks[j], Ls[j])`.
-    PerRollout {
-        /// Gains.
-        Ks: &'a [Mat<f64>],
-        /// Cholesky factors.
-        Ls: &'a [Mat<f64>],
-    },
-}
-
-/// One step of a batch: states `X_t` (n×m), actions `U_t` (k×m), stage costs `c_t`, next states `X_{t+1}`.
-pub type Transition = (Mat<f64>, Mat<f64>, Vec<f64>, Mat<f64>);
-
-/// All rollouts with the same `(K, L)`.
-#[allow(non_snake_case)]
-pub fn rollout_shared<'a>(K: MatRef<'a, f64>, L: MatRef<'a, f64>) -> PolicyBatch<'a> {
-    PolicyBatch::Shared { K, L }
-}
-
-/// What a batch of rollouts measured.
-pub struct RolloutStats {
-    /// `sum_{t<l} gamma^t (c_t + tau log pi(u_t|x_t))` per rollout (or with the exact
-    /// entropy mean, see [`EntropyMode`]).
-    pub costs: Vec<f64>,
-    /// `(1/m) sum_i sum_t gamma^t x_t x_t^T`, if requested.
-    pub S: Option<Mat<f64>>,
-    /// `(X_t, U_t, c_t, X_{t+1})` for every step, if requested (for LSTD-Q).
-    pub transitions: Vec<Transition>,
-}
 
 fn log_det_chol(L: MatRef<'_, f64>) -> f64 {
     (0..L.nrows()).map(|i| 2.0 * L[(i, i)].abs().ln()).sum()
@@ -155,7 +118,7 @@ fn per_rollout_action(K: MatRef<'_, f64>, L: MatRef<'_, f64>, x: &[f64], z: &[f6
 const SMALL_ACTIONS: usize = 8;
 
 /// Rollouts are advanced in groups of consecutive columns, one loop over the horizon a
-/// group (see [`Environment::split`]): at most this many groups.
+/// group (see [`Simulator::split`]): at most this many groups.
 const GROUPS: usize = 8;
 
 /// The widths of the column groups of `m` rollouts: at most [`GROUPS`], whole chunks but
@@ -181,10 +144,10 @@ fn policy_block<'a>(policies: &PolicyBatch<'a>, first: usize, width: usize) -> P
     }
 }
 
-/// An unsplit environment seen as its one part.
-struct Whole<'a>(&'a mut dyn Environment);
+/// An unsplit simulator seen as its one part.
+struct Whole<'a>(&'a mut Simulator);
 
-impl EnvironmentPart for Whole<'_> {
+impl Part for Whole<'_> {
     fn step_into(
         &mut self,
         X: MatRef<'_, f64>,
@@ -214,7 +177,7 @@ struct LoopSpec {
 #[allow(clippy::too_many_arguments)]
 fn rollout_loop(
     spec: &LoopSpec,
-    part: &mut dyn EnvironmentPart,
+    part: &mut dyn Part,
     policies: &PolicyBatch<'_>,
     mut X: Mat<f64>,
     rngs: &mut [StreamRng],
@@ -361,41 +324,31 @@ fn merge(groups: Vec<RolloutStats>) -> RolloutStats {
     }
 }
 
-/// Run `m` rollouts of `horizon` steps from the environment's initial distribution.
+/// Run the batch of `req` on the fast simulator.
 ///
 /// The rollouts advance in column groups ([`group_widths`]), each with its own loop over
-/// the horizon, in parallel, when the environment can be split ([`Environment::split`];
-/// the [`super::Simulator`] can): one fork-join for the whole run instead of two a step,
-/// and each group's matrices stay in cache. Otherwise the batch advances as a whole. The
+/// the horizon, in parallel: one fork-join for the whole run instead of two a step, and
+/// each group's matrices stay in cache. Chunk `c` of [`CHUNK`] rollouts draws its actions
+/// from stream `2c` and the simulator its noise from stream `2c + 1` of the seed, so the
 /// results do not depend on the number of threads.
-#[allow(non_snake_case, clippy::too_many_arguments)]
-pub fn rollout(
-    env: &mut dyn Environment,
-    objective: Objective,
-    policies: &PolicyBatch<'_>,
-    m: usize,
-    horizon: usize,
-    seed: u64,
-    entropy: EntropyMode,
-    want_S: bool,
-    want_transitions: bool,
-) -> RolloutStats {
-    let X = env.reset(m, seed);
+pub(crate) fn rollout(sim: &mut Simulator, req: &RolloutRequest<'_>) -> RolloutStats {
+    let (m, seed, policies) = (req.rollouts, req.seed, &req.policies);
+    let X = sim.reset(m, seed);
     let chunks = m.div_ceil(CHUNK);
     let mut rngs: Vec<StreamRng> = (0..chunks)
         .map(|c| stream_rng(seed, 2 * c as u64))
         .collect();
     let spec = LoopSpec {
-        objective,
-        horizon,
-        entropy,
-        want_S,
-        want_transitions,
+        objective: req.objective,
+        horizon: req.horizon,
+        entropy: req.entropy,
+        want_S: req.want_S,
+        want_transitions: req.want_transitions,
         m_total: m,
     };
     let widths = group_widths(m);
     if widths.len() > 1 {
-        if let Some(parts) = env.split(&widths) {
+        if let Some(parts) = sim.split(&widths) {
             let mut groups = Vec::with_capacity(widths.len());
             let (mut first, mut streams) = (0, rngs.as_mut_slice());
             for (part, &w) in parts.into_iter().zip(&widths) {
@@ -408,7 +361,7 @@ pub fn rollout(
                 .into_par_iter()
                 .map(|(mut part, X0, streams, first, w)| {
                     let policies = policy_block(policies, first, w);
-                    rollout_loop(&spec, part.as_mut(), &policies, X0, streams, 1, Par::Seq)
+                    rollout_loop(&spec, &mut part, &policies, X0, streams, 1, Par::Seq)
                 })
                 .collect();
             return merge(stats);
@@ -417,11 +370,11 @@ pub fn rollout(
     let threads = rayon::current_num_threads();
     rollout_loop(
         &spec,
-        &mut Whole(env),
+        &mut Whole(sim),
         policies,
         X,
         &mut rngs,
         threads,
-        crate::linalg::par(),
+        crate::kernels::par(),
     )
 }

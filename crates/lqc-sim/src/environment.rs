@@ -1,0 +1,138 @@
+//! The environment interface and the rollout request every engine answers.
+
+use faer::{Mat, MatMut, MatRef};
+
+/// What is being minimized: `E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t))`.
+/// A learner knows these (they define its objective), not the dynamics or `Q, R`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Objective {
+    /// Discount factor.
+    pub gamma: f64,
+    /// Entropy weight.
+    pub tau: f64,
+}
+
+/// How the entropy term `tau log pi(u_t|x_t)` enters the sampled cost.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EntropyMode {
+    /// The sampled `log pi(u_t|x_t) = -1/2 (k log 2 pi + log det Sigma + z^T z)` (the
+    /// paper's Algorithm 1).
+    Sampled,
+    /// Its exact mean `-1/2 (k + k log 2 pi + log det Sigma)`: same expectation, less
+    /// variance.
+    Exact,
+}
+
+/// The policies of a batch, `u = -K x + L z` with `Sigma = L L^T`: one for all rollouts,
+/// or one per rollout.
+#[derive(Clone, Copy)]
+pub enum PolicyBatch<'a> {
+    /// All rollouts use `(K, L)`.
+    Shared {
+        /// Gain (k×n).
+        K: MatRef<'a, f64>,
+        /// Lower Cholesky factor of Sigma (k×k).
+        L: MatRef<'a, f64>,
+    },
+    /// Rollout `j` uses `(Ks[j], Ls[j])`.
+    PerRollout {
+        /// Gains.
+        Ks: &'a [Mat<f64>],
+        /// Cholesky factors.
+        Ls: &'a [Mat<f64>],
+    },
+}
+
+impl PolicyBatch<'_> {
+    /// The action dimension k.
+    pub fn action_dim(&self) -> usize {
+        match self {
+            PolicyBatch::Shared { K, .. } => K.nrows(),
+            PolicyBatch::PerRollout { Ks, .. } => Ks.first().map_or(0, |K| K.nrows()),
+        }
+    }
+
+    /// `log det Sigma_j = 2 sum_i log |L_j[i, i]|` of every policy (one for a shared batch).
+    pub fn log_dets(&self) -> Vec<f64> {
+        let log_det = |L: MatRef<'_, f64>| (0..L.nrows()).map(|i| 2.0 * L[(i, i)].abs().ln()).sum();
+        match self {
+            PolicyBatch::Shared { L, .. } => vec![log_det(*L)],
+            PolicyBatch::PerRollout { Ls, .. } => Ls.iter().map(|L| log_det(L.as_ref())).collect(),
+        }
+    }
+}
+
+/// One step of a batch: states `X_t` (n×m), actions `U_t` (k×m), stage costs `c_t`,
+/// next states `X_{t+1}`.
+pub type Transition = (Mat<f64>, Mat<f64>, Vec<f64>, Mat<f64>);
+
+/// A batch of rollouts to run: `rollouts` of `horizon` steps from the initial
+/// distribution, with the policies, the objective and what to record.
+#[derive(Clone, Copy)]
+pub struct RolloutRequest<'a> {
+    /// The policies.
+    pub policies: PolicyBatch<'a>,
+    /// Number of rollouts m.
+    pub rollouts: usize,
+    /// Steps per rollout l.
+    pub horizon: usize,
+    /// The seed of every random draw of the batch (environment and actions).
+    pub seed: u64,
+    /// Discount and entropy weight of the costs.
+    pub objective: Objective,
+    /// Sampled or exact entropy term.
+    pub entropy: EntropyMode,
+    /// Record `S`.
+    pub want_S: bool,
+    /// Record the transitions.
+    pub want_transitions: bool,
+}
+
+/// What a batch of rollouts measured.
+pub struct RolloutStats {
+    /// `sum_{t<l} gamma^t (c_t + tau log pi(u_t|x_t))` per rollout (or with the exact
+    /// entropy mean, see [`EntropyMode`]).
+    pub costs: Vec<f64>,
+    /// `(1/m) sum_i sum_{t<l} gamma^t x_t x_t^T`, if requested.
+    pub S: Option<Mat<f64>>,
+    /// `(X_t, U_t, c_t, X_{t+1})` for every step, if requested (for LSTD-Q).
+    pub transitions: Vec<Transition>,
+}
+
+/// An environment with state dimension n and action dimension k, advancing m rollouts
+/// at once (states are the columns of an n×m matrix). A learner sees only this.
+pub trait Environment: Send {
+    /// State dimension n.
+    fn state_dim(&self) -> usize;
+    /// Action dimension k.
+    fn action_dim(&self) -> usize;
+    /// Start `m` rollouts: initial states (n×m) from the initial distribution; the
+    /// environment's noise for these rollouts comes from streams seeded by `seed`.
+    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64>;
+    /// Apply actions `U` (k×m) in states `X` (n×m): next states and each rollout's stage
+    /// cost `c(x, u)` (the entropy term is the learner's own).
+    fn step(&mut self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>);
+    /// [`Environment::step`] into caller-owned buffers: `X_next` (n×m) and `costs` (m).
+    /// The default forwards to `step`.
+    fn step_into(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        mut X_next: MatMut<'_, f64>,
+        costs: &mut [f64],
+    ) {
+        let (Xn, c) = self.step(X, U);
+        X_next.copy_from(&Xn);
+        costs.copy_from_slice(&c);
+    }
+    /// State-steps simulated so far (rollouts × steps).
+    fn samples(&self) -> u64;
+    /// Run the batch of `request`: the plain loop of [`crate::reference::rollout`] over
+    /// [`Environment::reset`] and [`Environment::step_into`] by default. An engine that
+    /// fuses the loop (the fast [`crate::Simulator`]) overrides it, with the same
+    /// distribution of results.
+    fn rollout(&mut self, request: &RolloutRequest<'_>) -> RolloutStats {
+        crate::reference::rollout(self, request)
+    }
+}

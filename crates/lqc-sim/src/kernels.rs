@@ -1,0 +1,66 @@
+//! Dense-product helpers shared by the engines and by `lqc`'s exact core: faer products
+//! that leave the vector registers clean, column slices, and the parallelism of a call.
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+
+/// The parallelism of dense kernels in the current call: the number of threads of the
+/// rayon pool it runs in (`Par::Seq` for one). `lqc` sets that pool from one place
+/// (`--threads`, `LQC_THREADS`, Python's `threads=`).
+pub fn par() -> Par {
+    match rayon::current_num_threads() {
+        0 | 1 => Par::Seq,
+        t => Par::rayon(t),
+    }
+}
+
+/// Clear the upper halves of the vector registers (`vzeroupper`) where the CPU has AVX.
+///
+/// faer's AVX-512 product kernels return with those halves in use. Until they are
+/// cleared, every legacy-SSE instruction (scalar floating-point code compiled for baseline
+/// x86-64, and libm's `exp`) waits on a merge with them (BENCHMARKS.md, "Simulator"). Called
+/// by [`gemm_with`] and on entry to the Gaussian draws.
+#[inline]
+pub fn clear_simd_upper() {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX (checked just above), which `vzeroupper` needs.
+        unsafe { vzeroupper() }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn vzeroupper() {
+    std::arch::x86_64::_mm256_zeroupper();
+}
+
+/// `dst = alpha a b` (or `dst += alpha a b` with `Accum::Add`) with the given parallelism,
+/// leaving the vector registers clean ([`clear_simd_upper`]) for the scalar code after it.
+pub fn gemm_with(
+    dst: MatMut<'_, f64>,
+    accum: Accum,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    alpha: f64,
+    par: Par,
+) {
+    matmul(dst, accum, a, b, alpha, par);
+    clear_simd_upper();
+}
+
+/// Column `j` of a column-major matrix as a slice.
+pub fn column<'a>(X: MatRef<'a, f64>, j: usize) -> &'a [f64] {
+    X.col(j)
+        .try_as_col_major()
+        .expect("faer columns are contiguous")
+        .as_slice()
+}
+
+/// Column `j` of a column-major matrix as a mutable slice.
+pub fn column_mut<'a>(X: MatMut<'a, f64>, j: usize) -> &'a mut [f64] {
+    X.col_mut(j)
+        .try_as_col_major_mut()
+        .expect("faer columns are contiguous")
+        .as_slice_mut()
+}

@@ -1,0 +1,402 @@
+//! Every learner's settings, with the documented defaults, in one place.
+//!
+//! Settings are plain data (`serde`: a run file's `settings` is the struct serialized).
+//! Front ends start from [`Default`] and override the fields a user gave; nothing else
+//! holds a default. Validation happens once, when a learner is built from its settings
+//! (`Rpg::new`, `ModelFreeRpg::new`, ...; the `ParamGuard` idea of linfa): a built learner
+//! cannot hold an invalid setting. Changing a default is a one-line change here.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::SettingsError;
+use crate::model_free::{default_horizon, EntropyMode, Smoothing};
+
+/// The default number of updates of `lqc train` (every exact algorithm).
+pub const EXACT_ITERATIONS: usize = 100;
+/// The default number of IPO updates of a transfer (Section 6).
+pub const TRANSFER_ITERATIONS: usize = 10;
+/// The default number of model-free RPG updates.
+pub const MODEL_FREE_RPG_ITERATIONS: usize = 500;
+/// The default number of model-free IPO updates.
+pub const MODEL_FREE_IPO_ITERATIONS: usize = 8;
+
+/// The driver's settings: stopping rules, what to record, the seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSettings {
+    /// Largest number of updates.
+    #[serde(rename = "iterations")]
+    pub max_iterations: usize,
+    /// Stop when `(C - C*)/|C*| <= target_error`.
+    #[serde(rename = "tolerance")]
+    pub target_error: Option<f64>,
+    /// Stop when `||grad_K C||_F + ||grad_Sigma C||_F <= grad_tolerance` (forces gradients on).
+    pub grad_tolerance: Option<f64>,
+    /// Stop after this many seconds (checked after each iteration).
+    pub max_seconds: Option<f64>,
+    /// Record `||grad_K C||_F = ||2 E_K S||_F` (one more Stein solve per iteration; exact
+    /// runs only).
+    pub record_gradients: bool,
+    /// Master seed of a model-free run: iteration `t` uses
+    /// [`crate::model_free::iteration_seed`]`(seed, t)`.
+    pub seed: u64,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: EXACT_ITERATIONS,
+            target_error: None,
+            grad_tolerance: None,
+            max_seconds: None,
+            record_gradients: true,
+            seed: 0,
+        }
+    }
+}
+
+impl RunSettings {
+    /// The defaults with `max_iterations` updates.
+    pub fn with_iterations(max_iterations: usize) -> Self {
+        Self {
+            max_iterations,
+            ..Self::default()
+        }
+    }
+
+    /// Check the stopping rules: tolerances and the time limit positive numbers.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        for (setting, v) in [
+            ("tolerance", self.target_error),
+            ("grad_tolerance", self.grad_tolerance),
+            ("max_seconds", self.max_seconds),
+        ] {
+            if let Some(value) = v {
+                positive(setting, value)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `value` must be a positive finite number.
+pub(crate) fn positive(setting: &'static str, value: f64) -> Result<(), SettingsError> {
+    if value > 0.0 && value.is_finite() {
+        Ok(())
+    } else {
+        Err(SettingsError::NotPositive { setting, value })
+    }
+}
+
+/// `value` must be at least 1.
+pub(crate) fn at_least_one(setting: &'static str, value: usize) -> Result<(), SettingsError> {
+    if value >= 1 {
+        Ok(())
+    } else {
+        Err(SettingsError::Zero { setting })
+    }
+}
+
+/// How RPG chooses `(eta1, eta2)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "step", rename_all = "lowercase")]
+pub enum StepRule {
+    /// Fixed step sizes.
+    Constant {
+        /// K step size.
+        eta1: f64,
+        /// Sigma step size.
+        eta2: f64,
+    },
+    /// Theorem 4.1: `eta1 = 1/(2 r0)`, `eta2 = tau (1-gamma)/(2 r0^2)` from the initial
+    /// policy; requires `tau <= 2 sigma_min(R)` and `Sigma0 <= I` (checked).
+    Theorem,
+    /// Lemma 4.3, recomputed every iteration: `eta1 = 1/(2 ||H_K||)`,
+    /// `a = 0.99 min{tau/(2 ||H_K||), sigma_min(Sigma)}`, `eta2 = 2 (1-gamma) a^2 / tau`.
+    Lemma,
+    /// Beyond the paper: `eta1 = t_K/(2||H_K||)`,
+    /// `eta2 = min(t_S (1-gamma) tau/(2 ||H_K||^2), 2(1-gamma)/tau)`; both scales double
+    /// after an accepted step; `t_S` halves while Sigma' is not PD, `t_K` while K' is not
+    /// stabilizing, both while the exact cost increases.
+    Backtracking,
+}
+
+impl StepRule {
+    /// The rule of `eta1`/`eta2` (both or neither) or a named rule (`"theorem"`, `"lemma"`,
+    /// `"backtracking"`); neither: Lemma 4.3, the default.
+    pub fn from_options(
+        eta1: Option<f64>,
+        eta2: Option<f64>,
+        step: Option<&str>,
+    ) -> Result<Self, SettingsError> {
+        match (eta1, eta2, step) {
+            (Some(eta1), Some(eta2), None) => Ok(StepRule::Constant { eta1, eta2 }),
+            (None, None, None) => Ok(StepRule::default()),
+            (None, None, Some(name)) => name.parse(),
+            (Some(_), Some(_), Some(_)) => Err(SettingsError::Conflict {
+                what: "constant step sizes eta1/eta2 and a step rule",
+            }),
+            _ => Err(SettingsError::Conflict {
+                what: "eta1 and eta2 (give both, for constant steps, or neither)",
+            }),
+        }
+    }
+}
+
+impl Default for StepRule {
+    fn default() -> Self {
+        StepRule::Lemma
+    }
+}
+
+impl std::str::FromStr for StepRule {
+    type Err = SettingsError;
+    /// `"theorem"`, `"lemma"` or `"backtracking"`.
+    fn from_str(s: &str) -> Result<Self, SettingsError> {
+        match s {
+            "theorem" => Ok(StepRule::Theorem),
+            "lemma" => Ok(StepRule::Lemma),
+            "backtracking" => Ok(StepRule::Backtracking),
+            other => Err(SettingsError::Unknown {
+                setting: "step",
+                value: other.to_string(),
+                expected: "theorem, lemma or backtracking",
+            }),
+        }
+    }
+}
+
+/// The Sigma-step safeguard of eq. (RPG), one rule for the exact and the model-free
+/// update: while `Sigma' = Sigma - eta2 G_Sigma` is not positive definite (its Cholesky
+/// factor has a pivot at or below `1e-8`), halve `eta2`, at most `sigma_halvings` times;
+/// then the update fails with `AlgorithmError::SigmaNotPositiveDefinite`. The record of
+/// each iterate reports the halvings made.
+pub const SIGMA_PIVOT_FLOOR: f64 = 1e-8;
+
+/// Settings of exact RPG, eq. (RPG).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RpgSettings {
+    /// The step-size rule (default: Lemma 4.3).
+    #[serde(flatten)]
+    pub step: StepRule,
+    /// Halvings of `eta2` allowed when a Sigma step leaves the PD cone (see
+    /// [`SIGMA_PIVOT_FLOOR`]); default 0: the exact step is deterministic, so a Sigma step
+    /// that leaves the cone means `eta2` is too large, and the run says so.
+    pub sigma_halvings: usize,
+}
+
+impl Default for RpgSettings {
+    fn default() -> Self {
+        Self {
+            step: StepRule::default(),
+            sigma_halvings: 0,
+        }
+    }
+}
+
+impl RpgSettings {
+    /// Check: constant step sizes are positive numbers.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        if let StepRule::Constant { eta1, eta2 } = self.step {
+            positive("eta1", eta1)?;
+            positive("eta2", eta2)?;
+        }
+        Ok(())
+    }
+}
+
+/// Settings of exact IPO, eq. (IPO): none.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IpoSettings {}
+
+/// Settings of Gauss–Newton with a fixed covariance, eq. (7.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GaussNewtonSettings {
+    /// The fixed covariance `Sigma = sigma I` (default 1, the paper's `Sigma0 = I`).
+    pub sigma: f64,
+}
+
+impl Default for GaussNewtonSettings {
+    fn default() -> Self {
+        Self { sigma: 1.0 }
+    }
+}
+
+impl GaussNewtonSettings {
+    /// Check: `sigma` is a positive number.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        positive("sigma", self.sigma)
+    }
+}
+
+/// Settings of model-free RPG: Algorithm 1's estimates in eq. (RPG).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelFreeRpgSettings {
+    /// Perturbations per estimate `m`. Default 1000: with 200, 2 of 4 systems with n = 5,
+    /// k = 3 ended above the 5e-2 accuracy target (BENCHMARKS.md, "Targets").
+    pub rollouts: usize,
+    /// Rollout length `l`; `None`: [`default_horizon`]`(gamma)`.
+    pub horizon: Option<usize>,
+    /// Smoothing radius `r` (default 0.05; below the smallest diagonal entry of
+    /// `chol(Sigma)`, checked at each estimate).
+    pub radius: f64,
+    /// K step size; `None`: Lemma 4.3's `1/(2||Ĥ_K||)` with the estimate
+    /// `Ĥ_K = (1-gamma) grad_Sigma_hat + tau/2 Sigma^{-1}`.
+    pub eta1: Option<f64>,
+    /// Sigma step size; `None`: Lemma 4.3's `2(1-gamma) a^2/tau`,
+    /// `a = 0.99 min{tau/(2||Ĥ_K||), sigma_min(Sigma)}`.
+    pub eta2: Option<f64>,
+    /// One-point (the paper), antithetic (default) or regression estimates.
+    pub smoothing: Smoothing,
+    /// Sampled or exact (default) entropy term.
+    pub entropy: EntropyMode,
+    /// Step sizes decay as `min(1, T/t)` after `T` updates (default 200; `None`: constant).
+    /// Noisy gradients make a constant step stall at a noise floor; the `1/t` tail
+    /// averages it out.
+    pub decay_after: Option<usize>,
+    /// Multiplier of the automatic (Lemma 4.3) step sizes (default 1).
+    pub step_scale: f64,
+    /// Halvings of `eta2` allowed when a noisy Sigma step leaves the PD cone (default 40;
+    /// see [`SIGMA_PIVOT_FLOOR`]).
+    pub sigma_halvings: usize,
+}
+
+impl Default for ModelFreeRpgSettings {
+    fn default() -> Self {
+        Self {
+            rollouts: 1000,
+            horizon: None,
+            radius: 0.05,
+            eta1: None,
+            eta2: None,
+            smoothing: Smoothing::Antithetic,
+            entropy: EntropyMode::Exact,
+            decay_after: Some(200),
+            step_scale: 1.0,
+            sigma_halvings: 40,
+        }
+    }
+}
+
+impl ModelFreeRpgSettings {
+    /// Check every field, and resolve the horizon for discount `gamma`.
+    pub fn validated(mut self, gamma: f64) -> Result<Self, SettingsError> {
+        at_least_one("rollouts", self.rollouts)?;
+        self.horizon = Some(resolve_horizon(self.horizon, gamma)?);
+        positive("radius", self.radius)?;
+        positive("step_scale", self.step_scale)?;
+        for (setting, v) in [("eta1", self.eta1), ("eta2", self.eta2)] {
+            if let Some(value) = v {
+                positive(setting, value)?;
+            }
+        }
+        if let Some(t) = self.decay_after {
+            at_least_one("decay_after", t)?;
+        }
+        Ok(self)
+    }
+}
+
+/// Settings of model-free IPO: LSTD-Q, then eq. (IPO).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelFreeIpoSettings {
+    /// Rollouts per iteration (default 1000).
+    pub rollouts: usize,
+    /// Rollout length; `None`: [`default_horizon`]`(gamma)`.
+    pub horizon: Option<usize>,
+}
+
+impl Default for ModelFreeIpoSettings {
+    fn default() -> Self {
+        Self {
+            rollouts: 1000,
+            horizon: None,
+        }
+    }
+}
+
+impl ModelFreeIpoSettings {
+    /// Check every field, and resolve the horizon for discount `gamma`.
+    pub fn validated(mut self, gamma: f64) -> Result<Self, SettingsError> {
+        at_least_one("rollouts", self.rollouts)?;
+        self.horizon = Some(resolve_horizon(self.horizon, gamma)?);
+        Ok(self)
+    }
+}
+
+fn resolve_horizon(horizon: Option<usize>, gamma: f64) -> Result<usize, SettingsError> {
+    let l = horizon.unwrap_or_else(|| default_horizon(gamma));
+    at_least_one("horizon", l)?;
+    Ok(l)
+}
+
+/// A model-free learner and its settings (serialized with its `algorithm` name).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "algorithm", rename_all = "lowercase")]
+pub enum ModelFreeSettings {
+    /// Model-free RPG.
+    Rpg(ModelFreeRpgSettings),
+    /// Model-free IPO.
+    Ipo(ModelFreeIpoSettings),
+}
+
+impl ModelFreeSettings {
+    /// The defaults of the learner named `"rpg"` or `"ipo"`.
+    pub fn default_for(algorithm: &str) -> Result<Self, SettingsError> {
+        match algorithm {
+            "rpg" => Ok(Self::Rpg(ModelFreeRpgSettings::default())),
+            "ipo" => Ok(Self::Ipo(ModelFreeIpoSettings::default())),
+            other => Err(SettingsError::Unknown {
+                setting: "algorithm",
+                value: other.to_string(),
+                expected: "rpg or ipo",
+            }),
+        }
+    }
+
+    /// `"rpg"` or `"ipo"`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Rpg(_) => "rpg",
+            Self::Ipo(_) => "ipo",
+        }
+    }
+
+    /// The default number of updates of this learner.
+    pub fn default_iterations(&self) -> usize {
+        match self {
+            Self::Rpg(_) => MODEL_FREE_RPG_ITERATIONS,
+            Self::Ipo(_) => MODEL_FREE_IPO_ITERATIONS,
+        }
+    }
+
+    /// The default driver settings of this learner: its number of updates, no gradient
+    /// norms (the exact evaluator only reports).
+    pub fn default_run(&self) -> RunSettings {
+        RunSettings {
+            record_gradients: false,
+            ..RunSettings::with_iterations(self.default_iterations())
+        }
+    }
+
+    /// Rollouts per update.
+    pub fn rollouts(&self) -> usize {
+        match self {
+            Self::Rpg(s) => s.rollouts,
+            Self::Ipo(s) => s.rollouts,
+        }
+    }
+
+    /// The rollout length (`None` before validation: the default rule).
+    pub fn horizon(&self) -> Option<usize> {
+        match self {
+            Self::Rpg(s) => s.horizon,
+            Self::Ipo(s) => s.horizon,
+        }
+    }
+}
