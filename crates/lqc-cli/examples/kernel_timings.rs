@@ -21,7 +21,6 @@ use faer::Mat;
 use lqc::equations::riccati::solve_riccati;
 use lqc::equations::stein::solve_stein;
 
-
 #[path = "../src/allocator.rs"]
 mod allocator;
 #[path = "common/timing.rs"]

@@ -7,7 +7,9 @@
 use std::path::Path;
 
 use faer::Mat;
-use lqc::model_free::{EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, Simulator};
+use lqc::model_free::{
+    EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, Simulator,
+};
 
 #[path = "../src/allocator.rs"]
 mod allocator;

@@ -11,8 +11,9 @@ use lqc::model_free::learn_on_problem;
 use lqc::settings::ModelFreeSettings;
 use lqc::theory::{bounds, RhoChoice};
 use lqc::{
-    evaluate, random_problem, run, solve_optimal, AlgorithmError, EvalError, GaussNewton, GaussNewtonSettings, GaussianPolicy, Ipo,
-    Lqc, OptimalError, ProblemError, RandomSpec, RiccatiError, Rpg, RpgSettings, SettingsError, Settings, StepRule, Stop, Update,
+    evaluate, random_problem, run, solve_optimal, AlgorithmError, EvalError, GaussNewton,
+    GaussNewtonSettings, GaussianPolicy, Ipo, Lqc, OptimalError, ProblemError, RandomSpec,
+    RiccatiError, Rpg, RpgSettings, Settings, SettingsError, StepRule, Stop, Update,
 };
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -52,23 +53,34 @@ impl Failure {
             Failure::Problem(e) => raise(py, "InvalidInputError", e.to_string()),
             Failure::Settings(e) => raise(py, "InvalidInputError", e.to_string()),
             Failure::Input(m) => raise(py, "InvalidInputError", m),
-            Failure::Eval(EvalError::NotStabilizing { spectral_radius }) => {
-                not_stabilizing(py, EvalError::NotStabilizing { spectral_radius }.to_string(), spectral_radius)
-            }
+            Failure::Eval(EvalError::NotStabilizing { spectral_radius }) => not_stabilizing(
+                py,
+                EvalError::NotStabilizing { spectral_radius }.to_string(),
+                spectral_radius,
+            ),
             Failure::Eval(EvalError::Policy(e)) => raise(py, "InvalidInputError", e.to_string()),
             Failure::Eval(e) => raise(py, "LqcError", e.to_string()),
-            Failure::Optimal(OptimalError::Riccati(e @ RiccatiError::NotStabilizable { .. })) => raise(py, "NotStabilizableError", e.to_string()),
+            Failure::Optimal(OptimalError::Riccati(e @ RiccatiError::NotStabilizable { .. })) => {
+                raise(py, "NotStabilizableError", e.to_string())
+            }
             Failure::Optimal(e) => raise(py, "LqcError", e.to_string()),
-            Failure::Algorithm(AlgorithmError::NotStabilizing { spectral_radius, eta1 }) => {
-                let m = AlgorithmError::NotStabilizing { spectral_radius, eta1 }.to_string();
+            Failure::Algorithm(AlgorithmError::NotStabilizing {
+                spectral_radius,
+                eta1,
+            }) => {
+                let m = AlgorithmError::NotStabilizing {
+                    spectral_radius,
+                    eta1,
+                }
+                .to_string();
                 not_stabilizing(py, m, spectral_radius)
             }
             Failure::Algorithm(AlgorithmError::Optimal(e)) => Failure::Optimal(e).into_py(py),
             Failure::Algorithm(AlgorithmError::Eval(e)) => Failure::Eval(e).into_py(py),
             Failure::Algorithm(AlgorithmError::Settings(e)) => Failure::Settings(e).into_py(py),
-            Failure::Algorithm(e @ (AlgorithmError::Transfer(_) | AlgorithmError::Precondition { .. })) => {
-                raise(py, "InvalidInputError", e.to_string())
-            }
+            Failure::Algorithm(
+                e @ (AlgorithmError::Transfer(_) | AlgorithmError::Precondition { .. }),
+            ) => raise(py, "InvalidInputError", e.to_string()),
             Failure::Algorithm(e) => raise(py, "AlgorithmError", e.to_string()),
         }
     }
@@ -76,9 +88,15 @@ impl Failure {
 
 /// Run `f` without the GIL on `threads` threads (`None`: `LQC_THREADS`, else every
 /// core); panics become `LqcError`.
-fn compute_on<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce() -> Result<T, Failure> + Send) -> PyResult<T> {
+fn compute_on<T: Send>(
+    py: Python<'_>,
+    threads: Option<usize>,
+    f: impl FnOnce() -> Result<T, Failure> + Send,
+) -> PyResult<T> {
     let out = py.detach(|| {
-        lqc::parallel::with_threads(threads, || std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)))
+        lqc::parallel::with_threads(threads, || {
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))
+        })
     });
     let out = match out {
         Ok(v) => v,
@@ -87,7 +105,11 @@ fn compute_on<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce() 
     match out {
         Ok(Ok(v)) => Ok(v),
         Ok(Err(e)) => Err(e.into_py(py)),
-        Err(_) => Err(raise(py, "LqcError", "internal error (a panic in the Rust core); please report it".into())),
+        Err(_) => Err(raise(
+            py,
+            "LqcError",
+            "internal error (a panic in the Rust core); please report it".into(),
+        )),
     }
 }
 
@@ -106,22 +128,30 @@ fn json_of(v: &Bound<'_, PyAny>) -> Result<serde_json::Value, Failure> {
     } else if let Ok(i) = v.extract::<u64>() {
         Ok(Value::from(i))
     } else if let Ok(x) = v.extract::<f64>() {
-        serde_json::Number::from_f64(x).map(Value::Number).ok_or_else(|| Failure::Input(format!("{x} is not a finite number")))
+        serde_json::Number::from_f64(x)
+            .map(Value::Number)
+            .ok_or_else(|| Failure::Input(format!("{x} is not a finite number")))
     } else if let Ok(t) = v.extract::<String>() {
         Ok(Value::String(t))
     } else {
-        Err(Failure::Input(format!("setting value {v} must be a number, a string, a boolean or None")))
+        Err(Failure::Input(format!(
+            "setting value {v} must be a number, a string, a boolean or None"
+        )))
     }
 }
 
 /// `defaults` with the fields named in `overrides` replaced, validated by the settings'
 /// own deserializer (an unknown name or a wrong type is an error that names it).
-fn with_overrides<T: serde::Serialize + serde::de::DeserializeOwned>(defaults: &T, overrides: &[(String, serde_json::Value)]) -> Result<T, Failure> {
+fn with_overrides<T: serde::Serialize + serde::de::DeserializeOwned>(
+    defaults: &T,
+    overrides: &[(String, serde_json::Value)],
+) -> Result<T, Failure> {
     let mut v = serde_json::to_value(defaults).map_err(|e| Failure::Input(e.to_string()))?;
     for (key, value) in overrides {
         v[key.as_str()] = value.clone();
     }
-    serde_json::from_value(v).map_err(|e| Failure::Settings(SettingsError::Malformed(e.to_string())))
+    serde_json::from_value(v)
+        .map_err(|e| Failure::Settings(SettingsError::Malformed(e.to_string())))
 }
 
 fn to_mat(a: &PyReadonlyArray2<'_, f64>) -> Mat<f64> {
@@ -130,8 +160,12 @@ fn to_mat(a: &PyReadonlyArray2<'_, f64>) -> Mat<f64> {
 }
 
 fn to_np<'py>(py: Python<'py>, m: faer::MatRef<'_, f64>) -> PyResult<Bound<'py, PyAny>> {
-    let data: Vec<f64> = (0..m.nrows()).flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)])).collect();
-    Ok(PyArray1::from_vec(py, data).reshape([m.nrows(), m.ncols()])?.into_any())
+    let data: Vec<f64> = (0..m.nrows())
+        .flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)]))
+        .collect();
+    Ok(PyArray1::from_vec(py, data)
+        .reshape([m.nrows(), m.ncols()])?
+        .into_any())
 }
 
 /// A validated entropy-regularized LQC problem (see `lqc.Problem`).
@@ -140,10 +174,16 @@ struct Problem {
     inner: Lqc,
 }
 
-fn policy_from(p: &Lqc, K: Option<PyReadonlyArray2<'_, f64>>, Sigma: Option<PyReadonlyArray2<'_, f64>>) -> Result<GaussianPolicy, Failure> {
+fn policy_from(
+    p: &Lqc,
+    K: Option<PyReadonlyArray2<'_, f64>>,
+    Sigma: Option<PyReadonlyArray2<'_, f64>>,
+) -> Result<GaussianPolicy, Failure> {
     let init = GaussianPolicy::paper_initial(p);
     let K = K.map(|k| to_mat(&k)).unwrap_or_else(|| init.K().to_owned());
-    let Sigma = Sigma.map(|s| to_mat(&s)).unwrap_or_else(|| init.Sigma().to_owned());
+    let Sigma = Sigma
+        .map(|s| to_mat(&s))
+        .unwrap_or_else(|| init.Sigma().to_owned());
     GaussianPolicy::new_for(p, K, Sigma).map_err(Failure::Problem)
 }
 
@@ -235,7 +275,12 @@ impl Problem {
     }
 
     /// Exact evaluation of N(-K x, Sigma) as a dict.
-    fn evaluate<'py>(&self, K: PyReadonlyArray2<'_, f64>, Sigma: PyReadonlyArray2<'_, f64>, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    fn evaluate<'py>(
+        &self,
+        K: PyReadonlyArray2<'_, f64>,
+        Sigma: PyReadonlyArray2<'_, f64>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let p = self.inner.clone();
         let pol = policy_from(&p, Some(K), Some(Sigma)).map_err(|e| e.into_py(py))?;
         let e = compute(py, move || evaluate(&p, &pol).map_err(Failure::Eval))?;
@@ -270,7 +315,12 @@ impl Problem {
         let p = self.inner.clone();
         let init = policy_from(&p, K0, Sigma0).map_err(|e| e.into_py(py))?;
         let fail = |e: SettingsError| Failure::Settings(e).into_py(py);
-        let inapplicable = |setting: &str| fail(SettingsError::NotApplicable { setting: setting.to_string(), algorithm: "this algorithm" });
+        let inapplicable = |setting: &str| {
+            fail(SettingsError::NotApplicable {
+                setting: setting.to_string(),
+                algorithm: "this algorithm",
+            })
+        };
         if algorithm != "rpg" && (eta1.is_some() || eta2.is_some() || step.is_some()) {
             return Err(inapplicable("eta1/eta2/step (rpg only)"));
         }
@@ -287,10 +337,19 @@ impl Problem {
                 Box::new(GaussNewton::new(s).map_err(fail)?)
             }
             "rpg" => {
-                let s = RpgSettings { step: StepRule::from_options(eta1, eta2, step).map_err(fail)?, ..RpgSettings::default() };
+                let s = RpgSettings {
+                    step: StepRule::from_options(eta1, eta2, step).map_err(fail)?,
+                    ..RpgSettings::default()
+                };
                 Box::new(Rpg::new(s).map_err(fail)?)
             }
-            other => return Err(raise(py, "InvalidInputError", format!("algorithm '{other}': expected 'rpg', 'ipo' or 'gauss-newton'"))),
+            other => {
+                return Err(raise(
+                    py,
+                    "InvalidInputError",
+                    format!("algorithm '{other}': expected 'rpg', 'ipo' or 'gauss-newton'"),
+                ))
+            }
         };
         let settings = Settings {
             max_iterations: iterations.unwrap_or(lqc::settings::EXACT_ITERATIONS),
@@ -300,17 +359,35 @@ impl Problem {
         settings.validate().map_err(fail)?;
         let r = compute_on(py, threads, move || {
             let opt = solve_optimal(&p).map_err(Failure::Optimal)?;
-            run(&p, update.as_mut(), init, opt.cost, &settings, &mut lqc::run::Silent).map_err(Failure::Algorithm)
+            run(
+                &p,
+                update.as_mut(),
+                init,
+                opt.cost,
+                &settings,
+                &mut lqc::run::Silent,
+            )
+            .map_err(Failure::Algorithm)
         })?;
         run_dict(py, &r)
     }
 
     /// Transfer: IPO on `target` from this problem's optimum.
     #[pyo3(signature = (target, iterations=None, threads=None))]
-    fn transfer<'py>(&self, target: &Problem, iterations: Option<usize>, threads: Option<usize>, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    fn transfer<'py>(
+        &self,
+        target: &Problem,
+        iterations: Option<usize>,
+        threads: Option<usize>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let (s, t) = (self.inner.clone(), target.inner.clone());
-        let settings = Settings::with_iterations(iterations.unwrap_or(lqc::settings::TRANSFER_ITERATIONS));
-        let out = compute_on(py, threads, move || lqc::transfer(&s, &t, &settings, &mut lqc::run::Silent, RhoChoice::Best).map_err(Failure::Algorithm))?;
+        let settings =
+            Settings::with_iterations(iterations.unwrap_or(lqc::settings::TRANSFER_ITERATIONS));
+        let out = compute_on(py, threads, move || {
+            lqc::transfer(&s, &t, &settings, &mut lqc::run::Silent, RhoChoice::Best)
+                .map_err(Failure::Algorithm)
+        })?;
         let d = run_dict(py, &out.run)?;
         d.set_item("threshold", out.bound.threshold)?;
         d.set_item("distance", out.bound.distance)?;
@@ -325,7 +402,14 @@ impl Problem {
             let init = GaussianPolicy::paper_initial(&p);
             bounds(&p, &init, RhoChoice::Best, 1e-8).map_err(Failure::Algorithm)
         })?;
-        let (t41, l43, zeta, rate, t53, gap0) = (&b.theorem_4_1, &b.lemma_4_3, b.lemma_4_3_zeta, b.theorem_5_1.rate, &b.theorem_5_3, b.initial_gap);
+        let (t41, l43, zeta, rate, t53, gap0) = (
+            &b.theorem_4_1,
+            &b.lemma_4_3,
+            b.lemma_4_3_zeta,
+            b.theorem_5_1.rate,
+            &b.theorem_5_3,
+            b.initial_gap,
+        );
         let d = PyDict::new(py);
         let t = PyDict::new(py);
         t.set_item("M_tau", t41.M_tau)?;
@@ -369,7 +453,8 @@ impl Problem {
     ) -> PyResult<Bound<'py, PyDict>> {
         let p = self.inner.clone();
         let fail = |e: Failure| e.into_py(py);
-        let defaults = ModelFreeSettings::default_for(algorithm).map_err(|e| fail(Failure::Settings(e)))?;
+        let defaults =
+            ModelFreeSettings::default_for(algorithm).map_err(|e| fail(Failure::Settings(e)))?;
         let mut overrides: Vec<(String, serde_json::Value)> = Vec::new();
         if let Some(m) = rollouts {
             overrides.push(("rollouts".into(), m.into()));
@@ -384,8 +469,12 @@ impl Problem {
             }
         }
         let learner = match &defaults {
-            ModelFreeSettings::Rpg(s) => ModelFreeSettings::Rpg(with_overrides(s, &overrides).map_err(fail)?),
-            ModelFreeSettings::Ipo(s) => ModelFreeSettings::Ipo(with_overrides(s, &overrides).map_err(fail)?),
+            ModelFreeSettings::Rpg(s) => {
+                ModelFreeSettings::Rpg(with_overrides(s, &overrides).map_err(fail)?)
+            }
+            ModelFreeSettings::Ipo(s) => {
+                ModelFreeSettings::Ipo(with_overrides(s, &overrides).map_err(fail)?)
+            }
         };
         let mut run_settings = learner.default_run();
         if let Some(n) = iterations {
@@ -393,12 +482,34 @@ impl Problem {
         }
         run_settings.seed = seed;
         let (r, resolved) = compute_on(py, threads, move || {
-            learn_on_problem(&p, &learner, None, &run_settings, &mut lqc::run::Silent).map_err(Failure::Algorithm)
+            learn_on_problem(&p, &learner, None, &run_settings, &mut lqc::run::Silent)
+                .map_err(Failure::Algorithm)
         })?;
         let d = run_dict(py, &r)?;
-        d.set_item("samples", PyArray1::from_vec(py, r.history.iter().map(|h| h.samples.unwrap_or(0) as f64).collect()))?;
-        d.set_item("estimated_costs", PyArray1::from_vec(py, r.history.iter().map(|h| h.estimated_cost.unwrap_or(f64::NAN)).collect()))?;
-        d.set_item("settings", serde_json::to_string(&resolved).map_err(|e| fail(Failure::Input(e.to_string())))?)?;
+        d.set_item(
+            "samples",
+            PyArray1::from_vec(
+                py,
+                r.history
+                    .iter()
+                    .map(|h| h.samples.unwrap_or(0) as f64)
+                    .collect(),
+            ),
+        )?;
+        d.set_item(
+            "estimated_costs",
+            PyArray1::from_vec(
+                py,
+                r.history
+                    .iter()
+                    .map(|h| h.estimated_cost.unwrap_or(f64::NAN))
+                    .collect(),
+            ),
+        )?;
+        d.set_item(
+            "settings",
+            serde_json::to_string(&resolved).map_err(|e| fail(Failure::Input(e.to_string())))?,
+        )?;
         Ok(d)
     }
 }
@@ -412,12 +523,33 @@ fn stop_name(s: &Stop) -> String {
 
 fn run_dict<'py>(py: Python<'py>, r: &lqc::Run) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("costs", PyArray1::from_vec(py, r.history.iter().map(|h| h.cost).collect()))?;
-    d.set_item("normalized_errors", PyArray1::from_vec(py, r.history.iter().map(|h| h.normalized_error).collect()))?;
+    d.set_item(
+        "costs",
+        PyArray1::from_vec(py, r.history.iter().map(|h| h.cost).collect()),
+    )?;
+    d.set_item(
+        "normalized_errors",
+        PyArray1::from_vec(py, r.history.iter().map(|h| h.normalized_error).collect()),
+    )?;
     d.set_item("K", to_np(py, r.policy.K())?)?;
     d.set_item("Sigma", to_np(py, r.policy.Sigma())?)?;
-    d.set_item("grad_norms_K", PyArray1::from_vec(py, r.history.iter().map(|h| h.grad_norm_K.unwrap_or(f64::NAN)).collect()))?;
-    d.set_item("sigma_halvings", PyArray1::from_vec(py, r.history.iter().map(|h| h.sigma_halvings as f64).collect()))?;
+    d.set_item(
+        "grad_norms_K",
+        PyArray1::from_vec(
+            py,
+            r.history
+                .iter()
+                .map(|h| h.grad_norm_K.unwrap_or(f64::NAN))
+                .collect(),
+        ),
+    )?;
+    d.set_item(
+        "sigma_halvings",
+        PyArray1::from_vec(
+            py,
+            r.history.iter().map(|h| h.sigma_halvings as f64).collect(),
+        ),
+    )?;
     d.set_item("optimal_cost", r.optimal_cost)?;
     d.set_item("stop", stop_name(&r.stop))?;
     Ok(d)
@@ -426,8 +558,22 @@ fn run_dict<'py>(py: Python<'py>, r: &lqc::Run) -> PyResult<Bound<'py, PyDict>> 
 /// A random problem in the paper's setup (Section 7), seeded.
 #[pyfunction]
 #[pyo3(signature = (n, k, seed=0, gamma=0.9, tau=None))]
-fn generate(n: usize, k: usize, seed: u64, gamma: f64, tau: Option<f64>, py: Python<'_>) -> PyResult<Problem> {
-    let inner = compute(py, move || random_problem(&RandomSpec { gamma, tau, ..RandomSpec::new(n, k, seed) }).map_err(Failure::Problem))?;
+fn generate(
+    n: usize,
+    k: usize,
+    seed: u64,
+    gamma: f64,
+    tau: Option<f64>,
+    py: Python<'_>,
+) -> PyResult<Problem> {
+    let inner = compute(py, move || {
+        random_problem(&RandomSpec {
+            gamma,
+            tau,
+            ..RandomSpec::new(n, k, seed)
+        })
+        .map_err(Failure::Problem)
+    })?;
     Ok(Problem { inner })
 }
 

@@ -169,3 +169,30 @@ def test_the_gil_is_released():
 
 def test_scipy_version_recorded():
     assert scipy.__version__
+
+
+@pytest.mark.parametrize("algorithm", ["ipo", "rpg"])
+def test_model_free_defaults_give_the_cli_run(tmp_path, algorithm):
+    # One library owns the defaults: `lqc model-free` and `Problem.model_free` with no
+    # settings run the same learner on the same streams, so the runs are identical.
+    exe = os.environ.get("LQC_CLI") or shutil.which("lqc")
+    if exe is None:
+        pytest.skip("the lqc binary is not built (set LQC_CLI)")
+    A = [[0.5, 0.25, 0.0], [0.0, 0.5, 0.25], [0.125, 0.0, 0.5]]
+    B = [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]]
+    Q = [[1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0]]
+    R = [[1.0, 0.25], [0.25, 1.0]]
+    W = [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.01]]
+    p = tmp_path / "p.json"
+    p.write_text(json.dumps({"gamma": 0.875, "tau": 0.5, "A": A, "B": B, "Q": Q, "R": R, "W": W}))
+    out = subprocess.run(
+        [exe, "model-free", "--problem", str(p), "--algorithm", algorithm, "--seed", "3", "--quiet"],
+        check=True, capture_output=True, text=True,
+    )
+    cli = json.loads(out.stdout)
+    prob = lqc.Problem(*(np.array(m) for m in (A, B, Q, R)), gamma=0.875, tau=0.5, W=np.array(W))
+    py = prob.model_free(algorithm, seed=3)
+    cli_errors = np.array([r["normalized_error"] for r in cli["iterations"]])
+    assert np.array_equal(cli_errors, py["normalized_errors"])
+    assert np.array_equal(np.array(cli["policy"]["K"]), py["K"])
+    assert json.loads(py["settings"])["horizon"] == cli["settings"]["horizon"]

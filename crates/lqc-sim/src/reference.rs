@@ -125,9 +125,26 @@ impl Environment for ReferenceSimulator {
         let s = &self.system;
         let noise = normals(&mut self.rng, s.n(), X.ncols());
         let mut Xn = &self.W_sqrt * noise;
-        faer::linalg::matmul::matmul(Xn.as_mut(), Accum::Add, s.A.as_ref(), X, 1.0, faer::Par::Seq);
-        faer::linalg::matmul::matmul(Xn.as_mut(), Accum::Add, s.B.as_ref(), U, 1.0, faer::Par::Seq);
-        let (xQx, uRu) = (quadratic_forms(s.Q.as_ref(), X), quadratic_forms(s.R.as_ref(), U));
+        faer::linalg::matmul::matmul(
+            Xn.as_mut(),
+            Accum::Add,
+            s.A.as_ref(),
+            X,
+            1.0,
+            faer::Par::Seq,
+        );
+        faer::linalg::matmul::matmul(
+            Xn.as_mut(),
+            Accum::Add,
+            s.B.as_ref(),
+            U,
+            1.0,
+            faer::Par::Seq,
+        );
+        let (xQx, uRu) = (
+            quadratic_forms(s.Q.as_ref(), X),
+            quadratic_forms(s.R.as_ref(), U),
+        );
         self.samples += X.ncols() as u64;
         (Xn, xQx.iter().zip(&uRu).map(|(a, b)| a + b).collect())
     }

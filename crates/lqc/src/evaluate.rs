@@ -15,9 +15,8 @@ use crate::equations::stein::{solve_scaled, solve_stein_pair_in, solve_stein_tra
 use crate::equations::Verification;
 use crate::error::EvalError;
 use crate::linalg::{
-    Kernels,
     gemm, gemm_sym_add, inverse_spd, logdet_spd, mul, mul_sym, spectral_radius, symmetrize,
-    trace_of_product,
+    trace_of_product, Kernels,
 };
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;

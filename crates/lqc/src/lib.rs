@@ -45,9 +45,9 @@ pub mod generate;
 pub mod linalg;
 pub mod model_free;
 pub mod optimal;
+pub mod parallel;
 pub mod policy;
 pub mod problem;
-pub mod parallel;
 pub mod run;
 pub mod settings;
 pub mod theory;
@@ -56,8 +56,8 @@ pub mod transfer;
 pub use algorithms::{GaussNewton, Ipo, Iterate, Rpg, Source, Step, StepRule, Update};
 pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
 pub use error::{
-    AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SettingsError,
-    SteinError, TransferError,
+    AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SettingsError, SteinError,
+    TransferError,
 };
 pub use evaluate::{evaluate, evaluate_value, Evaluation, ValueEvaluation};
 pub use generate::{random_problem, RandomSpec};

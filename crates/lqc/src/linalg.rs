@@ -74,7 +74,6 @@ pub(crate) fn beside<A: Send, B: Send>(
     )
 }
 
-
 /// `dst = alpha * a * b` (or `dst += alpha * a * b` with `Accum::Add`).
 pub(crate) fn gemm(
     dst: faer::MatMut<'_, f64>,

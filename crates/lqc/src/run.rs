@@ -205,7 +205,13 @@ impl Evaluator for ExactEvaluator<'_> {
     }
 }
 
-fn record(t: usize, a: &Assessment, step: Option<&Step>, samples: Option<u64>, start: &Instant) -> Record {
+fn record(
+    t: usize,
+    a: &Assessment,
+    step: Option<&Step>,
+    samples: Option<u64>,
+    start: &Instant,
+) -> Record {
     Record {
         iter: t,
         cost: a.cost,
@@ -223,7 +229,10 @@ fn record(t: usize, a: &Assessment, step: Option<&Step>, samples: Option<u64>, s
 
 /// The stopping rule that `r` meets, if any.
 fn done(settings: &RunSettings, r: &Record) -> Option<Stop> {
-    if settings.target_error.is_some_and(|t| r.normalized_error <= t) {
+    if settings
+        .target_error
+        .is_some_and(|t| r.normalized_error <= t)
+    {
         return Some(Stop::TargetError);
     }
     if let (Some(tol), Some(gk)) = (settings.grad_tolerance, r.grad_norm_K) {
@@ -272,7 +281,10 @@ pub fn execute<D: ?Sized + Source>(
             let mut step = match update.step(data, &at) {
                 Ok(s) => s,
                 Err(cause) => {
-                    stop = Stop::Failed { iteration: t, cause };
+                    stop = Stop::Failed {
+                        iteration: t,
+                        cause,
+                    };
                     break;
                 }
             };
@@ -281,15 +293,18 @@ pub fn execute<D: ?Sized + Source>(
                 Ok(a) => a,
                 Err(cause) => {
                     let cause = match cause {
-                        AlgorithmError::NotStabilizing { spectral_radius, .. } => {
-                            AlgorithmError::NotStabilizing {
-                                spectral_radius,
-                                eta1: step.eta1,
-                            }
-                        }
+                        AlgorithmError::NotStabilizing {
+                            spectral_radius, ..
+                        } => AlgorithmError::NotStabilizing {
+                            spectral_radius,
+                            eta1: step.eta1,
+                        },
                         other => other,
                     };
-                    stop = Stop::Failed { iteration: t, cause };
+                    stop = Stop::Failed {
+                        iteration: t,
+                        cause,
+                    };
                     break;
                 }
             };
@@ -326,7 +341,11 @@ pub fn run(
     settings: &RunSettings,
     observer: &mut dyn Observer,
 ) -> Result<Run, AlgorithmError> {
-    let mut evaluator = ExactEvaluator::new(problem, optimal_cost, settings.record_gradients || settings.grad_tolerance.is_some());
+    let mut evaluator = ExactEvaluator::new(
+        problem,
+        optimal_cost,
+        settings.record_gradients || settings.grad_tolerance.is_some(),
+    );
     let mut model = problem.clone();
     execute(&mut model, update, init, settings, &mut evaluator, observer)
 }

@@ -98,7 +98,7 @@ pub(crate) fn at_least_one(setting: &'static str, value: usize) -> Result<(), Se
 }
 
 /// How RPG chooses `(eta1, eta2)`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "step", rename_all = "lowercase")]
 pub enum StepRule {
     /// Fixed step sizes.
@@ -112,7 +112,9 @@ pub enum StepRule {
     /// policy; requires `tau <= 2 sigma_min(R)` and `Sigma0 <= I` (checked).
     Theorem,
     /// Lemma 4.3, recomputed every iteration: `eta1 = 1/(2 ||H_K||)`,
-    /// `a = 0.99 min{tau/(2 ||H_K||), sigma_min(Sigma)}`, `eta2 = 2 (1-gamma) a^2 / tau`.
+    /// `a = 0.99 min{tau/(2 ||H_K||), sigma_min(Sigma)}`, `eta2 = 2 (1-gamma) a^2 / tau`
+    /// (the default).
+    #[default]
     Lemma,
     /// Beyond the paper: `eta1 = t_K/(2||H_K||)`,
     /// `eta2 = min(t_S (1-gamma) tau/(2 ||H_K||^2), 2(1-gamma)/tau)`; both scales double
@@ -143,12 +145,6 @@ impl StepRule {
     }
 }
 
-impl Default for StepRule {
-    fn default() -> Self {
-        StepRule::Lemma
-    }
-}
-
 impl std::str::FromStr for StepRule {
     type Err = SettingsError;
     /// `"theorem"`, `"lemma"` or `"backtracking"`.
@@ -174,7 +170,7 @@ impl std::str::FromStr for StepRule {
 pub const SIGMA_PIVOT_FLOOR: f64 = 1e-8;
 
 /// Settings of exact RPG, eq. (RPG).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RpgSettings {
     /// The step-size rule (default: Lemma 4.3).
@@ -184,15 +180,6 @@ pub struct RpgSettings {
     /// [`SIGMA_PIVOT_FLOOR`]); default 0: the exact step is deterministic, so a Sigma step
     /// that leaves the cone means `eta2` is too large, and the run says so.
     pub sigma_halvings: usize,
-}
-
-impl Default for RpgSettings {
-    fn default() -> Self {
-        Self {
-            step: StepRule::default(),
-            sigma_halvings: 0,
-        }
-    }
 }
 
 impl RpgSettings {

@@ -10,9 +10,9 @@ use faer::Mat;
 use lqc::run::Silent;
 use lqc::theory::{lemma_4_3_steps, optimum_summary, theorem_4_1, theorem_5_1};
 use lqc::{
-    GaussNewtonSettings, Iterate,
     evaluate, evaluate_value, perturb, random_problem, run, transfer, AlgorithmError, GaussNewton,
-    GaussianPolicy, Ipo, Lqc, Perturbation, RandomSpec, Rpg, Settings, StepRule, Stop, Update,
+    GaussNewtonSettings, GaussianPolicy, Ipo, Iterate, Lqc, Perturbation, RandomSpec, Rpg,
+    Settings, StepRule, Stop, Update,
 };
 
 fn problems() -> Vec<Lqc> {

@@ -265,4 +265,3 @@ fn model_free_ipo_learns_through_the_interface_only() {
     assert!(e.abs() < 1e-3, "model-free IPO error {e}");
     assert_eq!(run.history.last().unwrap().samples, Some(6 * 60 * 500));
 }
-

@@ -205,9 +205,10 @@ fn lstdq_cost_note(n: usize, k: usize, rollouts: usize, horizon: usize) -> Optio
 /// driver's, the problem and how the random streams derive from the seed.
 pub fn settings_json(resolved: &ModelFreeSettings, run: &RunSettings, problem: &str) -> Value {
     let mut s = serde_json::to_value(resolved).expect("settings serialize");
-    if let (Value::Object(dst), Value::Object(src)) =
-        (&mut s, serde_json::to_value(run).expect("settings serialize"))
-    {
+    if let (Value::Object(dst), Value::Object(src)) = (
+        &mut s,
+        serde_json::to_value(run).expect("settings serialize"),
+    ) {
         dst.extend(src);
     }
     s["problem"] = Value::String(problem.to_string());
@@ -232,7 +233,13 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
         }
     }
     let mut progress = Progress::new(settings.name(), run_settings.max_iterations, a.out.quiet);
-    let result = learn_on_problem(&problem, &settings, Some(init), &run_settings, &mut progress);
+    let result = learn_on_problem(
+        &problem,
+        &settings,
+        Some(init),
+        &run_settings,
+        &mut progress,
+    );
     progress.finish();
     let (run, resolved): (Run, ModelFreeSettings) = result.map_err(|e| match e {
         lqc::AlgorithmError::Optimal(e) => super::problem_error(&a.problem, e),

@@ -41,7 +41,12 @@ pub(crate) trait Part: Send {
 /// (fewer than [`MIN_SPLIT_ENTRIES`] entries a half; then it runs on one thread).
 /// Splitting on chunk boundaries keeps every chunk's random stream whole, so results do
 /// not depend on the number of threads.
-pub(crate) fn split_columns(m: usize, m_total: usize, threads: usize, rows: usize) -> Option<usize> {
+pub(crate) fn split_columns(
+    m: usize,
+    m_total: usize,
+    threads: usize,
+    rows: usize,
+) -> Option<usize> {
     let chunk = streams::CHUNK;
     let target = m_total.div_ceil(threads.max(1)).div_ceil(chunk) * chunk;
     if m <= target || m <= chunk || rows * m < 2 * MIN_SPLIT_ENTRIES {

@@ -342,7 +342,14 @@ impl Environment for Simulator {
         let mut Z = Mat::<f64>::zeros(self.dynamics.n, m);
         fill_normals(&mut Z, &mut self.rngs);
         let mut X = Mat::<f64>::zeros(self.dynamics.n, m);
-        gemm_with(X.as_mut(), Accum::Replace, self.d0_chol.as_ref(), Z.as_ref(), 1.0, par());
+        gemm_with(
+            X.as_mut(),
+            Accum::Replace,
+            self.d0_chol.as_ref(),
+            Z.as_ref(),
+            1.0,
+            par(),
+        );
         X
     }
 
@@ -438,8 +445,15 @@ mod tests {
             let H = matrix(k, k, 4);
             let R = H.transpose() * &H + Mat::<f64>::identity(k, k);
             let (W, D0) = (Mat::zeros(n, n), Mat::identity(n, n));
-            let p = LinearSystem::new(A.as_ref(), B.as_ref(), Q.as_ref(), R.as_ref(), W.as_ref(), D0.as_ref())
-                .unwrap();
+            let p = LinearSystem::new(
+                A.as_ref(),
+                B.as_ref(),
+                Q.as_ref(),
+                R.as_ref(),
+                W.as_ref(),
+                D0.as_ref(),
+            )
+            .unwrap();
             let mut env = Simulator::new(p).unwrap();
             let X = env.reset(m, 1);
             let U = matrix(k, m, 5);
@@ -471,9 +485,20 @@ mod tests {
         let B = matrix(n, k, 2);
         let G = matrix(n, n, 3);
         let W = G.transpose() * &G * faer::Scale(0.1);
-        let (Q, R, D0) = (Mat::identity(n, n), Mat::identity(k, k), Mat::identity(n, n));
-        let p = LinearSystem::new(A.as_ref(), B.as_ref(), Q.as_ref(), R.as_ref(), W.as_ref(), D0.as_ref())
-            .unwrap();
+        let (Q, R, D0) = (
+            Mat::identity(n, n),
+            Mat::identity(k, k),
+            Mat::identity(n, n),
+        );
+        let p = LinearSystem::new(
+            A.as_ref(),
+            B.as_ref(),
+            Q.as_ref(),
+            R.as_ref(),
+            W.as_ref(),
+            D0.as_ref(),
+        )
+        .unwrap();
         let mut env = Simulator::new(p).unwrap();
         let X = env.reset(m, 2);
         let U = matrix(k, m, 5);

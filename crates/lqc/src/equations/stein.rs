@@ -185,11 +185,39 @@ pub(crate) fn solve_stein_pair_in(
         let mut T1 = Mat::<f64>::zeros(n, n);
         let mut inc = Mat::<f64>::zeros(n, n);
         for step in 0..MAX_DOUBLING_STEPS {
-            gemm_in(kernels, T1.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref(), 1.0);
-            gemm_lower_in(kernels, &mut inc, Accum::Replace, Fk.transpose(), T1.as_ref(), 1.0);
+            gemm_in(
+                kernels,
+                T1.as_mut(),
+                Accum::Replace,
+                X.as_ref(),
+                Fk.as_ref(),
+                1.0,
+            );
+            gemm_lower_in(
+                kernels,
+                &mut inc,
+                Accum::Replace,
+                Fk.transpose(),
+                T1.as_ref(),
+                1.0,
+            );
             let (ix, xn) = add_symmetric_lower(&mut X, &inc);
-            gemm_in(kernels, T1.as_mut(), Accum::Replace, Y.as_ref(), Fk.transpose(), 1.0);
-            gemm_lower_in(kernels, &mut inc, Accum::Replace, Fk.as_ref(), T1.as_ref(), 1.0);
+            gemm_in(
+                kernels,
+                T1.as_mut(),
+                Accum::Replace,
+                Y.as_ref(),
+                Fk.transpose(),
+                1.0,
+            );
+            gemm_lower_in(
+                kernels,
+                &mut inc,
+                Accum::Replace,
+                Fk.as_ref(),
+                T1.as_ref(),
+                1.0,
+            );
             let (iy, yn) = add_symmetric_lower(&mut Y, &inc);
             let f_norm = fro(Fk.as_ref());
             if !(xn.is_finite() && yn.is_finite() && f_norm.is_finite()) || f_norm > 1e150 {
@@ -214,7 +242,14 @@ pub(crate) fn solve_stein_pair_in(
                 }
                 break;
             }
-            gemm_in(kernels, T1.as_mut(), Accum::Replace, Fk.as_ref(), Fk.as_ref(), 1.0);
+            gemm_in(
+                kernels,
+                T1.as_mut(),
+                Accum::Replace,
+                Fk.as_ref(),
+                Fk.as_ref(),
+                1.0,
+            );
             std::mem::swap(&mut Fk, &mut T1);
         }
     }

@@ -32,7 +32,10 @@ pub struct ModelFreeRpg {
 impl ModelFreeRpg {
     /// The learner for `objective` with validated `settings` (the horizon resolved for
     /// `objective.gamma`).
-    pub fn new(settings: ModelFreeRpgSettings, objective: Objective) -> Result<Self, SettingsError> {
+    pub fn new(
+        settings: ModelFreeRpgSettings,
+        objective: Objective,
+    ) -> Result<Self, SettingsError> {
         let settings = settings.validated(objective.gamma)?;
         Ok(Self {
             horizon: settings.horizon.expect("resolved by validated"),
@@ -54,7 +57,11 @@ impl Update<dyn Environment + '_> for ModelFreeRpg {
     }
 
     #[allow(non_snake_case)]
-    fn step(&mut self, env: &mut (dyn Environment + '_), at: &Iterate<'_>) -> Result<Step, AlgorithmError> {
+    fn step(
+        &mut self,
+        env: &mut (dyn Environment + '_),
+        at: &Iterate<'_>,
+    ) -> Result<Step, AlgorithmError> {
         let (s, policy) = (&self.settings, at.policy);
         let est = estimate_gradients(
             env,
@@ -93,8 +100,13 @@ impl Update<dyn Environment + '_> for ModelFreeRpg {
             D_Sigma: mul(mul(S, est.grad_Sigma.as_ref()).as_ref(), S),
             sigma_divisor: 1.0,
         };
-        let (next, sigma_halvings) =
-            rpg_update(policy, &direction, eta1 * decay, eta2 * decay, s.sigma_halvings)?;
+        let (next, sigma_halvings) = rpg_update(
+            policy,
+            &direction,
+            eta1 * decay,
+            eta2 * decay,
+            s.sigma_halvings,
+        )?;
         Ok(Step {
             eta1: Some(eta1 * decay),
             eta2: Some(eta2 * decay * 0.5f64.powi(sigma_halvings as i32)),
@@ -116,7 +128,10 @@ pub struct ModelFreeIpo {
 impl ModelFreeIpo {
     /// The learner for `objective` with validated `settings` (the horizon resolved for
     /// `objective.gamma`).
-    pub fn new(settings: ModelFreeIpoSettings, objective: Objective) -> Result<Self, SettingsError> {
+    pub fn new(
+        settings: ModelFreeIpoSettings,
+        objective: Objective,
+    ) -> Result<Self, SettingsError> {
         let settings = settings.validated(objective.gamma)?;
         Ok(Self {
             horizon: settings.horizon.expect("resolved by validated"),
@@ -137,7 +152,11 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
     }
 
     #[allow(non_snake_case)]
-    fn step(&mut self, env: &mut (dyn Environment + '_), at: &Iterate<'_>) -> Result<Step, AlgorithmError> {
+    fn step(
+        &mut self,
+        env: &mut (dyn Environment + '_),
+        at: &Iterate<'_>,
+    ) -> Result<Step, AlgorithmError> {
         let policy = at.policy;
         let L = cholesky_lower(policy.Sigma())
             .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
@@ -155,7 +174,12 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
             want_transitions: true,
         });
         let estimated_cost = stats.costs.iter().sum::<f64>() / stats.costs.len() as f64;
-        let q = lstdq(&stats.transitions, policy.K(), policy.Sigma(), self.objective)?;
+        let q = lstdq(
+            &stats.transitions,
+            policy.K(),
+            policy.Sigma(),
+            self.objective,
+        )?;
         let Hinv = inverse_spd(q.H_uu().as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
             what: "the LSTD-Q estimate of H_uu = R + gamma B^T P_K B (more rollouts needed)",
         })?;

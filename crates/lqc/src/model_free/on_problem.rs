@@ -11,11 +11,14 @@ use crate::problem::Lqc;
 use crate::run::{learn, ExactEvaluator, Observer, Run, RunSettings};
 use crate::settings::ModelFreeSettings;
 
+/// A model-free update, as the driver takes it.
+pub type BoxedLearner = Box<dyn for<'e> Update<dyn Environment + 'e> + Send>;
+
 /// The learner of `settings` for `objective`, with its settings resolved (horizon).
 pub fn learner(
     settings: &ModelFreeSettings,
     objective: Objective,
-) -> Result<(Box<dyn for<'e> Update<dyn Environment + 'e> + Send>, ModelFreeSettings), AlgorithmError> {
+) -> Result<(BoxedLearner, ModelFreeSettings), AlgorithmError> {
     Ok(match settings {
         ModelFreeSettings::Rpg(s) => {
             let l = ModelFreeRpg::new(s.clone(), objective)?;

@@ -40,7 +40,8 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         decay_after: Some(rpg_iters * 2 / 5),
         ..defaults
     });
-    let ipo = ModelFreeSettings::default_for("ipo").map_err(|e| CliError::failure(e.to_string()))?;
+    let ipo =
+        ModelFreeSettings::default_for("ipo").map_err(|e| CliError::failure(e.to_string()))?;
     let problem = random_problem(&RandomSpec::new(n, k, pseed))
         .map_err(|e| CliError::failure(e.to_string()))?;
     let horizon = lqc::model_free::default_horizon(problem.gamma());
@@ -83,7 +84,9 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
                 let _ = writeln!(
                     csv,
                     "{method},{seed},{},{},{:e}",
-                    r.iter, r.samples.unwrap_or(0), r.normalized_error
+                    r.iter,
+                    r.samples.unwrap_or(0),
+                    r.normalized_error
                 );
             }
             runs.push((method, seed, run));

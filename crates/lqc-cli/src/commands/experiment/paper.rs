@@ -311,10 +311,10 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
     for &tau in &spec.fig3_taus {
         let p = problem(&spec, n3, k3, seed3, Some(tau))?;
         let ipo = train(&p, &mut Ipo, spec.ipo_iterations, "IPO", q)?;
-        let mut gn_update =
-            GaussNewton::new(lqc::GaussNewtonSettings {
+        let mut gn_update = GaussNewton::new(lqc::GaussNewtonSettings {
             sigma: spec.gn_sigma,
-        }).map_err(|e| CliError::failure(e.to_string()))?;
+        })
+        .map_err(|e| CliError::failure(e.to_string()))?;
         let gn = train(
             &p,
             &mut gn_update,
