@@ -193,6 +193,6 @@ def test_model_free_defaults_give_the_cli_run(tmp_path, algorithm):
     prob = lqc.Problem(*(np.array(m) for m in (A, B, Q, R)), gamma=0.875, tau=0.5, W=np.array(W))
     py = prob.model_free(algorithm, seed=3)
     cli_errors = np.array([r["normalized_error"] for r in cli["iterations"]])
-    assert np.array_equal(cli_errors, py["normalized_errors"])
-    assert np.array_equal(np.array(cli["policy"]["K"]), py["K"])
-    assert json.loads(py["settings"])["horizon"] == cli["settings"]["horizon"]
+    assert np.array_equal(cli_errors, py.normalized_errors)
+    assert np.array_equal(np.array(cli["policy"]["K"]), py.policy.K)
+    assert json.loads(py.extra["settings"])["horizon"] == cli["settings"]["horizon"]

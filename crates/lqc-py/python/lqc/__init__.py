@@ -131,27 +131,33 @@ class Problem:
         """
         return Evaluation(**self._p.evaluate(_matrix(K, "K"), _matrix(Sigma, "Sigma")))
 
-    def train(self, algorithm, iterations=100, tolerance=None, eta1=None, eta2=None, step=None, sigma=None, K0=None, Sigma0=None) -> TrainResult:
+    def train(self, algorithm, iterations=None, tolerance=None, eta1=None, eta2=None, step=None, sigma=None, K0=None, Sigma0=None, threads=None) -> TrainResult:
         """RPG ("rpg": eta1/eta2 or step = "theorem" | "lemma" | "backtracking"), IPO ("ipo")
         or Gauss-Newton with Sigma = sigma I ("gauss-newton") from (K0, Sigma0)
-        (default K0 = 0.01, Sigma0 = I as in the paper)."""
+        (default K0 = 0.01, Sigma0 = I as in the paper). Defaults are the library's (as
+        `lqc train`); threads: worker threads (default LQC_THREADS, else every core)."""
         K0 = None if K0 is None else _matrix(K0, "K0")
         Sigma0 = None if Sigma0 is None else _matrix(Sigma0, "Sigma0")
-        return _run(self._p.train(algorithm, iterations, tolerance, eta1, eta2, step, sigma, K0, Sigma0))
+        return _run(self._p.train(algorithm, iterations, tolerance, eta1, eta2, step, sigma, K0, Sigma0, threads))
 
-    def transfer(self, target: "Problem", iterations=10) -> TrainResult:
+    def transfer(self, target: "Problem", iterations=None, threads=None) -> TrainResult:
         """IPO on `target` from this problem's optimum (Section 6); extra holds Theorem 6.1's
         threshold, the distance ||A - A'|| + ||B - B'|| and whether it is satisfied."""
-        return _run(self._p.transfer(target._p, iterations))
+        return _run(self._p.transfer(target._p, iterations, threads))
 
     def bounds(self) -> dict:
         """Constants of Theorems 4.1, 5.1, 5.3 and Lemma 4.3 at the paper's initial policy."""
         return self._p.bounds()
 
-    def model_free(self, algorithm, iterations=None, rollouts=None, horizon=None, seed=0) -> TrainResult:
+    def model_free(self, algorithm, iterations=None, rollouts=None, horizon=None, seed=0, threads=None, **settings) -> TrainResult:
         """Learn from a simulator of this problem only: "rpg" (Algorithm 1) or "ipo" (LSTD-Q).
-        Errors are reported with the exact evaluator; extra["samples"] counts state-steps."""
-        return _run(self._p.model_free(algorithm, iterations, rollouts, horizon, seed))
+        Every setting left out is the library's default, the same as `lqc model-free`'s;
+        `settings` override fields by name (radius=, eta1=, eta2=, smoothing="one-point",
+        entropy="sampled", decay_after=None, step_scale=, sigma_halvings=). Errors are
+        reported with the exact evaluator; extra["samples"] counts state-steps,
+        extra["estimated_costs"] the learner's own estimates, extra["settings"] is the
+        settings in force (JSON)."""
+        return _run(self._p.model_free(algorithm, iterations, rollouts, horizon, seed, threads, **settings))
 
     def __repr__(self):
         return f"lqc.Problem(n={self.n}, k={self.k}, gamma={self.gamma}, tau={self.tau})"
