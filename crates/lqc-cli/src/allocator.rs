@@ -5,10 +5,8 @@
 //! iteration is new pages from the kernel: a page fault per 4 KiB and, with two threads,
 //! TLB shootdowns on `munmap`. An IPO iteration at n = 400 allocates about ten of them.
 //! [`keep_freed_memory`] sets the `mmap` threshold to its maximum (32 MiB) and the trim
-//! threshold to 1 GiB, so freed blocks are reused by the next iteration instead.
-//! Measured on this project's machine, alternating runs of `kernel_timings` with and
-//! without the same setting (`GLIBC_TUNABLES`): the IPO iteration at n = 400 22–25 ms
-//! against 25–31 ms (medians), the Stein solve 18.5–21.5 ms against 21.7–23.6 ms.
+//! threshold to 1 GiB, so freed blocks are reused by the next iteration instead
+//! (BENCHMARKS.md, "Parallelism and memory").
 //!
 //! It is a process-wide setting, so it is made by this program, not by the library
 //! (which can be embedded, e.g. in Python). Elsewhere than Linux with glibc it does nothing.

@@ -22,6 +22,10 @@ use error::CliError;
 #[derive(Parser, Debug)]
 #[command(name = "lqc", version, about, long_about = None)]
 struct Cli {
+    /// Worker threads for kernels and rollouts (default: LQC_THREADS, else every core).
+    /// Results do not depend on it.
+    #[arg(long, global = true)]
+    threads: Option<usize>,
     #[command(subcommand)]
     command: Command,
 }
@@ -46,7 +50,23 @@ enum Command {
     Experiment(commands::experiment::ExperimentArgs),
 }
 
+/// Size the process's thread pool from `--threads` or `LQC_THREADS` (the library's rule);
+/// without either, rayon's own pool of every core is left to start on first use.
+fn set_threads(threads: Option<usize>) -> Result<(), CliError> {
+    let t = match threads {
+        Some(0) => return Err(CliError::input("--threads must be at least 1")),
+        Some(t) => t,
+        None if std::env::var_os("LQC_THREADS").is_none() => return Ok(()),
+        None => lqc::parallel::default_threads().map_err(|e| CliError::input(e.to_string()))?,
+    };
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(t)
+        .build_global()
+        .map_err(|e| CliError::failure(format!("cannot start {t} threads: {e}")))
+}
+
 fn run(cli: Cli) -> Result<(), CliError> {
+    set_threads(cli.threads)?;
     match &cli.command {
         Command::Generate(a) => commands::generate::run(a),
         Command::Solve(a) => commands::solve::run(a),

@@ -5,13 +5,10 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
 /// The parallelism of dense kernels in the current call: the number of threads of the
-/// rayon pool it runs in (`Par::Seq` for one). `lqc` sets that pool from one place
-/// (`--threads`, `LQC_THREADS`, Python's `threads=`).
+/// rayon pool it runs in (faer's default, `Par::rayon(0)`, made explicit). `lqc` sets that
+/// pool from one place (`--threads`, `LQC_THREADS`, Python's `threads=`).
 pub fn par() -> Par {
-    match rayon::current_num_threads() {
-        0 | 1 => Par::Seq,
-        t => Par::rayon(t),
-    }
+    Par::rayon(rayon::current_num_threads().max(1))
 }
 
 /// Clear the upper halves of the vector registers (`vzeroupper`) where the CPU has AVX.

@@ -148,7 +148,7 @@ pub enum SettingsError {
     #[error("{setting} must be at least 1")]
     Zero { setting: &'static str },
     /// A named choice is not one of the known ones.
-    #[error("{setting} '{value}' is not known; expected {expected}")]
+    #[error("{setting} = '{value}': expected {expected}")]
     Unknown {
         setting: &'static str,
         value: String,

@@ -41,10 +41,7 @@ impl Kernels<'_> {
         let busy = self
             .companion_busy
             .is_some_and(|b| b.load(Ordering::Acquire));
-        match self.threads - usize::from(busy) {
-            0 | 1 => Par::Seq,
-            t => Par::rayon(t),
-        }
+        Par::rayon((self.threads - usize::from(busy)).max(1))
     }
 }
 
@@ -200,9 +197,9 @@ pub fn eigenvalues_sym(a: MatRef<'_, f64>) -> Option<Vec<f64>> {
 
 /// Spectral radius `rho(A) = max |lambda_i(A)|` of a square matrix.
 ///
-/// Eigenvalues only (Hessenberg + multishift QR), run sequentially: measured at n = 500,
-/// 0.115 s sequential against 0.18–0.21 s with faer's rayon parallelism on this 2-core
-/// machine, and it leaves the other core to work done beside it (see `evaluate`).
+/// Eigenvalues only (Hessenberg + multishift QR), run sequentially (faster than faer's
+/// parallel path, BENCHMARKS.md "Parallelism"), which leaves the other cores to work done
+/// beside it (see `evaluate`).
 /// Returns `f64::INFINITY` if the eigenvalue iteration fails (only on non-finite input).
 pub fn spectral_radius(a: MatRef<'_, f64>) -> f64 {
     use faer::diag::Diag;

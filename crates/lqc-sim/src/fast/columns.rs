@@ -1,8 +1,8 @@
 //! Per-rollout loops over the columns of a batch (dot products, row scalings), compiled for
 //! the widest instruction set the CPU has, chosen at run time.
 //!
-//! The crate is built for baseline x86-64, where these loops run on 2-wide SSE2: the
-//! column dot products of the quadratic costs measured ~5% of a simulator step that way.
+//! The crate is built for baseline x86-64, where these loops run on 2-wide SSE2 (BENCHMARKS.md,
+//! "What the engine's machinery buys").
 //! Each function here is one portable body, always inlined into copies compiled for
 //! AVX-512 and AVX2. The floating-point operations and their order are fixed by the body
 //! (16 partial sums, lane `l` taking the entries `i ≡ l mod 16`, then a fixed pairwise
@@ -56,7 +56,7 @@ macro_rules! dispatched {
 const LANES: usize = 16;
 
 /// Columns whose dot products run together: their independent chains hide the latency
-/// of the additions (one column alone measured ~5% of a simulator step).
+/// of the additions.
 const COLUMNS: usize = 4;
 
 /// `x_c . y_c` for the [`COLUMNS`] column pairs, each in [`LANES`] partial sums (lane `l`

@@ -6,9 +6,8 @@
 //! AVX-512 register (or two AVX2 registers) per state word. The caller picks the widest
 //! instruction set the CPU has at run time (`streams::fill_column`); with AVX-512 the
 //! state is held in four registers ([`Registers`]) while a column is drawn. Every path
-//! computes the same integers, so the draws do not depend on the machine. Measured here:
-//! 1.3–1.5 ns a Gaussian draw (AVX-512, with the ziggurat of `streams.rs`) against 2.2 ns
-//! for one scalar generator.
+//! computes the same integers, so the draws do not depend on the machine (timings:
+//! BENCHMARKS.md, "What the engine's machinery buys").
 
 /// Eight xoshiro256++ states, word `w` of lane `l` at `s[w][l]`.
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -4,13 +4,13 @@
 //! The simulator and the rollouts multiply small lower-triangular matrices (the
 //! Cholesky factor `L` of `Sigma`, the cost forms of `Q` and `R`) with wide batches
 //! (k×w or n×w, `w` ~ 128 rollouts a thread), sequentially. faer's triangular product
-//! recurses down to small blocks there and measured as slow as the full product
-//! (n = 100, w = 128: 38.5 µs against 38.0 µs; k = 50: 13.9 µs against 9.8 µs).
+//! recurses down to small blocks there and runs as slow as the full product (BENCHMARKS.md,
+//! "What the engine's machinery buys").
 //! [`LowerFactor`] instead cuts the rows into blocks of [`ROW_BLOCK`] rows and multiplies
 //! each block row by the columns left of the diagonal with one full product (n = 100:
 //! blocks of 48 and 48 rows and an edge of 4, 73% of the full flops). Every block is a
 //! multiple of 8 rows tall; the last `n % 8` rows go through an [`EdgeRows`] product (see
-//! [`super::aligned`]: faer's masked edge kernels measured 2–4x slower than their share).
+//! [`super::aligned`]).
 //! A diagonal factor (`Sigma = sigma I`, `Q = I`) is a row scaling.
 
 use faer::reborrow::ReborrowMut;
@@ -21,9 +21,8 @@ use super::columns::{add_column_dots, scale_rows};
 use crate::kernels::gemm_with;
 
 /// Rows of a block: the height of faer's widest product kernel. Blocks of 24 rows save
-/// flops (62% of the full product at n = 100, against 73%) but run shorter products:
-/// the simulator measured the same either way (medians of 10 interleaved runs, 0.160 s
-/// and 0.162 s), and 48 makes fewer calls.
+/// flops (62% of the full product at n = 100, against 73%) but run shorter products; the
+/// simulator runs as fast either way (BENCHMARKS.md), and 48 makes fewer calls.
 const ROW_BLOCK: usize = 48;
 
 /// A lower-triangular matrix `T` (only its lower triangle is read) prepared for the

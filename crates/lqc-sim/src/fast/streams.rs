@@ -12,9 +12,7 @@
 //! lanes, eight `u64`s at a time, and turn them into normals by the ZIGNOR ziggurat
 //! (Doornik, 2005) as `rand_distr`'s `StandardNormal` does; its rare branches (~1.5% of
 //! draws) and every other use of the stream ([`RngCore`]) draw from the scalar generator.
-//! Why: the draws were ~38% of a simulator step with ChaCha8 and `rand_distr` (~3 ns a `u64`,
-//! 4.7 ns a normal); 2.2 ns with one xoshiro256++ inlined, ~1.3 ns with the lanes (measured
-//! on this project's machine).
+//! Why not `rand_distr` on ChaCha8: BENCHMARKS.md, "What the engine's machinery buys".
 
 use faer::reborrow::ReborrowMut;
 use faer::{Mat, MatMut};
@@ -165,10 +163,8 @@ fn fill_column(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat, scale: f64)
 /// a compare), then the rejected draws of each piece of 64 by [`standard_normal_slow`], in
 /// order.
 /// The same integer steps, multiplications and comparisons as
-/// [`fill_column_portable`], so the same numbers (checked by a test). Measured side by
-/// side on columns of 100: 1.29–1.34 ns a draw, against 1.48–1.53 ns for the portable body
-/// compiled for AVX-512 (~0.5 ns of it the xoshiro steps and the gathers, ~0.4 ns the rare
-/// branches).
+/// [`fill_column_portable`], so the same numbers (checked by a test); timings in
+/// BENCHMARKS.md.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn fill_column_avx512(rng: &mut StreamRng, out: &mut [f64], zig: &Ziggurat, scale: f64) {
