@@ -19,6 +19,8 @@ pub enum Node {
     Num(f64),
     /// A string.
     Str(String),
+    /// A list of numbers (8 bytes a number: a huge matrix row stays compact).
+    Row(Vec<f64>),
     /// A list.
     List(Vec<Node>),
     /// A table / object.
@@ -32,22 +34,77 @@ impl Node {
         match self {
             Node::Num(_) => "a number",
             Node::Str(_) => "a string",
-            Node::List(_) => "a list",
+            Node::Row(_) | Node::List(_) => "a list",
             Node::Table(_) => "a table",
             Node::Other(k) => k,
         }
     }
 }
 
-fn from_json(v: serde_json::Value) -> Node {
-    use serde_json::Value;
-    match v {
-        Value::Number(n) => Node::Num(n.as_f64().unwrap_or(f64::NAN)),
-        Value::String(s) => Node::Str(s),
-        Value::Array(a) => Node::List(a.into_iter().map(from_json).collect()),
-        Value::Object(o) => Node::Table(o.into_iter().map(|(k, v)| (k, from_json(v))).collect()),
-        Value::Bool(_) => Node::Other("a boolean"),
-        Value::Null => Node::Other("null"),
+/// JSON parsed straight into a [`Node`] (no `serde_json::Value` in between): numbers read
+/// exactly (serde_json's `float_roundtrip`), lists of numbers as compact [`Node::Row`]s,
+/// and a key that appears twice in one object is an error (as in TOML), not "the last
+/// wins".
+impl<'de> serde::Deserialize<'de> for Node {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Node;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a JSON value")
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<Node, E> {
+                Ok(Node::Num(v))
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<Node, E> {
+                Ok(Node::Num(v as f64))
+            }
+            fn visit_u64<E>(self, v: u64) -> Result<Node, E> {
+                Ok(Node::Num(v as f64))
+            }
+            fn visit_str<E>(self, v: &str) -> Result<Node, E> {
+                Ok(Node::Str(v.to_string()))
+            }
+            fn visit_string<E>(self, v: String) -> Result<Node, E> {
+                Ok(Node::Str(v))
+            }
+            fn visit_bool<E>(self, _: bool) -> Result<Node, E> {
+                Ok(Node::Other("a boolean"))
+            }
+            fn visit_unit<E>(self) -> Result<Node, E> {
+                Ok(Node::Other("null"))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Node, A::Error> {
+                let mut row = Vec::new();
+                while let Some(item) = seq.next_element::<Node>()? {
+                    match item {
+                        Node::Num(v) => row.push(v),
+                        other => {
+                            // Not a list of numbers: the general list.
+                            let mut list: Vec<Node> = row.into_iter().map(Node::Num).collect();
+                            list.push(other);
+                            while let Some(item) = seq.next_element::<Node>()? {
+                                list.push(item);
+                            }
+                            return Ok(Node::List(list));
+                        }
+                    }
+                }
+                Ok(Node::Row(row))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Node, A::Error> {
+                let mut table = BTreeMap::new();
+                while let Some(key) = map.next_key::<String>()? {
+                    let value = map.next_value::<Node>()?;
+                    if table.contains_key(&key) {
+                        return Err(serde::de::Error::custom(format!("duplicate key '{key}'")));
+                    }
+                    table.insert(key, value);
+                }
+                Ok(Node::Table(table))
+            }
+        }
+        d.deserialize_any(V)
     }
 }
 
@@ -57,7 +114,22 @@ fn from_toml(v: toml::Value) -> Node {
         Value::Float(f) => Node::Num(f),
         Value::Integer(i) => Node::Num(i as f64),
         Value::String(s) => Node::Str(s),
-        Value::Array(a) => Node::List(a.into_iter().map(from_toml).collect()),
+        Value::Array(a) => {
+            let items: Vec<Node> = a.into_iter().map(from_toml).collect();
+            if items.iter().all(|n| matches!(n, Node::Num(_))) {
+                Node::Row(
+                    items
+                        .into_iter()
+                        .map(|n| match n {
+                            Node::Num(v) => v,
+                            _ => unreachable!("checked above"),
+                        })
+                        .collect(),
+                )
+            } else {
+                Node::List(items)
+            }
+        }
         Value::Table(t) => Node::Table(t.into_iter().map(|(k, v)| (k, from_toml(v))).collect()),
         Value::Boolean(_) => Node::Other("a boolean"),
         Value::Datetime(_) => Node::Other("a date"),
@@ -67,9 +139,7 @@ fn from_toml(v: toml::Value) -> Node {
 /// Read and parse a `.json` or `.toml` file into a top-level table.
 pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
     let label = path.display().to_string();
-    if path.is_dir() {
-        return Err(CliError::input(format!("{label}: is a folder, not a file")));
-    }
+    let size = crate::npy::regular_file(path, &label)?;
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -79,21 +149,27 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
             "{label}: unknown file type, expected a .json or .toml extension"
         )));
     }
+    // The text, then its parse: numbers kept as 8-byte f64 (a number takes at least 2
+    // bytes of text), structure and rows besides: at most ~6 bytes a byte of text.
+    crate::memory::require(6.0 * size as f64, &format!("reading {label}"))?;
     let bytes = std::fs::read(path)
         .map_err(|e| CliError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
     let text = String::from_utf8(bytes)
         .map_err(|_| CliError::input(format!("{label}: is not UTF-8 text")))?;
     let root = match ext.as_deref() {
         Some("json") => {
-            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-                let what = if e.is_eof() {
-                    "truncated JSON"
-                } else {
-                    "malformed JSON"
-                };
-                CliError::input(format!("{label}: {what}: {e}"))
-            })?;
-            from_json(v)
+            let mut de = serde_json::Deserializer::from_str(&text);
+            let v = <Node as serde::Deserialize>::deserialize(&mut de)
+                .and_then(|v| de.end().map(|_| v))
+                .map_err(|e| {
+                    let what = if e.is_eof() {
+                        "truncated JSON"
+                    } else {
+                        "malformed JSON"
+                    };
+                    CliError::input(format!("{label}: {what}: {e}"))
+                })?;
+            v
         }
         Some("toml") => {
             let t: toml::Table = toml::from_str(&text).map_err(|e| {
@@ -137,32 +213,40 @@ pub fn parse_matrix(node: &Node, name: &str, base: &Path, label: &str) -> CliRes
             read_matrix(&p, &format!("{label}: {name}"))
         }
         Node::Num(v) => Ok(Mat::from_fn(1, 1, |_, _| *v)),
+        Node::Row(r) if r.is_empty() => Err(CliError::input(format!(
+            "{label}: {name} is an empty list, expected a list of rows"
+        ))),
+        Node::Row(_) => Err(CliError::input(format!(
+            "{label}: {name} is a list of numbers, expected a list of rows (e.g. [[1.0, 0.0], [0.0, 1.0]]; a 1x1 matrix may be a bare number)"
+        ))),
         Node::List(rows) => {
             if rows.is_empty() {
                 return Err(CliError::input(format!(
                     "{label}: {name} is an empty list, expected a list of rows"
                 )));
             }
-            let mut data: Vec<Vec<f64>> = Vec::with_capacity(rows.len());
+            let mut data: Vec<&[f64]> = Vec::with_capacity(rows.len());
             for (i, row) in rows.iter().enumerate() {
-                let Node::List(entries) = row else {
-                    return Err(CliError::input(format!(
-                        "{label}: {name} must be a list of rows (e.g. [[1.0, 0.0], [0.0, 1.0]]), but row {i} is {}",
-                        row.kind()
-                    )));
-                };
-                let mut r = Vec::with_capacity(entries.len());
-                for (j, e) in entries.iter().enumerate() {
-                    match e {
-                        Node::Num(v) => r.push(*v),
-                        other => {
-                            return Err(CliError::input(format!(
-                                "{label}: {name}[{i}][{j}] is {}, expected a number",
-                                other.kind()
-                            )))
-                        }
+                let r = match row {
+                    Node::Row(r) => r.as_slice(),
+                    Node::List(entries) => {
+                        let (j, bad) = entries
+                            .iter()
+                            .enumerate()
+                            .find(|(_, e)| !matches!(e, Node::Num(_)))
+                            .expect("a list of numbers is a Row");
+                        return Err(CliError::input(format!(
+                            "{label}: {name}[{i}][{j}] is {}, expected a number",
+                            bad.kind()
+                        )));
                     }
-                }
+                    _ => {
+                        return Err(CliError::input(format!(
+                            "{label}: {name} must be a list of rows (e.g. [[1.0, 0.0], [0.0, 1.0]]), but row {i} is {}",
+                            row.kind()
+                        )))
+                    }
+                };
                 if let Some(first) = data.first() {
                     if r.len() != first.len() {
                         return Err(CliError::input(format!(
@@ -277,8 +361,38 @@ pub fn load_problem(path: &Path) -> CliResult<Lqc> {
 #[allow(non_snake_case)]
 pub fn load_policy(path: &Path, problem: &Lqc) -> CliResult<GaussianPolicy> {
     let label = path.display().to_string();
-    let table = read_table(path)?;
-    check_keys(&table, &["K", "Sigma", "meta"], &label)?;
+    let mut table = read_table(path)?;
+    // A `solve` output is a policy file (its result fields are ignored), and so is a run
+    // file of `train`, `transfer` or `model-free` (its final `policy`); any other key is
+    // still refused.
+    const SOLVE_RESULTS: [&str; 7] = [
+        "q",
+        "cost",
+        "riccati_residual",
+        "sda_steps",
+        "newton_steps",
+        "P",
+        "spectral_radius",
+    ];
+    const RUN_RESULTS: [&str; 7] = [
+        "algorithm",
+        "settings",
+        "iterations",
+        "policy",
+        "optimal_cost",
+        "stop",
+        "transfer",
+    ];
+    let mut allowed = vec!["K", "Sigma", "meta"];
+    allowed.extend(SOLVE_RESULTS);
+    allowed.extend(RUN_RESULTS);
+    check_keys(&table, &allowed, &label)?;
+    if !table.contains_key("K") {
+        if let Some(Node::Table(policy)) = table.remove("policy") {
+            table = policy;
+            check_keys(&table, &["K", "Sigma"], &format!("{label}: policy"))?;
+        }
+    }
     let base = base_dir(path);
     let K = parse_matrix(required(&table, "K", &label)?, "K", &base, &label)?;
     let Sigma = parse_matrix(required(&table, "Sigma", &label)?, "Sigma", &base, &label)?;

@@ -3,17 +3,17 @@
 //! whose output is large (`solve`, `evaluate`: up to millions of numbers): the text of
 //! one matrix at a time in memory, its blocks rendered on all cores.
 
-use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use faer::MatRef;
 
+use crate::atomic::AtomicFile;
 use crate::error::{CliError, CliResult};
 
 /// A JSON object being written to a file or stdout.
 pub struct JsonStream {
-    out: BufWriter<Box<dyn Write + Send>>,
+    out: BufWriter<Sink>,
     target: Option<PathBuf>,
     first: bool,
     number: ryu::Buffer,
@@ -22,12 +22,9 @@ pub struct JsonStream {
 impl JsonStream {
     /// Start an object in `path` (created or truncated), or on stdout when `None`.
     pub fn create(path: Option<&Path>) -> CliResult<Self> {
-        let sink: Box<dyn Write + Send> = match path {
-            Some(p) => Box::new(
-                File::create(p)
-                    .map_err(|e| CliError::failure(format!("cannot write {}: {e}", p.display())))?,
-            ),
-            None => Box::new(std::io::stdout()),
+        let sink = match path {
+            Some(p) => Sink::File(AtomicFile::create(p)?),
+            None => Sink::Stdout(Vec::new()),
         };
         let mut s = Self {
             out: BufWriter::with_capacity(1 << 20, sink),
@@ -100,10 +97,29 @@ impl JsonStream {
         Ok(self)
     }
 
-    /// Close the object and flush.
+    /// Close the object and write it: the file renamed into place, or stdout at once.
+    /// Nothing reaches the output before this (an error on the way leaves no partial JSON).
     pub fn finish(mut self) -> CliResult<()> {
         self.put("\n}\n")?;
-        self.out.flush().map_err(|e| self.io_error(e))
+        self.out.flush().map_err(|e| self.io_error(e))?;
+        let target = self.target.clone();
+        let sink = self.out.into_inner().map_err(|e| {
+            let e = e.into_error();
+            match &target {
+                Some(p) => CliError::failure(format!("cannot write {}: {e}", p.display())),
+                None => crate::output::stdout_error(&e),
+            }
+        })?;
+        match sink {
+            Sink::File(f) => f.commit(),
+            Sink::Stdout(text) => {
+                let stdout = std::io::stdout();
+                let mut lock = stdout.lock();
+                lock.write_all(&text)
+                    .and_then(|_| lock.flush())
+                    .map_err(|e| crate::output::stdout_error(&e))
+            }
+        }
     }
 }
 
@@ -134,8 +150,29 @@ fn finite(key: &str, v: f64) -> CliResult<()> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(CliError::failure(format!(
-            "internal error: non-finite value {v} in the output ({key})"
+        Err(CliError::input(format!(
+            "{key} overflows f64 ({v}): the problem's scale is beyond double precision"
         )))
+    }
+}
+
+/// Where the text goes: a file written atomically, or a buffer for stdout.
+enum Sink {
+    File(AtomicFile),
+    Stdout(Vec<u8>),
+}
+
+impl Write for Sink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match self {
+            Sink::File(f) => f.write(buf),
+            Sink::Stdout(v) => v.write(buf),
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self {
+            Sink::File(f) => f.flush(),
+            Sink::Stdout(_) => Ok(()),
+        }
     }
 }

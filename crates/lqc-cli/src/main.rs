@@ -5,10 +5,12 @@
 //! Exit code 0 on success, 2 for bad input, 1 for other failures.
 
 mod allocator;
+mod atomic;
 mod commands;
 mod error;
 mod input;
 mod json_stream;
+mod memory;
 mod npy;
 mod output;
 mod progress;
@@ -81,6 +83,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
 
 fn main() {
     allocator::keep_freed_memory();
+    progress::install_signal_handler();
     let cli = Cli::parse();
     // A panic is a bug: report it on one line, never with a backtrace.
     std::panic::set_hook(Box::new(|info| {

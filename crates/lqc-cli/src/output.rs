@@ -27,8 +27,8 @@ pub fn number(v: f64) -> CliResult<Value> {
     serde_json::Number::from_f64(v)
         .map(Value::Number)
         .ok_or_else(|| {
-            CliError::failure(format!(
-                "internal error: non-finite value {v} in the output"
+            CliError::input(format!(
+                "a result overflows f64 ({v}): the problem's scale is beyond double precision"
             ))
         })
 }
@@ -139,8 +139,7 @@ pub fn write_json(path: Option<&Path>, v: &Value) -> CliResult<()> {
 
 fn write_text(path: Option<&Path>, text: String) -> CliResult<()> {
     match path {
-        Some(p) => std::fs::write(p, text)
-            .map_err(|e| CliError::failure(format!("cannot write {}: {e}", p.display()))),
+        Some(p) => crate::atomic::write_atomic(p, text.as_bytes()),
         None => {
             let stdout = std::io::stdout();
             let mut lock = stdout.lock();

@@ -2,23 +2,30 @@
 //! and Ctrl-C handling that stops a run cleanly so partial results are written.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use lqc::{Observer, Record};
 
-/// Set by the Ctrl-C handler; observers stop the run when it is set.
-pub fn interrupt_flag() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    FLAG.get_or_init(|| {
-        let flag = Arc::new(AtomicBool::new(false));
-        let f = flag.clone();
-        // If a handler cannot be installed (already set), Ctrl-C keeps its default.
-        let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
-        flag
-    })
-    .clone()
+/// Install the handler of SIGINT, SIGTERM and SIGHUP (Ctrl-C, `timeout`, a batch
+/// scheduler, a closed terminal): the first asks every loop to stop
+/// ([`lqc::interrupt::request`]) so that what was computed is written; a second one ends
+/// the process at once (exit 130). Called once, at the start.
+pub fn install_signal_handler() {
+    static SEEN: AtomicBool = AtomicBool::new(false);
+    // If a handler cannot be installed, the signals keep their default action.
+    let _ = ctrlc::set_handler(|| {
+        if SEEN.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\nlqc: stopping (a second signal ends the process at once) ...");
+        lqc::interrupt::request();
+    });
+}
+
+/// Whether a stop was requested (a signal, see [`install_signal_handler`]).
+pub fn interrupted() -> bool {
+    lqc::interrupt::requested()
 }
 
 /// A progress bar over `total` iterations, labelled `label`; silent with `quiet`.
@@ -27,7 +34,6 @@ pub struct Progress {
     start: Instant,
     shown: bool,
     quiet: bool,
-    stop: Arc<AtomicBool>,
 }
 
 impl Progress {
@@ -45,7 +51,6 @@ impl Progress {
             start: Instant::now(),
             shown: false,
             quiet,
-            stop: interrupt_flag(),
         }
     }
 
@@ -64,6 +69,6 @@ impl Observer for Progress {
         self.bar.set_position(r.iter as u64 + 1);
         self.bar
             .set_message(format!("error {:.3e}", r.normalized_error));
-        !self.stop.load(Ordering::SeqCst)
+        !interrupted()
     }
 }

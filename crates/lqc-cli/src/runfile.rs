@@ -87,8 +87,7 @@ pub fn write_csv(path: &Path, run: &Run) -> CliResult<()> {
             ),
         });
     }
-    std::fs::write(path, s)
-        .map_err(|e| CliError::failure(format!("cannot write {}: {e}", path.display())))
+    crate::atomic::write_atomic(path, s.as_bytes())
 }
 
 /// After writing: a failed run is an error (exit 2: a step size or start to change).

@@ -89,7 +89,9 @@ pub struct RolloutRequest<'a> {
     pub want_transitions: bool,
 }
 
-/// What a batch of rollouts measured.
+/// What a batch of rollouts measured. After a stop request
+/// ([`crate::interrupt::request`]) the rollouts end early and the statistics are
+/// partial: callers check [`crate::interrupt::requested`] before using them.
 pub struct RolloutStats {
     /// `sum_{t<l} gamma^t (c_t + tau log pi(u_t|x_t))` per rollout (or with the exact
     /// entropy mean, see [`EntropyMode`]).

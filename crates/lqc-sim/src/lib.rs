@@ -30,6 +30,7 @@
 
 mod environment;
 mod fast;
+pub mod interrupt;
 pub mod kernels;
 pub mod reference;
 mod system;

@@ -38,6 +38,9 @@ pub fn rollout<E: Environment + ?Sized>(env: &mut E, req: &RolloutRequest<'_>) -
     let mut S = req.want_S.then(|| Mat::<f64>::zeros(n, n));
     let (mut Xn, mut c, mut disc) = (Mat::<f64>::zeros(n, m), vec![0.0; m], 1.0);
     for _ in 0..req.horizon {
+        if crate::interrupt::requested() {
+            break;
+        }
         let Z = normals(&mut rng, k, m);
         let U = match req.policies {
             PolicyBatch::Shared { K, L } => L * &Z - K * &X,

@@ -5,6 +5,16 @@
 
 use thiserror::Error;
 
+/// A number for a one-line message: shortest round-trip digits between 1e-4 and 1e6,
+/// scientific notation outside (never 200 digits of a huge number).
+pub fn num(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// Why a problem `(A, B, Q, R, W, D0, gamma, tau)` was rejected by [`crate::Lqc::new`].
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ProblemError {
@@ -39,17 +49,19 @@ pub enum ProblemError {
         matrix: &'static str,
         min_eigenvalue: f64,
     },
-    /// A matrix that must be positive definite is not.
-    #[error("{matrix} is not positive definite (smallest eigenvalue {min_eigenvalue:e})")]
+    /// A matrix that must be positive definite is not: its smallest eigenvalue is not
+    /// above the rounding tolerance `100 n eps max|entry|`.
+    #[error("{matrix} is not positive definite (smallest eigenvalue {min_eigenvalue:e}; it must exceed the rounding tolerance {tolerance:e} = 100 n eps max|{matrix}_ij|)")]
     NotPositiveDefinite {
         matrix: &'static str,
         min_eigenvalue: f64,
+        tolerance: f64,
     },
     /// The discount factor is outside `(0, 1)`.
-    #[error("gamma = {0} is outside the open interval (0, 1)")]
+    #[error("gamma = {} is outside the open interval (0, 1)", num(*.0))]
     Gamma(f64),
     /// The entropy weight is not a positive finite number.
-    #[error("tau = {0} must be a positive finite number")]
+    #[error("tau = {} must be a positive finite number", num(*.0))]
     Tau(f64),
     /// A dimension is zero.
     #[error("{0} must be at least 1")]
@@ -63,10 +75,10 @@ pub enum ProblemError {
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum SteinError {
     /// `rho(sqrt(gamma) L) >= 1`: the series defining `X` diverges.
-    #[error("the closed loop is not stable under the discount: rho(sqrt(gamma) L) = {spectral_radius} >= 1")]
+    #[error("the closed loop is not stable under the discount: rho(sqrt(gamma) L) = {} >= 1", num(*.spectral_radius))]
     NotStable { spectral_radius: f64 },
     /// Neither method reached the residual tolerance.
-    #[error("Stein equation: relative residual {residual:e} above tolerance {tolerance:e} (ill-conditioned: rho(sqrt(gamma) L) = {spectral_radius})")]
+    #[error("Stein equation: relative residual {residual:e} above tolerance {tolerance:e} (ill-conditioned: rho(sqrt(gamma) L) = {})", num(*.spectral_radius))]
     Inaccurate {
         residual: f64,
         tolerance: f64,
@@ -100,6 +112,14 @@ pub enum RiccatiError {
     /// The refined solution does not reach the residual tolerance.
     #[error("Riccati equation: relative residual {residual:e} above tolerance {tolerance:e}")]
     Inaccurate { residual: f64, tolerance: f64 },
+    /// The solver failed on a system that is stabilizable (e.g. `K = 0` stabilizes it):
+    /// the problem's scales are too far apart for double precision.
+    #[error("the Riccati solver cannot reach double precision on this problem, which is stabilizable (K = 0 gives rho(sqrt(gamma) A) = {}): max|Q| / max|R| = {:e} is too far from 1 ({detail})", num(*.spectral_radius), .scale_ratio)]
+    BadlyScaled {
+        spectral_radius: f64,
+        scale_ratio: f64,
+        detail: String,
+    },
     /// A Stein solve inside Newton refinement failed.
     #[error("Riccati refinement: {0}")]
     Stein(#[from] SteinError),
@@ -109,7 +129,7 @@ pub enum RiccatiError {
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum EvalError {
     /// `K` does not stabilize the discounted closed loop; the cost is infinite.
-    #[error("policy K is not stabilizing: rho(sqrt(gamma)(A - B K)) = {spectral_radius} >= 1, the cost is infinite")]
+    #[error("policy K is not stabilizing: rho(sqrt(gamma)(A - B K)) = {} >= 1, the cost is infinite", num(*.spectral_radius))]
     NotStabilizing { spectral_radius: f64 },
     /// The policy is malformed (shape, symmetry, definiteness, finiteness).
     #[error("{0}")]
@@ -117,6 +137,9 @@ pub enum EvalError {
     /// A Stein solve failed for a reason other than instability.
     #[error("{0}")]
     Stein(SteinError),
+    /// The cost is finite in exact arithmetic but beyond double precision.
+    #[error("the cost overflows f64 ({quantity} is not finite): the problem's scale (Q, R, W, D0 or tau) is beyond double precision")]
+    Overflow { quantity: &'static str },
 }
 
 impl From<SteinError> for EvalError {
@@ -136,13 +159,16 @@ pub enum OptimalError {
     /// The Riccati solve failed.
     #[error("{0}")]
     Riccati(#[from] RiccatiError),
+    /// The optimum is finite in exact arithmetic but beyond double precision.
+    #[error("the optimal cost overflows f64 ({quantity} is not finite): the problem's scale (Q, R, W, D0 or tau) is beyond double precision")]
+    Overflow { quantity: &'static str },
 }
 
 /// Why a learner's settings were rejected (see [`crate::settings`]).
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum SettingsError {
     /// A setting that must be a positive finite number is not.
-    #[error("{setting} = {value} must be a positive number")]
+    #[error("{setting} = {} must be a positive number", num(*.value))]
     NotPositive { setting: &'static str, value: f64 },
     /// A count that must be at least 1 is 0.
     #[error("{setting} must be at least 1")]
@@ -206,7 +232,7 @@ pub enum AlgorithmError {
         halvings: usize,
     },
     /// The K-step left `K` not stabilizing.
-    #[error("the K step{} left K not stabilizing: rho(sqrt(gamma)(A - B K)) = {spectral_radius} >= 1{}", .eta1.map(|e| format!(" with eta1 = {e:e}")).unwrap_or_default(), if .eta1.is_some() { "; lower eta1" } else { "" })]
+    #[error("the K step{} left K not stabilizing: rho(sqrt(gamma)(A - B K)) = {} >= 1{}", .eta1.map(|e| format!(" with eta1 = {e:e}")).unwrap_or_default(), num(*.spectral_radius), if .eta1.is_some() { "; lower eta1" } else { "" })]
     NotStabilizing {
         spectral_radius: f64,
         eta1: Option<f64>,
@@ -227,6 +253,9 @@ pub enum AlgorithmError {
     /// Backtracking found no step that does not increase the cost.
     #[error("backtracking found no decrease of the cost after {halvings} halvings (converged to rounding level?)")]
     NoDecrease { halvings: usize },
+    /// A stop was requested (`lqc::interrupt`) while the update ran.
+    #[error("interrupted")]
+    Interrupted,
     /// Evaluating a policy failed.
     #[error("{0}")]
     Eval(EvalError),

@@ -173,10 +173,16 @@ fn value_from_P(
         crate::ProblemError::NotPositiveDefinite {
             matrix: "Sigma",
             min_eigenvalue: f64::NAN,
+            tolerance: 0.0,
         },
     ))?;
     let q = q_constant(problem, policy.Sigma(), logdet, H.as_ref(), P.as_ref());
     let cost = trace_of_product(P.as_ref(), problem.D0()) + q;
+    if !cost.is_finite() {
+        return Err(EvalError::Overflow {
+            quantity: if q.is_finite() { "Tr(P_K D0)" } else { "q" },
+        });
+    }
     Ok(ValueEvaluation {
         P,
         H,

@@ -42,6 +42,7 @@ pub mod equations;
 pub mod error;
 pub mod evaluate;
 pub mod generate;
+pub use lqc_sim::interrupt;
 pub mod linalg;
 pub mod model_free;
 pub mod optimal;

@@ -403,6 +403,7 @@ pub(crate) fn check_pd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), Pro
         return Err(ProblemError::NotPositiveDefinite {
             matrix: name,
             min_eigenvalue: min,
+            tolerance: tol,
         });
     }
     if let Ok(llt) = a.llt(Side::Lower) {
@@ -415,6 +416,7 @@ pub(crate) fn check_pd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), Pro
     Err(ProblemError::NotPositiveDefinite {
         matrix: name,
         min_eigenvalue: min,
+        tolerance: tol,
     })
 }
 /// Fast Frobenius norm (plain sum of squares, vectorizable). faer's `norm_l2` guards
@@ -441,7 +443,11 @@ pub(crate) fn fro(a: MatRef<'_, f64>) -> f64 {
             }
         }
     }
-    s.sqrt()
+    if s.is_finite() && s > 1e-280 {
+        return s.sqrt();
+    }
+    // The squares overflowed (entries beyond ~1e154) or underflowed: faer's scaled norm.
+    a.norm_l2()
 }
 
 /// `dst = alpha * lhs * rhs` (or `dst += ...` with `Accum::Add`) into the lower triangle of

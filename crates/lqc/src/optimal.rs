@@ -9,8 +9,9 @@
 use faer::Mat;
 
 use crate::equations::riccati::solve_riccati;
-use crate::error::OptimalError;
+use crate::error::{OptimalError, RiccatiError};
 use crate::evaluate::{discounted_spectral_radius, q_constant};
+use crate::linalg::spectral_radius;
 use crate::linalg::{inverse_spd, logdet_spd, trace_of_product};
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
@@ -39,6 +40,52 @@ pub struct Optimum {
     pub newton_steps: usize,
 }
 
+/// The Riccati solution of `problem`, with `Q` and `R` scaled by a power of two `c` when
+/// their level `sqrt(max|Q| max|R|)` is outside `[1e-50, 1e50]`: the equation is
+/// homogeneous in `(Q, R, P)`, so `P(cQ, cR) = c P(Q, R)` and `K` is unchanged, exactly in
+/// floating point (powers of two); the solver then works with numbers of moderate size
+/// (`Q = 1e200 I` would otherwise overflow its intermediate products).
+fn solve_riccati_balanced(
+    problem: &Lqc,
+) -> Result<crate::equations::riccati::RiccatiSolution, OptimalError> {
+    let (Q, R) = (problem.Q(), problem.R());
+    // "Not stabilizable" is a verdict about (A, B): before giving it, check whether K = 0
+    // already stabilizes the system, in which case the failure is the solver's precision.
+    let verdict = |e: RiccatiError| match e {
+        RiccatiError::NotStabilizable { detail } => {
+            let rho = problem.gamma().sqrt() * spectral_radius(problem.A());
+            if rho < 1.0 {
+                RiccatiError::BadlyScaled {
+                    spectral_radius: rho,
+                    scale_ratio: Q.norm_max() / R.norm_max(),
+                    detail,
+                }
+            } else {
+                RiccatiError::NotStabilizable { detail }
+            }
+        }
+        other => other,
+    };
+    let level = (Q.norm_max() * R.norm_max()).sqrt();
+    if (1e-50..=1e50).contains(&level) || !level.is_finite() {
+        return solve_riccati(problem.A(), problem.B(), Q, R, problem.gamma())
+            .map_err(|e| OptimalError::Riccati(verdict(e)));
+    }
+    let c = 2f64.powi(-(level.log2().round() as i32));
+    let (Qc, Rc) = (Q * faer::Scale(c), R * faer::Scale(c));
+    let mut sol = solve_riccati(
+        problem.A(),
+        problem.B(),
+        Qc.as_ref(),
+        Rc.as_ref(),
+        problem.gamma(),
+    )
+    .map_err(|e| OptimalError::Riccati(verdict(e)))?;
+    sol.P *= faer::Scale(1.0 / c);
+    sol.H *= faer::Scale(1.0 / c);
+    Ok(sol)
+}
+
 /// Compute the optimum of Theorem 2.1, including the closed-loop spectral radius.
 #[allow(non_snake_case)]
 pub fn solve_optimal(problem: &Lqc) -> Result<Optimum, OptimalError> {
@@ -51,13 +98,7 @@ pub fn solve_optimal(problem: &Lqc) -> Result<Optimum, OptimalError> {
 /// (`spectral_radius` is NaN); for hot loops that only need `K*, Sigma*, C*`.
 #[allow(non_snake_case)]
 pub fn solve_optimal_no_radius(problem: &Lqc) -> Result<Optimum, OptimalError> {
-    let sol = solve_riccati(
-        problem.A(),
-        problem.B(),
-        problem.Q(),
-        problem.R(),
-        problem.gamma(),
-    )?;
+    let sol = solve_riccati_balanced(problem)?;
     let k = problem.k() as f64;
     let tau = problem.tau();
     let Hinv = inverse_spd(sol.H.as_ref()).expect("H = R + gamma B^T P B is PD");
@@ -72,6 +113,11 @@ pub fn solve_optimal_no_radius(problem: &Lqc) -> Result<Optimum, OptimalError> {
         sol.P.as_ref(),
     );
     let cost = trace_of_product(sol.P.as_ref(), problem.D0()) + q;
+    if !cost.is_finite() {
+        return Err(OptimalError::Overflow {
+            quantity: if q.is_finite() { "Tr(P D0)" } else { "q" },
+        });
+    }
     Ok(Optimum {
         policy: GaussianPolicy::from_parts_unchecked(sol.K, Sigma),
         P: sol.P,

@@ -248,6 +248,10 @@ fn done(settings: &RunSettings, r: &Record) -> Option<Stop> {
 
 /// Run `update`, learning from `data`, from `init`: the one driver.
 ///
+/// A stop request ([`crate::interrupt::request`], e.g. Ctrl-C in the CLI) ends the run
+/// with [`Stop::Interrupted`] before the next update, or during it when the update checks
+/// (model-free rollouts and LSTD-Q do); the iterates so far are kept.
+///
 /// Every iterate is assessed by `evaluator` (exact updates receive its value evaluation;
 /// model-free ones never do). Iteration `t` gets the seed
 /// [`iteration_seed`]`(settings.seed, t)`. Errors at iteration 0 (the initial policy is
@@ -278,8 +282,16 @@ pub fn execute<D: ?Sized + Source>(
                 evaluation: D::EXACT.then_some(&current.value),
                 seed: iteration_seed(settings.seed, t),
             };
+            if crate::interrupt::requested() {
+                stop = Stop::Interrupted;
+                break;
+            }
             let mut step = match update.step(data, &at) {
                 Ok(s) => s,
+                Err(AlgorithmError::Interrupted) => {
+                    stop = Stop::Interrupted;
+                    break;
+                }
                 Err(cause) => {
                     stop = Stop::Failed {
                         iteration: t,

@@ -387,3 +387,46 @@ impl ModelFreeSettings {
         }
     }
 }
+
+impl ModelFreeSettings {
+    /// State-steps simulated by one update with rollouts of `horizon` steps: RPG's four
+    /// batches of `m` (`±` perturbations of K and of Sigma; two with one-point smoothing),
+    /// IPO's one.
+    pub fn state_steps_per_iteration(&self, horizon: usize) -> f64 {
+        match self {
+            Self::Rpg(s) => {
+                let batches = if s.smoothing == Smoothing::OnePoint {
+                    2.0
+                } else {
+                    4.0
+                };
+                batches * s.rollouts as f64 * horizon as f64
+            }
+            Self::Ipo(s) => s.rollouts as f64 * horizon as f64,
+        }
+    }
+
+    /// An upper estimate of the bytes one update holds at once on a system with `n`
+    /// states and `k` actions (in `f64`, so that no product of user sizes overflows):
+    /// RPG keeps four perturbed copies of every rollout's `(K, L)` and a dozen state and
+    /// action batches; IPO keeps every transition of its rollouts and the LSTD-Q system
+    /// (`D = (n+k)(n+k+1)/2 + 1` features: `D^2` twice, and `D` a transition while
+    /// accumulating).
+    pub fn memory_bytes(&self, n: usize, k: usize, horizon: usize) -> f64 {
+        let (n, k, l) = (n as f64, k as f64, horizon as f64);
+        match self {
+            Self::Rpg(s) => {
+                let m = s.rollouts as f64;
+                8.0 * m * (4.0 * (k * n + k * k) + 12.0 * (n + k))
+            }
+            Self::Ipo(s) => {
+                let m = s.rollouts as f64;
+                let d = (n + k) * (n + k + 1.0) / 2.0 + 1.0;
+                8.0 * (m * l * (2.0 * n + k + 1.0)
+                    + 2.0 * d * d
+                    + 3.0 * 256.0 * d
+                    + 12.0 * m * (n + k))
+            }
+        }
+    }
+}

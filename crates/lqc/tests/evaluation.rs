@@ -200,6 +200,7 @@ fn diagonal_w_and_d0_are_validated_from_their_diagonal() {
         Err(ProblemError::NotPositiveDefinite {
             matrix: "D0",
             min_eigenvalue,
+            ..
         }) => {
             assert_eq!(min_eigenvalue, 0.0)
         }

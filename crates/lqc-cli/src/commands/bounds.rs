@@ -39,6 +39,9 @@ fn opt(v: Option<f64>) -> CliResult<Value> {
 
 /// Compute and write the constants.
 pub fn run_cmd(args: &BoundsArgs) -> CliResult<()> {
+    if let Some(p) = &args.output {
+        crate::atomic::check_writable(p, "--output")?;
+    }
     let problem = load_problem(&args.problem)?;
     let init = match &args.policy {
         Some(p) => load_policy(p, &problem)?,

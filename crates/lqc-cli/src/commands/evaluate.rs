@@ -25,6 +25,9 @@ pub struct EvaluateArgs {
 /// Evaluate and write `cost`, `q`, the Stein residuals, `P`, `S`, `grad_K`, `grad_Sigma`,
 /// `E_K` and `spectral_radius`.
 pub fn run(args: &EvaluateArgs) -> CliResult<()> {
+    if let Some(p) = &args.output {
+        crate::atomic::check_writable(p, "--output")?;
+    }
     let problem = load_problem(&args.problem)?;
     let policy = load_policy(&args.policy, &problem)?;
     // The spectral radius is computed on one core beside the Stein pair on the other.

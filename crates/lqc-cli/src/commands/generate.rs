@@ -69,6 +69,13 @@ pub fn run(args: &GenerateArgs) -> CliResult<()> {
             args.a_scale
         )));
     }
+    crate::atomic::check_writable(&args.output, "--output")?;
+    // The generator holds a handful of n×n and n×k matrices (and their Gaussian draws).
+    let (n, k) = (args.n as f64, args.k as f64);
+    crate::memory::require(
+        8.0 * (10.0 * n * n + 4.0 * n * k + 4.0 * k * k),
+        &format!("lqc generate --n {} --k {}", args.n, args.k),
+    )?;
     let spec = RandomSpec {
         tau: args.tau,
         noise: args.noise,

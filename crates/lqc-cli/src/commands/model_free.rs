@@ -189,7 +189,7 @@ pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(ModelFreeSettings, RunSett
 /// A note before a model-free IPO run whose LSTD-Q system is large (`None` below ~1e11
 /// multiply-adds an iteration, seconds here).
 fn lstdq_cost_note(n: usize, k: usize, rollouts: usize, horizon: usize) -> Option<String> {
-    let (features, bytes, work) = lstdq_size(n, k, (rollouts * horizon) as f64);
+    let (features, bytes, work) = lstdq_size(n, k, rollouts as f64 * horizon as f64);
     (work >= 1e11).then(|| {
         format!(
             "note: model-free IPO estimates {features} Q-function features by LSTD-Q (n + k = {}): \
@@ -218,17 +218,35 @@ pub fn settings_json(resolved: &ModelFreeSettings, run: &RunSettings, problem: &
 
 /// Run `lqc model-free`.
 pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
+    a.out.check_writable()?;
     let problem: Lqc = load_problem(&a.problem)?;
     let init = match &a.policy {
         Some(p) => load_policy(p, &problem)?,
         None => GaussianPolicy::paper_initial(&problem),
     };
     let (settings, run_settings) = settings_from(a)?;
+    let (n, k) = (problem.n(), problem.k());
+    let horizon = settings
+        .horizon()
+        .unwrap_or_else(|| lqc::model_free::default_horizon(problem.gamma()));
+    crate::memory::require(
+        settings.memory_bytes(n, k, horizon),
+        &format!(
+            "lqc model-free --algorithm {} with {} rollouts of {horizon} steps (n = {n}, k = {k})",
+            settings.name(),
+            settings.rollouts()
+        ),
+    )?;
+    let steps = settings.state_steps_per_iteration(horizon) * run_settings.max_iterations as f64;
+    if steps > 1e10 && !a.out.quiet {
+        eprintln!(
+            "note: this run simulates ~{steps:.1e} state-steps (n = {n}, k = {k}); at ~1e6-1e7 a second that is {:.1e} to {:.1e} hours. Ctrl-C stops it and writes the iterations done.",
+            steps / 1e7 / 3600.0,
+            steps / 1e6 / 3600.0
+        );
+    }
     if let (ModelFreeSettings::Ipo(i), false) = (&settings, a.out.quiet) {
-        let horizon = i
-            .horizon
-            .unwrap_or_else(|| lqc::model_free::default_horizon(problem.gamma()));
-        if let Some(note) = lstdq_cost_note(problem.n(), problem.k(), i.rollouts, horizon) {
+        if let Some(note) = lstdq_cost_note(n, k, i.rollouts, horizon) {
             eprintln!("{note}");
         }
     }

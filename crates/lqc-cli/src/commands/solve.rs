@@ -23,6 +23,9 @@ pub struct SolveArgs {
 /// Solve and write `q`, `cost`, `riccati_residual`, the step counts, `K`, `Sigma`, `P` and
 /// `spectral_radius`.
 pub fn run(args: &SolveArgs) -> CliResult<()> {
+    if let Some(p) = &args.output {
+        crate::atomic::check_writable(p, "--output")?;
+    }
     let problem = load_problem(&args.problem)?;
     let opt =
         solve_optimal_no_radius(&problem).map_err(|e| super::problem_error(&args.problem, e))?;

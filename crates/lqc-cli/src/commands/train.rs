@@ -92,6 +92,19 @@ impl RunFlags {
     }
 }
 
+impl OutputFlags {
+    /// Check, before any work, that `--output` and `--csv` can be written.
+    pub fn check_writable(&self) -> CliResult<()> {
+        if let Some(p) = &self.output {
+            crate::atomic::check_writable(p, "--output")?;
+        }
+        if let Some(p) = &self.csv {
+            crate::atomic::check_writable(p, "--csv")?;
+        }
+        Ok(())
+    }
+}
+
 /// Flags of `lqc train`.
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
@@ -164,6 +177,7 @@ pub fn update_from(args: &TrainArgs) -> CliResult<(Box<dyn Update>, Value)> {
 
 /// Run and write the history.
 pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
+    args.run.out.check_writable()?;
     let problem = load_problem(&args.problem)?;
     let (mut update, alg_json) = update_from(args)?;
     let settings = args.run.settings(lqc::settings::EXACT_ITERATIONS)?;

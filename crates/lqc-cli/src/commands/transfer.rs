@@ -41,6 +41,7 @@ fn opt(v: Option<f64>) -> CliResult<Value> {
 
 /// Run the transfer and write the run with the bound.
 pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
+    args.run.out.check_writable()?;
     let source = load_problem(&args.problem)?;
     let (target, target_json) = match (&args.target, &args.perturb) {
         (Some(t), _) => {

@@ -219,6 +219,9 @@ fn rollout_loop(
         PolicyBatch::PerRollout { .. } => None,
     };
     for _ in 0..spec.horizon {
+        if crate::interrupt::requested() {
+            break;
+        }
         match policies {
             PolicyBatch::Shared { .. } => {
                 let policy = shared.as_ref().expect("built for a shared policy");
@@ -291,7 +294,12 @@ fn merge(groups: Vec<RolloutStats>) -> RolloutStats {
             }
         }
     }
-    let steps = groups[0].transitions.len();
+    // Interrupted groups may stop at different steps: keep the steps all of them made.
+    let steps = groups
+        .iter()
+        .map(|g| g.transitions.len())
+        .min()
+        .unwrap_or(0);
     let hcat = |part: &dyn Fn(&Transition) -> &Mat<f64>, t: usize| {
         let blocks: Vec<&Mat<f64>> = groups.iter().map(|g| part(&g.transitions[t])).collect();
         let m = blocks.iter().map(|b| b.ncols()).sum();

@@ -173,6 +173,9 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
             want_S: false,
             want_transitions: true,
         });
+        if crate::interrupt::requested() {
+            return Err(AlgorithmError::Interrupted);
+        }
         let estimated_cost = stats.costs.iter().sum::<f64>() / stats.costs.len() as f64;
         let q = lstdq(
             &stats.transitions,

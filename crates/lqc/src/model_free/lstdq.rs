@@ -158,6 +158,9 @@ pub fn lstdq(
             if filled == BLOCK {
                 accumulate(&mut A, &mut b, &Phi, &Delta, &y, filled);
                 filled = 0;
+                if crate::interrupt::requested() {
+                    return Err(AlgorithmError::Interrupted);
+                }
             }
         }
     }

@@ -22,8 +22,7 @@ fn median(v: &mut [f64]) -> f64 {
 pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
     let start = Instant::now();
     let dir = &args.output;
-    std::fs::create_dir_all(dir)
-        .map_err(|e| CliError::input(format!("--output {}: cannot create: {e}", dir.display())))?;
+    crate::atomic::check_folder(dir, "--output")?;
     let (n, k, pseed) = (4usize, 2usize, 7u64);
     let seeds: Vec<u64> = (0..if args.quick { 2 } else { 5 }).collect();
     // RPG as `lqc model-free` defaults: 1000 perturbations, 500 updates, decay after 200.
@@ -53,8 +52,10 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         "rng": format!("run seed s: {}", lqc::model_free::seeds::description()),
         "reporting": "exact normalized error (C - C*)/|C*| of each iterate; the learners see only the simulator",
     });
-    std::fs::write(dir.join("spec.json"), crate::output::render(&spec))
-        .map_err(|e| CliError::failure(e.to_string()))?;
+    crate::atomic::write_atomic(
+        &dir.join("spec.json"),
+        crate::output::render(&spec).as_bytes(),
+    )?;
     let mut runs: Vec<(&'static str, u64, ModelFreeRun)> = Vec::new();
     let mut csv = String::from("method,seed,iter,samples,normalized_error\n");
     for &seed in &seeds {
@@ -90,10 +91,16 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
                 );
             }
             runs.push((method, seed, run));
+            if crate::progress::interrupted() {
+                break;
+            }
+        }
+        if crate::progress::interrupted() {
+            break;
         }
     }
-    std::fs::write(dir.join("model_free.csv"), &csv)
-        .map_err(|e| CliError::failure(e.to_string()))?;
+    let interrupted = crate::progress::interrupted();
+    crate::atomic::write_atomic(&dir.join("model_free.csv"), csv.as_bytes())?;
     // Median and spread per method, per iteration (sample counts are the same for every seed).
     let mut series = Vec::new();
     let mut summary = String::new();
@@ -111,6 +118,10 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
             .map(|r| &r.2)
             .collect();
         let len = these.iter().map(|r| r.history.len()).min().unwrap_or(0);
+        if len == 0 {
+            let _ = writeln!(summary, "| {method} | - | not run (interrupted) | | | | |");
+            continue;
+        }
         let (mut med, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new());
         for t in 0..len {
             // log10 of the samples (both methods span two orders of magnitude); 1 at the start.
@@ -150,6 +161,14 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
             points: hi,
         });
     }
+    if interrupted {
+        let _ = writeln!(
+            summary,
+            "\n**Interrupted** (a stop signal) after {} of {} runs; the table and the plot hold the runs that ran, the last of them possibly cut short.",
+            runs.len(),
+            2 * seeds.len()
+        );
+    }
     plot(
         dir,
         "model_free",
@@ -160,8 +179,7 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         "log10 of samples (state-steps simulated)",
         &series,
     )?;
-    std::fs::write(dir.join("summary.md"), summary)
-        .map_err(|e| CliError::failure(e.to_string()))?;
+    crate::atomic::write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
     eprintln!(
         "lqc experiment model-free: wrote {} ({:.1} s)",
         dir.display(),

@@ -177,8 +177,7 @@ fn write_csv(dir: &Path, stem: &str, runs: &[Labelled]) -> CliResult<()> {
         }
     }
     let path = dir.join(format!("{stem}.csv"));
-    std::fs::write(&path, s)
-        .map_err(|e| CliError::failure(format!("cannot write {}: {e}", path.display())))
+    crate::atomic::write_atomic(&path, s.as_bytes())
 }
 
 fn interrupted(runs: &[Labelled]) -> bool {
@@ -193,11 +192,9 @@ fn lemma() -> CliResult<Rpg> {
 pub fn run(args: &PaperArgs) -> CliResult<()> {
     let spec = Spec::new(args.quick);
     let dir = &args.output;
-    std::fs::create_dir_all(dir)
-        .map_err(|e| CliError::input(format!("--output {}: cannot create: {e}", dir.display())))?;
+    crate::atomic::check_folder(dir, "--output")?;
     let spec_path = dir.join("spec.json");
-    std::fs::write(&spec_path, crate::output::render(&spec.json()))
-        .map_err(|e| CliError::failure(format!("cannot write {}: {e}", spec_path.display())))?;
+    crate::atomic::write_atomic(&spec_path, crate::output::render(&spec.json()).as_bytes())?;
     let start = Instant::now();
     let mut claims = Claims::default();
     let q = args.quiet;

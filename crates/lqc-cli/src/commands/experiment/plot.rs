@@ -123,19 +123,23 @@ pub fn plot(dir: &Path, stem: &str, title: &str, xlabel: &str, series: &[Series]
     register_font();
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    draw(
-        SVGBackend::new(&svg, (800, 560)).into_drawing_area(),
-        title,
-        xlabel,
-        series,
-    )
-    .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", svg.display())))?;
-    draw(
-        BitMapBackend::new(&png, (800, 560)).into_drawing_area(),
-        title,
-        xlabel,
-        series,
-    )
-    .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", png.display())))?;
-    Ok(())
+    // Each drawn into a temporary file beside its path, then renamed into place.
+    crate::atomic::write_via_path(&svg, |tmp| {
+        draw(
+            SVGBackend::new(tmp, (800, 560)).into_drawing_area(),
+            title,
+            xlabel,
+            series,
+        )
+        .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", svg.display())))
+    })?;
+    crate::atomic::write_via_path(&png, |tmp| {
+        draw(
+            BitMapBackend::new(tmp, (800, 560)).into_drawing_area(),
+            title,
+            xlabel,
+            series,
+        )
+        .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", png.display())))
+    })
 }

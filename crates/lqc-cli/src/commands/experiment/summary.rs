@@ -204,8 +204,7 @@ pub fn finish(
     }
     let _ = writeln!(s, "\nFiles: `fig1a_rpg`, `fig1b_ipo`, `fig1c_transfer`, `fig2_k*`, `fig3_tau*` as `.png` and `.svg`; data as `fig1.csv`, `fig2_k*.csv`, `fig3_tau*.csv` (`series,iter,cost,normalized_error,seconds`).");
     let path = dir.join("summary.md");
-    std::fs::write(&path, s)
-        .map_err(|e| CliError::failure(format!("cannot write {}: {e}", path.display())))?;
+    crate::atomic::write_atomic(&path, s.as_bytes())?;
     eprintln!(
         "lqc experiment paper: wrote {} ({secs:.1} s)",
         dir.display()

@@ -1,0 +1,158 @@
+//! Every output file is written atomically: into a temporary file in the same folder,
+//! flushed to disk (`fsync`), then renamed onto its path. A failed, interrupted or killed
+//! run leaves the earlier file as it was (or no file), never a partial one; concurrent
+//! writers of one path leave one complete file. Writability is checked before any work
+//! ([`check_writable`]), so a missing or read-only folder is found before an hour of work.
+
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use crate::error::{CliError, CliResult};
+
+/// A file being written: a temporary file beside its path, renamed onto the path by
+/// [`AtomicFile::commit`]. Dropped without a commit, the temporary file is removed.
+pub struct AtomicFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    file: Option<File>,
+}
+
+/// The folder a path's file lives in (`.` for a bare file name).
+fn folder(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// A fresh temporary name beside `path`, with `path`'s extension (plotting backends choose
+/// the format by it).
+fn temporary(path: &Path) -> PathBuf {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let name = path
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    folder(path).join(format!(".{name}.lqc-tmp-{}-{n}{ext}", std::process::id()))
+}
+
+fn write_error(path: &Path, e: &std::io::Error) -> CliError {
+    CliError::failure(format!(
+        "cannot write {}: {}",
+        path.display(),
+        crate::npy::io_reason(e)
+    ))
+}
+
+impl AtomicFile {
+    /// Start writing `path`.
+    pub fn create(path: &Path) -> CliResult<Self> {
+        let tmp = temporary(path);
+        let file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .map_err(|e| write_error(path, &e))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            file: Some(file),
+        })
+    }
+
+    /// The temporary path being written (for writers that need a path).
+    pub fn temporary_path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// Flush to disk and rename onto the path (then flush the folder's entry).
+    pub fn commit(mut self) -> CliResult<()> {
+        let file = self.file.take().expect("committed once");
+        file.sync_all().map_err(|e| write_error(&self.path, &e))?;
+        drop(file);
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| write_error(&self.path, &e))?;
+        if let Ok(dir) = File::open(folder(&self.path)) {
+            let _ = dir.sync_all();
+        }
+        Ok(())
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.file.as_mut().expect("not committed").write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.as_mut().expect("not committed").flush()
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.file.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Write `bytes` to `path` atomically.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
+    let mut f = AtomicFile::create(path)?;
+    f.write_all(bytes).map_err(|e| write_error(path, &e))?;
+    f.commit()
+}
+
+/// Run `draw` on a temporary path beside `path` (for writers that take a path, such as
+/// the plotting backends), then rename the finished file onto `path`.
+pub fn write_via_path(path: &Path, draw: impl FnOnce(&Path) -> CliResult<()>) -> CliResult<()> {
+    let f = AtomicFile::create(path)?;
+    draw(f.temporary_path())?;
+    f.commit()
+}
+
+/// Check, before any work, that `path` can be written: its folder exists and takes a
+/// new file, and `path` is not a folder.
+pub fn check_writable(path: &Path, flag: &str) -> CliResult<()> {
+    if path.is_dir() {
+        return Err(CliError::input(format!(
+            "{flag} {}: is a folder, not a file",
+            path.display()
+        )));
+    }
+    let dir = folder(path);
+    if !dir.is_dir() {
+        return Err(CliError::input(format!(
+            "{flag} {}: the folder {} does not exist",
+            path.display(),
+            dir.display()
+        )));
+    }
+    let probe = AtomicFile::create(path).map_err(|e| {
+        CliError::input(format!(
+            "{flag} {}: {}",
+            path.display(),
+            e.message.trim_start_matches("cannot write ")
+        ))
+    })?;
+    drop(probe);
+    Ok(())
+}
+
+/// Check that the folder `dir` exists or can be made, and takes new files.
+pub fn check_folder(dir: &Path, flag: &str) -> CliResult<()> {
+    std::fs::create_dir_all(dir).map_err(|e| {
+        CliError::input(format!(
+            "{flag} {}: cannot create the folder: {}",
+            dir.display(),
+            crate::npy::io_reason(&e)
+        ))
+    })?;
+    check_writable(&dir.join("summary.md"), flag)
+}

@@ -1,0 +1,43 @@
+//! Sizes that come from a user (file headers, shapes, flags) are checked against the
+//! memory of this machine before anything is allocated: a request that cannot fit is a
+//! one-line error that says how much it needs, never an aborted allocation.
+
+use crate::error::{CliError, CliResult};
+
+/// Bytes of memory available to a new allocation: `MemAvailable` of `/proc/meminfo`
+/// (Linux); elsewhere, or if it cannot be read, 1 TiB (only the sanity bound applies).
+pub fn available_bytes() -> f64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("MemAvailable:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<f64>().ok())
+        })
+        .map_or(1024f64.powi(4), |kb| kb * 1024.0)
+}
+
+/// `bytes` in words: `1.2 GB`, `340 MB`, `12 kB`.
+pub fn human(bytes: f64) -> String {
+    match bytes {
+        b if b >= 1e12 => format!("{:.1} TB", b / 1e12),
+        b if b >= 1e9 => format!("{:.1} GB", b / 1e9),
+        b if b >= 1e6 => format!("{:.0} MB", b / 1e6),
+        b => format!("{:.0} kB", (b / 1e3).max(1.0)),
+    }
+}
+
+/// Refuse `what` if it needs more than the memory available (`bytes` may be an
+/// estimate; `f64` so that no product of user sizes can overflow).
+pub fn require(bytes: f64, what: &str) -> CliResult<()> {
+    let available = available_bytes();
+    if !(bytes <= available) {
+        return Err(CliError::input(format!(
+            "{what} needs about {} of memory; this machine has {} available",
+            human(bytes),
+            human(available)
+        )));
+    }
+    Ok(())
+}
