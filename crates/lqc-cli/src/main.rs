@@ -84,7 +84,40 @@ fn run(cli: Cli) -> Result<(), CliError> {
 fn main() {
     allocator::keep_freed_memory();
     progress::install_signal_handler();
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(
+                e.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                e.exit();
+            }
+            // Bad flags are bad input: one line (clap's first), exit 2.
+            let text = e.render().to_string();
+            let first = text
+                .lines()
+                .map(str::trim)
+                .find(|l| !l.is_empty())
+                .unwrap_or("invalid arguments")
+                .trim_start_matches("error: ");
+            let detail = text
+                .lines()
+                .map(str::trim)
+                .filter(|l| l.starts_with("--") || l.starts_with('<'))
+                .collect::<Vec<_>>()
+                .join(", ");
+            if detail.is_empty() {
+                eprintln!("lqc: error: {first} (see lqc --help)");
+            } else {
+                eprintln!("lqc: error: {first} {detail} (see lqc --help)");
+            }
+            std::process::exit(error::EXIT_BAD_INPUT);
+        }
+    };
     // A panic is a bug: report it on one line, never with a backtrace.
     std::panic::set_hook(Box::new(|info| {
         let msg = info

@@ -59,6 +59,15 @@ impl Failure {
                 spectral_radius,
             ),
             Failure::Eval(EvalError::Policy(e)) => raise(py, "InvalidInputError", e.to_string()),
+            Failure::Eval(e @ EvalError::Overflow { .. }) => {
+                raise(py, "InvalidInputError", e.to_string())
+            }
+            Failure::Optimal(e @ OptimalError::Overflow { .. }) => {
+                raise(py, "InvalidInputError", e.to_string())
+            }
+            Failure::Algorithm(AlgorithmError::Interrupted) => {
+                pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted")
+            }
             Failure::Eval(e) => raise(py, "LqcError", e.to_string()),
             Failure::Optimal(OptimalError::Riccati(e @ RiccatiError::NotStabilizable { .. })) => {
                 raise(py, "NotStabilizableError", e.to_string())

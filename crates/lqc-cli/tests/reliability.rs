@@ -1,0 +1,691 @@
+//! Reliability under hostile or careless use, through the binary as a user runs it: each
+//! class of issue #15 gives exit 2 with one line (or a correct result); no signal or fault
+//! loses a computed result or an earlier file.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command as Std, Stdio};
+use std::time::{Duration, Instant};
+
+use assert_cmd::Command;
+use tempfile::TempDir;
+
+fn lqc() -> Command {
+    Command::cargo_bin("lqc").unwrap()
+}
+
+fn bin() -> PathBuf {
+    assert_cmd::cargo::cargo_bin("lqc")
+}
+
+const GOOD: &str = r#"{
+  "gamma": 0.9, "tau": 1.0,
+  "A": [[0.5, 0.1], [0.0, 0.4]],
+  "B": [[0.0], [1.0]],
+  "Q": [[1.0, 0.0], [0.0, 1.0]],
+  "R": [[1.0]],
+  "W": [[0.01, 0.0], [0.0, 0.01]]
+}"#;
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Exit 2, one line on stderr containing every needle, nothing on stdout.
+fn fails(args: &[&str], needles: &[&str]) {
+    let out = lqc()
+        .args(args)
+        .timeout(Duration::from_secs(60))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "args {args:?}: stderr {stderr}");
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("internal error"),
+        "{stderr}"
+    );
+    assert_eq!(
+        stderr.trim_end().lines().count(),
+        1,
+        "more than one line: {stderr}"
+    );
+    for n in needles {
+        assert!(stderr.contains(n), "stderr {stderr:?} lacks {n:?}");
+    }
+    assert!(
+        out.stdout.is_empty(),
+        "no (partial) results on failure: {:?}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+}
+
+/// Class 1: a failed run leaves the earlier output file as it was; a missing output
+/// folder is found before any work.
+#[test]
+fn a_failed_run_keeps_the_earlier_file_and_bad_folders_are_found_first() {
+    let d = TempDir::new().unwrap();
+    let huge_tau = GOOD.replace("\"tau\": 1.0", "\"tau\": 1e306");
+    let p = write(d.path(), "p.json", &huge_tau);
+    let out = write(d.path(), "sol.json", "{\"earlier\": true}\n");
+    fails(
+        &[
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ],
+        &["overflows f64"],
+    );
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        "{\"earlier\": true}\n"
+    );
+    let good = write(d.path(), "g.json", GOOD);
+    let missing = d.path().join("no/such/folder/run.json");
+    fails(
+        &[
+            "train",
+            "--problem",
+            good.to_str().unwrap(),
+            "--algorithm",
+            "ipo",
+            "--output",
+            missing.to_str().unwrap(),
+        ],
+        &["--output", "does not exist"],
+    );
+    // No temporary files are left behind.
+    let names: Vec<String> = std::fs::read_dir(d.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.contains("lqc-tmp")), "{names:?}");
+}
+
+/// Concurrent writers of one output leave one complete, valid file.
+#[test]
+fn concurrent_writers_leave_a_valid_file() {
+    let d = TempDir::new().unwrap();
+    let p = write(d.path(), "p.json", GOOD);
+    let out = d.path().join("c.json");
+    let children: Vec<_> = (0..4)
+        .map(|_| {
+            Std::new(bin())
+                .args([
+                    "solve",
+                    "--problem",
+                    p.to_str().unwrap(),
+                    "--output",
+                    out.to_str().unwrap(),
+                ])
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for mut c in children {
+        assert!(c.wait().unwrap().success());
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert!(v["cost"].is_number());
+}
+
+/// Class 2: SIGTERM and SIGHUP stop a run at the next iteration; what was computed is
+/// written and the run is marked stopped.
+#[cfg(unix)]
+#[test]
+fn sigterm_and_sighup_write_the_iterations_done() {
+    for signal in ["TERM", "HUP"] {
+        let d = TempDir::new().unwrap();
+        let p = d.path().join("p.json");
+        lqc()
+            .args([
+                "generate",
+                "--n",
+                "60",
+                "--k",
+                "20",
+                "--seed",
+                "2",
+                "--output",
+                p.to_str().unwrap(),
+            ])
+            .assert()
+            .success();
+        let out = d.path().join("run.json");
+        let mut child = Std::new(bin())
+            .args([
+                "train",
+                "--problem",
+                p.to_str().unwrap(),
+                "--algorithm",
+                "rpg",
+                "--iterations",
+                "100000000",
+                "--quiet",
+                "--output",
+                out.to_str().unwrap(),
+            ])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(1500));
+        Std::new("kill")
+            .args([&format!("-{signal}"), &child.id().to_string()])
+            .status()
+            .unwrap();
+        let start = Instant::now();
+        let status = child.wait().unwrap();
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "SIG{signal}: slow to stop"
+        );
+        assert!(status.success(), "SIG{signal}: {status:?}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        assert_eq!(v["stop"]["reason"], "interrupted", "SIG{signal}");
+        assert!(
+            v["iterations"].as_array().unwrap().len() > 1,
+            "SIG{signal}: no iterations written"
+        );
+    }
+}
+
+/// Class 3 and 5: a model-free run with a huge horizon reacts to a stop request within
+/// seconds (the rollout steps check it) and writes what it computed.
+#[cfg(unix)]
+#[test]
+fn a_model_free_run_stops_within_seconds() {
+    let d = TempDir::new().unwrap();
+    let p = write(d.path(), "p.json", GOOD);
+    let out = d.path().join("mf.json");
+    let mut child = Std::new(bin())
+        .args([
+            "model-free",
+            "--problem",
+            p.to_str().unwrap(),
+            "--algorithm",
+            "rpg",
+            "--horizon",
+            "1000000000",
+            "--rollouts",
+            "100",
+            "--quiet",
+            "--output",
+            out.to_str().unwrap(),
+        ])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    Std::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let start = Instant::now();
+    let status = child.wait().unwrap();
+    assert!(start.elapsed() < Duration::from_secs(5), "slow to stop");
+    assert!(status.success(), "{status:?}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(v["stop"]["reason"], "interrupted");
+}
+
+/// Class 4: a FIFO given as a problem or `.npy` file is refused at once, not read.
+#[cfg(unix)]
+#[test]
+fn fifos_are_refused_not_read() {
+    let d = TempDir::new().unwrap();
+    let fifo = d.path().join("p.json");
+    assert!(Std::new("mkfifo").arg(&fifo).status().unwrap().success());
+    fails(
+        &["solve", "--problem", fifo.to_str().unwrap()],
+        &["FIFO", "not a regular file"],
+    );
+    let npy = d.path().join("A.npy");
+    assert!(Std::new("mkfifo").arg(&npy).status().unwrap().success());
+    let p = write(
+        d.path(),
+        "q.json",
+        &GOOD.replace("[[0.5, 0.1], [0.0, 0.4]]", "\"A.npy\""),
+    );
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["A.npy", "FIFO"],
+    );
+}
+
+fn npy(
+    dir: &Path,
+    name: &str,
+    header: &str,
+    major: u8,
+    declared_len: Option<u32>,
+    data: usize,
+) -> PathBuf {
+    let mut bytes = b"\x93NUMPY".to_vec();
+    bytes.push(major);
+    bytes.push(0);
+    let mut h = header.to_string();
+    while (bytes.len() + if major == 1 { 2 } else { 4 } + h.len() + 1) % 64 != 0 {
+        h.push(' ');
+    }
+    h.push('\n');
+    let len = declared_len.unwrap_or(h.len() as u32);
+    if major == 1 {
+        bytes.extend_from_slice(&(len as u16).to_le_bytes());
+    } else {
+        bytes.extend_from_slice(&len.to_le_bytes());
+    }
+    bytes.extend_from_slice(h.as_bytes());
+    bytes.extend(std::iter::repeat(0u8).take(data));
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+/// Class 6: sizes from headers and flags are checked against the input and memory
+/// before allocating: no abort, no panic.
+#[test]
+fn sizes_from_users_are_checked_before_allocating() {
+    let d = TempDir::new().unwrap();
+    let with_a = |name: &str| {
+        write(
+            d.path(),
+            &format!("{name}.json"),
+            &GOOD.replace("[[0.5, 0.1], [0.0, 0.4]]", &format!("\"{name}.npy\"")),
+        )
+    };
+    npy(
+        d.path(),
+        "v2.npy",
+        "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 2), }",
+        2,
+        Some(0xFFFF_FFF0),
+        32,
+    );
+    fails(
+        &["solve", "--problem", with_a("v2").to_str().unwrap()],
+        &["header declares"],
+    );
+    npy(
+        d.path(),
+        "ovf.npy",
+        "{'descr': '<f8', 'fortran_order': False, 'shape': (4294967296, 4294967296), }",
+        1,
+        None,
+        32,
+    );
+    fails(
+        &["solve", "--problem", with_a("ovf").to_str().unwrap()],
+        &["shape 4294967296x4294967296"],
+    );
+    let p = write(d.path(), "p.json", GOOD);
+    for rollouts in ["1000000000", "18446744073709551615"] {
+        fails(
+            &[
+                "model-free",
+                "--problem",
+                p.to_str().unwrap(),
+                "--algorithm",
+                "rpg",
+                "--rollouts",
+                rollouts,
+            ],
+            &["memory"],
+        );
+    }
+    fails(
+        &[
+            "model-free",
+            "--problem",
+            p.to_str().unwrap(),
+            "--algorithm",
+            "ipo",
+            "--horizon",
+            "1000000000",
+        ],
+        &["memory"],
+    );
+    fails(
+        &[
+            "generate",
+            "--n",
+            "100000",
+            "--k",
+            "10",
+            "--output",
+            d.path().join("g.json").to_str().unwrap(),
+        ],
+        &["memory"],
+    );
+}
+
+/// Class 7: JSON numbers are read exactly: a problem written as JSON and as `.npy`
+/// solve to the same bytes, and gamma = 0.9999999999999999 is not rounded to 1.
+#[test]
+fn json_numbers_are_exact() {
+    let d = TempDir::new().unwrap();
+    for seed in 1..=4 {
+        let (a, b) = (
+            d.path().join(format!("a{seed}.json")),
+            d.path().join(format!("b{seed}.json")),
+        );
+        let s = seed.to_string();
+        lqc()
+            .args([
+                "generate",
+                "--n",
+                "6",
+                "--k",
+                "3",
+                "--seed",
+                &s,
+                "--output",
+                a.to_str().unwrap(),
+            ])
+            .assert()
+            .success();
+        lqc()
+            .args([
+                "generate",
+                "--n",
+                "6",
+                "--k",
+                "3",
+                "--seed",
+                &s,
+                "--npy",
+                "--output",
+                b.to_str().unwrap(),
+            ])
+            .assert()
+            .success();
+        let sa = lqc()
+            .args(["solve", "--problem", a.to_str().unwrap()])
+            .output()
+            .unwrap()
+            .stdout;
+        let sb = lqc()
+            .args(["solve", "--problem", b.to_str().unwrap()])
+            .output()
+            .unwrap()
+            .stdout;
+        assert_eq!(sa, sb, "seed {seed}: JSON and .npy inputs differ");
+    }
+    let g = write(
+        d.path(),
+        "g.json",
+        &GOOD.replace("\"gamma\": 0.9", "\"gamma\": 0.9999999999999999"),
+    );
+    lqc()
+        .args(["solve", "--problem", g.to_str().unwrap()])
+        .assert()
+        .success();
+}
+
+/// Class 8 and 9: overflow is reported as overflow, never as "not stabilizable", and bad
+/// values are exit 2 with one line.
+#[test]
+fn overflow_is_not_a_false_diagnosis() {
+    let d = TempDir::new().unwrap();
+    let q = write(
+        d.path(),
+        "q.json",
+        &GOOD.replace(
+            "\"Q\": [[1.0, 0.0], [0.0, 1.0]]",
+            "\"Q\": [[1e200, 0.0], [0.0, 1e200]]",
+        ),
+    );
+    let out = lqc()
+        .args(["solve", "--problem", q.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("not stabilizable"), "{stderr}");
+    let w = write(
+        d.path(),
+        "w.json",
+        &GOOD.replace("[[0.01, 0.0], [0.0, 0.01]]", "[[1e200, 0.0], [0.0, 1e200]]"),
+    );
+    let sol = d.path().join("sol.json");
+    lqc()
+        .args([
+            "solve",
+            "--problem",
+            w.to_str().unwrap(),
+            "--output",
+            sol.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    lqc()
+        .args([
+            "evaluate",
+            "--problem",
+            w.to_str().unwrap(),
+            "--policy",
+            sol.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    let p = write(d.path(), "p.json", GOOD);
+    fails(
+        &["bounds", "--problem", p.to_str().unwrap(), "--rho", "nan"],
+        &["rho"],
+    );
+    let t = write(
+        d.path(),
+        "t.json",
+        &GOOD.replace("\"tau\": 1.0", "\"tau\": 1e306"),
+    );
+    fails(
+        &["solve", "--problem", t.to_str().unwrap()],
+        &["overflows f64"],
+    );
+}
+
+/// Class 10: a `solve` output and a run file are policy files.
+#[test]
+fn solve_outputs_and_run_files_are_policy_files() {
+    let d = TempDir::new().unwrap();
+    let p = write(d.path(), "p.json", GOOD);
+    let (sol, run) = (d.path().join("sol.json"), d.path().join("run.json"));
+    lqc()
+        .args([
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--output",
+            sol.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    lqc()
+        .args([
+            "train",
+            "--problem",
+            p.to_str().unwrap(),
+            "--algorithm",
+            "ipo",
+            "--iterations",
+            "2",
+            "--quiet",
+            "--output",
+            run.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    for pol in [&sol, &run] {
+        for cmd in [
+            &["evaluate"][..],
+            &["bounds"][..],
+            &[
+                "train",
+                "--algorithm",
+                "ipo",
+                "--iterations",
+                "1",
+                "--quiet",
+            ][..],
+            &[
+                "model-free",
+                "--algorithm",
+                "ipo",
+                "--iterations",
+                "1",
+                "--quiet",
+            ][..],
+        ] {
+            let mut args: Vec<&str> = cmd.to_vec();
+            args.extend([
+                "--problem",
+                p.to_str().unwrap(),
+                "--policy",
+                pol.to_str().unwrap(),
+            ]);
+            lqc().args(&args).assert().success();
+        }
+    }
+    let typo = write(
+        d.path(),
+        "typo.json",
+        r#"{"K": [[0.1, 0.1]], "Sigma": [[1.0]], "Sigmaa": 1}"#,
+    );
+    fails(
+        &[
+            "evaluate",
+            "--problem",
+            p.to_str().unwrap(),
+            "--policy",
+            typo.to_str().unwrap(),
+        ],
+        &["unknown field 'Sigmaa'"],
+    );
+}
+
+/// Class 11 and 12: one-line messages that name what is wrong; duplicate JSON keys refused.
+#[test]
+fn messages_are_one_line_and_duplicates_are_refused() {
+    let d = TempDir::new().unwrap();
+    let (w, f32) = (
+        d.path(),
+        "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 2), }",
+    );
+    npy(w, "A.npy", f32, 1, None, 16);
+    let p = write(
+        w,
+        "p.json",
+        &GOOD.replace("[[0.5, 0.1], [0.0, 0.4]]", "\"A.npy\""),
+    );
+    fails(
+        &["solve", "--problem", p.to_str().unwrap()],
+        &["float32 (<f4); expected float64 (<f8)"],
+    );
+    let r = write(
+        w,
+        "r.json",
+        &GOOD
+            .replace("\"R\": [[1.0]]", "\"R\": [[1e-300]]")
+            .replace("\"B\": [[0.0], [1.0]]", "\"B\": [[0.0], [1.0]]")
+            .replace("[[1e-300]]", "[[0.0]]"),
+    );
+    fails(
+        &["solve", "--problem", r.to_str().unwrap()],
+        &["R is not positive definite", "tolerance"],
+    );
+    let dup = write(
+        w,
+        "dup.json",
+        &GOOD.replace("\"tau\": 1.0,", "\"tau\": 1.0, \"tau\": 2.0,"),
+    );
+    fails(
+        &["solve", "--problem", dup.to_str().unwrap()],
+        &["duplicate key 'tau'"],
+    );
+    let unstable = write(
+        w,
+        "u.json",
+        &GOOD.replace("[[0.5, 0.1], [0.0, 0.4]]", "[[1e200, 0.0], [0.0, 0.4]]"),
+    );
+    let pol = write(w, "pol.json", r#"{"K": [[0.0, 0.0]], "Sigma": [[1.0]]}"#);
+    let out = lqc()
+        .args([
+            "evaluate",
+            "--problem",
+            unstable.to_str().unwrap(),
+            "--policy",
+            pol.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.len() < 400,
+        "a number printed with hundreds of digits: {stderr}"
+    );
+}
+
+/// The fault test: `lqc train --output f` killed (SIGKILL) at random moments, 100 times:
+/// `f` is always the previous file or a complete new one.
+#[cfg(unix)]
+#[test]
+fn sigkill_at_random_moments_never_leaves_a_partial_file() {
+    use rand::{Rng, SeedableRng};
+    let d = TempDir::new().unwrap();
+    let p = d.path().join("p.json");
+    lqc()
+        .args([
+            "generate",
+            "--n",
+            "30",
+            "--k",
+            "10",
+            "--seed",
+            "4",
+            "--output",
+            p.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    let out = d.path().join("f.json");
+    std::fs::write(&out, "{\"previous\": true}\n").unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(15);
+    let (mut previous, mut complete) = (0, 0);
+    for _ in 0..100 {
+        let mut child = Std::new(bin())
+            .args([
+                "train",
+                "--problem",
+                p.to_str().unwrap(),
+                "--algorithm",
+                "ipo",
+                "--iterations",
+                "5",
+                "--quiet",
+                "--output",
+                out.to_str().unwrap(),
+            ])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_micros(rng.random_range(0..60_000)));
+        let _ = child.kill();
+        let _ = child.wait();
+        let text = std::fs::read_to_string(&out).unwrap();
+        if text == "{\"previous\": true}\n" {
+            previous += 1;
+        } else {
+            let v: serde_json::Value = serde_json::from_str(&text)
+                .unwrap_or_else(|e| panic!("partial file ({e}): {text:?}"));
+            assert!(v["policy"]["K"].is_array());
+            complete += 1;
+            std::fs::write(&out, "{\"previous\": true}\n").unwrap();
+        }
+    }
+    assert_eq!(previous + complete, 100);
+}
