@@ -32,7 +32,8 @@ pub fn human(bytes: f64) -> String {
 /// estimate; `f64` so that no product of user sizes can overflow).
 pub fn require(bytes: f64, what: &str) -> CliResult<()> {
     let available = available_bytes();
-    if !(bytes <= available) {
+    // NaN (an impossible estimate) is refused too.
+    if bytes.is_nan() || bytes > available {
         return Err(CliError::input(format!(
             "{what} needs about {} of memory; this machine has {} available",
             human(bytes),

@@ -46,7 +46,7 @@ pub fn read_matrix(path: &Path, what: &str) -> CliResult<Mat<f64>> {
     };
     let descr = match &dtype {
         npyz::DType::Plain(t) => t.to_string(),
-        other => format!("{}", other.descr()),
+        other => other.descr().to_string(),
     };
     if !matches!(descr.as_str(), "<f8" | ">f8" | "=f8") {
         return Err(CliError::input(format!(

@@ -301,7 +301,7 @@ fn a_not_square() {
     );
     fails(
         &["solve", "--problem", p.to_str().unwrap()],
-        &["p.json", "A has shape 2x3, expected 2x2"],
+        &["p.json", "A has shape 2x3, expected a square n x n matrix"],
     );
 }
 

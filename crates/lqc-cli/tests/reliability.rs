@@ -270,7 +270,7 @@ fn npy(
     bytes.push(major);
     bytes.push(0);
     let mut h = header.to_string();
-    while (bytes.len() + if major == 1 { 2 } else { 4 } + h.len() + 1) % 64 != 0 {
+    while !(bytes.len() + if major == 1 { 2 } else { 4 } + h.len() + 1).is_multiple_of(64) {
         h.push(' ');
     }
     h.push('\n');
@@ -281,7 +281,7 @@ fn npy(
         bytes.extend_from_slice(&len.to_le_bytes());
     }
     bytes.extend_from_slice(h.as_bytes());
-    bytes.extend(std::iter::repeat(0u8).take(data));
+    bytes.extend(std::iter::repeat_n(0u8, data));
     let p = dir.join(name);
     std::fs::write(&p, bytes).unwrap();
     p
@@ -588,10 +588,7 @@ fn messages_are_one_line_and_duplicates_are_refused() {
     let r = write(
         w,
         "r.json",
-        &GOOD
-            .replace("\"R\": [[1.0]]", "\"R\": [[1e-300]]")
-            .replace("\"B\": [[0.0], [1.0]]", "\"B\": [[0.0], [1.0]]")
-            .replace("[[1e-300]]", "[[0.0]]"),
+        &GOOD.replace("\"R\": [[1.0]]", "\"R\": [[0.0]]"),
     );
     fails(
         &["solve", "--problem", r.to_str().unwrap()],

@@ -27,6 +27,13 @@ pub enum ProblemError {
         expected_rows: usize,
         expected_cols: usize,
     },
+    /// A matrix that must be square (`A`, which sets n) is not.
+    #[error("{matrix} has shape {rows}x{cols}, expected a square n x n matrix (n states)")]
+    NotSquare {
+        matrix: &'static str,
+        rows: usize,
+        cols: usize,
+    },
     /// A matrix has a NaN or infinite entry.
     #[error("{matrix} has a non-finite entry {value} at row {row}, column {col} (0-based)")]
     NonFinite {
@@ -117,6 +124,15 @@ pub enum RiccatiError {
     #[error("the Riccati solver cannot reach double precision on this problem, which is stabilizable (K = 0 gives rho(sqrt(gamma) A) = {}): max|Q| / max|R| = {:e} is too far from 1 ({detail})", num(*.spectral_radius), .scale_ratio)]
     BadlyScaled {
         spectral_radius: f64,
+        scale_ratio: f64,
+        detail: String,
+    },
+    /// The refinement of the solution met a singular or inaccurate Stein equation: the
+    /// problem is too ill-conditioned for double precision (typically `A` or the ratio of
+    /// `Q` to `R` far from unit scale). Not a verdict on stabilizability.
+    #[error("the Riccati solver cannot reach double precision on this problem (||A||_max = {:e}, max|Q| / max|R| = {:e}): its refinement met an ill-conditioned equation ({detail}); not a verdict on stabilizability", .norm_A, .scale_ratio)]
+    IllConditioned {
+        norm_A: f64,
         scale_ratio: f64,
         detail: String,
     },

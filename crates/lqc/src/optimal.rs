@@ -64,6 +64,11 @@ fn solve_riccati_balanced(
                 RiccatiError::NotStabilizable { detail }
             }
         }
+        RiccatiError::Stein(e) => RiccatiError::IllConditioned {
+            norm_A: problem.A().norm_max(),
+            scale_ratio: Q.norm_max() / R.norm_max(),
+            detail: e.to_string(),
+        },
         other => other,
     };
     let level = (Q.norm_max() * R.norm_max()).sqrt();

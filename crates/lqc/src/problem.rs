@@ -61,7 +61,13 @@ impl Lqc {
                 "the state dimension n (rows of A)",
             ));
         }
-        check_shape("A", A.as_ref(), n, n)?;
+        if A.ncols() != n {
+            return Err(ProblemError::NotSquare {
+                matrix: "A",
+                rows: A.nrows(),
+                cols: A.ncols(),
+            });
+        }
         let k = B.ncols();
         if k == 0 {
             return Err(ProblemError::EmptyDimension(

@@ -3,54 +3,18 @@
 //!
 //! The crate is built for baseline x86-64, where these loops run on 2-wide SSE2 (BENCHMARKS.md,
 //! "What the engine's machinery buys").
-//! Each function here is one portable body, always inlined into copies compiled for
-//! AVX-512 and AVX2. The floating-point operations and their order are fixed by the body
+//! Each function here is one portable body, compiled by the `multiversion` crate into
+//! copies for AVX-512 and AVX2 and dispatched at run time (LLVM clears the upper register
+//! halves on return from each copy). The floating-point operations and their order are fixed by the body
 //! (16 partial sums, lane `l` taking the entries `i ≡ l mod 16`, then a fixed pairwise
 //! tree; columns of fewer than 16 entries in one running sum; separate multiplications and
 //! additions), so every copy gives the same numbers.
 
 use faer::{MatMut, MatRef};
 
-use crate::kernels::{column, column_mut};
+use multiversion::multiversion;
 
-/// Define `pub(crate) fn $name` from an always-inlined portable body, dispatched at run
-/// time to copies compiled for AVX-512 and AVX2 (which leave the upper register halves
-/// clean, see [`crate::kernels::clear_simd_upper`]).
-macro_rules! dispatched {
-    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
-        $(#[$doc])*
-        #[allow(non_snake_case)]
-        pub(crate) fn $name($($arg: $ty),*) {
-            #[inline(always)]
-            #[allow(non_snake_case)]
-            fn portable($($arg: $ty),*) $body
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx512f")]
-                #[allow(non_snake_case)]
-                unsafe fn avx512($($arg: $ty),*) {
-                    portable($($arg),*);
-                    std::arch::x86_64::_mm256_zeroupper();
-                }
-                #[target_feature(enable = "avx2")]
-                #[allow(non_snake_case)]
-                unsafe fn avx2($($arg: $ty),*) {
-                    portable($($arg),*);
-                    std::arch::x86_64::_mm256_zeroupper();
-                }
-                if std::arch::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: the CPU has AVX-512F (checked just above).
-                    return unsafe { avx512($($arg),*) };
-                }
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU has AVX2 (checked just above).
-                    return unsafe { avx2($($arg),*) };
-                }
-            }
-            portable($($arg),*)
-        }
-    };
-}
+use crate::kernels::{column, column_mut};
 
 /// Partial sums of a dot product: two AVX-512 registers per column.
 const LANES: usize = 16;
@@ -98,41 +62,45 @@ fn dots(x: [&[f64]; COLUMNS], y: [&[f64]; COLUMNS]) -> [f64; COLUMNS] {
     })
 }
 
-dispatched! {
-    /// `out[j] += x_j . y_j` for the columns of `X` and `Y` (same shape, `out` as long as
-    /// they are wide); the same sums whatever the number of columns. Columns shorter than
-    /// [`LANES`] are summed in one running sum.
-    fn add_column_dots(X: MatRef<'_, f64>, Y: MatRef<'_, f64>, out: &mut [f64]) {
-        if X.nrows() < LANES {
-            // Short columns (small systems): one running sum each, in index order.
-            for (j, o) in out.iter_mut().enumerate() {
-                *o += column(X, j).iter().zip(column(Y, j)).map(|(a, b)| a * b).sum::<f64>();
-            }
-            return;
+/// `out[j] += x_j . y_j` for the columns of `X` and `Y` (same shape, `out` as long as
+/// they are wide); the same sums whatever the number of columns. Columns shorter than
+/// [`LANES`] are summed in one running sum.
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+#[allow(non_snake_case)]
+pub(crate) fn add_column_dots(X: MatRef<'_, f64>, Y: MatRef<'_, f64>, out: &mut [f64]) {
+    if X.nrows() < LANES {
+        // Short columns (small systems): one running sum each, in index order.
+        for (j, o) in out.iter_mut().enumerate() {
+            *o += column(X, j)
+                .iter()
+                .zip(column(Y, j))
+                .map(|(a, b)| a * b)
+                .sum::<f64>();
         }
-        let m = out.len();
-        let mut j = 0;
-        while j < m {
-            // The last group repeats its last column where fewer than COLUMNS are left.
-            let cols: [usize; COLUMNS] = std::array::from_fn(|c| (j + c).min(m - 1));
-            let d = dots(cols.map(|c| column(X, c)), cols.map(|c| column(Y, c)));
-            for c in 0..COLUMNS.min(m - j) {
-                out[j + c] += d[c];
-            }
-            j += COLUMNS;
+        return;
+    }
+    let m = out.len();
+    let mut j = 0;
+    while j < m {
+        // The last group repeats its last column where fewer than COLUMNS are left.
+        let cols: [usize; COLUMNS] = std::array::from_fn(|c| (j + c).min(m - 1));
+        let d = dots(cols.map(|c| column(X, c)), cols.map(|c| column(Y, c)));
+        for c in 0..COLUMNS.min(m - j) {
+            out[j + c] += d[c];
         }
+        j += COLUMNS;
     }
 }
 
-dispatched! {
-    /// `dst = diag(d) X` (`d` as long as `X` is tall; same shapes).
-    fn scale_rows(dst: MatMut<'_, f64>, d: &[f64], X: MatRef<'_, f64>) {
-        let mut dst = dst;
-        for j in 0..X.ncols() {
-            let y = column_mut(faer::reborrow::ReborrowMut::rb_mut(&mut dst), j);
-            for ((y, x), d) in y.iter_mut().zip(column(X, j)).zip(d) {
-                *y = d * x;
-            }
+/// `dst = diag(d) X` (`d` as long as `X` is tall; same shapes).
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+#[allow(non_snake_case)]
+pub(crate) fn scale_rows(dst: MatMut<'_, f64>, d: &[f64], X: MatRef<'_, f64>) {
+    let mut dst = dst;
+    for j in 0..X.ncols() {
+        let y = column_mut(faer::reborrow::ReborrowMut::rb_mut(&mut dst), j);
+        for ((y, x), d) in y.iter_mut().zip(column(X, j)).zip(d) {
+            *y = d * x;
         }
     }
 }
