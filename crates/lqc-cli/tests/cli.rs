@@ -4,22 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
-use assert_cmd::Command;
+mod common;
+
+use common::{fails, lqc, GOOD};
 use serde_json::Value;
 use tempfile::TempDir;
-
-fn lqc() -> Command {
-    Command::cargo_bin("lqc").unwrap()
-}
-
-const GOOD: &str = r#"{
-  "gamma": 0.9, "tau": 1.0,
-  "A": [[0.5, 0.1], [0.0, 0.4]],
-  "B": [[0.0], [1.0]],
-  "Q": [[1.0, 0.0], [0.0, 1.0]],
-  "R": [[1.0]],
-  "W": [[0.01, 0.0], [0.0, 0.01]]
-}"#;
 
 fn write(dir: &TempDir, name: &str, text: &str) -> PathBuf {
     let p = dir.path().join(name);
@@ -28,26 +17,6 @@ fn write(dir: &TempDir, name: &str, text: &str) -> PathBuf {
 }
 
 /// Run, expect exit 2 and a single stderr line containing every needle.
-fn fails(args: &[&str], needles: &[&str]) {
-    let out = lqc().args(args).output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "args {args:?}: stderr {stderr}");
-    assert!(
-        !stderr.contains("panicked") && !stderr.contains("backtrace"),
-        "{stderr}"
-    );
-    assert_eq!(
-        stderr.trim_end().lines().count(),
-        1,
-        "more than one line: {stderr}"
-    );
-    for n in needles {
-        assert!(stderr.contains(n), "stderr {stderr:?} lacks {n:?}");
-    }
-    assert!(out.stdout.is_empty(), "no results on failure");
-}
-
-/// `lqc evaluate` of the good problem with this policy file fails as [`fails`] checks.
 fn policy_fails(policy: &str, needles: &[&str]) {
     let dir = TempDir::new().unwrap();
     let p = write(&dir, "p.json", GOOD);

@@ -6,58 +6,19 @@ use std::path::{Path, PathBuf};
 use std::process::{Command as Std, Stdio};
 use std::time::{Duration, Instant};
 
-use assert_cmd::Command;
-use tempfile::TempDir;
+mod common;
 
-fn lqc() -> Command {
-    Command::cargo_bin("lqc").unwrap()
-}
+use common::{fails, lqc, GOOD};
+use tempfile::TempDir;
 
 fn bin() -> PathBuf {
     assert_cmd::cargo::cargo_bin("lqc")
 }
 
-const GOOD: &str = r#"{
-  "gamma": 0.9, "tau": 1.0,
-  "A": [[0.5, 0.1], [0.0, 0.4]],
-  "B": [[0.0], [1.0]],
-  "Q": [[1.0, 0.0], [0.0, 1.0]],
-  "R": [[1.0]],
-  "W": [[0.01, 0.0], [0.0, 0.01]]
-}"#;
-
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     p
-}
-
-/// Exit 2, one line on stderr containing every needle, nothing on stdout.
-fn fails(args: &[&str], needles: &[&str]) {
-    let out = lqc()
-        .args(args)
-        .timeout(Duration::from_secs(60))
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "args {args:?}: stderr {stderr}");
-    assert!(
-        !stderr.contains("panicked") && !stderr.contains("internal error"),
-        "{stderr}"
-    );
-    assert_eq!(
-        stderr.trim_end().lines().count(),
-        1,
-        "more than one line: {stderr}"
-    );
-    for n in needles {
-        assert!(stderr.contains(n), "stderr {stderr:?} lacks {n:?}");
-    }
-    assert!(
-        out.stdout.is_empty(),
-        "no (partial) results on failure: {:?}",
-        String::from_utf8_lossy(&out.stdout)
-    );
 }
 
 /// Class 1: a failed run leaves the earlier output file as it was; a missing output

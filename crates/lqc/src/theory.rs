@@ -249,8 +249,9 @@ pub struct Theorem53 {
 /// Theorem 5.3's constants for a problem (`summary` from [`optimum_summary`]).
 #[allow(non_snake_case)]
 pub fn theorem_5_3(problem: &Lqc, summary: &OptimumSummary, rho: RhoChoice) -> Theorem53 {
+    let norms = Norms53::new(problem, summary);
     match rho {
-        RhoChoice::Given(r) => theorem_5_3_at(problem, summary, r, "given"),
+        RhoChoice::Given(r) => theorem_5_3_at(problem, summary, &norms, r, "given"),
         RhoChoice::Best => {
             let lo = summary.closed_loop_norm;
             let hi = 1.0f64.min(1.0 / problem.gamma().sqrt());
@@ -259,6 +260,7 @@ pub fn theorem_5_3(problem: &Lqc, summary: &OptimumSummary, rho: RhoChoice) -> T
             let mut best = theorem_5_3_at(
                 problem,
                 summary,
+                &norms,
                 lo,
                 if lo < hi {
                     GRID
@@ -269,7 +271,7 @@ pub fn theorem_5_3(problem: &Lqc, summary: &OptimumSummary, rho: RhoChoice) -> T
             if lo < hi {
                 for i in 1..200 {
                     let r = lo + (hi - lo) * i as f64 / 200.0;
-                    let t = theorem_5_3_at(problem, summary, r, GRID);
+                    let t = theorem_5_3_at(problem, summary, &norms, r, GRID);
                     if t.region.unwrap_or(-1.0) > best.region.unwrap_or(-1.0) {
                         best = t;
                     }
@@ -280,12 +282,46 @@ pub fn theorem_5_3(problem: &Lqc, summary: &OptimumSummary, rho: RhoChoice) -> T
     }
 }
 
+/// The norms of Theorem 5.3 that do not depend on `rho`: computed once for the whole
+/// grid search (each is a singular value decomposition).
 #[allow(non_snake_case)]
-fn theorem_5_3_at(problem: &Lqc, s: &OptimumSummary, rho: f64, source: &'static str) -> Theorem53 {
+struct Norms53 {
+    nA: f64,
+    nB: f64,
+    smB: f64,
+    nQ: f64,
+    nR: f64,
+    nD0: f64,
+    nBSB_W: f64,
+}
+
+impl Norms53 {
+    #[allow(non_snake_case)]
+    fn new(problem: &Lqc, s: &OptimumSummary) -> Self {
+        let B = problem.B();
+        let BSB_W = mul(mul(B, s.optimum.policy.Sigma()).as_ref(), B.transpose()) + problem.W();
+        Self {
+            nA: norm_2(problem.A()),
+            nB: norm_2(B),
+            smB: sigma_min_rect(B),
+            nQ: norm_2(problem.Q()),
+            nR: norm_2(problem.R()),
+            nD0: norm_2(problem.D0()),
+            nBSB_W: norm_2(BSB_W.as_ref()),
+        }
+    }
+}
+
+#[allow(non_snake_case)]
+fn theorem_5_3_at(
+    problem: &Lqc,
+    s: &OptimumSummary,
+    norms: &Norms53,
+    rho: f64,
+    source: &'static str,
+) -> Theorem53 {
     let g = problem.gamma();
-    let (A, B) = (problem.A(), problem.B());
-    let (nA, nB) = (norm_2(A), norm_2(B));
-    let smB = sigma_min_rect(B);
+    let (nA, nB, smB) = (norms.nA, norms.nB, norms.smB);
     let r2 = rho * rho;
     let valid = rho < 1.0 && rho >= s.closed_loop_norm;
     let xi = (1.0 - g * r2 + g) / (1.0 - g * r2).powi(2);
@@ -293,16 +329,10 @@ fn theorem_5_3_at(problem: &Lqc, s: &OptimumSummary, rho: f64, source: &'static 
         (2.0 - r2) / ((1.0 - r2).powi(2) * (1.0 - g)) + 1.0 / ((1.0 - r2).powi(2) * (1.0 - g * r2));
     let omega = 1.0 / ((1.0 - r2) * (1.0 - g)) + 1.0 / ((1.0 - r2) * (1.0 - g * r2));
     let kappa = (rho + nA) / smB;
-    let (nQ, nR, smR, mu) = (
-        norm_2(problem.Q()),
-        norm_2(problem.R()),
-        problem.sigma_min_R(),
-        problem.mu(),
-    );
+    let (nQ, nR, smR, mu) = (norms.nQ, norms.nR, problem.sigma_min_R(), problem.mu());
     let c =
         2.0 * rho * xi * nB * (nQ + nR * kappa * kappa) + s.S_norm * nR * (kappa + s.K_norm) / mu;
-    let BSB_W = mul(mul(B, s.optimum.policy.Sigma()).as_ref(), B.transpose()) + problem.W();
-    let c1 = (xi * norm_2(problem.D0()) + zeta * norm_2(BSB_W.as_ref()))
+    let c1 = (xi * norms.nD0 + zeta * norms.nBSB_W)
         * 2.0
         * rho
         * nB
@@ -371,17 +401,19 @@ pub fn theorem_6_1(
 ) -> Theorem61 {
     let distance =
         norm_2((source.A() - target.A()).as_ref()) + norm_2((source.B() - target.B()).as_ref());
+    // The norms that do not depend on rho, once for the whole grid search.
+    let norms = Norms53::new(target, target_summary);
+    let n_D0_W = norm_2((source.D0().to_owned() + source.W()).as_ref());
+    let n_Q_R = norm_2(source.Q()) + norm_2(source.R());
+    let assumptions_hold =
+        norm_2(source.B()) <= 1.0 && norm_2(target.B()) <= 1.0 && source_summary.K_norm <= 1.0;
     let at = |r: f64, src: &'static str| -> Theorem61 {
         let g = target.gamma();
-        let t53 = theorem_5_3_at(target, target_summary, r, src);
+        let t53 = theorem_5_3_at(target, target_summary, &norms, r, src);
         let ok =
             r >= source_summary.closed_loop_norm && r >= target_summary.closed_loop_norm && r < 1.0;
         let c_gr = (g / (1.0 - g)).max(g * r / (1.0 - g * r * r));
-        let denom = 4.0
-            * c_gr
-            * (norm_2((source.D0().to_owned() + source.W()).as_ref()) + g / (1.0 - g) + 1.0)
-            * (norm_2(source.Q()) + norm_2(source.R()))
-            / (1.0 - g * r * r);
+        let denom = 4.0 * c_gr * (n_D0_W + g / (1.0 - g) + 1.0) * n_Q_R / (1.0 - g * r * r);
         let threshold = t53.delta.map(|d| {
             target_summary.H_min * d * d / (1.0 / source.mu() - 1.0 / source_summary.S_norm) / denom
         });
@@ -394,9 +426,7 @@ pub fn theorem_6_1(
             threshold,
             distance,
             satisfied: threshold.is_some_and(|t| distance <= t),
-            assumptions_hold: norm_2(source.B()) <= 1.0
-                && norm_2(target.B()) <= 1.0
-                && source_summary.K_norm <= 1.0,
+            assumptions_hold,
         }
     };
     match rho {

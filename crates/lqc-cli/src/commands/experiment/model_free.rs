@@ -185,5 +185,13 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         dir.display(),
         start.elapsed().as_secs_f64()
     );
+    if interrupted {
+        // As `experiment paper`: the files are complete for what ran; exit 1 says the
+        // experiment is not.
+        return Err(CliError::failure(format!(
+            "interrupted; partial results are in {}",
+            dir.display()
+        )));
+    }
     Ok(())
 }
