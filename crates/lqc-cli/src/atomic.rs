@@ -13,10 +13,31 @@ use crate::error::{CliError, CliResult};
 
 /// A file being written: a temporary file beside its path, renamed onto the path by
 /// [`AtomicFile::commit`]. Dropped without a commit, the temporary file is removed.
+///
+/// A path that is a symbolic link is written through: the temporary file goes beside the
+/// link's target, which is replaced (the link stays). A path that exists and is not a
+/// regular file (`/dev/null`, `/dev/stdout`, a FIFO) is written directly: renaming onto it
+/// would replace the device.
 pub struct AtomicFile {
     path: PathBuf,
     tmp: PathBuf,
     file: Option<File>,
+    direct: bool,
+}
+
+/// Where `path` really is: the target of a symbolic link, else `path`.
+fn target(path: &Path) -> PathBuf {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => {
+            std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf())
+        }
+        _ => path.to_path_buf(),
+    }
+}
+
+/// Whether `path` exists and is something other than a regular file or a folder.
+fn is_special(path: &Path) -> bool {
+    std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir())
 }
 
 /// The folder a path's file lives in (`.` for a bare file name).
@@ -54,16 +75,30 @@ fn write_error(path: &Path, e: &std::io::Error) -> CliError {
 impl AtomicFile {
     /// Start writing `path`.
     pub fn create(path: &Path) -> CliResult<Self> {
-        let tmp = temporary(path);
+        if is_special(path) {
+            let file = OpenOptions::new()
+                .write(true)
+                .open(path)
+                .map_err(|e| write_error(path, &e))?;
+            return Ok(Self {
+                path: path.to_path_buf(),
+                tmp: path.to_path_buf(),
+                file: Some(file),
+                direct: true,
+            });
+        }
+        let path = target(path);
+        let tmp = temporary(&path);
         let file = OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(&tmp)
-            .map_err(|e| write_error(path, &e))?;
+            .map_err(|e| write_error(&path, &e))?;
         Ok(Self {
-            path: path.to_path_buf(),
+            path,
             tmp,
             file: Some(file),
+            direct: false,
         })
     }
 
@@ -74,7 +109,10 @@ impl AtomicFile {
 
     /// Flush to disk and rename onto the path (then flush the folder's entry).
     pub fn commit(mut self) -> CliResult<()> {
-        let file = self.file.take().expect("committed once");
+        let mut file = self.file.take().expect("committed once");
+        if self.direct {
+            return file.flush().map_err(|e| write_error(&self.path, &e));
+        }
         file.sync_all().map_err(|e| write_error(&self.path, &e))?;
         drop(file);
         std::fs::rename(&self.tmp, &self.path).map_err(|e| write_error(&self.path, &e))?;
@@ -96,7 +134,7 @@ impl Write for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.file.take().is_some() {
+        if self.file.take().is_some() && !self.direct {
             let _ = std::fs::remove_file(&self.tmp);
         }
     }
@@ -120,6 +158,20 @@ pub fn write_via_path(path: &Path, draw: impl FnOnce(&Path) -> CliResult<()>) ->
 /// Check, before any work, that `path` can be written: its folder exists and takes a
 /// new file, and `path` is not a folder.
 pub fn check_writable(path: &Path, flag: &str) -> CliResult<()> {
+    if is_special(path) {
+        return OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map(drop)
+            .map_err(|e| {
+                CliError::input(format!(
+                    "{flag} {}: {}",
+                    path.display(),
+                    crate::npy::io_reason(&e)
+                ))
+            });
+    }
+    let path = &target(path);
     if path.is_dir() {
         return Err(CliError::input(format!(
             "{flag} {}: is a folder, not a file",

@@ -406,7 +406,31 @@ fn overflow_is_not_a_false_diagnosis() {
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!stderr.contains("not stabilizable"), "{stderr}");
+    // K = 0 stabilizes: the doubling's failure is the precision's, and Hewer's iteration
+    // from K = 0 solves it (K as SciPy's on the problem rescaled by 1e-200).
+    assert!(out.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["riccati_residual"].as_f64().unwrap() < 1e-12, "{v}");
+    // A scaled by 1e5: beyond double precision (SciPy's answer has relative residual 72);
+    // said so, not "not stabilizable".
+    let a = write(
+        d.path(),
+        "a.json",
+        &GOOD
+            .replace("[[0.5, 0.1], [0.0, 0.4]]", "[[0.5e5, 0.1e5], [0.0, 0.4e5]]")
+            .replace("[[0.0], [1.0]]", "[[1.0], [0.5]]"),
+    );
+    let out = lqc()
+        .args(["solve", "--problem", a.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() {
+        assert!(
+            !stderr.contains("not stabilizable") && stderr.contains("double precision"),
+            "{stderr}"
+        );
+    }
     let w = write(
         d.path(),
         "w.json",
@@ -646,4 +670,54 @@ fn sigkill_at_random_moments_never_leaves_a_partial_file() {
         }
     }
     assert_eq!(previous + complete, 100);
+}
+
+/// An output that is a device (a null device made in a temporary folder) is written to, not
+/// replaced by a regular file; an output that is a symbolic link keeps the link and
+/// replaces its target.
+#[cfg(unix)]
+#[test]
+fn devices_and_links_as_outputs_are_written_through() {
+    use std::os::unix::fs::FileTypeExt;
+    let d = TempDir::new().unwrap();
+    let p = write(d.path(), "p.json", GOOD);
+    let dev = d.path().join("null");
+    let made = Std::new("mknod")
+        .args([dev.to_str().unwrap(), "c", "1", "3"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if made {
+        lqc()
+            .args([
+                "solve",
+                "--problem",
+                p.to_str().unwrap(),
+                "--output",
+                dev.to_str().unwrap(),
+            ])
+            .assert()
+            .success();
+        let kind = std::fs::metadata(&dev).unwrap().file_type();
+        assert!(kind.is_char_device(), "the device was replaced");
+    }
+    let real = write(d.path(), "real.json", "{}");
+    let link = d.path().join("link.json");
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    lqc()
+        .args([
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--output",
+            link.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&real).unwrap()).unwrap();
+    assert!(v["cost"].is_number());
 }

@@ -106,10 +106,19 @@ pub fn solve_optimal_no_radius(problem: &Lqc) -> Result<Optimum, OptimalError> {
     let sol = solve_riccati_balanced(problem)?;
     let k = problem.k() as f64;
     let tau = problem.tau();
-    let Hinv = inverse_spd(sol.H.as_ref()).expect("H = R + gamma B^T P B is PD");
+    // H = R + gamma B^T P B is PD in exact arithmetic; a solution so inaccurate that it is
+    // not is an error, not a panic.
+    let not_pd = || {
+        OptimalError::Riccati(RiccatiError::IllConditioned {
+            norm_A: problem.A().norm_max(),
+            scale_ratio: problem.Q().norm_max() / problem.R().norm_max(),
+            detail: "H = R + gamma B^T P B is not positive definite at the computed P".into(),
+        })
+    };
+    let Hinv = inverse_spd(sol.H.as_ref()).ok_or_else(not_pd)?;
     let Sigma = Hinv * faer::Scale(0.5 * tau);
     // log det Sigma* = k log(tau/2) - log det H (more accurate than via Sigma*).
-    let logdet_Sigma = k * (0.5 * tau).ln() - logdet_spd(sol.H.as_ref()).expect("H is PD");
+    let logdet_Sigma = k * (0.5 * tau).ln() - logdet_spd(sol.H.as_ref()).ok_or_else(not_pd)?;
     let q = q_constant(
         problem,
         Sigma.as_ref(),

@@ -102,11 +102,17 @@ pub fn solve_riccati(
     let (Peps, steps) = match sda(At.as_ref(), G0.as_ref(), Qeps.as_ref(), MAX_SDA_STEPS) {
         Ok(ok) => ok,
         Err(SdaFailure::Diverged(step)) => {
+            // Doubling can fail on badly scaled problems (max|Q|/max|R| = 1e200: I + G H
+            // loses its identity to rounding). When K = 0 stabilizes, Hewer's iteration
+            // from the value of K = 0 converges without doubling.
+            if let Some(sol) = newton_from_zero_gain(A, B, Q, R, gamma, sda_steps) {
+                return Ok(sol);
+            }
             return Err(RiccatiError::NotStabilizable {
                 detail: format!(
                     "the doubling iteration on Q + {eps:.0e} I diverged at step {step}"
                 ),
-            })
+            });
         }
         Err(SdaFailure::MaxSteps(residual)) => {
             return Err(RiccatiError::NoConvergence {
@@ -324,6 +330,26 @@ fn sda(
 /// doubling to a loose relative accuracy (`1e-6` of a correction that is itself at rounding
 /// level), which still certifies `rho(sqrt(gamma) L) < 1`. Otherwise each correction is a
 /// full, residual-checked Stein solve.
+/// Hewer's iteration from `K = 0` when it stabilizes (`rho(sqrt(gamma) A) < 1`): the
+/// value `P_0 = Q + gamma A^T P_0 A` of `K = 0`, then Newton steps on the true `Q`.
+#[allow(non_snake_case)]
+fn newton_from_zero_gain(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    gamma: f64,
+    sda_steps: usize,
+) -> Option<RiccatiSolution> {
+    let P0 = super::stein::solve_stein(A, Q, gamma).ok()?.X;
+    let (P, newton_steps, parts) = newton(A, B, Q, R, gamma, P0, MAX_NEWTON_STEPS, false).ok()?;
+    let sol = finish(A, B, Q, R, gamma, P, parts, sda_steps, newton_steps)?;
+    // Accept only the stabilizing solution: H positive definite, the closed loop stable.
+    let L = A - mul(B, sol.K.as_ref());
+    let stable = gamma.sqrt() * crate::linalg::spectral_radius(L.as_ref()) < 1.0;
+    (stable && inverse_spd(sol.H.as_ref()).is_some()).then_some(sol)
+}
+
 #[allow(non_snake_case, clippy::too_many_arguments)]
 fn newton(
     A: MatRef<'_, f64>,
