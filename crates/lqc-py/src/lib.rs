@@ -102,14 +102,46 @@ fn compute_on<T: Send>(
     threads: Option<usize>,
     f: impl FnOnce() -> Result<T, Failure> + Send,
 ) -> PyResult<T> {
-    let out = py.detach(|| {
-        lqc::parallel::with_threads(threads, || {
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))
-        })
+    // The computation runs on a worker thread without the GIL; this thread takes the GIL
+    // back every 20 ms to let Python's signal handlers run. A KeyboardInterrupt (Ctrl-C)
+    // asks the computation to stop (`lqc::interrupt`: at its next iteration or rollout
+    // step) and is raised once it has stopped; the partial result is dropped.
+    lqc::interrupt::clear();
+    let mut signal: Option<PyErr> = None;
+    let out = std::thread::scope(|scope| {
+        let worker = scope.spawn(move || {
+            lqc::parallel::with_threads(threads, || {
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))
+            })
+        });
+        loop {
+            if worker.is_finished() {
+                break worker.join();
+            }
+            if signal.is_none() {
+                if let Err(e) = py.check_signals() {
+                    lqc::interrupt::request();
+                    signal = Some(e);
+                }
+            }
+            py.detach(|| std::thread::sleep(std::time::Duration::from_millis(20)));
+        }
     });
+    lqc::interrupt::clear();
+    if let Some(e) = signal {
+        return Err(e);
+    }
+    let internal = |py: Python<'_>| {
+        raise(
+            py,
+            "LqcError",
+            "internal error (a panic in the Rust core); please report it".into(),
+        )
+    };
     let out = match out {
-        Ok(v) => v,
-        Err(e) => return Err(Failure::Settings(e).into_py(py)),
+        Ok(Ok(v)) => v,
+        Ok(Err(e)) => return Err(Failure::Settings(e).into_py(py)),
+        Err(_) => return Err(internal(py)),
     };
     match out {
         Ok(Ok(v)) => Ok(v),

@@ -196,3 +196,21 @@ def test_model_free_defaults_give_the_cli_run(tmp_path, algorithm):
     assert np.array_equal(cli_errors, py.normalized_errors)
     assert np.array_equal(np.array(cli["policy"]["K"]), py.policy.K)
     assert json.loads(py.extra["settings"])["horizon"] == cli["settings"]["horizon"]
+
+
+def test_ctrl_c_stops_a_long_call():
+    # KeyboardInterrupt (here from a timer, as Ctrl-C would) stops a long model-free run at
+    # its next rollout step instead of being ignored until the run ends.
+    import _thread
+    import time
+
+    p = lqc.generate(4, 2, seed=3)
+    timer = threading.Timer(0.5, _thread.interrupt_main)
+    timer.start()
+    start = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        p.model_free("rpg", iterations=100000, rollouts=200, horizon=1000)
+    assert time.monotonic() - start < 10
+    timer.cancel()
+    # The next call runs normally (the stop request was withdrawn).
+    assert p.model_free("ipo", iterations=1).normalized_errors.shape == (2,)
