@@ -9,7 +9,7 @@
 //!
 //! Both see `&mut dyn Environment` and the [`Objective`] only.
 
-use super::estimator::{estimate_gradients, Smoothing};
+use super::estimator::estimate_gradients;
 use super::lstdq::lstdq;
 use super::{EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest};
 use crate::algorithms::{ipo_covariance, rpg_update, Iterate, RpgDirection, Step, Update};
@@ -192,17 +192,5 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
             estimated_cost: Some(estimated_cost),
             ..Step::to(GaussianPolicy::from_parts_unchecked(K, Sigma))
         })
-    }
-}
-
-/// Smoothing names for settings files.
-impl Smoothing {
-    /// `"one-point"`, `"antithetic"` or `"regression"`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Smoothing::OnePoint => "one-point",
-            Smoothing::Antithetic => "antithetic",
-            Smoothing::Regression => "regression",
-        }
     }
 }
