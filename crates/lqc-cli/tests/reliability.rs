@@ -21,6 +21,17 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     p
 }
 
+/// `GOOD` with `from` replaced by `to`, written as `name` in `dir`.
+fn variant(dir: &Path, name: &str, from: &str, to: &str) -> PathBuf {
+    assert!(GOOD.contains(from), "GOOD has no {from:?}");
+    write(dir, name, &GOOD.replace(from, to))
+}
+
+/// `lqc solve --problem p` is rejected with one line containing every needle.
+fn solve_fails(p: &Path, needles: &[&str]) {
+    fails(&["solve", "--problem", p.to_str().unwrap()], needles);
+}
+
 /// Class 1: a failed run leaves the earlier output file as it was; a missing output
 /// folder is found before any work.
 #[test]
@@ -202,21 +213,11 @@ fn fifos_are_refused_not_read() {
     let d = TempDir::new().unwrap();
     let fifo = d.path().join("p.json");
     assert!(Std::new("mkfifo").arg(&fifo).status().unwrap().success());
-    fails(
-        &["solve", "--problem", fifo.to_str().unwrap()],
-        &["FIFO", "not a regular file"],
-    );
+    solve_fails(&fifo, &["FIFO", "not a regular file"]);
     let npy = d.path().join("A.npy");
     assert!(Std::new("mkfifo").arg(&npy).status().unwrap().success());
-    let p = write(
-        d.path(),
-        "q.json",
-        &GOOD.replace("[[0.5, 0.1], [0.0, 0.4]]", "\"A.npy\""),
-    );
-    fails(
-        &["solve", "--problem", p.to_str().unwrap()],
-        &["A.npy", "FIFO"],
-    );
+    let p = variant(d.path(), "q.json", "[[0.5, 0.1], [0.0, 0.4]]", "\"A.npy\"");
+    solve_fails(&p, &["A.npy", "FIFO"]);
 }
 
 fn npy(
@@ -377,10 +378,11 @@ fn json_numbers_are_exact() {
             .stdout;
         assert_eq!(sa, sb, "seed {seed}: JSON and .npy inputs differ");
     }
-    let g = write(
+    let g = variant(
         d.path(),
         "g.json",
-        &GOOD.replace("\"gamma\": 0.9", "\"gamma\": 0.9999999999999999"),
+        "\"gamma\": 0.9",
+        "\"gamma\": 0.9999999999999999",
     );
     lqc()
         .args(["solve", "--problem", g.to_str().unwrap()])
@@ -431,10 +433,11 @@ fn overflow_is_not_a_false_diagnosis() {
             "{stderr}"
         );
     }
-    let w = write(
+    let w = variant(
         d.path(),
         "w.json",
-        &GOOD.replace("[[0.01, 0.0], [0.0, 0.01]]", "[[1e200, 0.0], [0.0, 1e200]]"),
+        "[[0.01, 0.0], [0.0, 0.01]]",
+        "[[1e200, 0.0], [0.0, 1e200]]",
     );
     let sol = d.path().join("sol.json");
     lqc()
@@ -462,15 +465,8 @@ fn overflow_is_not_a_false_diagnosis() {
         &["bounds", "--problem", p.to_str().unwrap(), "--rho", "nan"],
         &["rho"],
     );
-    let t = write(
-        d.path(),
-        "t.json",
-        &GOOD.replace("\"tau\": 1.0", "\"tau\": 1e306"),
-    );
-    fails(
-        &["solve", "--problem", t.to_str().unwrap()],
-        &["overflows f64"],
-    );
+    let t = variant(d.path(), "t.json", "\"tau\": 1.0", "\"tau\": 1e306");
+    solve_fails(&t, &["overflows f64"]);
 }
 
 /// Class 10: a `solve` output and a run file are policy files.
@@ -561,37 +557,22 @@ fn messages_are_one_line_and_duplicates_are_refused() {
         "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 2), }",
     );
     npy(w, "A.npy", f32, 1, None, 16);
-    let p = write(
-        w,
-        "p.json",
-        &GOOD.replace("[[0.5, 0.1], [0.0, 0.4]]", "\"A.npy\""),
-    );
-    fails(
-        &["solve", "--problem", p.to_str().unwrap()],
-        &["float32 (<f4); expected float64 (<f8)"],
-    );
-    let r = write(
-        w,
-        "r.json",
-        &GOOD.replace("\"R\": [[1.0]]", "\"R\": [[0.0]]"),
-    );
-    fails(
-        &["solve", "--problem", r.to_str().unwrap()],
-        &["R is not positive definite", "tolerance"],
-    );
-    let dup = write(
+    let p = variant(w, "p.json", "[[0.5, 0.1], [0.0, 0.4]]", "\"A.npy\"");
+    solve_fails(&p, &["float32 (<f4); expected float64 (<f8)"]);
+    let r = variant(w, "r.json", "\"R\": [[1.0]]", "\"R\": [[0.0]]");
+    solve_fails(&r, &["R is not positive definite", "tolerance"]);
+    let dup = variant(
         w,
         "dup.json",
-        &GOOD.replace("\"tau\": 1.0,", "\"tau\": 1.0, \"tau\": 2.0,"),
+        "\"tau\": 1.0,",
+        "\"tau\": 1.0, \"tau\": 2.0,",
     );
-    fails(
-        &["solve", "--problem", dup.to_str().unwrap()],
-        &["duplicate key 'tau'"],
-    );
-    let unstable = write(
+    solve_fails(&dup, &["duplicate key 'tau'"]);
+    let unstable = variant(
         w,
         "u.json",
-        &GOOD.replace("[[0.5, 0.1], [0.0, 0.4]]", "[[1e200, 0.0], [0.0, 0.4]]"),
+        "[[0.5, 0.1], [0.0, 0.4]]",
+        "[[1e200, 0.0], [0.0, 0.4]]",
     );
     let pol = write(w, "pol.json", r#"{"K": [[0.0, 0.0]], "Sigma": [[1.0]]}"#);
     let out = lqc()
