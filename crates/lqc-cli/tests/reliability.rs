@@ -105,6 +105,25 @@ fn concurrent_writers_leave_a_valid_file() {
     assert!(v["cost"].is_number());
 }
 
+/// Run the binary with `args`, send it `signal` (`TERM`, `HUP`, `INT`) after `after`, and
+/// return how it exited and how long it took to after the signal.
+#[cfg(unix)]
+fn signalled(args: &[&str], after: Duration, signal: &str) -> (std::process::ExitStatus, Duration) {
+    let mut child = Std::new(bin())
+        .args(args)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(after);
+    Std::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    let start = Instant::now();
+    let status = child.wait().unwrap();
+    (status, start.elapsed())
+}
+
 /// Class 2: SIGTERM and SIGHUP stop a run at the next iteration; what was computed is
 /// written and the run is marked stopped.
 #[cfg(unix)]
@@ -128,8 +147,8 @@ fn sigterm_and_sighup_write_the_iterations_done() {
             .assert()
             .success();
         let out = d.path().join("run.json");
-        let mut child = Std::new(bin())
-            .args([
+        let (status, took) = signalled(
+            &[
                 "train",
                 "--problem",
                 p.to_str().unwrap(),
@@ -140,21 +159,11 @@ fn sigterm_and_sighup_write_the_iterations_done() {
                 "--quiet",
                 "--output",
                 out.to_str().unwrap(),
-            ])
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(Duration::from_millis(1500));
-        Std::new("kill")
-            .args([&format!("-{signal}"), &child.id().to_string()])
-            .status()
-            .unwrap();
-        let start = Instant::now();
-        let status = child.wait().unwrap();
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "SIG{signal}: slow to stop"
+            ],
+            Duration::from_millis(1500),
+            signal,
         );
+        assert!(took < Duration::from_secs(10), "SIG{signal}: slow to stop");
         assert!(status.success(), "SIG{signal}: {status:?}");
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
@@ -174,8 +183,8 @@ fn a_model_free_run_stops_within_seconds() {
     let d = TempDir::new().unwrap();
     let p = write(d.path(), "p.json", GOOD);
     let out = d.path().join("mf.json");
-    let mut child = Std::new(bin())
-        .args([
+    let (status, took) = signalled(
+        &[
             "model-free",
             "--problem",
             p.to_str().unwrap(),
@@ -188,18 +197,11 @@ fn a_model_free_run_stops_within_seconds() {
             "--quiet",
             "--output",
             out.to_str().unwrap(),
-        ])
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(800));
-    Std::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    let start = Instant::now();
-    let status = child.wait().unwrap();
-    assert!(start.elapsed() < Duration::from_secs(5), "slow to stop");
+        ],
+        Duration::from_millis(800),
+        "INT",
+    );
+    assert!(took < Duration::from_secs(5), "slow to stop");
     assert!(status.success(), "{status:?}");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
