@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 mod common;
 
-use common::{fails, lqc, GOOD};
+use common::{fails, lqc, succeeds, GOOD};
 use serde_json::Value;
 use tempfile::TempDir;
 
@@ -132,31 +132,25 @@ fn toml_and_npy_in_both_orders_give_the_same_answer() {
 fn generate_solve_evaluate_round_trip() {
     let dir = TempDir::new().unwrap();
     let p = dir.path().join("gen.json");
-    lqc()
-        .args([
-            "generate",
-            "--n",
-            "6",
-            "--k",
-            "3",
-            "--seed",
-            "4",
-            "--output",
-            p.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
+    succeeds(&[
+        "generate",
+        "--n",
+        "6",
+        "--k",
+        "3",
+        "--seed",
+        "4",
+        "--output",
+        p.to_str().unwrap(),
+    ]);
     let sol_path = dir.path().join("sol.json");
-    lqc()
-        .args([
-            "solve",
-            "--problem",
-            p.to_str().unwrap(),
-            "--output",
-            sol_path.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
+    succeeds(&[
+        "solve",
+        "--problem",
+        p.to_str().unwrap(),
+        "--output",
+        sol_path.to_str().unwrap(),
+    ]);
     let sol: Value = serde_json::from_str(&std::fs::read_to_string(&sol_path).unwrap()).unwrap();
     // The solution file is a valid policy file: evaluating it gives C* and zero gradients.
     let pol = write(
@@ -199,38 +193,32 @@ fn generate_solve_evaluate_round_trip() {
     assert!(gk < 1e-9, "grad_K at the optimum: {gk}");
     // Same seed, same file.
     let p2 = dir.path().join("gen2.json");
-    lqc()
-        .args([
-            "generate",
-            "--n",
-            "6",
-            "--k",
-            "3",
-            "--seed",
-            "4",
-            "--output",
-            p2.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
+    succeeds(&[
+        "generate",
+        "--n",
+        "6",
+        "--k",
+        "3",
+        "--seed",
+        "4",
+        "--output",
+        p2.to_str().unwrap(),
+    ]);
     assert_eq!(std::fs::read(&p).unwrap(), std::fs::read(&p2).unwrap());
     // --npy writes matrices beside the file and they solve the same.
     let p3 = dir.path().join("gen3.json");
-    lqc()
-        .args([
-            "generate",
-            "--n",
-            "6",
-            "--k",
-            "3",
-            "--seed",
-            "4",
-            "--npy",
-            "--output",
-            p3.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
+    succeeds(&[
+        "generate",
+        "--n",
+        "6",
+        "--k",
+        "3",
+        "--seed",
+        "4",
+        "--npy",
+        "--output",
+        p3.to_str().unwrap(),
+    ]);
     assert!(dir.path().join("gen3_A.npy").exists());
     assert_eq!(solve_json(&p3)["cost"], sol["cost"]);
 }

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 mod common;
 
-use common::{fails, lqc, GOOD};
+use common::{fails, lqc, succeeds, GOOD};
 use tempfile::TempDir;
 
 fn bin() -> PathBuf {
@@ -132,20 +132,17 @@ fn sigterm_and_sighup_write_the_iterations_done() {
     for signal in ["TERM", "HUP"] {
         let d = TempDir::new().unwrap();
         let p = d.path().join("p.json");
-        lqc()
-            .args([
-                "generate",
-                "--n",
-                "60",
-                "--k",
-                "20",
-                "--seed",
-                "2",
-                "--output",
-                p.to_str().unwrap(),
-            ])
-            .assert()
-            .success();
+        succeeds(&[
+            "generate",
+            "--n",
+            "60",
+            "--k",
+            "20",
+            "--seed",
+            "2",
+            "--output",
+            p.to_str().unwrap(),
+        ]);
         let out = d.path().join("run.json");
         let (status, took) = signalled(
             &[
@@ -339,35 +336,29 @@ fn json_numbers_are_exact() {
             d.path().join(format!("b{seed}.json")),
         );
         let s = seed.to_string();
-        lqc()
-            .args([
-                "generate",
-                "--n",
-                "6",
-                "--k",
-                "3",
-                "--seed",
-                &s,
-                "--output",
-                a.to_str().unwrap(),
-            ])
-            .assert()
-            .success();
-        lqc()
-            .args([
-                "generate",
-                "--n",
-                "6",
-                "--k",
-                "3",
-                "--seed",
-                &s,
-                "--npy",
-                "--output",
-                b.to_str().unwrap(),
-            ])
-            .assert()
-            .success();
+        succeeds(&[
+            "generate",
+            "--n",
+            "6",
+            "--k",
+            "3",
+            "--seed",
+            &s,
+            "--output",
+            a.to_str().unwrap(),
+        ]);
+        succeeds(&[
+            "generate",
+            "--n",
+            "6",
+            "--k",
+            "3",
+            "--seed",
+            &s,
+            "--npy",
+            "--output",
+            b.to_str().unwrap(),
+        ]);
         let sa = lqc()
             .args(["solve", "--problem", a.to_str().unwrap()])
             .output()
@@ -386,10 +377,7 @@ fn json_numbers_are_exact() {
         "\"gamma\": 0.9",
         "\"gamma\": 0.9999999999999999",
     );
-    lqc()
-        .args(["solve", "--problem", g.to_str().unwrap()])
-        .assert()
-        .success();
+    succeeds(&["solve", "--problem", g.to_str().unwrap()]);
 }
 
 /// Class 8 and 9: overflow is reported as overflow, never as "not stabilizable", and bad
@@ -442,26 +430,20 @@ fn overflow_is_not_a_false_diagnosis() {
         "[[1e200, 0.0], [0.0, 1e200]]",
     );
     let sol = d.path().join("sol.json");
-    lqc()
-        .args([
-            "solve",
-            "--problem",
-            w.to_str().unwrap(),
-            "--output",
-            sol.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
-    lqc()
-        .args([
-            "evaluate",
-            "--problem",
-            w.to_str().unwrap(),
-            "--policy",
-            sol.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
+    succeeds(&[
+        "solve",
+        "--problem",
+        w.to_str().unwrap(),
+        "--output",
+        sol.to_str().unwrap(),
+    ]);
+    succeeds(&[
+        "evaluate",
+        "--problem",
+        w.to_str().unwrap(),
+        "--policy",
+        sol.to_str().unwrap(),
+    ]);
     let p = write(d.path(), "p.json", GOOD);
     fails(
         &["bounds", "--problem", p.to_str().unwrap(), "--rho", "nan"],
@@ -477,31 +459,25 @@ fn solve_outputs_and_run_files_are_policy_files() {
     let d = TempDir::new().unwrap();
     let p = write(d.path(), "p.json", GOOD);
     let (sol, run) = (d.path().join("sol.json"), d.path().join("run.json"));
-    lqc()
-        .args([
-            "solve",
-            "--problem",
-            p.to_str().unwrap(),
-            "--output",
-            sol.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
-    lqc()
-        .args([
-            "train",
-            "--problem",
-            p.to_str().unwrap(),
-            "--algorithm",
-            "ipo",
-            "--iterations",
-            "2",
-            "--quiet",
-            "--output",
-            run.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
+    succeeds(&[
+        "solve",
+        "--problem",
+        p.to_str().unwrap(),
+        "--output",
+        sol.to_str().unwrap(),
+    ]);
+    succeeds(&[
+        "train",
+        "--problem",
+        p.to_str().unwrap(),
+        "--algorithm",
+        "ipo",
+        "--iterations",
+        "2",
+        "--quiet",
+        "--output",
+        run.to_str().unwrap(),
+    ]);
     for pol in [&sol, &run] {
         for cmd in [
             &["evaluate"][..],
@@ -603,20 +579,17 @@ fn sigkill_at_random_moments_never_leaves_a_partial_file() {
     use rand::{Rng, SeedableRng};
     let d = TempDir::new().unwrap();
     let p = d.path().join("p.json");
-    lqc()
-        .args([
-            "generate",
-            "--n",
-            "30",
-            "--k",
-            "10",
-            "--seed",
-            "4",
-            "--output",
-            p.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
+    succeeds(&[
+        "generate",
+        "--n",
+        "30",
+        "--k",
+        "10",
+        "--seed",
+        "4",
+        "--output",
+        p.to_str().unwrap(),
+    ]);
     let out = d.path().join("f.json");
     std::fs::write(&out, "{\"previous\": true}\n").unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(15);
@@ -670,32 +643,26 @@ fn devices_and_links_as_outputs_are_written_through() {
         .status()
         .is_ok_and(|s| s.success());
     if made {
-        lqc()
-            .args([
-                "solve",
-                "--problem",
-                p.to_str().unwrap(),
-                "--output",
-                dev.to_str().unwrap(),
-            ])
-            .assert()
-            .success();
+        succeeds(&[
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--output",
+            dev.to_str().unwrap(),
+        ]);
         let kind = std::fs::metadata(&dev).unwrap().file_type();
         assert!(kind.is_char_device(), "the device was replaced");
     }
     let real = write(d.path(), "real.json", "{}");
     let link = d.path().join("link.json");
     std::os::unix::fs::symlink(&real, &link).unwrap();
-    lqc()
-        .args([
-            "solve",
-            "--problem",
-            p.to_str().unwrap(),
-            "--output",
-            link.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
+    succeeds(&[
+        "solve",
+        "--problem",
+        p.to_str().unwrap(),
+        "--output",
+        link.to_str().unwrap(),
+    ]);
     assert!(std::fs::symlink_metadata(&link)
         .unwrap()
         .file_type()

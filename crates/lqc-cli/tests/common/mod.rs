@@ -51,3 +51,8 @@ pub fn fails(args: &[&str], needles: &[&str]) {
         String::from_utf8_lossy(&out.stdout)
     );
 }
+
+/// The binary with `args` succeeds.
+pub fn succeeds(args: &[&str]) {
+    lqc().args(args).assert().success();
+}
