@@ -52,6 +52,7 @@ fn main() {
             want_S: false,
             want_transitions: false,
         })
+        .expect("the built-in simulator never fails")
     };
     run(); // warm-up: the buffers' first touch is not part of the throughput
     let (times, _) = time(reps, run);

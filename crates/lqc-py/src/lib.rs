@@ -6,9 +6,11 @@
 //! `lqc._errors`; no panic crosses into Python (they become `LqcError`).
 #![allow(non_snake_case)]
 
+mod environment;
+mod learn;
+mod simulator;
+
 use faer::Mat;
-use lqc::model_free::learn_on_problem;
-use lqc::settings::ModelFreeSettings;
 use lqc::theory::{bounds, RhoChoice};
 use lqc::{
     evaluate, random_problem, run, solve_optimal, AlgorithmError, EvalError, GaussNewton,
@@ -23,7 +25,7 @@ fn err_class<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
     py.import("lqc._errors")?.getattr(name)
 }
 
-fn raise(py: Python<'_>, name: &str, msg: String) -> PyErr {
+pub(crate) fn raise(py: Python<'_>, name: &str, msg: String) -> PyErr {
     match err_class(py, name).and_then(|c| c.call1((msg.clone(),))) {
         Ok(e) => PyErr::from_value(e),
         Err(e) => e,
@@ -38,7 +40,7 @@ fn not_stabilizing(py: Python<'_>, msg: String, rho: f64) -> PyErr {
 }
 
 /// Map the library's errors to Python exceptions.
-enum Failure {
+pub(crate) enum Failure {
     Problem(ProblemError),
     Settings(SettingsError),
     Eval(EvalError),
@@ -48,7 +50,7 @@ enum Failure {
 }
 
 impl Failure {
-    fn into_py(self, py: Python<'_>) -> PyErr {
+    pub(crate) fn into_py(self, py: Python<'_>) -> PyErr {
         match self {
             Failure::Problem(e) => raise(py, "InvalidInputError", e.to_string()),
             Failure::Settings(e) => raise(py, "InvalidInputError", e.to_string()),
@@ -67,6 +69,9 @@ impl Failure {
             }
             Failure::Algorithm(AlgorithmError::Interrupted) => {
                 pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted")
+            }
+            Failure::Algorithm(AlgorithmError::Environment(e)) => {
+                raise(py, "EnvError", e.to_string())
             }
             Failure::Eval(e) => raise(py, "LqcError", e.to_string()),
             Failure::Optimal(OptimalError::Riccati(e @ RiccatiError::NotStabilizable { .. })) => {
@@ -95,17 +100,30 @@ impl Failure {
     }
 }
 
+/// The error for a panic in the Rust core.
+pub(crate) fn internal(py: Python<'_>) -> PyErr {
+    raise(
+        py,
+        "LqcError",
+        "internal error (a panic in the Rust core); please report it".into(),
+    )
+}
+
 /// Run `f` without the GIL on `threads` threads (`None`: `LQC_THREADS`, else every
-/// core); panics become `LqcError`.
-fn compute_on<T: Send>(
+/// core); panics become `LqcError`. Returns the result and, separately, the
+/// `KeyboardInterrupt` that stopped the computation, if one did: a caller that can attach
+/// the partial result to it (`e.partial`) does so.
+pub(crate) fn compute_raw<T: Send>(
     py: Python<'_>,
     threads: Option<usize>,
     f: impl FnOnce() -> Result<T, Failure> + Send,
-) -> PyResult<T> {
+) -> (PyResult<T>, Option<PyErr>) {
     // The computation runs on a worker thread without the GIL; this thread takes the GIL
     // back every 20 ms to let Python's signal handlers run. A KeyboardInterrupt (Ctrl-C)
     // asks the computation to stop (`lqc::interrupt`: at its next iteration or rollout
-    // step) and is raised once it has stopped; the partial result is dropped.
+    // step); it is returned beside the result once the computation has stopped. A worker
+    // that calls back into Python (a user environment) takes the GIL while this thread
+    // sleeps.
     lqc::interrupt::clear();
     let mut signal: Option<PyErr> = None;
     let out = std::thread::scope(|scope| {
@@ -128,30 +146,47 @@ fn compute_on<T: Send>(
         }
     });
     lqc::interrupt::clear();
-    if let Some(e) = signal {
-        return Err(e);
-    }
-    let internal = |py: Python<'_>| {
-        raise(
-            py,
-            "LqcError",
-            "internal error (a panic in the Rust core); please report it".into(),
-        )
-    };
     let out = match out {
-        Ok(Ok(v)) => v,
-        Ok(Err(e)) => return Err(Failure::Settings(e).into_py(py)),
-        Err(_) => return Err(internal(py)),
+        Ok(Ok(Ok(Ok(v)))) => Ok(v),
+        Ok(Ok(Ok(Err(e)))) => Err(e.into_py(py)),
+        Ok(Err(e)) => Err(Failure::Settings(e).into_py(py)),
+        Ok(Ok(Err(_))) | Err(_) => Err(internal(py)),
     };
-    match out {
-        Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(e.into_py(py)),
-        Err(_) => Err(raise(
-            py,
-            "LqcError",
-            "internal error (a panic in the Rust core); please report it".into(),
-        )),
+    (out, signal)
+}
+
+/// [`compute_raw`], raising the KeyboardInterrupt if there was one.
+fn compute_on<T: Send>(
+    py: Python<'_>,
+    threads: Option<usize>,
+    f: impl FnOnce() -> Result<T, Failure> + Send,
+) -> PyResult<T> {
+    match compute_raw(py, threads, f) {
+        (_, Some(signal)) => Err(signal),
+        (out, None) => out,
     }
+}
+
+/// A run's dict, or the KeyboardInterrupt that stopped it with the run so far attached
+/// as `partial`.
+fn run_or_partial<'py>(
+    py: Python<'py>,
+    (out, signal): (PyResult<lqc::Run>, Option<PyErr>),
+    extra: impl Fn(&Bound<'py, PyDict>, &lqc::Run) -> PyResult<()>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let r = match (out, signal) {
+        (Ok(r), Some(signal)) => {
+            let d = run_dict(py, &r)?;
+            extra(&d, &r)?;
+            signal.value(py).setattr("partial", d)?;
+            return Err(signal);
+        }
+        (_, Some(signal)) => return Err(signal),
+        (out, None) => out?,
+    };
+    let d = run_dict(py, &r)?;
+    extra(&d, &r)?;
+    Ok(d)
 }
 
 /// [`compute_on`] with the default thread count.
@@ -160,7 +195,7 @@ fn compute<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T, Failure> + Sen
 }
 
 /// A Python value as JSON (numbers, strings, booleans, None) for settings overrides.
-fn json_of(v: &Bound<'_, PyAny>) -> Result<serde_json::Value, Failure> {
+pub(crate) fn json_of(v: &Bound<'_, PyAny>) -> Result<serde_json::Value, Failure> {
     use serde_json::Value;
     if v.is_none() {
         Ok(Value::Null)
@@ -183,7 +218,7 @@ fn json_of(v: &Bound<'_, PyAny>) -> Result<serde_json::Value, Failure> {
 
 /// `defaults` with the fields named in `overrides` replaced, validated by the settings'
 /// own deserializer (an unknown name or a wrong type is an error that names it).
-fn with_overrides<T: serde::Serialize + serde::de::DeserializeOwned>(
+pub(crate) fn with_overrides<T: serde::Serialize + serde::de::DeserializeOwned>(
     defaults: &T,
     overrides: &[(String, serde_json::Value)],
 ) -> Result<T, Failure> {
@@ -211,8 +246,8 @@ fn to_np<'py>(py: Python<'py>, m: faer::MatRef<'_, f64>) -> PyResult<Bound<'py, 
 
 /// A validated entropy-regularized LQC problem (see `lqc.Problem`).
 #[pyclass(module = "lqc._lqc", frozen)]
-struct Problem {
-    inner: Lqc,
+pub(crate) struct Problem {
+    pub(crate) inner: Lqc,
 }
 
 fn policy_from(
@@ -398,7 +433,7 @@ impl Problem {
             ..Settings::default()
         };
         settings.validate().map_err(fail)?;
-        let r = compute_on(py, threads, move || {
+        let out = compute_raw(py, threads, move || {
             let opt = solve_optimal(&p).map_err(Failure::Optimal)?;
             run(
                 &p,
@@ -409,8 +444,8 @@ impl Problem {
                 &mut lqc::run::Silent,
             )
             .map_err(Failure::Algorithm)
-        })?;
-        run_dict(py, &r)
+        });
+        run_or_partial(py, out, |_, _| Ok(()))
     }
 
     /// Transfer: IPO on `target` from this problem's optimum.
@@ -475,84 +510,6 @@ impl Problem {
         d.set_item("initial_gap", gap0)?;
         Ok(d)
     }
-
-    /// Learn from the simulator only ("rpg" | "ipo"); the exact evaluator reports errors.
-    /// Every setting left out is the library's default (`lqc model-free`'s); `settings`
-    /// override fields of the learner's settings by name (`radius=0.02`, `decay_after=None`).
-    #[pyo3(signature = (algorithm, iterations=None, rollouts=None, horizon=None, seed=0, threads=None, **settings))]
-    #[allow(clippy::too_many_arguments)]
-    fn model_free<'py>(
-        &self,
-        algorithm: &str,
-        iterations: Option<usize>,
-        rollouts: Option<usize>,
-        horizon: Option<usize>,
-        seed: u64,
-        threads: Option<usize>,
-        settings: Option<&Bound<'py, PyDict>>,
-        py: Python<'py>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let p = self.inner.clone();
-        let fail = |e: Failure| e.into_py(py);
-        let defaults =
-            ModelFreeSettings::default_for(algorithm).map_err(|e| fail(Failure::Settings(e)))?;
-        let mut overrides: Vec<(String, serde_json::Value)> = Vec::new();
-        if let Some(m) = rollouts {
-            overrides.push(("rollouts".into(), m.into()));
-        }
-        if let Some(l) = horizon {
-            overrides.push(("horizon".into(), l.into()));
-        }
-        if let Some(kw) = settings {
-            for (k, v) in kw.iter() {
-                let key: String = k.extract()?;
-                overrides.push((key, json_of(&v).map_err(fail)?));
-            }
-        }
-        let learner = match &defaults {
-            ModelFreeSettings::Rpg(s) => {
-                ModelFreeSettings::Rpg(with_overrides(s, &overrides).map_err(fail)?)
-            }
-            ModelFreeSettings::Ipo(s) => {
-                ModelFreeSettings::Ipo(with_overrides(s, &overrides).map_err(fail)?)
-            }
-        };
-        let mut run_settings = learner.default_run();
-        if let Some(n) = iterations {
-            run_settings.max_iterations = n;
-        }
-        run_settings.seed = seed;
-        let (r, resolved) = compute_on(py, threads, move || {
-            learn_on_problem(&p, &learner, None, &run_settings, &mut lqc::run::Silent)
-                .map_err(Failure::Algorithm)
-        })?;
-        let d = run_dict(py, &r)?;
-        d.set_item(
-            "samples",
-            PyArray1::from_vec(
-                py,
-                r.history
-                    .iter()
-                    .map(|h| h.samples.unwrap_or(0) as f64)
-                    .collect(),
-            ),
-        )?;
-        d.set_item(
-            "estimated_costs",
-            PyArray1::from_vec(
-                py,
-                r.history
-                    .iter()
-                    .map(|h| h.estimated_cost.unwrap_or(f64::NAN))
-                    .collect(),
-            ),
-        )?;
-        d.set_item(
-            "settings",
-            serde_json::to_string(&resolved).map_err(|e| fail(Failure::Input(e.to_string())))?,
-        )?;
-        Ok(d)
-    }
 }
 
 fn stop_name(s: &Stop) -> String {
@@ -562,7 +519,7 @@ fn stop_name(s: &Stop) -> String {
     }
 }
 
-fn run_dict<'py>(py: Python<'py>, r: &lqc::Run) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn run_dict<'py>(py: Python<'py>, r: &lqc::Run) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item(
         "costs",
@@ -589,6 +546,26 @@ fn run_dict<'py>(py: Python<'py>, r: &lqc::Run) -> PyResult<Bound<'py, PyDict>> 
         PyArray1::from_vec(
             py,
             r.history.iter().map(|h| h.sigma_halvings as f64).collect(),
+        ),
+    )?;
+    d.set_item(
+        "samples",
+        PyArray1::from_vec(
+            py,
+            r.history
+                .iter()
+                .map(|h| h.samples.unwrap_or(0) as f64)
+                .collect(),
+        ),
+    )?;
+    d.set_item(
+        "estimated_costs",
+        PyArray1::from_vec(
+            py,
+            r.history
+                .iter()
+                .map(|h| h.estimated_cost.unwrap_or(f64::NAN))
+                .collect(),
         ),
     )?;
     d.set_item("optimal_cost", r.optimal_cost)?;
@@ -629,5 +606,8 @@ fn _lqc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Problem>()?;
     m.add_function(wrap_pyfunction!(generate, m)?)?;
     m.add_function(wrap_pyfunction!(_invalid, m)?)?;
+    m.add_class::<simulator::PySimulator>()?;
+    m.add_function(wrap_pyfunction!(learn::model_free, m)?)?;
+    m.add_function(wrap_pyfunction!(learn::default_horizon, m)?)?;
     Ok(())
 }

@@ -44,12 +44,23 @@ pub enum PolicyBatch<'a> {
     },
 }
 
-impl PolicyBatch<'_> {
+impl<'a> PolicyBatch<'a> {
     /// The action dimension k.
     pub fn action_dim(&self) -> usize {
         match self {
             PolicyBatch::Shared { K, .. } => K.nrows(),
             PolicyBatch::PerRollout { Ks, .. } => Ks.first().map_or(0, |K| K.nrows()),
+        }
+    }
+
+    /// The policies of the rollouts `first..first + width` (a shared batch is itself).
+    pub fn block(&self, first: usize, width: usize) -> PolicyBatch<'a> {
+        match *self {
+            PolicyBatch::Shared { .. } => *self,
+            PolicyBatch::PerRollout { Ks, Ls } => PolicyBatch::PerRollout {
+                Ks: &Ks[first..first + width],
+                Ls: &Ls[first..first + width],
+            },
         }
     }
 
@@ -102,19 +113,84 @@ pub struct RolloutStats {
     pub transitions: Vec<Transition>,
 }
 
+/// Why an environment could not answer a rollout. A user's environment (a Python object,
+/// a plant) can fail where the built-in simulators cannot; the learner stops with this
+/// error, which names the method, the rollout and the step.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EnvError {
+    /// A method of the environment failed: it raised, or returned the wrong shape or type.
+    Failed {
+        /// `"reset"` or `"step"`.
+        method: &'static str,
+        /// What went wrong, as the environment (or its adapter) said it.
+        message: String,
+    },
+    /// The environment returned a state or a stage cost that is not finite.
+    NonFinite {
+        /// `"state"` (from `reset` or `step`) or `"cost"` (from `step`).
+        what: &'static str,
+        /// `"reset"` or `"step"`.
+        method: &'static str,
+        /// The rollout (its index in the batch the learner asked for).
+        rollout: usize,
+        /// The step of the rollout (0 for `reset`).
+        step: usize,
+        /// The value returned.
+        value: f64,
+    },
+}
+
+impl std::fmt::Display for EnvError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EnvError::Failed { method, message } => {
+                write!(f, "the environment's {method} failed: {message}")
+            }
+            EnvError::NonFinite {
+                what,
+                method,
+                rollout,
+                step,
+                value,
+            } => write!(
+                f,
+                "the environment's {method} returned a non-finite {what} ({value}) for rollout \
+                 {rollout} at step {step} (from 0); a policy that does not stabilize the system, or an \
+                 environment that diverges, gives this"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for EnvError {}
+
 /// An environment with state dimension n and action dimension k, advancing m rollouts
 /// at once (states are the columns of an n×m matrix). A learner sees only this.
+///
+/// The methods are fallible because an environment may be the user's (a Python object,
+/// a plant): it can raise or return the wrong shapes. The built-in simulators never fail.
 pub trait Environment: Send {
     /// State dimension n.
     fn state_dim(&self) -> usize;
     /// Action dimension k.
     fn action_dim(&self) -> usize;
+    /// The number of rollouts the environment advances at once, when it is fixed (a
+    /// Gymnasium vector environment's `num_envs`): the reference loop then runs a request
+    /// in consecutive batches of this many, and `reset` is always called with it. `None`
+    /// (the default): any `m`.
+    fn batch_size(&self) -> Option<usize> {
+        None
+    }
     /// Start `m` rollouts: initial states (n×m) from the initial distribution; the
     /// environment's noise for these rollouts comes from streams seeded by `seed`.
-    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64>;
+    fn reset(&mut self, m: usize, seed: u64) -> Result<Mat<f64>, EnvError>;
     /// Apply actions `U` (k×m) in states `X` (n×m): next states and each rollout's stage
     /// cost `c(x, u)` (the entropy term is the learner's own).
-    fn step(&mut self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>);
+    fn step(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+    ) -> Result<(Mat<f64>, Vec<f64>), EnvError>;
     /// [`Environment::step`] into caller-owned buffers: `X_next` (n×m) and `costs` (m).
     /// The default forwards to `step`.
     fn step_into(
@@ -123,10 +199,17 @@ pub trait Environment: Send {
         U: MatRef<'_, f64>,
         mut X_next: MatMut<'_, f64>,
         costs: &mut [f64],
-    ) {
-        let (Xn, c) = self.step(X, U);
+    ) -> Result<(), EnvError> {
+        let (Xn, c) = self.step(X, U)?;
         X_next.copy_from(&Xn);
         costs.copy_from_slice(&c);
+        Ok(())
+    }
+    /// After a step: which rollouts reached a terminal state at it (an episodic
+    /// environment's `terminated`). A terminated rollout's cost stops accruing after that
+    /// step, and its later states are ignored. `None` (the default): none ever terminates.
+    fn terminated(&self) -> Option<&[bool]> {
+        None
     }
     /// State-steps simulated so far (rollouts × steps).
     fn samples(&self) -> u64;
@@ -134,7 +217,7 @@ pub trait Environment: Send {
     /// [`Environment::reset`] and [`Environment::step_into`] by default. An engine that
     /// fuses the loop (the fast [`crate::Simulator`]) overrides it, with the same
     /// distribution of results.
-    fn rollout(&mut self, request: &RolloutRequest<'_>) -> RolloutStats {
+    fn rollout(&mut self, request: &RolloutRequest<'_>) -> Result<RolloutStats, EnvError> {
         crate::reference::rollout(self, request)
     }
 }

@@ -36,7 +36,8 @@ pub mod reference;
 mod system;
 
 pub use environment::{
-    EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats, Transition,
+    EntropyMode, EnvError, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats,
+    Transition,
 };
 pub use fast::streams::{stream_rng, StreamRng, CHUNK, STREAMS};
 pub use fast::Simulator;

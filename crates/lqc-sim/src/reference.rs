@@ -7,7 +7,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::environment::{EntropyMode, Environment, PolicyBatch, RolloutRequest, RolloutStats};
+use crate::environment::{
+    EntropyMode, EnvError, Environment, PolicyBatch, RolloutRequest, RolloutStats,
+};
 use crate::system::{LinearSystem, SystemError};
 
 /// An n×m matrix of standard normals from `rng`, column after column.
@@ -21,60 +23,204 @@ fn normals(rng: &mut ChaCha8Rng, n: usize, m: usize) -> Mat<f64> {
     Z
 }
 
+/// The seed of batch `b` of a request run in several batches (an environment with a
+/// fixed [`Environment::batch_size`]); one batch keeps the request's seed.
+fn batch_seed(seed: u64, b: usize, batches: usize) -> u64 {
+    if batches == 1 {
+        seed
+    } else {
+        seed ^ (b as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+    }
+}
+
+/// The first non-finite entry of the columns `..kept` of `X` that `alive` marks.
+fn non_finite_state(X: MatRef<'_, f64>, alive: &[bool]) -> Option<(usize, f64)> {
+    (0..alive.len()).filter(|&j| alive[j]).find_map(|j| {
+        (0..X.nrows())
+            .map(|i| X[(i, j)])
+            .find(|v| !v.is_finite())
+            .map(|v| (j, v))
+    })
+}
+
+/// The columns of `M` that `keep` marks.
+fn columns(M: MatRef<'_, f64>, keep: &[bool]) -> Mat<f64> {
+    let idx: Vec<usize> = (0..keep.len()).filter(|&j| keep[j]).collect();
+    Mat::from_fn(M.nrows(), idx.len(), |i, c| M[(i, idx[c])])
+}
+
 /// The rollout loop over any [`Environment`]: at every step the actions
 /// `u_j = -K_j x_j + L_j z_j` (`z` from ChaCha8 stream 0 of the seed), the
 /// environment's step, the discounted soft costs
 /// `sum_t gamma^t (c_t + tau log pi(u_t|x_t))`, `S = (1/m) sum_j sum_t gamma^t x_t x_t^T`
 /// and the transitions, as requested.
-pub fn rollout<E: Environment + ?Sized>(env: &mut E, req: &RolloutRequest<'_>) -> RolloutStats {
+///
+/// An environment with a fixed [`Environment::batch_size`] `b` runs the request in
+/// `ceil(m/b)` consecutive batches of `b` rollouts (batch `i` seeded from the request's
+/// seed and `i`); the extra rollouts of the last batch are simulated and discarded. A
+/// rollout that [`Environment::terminated`] stops accruing cost after its terminal step;
+/// its transitions end before that step (a quadratic Q-function has no terminal state).
+/// States and costs are checked: a non-finite one is [`EnvError::NonFinite`], naming the
+/// rollout and the step.
+pub fn rollout<E: Environment + ?Sized>(
+    env: &mut E,
+    req: &RolloutRequest<'_>,
+) -> Result<RolloutStats, EnvError> {
     let m = req.rollouts;
-    let mut X = env.reset(m, req.seed);
-    let (n, k) = (X.nrows(), req.policies.action_dim());
-    let mut rng = ChaCha8Rng::seed_from_u64(req.seed);
-    rng.set_stream(0);
-    let log_dets = req.policies.log_dets();
-    let log2pi = (2.0 * std::f64::consts::PI).ln();
-    let (mut costs, mut transitions) = (vec![0.0; m], Vec::new());
-    let mut S = req.want_S.then(|| Mat::<f64>::zeros(n, n));
-    let (mut Xn, mut c, mut disc) = (Mat::<f64>::zeros(n, m), vec![0.0; m], 1.0);
-    for _ in 0..req.horizon {
+    let width = env.batch_size().filter(|&b| b > 0).unwrap_or(m.max(1));
+    let batches = m.div_ceil(width);
+    let mut out = RolloutStats {
+        costs: Vec::with_capacity(m),
+        S: req
+            .want_S
+            .then(|| Mat::<f64>::zeros(env.state_dim(), env.state_dim())),
+        transitions: Vec::new(),
+    };
+    for b in 0..batches {
+        let first = b * width;
+        let kept = width.min(m - first);
+        let seed = batch_seed(req.seed, b, batches);
+        rollout_batch(env, req, first, kept, width, seed, &mut out)?;
         if crate::interrupt::requested() {
             break;
         }
-        let Z = normals(&mut rng, k, m);
-        let U = match req.policies {
+    }
+    Ok(out)
+}
+
+/// One batch of [`rollout`]: `width` rollouts from a reset with `seed`, of which the first
+/// `kept` (rollouts `first..first + kept` of the request) are recorded into `out`.
+fn rollout_batch<E: Environment + ?Sized>(
+    env: &mut E,
+    req: &RolloutRequest<'_>,
+    first: usize,
+    kept: usize,
+    width: usize,
+    seed: u64,
+    out: &mut RolloutStats,
+) -> Result<(), EnvError> {
+    let (n, k) = (env.state_dim(), req.policies.action_dim());
+    let mut X = env.reset(width, seed)?;
+    if (X.nrows(), X.ncols()) != (n, width) {
+        return Err(EnvError::Failed {
+            method: "reset",
+            message: format!(
+                "returned {}×{} initial states, expected {n}×{width} (n×m)",
+                X.nrows(),
+                X.ncols()
+            ),
+        });
+    }
+    let mut alive = vec![true; kept];
+    if let Some((j, value)) = non_finite_state(X.as_ref(), &alive) {
+        return Err(EnvError::NonFinite {
+            what: "state",
+            method: "reset",
+            rollout: first + j,
+            step: 0,
+            value,
+        });
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(0);
+    let policies = req.policies.block(first, kept);
+    let log_dets = policies.log_dets();
+    let log_det = |j: usize| {
+        log_dets[if log_dets.len() == 1 {
+            0
+        } else {
+            j.min(kept - 1)
+        }]
+    };
+    let log2pi = (2.0 * std::f64::consts::PI).ln();
+    let mut costs = vec![0.0; kept];
+    let (mut Xn, mut c, mut disc) = (Mat::<f64>::zeros(n, width), vec![0.0; width], 1.0);
+    let m_total = req.rollouts as f64;
+    for t in 0..req.horizon {
+        if crate::interrupt::requested() || !alive.iter().any(|&a| a) {
+            break;
+        }
+        let Z = normals(&mut rng, k, width);
+        let U = match policies {
             PolicyBatch::Shared { K, L } => L * &Z - K * &X,
-            PolicyBatch::PerRollout { Ks, Ls } => Mat::from_fn(k, m, |i, j| {
-                let u = &Ls[j] * Z.col(j) - &Ks[j] * X.col(j);
+            PolicyBatch::PerRollout { Ks, Ls } => Mat::from_fn(k, width, |i, j| {
+                // Columns past `kept` (the padding of a fixed batch) reuse the last policy.
+                let p = j.min(kept - 1);
+                let u = &Ls[p] * Z.col(j) - &Ks[p] * X.col(j);
                 u[i]
             }),
         };
-        if let Some(S) = S.as_mut() {
-            *S += &X * X.transpose() * faer::Scale(disc / m as f64);
+        let everyone = kept == width && alive.iter().all(|&a| a);
+        if let Some(S) = out.S.as_mut() {
+            let Xa = if everyone {
+                X.clone()
+            } else {
+                columns(X.as_ref(), &alive)
+            };
+            *S += &Xa * Xa.transpose() * faer::Scale(disc / m_total);
         }
-        env.step_into(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c);
-        for j in 0..m {
-            let log_det = log_dets[if log_dets.len() == 1 { 0 } else { j }];
+        env.step_into(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c)?;
+        let ended: Vec<bool> = match env.terminated() {
+            None => vec![false; kept],
+            Some(flags) if flags.len() == width => flags[..kept].to_vec(),
+            Some(flags) => {
+                return Err(EnvError::Failed {
+                    method: "step",
+                    message: format!(
+                        "returned {} terminated flags, expected {width}",
+                        flags.len()
+                    ),
+                })
+            }
+        };
+        for j in (0..kept).filter(|&j| alive[j]) {
+            if !c[j].is_finite() {
+                return Err(EnvError::NonFinite {
+                    what: "cost",
+                    method: "step",
+                    rollout: first + j,
+                    step: t,
+                    value: c[j],
+                });
+            }
             let log_pi = match req.entropy {
                 EntropyMode::Sampled => {
                     let zz: f64 = (0..k).map(|i| Z[(i, j)] * Z[(i, j)]).sum();
-                    -0.5 * (k as f64 * log2pi + log_det + zz)
+                    -0.5 * (k as f64 * log2pi + log_det(j) + zz)
                 }
-                EntropyMode::Exact => -0.5 * (k as f64 * (1.0 + log2pi) + log_det),
+                EntropyMode::Exact => -0.5 * (k as f64 * (1.0 + log2pi) + log_det(j)),
             };
             costs[j] += disc * (c[j] + req.objective.tau * log_pi);
         }
-        if req.want_transitions {
-            transitions.push((X.clone(), U, c.clone(), Xn.clone()));
+        let going: Vec<bool> = (0..kept).map(|j| alive[j] && !ended[j]).collect();
+        if let Some((j, value)) = non_finite_state(Xn.as_ref(), &going) {
+            return Err(EnvError::NonFinite {
+                what: "state",
+                method: "step",
+                rollout: first + j,
+                step: t,
+                value,
+            });
         }
+        if req.want_transitions {
+            if everyone && !ended.iter().any(|&e| e) {
+                out.transitions.push((X.clone(), U, c.clone(), Xn.clone()));
+            } else if going.iter().any(|&g| g) {
+                let cs = (0..kept).filter(|&j| going[j]).map(|j| c[j]).collect();
+                out.transitions.push((
+                    columns(X.as_ref(), &going),
+                    columns(U.as_ref(), &going),
+                    cs,
+                    columns(Xn.as_ref(), &going),
+                ));
+            }
+        }
+        alive = going;
         std::mem::swap(&mut X, &mut Xn);
         disc *= req.objective.gamma;
     }
-    RolloutStats {
-        costs,
-        S,
-        transitions,
-    }
+    out.costs.extend_from_slice(&costs);
+    Ok(())
 }
 
 /// The linear system of a [`LinearSystem`] stepped in plain code: `x_0 = chol(D0) z`,
@@ -117,14 +263,18 @@ impl Environment for ReferenceSimulator {
         self.system.k()
     }
 
-    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64> {
+    fn reset(&mut self, m: usize, seed: u64) -> Result<Mat<f64>, EnvError> {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         self.rng.set_stream(1);
         let Z = normals(&mut self.rng, self.system.n(), m);
-        &self.system.D0_chol * Z
+        Ok(&self.system.D0_chol * Z)
     }
 
-    fn step(&mut self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
+    fn step(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+    ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
         let s = &self.system;
         let noise = normals(&mut self.rng, s.n(), X.ncols());
         let mut Xn = &self.W_sqrt * noise;
@@ -149,7 +299,7 @@ impl Environment for ReferenceSimulator {
             quadratic_forms(s.R.as_ref(), U),
         );
         self.samples += X.ncols() as u64;
-        (Xn, xQx.iter().zip(&uRu).map(|(a, b)| a + b).collect())
+        Ok((Xn, xQx.iter().zip(&uRu).map(|(a, b)| a + b).collect()))
     }
 
     fn samples(&self) -> u64 {

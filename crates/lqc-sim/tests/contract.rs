@@ -85,8 +85,11 @@ fn the_fast_and_the_reference_engine_agree_in_distribution() {
     let m = 20_000;
     for entropy in [EntropyMode::Sampled, EntropyMode::Exact] {
         let req = request(&K, &L, m, entropy);
-        let fast = Simulator::new(system(true)).unwrap().rollout(&req);
-        let reference = ReferenceSimulator::new(system(true)).unwrap().rollout(&req);
+        let fast = Simulator::new(system(true)).unwrap().rollout(&req).unwrap();
+        let reference = ReferenceSimulator::new(system(true))
+            .unwrap()
+            .rollout(&req)
+            .unwrap();
         let (a, sa) = mean_and_se(&fast.costs);
         let (b, sb) = mean_and_se(&reference.costs);
         let se = (sa * sa + sb * sb).sqrt();
@@ -112,12 +115,10 @@ fn fast_rollouts_are_bitwise_identical_for_one_two_and_three_threads() {
             .build()
             .unwrap()
             .install(|| {
-                Simulator::new(system(true)).unwrap().rollout(&request(
-                    &K,
-                    &L,
-                    20_000,
-                    EntropyMode::Sampled,
-                ))
+                Simulator::new(system(true))
+                    .unwrap()
+                    .rollout(&request(&K, &L, 20_000, EntropyMode::Sampled))
+                    .unwrap()
             })
     };
     let (a, b, c) = (go(1), go(2), go(3));
@@ -133,11 +134,11 @@ fn noiseless_steps_agree() {
     let m = 77;
     let mut fast = Simulator::new(system(false)).unwrap();
     let mut reference = ReferenceSimulator::new(system(false)).unwrap();
-    let X = fast.reset(m, 3);
-    let _ = reference.reset(m, 3);
+    let X = fast.reset(m, 3).unwrap();
+    reference.reset(m, 3).unwrap();
     let U = Mat::from_fn(2, m, |i, j| ((i * 7 + j * 3) % 11) as f64 / 11.0 - 0.5);
-    let (Xf, cf) = fast.step(X.as_ref(), U.as_ref());
-    let (Xr, cr) = reference.step(X.as_ref(), U.as_ref());
+    let (Xf, cf) = fast.step(X.as_ref(), U.as_ref()).unwrap();
+    let (Xr, cr) = reference.step(X.as_ref(), U.as_ref()).unwrap();
     assert!((&Xf - &Xr).norm_max() <= 1e-13 * Xr.norm_max());
     for (a, b) in cf.iter().zip(&cr) {
         assert!((a - b).abs() <= 1e-12 * b.abs(), "{a} vs {b}");

@@ -272,6 +272,9 @@ pub enum AlgorithmError {
     /// A stop was requested (`lqc::interrupt`) while the update ran.
     #[error("interrupted")]
     Interrupted,
+    /// The environment failed (a user environment raised or returned bad values).
+    #[error("{0}")]
+    Environment(#[from] lqc_sim::EnvError),
     /// Evaluating a policy failed.
     #[error("{0}")]
     Eval(EvalError),

@@ -47,7 +47,12 @@ impl GaussianPolicy {
 
     /// The paper's initialization (Section 7): `K0_ij = 0.01` for all entries, `Sigma0 = I`.
     pub fn paper_initial(problem: &Lqc) -> Self {
-        let (n, k) = (problem.n(), problem.k());
+        Self::paper_initial_of(problem.n(), problem.k())
+    }
+
+    /// [`GaussianPolicy::paper_initial`] for `n` states and `k` actions (an environment
+    /// without a model).
+    pub fn paper_initial_of(n: usize, k: usize) -> Self {
         Self {
             K: Mat::from_fn(k, n, |_, _| 0.01),
             Sigma: Mat::identity(k, k),

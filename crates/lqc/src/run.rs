@@ -137,8 +137,9 @@ pub struct Assessment {
     pub grad_norm_K: Option<f64>,
     /// `||grad_Sigma C||_F`.
     pub grad_norm_Sigma: f64,
-    /// The exact value evaluation (handed to exact updates).
-    pub value: ValueEvaluation,
+    /// The exact value evaluation (handed to exact updates); `None` from an evaluator
+    /// without a model ([`Unreferenced`]).
+    pub value: Option<ValueEvaluation>,
 }
 
 /// Evaluates iterates for the record (and, in exact runs, for the update).
@@ -200,7 +201,32 @@ impl Evaluator for ExactEvaluator<'_> {
             normalized_error: normalized_error(value.cost, self.optimal_cost),
             grad_norm_K,
             grad_norm_Sigma,
-            value,
+            value: Some(value),
+        })
+    }
+}
+
+/// The evaluator of a model-free run on an environment whose model is unknown: nothing
+/// exact can be said, so costs, normalized errors and gradient norms are NaN and `C*` is
+/// NaN; the learner's own estimates ([`Record::estimated_cost`]) are the record.
+pub struct Unreferenced;
+
+impl Evaluator for Unreferenced {
+    fn optimal_cost(&self) -> f64 {
+        f64::NAN
+    }
+
+    fn assess(
+        &mut self,
+        _policy: &GaussianPolicy,
+        _known: Option<ValueEvaluation>,
+    ) -> Result<Assessment, AlgorithmError> {
+        Ok(Assessment {
+            cost: f64::NAN,
+            normalized_error: f64::NAN,
+            grad_norm_K: None,
+            grad_norm_Sigma: f64::NAN,
+            value: None,
         })
     }
 }
@@ -279,7 +305,11 @@ pub fn execute<D: ?Sized + Source>(
             let at = Iterate {
                 t,
                 policy: &policy,
-                evaluation: D::EXACT.then_some(&current.value),
+                evaluation: if D::EXACT {
+                    current.value.as_ref()
+                } else {
+                    None
+                },
                 seed: iteration_seed(settings.seed, t),
             };
             if crate::interrupt::requested() {

@@ -8,8 +8,8 @@ mod common;
 use common::*;
 use faer::Mat;
 use lqc::model_free::{
-    cholesky_chain_rule, estimate_gradients, lstdq, EntropyMode, Environment, ModelFreeIpo,
-    ModelFreeRpg, Objective, PolicyBatch, RolloutRequest, Simulator, Smoothing,
+    cholesky_chain_rule, estimate_gradients, lstdq, EntropyMode, EnvError, Environment,
+    ModelFreeIpo, ModelFreeRpg, Objective, PolicyBatch, RolloutRequest, Simulator, Smoothing,
 };
 use lqc::{
     evaluate, learn, random_problem, solve_optimal, ExactEvaluator, GaussianPolicy, Lqc,
@@ -133,19 +133,21 @@ fn lstdq_recovers_the_exact_q_function_with_error_shrinking_in_samples() {
         let (mut a, mut b) = (0.0, 0.0);
         for seed in 1..=4 {
             let mut env = Simulator::new(&p);
-            let stats = env.rollout(&RolloutRequest {
-                policies: PolicyBatch::Shared {
-                    K: pol.K(),
-                    L: L.as_ref(),
-                },
-                rollouts: m,
-                horizon: 60,
-                seed,
-                objective: objective(&p),
-                entropy: EntropyMode::Exact,
-                want_S: false,
-                want_transitions: true,
-            });
+            let stats = env
+                .rollout(&RolloutRequest {
+                    policies: PolicyBatch::Shared {
+                        K: pol.K(),
+                        L: L.as_ref(),
+                    },
+                    rollouts: m,
+                    horizon: 60,
+                    seed,
+                    objective: objective(&p),
+                    entropy: EntropyMode::Exact,
+                    want_S: false,
+                    want_transitions: true,
+                })
+                .unwrap();
             let q = lstdq(&stats.transitions, pol.K(), pol.Sigma(), objective(&p)).unwrap();
             a += rel(&q.H_uu(), &ev.H) / 4.0;
             b += rel(&q.H_ux(), &Hux) / 4.0;
@@ -219,10 +221,14 @@ impl Environment for Counting {
     fn action_dim(&self) -> usize {
         self.inner.action_dim()
     }
-    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64> {
+    fn reset(&mut self, m: usize, seed: u64) -> Result<Mat<f64>, EnvError> {
         self.inner.reset(m, seed)
     }
-    fn step(&mut self, X: faer::MatRef<'_, f64>, U: faer::MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
+    fn step(
+        &mut self,
+        X: faer::MatRef<'_, f64>,
+        U: faer::MatRef<'_, f64>,
+    ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
         self.steps += 1;
         self.inner.step(X, U)
     }
@@ -264,4 +270,129 @@ fn model_free_ipo_learns_through_the_interface_only() {
     let e = run.history.last().unwrap().normalized_error;
     assert!(e.abs() < 1e-3, "model-free IPO error {e}");
     assert_eq!(run.history.last().unwrap().samples, Some(6 * 60 * 500));
+}
+
+/// The counting environment, failing at its `fail_at`-th step with a message.
+struct Failing {
+    inner: Counting,
+    fail_at: usize,
+}
+
+impl Environment for Failing {
+    fn state_dim(&self) -> usize {
+        self.inner.state_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.inner.action_dim()
+    }
+    fn reset(&mut self, m: usize, seed: u64) -> Result<Mat<f64>, EnvError> {
+        self.inner.reset(m, seed)
+    }
+    fn step(
+        &mut self,
+        X: faer::MatRef<'_, f64>,
+        U: faer::MatRef<'_, f64>,
+    ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
+        if self.inner.steps + 1 == self.fail_at {
+            return Err(EnvError::Failed {
+                method: "step",
+                message: "the plant is offline".into(),
+            });
+        }
+        self.inner.step(X, U)
+    }
+    fn samples(&self) -> u64 {
+        self.inner.samples()
+    }
+}
+
+/// Without a reference problem the record has NaN exact columns and the learner's own
+/// estimates, which match the exact cost of the policy each iteration started from (the
+/// costs are near 0 here, so the bound is absolute: 0.3, about 4 standard errors of the
+/// mean of 500 rollouts, plus 2%); with one, `learn_on_env` is `learn_on_problem` (the
+/// same numbers).
+#[test]
+fn learning_on_an_environment_without_a_model_records_the_learners_estimates() {
+    use lqc::model_free::{learn_on_env, learn_on_problem};
+    use lqc::settings::ModelFreeSettings;
+    let p = problem();
+    let objective = objective(&p);
+    let settings = ModelFreeSettings::Ipo(ModelFreeIpoSettings {
+        rollouts: 500,
+        horizon: Some(60),
+    });
+    let run_settings = RunSettings {
+        seed: 3,
+        ..RunSettings::with_iterations(4)
+    };
+    let mut env = Simulator::new(&p);
+    let (blind, _) = learn_on_env(
+        &mut env,
+        objective,
+        &settings,
+        None,
+        &run_settings,
+        None,
+        &mut lqc::run::Silent,
+    )
+    .unwrap();
+    let (exact, _) =
+        learn_on_problem(&p, &settings, None, &run_settings, &mut lqc::run::Silent).unwrap();
+    assert_eq!(blind.policy.K().to_owned(), exact.policy.K().to_owned());
+    assert!(blind.optimal_cost.is_nan());
+    for (t, (b, e)) in blind.history.iter().zip(&exact.history).enumerate() {
+        assert!(
+            b.cost.is_nan() && b.normalized_error.is_nan(),
+            "iteration {t}"
+        );
+        assert_eq!(b.estimated_cost, e.estimated_cost, "iteration {t}");
+        if t > 0 {
+            let truth = exact.history[t - 1].cost;
+            let est = b.estimated_cost.unwrap();
+            assert!(
+                (est - truth).abs() <= 0.3 + 0.02 * truth.abs(),
+                "{est} against {truth}"
+            );
+        }
+    }
+}
+
+/// An environment that fails mid-run ends the run with `Stop::Failed` naming the
+/// iteration and the environment's error; the iterates before it are kept.
+#[test]
+fn an_environment_that_fails_stops_the_run_with_its_error() {
+    use lqc::model_free::learn_on_env;
+    use lqc::settings::ModelFreeSettings;
+    let p = problem();
+    let mut env = Failing {
+        inner: Counting {
+            inner: Simulator::new(&p),
+            steps: 0,
+        },
+        fail_at: 2 * 60 + 5,
+    };
+    let (run, _) = learn_on_env(
+        &mut env,
+        objective(&p),
+        &ModelFreeSettings::Ipo(ModelFreeIpoSettings {
+            rollouts: 300,
+            horizon: Some(60),
+        }),
+        None,
+        &RunSettings::with_iterations(5),
+        Some(&p),
+        &mut lqc::run::Silent,
+    )
+    .unwrap();
+    assert_eq!(run.history.len(), 3);
+    match &run.stop {
+        lqc::Stop::Failed {
+            iteration: 3,
+            cause: lqc::AlgorithmError::Environment(EnvError::Failed { method, message }),
+        } => {
+            assert_eq!(*method, "step");
+            assert!(message.contains("offline"));
+        }
+        other => panic!("{other:?}"),
+    }
 }

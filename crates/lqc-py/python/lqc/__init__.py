@@ -9,8 +9,14 @@ u ~ N(-K x, Sigma), cost C(K, Sigma) = E sum_t gamma^t (x'Qx + u'Ru + tau log pi
     >>> ev = p.evaluate(K, Sigma)  # exact cost, P_K, S, gradients, spectral radius
     >>> run = p.train("ipo", iterations=10)  # run.normalized_errors, run.policy
 
+Without a model: lqc.model_free(env, gamma, tau, "ipo") learns on any batched environment
+(your numpy simulator, a Gymnasium VectorEnv); lqc.gym has Gymnasium environments of a
+problem (lqc.gym.LqcEnv, lqc.gym.LqcVectorEnv, "lqc/Lqc-v0").
+
 Every computation releases the GIL. Errors: lqc.LqcError and its subclasses
-(InvalidInputError and NotStabilizingError are also ValueError).
+(InvalidInputError and NotStabilizingError are also ValueError; EnvError for a user
+environment that fails). Ctrl-C stops a run: the KeyboardInterrupt carries the run so far
+as .partial (a TrainResult) for train and model_free.
 """
 from dataclasses import dataclass, field
 from typing import Optional
@@ -18,11 +24,11 @@ from typing import Optional
 import numpy as np
 
 from . import _lqc
-from ._errors import AlgorithmError, InvalidInputError, LqcError, NotStabilizableError, NotStabilizingError
+from ._errors import AlgorithmError, EnvError, InvalidInputError, LqcError, NotStabilizableError, NotStabilizingError
 
 __all__ = [
-    "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "generate",
-    "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError",
+    "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Simulator", "generate", "model_free",
+    "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError", "EnvError",
 ]
 
 
@@ -75,18 +81,42 @@ class Evaluation:
 
 @dataclass(frozen=True)
 class TrainResult:
-    """A learning run: costs[0] and normalized_errors[0] are the initial policy's."""
+    """A learning run: entry 0 of every array is the initial policy's, entry t the t-th
+    iterate's.
+
+    costs, normalized_errors: exact cost and (C - C*)/|C*| (NaN in a model-free run without
+    a reference problem); samples: state-steps simulated so far (0 in exact runs);
+    estimated_costs: the learner's own estimate, from its rollouts, of the cost of the
+    policy it started iteration t from (NaN at 0 and in exact runs); stop: why it stopped
+    ("max_iterations", "target_error", "interrupted", "failed at iteration t: ...").
+    """
     costs: np.ndarray
     normalized_errors: np.ndarray
     policy: Policy
     optimal_cost: float
     stop: str
     extra: dict = field(default_factory=dict)
+    samples: Optional[np.ndarray] = None
+    estimated_costs: Optional[np.ndarray] = None
+
+
+_FIELDS = ("costs", "normalized_errors", "K", "Sigma", "optimal_cost", "stop", "samples", "estimated_costs")
 
 
 def _run(d):
-    extra = {k: v for k, v in d.items() if k not in ("costs", "normalized_errors", "K", "Sigma", "optimal_cost", "stop")}
-    return TrainResult(d["costs"], d["normalized_errors"], Policy(d["K"], d["Sigma"]), d.get("optimal_cost", float("nan")), d["stop"], extra)
+    extra = {k: v for k, v in d.items() if k not in _FIELDS}
+    return TrainResult(d["costs"], d["normalized_errors"], Policy(d["K"], d["Sigma"]), d.get("optimal_cost", float("nan")),
+                       d["stop"], extra, d.get("samples"), d.get("estimated_costs"))
+
+
+def _with_partial(call):
+    """call(), with the dict a KeyboardInterrupt or EnvError carries as .partial made a TrainResult."""
+    try:
+        return _run(call())
+    except (KeyboardInterrupt, EnvError) as e:
+        if isinstance(getattr(e, "partial", None), dict):
+            e.partial = _run(e.partial)
+        raise
 
 
 class Problem:
@@ -138,7 +168,7 @@ class Problem:
         `lqc train`); threads: worker threads (default LQC_THREADS, else every core)."""
         K0 = None if K0 is None else _matrix(K0, "K0")
         Sigma0 = None if Sigma0 is None else _matrix(Sigma0, "Sigma0")
-        return _run(self._p.train(algorithm, iterations, tolerance, eta1, eta2, step, sigma, K0, Sigma0, threads))
+        return _with_partial(lambda: self._p.train(algorithm, iterations, tolerance, eta1, eta2, step, sigma, K0, Sigma0, threads))
 
     def transfer(self, target: "Problem", iterations=None, threads=None) -> TrainResult:
         """IPO on `target` from this problem's optimum (Section 6); extra holds Theorem 6.1's
@@ -150,17 +180,99 @@ class Problem:
         return self._p.bounds()
 
     def model_free(self, algorithm, iterations=None, rollouts=None, horizon=None, seed=0, threads=None, **settings) -> TrainResult:
-        """Learn from a simulator of this problem only: "rpg" (Algorithm 1) or "ipo" (LSTD-Q).
-        Every setting left out is the library's default, the same as `lqc model-free`'s;
-        `settings` override fields by name (radius=, eta1=, eta2=, smoothing="one-point",
-        entropy="sampled", decay_after=None, step_scale=, sigma_halvings=). Errors are
-        reported with the exact evaluator; extra["samples"] counts state-steps,
-        extra["estimated_costs"] the learner's own estimates, extra["settings"] is the
-        settings in force (JSON)."""
-        return _run(self._p.model_free(algorithm, iterations, rollouts, horizon, seed, threads, **settings))
+        """Learn from the simulator of this problem only: "rpg" (Algorithm 1) or "ipo" (LSTD-Q).
+
+        The same as lqc.model_free(lqc.Simulator(self), self.gamma, self.tau, algorithm,
+        reference=self, ...): the learner sees the simulator only, the errors are exact.
+        Every setting left out is the library's default, the same as `lqc model-free`'s."""
+        return model_free(Simulator(self), self.gamma, self.tau, algorithm, iterations=iterations, rollouts=rollouts,
+                          horizon=horizon, seed=seed, reference=self, threads=threads, **settings)
+
+    def __reduce__(self):
+        """Pickling (and copy.deepcopy, which gymnasium.make applies to its kwargs): by value."""
+        return (Problem, (self.A, self.B, self.Q, self.R, self.gamma, self.tau, self.W, self.D0))
 
     def __repr__(self):
         return f"lqc.Problem(n={self.n}, k={self.k}, gamma={self.gamma}, tau={self.tau})"
+
+
+class Simulator:
+    """The Rust simulator of a problem with the batched protocol: x' = A x + B u + w,
+    w ~ N(0, W), x0 ~ N(0, D0), stage cost x'Qx + u'Ru; rows are rollouts.
+
+        reset(m, seed) -> X (m x n);  step(X, U) -> (X_next (m x n), costs (m,))
+
+    Given to lqc.model_free it runs on the core's fast engine (no Python call a step)."""
+
+    def __init__(self, problem: "Problem"):
+        self._s = _lqc.Simulator(problem._p)
+
+    state_dim = property(lambda self: self._s.state_dim, doc="n")
+    action_dim = property(lambda self: self._s.action_dim, doc="k")
+    samples = property(lambda self: self._s.samples, doc="state-steps simulated so far")
+
+    def reset(self, m, seed):
+        return self._s.reset(int(m), int(seed))
+
+    def step(self, X, U):
+        return self._s.step(_matrix(X, "X"), _matrix(U, "U"))
+
+    def __repr__(self):
+        return repr(self._s)
+
+
+def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=None, horizon=None, seed=0,
+               reference=None, threads=None, **settings) -> TrainResult:
+    """Learn an entropy-regularized Gaussian policy N(-K x, Sigma) on `env` without a model:
+    "ipo" (LSTD-Q, eq. IPO) or "rpg" (Algorithm 1's zeroth-order gradients, eq. RPG).
+
+    env is one of
+      * an object with the batched protocol: attributes state_dim (n), action_dim (k);
+        reset(m, seed) -> X, a float64 array m x n (initial states of m rollouts);
+        step(X, U) -> (X_next, costs): X m x n, U m x k, costs (m,) the stage cost c(x, u)
+        (the entropy term is the learner's). Rows are rollouts. Optionally batch_size
+        (rollouts per reset, if fixed) and a third item of step, terminated (bool (m,));
+      * a gymnasium.vector.VectorEnv with Box spaces (reward = -cost; num_envs rollouts a
+        batch, more batches when the learner needs more; a terminated rollout stops
+        accruing cost; one that truncates before the horizon is an error);
+      * lqc.Simulator(problem): the core's own simulator.
+    gamma, tau: the objective E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t)).
+    The core calls env.step once per batched step, with the GIL held only for the call.
+
+    Settings left out are the library's defaults (as `lqc model-free`); **settings
+    override the learner's fields by name (radius=, eta1=, eta2=, smoothing=, entropy=,
+    decay_after=, step_scale=, sigma_halvings=). The initial policy is the paper's
+    K0 = 0.01, Sigma0 = I: it must keep the discounted cost finite on env.
+
+    reference: the lqc.Problem behind env, when known: normalized_errors are then exact;
+    otherwise they are NaN and estimated_costs is the record.
+    Raises EnvError if env fails (exception as __cause__; .iteration; .partial: the run
+    so far); Ctrl-C raises KeyboardInterrupt with .partial.
+    """
+    if not isinstance(env, Simulator):
+        env = _batched(env, gamma, horizon)
+    else:
+        env = env._s
+    ref = None if reference is None else reference._p
+    return _with_partial(lambda: _lqc.model_free(env, float(gamma), float(tau), algorithm, iterations, rollouts, horizon,
+                                                 int(seed), ref, threads, **settings))
+
+
+def _batched(env, gamma, horizon):
+    """A Gymnasium VectorEnv as a batched-protocol object; anything else as it is."""
+    try:
+        import gymnasium
+    except ImportError:
+        return env
+    if isinstance(env, gymnasium.vector.VectorEnv):
+        from .gym import _VectorEnvBatch
+        if not 0.0 < float(gamma) < 1.0:
+            raise InvalidInputError(f"gamma must be in (0, 1), got {gamma}")
+        return _VectorEnvBatch(env, horizon if horizon is not None else _lqc.default_horizon(float(gamma)))
+    if isinstance(env, gymnasium.Env):
+        raise InvalidInputError("a single gymnasium.Env cannot run a batch of rollouts: wrap it as "
+                                "gymnasium.vector.SyncVectorEnv([lambda: env_i, ...]) (or give a VectorEnv)")
+    return env
 
 
 def generate(n, k, seed=0, gamma=0.9, tau=None) -> Problem:

@@ -23,3 +23,14 @@ class NotStabilizableError(LqcError, ValueError):
 
 class AlgorithmError(LqcError):
     """A learning run failed (e.g. a step size that breaks Sigma); see the message."""
+
+
+class EnvError(LqcError):
+    """A user environment failed during a model-free run: it raised (the exception is this
+    error's __cause__, with its traceback), returned the wrong shape or dtype (the message
+    names the method, the shape returned and the one expected) or a non-finite state or
+    cost (the message names the rollout and the step).
+
+    .iteration is the iteration whose update failed; .partial is the TrainResult of the
+    run up to the last good policy.
+    """

@@ -14,7 +14,7 @@ use super::lower::LowerFactor;
 use super::streams::{fill_normals, fill_normals_block, stream_rng, StreamRng, CHUNK};
 use super::{split_columns, Part, Simulator};
 use crate::environment::{
-    EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats, Transition,
+    EntropyMode, Objective, PolicyBatch, RolloutRequest, RolloutStats, Transition,
 };
 use crate::kernels::{column, column_mut, gemm_with};
 
@@ -133,17 +133,6 @@ fn group_widths(m: usize) -> Vec<usize> {
     widths
 }
 
-/// The policies of the rollouts `first..first + width` of a batch.
-fn policy_block<'a>(policies: &PolicyBatch<'a>, first: usize, width: usize) -> PolicyBatch<'a> {
-    match *policies {
-        PolicyBatch::Shared { .. } => *policies,
-        PolicyBatch::PerRollout { Ks, Ls } => PolicyBatch::PerRollout {
-            Ks: &Ks[first..first + width],
-            Ls: &Ls[first..first + width],
-        },
-    }
-}
-
 /// An unsplit simulator seen as its one part.
 struct Whole<'a>(&'a mut Simulator);
 
@@ -155,7 +144,7 @@ impl Part for Whole<'_> {
         X_next: MatMut<'_, f64>,
         costs: &mut [f64],
     ) {
-        self.0.step_into(X, U, X_next, costs);
+        self.0.advance(X, U, X_next, costs);
     }
 }
 
@@ -341,7 +330,7 @@ fn merge(groups: Vec<RolloutStats>) -> RolloutStats {
 /// results do not depend on the number of threads.
 pub(crate) fn rollout(sim: &mut Simulator, req: &RolloutRequest<'_>) -> RolloutStats {
     let (m, seed, policies) = (req.rollouts, req.seed, &req.policies);
-    let X = sim.reset(m, seed);
+    let X = sim.initial_states(m, seed);
     let chunks = m.div_ceil(CHUNK);
     let mut rngs: Vec<StreamRng> = (0..chunks)
         .map(|c| stream_rng(seed, 2 * c as u64))
@@ -368,7 +357,7 @@ pub(crate) fn rollout(sim: &mut Simulator, req: &RolloutRequest<'_>) -> RolloutS
             let stats: Vec<RolloutStats> = groups
                 .into_par_iter()
                 .map(|(mut part, X0, streams, first, w)| {
-                    let policies = policy_block(policies, first, w);
+                    let policies = policies.block(first, w);
                     rollout_loop(&spec, &mut part, &policies, X0, streams, 1, Par::Seq)
                 })
                 .collect();

@@ -17,7 +17,7 @@ use super::streams::{
     fill_normals, fill_normals_block, fill_scaled_normals_block, stream_rng, StreamRng, CHUNK,
 };
 use super::{split_columns, Part};
-use crate::environment::{Environment, RolloutRequest, RolloutStats};
+use crate::environment::{EnvError, Environment, RolloutRequest, RolloutStats};
 use crate::kernels::{gemm_with, par};
 use crate::system::{LinearSystem, SystemError};
 
@@ -325,19 +325,13 @@ impl Simulator {
     }
 }
 
-impl Environment for Simulator {
-    fn state_dim(&self) -> usize {
-        self.dynamics.n
-    }
-
-    fn action_dim(&self) -> usize {
-        self.dynamics.k
-    }
-
-    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64> {
+impl Simulator {
+    /// Initial states of `m` rollouts (`chol(D0) z`), and the noise streams of the chunks
+    /// of this batch (odd streams of `seed`: environment; even ones are the learner's).
+    pub(crate) fn initial_states(&mut self, m: usize, seed: u64) -> Mat<f64> {
         let chunks = m.div_ceil(CHUNK);
         self.rngs = (0..chunks)
-            .map(|c| stream_rng(seed, 2 * c as u64 + 1)) // odd streams: environment; even: learner
+            .map(|c| stream_rng(seed, 2 * c as u64 + 1))
             .collect();
         let mut Z = Mat::<f64>::zeros(self.dynamics.n, m);
         fill_normals(&mut Z, &mut self.rngs);
@@ -353,16 +347,9 @@ impl Environment for Simulator {
         X
     }
 
+    /// One step of the whole batch into `X_next` and `costs`, on every thread of the pool.
     #[allow(non_snake_case)]
-    fn step(&mut self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
-        let mut Xn = Mat::<f64>::zeros(X.nrows(), X.ncols());
-        let mut costs = vec![0.0; X.ncols()];
-        self.step_into(X, U, Xn.as_mut(), &mut costs);
-        (Xn, costs)
-    }
-
-    #[allow(non_snake_case)]
-    fn step_into(
+    pub(crate) fn advance(
         &mut self,
         X: MatRef<'_, f64>,
         U: MatRef<'_, f64>,
@@ -381,13 +368,52 @@ impl Environment for Simulator {
         );
         self.samples.fetch_add(m as u64, Ordering::Relaxed);
     }
+}
+
+/// The built-in linear system never fails: every method returns `Ok`.
+impl Environment for Simulator {
+    fn state_dim(&self) -> usize {
+        self.dynamics.n
+    }
+
+    fn action_dim(&self) -> usize {
+        self.dynamics.k
+    }
+
+    fn reset(&mut self, m: usize, seed: u64) -> Result<Mat<f64>, EnvError> {
+        Ok(self.initial_states(m, seed))
+    }
+
+    #[allow(non_snake_case)]
+    fn step(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+    ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
+        let mut Xn = Mat::<f64>::zeros(X.nrows(), X.ncols());
+        let mut costs = vec![0.0; X.ncols()];
+        self.advance(X, U, Xn.as_mut(), &mut costs);
+        Ok((Xn, costs))
+    }
+
+    #[allow(non_snake_case)]
+    fn step_into(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        X_next: MatMut<'_, f64>,
+        costs: &mut [f64],
+    ) -> Result<(), EnvError> {
+        self.advance(X, U, X_next, costs);
+        Ok(())
+    }
 
     fn samples(&self) -> u64 {
         self.samples.load(Ordering::Relaxed)
     }
 
-    fn rollout(&mut self, request: &RolloutRequest<'_>) -> RolloutStats {
-        super::rollout::rollout(self, request)
+    fn rollout(&mut self, request: &RolloutRequest<'_>) -> Result<RolloutStats, EnvError> {
+        Ok(super::rollout::rollout(self, request))
     }
 }
 
@@ -455,9 +481,9 @@ mod tests {
             )
             .unwrap();
             let mut env = Simulator::new(p).unwrap();
-            let X = env.reset(m, 1);
+            let X = env.reset(m, 1).unwrap();
             let U = matrix(k, m, 5);
-            let (Xn, costs) = env.step(X.as_ref(), U.as_ref());
+            let (Xn, costs) = env.step(X.as_ref(), U.as_ref()).unwrap();
             let want = &A * &X + &B * &U;
             assert!(
                 (&Xn - &want).norm_max() <= 1e-12 * want.norm_max(),
@@ -500,9 +526,9 @@ mod tests {
         )
         .unwrap();
         let mut env = Simulator::new(p).unwrap();
-        let X = env.reset(m, 2);
+        let X = env.reset(m, 2).unwrap();
         let U = matrix(k, m, 5);
-        let (Xn, _) = env.step(X.as_ref(), U.as_ref());
+        let (Xn, _) = env.step(X.as_ref(), U.as_ref()).unwrap();
         let noise = &Xn - (&A * &X + &B * &U);
         let cov = &noise * noise.transpose() * faer::Scale(1.0 / m as f64);
         for i in 0..n {

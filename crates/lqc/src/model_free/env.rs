@@ -1,7 +1,7 @@
 //! The simulator of a problem, and the rollout horizon rule.
 
 use faer::{Mat, MatMut, MatRef};
-use lqc_sim::{Environment, LinearSystem, RolloutRequest, RolloutStats};
+use lqc_sim::{EnvError, Environment, LinearSystem, RolloutRequest, RolloutStats};
 
 use crate::problem::Lqc;
 
@@ -34,10 +34,14 @@ impl Environment for Simulator {
     fn action_dim(&self) -> usize {
         self.0.action_dim()
     }
-    fn reset(&mut self, m: usize, seed: u64) -> Mat<f64> {
+    fn reset(&mut self, m: usize, seed: u64) -> Result<Mat<f64>, EnvError> {
         self.0.reset(m, seed)
     }
-    fn step(&mut self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
+    fn step(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+    ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
         self.0.step(X, U)
     }
     fn step_into(
@@ -46,13 +50,13 @@ impl Environment for Simulator {
         U: MatRef<'_, f64>,
         X_next: MatMut<'_, f64>,
         costs: &mut [f64],
-    ) {
+    ) -> Result<(), EnvError> {
         self.0.step_into(X, U, X_next, costs)
     }
     fn samples(&self) -> u64 {
         self.0.samples()
     }
-    fn rollout(&mut self, request: &RolloutRequest<'_>) -> RolloutStats {
+    fn rollout(&mut self, request: &RolloutRequest<'_>) -> Result<RolloutStats, EnvError> {
         self.0.rollout(request)
     }
 }

@@ -194,9 +194,9 @@ pub fn estimate_gradients(
             .then_some(AlgorithmError::Interrupted)
             .map_or(Ok(()), Err)
     };
-    let plus_K = run(env, &shift(K, &V, 1.0), &Ls_base, seed_k, true);
+    let plus_K = run(env, &shift(K, &V, 1.0), &Ls_base, seed_k, true)?;
     stopped()?;
-    let plus_S = run(env, &Ks_base, &shift(L.as_ref(), &U, 1.0), seed_s, false);
+    let plus_S = run(env, &Ks_base, &shift(L.as_ref(), &U, 1.0), seed_s, false)?;
     stopped()?;
     let (wK, wS, S, cost): (Vec<f64>, Vec<f64>, Mat<f64>, f64) = match smoothing {
         Smoothing::OnePoint => {
@@ -209,9 +209,9 @@ pub fn estimate_gradients(
             )
         }
         Smoothing::Antithetic | Smoothing::Regression => {
-            let minus_K = run(env, &shift(K, &V, -1.0), &Ls_base, seed_k, true);
+            let minus_K = run(env, &shift(K, &V, -1.0), &Ls_base, seed_k, true)?;
             stopped()?;
-            let minus_S = run(env, &Ks_base, &shift(L.as_ref(), &U, -1.0), seed_s, false);
+            let minus_S = run(env, &Ks_base, &shift(L.as_ref(), &U, -1.0), seed_s, false)?;
             stopped()?;
             let wK = plus_K
                 .costs

@@ -172,7 +172,7 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
             entropy: EntropyMode::Exact,
             want_S: false,
             want_transitions: true,
-        });
+        })?;
         if crate::interrupt::requested() {
             return Err(AlgorithmError::Interrupted);
         }

@@ -15,6 +15,7 @@ mod env;
 mod estimator;
 mod learner;
 mod lstdq;
+mod on_env;
 mod on_problem;
 pub mod seeds;
 
@@ -22,9 +23,10 @@ pub use env::{default_horizon, Simulator};
 pub use estimator::{cholesky_chain_rule, estimate_gradients, GradientEstimate, Smoothing};
 pub use learner::{ModelFreeIpo, ModelFreeRpg};
 pub use lqc_sim::{
-    EntropyMode, Environment, Objective, PolicyBatch, ReferenceSimulator, RolloutRequest,
+    EntropyMode, EnvError, Environment, Objective, PolicyBatch, ReferenceSimulator, RolloutRequest,
     RolloutStats, Transition,
 };
 pub use lstdq::{lstdq, QFunction};
-pub use on_problem::{learn_on_problem, learner, lstdq_size};
+pub use on_env::{learn_on_env, learner, BoxedLearner};
+pub use on_problem::{learn_on_problem, lstdq_size};
 pub use seeds::iteration_seed;

@@ -1,37 +1,13 @@
 //! Model-free learning on the simulator of a known problem, with exact reporting: what
 //! `lqc model-free`, Python's `Problem.model_free` and the experiments run, through this
-//! one function.
+//! one function (itself [`learn_on_env`] with the problem as the reference).
 
-use super::{Environment, ModelFreeIpo, ModelFreeRpg, Objective, Simulator};
-use crate::algorithms::Update;
+use super::{learn_on_env, Objective, Simulator};
 use crate::error::AlgorithmError;
-use crate::optimal::solve_optimal;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
-use crate::run::{learn, ExactEvaluator, Observer, Run, RunSettings};
+use crate::run::{Observer, Run, RunSettings};
 use crate::settings::ModelFreeSettings;
-
-/// A model-free update, as the driver takes it.
-pub type BoxedLearner = Box<dyn for<'e> Update<dyn Environment + 'e> + Send>;
-
-/// The learner of `settings` for `objective`, with its settings resolved (horizon).
-pub fn learner(
-    settings: &ModelFreeSettings,
-    objective: Objective,
-) -> Result<(BoxedLearner, ModelFreeSettings), AlgorithmError> {
-    Ok(match settings {
-        ModelFreeSettings::Rpg(s) => {
-            let l = ModelFreeRpg::new(s.clone(), objective)?;
-            let resolved = ModelFreeSettings::Rpg(l.settings().clone());
-            (Box::new(l), resolved)
-        }
-        ModelFreeSettings::Ipo(s) => {
-            let l = ModelFreeIpo::new(s.clone(), objective)?;
-            let resolved = ModelFreeSettings::Ipo(l.settings().clone());
-            (Box::new(l), resolved)
-        }
-    })
-}
 
 /// A model-free run on the [`Simulator`] of `problem` from `init` (default: the paper's
 /// `K0 = 0.01`, `Sigma0 = I`): the learner sees the simulator only; every iterate is
@@ -44,25 +20,20 @@ pub fn learn_on_problem(
     run_settings: &RunSettings,
     observer: &mut dyn Observer,
 ) -> Result<(Run, ModelFreeSettings), AlgorithmError> {
-    run_settings.validate()?;
     let objective = Objective {
         gamma: problem.gamma(),
         tau: problem.tau(),
     };
-    let (mut update, resolved) = learner(settings, objective)?;
-    let optimum = solve_optimal(problem).map_err(AlgorithmError::Optimal)?;
-    let mut evaluator = ExactEvaluator::new(problem, optimum.cost, run_settings.record_gradients);
     let mut env = Simulator::new(problem);
-    let init = init.unwrap_or_else(|| GaussianPolicy::paper_initial(problem));
-    let run = learn(
+    learn_on_env(
         &mut env,
-        update.as_mut(),
+        objective,
+        settings,
         init,
         run_settings,
-        &mut evaluator,
+        Some(problem),
         observer,
-    )?;
-    Ok((run, resolved))
+    )
 }
 
 /// The LSTD-Q system of model-free IPO on `n` states and `k` actions with `transitions`

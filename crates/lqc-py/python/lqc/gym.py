@@ -1,0 +1,172 @@
+"""Gymnasium both ways: environments of a problem for any RL library, and Gymnasium vector
+environments for lqc's learners (needs `pip install gymnasium`, or the `gym` extra).
+
+* LqcEnv(problem, max_episode_steps=None): a gymnasium.Env of the problem: Box spaces of
+  dimension n and k, x0 ~ N(0, D0), x' = A x + B u + w with w ~ N(0, W), reward
+  -(x'Qx + u'Ru); it never terminates and truncates at max_episode_steps if given; seeded
+  through reset(seed=...). Registered as gymnasium.make("lqc/Lqc-v0", problem=...).
+* LqcVectorEnv(problem, num_envs, max_episode_steps=None): the same as a
+  gymnasium.vector.VectorEnv of num_envs copies, stepped by the Rust simulator in one call
+  (no Python loop over copies); also gymnasium.make_vec("lqc/Lqc-v0", num_envs=...,
+  vectorization_mode="vector_entry_point", problem=...).
+
+The entropy term is not in the reward: an RL agent's own entropy bonus (SAC's alpha) plays
+tau's part. The optimum lqc knows (problem.solve()) is the reference any agent can be
+measured against: feed its policy's K, Sigma to problem.evaluate.
+"""
+from typing import Optional
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import InvalidInputError, Problem, Simulator
+
+__all__ = ["LqcEnv", "LqcVectorEnv"]
+
+
+def _spaces(problem: Problem):
+    box = lambda d: spaces.Box(low=-np.inf, high=np.inf, shape=(d,), dtype=np.float64)
+    return box(problem.n), box(problem.k)
+
+
+def _check_max_steps(max_episode_steps):
+    if max_episode_steps is not None and (int(max_episode_steps) != max_episode_steps or max_episode_steps < 1):
+        raise InvalidInputError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps}")
+    return None if max_episode_steps is None else int(max_episode_steps)
+
+
+def _sqrt_psd(W):
+    """Symmetric square root of a PSD matrix (W may be singular, e.g. 0)."""
+    w, V = np.linalg.eigh((W + W.T) / 2)
+    return (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+
+
+class LqcEnv(gymnasium.Env):
+    """One rollout of the problem's system (see the module documentation)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, problem: Problem, max_episode_steps: Optional[int] = None):
+        if not isinstance(problem, Problem):
+            raise InvalidInputError(f"problem must be an lqc.Problem, got {type(problem).__name__}")
+        self.problem = problem
+        self.max_episode_steps = _check_max_steps(max_episode_steps)
+        self.observation_space, self.action_space = _spaces(problem)
+        self._A, self._B, self._Q, self._R = problem.A, problem.B, problem.Q, problem.R
+        self._W_sqrt = _sqrt_psd(problem.W)
+        self._D0_chol = np.linalg.cholesky(problem.D0)
+        self._x = np.zeros(problem.n)
+        self._t = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._x = self._D0_chol @ self.np_random.standard_normal(self.problem.n)
+        self._t = 0
+        return self._x.copy(), {}
+
+    def step(self, action):
+        u = np.asarray(action, dtype=np.float64).reshape(self.problem.k)
+        x = self._x
+        cost = float(x @ self._Q @ x + u @ self._R @ u)
+        self._x = self._A @ x + self._B @ u + self._W_sqrt @ self.np_random.standard_normal(self.problem.n)
+        self._t += 1
+        truncated = self.max_episode_steps is not None and self._t >= self.max_episode_steps
+        return self._x.copy(), -cost, False, truncated, {}
+
+
+class LqcVectorEnv(VectorEnv):
+    """num_envs rollouts of the problem's system, stepped together by the Rust simulator.
+
+    Autoreset (NEXT_STEP, Gymnasium's default): after a truncation at max_episode_steps,
+    the next step resets every copy (they all start together, so they all truncate
+    together) and ignores its actions."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, problem: Problem, num_envs: int, max_episode_steps: Optional[int] = None):
+        if not isinstance(problem, Problem):
+            raise InvalidInputError(f"problem must be an lqc.Problem, got {type(problem).__name__}")
+        if int(num_envs) != num_envs or num_envs < 1:
+            raise InvalidInputError(f"num_envs must be a positive integer, got {num_envs}")
+        self.problem = problem
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = _check_max_steps(max_episode_steps)
+        self.single_observation_space, self.single_action_space = _spaces(problem)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._sim = Simulator(problem)
+        self._X = np.zeros((self.num_envs, problem.n))
+        self._t = 0
+        self._pending_reset = False
+
+    def _draw_seed(self):
+        return int(self.np_random.integers(0, 2**63 - 1))
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._X = self._sim.reset(self.num_envs, seed if seed is not None else self._draw_seed())
+        self._t = 0
+        self._pending_reset = False
+        return self._X.copy(), {}
+
+    def step(self, actions):
+        m = self.num_envs
+        if self._pending_reset:
+            obs, info = self.reset()
+            return obs, np.zeros(m), np.zeros(m, dtype=bool), np.zeros(m, dtype=bool), info
+        U = np.asarray(actions, dtype=np.float64).reshape(m, self.problem.k)
+        X_next, costs = self._sim.step(self._X, U)
+        self._X = X_next
+        self._t += 1
+        truncated = self.max_episode_steps is not None and self._t >= self.max_episode_steps
+        self._pending_reset = truncated
+        return X_next.copy(), -costs, np.zeros(m, dtype=bool), np.full(m, truncated), {}
+
+
+class _VectorEnvBatch:
+    """A Gymnasium VectorEnv seen through lqc's batched protocol (what lqc.model_free
+    builds for one): num_envs rollouts a reset (batch_size), reward = -cost, observations
+    are the states, terminated flags passed on; a truncation before the learner's horizon
+    is an error naming the max_episode_steps to set. The env keeps its own state: step's X
+    is the state the env returned last."""
+
+    def __init__(self, env: VectorEnv, horizon: int):
+        obs, act = env.single_observation_space, env.single_action_space
+        for what, space in (("observation", obs), ("action", act)):
+            if not isinstance(space, spaces.Box) or len(space.shape) != 1:
+                raise InvalidInputError(f"the environment's single_{what}_space must be a 1-D gymnasium.spaces.Box, "
+                                        f"got {space}")
+        self.env = env
+        self.state_dim, self.action_dim = int(obs.shape[0]), int(act.shape[0])
+        self.batch_size = int(env.num_envs)
+        self._action_dtype = act.dtype
+        self._horizon = int(horizon)
+        self._t = 0
+        self._done = np.zeros(self.batch_size, dtype=bool)
+
+    def reset(self, m, seed):
+        obs, _ = self.env.reset(seed=int(seed))
+        self._t = 0
+        self._done = np.zeros(self.batch_size, dtype=bool)
+        return np.asarray(obs, dtype=np.float64)
+
+    def step(self, X, U):
+        obs, reward, terminated, truncated, _ = self.env.step(U.astype(self._action_dtype, copy=False))
+        self._t += 1
+        terminated = np.asarray(terminated, dtype=bool)
+        cut = np.asarray(truncated, dtype=bool) & ~terminated & ~self._done
+        if self._t < self._horizon and cut.any():
+            i = int(np.flatnonzero(cut)[0])
+            raise InvalidInputError(
+                f"the environment truncated rollout {i} after {self._t} steps, before the learner's horizon of "
+                f"{self._horizon} steps: make it with max_episode_steps >= {self._horizon} (for example "
+                f"gymnasium.make_vec(..., max_episode_steps={self._horizon})), or pass horizon <= {self._t}")
+        self._done |= terminated
+        return np.asarray(obs, dtype=np.float64), -np.asarray(reward, dtype=np.float64), terminated.copy()
+
+
+if "lqc/Lqc-v0" not in gymnasium.registry:
+    gymnasium.register(id="lqc/Lqc-v0", entry_point="lqc.gym:LqcEnv", vector_entry_point="lqc.gym:LqcVectorEnv")

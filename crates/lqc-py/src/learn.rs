@@ -1,0 +1,156 @@
+//! `lqc.model_free(env, gamma, tau, algorithm, ...)`: model-free learning on any batched
+//! environment (a Python object with the protocol of [`crate::environment`], or the
+//! native [`PySimulator`]), through the library's one entry point
+//! [`lqc::model_free::learn_on_env`].
+
+use lqc::model_free::{learn_on_env, Environment, Objective, Simulator};
+use lqc::settings::ModelFreeSettings;
+use lqc::{AlgorithmError, Run, Stop};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::environment::PyEnvironment;
+use crate::simulator::PySimulator;
+use crate::{compute_raw, json_of, raise, run_dict, with_overrides, Failure, Problem};
+
+/// The learner's settings: the library's defaults for `algorithm`, with `rollouts`,
+/// `horizon` and the named `settings` replaced.
+fn resolve(
+    algorithm: &str,
+    rollouts: Option<usize>,
+    horizon: Option<usize>,
+    settings: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Result<ModelFreeSettings, Failure>> {
+    let defaults = match ModelFreeSettings::default_for(algorithm) {
+        Ok(d) => d,
+        Err(e) => return Ok(Err(Failure::Settings(e))),
+    };
+    let mut overrides: Vec<(String, serde_json::Value)> = Vec::new();
+    if let Some(m) = rollouts {
+        overrides.push(("rollouts".into(), m.into()));
+    }
+    if let Some(l) = horizon {
+        overrides.push(("horizon".into(), l.into()));
+    }
+    if let Some(kw) = settings {
+        for (k, v) in kw.iter() {
+            let key: String = k.extract()?;
+            match json_of(&v) {
+                Ok(v) => overrides.push((key, v)),
+                Err(e) => return Ok(Err(e)),
+            }
+        }
+    }
+    Ok(match &defaults {
+        ModelFreeSettings::Rpg(s) => with_overrides(s, &overrides).map(ModelFreeSettings::Rpg),
+        ModelFreeSettings::Ipo(s) => with_overrides(s, &overrides).map(ModelFreeSettings::Ipo),
+    })
+}
+
+/// The run as the dict of `TrainResult`, with the model-free columns and the settings.
+fn learn_dict<'py>(
+    py: Python<'py>,
+    r: &Run,
+    resolved: &ModelFreeSettings,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = run_dict(py, r)?;
+    let json = serde_json::to_string(resolved).unwrap_or_default();
+    d.set_item("settings", json)?;
+    Ok(d)
+}
+
+/// Learn with "rpg" or "ipo" on `env`; see `lqc.model_free`.
+#[pyfunction]
+#[pyo3(signature = (env, gamma, tau, algorithm="ipo", iterations=None, rollouts=None, horizon=None, seed=0, reference=None, threads=None, **settings))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn model_free<'py>(
+    env: &Bound<'py, PyAny>,
+    gamma: f64,
+    tau: f64,
+    algorithm: &str,
+    iterations: Option<usize>,
+    rollouts: Option<usize>,
+    horizon: Option<usize>,
+    seed: u64,
+    reference: Option<&Problem>,
+    threads: Option<usize>,
+    settings: Option<&Bound<'py, PyDict>>,
+    py: Python<'py>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let fail = |e: Failure| e.into_py(py);
+    let learner = resolve(algorithm, rollouts, horizon, settings)?.map_err(fail)?;
+    let mut run_settings = learner.default_run();
+    if let Some(n) = iterations {
+        run_settings.max_iterations = n;
+    }
+    run_settings.seed = seed;
+    let objective = Objective { gamma, tau };
+    let reference = reference.map(|p| p.inner.clone());
+    // The native simulator runs on the fast engine (a fresh one: samples count from 0);
+    // any other object is called through the protocol.
+    let (mut native, mut user) = (None, None);
+    if let Ok(sim) = env.cast::<PySimulator>() {
+        native = Some(Simulator::new(&sim.borrow().problem));
+    } else {
+        user = Some(PyEnvironment::new(env).map_err(|m| fail(Failure::Input(m)))?);
+    }
+    let (out, signal) = {
+        let env: &mut dyn Environment = match (&mut native, &mut user) {
+            (Some(s), _) => s,
+            (_, Some(u)) => u,
+            _ => unreachable!("one of the two is set above"),
+        };
+        let learner = &learner;
+        compute_raw(py, threads, move || {
+            learn_on_env(
+                env,
+                objective,
+                learner,
+                None,
+                &run_settings,
+                reference.as_ref(),
+                &mut lqc::run::Silent,
+            )
+            .map_err(Failure::Algorithm)
+        })
+    };
+    let raised = user.as_mut().and_then(|u| u.raised.take());
+    let (run, resolved) = match (out, signal) {
+        (Ok(r), Some(interrupt)) => {
+            let partial = learn_dict(py, &r.0, &r.1)?;
+            interrupt.value(py).setattr("partial", partial)?;
+            return Err(interrupt);
+        }
+        (_, Some(interrupt)) => return Err(interrupt),
+        (Err(e), None) => return Err(e),
+        (Ok(r), None) => r,
+    };
+    let d = learn_dict(py, &run, &resolved)?;
+    if let Stop::Failed {
+        iteration,
+        cause: AlgorithmError::Environment(e),
+    } = &run.stop
+    {
+        let err = raise(py, "EnvError", format!("iteration {iteration}: {e}"));
+        let value = err.value(py);
+        value.setattr("iteration", *iteration)?;
+        value.setattr("partial", d)?;
+        if let Some(cause) = raised {
+            err.set_cause(py, Some(cause));
+        }
+        return Err(err);
+    }
+    Ok(d)
+}
+
+/// The library's default rollout length for discount `gamma` (the smallest `l` with
+/// `gamma^l <= 1e-3`, at most 200).
+#[pyfunction]
+pub(crate) fn default_horizon(gamma: f64) -> PyResult<usize> {
+    if !(gamma > 0.0 && gamma < 1.0) {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "gamma must be in (0, 1), got {gamma}"
+        )));
+    }
+    Ok(lqc::model_free::default_horizon(gamma))
+}

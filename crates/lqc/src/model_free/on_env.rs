@@ -1,0 +1,118 @@
+//! Model-free learning on any [`Environment`]: the user's own simulator, a Gymnasium
+//! environment, a plant. The learner sees the environment and the objective only; a
+//! reference problem, when the user has one, is used for the record alone.
+
+use super::{Environment, ModelFreeIpo, ModelFreeRpg, Objective};
+use crate::algorithms::Update;
+use crate::error::{AlgorithmError, SettingsError};
+use crate::optimal::solve_optimal;
+use crate::policy::GaussianPolicy;
+use crate::problem::Lqc;
+use crate::run::{learn, Evaluator, ExactEvaluator, Observer, Run, RunSettings, Unreferenced};
+use crate::settings::ModelFreeSettings;
+
+/// A model-free update, as the driver takes it.
+pub type BoxedLearner = Box<dyn for<'e> Update<dyn Environment + 'e> + Send>;
+
+/// The learner of `settings` for `objective`, with its settings resolved (horizon).
+pub fn learner(
+    settings: &ModelFreeSettings,
+    objective: Objective,
+) -> Result<(BoxedLearner, ModelFreeSettings), AlgorithmError> {
+    Ok(match settings {
+        ModelFreeSettings::Rpg(s) => {
+            let l = ModelFreeRpg::new(s.clone(), objective)?;
+            let resolved = ModelFreeSettings::Rpg(l.settings().clone());
+            (Box::new(l), resolved)
+        }
+        ModelFreeSettings::Ipo(s) => {
+            let l = ModelFreeIpo::new(s.clone(), objective)?;
+            let resolved = ModelFreeSettings::Ipo(l.settings().clone());
+            (Box::new(l), resolved)
+        }
+    })
+}
+
+/// A model-free run of the learner of `settings` on `env` for `objective` (`gamma`, `tau`)
+/// from `init` (default: the paper's `K0 = 0.01`, `Sigma0 = I` of the environment's
+/// dimensions).
+///
+/// With a `reference` problem (the model behind `env`, when the user knows it), every
+/// iterate is reported with its exact cost and normalized error against `C*`; without
+/// one they are NaN and the record is the learner's own estimate
+/// ([`crate::run::Record::estimated_cost`]). Returns the run and the settings in force
+/// (horizon resolved).
+pub fn learn_on_env(
+    env: &mut dyn Environment,
+    objective: Objective,
+    settings: &ModelFreeSettings,
+    init: Option<GaussianPolicy>,
+    run_settings: &RunSettings,
+    reference: Option<&Lqc>,
+    observer: &mut dyn Observer,
+) -> Result<(Run, ModelFreeSettings), AlgorithmError> {
+    run_settings.validate()?;
+    let Objective { gamma, tau } = objective;
+    if !(gamma > 0.0 && gamma < 1.0 && tau > 0.0 && tau.is_finite()) {
+        return Err(SettingsError::Malformed(format!(
+            "the objective needs 0 < gamma < 1 and tau > 0, got gamma = {gamma}, tau = {tau}"
+        ))
+        .into());
+    }
+    let (n, k) = (env.state_dim(), env.action_dim());
+    if n == 0 || k == 0 {
+        return Err(SettingsError::Malformed(format!(
+            "the environment has state_dim {n} and action_dim {k}; both must be at least 1"
+        ))
+        .into());
+    }
+    if let Some(p) = reference {
+        if (p.n(), p.k()) != (n, k) {
+            return Err(SettingsError::Malformed(format!(
+                "the reference problem has n = {}, k = {} but the environment has state_dim {n}, action_dim {k}",
+                p.n(),
+                p.k()
+            ))
+            .into());
+        }
+        if (p.gamma(), p.tau()) != (objective.gamma, objective.tau) {
+            return Err(SettingsError::Malformed(format!(
+                "the reference problem has gamma = {}, tau = {} but the run has gamma = {}, tau = {}",
+                p.gamma(),
+                p.tau(),
+                objective.gamma,
+                objective.tau
+            ))
+            .into());
+        }
+    }
+    let (mut update, resolved) = learner(settings, objective)?;
+    let init = init.unwrap_or_else(|| GaussianPolicy::paper_initial_of(n, k));
+    if (init.K().nrows(), init.K().ncols()) != (k, n) {
+        return Err(SettingsError::Malformed(format!(
+            "the initial K is {}×{}, the environment needs k×n = {k}×{n}",
+            init.K().nrows(),
+            init.K().ncols()
+        ))
+        .into());
+    }
+    let mut exact;
+    let mut none = Unreferenced;
+    let evaluator: &mut dyn Evaluator = match reference {
+        Some(p) => {
+            let optimum = solve_optimal(p).map_err(AlgorithmError::Optimal)?;
+            exact = ExactEvaluator::new(p, optimum.cost, run_settings.record_gradients);
+            &mut exact
+        }
+        None => &mut none,
+    };
+    let run = learn(
+        env,
+        update.as_mut(),
+        init,
+        run_settings,
+        evaluator,
+        observer,
+    )?;
+    Ok((run, resolved))
+}
