@@ -131,7 +131,7 @@ def test_train_transfer_bounds_model_free():
     b = p.bounds()
     assert 0 < b["theorem_5_1_rate"] <= 1
     mf = lqc.generate(3, 2, seed=5).model_free("ipo", seed=1)
-    assert abs(mf.normalized_errors[-1]) < 1e-3 and mf.extra["samples"][-1] > 0
+    assert abs(mf.normalized_errors[-1]) < 1e-3 and mf.samples[-1] > 0
 
 
 def test_agrees_with_the_cli(tmp_path):
