@@ -63,6 +63,15 @@ fn read_rows(
         return Err(wrong());
     }
     let view = array.readonly();
+    // A C-ordered m×n array is the n×m column-major matrix: copy its rows as columns.
+    if let Ok(data) = view.as_slice() {
+        let mut X = Mat::<f64>::zeros(n, m);
+        for j in 0..m {
+            X.col_as_slice_mut(j)
+                .copy_from_slice(&data[j * n..(j + 1) * n]);
+        }
+        return Ok(X);
+    }
     let v = view.as_array();
     Ok(Mat::from_fn(n, m, |i, j| v[[j, i]]))
 }

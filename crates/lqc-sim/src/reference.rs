@@ -143,21 +143,38 @@ fn rollout_batch<E: Environment + ?Sized>(
         let Z = normals(&mut rng, k, width);
         let U = match policies {
             PolicyBatch::Shared { K, L } => L * &Z - K * &X,
-            PolicyBatch::PerRollout { Ks, Ls } => Mat::from_fn(k, width, |i, j| {
-                // Columns past `kept` (the padding of a fixed batch) reuse the last policy.
-                let p = j.min(kept - 1);
-                let u = &Ls[p] * Z.col(j) - &Ks[p] * X.col(j);
-                u[i]
-            }),
+            PolicyBatch::PerRollout { Ks, Ls } => {
+                // u_j = L_j z_j - K_j x_j, as axpys over the columns of L_j and K_j.
+                let mut U = Mat::<f64>::zeros(k, width);
+                let mut u = vec![0.0; k];
+                for j in 0..width {
+                    // Columns past `kept` (the padding of a fixed batch) reuse the last policy.
+                    let p = j.min(kept - 1);
+                    u.iter_mut().for_each(|v| *v = 0.0);
+                    for (M, v, sign) in [(&Ls[p], Z.col(j), 1.0), (&Ks[p], X.col(j), -1.0)] {
+                        for l in 0..M.ncols() {
+                            let a = sign * v[l];
+                            for (ui, mi) in u.iter_mut().zip(M.col_as_slice(l)) {
+                                *ui += a * mi;
+                            }
+                        }
+                    }
+                    for (i, ui) in u.iter().enumerate() {
+                        U[(i, j)] = *ui;
+                    }
+                }
+                U
+            }
         };
         let everyone = kept == width && alive.iter().all(|&a| a);
         if let Some(S) = out.S.as_mut() {
-            let Xa = if everyone {
-                X.clone()
+            let scale = faer::Scale(disc / m_total);
+            if everyone {
+                *S += &X * X.transpose() * scale;
             } else {
-                columns(X.as_ref(), &alive)
-            };
-            *S += &Xa * Xa.transpose() * faer::Scale(disc / m_total);
+                let Xa = columns(X.as_ref(), &alive);
+                *S += &Xa * Xa.transpose() * scale;
+            }
         }
         env.step_into(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c)?;
         let ended: Vec<bool> = match env.terminated() {
