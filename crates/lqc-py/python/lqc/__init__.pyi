@@ -2,6 +2,7 @@ from typing import Optional
 import numpy as np
 from ._errors import AlgorithmError as AlgorithmError, InvalidInputError as InvalidInputError, LqcError as LqcError
 from ._errors import NotStabilizableError as NotStabilizableError, NotStabilizingError as NotStabilizingError
+from ._errors import EnvError as EnvError
 
 class Policy:
     K: np.ndarray
@@ -34,6 +35,8 @@ class TrainResult:
     optimal_cost: float
     stop: str
     extra: dict
+    samples: Optional[np.ndarray]
+    estimated_costs: Optional[np.ndarray]
 
 class Problem:
     def __init__(self, A, B, Q, R, gamma: float, tau: float, W=None, D0=None) -> None: ...
@@ -54,6 +57,19 @@ class Problem:
     def transfer(self, target: "Problem", iterations: Optional[int] = None, threads: Optional[int] = None) -> TrainResult: ...
     def bounds(self) -> dict: ...
     def model_free(self, algorithm: str, iterations: Optional[int] = None, rollouts: Optional[int] = None,
-                   horizon: Optional[int] = None, seed: int = 0) -> TrainResult: ...
+                   horizon: Optional[int] = None, seed: int = 0, threads: Optional[int] = None,
+                   **settings) -> TrainResult: ...
+
+class Simulator:
+    def __init__(self, problem: Problem) -> None: ...
+    state_dim: int
+    action_dim: int
+    samples: int
+    def reset(self, m: int, seed: int) -> np.ndarray: ...
+    def step(self, X, U) -> tuple[np.ndarray, np.ndarray]: ...
+
+def model_free(env, gamma: float, tau: float, algorithm: str = "ipo", *, iterations: Optional[int] = None,
+               rollouts: Optional[int] = None, horizon: Optional[int] = None, seed: int = 0,
+               reference: Optional[Problem] = None, threads: Optional[int] = None, **settings) -> TrainResult: ...
 
 def generate(n: int, k: int, seed: int = 0, gamma: float = 0.9, tau: Optional[float] = None) -> Problem: ...
