@@ -2,7 +2,9 @@
 //! products, `rand_distr` normals from ChaCha8 streams). It defines what the fast engine
 //! computes; `tests/contract.rs` checks that the two agree.
 
-use faer::{Accum, Mat, MatRef};
+use faer::reborrow::ReborrowMut;
+use faer::{Accum, Mat, MatMut, MatRef};
+use multiversion::multiversion;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -10,6 +12,7 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::environment::{
     EntropyMode, EnvError, Environment, PolicyBatch, RolloutRequest, RolloutStats,
 };
+use crate::kernels::{column, column_mut};
 use crate::system::{LinearSystem, SystemError};
 
 /// An n×m matrix of standard normals from `rng`, column after column.
@@ -41,6 +44,34 @@ fn non_finite_state(X: MatRef<'_, f64>, alive: &[bool]) -> Option<(usize, f64)> 
             .find(|v| !v.is_finite())
             .map(|v| (j, v))
     })
+}
+
+/// `u_j = L_p z_j - K_p x_j` with `p = min(j, rollouts - 1)` (columns past the last policy,
+/// the padding of a fixed batch, reuse it), as axpys over the columns of `K_p` and `L_p`.
+/// The loop streams every rollout's own matrices, so it is compiled for AVX-512 and AVX2
+/// too and dispatched at run time (the same operations in the same order in every copy).
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn per_rollout_actions(
+    Ks: &[Mat<f64>],
+    Ls: &[Mat<f64>],
+    X: MatRef<'_, f64>,
+    Z: MatRef<'_, f64>,
+    mut U: MatMut<'_, f64>,
+) {
+    let last = Ks.len() - 1;
+    for j in 0..U.ncols() {
+        let p = j.min(last);
+        let u = column_mut(U.rb_mut(), j);
+        u.iter_mut().for_each(|v| *v = 0.0);
+        for (M, v, sign) in [(&Ls[p], column(Z, j), 1.0), (&Ks[p], column(X, j), -1.0)] {
+            for (l, &vl) in v.iter().enumerate() {
+                let a = sign * vl;
+                for (ui, mi) in u.iter_mut().zip(M.col_as_slice(l)) {
+                    *ui += a * mi;
+                }
+            }
+        }
+    }
 }
 
 /// The columns of `M` that `keep` marks.
@@ -144,25 +175,8 @@ fn rollout_batch<E: Environment + ?Sized>(
         let U = match policies {
             PolicyBatch::Shared { K, L } => L * &Z - K * &X,
             PolicyBatch::PerRollout { Ks, Ls } => {
-                // u_j = L_j z_j - K_j x_j, as axpys over the columns of L_j and K_j.
                 let mut U = Mat::<f64>::zeros(k, width);
-                let mut u = vec![0.0; k];
-                for j in 0..width {
-                    // Columns past `kept` (the padding of a fixed batch) reuse the last policy.
-                    let p = j.min(kept - 1);
-                    u.iter_mut().for_each(|v| *v = 0.0);
-                    for (M, v, sign) in [(&Ls[p], Z.col(j), 1.0), (&Ks[p], X.col(j), -1.0)] {
-                        for l in 0..M.ncols() {
-                            let a = sign * v[l];
-                            for (ui, mi) in u.iter_mut().zip(M.col_as_slice(l)) {
-                                *ui += a * mi;
-                            }
-                        }
-                    }
-                    for (i, ui) in u.iter().enumerate() {
-                        U[(i, j)] = *ui;
-                    }
-                }
+                per_rollout_actions(Ks, Ls, X.as_ref(), Z.as_ref(), U.as_mut());
                 U
             }
         };
