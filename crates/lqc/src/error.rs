@@ -272,6 +272,15 @@ pub enum AlgorithmError {
     /// A stop was requested (`lqc::interrupt`) while the update ran.
     #[error("interrupted")]
     Interrupted,
+    /// Discount annealing could not raise the discount to the target: the policy stays
+    /// (close to) not stabilizing at a larger discount.
+    #[error("discount annealing stalled at gamma = {gamma} after {stages} stages (target {target}; rho(A - B K) = {}): the system looks not stabilizable from here, or needs more stage iterations", num(*.spectral_radius))]
+    AnnealStalled {
+        gamma: f64,
+        target: f64,
+        stages: usize,
+        spectral_radius: f64,
+    },
     /// The environment failed (a user environment raised or returned bad values).
     #[error("{0}")]
     Environment(#[from] lqc_sim::EnvError),

@@ -38,6 +38,7 @@
 #![forbid(unsafe_code)]
 
 pub mod algorithms;
+pub mod anneal;
 pub mod equations;
 pub mod error;
 pub mod evaluate;

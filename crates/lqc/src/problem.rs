@@ -137,6 +137,16 @@ impl Lqc {
         Ok(self)
     }
 
+    /// The same problem with discount `gamma` (a stage of discount annealing).
+    pub fn with_gamma(&self, gamma: f64) -> Result<Self, ProblemError> {
+        if !(gamma > 0.0 && gamma < 1.0) {
+            return Err(ProblemError::Gamma(gamma));
+        }
+        let mut p = self.clone();
+        p.gamma = gamma;
+        Ok(p)
+    }
+
     /// Replace the dynamics `(A, B)` keeping `Q, R, W, D0, gamma, tau` (used by transfer learning).
     pub fn with_dynamics(&self, A: Mat<f64>, B: Mat<f64>) -> Result<Self, ProblemError> {
         let n = self.n();

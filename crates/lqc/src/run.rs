@@ -48,6 +48,8 @@ pub struct Record {
     /// The update's own estimate, from rollouts, of the cost of the policy it started
     /// from (model-free runs).
     pub estimated_cost: Option<f64>,
+    /// The stage of a discount-annealed run ([`crate::anneal`]); 0 otherwise.
+    pub stage: usize,
 }
 
 /// Why a run stopped.
@@ -250,6 +252,7 @@ fn record(
         sigma_halvings: step.map_or(0, |s| s.sigma_halvings),
         samples,
         estimated_cost: step.and_then(|s| s.estimated_cost),
+        stage: 0,
     }
 }
 

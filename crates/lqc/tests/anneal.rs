@@ -1,0 +1,168 @@
+//! Discount annealing: IPO from `K0 = 0` on unstable systems reaches the optimum of the
+//! original problem, within the documented stage bound; a stabilizing start is one stage
+//! (the run without annealing); a system that is not stabilizable ends with the typed
+//! error; model-free IPO anneals an unstable n = 3 system.
+#![allow(non_snake_case)]
+
+use faer::Mat;
+use lqc::anneal::{anneal_on_env, run_annealed, stage_bound, AnnealSettings};
+use lqc::linalg::spectral_radius;
+use lqc::model_free::{Objective, Simulator};
+use lqc::settings::{ModelFreeIpoSettings, ModelFreeSettings};
+use lqc::{
+    random_problem, run, solve_optimal, AlgorithmError, GaussianPolicy, Ipo, Lqc, OptimalError,
+    RandomSpec, RiccatiError, RunSettings,
+};
+
+/// A random problem with `A` rescaled so that `rho(sqrt(gamma) A) = target`.
+fn unstable(n: usize, k: usize, seed: u64, target: f64) -> Lqc {
+    let p = random_problem(&RandomSpec::new(n, k, seed)).unwrap();
+    let rho = spectral_radius((p.A() * faer::Scale(p.gamma().sqrt())).as_ref());
+    let A = p.A() * faer::Scale(target / rho);
+    p.with_dynamics(A, p.B().to_owned()).unwrap()
+}
+
+fn zero_start(p: &Lqc) -> GaussianPolicy {
+    GaussianPolicy::new(Mat::zeros(p.k(), p.n()), Mat::identity(p.k(), p.k())).unwrap()
+}
+
+#[test]
+fn ipo_with_annealing_reaches_the_optimum_of_unstable_systems_from_zero() {
+    let anneal = AnnealSettings::default();
+    for (n, k, target) in [(10, 3, 1.2), (20, 5, 2.0), (50, 10, 5.0)] {
+        let p = unstable(n, k, 3, target);
+        let out = run_annealed(
+            &p,
+            &mut Ipo,
+            zero_start(&p),
+            &RunSettings::with_iterations(30),
+            &anneal,
+            &mut lqc::run::Silent,
+        )
+        .unwrap();
+        // The exact optimum, to the precision the evaluator has on the problem: against
+        // the cost of K* evaluated by the same evaluator, 1e-12. (At rho(sqrt(gamma) A) =
+        // 5, C* ~ 6e7 and the evaluation of K* itself differs from the Riccati C* by 4e-10:
+        // conditioning, not the learner.)
+        let opt = solve_optimal(&p).unwrap();
+        let best = lqc::evaluate(&p, &opt.policy).unwrap().value.cost;
+        let last = out.run.history.last().unwrap();
+        let gap = (last.cost - best) / best.abs();
+        assert!(gap.abs() <= 1e-12, "n {n}, rho {target}: gap {gap:e}");
+        assert!(
+            last.normalized_error.abs() <= 1e-9,
+            "n {n}, rho {target}: error {:e}",
+            last.normalized_error
+        );
+        let stages = out.stages.len() - 1;
+        assert!(stages >= 1, "an unstable start needs stages");
+        // The documented bound, with the largest discounted radius the stages ended with.
+        let r = out.stages[..stages]
+            .iter()
+            .map(|s| s.spectral_radius_at_end)
+            .fold(0.0, f64::max);
+        let gamma_0 = out.stages[0].gamma;
+        let bound = stage_bound(p.gamma(), gamma_0, anneal.margin, r).unwrap();
+        assert!(
+            stages <= bound.max(1),
+            "n {n}: {stages} stages, bound {bound} (r = {r})"
+        );
+        assert!(stages <= 15, "n {n}: {stages} stages");
+        // gamma_0 = c / rho(A)^2 from K0 = 0.
+        let rho_A = spectral_radius(p.A());
+        assert!((gamma_0 - anneal.margin / (rho_A * rho_A)).abs() < 1e-12);
+        // The stages raise the discount and every record carries its stage.
+        assert!(out.stages.windows(2).all(|w| w[0].gamma < w[1].gamma));
+        assert_eq!(out.run.history.last().unwrap().stage, stages);
+    }
+}
+
+#[test]
+fn a_stabilizing_start_runs_exactly_as_without_annealing() {
+    let p = random_problem(&RandomSpec::new(8, 3, 5)).unwrap();
+    let opt = solve_optimal(&p).unwrap();
+    let settings = RunSettings::with_iterations(6);
+    let plain = run(
+        &p,
+        &mut Ipo,
+        GaussianPolicy::paper_initial(&p),
+        opt.cost,
+        &settings,
+        &mut lqc::run::Silent,
+    )
+    .unwrap();
+    let annealed = run_annealed(
+        &p,
+        &mut Ipo,
+        GaussianPolicy::paper_initial(&p),
+        &settings,
+        &AnnealSettings::default(),
+        &mut lqc::run::Silent,
+    )
+    .unwrap();
+    assert_eq!(annealed.stages.len(), 1);
+    assert_eq!(annealed.run.history.len(), plain.history.len());
+    for (a, b) in annealed.run.history.iter().zip(&plain.history) {
+        assert_eq!(a.cost, b.cost);
+        assert_eq!(a.iter, b.iter);
+    }
+    assert_eq!(
+        annealed.run.policy.K().to_owned(),
+        plain.policy.K().to_owned()
+    );
+}
+
+#[test]
+fn a_system_that_is_not_stabilizable_ends_with_the_typed_error() {
+    // x1 grows by 2 a step and no action reaches it.
+    let A = faer::mat![[2.0, 0.0], [0.0, 0.5]];
+    let B = faer::mat![[0.0], [1.0]];
+    let p = Lqc::new(A, B, Mat::identity(2, 2), Mat::identity(1, 1), 0.9, 1.0).unwrap();
+    let err = run_annealed(
+        &p,
+        &mut Ipo,
+        zero_start(&p),
+        &RunSettings::with_iterations(10),
+        &AnnealSettings::default(),
+        &mut lqc::run::Silent,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            AlgorithmError::Optimal(OptimalError::Riccati(RiccatiError::NotStabilizable { .. }))
+        ),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn model_free_ipo_with_annealing_learns_an_unstable_system() {
+    let p = unstable(3, 2, 7, 1.5);
+    let mut env = Simulator::new(&p);
+    let settings = ModelFreeSettings::Ipo(ModelFreeIpoSettings::default());
+    let (out, _) = anneal_on_env(
+        &mut env,
+        Objective {
+            gamma: p.gamma(),
+            tau: p.tau(),
+        },
+        &settings,
+        Some(zero_start(&p)),
+        &RunSettings {
+            seed: 2,
+            ..settings.default_run()
+        },
+        Some(&p),
+        &AnnealSettings::default(),
+        &mut lqc::run::Silent,
+    )
+    .unwrap();
+    let e = out.run.history.last().unwrap().normalized_error;
+    assert!(out.stages.len() >= 2, "{:?}", out.stages);
+    assert!(
+        (0.0..=1e-2).contains(&e),
+        "error {e:e}, stages {:?}",
+        out.stages
+    );
+}
