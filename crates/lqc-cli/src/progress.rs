@@ -34,6 +34,7 @@ pub struct Progress {
     start: Instant,
     shown: bool,
     quiet: bool,
+    staged: bool,
 }
 
 impl Progress {
@@ -51,6 +52,7 @@ impl Progress {
             start: Instant::now(),
             shown: false,
             quiet,
+            staged: false,
         }
     }
 
@@ -67,8 +69,17 @@ impl Observer for Progress {
             self.shown = true;
         }
         self.bar.set_position(r.iter as u64 + 1);
-        self.bar
-            .set_message(format!("error {:.3e}", r.normalized_error));
+        if r.stage > 0 || self.staged {
+            // A discount-annealed run: the stage, and the error against its own optimum.
+            self.staged = true;
+            self.bar.set_message(format!(
+                "stage {} error {:.3e}",
+                r.stage, r.normalized_error
+            ));
+        } else {
+            self.bar
+                .set_message(format!("error {:.3e}", r.normalized_error));
+        }
         !interrupted()
     }
 }

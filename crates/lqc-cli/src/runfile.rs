@@ -58,6 +58,33 @@ pub fn run_json(run: &Run, settings: Value) -> CliResult<Value> {
     Ok(o.into_value())
 }
 
+/// An annealed run's additions to its JSON: `stages: [{gamma, iterations,
+/// spectral_radius_at_end}]`, each iteration's `stage`, and the schedule's settings as
+/// `settings.anneal`.
+pub fn add_stages(
+    value: &mut Value,
+    run: &Run,
+    stages: &[lqc::anneal::Stage],
+    anneal: &lqc::anneal::AnnealSettings,
+) -> CliResult<()> {
+    let mut list = Vec::with_capacity(stages.len());
+    for s in stages {
+        let mut o = Object::new();
+        o.num("gamma", s.gamma)?
+            .int("iterations", s.iterations)
+            .val("spectral_radius_at_end", opt(Some(s.spectral_radius_at_end))?);
+        list.push(o.into_value());
+    }
+    value["stages"] = Value::Array(list);
+    if let Some(iters) = value["iterations"].as_array_mut() {
+        for (it, r) in iters.iter_mut().zip(&run.history) {
+            it["stage"] = json!(r.stage);
+        }
+    }
+    value["settings"]["anneal"] = serde_json::to_value(anneal).expect("settings serialize");
+    Ok(())
+}
+
 /// The history as CSV: `iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2`;
 /// for a model-free run `iter,cost,normalized_error,samples,seconds,sigma_shortened`.
 pub fn write_csv(path: &Path, run: &Run) -> CliResult<()> {

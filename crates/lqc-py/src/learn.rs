@@ -11,7 +11,9 @@ use pyo3::types::PyDict;
 
 use crate::environment::PyEnvironment;
 use crate::simulator::PySimulator;
-use crate::{compute_raw, json_of, raise, run_dict, with_overrides, Failure, Problem};
+use crate::{
+    add_stages, compute_raw, json_of, raise, run_dict, with_overrides, Failure, Problem,
+};
 
 /// The learner's settings: the library's defaults for `algorithm`, with `rollouts`,
 /// `horizon` and the named `settings` replaced.
@@ -61,7 +63,7 @@ fn learn_dict<'py>(
 
 /// Learn with "rpg" or "ipo" on `env`; see `lqc.model_free`.
 #[pyfunction]
-#[pyo3(signature = (env, gamma, tau, algorithm="ipo", iterations=None, rollouts=None, horizon=None, seed=0, reference=None, threads=None, **settings))]
+#[pyo3(signature = (env, gamma, tau, algorithm="ipo", iterations=None, rollouts=None, horizon=None, seed=0, reference=None, threads=None, anneal=false, **settings))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn model_free<'py>(
     env: &Bound<'py, PyAny>,
@@ -74,6 +76,7 @@ pub(crate) fn model_free<'py>(
     seed: u64,
     reference: Option<&Problem>,
     threads: Option<usize>,
+    anneal: bool,
     settings: Option<&Bound<'py, PyDict>>,
     py: Python<'py>,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -102,7 +105,21 @@ pub(crate) fn model_free<'py>(
         };
         let learner = &learner;
         compute_raw(py, threads, move || {
-            learn_on_env(
+            if anneal {
+                let (out, resolved) = lqc::anneal::anneal_on_env(
+                    env,
+                    objective,
+                    learner,
+                    None,
+                    &run_settings,
+                    reference.as_ref(),
+                    &lqc::anneal::AnnealSettings::default(),
+                    &mut lqc::run::Silent,
+                )
+                .map_err(Failure::Algorithm)?;
+                return Ok((out.run, resolved, out.stages));
+            }
+            let (r, resolved) = learn_on_env(
                 env,
                 objective,
                 learner,
@@ -111,13 +128,15 @@ pub(crate) fn model_free<'py>(
                 reference.as_ref(),
                 &mut lqc::run::Silent,
             )
-            .map_err(Failure::Algorithm)
+            .map_err(Failure::Algorithm)?;
+            Ok((r, resolved, Vec::new()))
         })
     };
     let raised = user.as_mut().and_then(|u| u.raised.take());
-    let (run, resolved) = match (out, signal) {
+    let (run, resolved, stages) = match (out, signal) {
         (Ok(r), Some(interrupt)) => {
             let partial = learn_dict(py, &r.0, &r.1)?;
+            add_stages(py, &partial, &r.0, &r.2)?;
             interrupt.value(py).setattr("partial", partial)?;
             return Err(interrupt);
         }
@@ -126,6 +145,7 @@ pub(crate) fn model_free<'py>(
         (Ok(r), None) => r,
     };
     let d = learn_dict(py, &run, &resolved)?;
+    add_stages(py, &d, &run, &stages)?;
     if let Stop::Failed {
         iteration,
         cause: AlgorithmError::Environment(e),

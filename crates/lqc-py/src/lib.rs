@@ -11,6 +11,7 @@ mod learn;
 mod simulator;
 
 use faer::Mat;
+use lqc::anneal::Stage;
 use lqc::theory::{bounds, RhoChoice};
 use lqc::{
     evaluate, random_problem, run, solve_optimal, AlgorithmError, EvalError, GaussNewton,
@@ -169,24 +170,51 @@ fn compute_on<T: Send>(
 
 /// A run's dict, or the KeyboardInterrupt that stopped it with the run so far attached
 /// as `partial`.
-fn run_or_partial<'py>(
+pub(crate) fn run_or_partial<'py>(
     py: Python<'py>,
-    (out, signal): (PyResult<lqc::Run>, Option<PyErr>),
+    (out, signal): (PyResult<(lqc::Run, Vec<Stage>)>, Option<PyErr>),
     extra: impl Fn(&Bound<'py, PyDict>, &lqc::Run) -> PyResult<()>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let dict = |(r, stages): &(lqc::Run, Vec<Stage>)| -> PyResult<Bound<'py, PyDict>> {
+        let d = run_dict(py, r)?;
+        extra(&d, r)?;
+        add_stages(py, &d, r, stages)?;
+        Ok(d)
+    };
     let r = match (out, signal) {
         (Ok(r), Some(signal)) => {
-            let d = run_dict(py, &r)?;
-            extra(&d, &r)?;
-            signal.value(py).setattr("partial", d)?;
+            signal.value(py).setattr("partial", dict(&r)?)?;
             return Err(signal);
         }
         (_, Some(signal)) => return Err(signal),
         (out, None) => out?,
     };
-    let d = run_dict(py, &r)?;
-    extra(&d, &r)?;
-    Ok(d)
+    dict(&r)
+}
+
+/// An annealed run's `stages` (dicts of `gamma`, `iterations`, `spectral_radius_at_end`)
+/// and each record's `stage`; nothing for a run without stages.
+pub(crate) fn add_stages<'py>(
+    py: Python<'py>,
+    d: &Bound<'py, PyDict>,
+    r: &lqc::Run,
+    stages: &[Stage],
+) -> PyResult<()> {
+    if stages.is_empty() {
+        return Ok(());
+    }
+    let list = pyo3::types::PyList::empty(py);
+    for s in stages {
+        let o = PyDict::new(py);
+        o.set_item("gamma", s.gamma)?;
+        o.set_item("iterations", s.iterations)?;
+        o.set_item("spectral_radius_at_end", s.spectral_radius_at_end)?;
+        list.append(o)?;
+    }
+    d.set_item("stages", list)?;
+    let stage: Vec<f64> = r.history.iter().map(|h| h.stage as f64).collect();
+    d.set_item("stage", PyArray1::from_vec(py, stage))?;
+    Ok(())
 }
 
 /// [`compute_on`] with the default thread count.
@@ -372,7 +400,7 @@ impl Problem {
     }
 
     /// Train with "rpg" | "ipo" | "gauss-newton"; a dict with the history and the policy.
-    #[pyo3(signature = (algorithm, iterations=None, tolerance=None, eta1=None, eta2=None, step=None, sigma=None, K0=None, Sigma0=None, threads=None))]
+    #[pyo3(signature = (algorithm, iterations=None, tolerance=None, eta1=None, eta2=None, step=None, sigma=None, K0=None, Sigma0=None, threads=None, anneal=false))]
     #[allow(clippy::too_many_arguments)]
     fn train<'py>(
         &self,
@@ -386,6 +414,7 @@ impl Problem {
         K0: Option<PyReadonlyArray2<'_, f64>>,
         Sigma0: Option<PyReadonlyArray2<'_, f64>>,
         threads: Option<usize>,
+        anneal: bool,
         py: Python<'py>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let p = self.inner.clone();
@@ -434,8 +463,20 @@ impl Problem {
         };
         settings.validate().map_err(fail)?;
         let out = compute_raw(py, threads, move || {
+            if anneal {
+                let out = lqc::anneal::run_annealed(
+                    &p,
+                    update.as_mut(),
+                    init,
+                    &settings,
+                    &lqc::anneal::AnnealSettings::default(),
+                    &mut lqc::run::Silent,
+                )
+                .map_err(Failure::Algorithm)?;
+                return Ok((out.run, out.stages));
+            }
             let opt = solve_optimal(&p).map_err(Failure::Optimal)?;
-            run(
+            let r = run(
                 &p,
                 update.as_mut(),
                 init,
@@ -443,7 +484,8 @@ impl Problem {
                 &settings,
                 &mut lqc::run::Silent,
             )
-            .map_err(Failure::Algorithm)
+            .map_err(Failure::Algorithm)?;
+            Ok((r, Vec::new()))
         });
         run_or_partial(py, out, |_, _| Ok(()))
     }

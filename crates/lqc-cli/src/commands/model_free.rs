@@ -102,6 +102,11 @@ pub struct ModelFreeArgs {
     /// Initial policy (default K0 = 0.01, Sigma0 = I).
     #[arg(long)]
     pub policy: Option<PathBuf>,
+    /// Start from any policy: stages of smaller discount first, raised by a rollout test
+    /// of cost growth (discount annealing); --iterations bounds the last stage, each
+    /// earlier stage is 4 iterations.
+    #[arg(long)]
+    pub anneal: bool,
     #[command(flatten)]
     pub out: super::train::OutputFlags,
 }
@@ -251,23 +256,54 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
         }
     }
     let mut progress = Progress::new(settings.name(), run_settings.max_iterations, a.out.quiet);
-    let result = learn_on_problem(
-        &problem,
-        &settings,
-        Some(init),
-        &run_settings,
-        &mut progress,
-    );
+    let anneal = lqc::anneal::AnnealSettings::default();
+    let (result, stages) = if a.anneal {
+        let mut env = lqc::model_free::Simulator::new(&problem);
+        let objective = lqc::model_free::Objective {
+            gamma: problem.gamma(),
+            tau: problem.tau(),
+        };
+        match lqc::anneal::anneal_on_env(
+            &mut env,
+            objective,
+            &settings,
+            Some(init),
+            &run_settings,
+            Some(&problem),
+            &anneal,
+            &mut progress,
+        ) {
+            Ok((out, resolved)) => (Ok((out.run, resolved)), Some(out.stages)),
+            Err(e) => (Err(e), None),
+        }
+    } else {
+        let r = learn_on_problem(
+            &problem,
+            &settings,
+            Some(init),
+            &run_settings,
+            &mut progress,
+        );
+        (r, None)
+    };
     progress.finish();
     let (run, resolved): (Run, ModelFreeSettings) = result.map_err(|e| match e {
         lqc::AlgorithmError::Optimal(e) => super::problem_error(&a.problem, e),
         lqc::AlgorithmError::Settings(e) => CliError::input(format!("lqc model-free: {e}")),
-        e => CliError::input(format!("{}: initial policy: {e}", a.problem.display())),
+        e @ lqc::AlgorithmError::AnnealStalled { .. } => super::problem_error(&a.problem, e),
+        e => CliError::input(format!(
+            "{}: initial policy: {e}{}",
+            a.problem.display(),
+            super::train::anneal_hint(&e)
+        )),
     })?;
-    let value = run_json(
+    let mut value = run_json(
         &run,
         settings_json(&resolved, &run_settings, &a.problem.display().to_string()),
     )?;
+    if let Some(stages) = &stages {
+        crate::runfile::add_stages(&mut value, &run, stages, &anneal)?;
+    }
     write_json(a.out.output.as_deref(), &value)?;
     if let Some(csv) = &a.out.csv {
         write_csv(csv, &run)?;

@@ -129,8 +129,23 @@ pub struct TrainArgs {
     /// Initial policy file; default K0 = 0.01 in every entry, Sigma0 = I (Section 7).
     #[arg(long)]
     pub policy: Option<PathBuf>,
+    /// Start from any policy: if it is not stabilizing, run stages of smaller discount
+    /// first (discount annealing); --iterations bounds the last stage, each earlier stage
+    /// stops at normalized error 1e-6 or 100 iterations.
+    #[arg(long)]
+    pub anneal: bool,
     #[command(flatten)]
     pub run: RunFlags,
+}
+
+/// The hint added to a "not stabilizing" error of a run started without `--anneal`.
+pub fn anneal_hint(e: &lqc::AlgorithmError) -> &'static str {
+    match e {
+        lqc::AlgorithmError::NotStabilizing { eta1: None, .. } => {
+            "; use --anneal to start from it (discount annealing)"
+        }
+        _ => "",
+    }
 }
 
 /// Build the update from the flags, with its settings JSON.
@@ -191,31 +206,57 @@ pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
             Value::String("K0 = 0.01 (every entry), Sigma0 = I".into()),
         ),
     };
-    let opt = solve_optimal(&problem).map_err(|e| super::problem_error(&args.problem, e))?;
     let mut progress = Progress::new(update.name(), settings.max_iterations, args.run.out.quiet);
-    let result = run(
-        &problem,
-        update.as_mut(),
-        init,
-        opt.cost,
-        &settings,
-        &mut progress,
-    );
-    progress.finish();
-    let result = result.map_err(|e| match &args.policy {
-        Some(p) => CliError::input(format!("{}: initial policy: {e}", p.display())),
-        None => CliError::input(format!(
-            "{}: the default initial policy K0 = 0.01: {e}",
-            args.problem.display()
+    let fail = |e: lqc::AlgorithmError| match (&e, &args.policy) {
+        (lqc::AlgorithmError::Optimal(_), _) => super::problem_error(&args.problem, e),
+        (lqc::AlgorithmError::AnnealStalled { .. }, _) => super::problem_error(&args.problem, e),
+        (_, Some(p)) => CliError::input(format!(
+            "{}: initial policy: {e}{}",
+            p.display(),
+            anneal_hint(&e)
         )),
-    })?;
+        (_, None) => CliError::input(format!(
+            "{}: the default initial policy K0 = 0.01: {e}{}",
+            args.problem.display(),
+            anneal_hint(&e)
+        )),
+    };
+    let (result, stages) = if args.anneal {
+        let anneal = lqc::anneal::AnnealSettings::default();
+        let out = lqc::anneal::run_annealed(
+            &problem,
+            update.as_mut(),
+            init,
+            &settings,
+            &anneal,
+            &mut progress,
+        );
+        progress.finish();
+        let out = out.map_err(fail)?;
+        (out.run, Some((out.stages, anneal)))
+    } else {
+        let opt = solve_optimal(&problem).map_err(|e| super::problem_error(&args.problem, e))?;
+        let result = run(
+            &problem,
+            update.as_mut(),
+            init,
+            opt.cost,
+            &settings,
+            &mut progress,
+        );
+        progress.finish();
+        (result.map_err(fail)?, None)
+    };
     let mut s = args.run.json(&settings);
     s["problem"] = Value::String(args.problem.display().to_string());
     s["initial_policy"] = init_json;
     if let (Value::Object(dst), Value::Object(src)) = (&mut s, alg_json) {
         dst.extend(src);
     }
-    let value = run_json(&result, s)?;
+    let mut value = run_json(&result, s)?;
+    if let Some((stages, anneal)) = &stages {
+        crate::runfile::add_stages(&mut value, &result, stages, anneal)?;
+    }
     write_json(args.run.out.output.as_deref(), &value)?;
     if let Some(csv) = &args.run.out.csv {
         write_csv(csv, &result)?;

@@ -161,14 +161,19 @@ class Problem:
         """
         return Evaluation(**self._p.evaluate(_matrix(K, "K"), _matrix(Sigma, "Sigma")))
 
-    def train(self, algorithm, iterations=None, tolerance=None, eta1=None, eta2=None, step=None, sigma=None, K0=None, Sigma0=None, threads=None) -> TrainResult:
+    def train(self, algorithm, iterations=None, tolerance=None, eta1=None, eta2=None, step=None, sigma=None, K0=None, Sigma0=None, threads=None, anneal=False) -> TrainResult:
         """RPG ("rpg": eta1/eta2 or step = "theorem" | "lemma" | "backtracking"), IPO ("ipo")
         or Gauss-Newton with Sigma = sigma I ("gauss-newton") from (K0, Sigma0)
         (default K0 = 0.01, Sigma0 = I as in the paper). Defaults are the library's (as
-        `lqc train`); threads: worker threads (default LQC_THREADS, else every core)."""
+        `lqc train`); threads: worker threads (default LQC_THREADS, else every core).
+        anneal=True starts from any (K0, Sigma0): if K0 is not stabilizing, stages of
+        smaller discount run first (discount annealing, as `lqc train --anneal`);
+        extra["stages"] lists them (gamma, iterations, spectral_radius_at_end) and
+        extra["stage"] gives each iterate's stage."""
         K0 = None if K0 is None else _matrix(K0, "K0")
         Sigma0 = None if Sigma0 is None else _matrix(Sigma0, "Sigma0")
-        return _with_partial(lambda: self._p.train(algorithm, iterations, tolerance, eta1, eta2, step, sigma, K0, Sigma0, threads))
+        return _with_partial(lambda: self._p.train(algorithm, iterations, tolerance, eta1, eta2, step, sigma, K0, Sigma0, threads,
+                                                   bool(anneal)))
 
     def transfer(self, target: "Problem", iterations=None, threads=None) -> TrainResult:
         """IPO on `target` from this problem's optimum (Section 6); extra holds Theorem 6.1's
@@ -179,14 +184,15 @@ class Problem:
         """Constants of Theorems 4.1, 5.1, 5.3 and Lemma 4.3 at the paper's initial policy."""
         return self._p.bounds()
 
-    def model_free(self, algorithm, iterations=None, rollouts=None, horizon=None, seed=0, threads=None, **settings) -> TrainResult:
+    def model_free(self, algorithm, iterations=None, rollouts=None, horizon=None, seed=0, threads=None, anneal=False,
+                   **settings) -> TrainResult:
         """Learn from the simulator of this problem only: "rpg" (Algorithm 1) or "ipo" (LSTD-Q).
 
         The same as lqc.model_free(lqc.Simulator(self), self.gamma, self.tau, algorithm,
         reference=self, ...): the learner sees the simulator only, the errors are exact.
         Every setting left out is the library's default, the same as `lqc model-free`'s."""
         return model_free(Simulator(self), self.gamma, self.tau, algorithm, iterations=iterations, rollouts=rollouts,
-                          horizon=horizon, seed=seed, reference=self, threads=threads, **settings)
+                          horizon=horizon, seed=seed, reference=self, threads=threads, anneal=anneal, **settings)
 
     def __reduce__(self):
         """Pickling (and copy.deepcopy, which gymnasium.make applies to its kwargs): by value."""
@@ -222,7 +228,7 @@ class Simulator:
 
 
 def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=None, horizon=None, seed=0,
-               reference=None, threads=None, **settings) -> TrainResult:
+               reference=None, threads=None, anneal=False, **settings) -> TrainResult:
     """Learn an entropy-regularized Gaussian policy N(-K x, Sigma) on `env` without a model:
     "ipo" (LSTD-Q, eq. IPO) or "rpg" (Algorithm 1's zeroth-order gradients, eq. RPG).
 
@@ -246,6 +252,9 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
 
     reference: the lqc.Problem behind env, when known: normalized_errors are then exact;
     otherwise they are NaN and estimated_costs is the record.
+    anneal=True: start from a K0 that is not stabilizing (an unstable plant): stages of
+    smaller discount first, each raised by a rollout test of cost growth (lqc.anneal);
+    extra["stages"], extra["stage"] as for Problem.train.
     Raises EnvError if env fails (exception as __cause__; .iteration; .partial: the run
     so far); Ctrl-C raises KeyboardInterrupt with .partial.
     """
@@ -255,7 +264,7 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
         env = env._s
     ref = None if reference is None else reference._p
     return _with_partial(lambda: _lqc.model_free(env, float(gamma), float(tau), algorithm, iterations, rollouts, horizon,
-                                                 int(seed), ref, threads, **settings))
+                                                 int(seed), ref, threads, bool(anneal), **settings))
 
 
 def _batched(env, gamma, horizon):
