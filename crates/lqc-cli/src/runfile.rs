@@ -72,7 +72,10 @@ pub fn add_stages(
         let mut o = Object::new();
         o.num("gamma", s.gamma)?
             .int("iterations", s.iterations)
-            .val("spectral_radius_at_end", opt(Some(s.spectral_radius_at_end))?);
+            .val(
+                "spectral_radius_at_end",
+                opt(Some(s.spectral_radius_at_end))?,
+            );
         list.push(o.into_value());
     }
     value["stages"] = Value::Array(list);
