@@ -144,3 +144,26 @@ fn model_free_with_anneal_learns_the_unstable_system() {
         .unwrap();
     assert!((0.0..=1e-2).contains(&e), "error {e}");
 }
+
+#[test]
+fn the_quick_anneal_experiment_writes_its_table_plot_and_data() {
+    let dir = TempDir::new().unwrap();
+    let out = dir.path().join("anneal");
+    lqc()
+        .args(["experiment", "anneal", "--quick", "--quiet", "--output"])
+        .arg(&out)
+        .assert()
+        .success();
+    for f in [
+        "summary.md",
+        "anneal.csv",
+        "anneal.png",
+        "anneal.svg",
+        "spec.json",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("| 20 | 5 | 5 |"), "{summary}");
+    assert!(summary.contains("Model-free: n = 4"), "{summary}");
+}

@@ -11,9 +11,7 @@ use pyo3::types::PyDict;
 
 use crate::environment::PyEnvironment;
 use crate::simulator::PySimulator;
-use crate::{
-    add_stages, compute_raw, json_of, raise, run_dict, with_overrides, Failure, Problem,
-};
+use crate::{add_stages, compute_raw, json_of, raise, run_dict, with_overrides, Failure, Problem};
 
 /// The learner's settings: the library's defaults for `algorithm`, with `rollouts`,
 /// `horizon` and the named `settings` replaced.

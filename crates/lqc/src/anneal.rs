@@ -95,7 +95,7 @@ impl AnnealSettings {
                 self.margin
             ));
         }
-        if !(self.stage_tolerance > 0.0) {
+        if self.stage_tolerance.is_nan() || self.stage_tolerance <= 0.0 {
             return bad(format!(
                 "anneal stage_tolerance must be positive, got {}",
                 self.stage_tolerance
@@ -104,7 +104,7 @@ impl AnnealSettings {
         if self.stage_iterations == 0 || self.model_free_stage_iterations == 0 {
             return bad("anneal stage iterations must be at least 1".into());
         }
-        if !(self.min_increase > 0.0) || self.max_stages == 0 || self.test_rollouts < 2 {
+        if self.min_increase.is_nan() || self.min_increase <= 0.0 || self.max_stages == 0 || self.test_rollouts < 2 {
             return bad("anneal min_increase must be positive, max_stages at least 1 and test_rollouts at least 2".into());
         }
         Ok(())
@@ -137,7 +137,7 @@ pub struct Annealed {
 /// The stage bound of the module documentation: stages before the original problem when
 /// every stage ends with discounted radius at most `r` (`None` if `r >= 1`).
 pub fn stage_bound(gamma: f64, gamma_0: f64, margin: f64, r: f64) -> Option<usize> {
-    if !(r < 1.0) {
+    if r.is_nan() || r >= 1.0 {
         return None;
     }
     if gamma_0 >= gamma {
@@ -421,7 +421,7 @@ pub fn anneal_on_env(
     let gamma = objective.gamma;
     let mut policy =
         init.unwrap_or_else(|| GaussianPolicy::paper_initial_of(env.state_dim(), env.action_dim()));
-    let test_seed = |stage: usize| iteration_seed(run_settings.seed ^ 0xA11E_A1, stage);
+    let test_seed = |stage: usize| iteration_seed(run_settings.seed ^ 0x00A1_1EA1, stage);
     let stalled = |gamma_i: f64, stages: usize| AlgorithmError::AnnealStalled {
         gamma: gamma_i,
         target: gamma,

@@ -1,5 +1,6 @@
 //! `lqc experiment paper`: the numerical experiments of Section 7 (Figures 1–3).
 
+mod anneal;
 mod model_free;
 mod paper;
 mod plot;
@@ -23,6 +24,22 @@ pub enum Which {
     Paper(PaperArgs),
     /// Model-free RPG and IPO: normalized error against samples over several seeds.
     ModelFree(ModelFreeExpArgs),
+    /// Discount annealing from K0 = 0 on unstable systems, against a stabilizing start.
+    Anneal(AnnealArgs),
+}
+
+/// Flags of `lqc experiment anneal`.
+#[derive(clap::Args, Debug)]
+pub struct AnnealArgs {
+    /// n = 10 and 20 instead of 50 and 200.
+    #[arg(long)]
+    pub quick: bool,
+    /// Output folder.
+    #[arg(long, default_value = "results/anneal")]
+    pub output: PathBuf,
+    /// No progress lines.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Flags of `lqc experiment model-free`.
@@ -58,5 +75,6 @@ pub fn run_cmd(args: &ExperimentArgs) -> CliResult<()> {
     match &args.which {
         Which::Paper(a) => paper::run(a),
         Which::ModelFree(a) => model_free::run(a),
+        Which::Anneal(a) => anneal::run_exp(a),
     }
 }
