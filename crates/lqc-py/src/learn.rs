@@ -61,7 +61,7 @@ fn learn_dict<'py>(
 
 /// Learn with "rpg" or "ipo" on `env`; see `lqc.model_free`.
 #[pyfunction]
-#[pyo3(signature = (env, gamma, tau, algorithm="ipo", iterations=None, rollouts=None, horizon=None, seed=0, reference=None, threads=None, anneal=false, **settings))]
+#[pyo3(signature = (env, gamma, tau, algorithm="ipo", iterations=None, rollouts=None, horizon=None, seed=0, reference=None, threads=None, anneal=false, K0=None, Sigma0=None, **settings))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn model_free<'py>(
     env: &Bound<'py, PyAny>,
@@ -75,6 +75,8 @@ pub(crate) fn model_free<'py>(
     reference: Option<&Problem>,
     threads: Option<usize>,
     anneal: bool,
+    K0: Option<numpy::PyReadonlyArray2<'py, f64>>,
+    Sigma0: Option<numpy::PyReadonlyArray2<'py, f64>>,
     settings: Option<&Bound<'py, PyDict>>,
     py: Python<'py>,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -86,6 +88,28 @@ pub(crate) fn model_free<'py>(
     }
     run_settings.seed = seed;
     let objective = Objective { gamma, tau };
+    // The initial policy: (K0, Sigma0) if given (the other one from the paper's start).
+    let init = match (K0, Sigma0) {
+        (None, None) => None,
+        (K0, Sigma0) => {
+            let (k, n) = match &K0 {
+                Some(K) => (K.as_array().nrows(), K.as_array().ncols()),
+                None => {
+                    let d = env.getattr("action_dim").and_then(|v| v.extract::<usize>());
+                    let s = env.getattr("state_dim").and_then(|v| v.extract::<usize>());
+                    (d.unwrap_or(0), s.unwrap_or(0))
+                }
+            };
+            let paper = lqc::GaussianPolicy::paper_initial_of(n, k);
+            let K = K0
+                .map(|K| crate::to_mat(&K))
+                .unwrap_or_else(|| paper.K().to_owned());
+            let Sigma = Sigma0
+                .map(|S| crate::to_mat(&S))
+                .unwrap_or_else(|| paper.Sigma().to_owned());
+            Some(lqc::GaussianPolicy::new(K, Sigma).map_err(|e| fail(Failure::Problem(e)))?)
+        }
+    };
     let reference = reference.map(|p| p.inner.clone());
     // The native simulator runs on the fast engine (a fresh one: samples count from 0);
     // any other object is called through the protocol.
@@ -108,7 +132,7 @@ pub(crate) fn model_free<'py>(
                     env,
                     objective,
                     learner,
-                    None,
+                    init,
                     &run_settings,
                     reference.as_ref(),
                     &lqc::anneal::AnnealSettings::default(),
@@ -121,7 +145,7 @@ pub(crate) fn model_free<'py>(
                 env,
                 objective,
                 learner,
-                None,
+                init,
                 &run_settings,
                 reference.as_ref(),
                 &mut lqc::run::Silent,

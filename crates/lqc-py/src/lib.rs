@@ -258,7 +258,7 @@ pub(crate) fn with_overrides<T: serde::Serialize + serde::de::DeserializeOwned>(
         .map_err(|e| Failure::Settings(SettingsError::Malformed(e.to_string())))
 }
 
-fn to_mat(a: &PyReadonlyArray2<'_, f64>) -> Mat<f64> {
+pub(crate) fn to_mat(a: &PyReadonlyArray2<'_, f64>) -> Mat<f64> {
     let v = a.as_array();
     Mat::from_fn(v.nrows(), v.ncols(), |i, j| v[[i, j]])
 }

@@ -37,7 +37,10 @@ def test_a_stabilizing_start_with_anneal_is_the_plain_run():
 def test_model_free_ipo_anneals_on_a_user_environment():
     p = unstable(3, 2, 7, 1.5)
     env = NumpyEnv(p)
-    r = lqc.model_free(env, p.gamma, p.tau, "ipo", reference=p, anneal=True)
+    # Without annealing the exact record refuses the start (infinite cost).
+    with pytest.raises(lqc.NotStabilizingError):
+        lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", K0=np.zeros((2, 3)), iterations=2, reference=p)
+    r = lqc.model_free(env, p.gamma, p.tau, "ipo", reference=p, anneal=True, K0=np.zeros((2, 3)))
     assert len(r.extra["stages"]) >= 2
     assert 0 <= r.normalized_errors[-1] <= 1e-2
     same = p.model_free("ipo", anneal=True)

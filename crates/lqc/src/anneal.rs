@@ -104,7 +104,11 @@ impl AnnealSettings {
         if self.stage_iterations == 0 || self.model_free_stage_iterations == 0 {
             return bad("anneal stage iterations must be at least 1".into());
         }
-        if self.min_increase.is_nan() || self.min_increase <= 0.0 || self.max_stages == 0 || self.test_rollouts < 2 {
+        if self.min_increase.is_nan()
+            || self.min_increase <= 0.0
+            || self.max_stages == 0
+            || self.test_rollouts < 2
+        {
             return bad("anneal min_increase must be positive, max_stages at least 1 and test_rollouts at least 2".into());
         }
         Ok(())

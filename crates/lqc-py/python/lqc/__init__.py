@@ -185,14 +185,15 @@ class Problem:
         return self._p.bounds()
 
     def model_free(self, algorithm, iterations=None, rollouts=None, horizon=None, seed=0, threads=None, anneal=False,
-                   **settings) -> TrainResult:
+                   K0=None, Sigma0=None, **settings) -> TrainResult:
         """Learn from the simulator of this problem only: "rpg" (Algorithm 1) or "ipo" (LSTD-Q).
 
         The same as lqc.model_free(lqc.Simulator(self), self.gamma, self.tau, algorithm,
         reference=self, ...): the learner sees the simulator only, the errors are exact.
         Every setting left out is the library's default, the same as `lqc model-free`'s."""
         return model_free(Simulator(self), self.gamma, self.tau, algorithm, iterations=iterations, rollouts=rollouts,
-                          horizon=horizon, seed=seed, reference=self, threads=threads, anneal=anneal, **settings)
+                          horizon=horizon, seed=seed, reference=self, threads=threads, anneal=anneal, K0=K0,
+                          Sigma0=Sigma0, **settings)
 
     def __reduce__(self):
         """Pickling (and copy.deepcopy, which gymnasium.make applies to its kwargs): by value."""
@@ -228,7 +229,7 @@ class Simulator:
 
 
 def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=None, horizon=None, seed=0,
-               reference=None, threads=None, anneal=False, **settings) -> TrainResult:
+               reference=None, threads=None, anneal=False, K0=None, Sigma0=None, **settings) -> TrainResult:
     """Learn an entropy-regularized Gaussian policy N(-K x, Sigma) on `env` without a model:
     "ipo" (LSTD-Q, eq. IPO) or "rpg" (Algorithm 1's zeroth-order gradients, eq. RPG).
 
@@ -247,8 +248,9 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
 
     Settings left out are the library's defaults (as `lqc model-free`); **settings
     override the learner's fields by name (radius=, eta1=, eta2=, smoothing=, entropy=,
-    decay_after=, step_scale=, sigma_halvings=). The initial policy is the paper's
-    K0 = 0.01, Sigma0 = I: it must keep the discounted cost finite on env.
+    decay_after=, step_scale=, sigma_halvings=). The initial policy is (K0, Sigma0), by
+    default the paper's K0 = 0.01, Sigma0 = I: it must keep the discounted cost finite on
+    env, unless anneal=True.
 
     reference: the lqc.Problem behind env, when known: normalized_errors are then exact;
     otherwise they are NaN and estimated_costs is the record.
@@ -263,8 +265,10 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
     else:
         env = env._s
     ref = None if reference is None else reference._p
+    K0 = None if K0 is None else _matrix(K0, "K0")
+    Sigma0 = None if Sigma0 is None else _matrix(Sigma0, "Sigma0")
     return _with_partial(lambda: _lqc.model_free(env, float(gamma), float(tau), algorithm, iterations, rollouts, horizon,
-                                                 int(seed), ref, threads, bool(anneal), **settings))
+                                                 int(seed), ref, threads, bool(anneal), K0, Sigma0, **settings))
 
 
 def _batched(env, gamma, horizon):
