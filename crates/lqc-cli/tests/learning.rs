@@ -410,4 +410,57 @@ fn model_free_experiment_quick() {
     }
     let csv = std::fs::read_to_string(out.join("model_free.csv")).unwrap();
     assert!(csv.lines().next().unwrap() == "method,seed,iter,samples,normalized_error");
+    assert!(csv.lines().any(|l| l.starts_with("rpg-critic,")));
+    // The three methods side by side, with the samples to each level; the critic meets
+    // its targets even in the quick run (its defaults are not shortened).
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    let critic = summary
+        .lines()
+        .find(|l| l.starts_with("| RPG (critic)"))
+        .expect("a critic row");
+    assert!(critic.contains("| met |"), "{critic}");
+    assert!(summary.contains("samples IPO needs"), "{summary}");
+}
+
+#[test]
+fn model_free_rpg_from_the_critic_is_selected_by_a_flag_and_recorded() {
+    let dir = TempDir::new().unwrap();
+    let p = generate(&dir, 3, 2);
+    let out = dir.path().join("critic.json");
+    lqc()
+        .args([
+            "model-free",
+            "--problem",
+            &p,
+            "--algorithm",
+            "rpg",
+            "--gradient",
+            "critic",
+        ])
+        .args(["--iterations", "300", "--seed", "1", "--quiet", "--output"])
+        .arg(&out)
+        .assert()
+        .success();
+    let v = json(&out);
+    assert_eq!(v["settings"]["gradient"], "critic");
+    assert_eq!(v["settings"]["critic_rollouts"], 10);
+    let e = v["iterations"].as_array().unwrap().last().unwrap()["normalized_error"]
+        .as_f64()
+        .unwrap();
+    assert!((0.0..1e-2).contains(&e), "error {e}");
+    let refused = lqc()
+        .args([
+            "model-free",
+            "--problem",
+            &p,
+            "--algorithm",
+            "rpg",
+            "--gradient",
+            "critic",
+        ])
+        .args(["--radius", "0.1", "--quiet"])
+        .output()
+        .unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--gradient zeroth-order only"));
 }

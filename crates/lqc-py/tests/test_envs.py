@@ -1,5 +1,6 @@
 """Model-free learning on the user's own environments (lqc.model_free), Gymnasium both ways
 (lqc.gym), and what a bad environment raises."""
+import json
 import os
 import signal
 import warnings
@@ -263,3 +264,13 @@ def test_ctrl_c_stops_a_run_on_a_user_environment_with_the_partial_run_attached(
     partial = info.value.partial
     assert isinstance(partial, lqc.TrainResult) and partial.stop == "interrupted"
     assert 1 <= len(partial.costs) <= 3
+
+
+def test_critic_rpg_learns_a_numpy_environment_at_ipo_like_sample_cost(p):
+    r = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "rpg", gradient="critic", reference=p)
+    assert 0 <= r.normalized_errors[-1] <= 1e-3
+    assert json.loads(r.extra["settings"])["gradient"] == "critic"
+    hit = next(s for s, e in zip(r.samples[1:], r.normalized_errors[1:]) if e <= 1e-2)
+    ipo = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", reference=p)
+    ipo_hit = next(s for s, e in zip(ipo.samples[1:], ipo.normalized_errors[1:]) if e <= 1e-2)
+    assert hit <= 10 * ipo_hit, (hit, ipo_hit)

@@ -19,6 +19,21 @@ pub const TRANSFER_ITERATIONS: usize = 10;
 pub const MODEL_FREE_RPG_ITERATIONS: usize = 500;
 /// The default number of model-free IPO updates.
 pub const MODEL_FREE_IPO_ITERATIONS: usize = 8;
+/// Default updates of model-free RPG from a learned critic (`gradient = critic`): RPG's
+/// Lemma 4.3 steps contract slowly (exact RPG on the n = 4 benchmark problem needs ~360
+/// iterations to 1e-2), and the critic makes an iteration cheap.
+pub const CRITIC_RPG_ITERATIONS: usize = 1000;
+
+/// How model-free RPG estimates `E_K` and `H_K`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Gradient {
+    /// Algorithm 1's zeroth-order estimates from perturbed rollouts (the paper).
+    ZerothOrder,
+    /// The blocks of the LSTD-Q estimate of the Q-function (`H_K = H_uu`,
+    /// `E_K = H_uu K - H_ux`), over every transition so far ([`crate::model_free::Critic`]).
+    Critic,
+}
 
 /// The driver's settings: stopping rules, what to record, the seed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -250,6 +265,19 @@ pub struct ModelFreeRpgSettings {
     /// Halvings of `eta2` allowed when a noisy Sigma step leaves the PD cone (default 40;
     /// see [`SIGMA_PIVOT_FLOOR`]).
     pub sigma_halvings: usize,
+    /// Zeroth-order (default, Algorithm 1) or critic estimates of `E_K`, `H_K`. With the
+    /// critic, `rollouts`, `radius`, `smoothing`, `entropy` and `decay_after` do not apply
+    /// (its error shrinks as its data grow, so its steps need no decay).
+    pub gradient: Gradient,
+    /// Critic: fresh rollouts of the current policy an iteration (default 10).
+    pub critic_rollouts: usize,
+    /// Critic: rollouts of the first iteration (default 100), so that the first estimate
+    /// excites every feature.
+    pub critic_warmup: usize,
+    /// Critic: old transitions lose this fraction of their weight an iteration (default 0:
+    /// all kept with equal weight; off-policy LSTD-Q with exact features adds no bias from
+    /// them).
+    pub critic_forget: f64,
 }
 
 impl Default for ModelFreeRpgSettings {
@@ -265,6 +293,10 @@ impl Default for ModelFreeRpgSettings {
             decay_after: Some(200),
             step_scale: 1.0,
             sigma_halvings: 40,
+            gradient: Gradient::ZerothOrder,
+            critic_rollouts: 10,
+            critic_warmup: 100,
+            critic_forget: 0.0,
         }
     }
 }
@@ -283,6 +315,14 @@ impl ModelFreeRpgSettings {
         }
         if let Some(t) = self.decay_after {
             at_least_one("decay_after", t)?;
+        }
+        at_least_one("critic_rollouts", self.critic_rollouts)?;
+        at_least_one("critic_warmup", self.critic_warmup)?;
+        if !(0.0..1.0).contains(&self.critic_forget) {
+            return Err(SettingsError::Malformed(format!(
+                "critic_forget must be in [0, 1), got {}",
+                self.critic_forget
+            )));
         }
         Ok(self)
     }
@@ -357,6 +397,7 @@ impl ModelFreeSettings {
     /// The default number of updates of this learner.
     pub fn default_iterations(&self) -> usize {
         match self {
+            Self::Rpg(s) if s.gradient == Gradient::Critic => CRITIC_RPG_ITERATIONS,
             Self::Rpg(_) => MODEL_FREE_RPG_ITERATIONS,
             Self::Ipo(_) => MODEL_FREE_IPO_ITERATIONS,
         }
@@ -374,6 +415,7 @@ impl ModelFreeSettings {
     /// Rollouts per update.
     pub fn rollouts(&self) -> usize {
         match self {
+            Self::Rpg(s) if s.gradient == Gradient::Critic => s.critic_rollouts,
             Self::Rpg(s) => s.rollouts,
             Self::Ipo(s) => s.rollouts,
         }
@@ -394,6 +436,9 @@ impl ModelFreeSettings {
     /// IPO's one.
     pub fn state_steps_per_iteration(&self, horizon: usize) -> f64 {
         match self {
+            Self::Rpg(s) if s.gradient == Gradient::Critic => {
+                s.critic_rollouts.max(s.critic_warmup) as f64 * horizon as f64
+            }
             Self::Rpg(s) => {
                 let batches = if s.smoothing == Smoothing::OnePoint {
                     2.0
@@ -415,6 +460,13 @@ impl ModelFreeSettings {
     pub fn memory_bytes(&self, n: usize, k: usize, horizon: usize) -> f64 {
         let (n, k, l) = (n as f64, k as f64, horizon as f64);
         match self {
+            Self::Rpg(s) if s.gradient == Gradient::Critic => {
+                // The critic's sums (D^2 + D D_x + 2D) and a batch of transitions.
+                let m = s.critic_rollouts.max(s.critic_warmup) as f64;
+                let d = (n + k) * (n + k + 1.0) / 2.0 + 1.0;
+                let dx = n * (n + 1.0) / 2.0 + 1.0;
+                8.0 * (3.0 * d * d + d * dx + m * l * (2.0 * n + k + 1.0))
+            }
             Self::Rpg(s) => {
                 let m = s.rollouts as f64;
                 8.0 * m * (4.0 * (k * n + k * k) + 12.0 * (n + k))

@@ -396,3 +396,137 @@ fn an_environment_that_fails_stops_the_run_with_its_error() {
         other => panic!("{other:?}"),
     }
 }
+
+/// The critic's sufficient statistics give LSTD-Q's estimate on the same transitions (to
+/// rounding), for a policy other than the one that collected them.
+#[test]
+fn the_critic_is_lstdq_over_all_its_transitions() {
+    use lqc::model_free::Critic;
+    let p = problem();
+    let pol = policy(&p);
+    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
+    let mut env = Simulator::new(&p);
+    let stats = env
+        .rollout(&RolloutRequest {
+            policies: PolicyBatch::Shared {
+                K: pol.K(),
+                L: L.as_ref(),
+            },
+            rollouts: 300,
+            horizon: 40,
+            seed: 5,
+            objective: objective(&p),
+            entropy: EntropyMode::Exact,
+            want_S: false,
+            want_transitions: true,
+        })
+        .unwrap();
+    let mut critic = Critic::new(p.n(), p.k());
+    critic.add(&stats.transitions[..20]);
+    critic.add(&stats.transitions[20..]);
+    let other = GaussianPolicy::paper_initial(&p);
+    let a = lstdq(&stats.transitions, other.K(), other.Sigma(), objective(&p)).unwrap();
+    let b = critic
+        .q_function(other.K(), other.Sigma(), objective(&p))
+        .unwrap();
+    let rel = (&a.Theta - &b.Theta).norm_l2() / a.Theta.norm_l2();
+    assert!(rel < 1e-9, "Theta differs by {rel:e}");
+    assert!((a.c - b.c).abs() <= 1e-9 * a.c.abs().max(1.0));
+    assert_eq!(critic.transitions(), 300.0 * 40.0);
+}
+
+/// The critic's `H_K` and `E_K = H_uu K - H_ux` converge to the exact ones as its data
+/// grow, roughly as 1/sqrt(samples): 64 times the rollouts divide the mean relative error
+/// over 4 seeds by at least 3 (8 for an exact 1/sqrt; measured 4.7 for H_K and 4.9 for
+/// E_K), and at 3200 rollouts of 40 steps H_K is within 1% and E_K within 2% (measured
+/// 0.17% and 0.71%).
+#[test]
+fn the_critics_blocks_converge_to_h_k_and_e_k() {
+    use lqc::model_free::Critic;
+    let p = problem();
+    let pol = policy(&p);
+    let ev = lqc::evaluate_value(&p, &pol).unwrap();
+    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
+    let rel = |a: &Mat<f64>, b: &Mat<f64>| (a - b).norm_l2() / b.norm_l2();
+    let err = |m: usize| {
+        let (mut eh, mut ee) = (0.0, 0.0);
+        for seed in 1..=4 {
+            let mut env = Simulator::new(&p);
+            let stats = env
+                .rollout(&RolloutRequest {
+                    policies: PolicyBatch::Shared {
+                        K: pol.K(),
+                        L: L.as_ref(),
+                    },
+                    rollouts: m,
+                    horizon: 40,
+                    seed,
+                    objective: objective(&p),
+                    entropy: EntropyMode::Exact,
+                    want_S: false,
+                    want_transitions: true,
+                })
+                .unwrap();
+            let mut critic = Critic::new(p.n(), p.k());
+            critic.add(&stats.transitions);
+            let q = critic
+                .q_function(pol.K(), pol.Sigma(), objective(&p))
+                .unwrap();
+            let H = q.H_uu();
+            let E = &H * pol.K() - q.H_ux();
+            eh += rel(&H, &ev.H) / 4.0;
+            ee += rel(&E, &ev.E) / 4.0;
+        }
+        (eh, ee)
+    };
+    let (small, large) = (err(50), err(3200));
+    assert!(
+        large.0 < small.0 / 3.0 && large.1 < small.1 / 3.0,
+        "{small:?} -> {large:?}"
+    );
+    assert!(large.0 < 1e-2 && large.1 < 2e-2, "{large:?}");
+}
+
+/// Model-free RPG from the critic with the library's defaults reaches the exact optimum
+/// within 1e-3 on a small system (measured ~1e-5), and within 10x IPO's samples to 1e-2.
+#[test]
+fn critic_rpg_with_defaults_meets_its_accuracy_target() {
+    use lqc::model_free::learn_on_problem;
+    use lqc::settings::{Gradient, ModelFreeSettings};
+    let p = problem();
+    let critic = ModelFreeSettings::Rpg(ModelFreeRpgSettings {
+        gradient: Gradient::Critic,
+        ..ModelFreeRpgSettings::default()
+    });
+    let ipo = ModelFreeSettings::Ipo(ModelFreeIpoSettings::default());
+    let go = |s: &ModelFreeSettings| {
+        let run_settings = RunSettings {
+            seed: 1,
+            ..s.default_run()
+        };
+        learn_on_problem(&p, s, None, &run_settings, &mut lqc::run::Silent)
+            .unwrap()
+            .0
+    };
+    let (c, i) = (go(&critic), go(&ipo));
+    let e = c.history.last().unwrap().normalized_error;
+    assert!(
+        (0.0..=1e-3).contains(&e),
+        "critic RPG error {e:e} ({:?})",
+        c.stop
+    );
+    let reach = |r: &lqc::Run| {
+        r.history
+            .iter()
+            .skip(1)
+            .find(|h| h.normalized_error <= 1e-2)
+            .and_then(|h| h.samples)
+            .unwrap() as f64
+    };
+    assert!(
+        reach(&c) <= 10.0 * reach(&i),
+        "{} against {}",
+        reach(&c),
+        reach(&i)
+    );
+}

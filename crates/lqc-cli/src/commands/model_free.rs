@@ -43,6 +43,15 @@ pub enum EntropyArg {
     Exact,
 }
 
+/// How model-free RPG estimates its gradient.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GradientArg {
+    /// Algorithm 1's zeroth-order estimates (the paper; the default).
+    ZerothOrder,
+    /// The blocks of an LSTD-Q critic over every transition so far.
+    Critic,
+}
+
 /// Gradient smoothing.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SmoothingArg {
@@ -96,6 +105,13 @@ pub struct ModelFreeArgs {
     /// Gradient smoothing (RPG; default antithetic).
     #[arg(long, value_enum)]
     pub smoothing: Option<SmoothingArg>,
+    /// RPG's gradient: zeroth-order (Algorithm 1, default) or critic (LSTD-Q blocks, at
+    /// IPO's sample cost; 1000 iterations by default).
+    #[arg(long, value_enum)]
+    pub gradient: Option<GradientArg>,
+    /// RPG with --gradient critic: fresh rollouts an iteration (default 10; 100 the first).
+    #[arg(long)]
+    pub critic_rollouts: Option<usize>,
     /// Master seed (default 0).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -155,6 +171,29 @@ pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(ModelFreeSettings, RunSett
                     SmoothingArg::Regression => Smoothing::Regression,
                 };
             }
+            if a.gradient == Some(GradientArg::Critic) {
+                r.gradient = lqc::settings::Gradient::Critic;
+                for (flag, given) in [
+                    ("--rollouts", a.rollouts.is_some()),
+                    ("--radius", a.radius.is_some()),
+                    ("--decay-after", a.decay_after.is_some()),
+                    ("--entropy", a.entropy.is_some()),
+                    ("--smoothing", a.smoothing.is_some()),
+                ] {
+                    if given {
+                        return Err(CliError::input(format!(
+                            "lqc model-free: {flag} applies to --gradient zeroth-order only (the critic uses --critic-rollouts)"
+                        )));
+                    }
+                }
+                if let Some(m) = a.critic_rollouts {
+                    r.critic_rollouts = m;
+                }
+            } else if a.critic_rollouts.is_some() {
+                return Err(CliError::input(
+                    "lqc model-free: --critic-rollouts applies to --gradient critic only",
+                ));
+            }
         }
         ModelFreeSettings::Ipo(i) => {
             for (flag, given) in [
@@ -166,6 +205,8 @@ pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(ModelFreeSettings, RunSett
                 ("--sigma-halvings", a.sigma_halvings.is_some()),
                 ("--entropy", a.entropy.is_some()),
                 ("--smoothing", a.smoothing.is_some()),
+                ("--gradient", a.gradient.is_some()),
+                ("--critic-rollouts", a.critic_rollouts.is_some()),
             ] {
                 if given {
                     return Err(CliError::input(format!(

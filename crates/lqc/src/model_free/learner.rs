@@ -4,11 +4,16 @@
 //!   `K <- K - eta1 grad_K_hat S_hat^{-1}`, `Sigma <- Sigma - eta2 Sigma grad_Sigma_hat Sigma`,
 //!   with Lemma 4.3's steps ([`lemma_4_3`]) from the estimate
 //!   `Ĥ_K = (1-gamma) grad_Sigma_hat + tau/2 Sigma^{-1}`;
+//!   or, with `gradient = critic`, on the blocks of the [`Critic`]'s LSTD-Q estimate:
+//!   `Ĥ_K = H_uu`, `Ê_K = H_uu K - H_ux`, `K <- K - 2 eta1 Ê_K`,
+//!   `Sigma <- Sigma - eta2/(1-gamma) (Sigma Ĥ_K Sigma - tau/2 Sigma)` (the exact update's
+//!   form), Lemma 4.3's steps from `Ĥ_K`;
 //! * [`ModelFreeIpo`]: eq. (IPO) on the LSTD-Q estimate of the Q-function:
 //!   `K' = H_uu^{-1} H_ux`, `Sigma' = tau/2 H_uu^{-1}` ([`ipo_covariance`]).
 //!
 //! Both see `&mut dyn Environment` and the [`Objective`] only.
 
+use super::critic::Critic;
 use super::estimator::estimate_gradients;
 use super::lstdq::lstdq;
 use super::{EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest};
@@ -16,7 +21,7 @@ use crate::algorithms::{ipo_covariance, rpg_update, Iterate, RpgDirection, Step,
 use crate::error::{AlgorithmError, SettingsError};
 use crate::linalg::{cholesky_lower, eigenvalues_sym, inverse_spd, mul, norm_2};
 use crate::policy::GaussianPolicy;
-use crate::settings::{ModelFreeIpoSettings, ModelFreeRpgSettings};
+use crate::settings::{Gradient, ModelFreeIpoSettings, ModelFreeRpgSettings};
 use crate::theory::lemma_4_3;
 
 /// Model-free RPG (Algorithm 1 estimates in eq. (RPG)).
@@ -27,6 +32,8 @@ pub struct ModelFreeRpg {
     objective: Objective,
     /// Updates made so far.
     t: usize,
+    /// The critic's data (`gradient = critic`), from the first update on.
+    critic: Option<Critic>,
 }
 
 impl ModelFreeRpg {
@@ -42,12 +49,92 @@ impl ModelFreeRpg {
             settings,
             objective,
             t: 0,
+            critic: None,
         })
     }
 
     /// The settings in force (horizon resolved).
     pub fn settings(&self) -> &ModelFreeRpgSettings {
         &self.settings
+    }
+
+    /// The critic's step: fresh rollouts of the current policy into the critic, its
+    /// Q-function for the current policy, and eq. (RPG) in the exact update's form with
+    /// `Ĥ_K = H_uu`, `Ê_K = H_uu K - H_ux`.
+    #[allow(non_snake_case)]
+    fn critic_step(
+        &mut self,
+        env: &mut (dyn Environment + '_),
+        at: &Iterate<'_>,
+    ) -> Result<Step, AlgorithmError> {
+        let (s, policy) = (&self.settings, at.policy);
+        let L = cholesky_lower(policy.Sigma())
+            .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
+        let first = self.critic.is_none();
+        let critic = self
+            .critic
+            .get_or_insert_with(|| Critic::new(env.state_dim(), env.action_dim()));
+        let stats = env.rollout(&RolloutRequest {
+            policies: PolicyBatch::Shared {
+                K: policy.K(),
+                L: L.as_ref(),
+            },
+            rollouts: if first {
+                s.critic_warmup
+            } else {
+                s.critic_rollouts
+            },
+            horizon: self.horizon,
+            seed: at.seed,
+            objective: self.objective,
+            entropy: EntropyMode::Exact,
+            want_S: false,
+            want_transitions: true,
+        })?;
+        if crate::interrupt::requested() {
+            return Err(AlgorithmError::Interrupted);
+        }
+        let estimated_cost = stats.costs.iter().sum::<f64>() / stats.costs.len() as f64;
+        if s.critic_forget > 0.0 {
+            critic.forget(s.critic_forget);
+        }
+        critic.add(&stats.transitions);
+        let q = critic.q_function(policy.K(), policy.Sigma(), self.objective)?;
+        let H = q.H_uu();
+        let E = mul(H.as_ref(), policy.K()) - q.H_ux();
+        if eigenvalues_sym(H.as_ref())
+            .and_then(|e| e.first().copied())
+            .is_none_or(|m| m <= 0.0)
+        {
+            return Err(AlgorithmError::NotPositiveDefinite {
+                what: "the critic's estimate of H_K = R + gamma B^T P_K B (more rollouts needed)",
+            });
+        }
+        self.t += 1;
+        let (g, tau) = (self.objective.gamma, self.objective.tau);
+        let h = norm_2(H.as_ref()).max(f64::MIN_POSITIVE);
+        let smin = eigenvalues_sym(policy.Sigma())
+            .and_then(|e| e.first().copied())
+            .unwrap_or(0.0);
+        let lemma = lemma_4_3(h, smin, g, tau);
+        let eta1 = s.eta1.unwrap_or(s.step_scale * lemma.eta1);
+        let eta2 = s.eta2.unwrap_or(s.step_scale * lemma.eta2);
+        let S = policy.Sigma();
+        let mut D = mul(mul(S, H.as_ref()).as_ref(), S);
+        D -= S.to_owned() * faer::Scale(0.5 * tau);
+        let direction = RpgDirection {
+            G_K: E * faer::Scale(2.0),
+            D_Sigma: D,
+            sigma_divisor: 1.0 - g,
+        };
+        let (next, sigma_halvings) = rpg_update(policy, &direction, eta1, eta2, s.sigma_halvings)?;
+        Ok(Step {
+            eta1: Some(eta1),
+            eta2: Some(eta2 * 0.5f64.powi(sigma_halvings as i32)),
+            sigma_halvings,
+            estimated_cost: Some(estimated_cost),
+            ..Step::to(next)
+        })
     }
 }
 
@@ -62,6 +149,9 @@ impl Update<dyn Environment + '_> for ModelFreeRpg {
         env: &mut (dyn Environment + '_),
         at: &Iterate<'_>,
     ) -> Result<Step, AlgorithmError> {
+        if self.settings.gradient == Gradient::Critic {
+            return self.critic_step(env, at);
+        }
         let (s, policy) = (&self.settings, at.policy);
         let est = estimate_gradients(
             env,

@@ -7,10 +7,13 @@
 //!   of a problem; rollouts run on the engines of `lqc-sim`;
 //! * [`estimate_gradients`]: Algorithm 1 (zeroth-order gradients and `S`), corrected;
 //! * [`lstdq`]: the Q-function of a policy from its transitions (model-free IPO);
+//! * [`Critic`]: the same estimate over every transition so far, at a constant cost an
+//!   iteration (the critic of model-free RPG with `gradient = critic`);
 //! * [`ModelFreeRpg`], [`ModelFreeIpo`]: the updates of eq. (RPG) and (IPO) on those
 //!   estimates, run by the one driver [`crate::run`];
 //! * [`seeds`]: how every random draw derives from the run's seed.
 
+mod critic;
 mod env;
 mod estimator;
 mod learner;
@@ -19,6 +22,7 @@ mod on_env;
 mod on_problem;
 pub mod seeds;
 
+pub use critic::Critic;
 pub use env::{default_horizon, Simulator};
 pub use estimator::{cholesky_chain_rule, estimate_gradients, GradientEstimate, Smoothing};
 pub use learner::{ModelFreeIpo, ModelFreeRpg};

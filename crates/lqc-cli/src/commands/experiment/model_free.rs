@@ -1,15 +1,17 @@
-//! `lqc experiment model-free`: normalized error against samples for model-free RPG
-//! (Algorithm 1) and model-free IPO (LSTD-Q) over several seeds: median and spread.
+//! `lqc experiment model-free`: normalized error against samples for model-free IPO
+//! (LSTD-Q), RPG with Algorithm 1's zeroth-order gradients and RPG from a learned critic,
+//! over several seeds: median and spread, and the samples each needs to reach 1e-1, 1e-2,
+//! 1e-3.
 
 use std::fmt::Write as _;
 use std::time::Instant;
 
 use lqc::model_free::learn_on_problem;
-use lqc::settings::{ModelFreeRpgSettings, ModelFreeSettings};
+use lqc::settings::{Gradient, ModelFreeRpgSettings, ModelFreeSettings};
 use lqc::{random_problem, RandomSpec, Run as ModelFreeRun, RunSettings};
 use serde_json::json;
 
-use super::plot::{plot, Series};
+use super::plot::{plot_bands, Band};
 use super::ModelFreeExpArgs;
 use crate::error::{CliError, CliResult};
 
@@ -41,6 +43,11 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
     });
     let ipo =
         ModelFreeSettings::default_for("ipo").map_err(|e| CliError::failure(e.to_string()))?;
+    // RPG from the critic, with the library's defaults (fast enough for --quick too).
+    let critic = ModelFreeSettings::Rpg(ModelFreeRpgSettings {
+        gradient: Gradient::Critic,
+        ..ModelFreeRpgSettings::default()
+    });
     let problem = random_problem(&RandomSpec::new(n, k, pseed))
         .map_err(|e| CliError::failure(e.to_string()))?;
     let horizon = lqc::model_free::default_horizon(problem.gamma());
@@ -49,6 +56,7 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         "seeds": seeds, "horizon": horizon,
         "rpg": {"settings": rpg, "iterations": rpg_iters, "steps": "Lemma 4.3 with estimated H_K"},
         "ipo": {"settings": ipo, "iterations": ipo.default_iterations(), "estimator": "LSTD-Q"},
+        "rpg-critic": {"settings": critic, "iterations": critic.default_iterations(), "estimator": "LSTD-Q critic over every transition so far; Lemma 4.3 steps from its H_K"},
         "rng": format!("run seed s: {}", lqc::model_free::seeds::description()),
         "reporting": "exact normalized error (C - C*)/|C*| of each iterate; the learners see only the simulator",
     });
@@ -56,15 +64,15 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         &dir.join("spec.json"),
         crate::output::render(&spec).as_bytes(),
     )?;
+    let methods = [
+        ("ipo", &ipo, ipo.default_iterations()),
+        ("rpg", &rpg, rpg_iters),
+        ("rpg-critic", &critic, critic.default_iterations()),
+    ];
     let mut runs: Vec<(&'static str, u64, ModelFreeRun)> = Vec::new();
     let mut csv = String::from("method,seed,iter,samples,normalized_error\n");
     for &seed in &seeds {
-        for method in ["ipo", "rpg"] {
-            let (settings, iterations) = if method == "ipo" {
-                (&ipo, ipo.default_iterations())
-            } else {
-                (&rpg, rpg_iters)
-            };
+        for &(method, settings, iterations) in &methods {
             if !args.quiet {
                 eprintln!("model-free {method}, seed {seed} ...");
             }
@@ -101,83 +109,87 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
     }
     let interrupted = crate::progress::interrupted();
     crate::atomic::write_atomic(&dir.join("model_free.csv"), csv.as_bytes())?;
-    // Median and spread per method, per iteration (sample counts are the same for every seed).
-    let mut series = Vec::new();
+    // Median and spread per method, per iteration (sample counts are the same for every
+    // seed); the table: the samples at which the median first reaches 1e-1, 1e-2, 1e-3.
+    let mut bands = Vec::new();
     let mut summary = String::new();
     let _ = writeln!(
         summary,
         "# Model-free learning: `lqc experiment model-free{}`\n",
         if args.quick { " --quick" } else { "" }
     );
-    let _ = writeln!(summary, "Problem: paper setup, n = {n}, k = {k} (seed {pseed}), tau = {:.4}; {} seeds; wall time {:.1} s. Settings: `spec.json`; data: `model_free.csv`.\n", problem.tau(), seeds.len(), start.elapsed().as_secs_f64());
-    let _ = writeln!(summary, "| method | samples | median final error | min | max | target | verdict |\n|---|---|---|---|---|---|---|");
-    for (method, target) in [("ipo", 1e-3), ("rpg", 5e-2)] {
+    let _ = writeln!(summary, "Problem: paper setup, n = {n}, k = {k} (seed {pseed}), tau = {:.4}; {} seeds; wall time {:.1} s. Settings: `spec.json`; data: `model_free.csv`; plot: `model_free.png` (median line, min–max band over seeds, log axes from the first batch).\n", problem.tau(), seeds.len(), start.elapsed().as_secs_f64());
+    let _ = writeln!(summary, "| method | samples | median final error | min | max | target | verdict | samples to 1e-1 | to 1e-2 | to 1e-3 |\n|---|---|---|---|---|---|---|---|---|---|");
+    let mut to_1e2 = std::collections::BTreeMap::new();
+    for (method, label, target) in [
+        ("ipo", "IPO (LSTD-Q)", 1e-3),
+        ("rpg", "RPG (Algorithm 1, zeroth-order)", 5e-2),
+        ("rpg-critic", "RPG (critic)", 1e-3),
+    ] {
         let these: Vec<&ModelFreeRun> = runs
             .iter()
             .filter(|r| r.0 == method)
             .map(|r| &r.2)
             .collect();
         let len = these.iter().map(|r| r.history.len()).min().unwrap_or(0);
-        if len == 0 {
-            let _ = writeln!(summary, "| {method} | - | not run (interrupted) | | | | |");
+        if len < 2 {
+            let _ = writeln!(
+                summary,
+                "| {label} | - | not run (interrupted) | | | | | | | |"
+            );
             continue;
         }
-        let (mut med, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new());
-        for t in 0..len {
-            // log10 of the samples (both methods span two orders of magnitude); 1 at the start.
-            let x = (these[0].history[t].samples.unwrap_or(0).max(1) as f64).log10();
+        let mut points = Vec::new();
+        for t in 1..len {
+            let x = these[0].history[t].samples.unwrap_or(0).max(1) as f64;
             let mut e: Vec<f64> = these
                 .iter()
                 .map(|r| r.history[t].normalized_error)
                 .collect();
             let m = median(&mut e);
-            med.push((x, m));
-            lo.push((x, e[0]));
-            hi.push((x, e[e.len() - 1]));
+            points.push((x, m, e[0], e[e.len() - 1]));
         }
-        let label = if method == "ipo" {
-            "IPO (LSTD-Q)"
-        } else {
-            "RPG (Algorithm 1)"
-        };
-        let (fm, fl, fh) = (med[len - 1].1, lo[len - 1].1, hi[len - 1].1);
-        // The plot's x is log10(samples); the table gives the samples themselves.
-        let samples = these[0].history[len - 1].samples.unwrap_or(0) as f64;
+        let reach = |level: f64| points.iter().find(|p| p.1 <= level).map(|p| p.0);
+        let show = |v: Option<f64>| v.map_or("not reached".to_string(), |x| format!("{x:.2e}"));
+        to_1e2.insert(method, reach(1e-2));
+        let &(samples, fm, fl, fh) = points.last().expect("len >= 2");
         let _ = writeln!(
             summary,
-            "| {label} | {samples:.2e} | {fm:.2e} | {fl:.2e} | {fh:.2e} | {target:.0e} | {} |",
-            if fm <= target { "met" } else { "not met" }
+            "| {label} | {samples:.2e} | {fm:.2e} | {fl:.2e} | {fh:.2e} | {target:.0e} | {} | {} | {} | {} |",
+            if fm <= target { "met" } else { "not met" },
+            show(reach(1e-1)),
+            show(reach(1e-2)),
+            show(reach(1e-3)),
         );
-        series.push(Series {
-            label: format!("{label}: median"),
-            points: med,
+        bands.push(Band {
+            label: format!("{label}: median, min–max"),
+            points,
         });
-        series.push(Series {
-            label: format!("{label}: min over seeds"),
-            points: lo,
-        });
-        series.push(Series {
-            label: format!("{label}: max over seeds"),
-            points: hi,
-        });
+    }
+    if let (Some(Some(c)), Some(Some(i))) = (to_1e2.get("rpg-critic"), to_1e2.get("ipo")) {
+        let _ = writeln!(
+            summary,
+            "\nRPG from the critic reaches 1e-2 with {:.1}x the samples IPO needs (target: at most 10x).",
+            c / i
+        );
     }
     if interrupted {
         let _ = writeln!(
             summary,
             "\n**Interrupted** (a stop signal) after {} of {} runs; the table and the plot hold the runs that ran, the last of them possibly cut short.",
             runs.len(),
-            2 * seeds.len()
+            methods.len() * seeds.len()
         );
     }
-    plot(
+    plot_bands(
         dir,
         "model_free",
         &format!(
             "Model-free learning (n = {n}, k = {k}), {} seeds",
             seeds.len()
         ),
-        "log10 of samples (state-steps simulated)",
-        &series,
+        "samples (state-steps simulated)",
+        &bands,
     )?;
     crate::atomic::write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
     eprintln!(

@@ -118,28 +118,149 @@ where
     Ok(())
 }
 
-/// Write `<stem>.svg` and `<stem>.png` in `dir`.
-pub fn plot(dir: &Path, stem: &str, title: &str, xlabel: &str, series: &[Series]) -> CliResult<()> {
+/// A method's median line with its spread (min–max over seeds) as a shaded band.
+pub struct Band {
+    /// Legend label.
+    pub label: String,
+    /// `(x, median, low, high)`, x > 0 (log axis).
+    pub points: Vec<(f64, f64, f64, f64)>,
+}
+
+fn draw_bands<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    xlabel: &str,
+    bands: &[Band],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let all = || bands.iter().flat_map(|b| b.points.iter());
+    let xmin = all().map(|p| p.0).fold(f64::INFINITY, f64::min).max(1.0);
+    let xmax = all().map(|p| p.0).fold(xmin * 10.0, f64::max);
+    let ymax = all().map(|p| p.3.max(p.1)).fold(1e-16, f64::max) * 10.0;
+    let ymin = all()
+        .map(|p| p.2.max(FLOOR))
+        .fold(ymax, f64::min)
+        .max(FLOOR)
+        / 10.0;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(75)
+        .build_cartesian_2d(
+            (xmin / 1.5..xmax * 1.5).log_scale(),
+            (ymin..ymax).log_scale(),
+        )
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(xlabel)
+        .y_desc("normalized error (C - C*)/|C*|")
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .x_label_formatter(&|v| format!("{v:.0e}"))
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (i, b) in bands.iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        let mut outline: Vec<(f64, f64)> = b.points.iter().map(|p| (p.0, p.3.max(FLOOR))).collect();
+        outline.extend(b.points.iter().rev().map(|p| (p.0, p.2.max(FLOOR))));
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                outline,
+                color.mix(0.2).filled(),
+            )))
+            .map_err(|e| e.to_string())?;
+        let line: Vec<(f64, f64)> = b.points.iter().map(|p| (p.0, p.1.max(FLOOR))).collect();
+        chart
+            .draw_series(LineSeries::new(line, color.stroke_width(2)))
+            .map_err(|e| e.to_string())?
+            .label(b.label.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::LowerLeft)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// What a figure shows: lines on a linear x axis, or bands on a log x axis.
+enum Figure<'a> {
+    Lines(&'a [Series]),
+    Bands(&'a [Band]),
+}
+
+fn draw_figure<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    xlabel: &str,
+    figure: &Figure<'_>,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    match figure {
+        Figure::Lines(series) => draw(root, title, xlabel, series),
+        Figure::Bands(bands) => draw_bands(root, title, xlabel, bands),
+    }
+}
+
+/// Write `<stem>.svg` and `<stem>.png` in `dir`, each drawn into a temporary file beside
+/// its path, then renamed into place.
+fn write_figure(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    xlabel: &str,
+    figure: Figure<'_>,
+) -> CliResult<()> {
     register_font();
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    // Each drawn into a temporary file beside its path, then renamed into place.
     crate::atomic::write_via_path(&svg, |tmp| {
-        draw(
+        draw_figure(
             SVGBackend::new(tmp, (800, 560)).into_drawing_area(),
             title,
             xlabel,
-            series,
+            &figure,
         )
         .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", svg.display())))
     })?;
     crate::atomic::write_via_path(&png, |tmp| {
-        draw(
+        draw_figure(
             BitMapBackend::new(tmp, (800, 560)).into_drawing_area(),
             title,
             xlabel,
-            series,
+            &figure,
         )
         .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", png.display())))
     })
+}
+
+/// Write `<stem>.svg` and `<stem>.png` in `dir`: lines, normalized error on a log axis.
+pub fn plot(dir: &Path, stem: &str, title: &str, xlabel: &str, series: &[Series]) -> CliResult<()> {
+    write_figure(dir, stem, title, xlabel, Figure::Lines(series))
+}
+
+/// Write `<stem>.svg` and `<stem>.png` in `dir`: log–log, one median line and shaded band
+/// per method.
+pub fn plot_bands(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    xlabel: &str,
+    bands: &[Band],
+) -> CliResult<()> {
+    write_figure(dir, stem, title, xlabel, Figure::Bands(bands))
 }

@@ -1,0 +1,246 @@
+//! The critic of model-free RPG: LSTD-Q ([`super::lstdq`]) over *every* transition
+//! collected so far, for the current policy, at a cost per iteration that does not grow
+//! with the data.
+//!
+//! LSTD-Q with expected next features is off-policy: the TD equation
+//! `theta^T phi(z_t) = c_t + gamma (theta^T phibar_K(x_{t+1}) + tau l)` holds for a
+//! transition `(x_t, u_t, c_t, x_{t+1})` whatever policy chose `u_t`, because the next
+//! action's expectation is taken under the policy being evaluated. With the exact
+//! quadratic features of the LQ Q-function, transitions of earlier policies therefore
+//! add no bias (only their state distribution differs). And `phibar_K(x') = T(K, Sigma)
+//! psi(x')` is linear in the products `psi(x') = (x'_a x'_b)_{a<=b}, 1`, so the normal
+//! equations `A theta = b` of all transitions so far are
+//!
+//! `A = sum phi phi^T - gamma (sum phi psi'^T) T(K, Sigma)^T`,
+//! `b = sum phi c + gamma tau l(Sigma) sum phi`,
+//!
+//! where the four sums do not depend on the policy: they are accumulated once per
+//! transition ([`Critic::add`]), and each iteration costs `D^2 D_x + 2/3 D^3`
+//! (`D = (n+k)(n+k+1)/2 + 1`, `D_x = n(n+1)/2 + 1`) however much data there is. This is a
+//! replay buffer of unbounded size kept as sufficient statistics; `forget` in `[0, 1)`
+//! down-weights old data geometrically (0: keep all with equal weight).
+
+use faer::linalg::solvers::Solve;
+use faer::{Accum, Mat, MatRef};
+
+use super::{Objective, QFunction, Transition};
+use crate::error::AlgorithmError;
+use crate::linalg::{gemm, logdet_spd};
+
+/// The sufficient statistics of LSTD-Q over the transitions seen so far.
+#[allow(non_snake_case)]
+#[derive(Clone, Debug)]
+pub struct Critic {
+    n: usize,
+    k: usize,
+    /// `sum phi phi^T` (D×D).
+    G: Mat<f64>,
+    /// `sum phi psi'^T` (D×D_x).
+    C: Mat<f64>,
+    /// `sum phi c` (D).
+    h: Mat<f64>,
+    /// `sum phi` (D).
+    f: Mat<f64>,
+    /// Transitions added (with weights, after forgetting).
+    count: f64,
+}
+
+/// The `d(d+1)/2` products `z_a z_b` (`a <= b`) of `z`, off-diagonal ones doubled, then 1:
+/// the features of [`super::lstdq`] (`theta^T phi(z) = z^T Theta z + c`).
+fn quadratic_features(z: &[f64], out: &mut [f64]) {
+    let d = z.len();
+    let mut p = 0;
+    for a in 0..d {
+        for b in a..d {
+            out[p] = if a == b {
+                z[a] * z[a]
+            } else {
+                2.0 * z[a] * z[b]
+            };
+            p += 1;
+        }
+    }
+    out[p] = 1.0;
+}
+
+/// The products `x_a x_b` (`a <= b`), then 1.
+fn products(x: &[f64], out: &mut [f64]) {
+    let n = x.len();
+    let mut p = 0;
+    for a in 0..n {
+        for b in a..n {
+            out[p] = x[a] * x[b];
+            p += 1;
+        }
+    }
+    out[p] = 1.0;
+}
+
+impl Critic {
+    /// An empty critic for `n` states and `k` actions.
+    pub fn new(n: usize, k: usize) -> Self {
+        let d = n + k;
+        let (D, Dx) = (d * (d + 1) / 2 + 1, n * (n + 1) / 2 + 1);
+        Self {
+            n,
+            k,
+            G: Mat::zeros(D, D),
+            C: Mat::zeros(D, Dx),
+            h: Mat::zeros(D, 1),
+            f: Mat::zeros(D, 1),
+            count: 0.0,
+        }
+    }
+
+    /// Transitions seen so far (weighted, after forgetting).
+    pub fn transitions(&self) -> f64 {
+        self.count
+    }
+
+    /// Down-weight everything seen so far by `1 - forget`.
+    pub fn forget(&mut self, forget: f64) {
+        let keep = faer::Scale(1.0 - forget);
+        self.G *= keep;
+        self.C *= keep;
+        self.h *= keep;
+        self.f *= keep;
+        self.count *= 1.0 - forget;
+    }
+
+    /// Add `transitions` to the sums (as products of blocks of 256).
+    #[allow(non_snake_case)]
+    pub fn add(&mut self, transitions: &[Transition]) {
+        const BLOCK: usize = 256;
+        let (n, k) = (self.n, self.k);
+        let (D, Dx) = (self.G.nrows(), self.C.ncols());
+        let mut Phi = Mat::<f64>::zeros(D, BLOCK);
+        let mut Psi = Mat::<f64>::zeros(Dx, BLOCK);
+        let mut c = Mat::<f64>::zeros(BLOCK, 1);
+        let mut z = vec![0.0; n + k];
+        let mut x = vec![0.0; n];
+        let mut filled = 0;
+        let flush = |s: &mut Self, Phi: &Mat<f64>, Psi: &Mat<f64>, c: &Mat<f64>, w: usize| {
+            let (P, S, cc) = (
+                Phi.as_ref().subcols(0, w),
+                Psi.as_ref().subcols(0, w),
+                c.as_ref().subrows(0, w),
+            );
+            gemm(s.G.as_mut(), Accum::Add, P, P.transpose(), 1.0);
+            gemm(s.C.as_mut(), Accum::Add, P, S.transpose(), 1.0);
+            gemm(s.h.as_mut(), Accum::Add, P, cc, 1.0);
+            for j in 0..w {
+                for i in 0..D {
+                    s.f[(i, 0)] += P[(i, j)];
+                }
+            }
+            s.count += w as f64;
+        };
+        for (X, U, costs, Xn) in transitions {
+            for j in 0..X.ncols() {
+                for a in 0..n {
+                    z[a] = X[(a, j)];
+                    x[a] = Xn[(a, j)];
+                }
+                for a in 0..k {
+                    z[n + a] = U[(a, j)];
+                }
+                quadratic_features(&z, Phi.col_as_slice_mut(filled));
+                products(&x, Psi.col_as_slice_mut(filled));
+                c[(filled, 0)] = costs[j];
+                filled += 1;
+                if filled == BLOCK {
+                    flush(self, &Phi, &Psi, &c, filled);
+                    filled = 0;
+                }
+            }
+        }
+        if filled > 0 {
+            flush(self, &Phi, &Psi, &c, filled);
+        }
+    }
+
+    /// `T(K, Sigma)` (D×D_x): the expected next features `phibar_K(x') = T psi(x')` under
+    /// `u' ~ N(-K x', Sigma)`, `E[z'z'^T] = M x'x'^T M^T + diag(0, Sigma)`, `M = [I; -K]`.
+    #[allow(non_snake_case)]
+    fn next_features(&self, K: MatRef<'_, f64>, Sigma: MatRef<'_, f64>) -> Mat<f64> {
+        let (n, k) = (self.n, self.k);
+        let d = n + k;
+        let M = |a: usize, c: usize| -> f64 {
+            if a < n {
+                f64::from(u8::from(a == c))
+            } else {
+                -K[(a - n, c)]
+            }
+        };
+        let (D, Dx) = (self.G.nrows(), self.C.ncols());
+        let mut T = Mat::<f64>::zeros(D, Dx);
+        let mut p = 0;
+        for a in 0..d {
+            for b in a..d {
+                let scale = if a == b { 1.0 } else { 2.0 };
+                let mut q = 0;
+                for c in 0..n {
+                    for e in c..n {
+                        let v = if c == e {
+                            M(a, c) * M(b, c)
+                        } else {
+                            M(a, c) * M(b, e) + M(a, e) * M(b, c)
+                        };
+                        T[(p, q)] = scale * v;
+                        q += 1;
+                    }
+                }
+                if a >= n && b >= n {
+                    T[(p, Dx - 1)] = scale * Sigma[(a - n, b - n)];
+                }
+                p += 1;
+            }
+        }
+        T[(D - 1, Dx - 1)] = 1.0;
+        T
+    }
+
+    /// The LSTD-Q estimate of the Q-function of `N(-K x, Sigma)` from every transition
+    /// added: the same estimate as [`super::lstdq`] on those transitions.
+    #[allow(non_snake_case)]
+    pub fn q_function(
+        &self,
+        K: MatRef<'_, f64>,
+        Sigma: MatRef<'_, f64>,
+        objective: Objective,
+    ) -> Result<QFunction, AlgorithmError> {
+        let (n, k) = (self.n, self.k);
+        let d = n + k;
+        let D = self.G.nrows();
+        let g = objective.gamma;
+        let logdet =
+            logdet_spd(Sigma).ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
+        let ell = -0.5 * (k as f64 * (1.0 + (2.0 * std::f64::consts::PI).ln()) + logdet);
+        let T = self.next_features(K, Sigma);
+        let mut A = self.G.clone();
+        gemm(A.as_mut(), Accum::Add, self.C.as_ref(), T.transpose(), -g);
+        let b = &self.h + &self.f * faer::Scale(g * objective.tau * ell);
+        let lu = A.partial_piv_lu();
+        let theta = lu.solve(&b);
+        if !theta.is_all_finite() {
+            return Err(AlgorithmError::SingularLstdq {
+                features: D,
+                condition: f64::INFINITY,
+            });
+        }
+        let mut Theta = Mat::<f64>::zeros(d, d);
+        let mut p = 0;
+        for a in 0..d {
+            for bb in a..d {
+                Theta[(a, bb)] = theta[(p, 0)];
+                Theta[(bb, a)] = theta[(p, 0)];
+                p += 1;
+            }
+        }
+        Ok(QFunction {
+            Theta,
+            c: theta[(p, 0)],
+            n,
+        })
+    }
+}
