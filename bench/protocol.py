@@ -1,7 +1,7 @@
 """The protocol path's overhead and the vector environment's throughput (BENCHMARKS.md,
 "User environments"). Ratios are measured side by side in one run; medians of --reps.
 
-    python bench/protocol.py [--reps 5] [--n 20] [--k 10] [--m 1000]
+    python bench/protocol.py [--reps 5] [--n 20] [--k 10] [--m 1000] [--threads T]
 
 1. lqc.model_free on a numpy environment (x' = A x + B u + w written in numpy) against a
    plain Python loop making the same number of the environment's own step calls on the
@@ -20,6 +20,8 @@ import time
 import numpy as np
 
 import lqc
+
+THREADS = None  # set by --threads
 
 
 class NumpyEnv:
@@ -49,7 +51,7 @@ def protocol(p, m, reps, algorithm, iterations):
     for r in range(reps):
         env = NumpyEnv(p)
         t = time.perf_counter()
-        lqc.model_free(env, p.gamma, p.tau, algorithm, iterations=iterations, rollouts=m, seed=r, threads=1)
+        lqc.model_free(env, p.gamma, p.tau, algorithm, iterations=iterations, rollouts=m, seed=r, threads=THREADS)
         total = time.perf_counter() - t
         calls, inside = env.calls, env.seconds
         loop_env = NumpyEnv(p)
@@ -96,7 +98,10 @@ def main():
     ap.add_argument("--k", type=int, default=10)
     ap.add_argument("--m", type=int, default=1000)
     ap.add_argument("--num-envs", type=int, default=256)
+    ap.add_argument("--threads", type=int, default=None, help="the core's threads (default: every core)")
     a = ap.parse_args()
+    global THREADS
+    THREADS = a.threads
     p = lqc.generate(a.n, a.k, seed=1)
     result = {"n": a.n, "k": a.k, "reps": a.reps,
               "rpg": protocol(p, a.m, a.reps, "rpg", 1),
@@ -110,7 +115,6 @@ def main():
     v = result["vector_env"]
     print(f"vector env, {a.num_envs} copies: LqcVectorEnv {v['LqcVectorEnv']:.3g} state-steps/s, "
           f"SyncVectorEnv {v['SyncVectorEnv(LqcEnv)']:.3g} -> {v['ratio']:.1f}x")
-    print(json.dumps({k: v for k, v in result.items()}, default=float)[:0])
 
 
 if __name__ == "__main__":
