@@ -179,19 +179,50 @@ fn append(history: &mut Vec<Record>, stage_run: &Run, stage: usize) {
 
 /// An observer that tags records with their stage and iteration across stages before
 /// passing them on.
+///
+/// In an earlier stage of an exact run (`stall_check`), it also ends the stage when the
+/// exact cost stops decreasing (relative change below 1e-12): an algorithm that cannot
+/// reach the stage's optimum (Gauss–Newton with `Sigma` fixed) has converged, and the
+/// stage's policy is as good as it gets.
 struct Staged<'a> {
     inner: &'a mut dyn Observer,
     stage: usize,
     offset: usize,
+    stall_check: bool,
+    last_cost: Option<f64>,
+    stalled: bool,
+}
+
+impl<'a> Staged<'a> {
+    fn new(inner: &'a mut dyn Observer, stage: usize, offset: usize, stall_check: bool) -> Self {
+        Self {
+            inner,
+            stage,
+            offset,
+            stall_check,
+            last_cost: None,
+            stalled: false,
+        }
+    }
 }
 
 impl Observer for Staged<'_> {
     fn observe(&mut self, r: &Record) -> bool {
-        self.inner.observe(&Record {
+        let go_on = self.inner.observe(&Record {
             iter: r.iter + self.offset,
             stage: self.stage,
             ..r.clone()
-        })
+        });
+        if self.stall_check {
+            if let Some(last) = self.last_cost {
+                if (last - r.cost).abs() <= 1e-12 * r.cost.abs() {
+                    self.stalled = true;
+                    return false;
+                }
+            }
+            self.last_cost = Some(r.cost);
+        }
+        go_on
     }
 }
 
@@ -265,12 +296,8 @@ pub fn run_annealed(
             ..settings.clone()
         };
         let offset = history.last().map_or(0, |r: &Record| r.iter);
-        let mut staged = Staged {
-            inner: observer,
-            stage: stages.len(),
-            offset,
-        };
-        let stage_run = run(
+        let mut staged = Staged::new(observer, stages.len(), offset, true);
+        let mut stage_run = run(
             &stage_problem,
             update,
             policy,
@@ -278,6 +305,9 @@ pub fn run_annealed(
             &stage_settings,
             &mut staged,
         )?;
+        if staged.stalled && stage_run.stop == Stop::Interrupted {
+            stage_run.stop = Stop::GradientTolerance; // converged: the cost stopped changing
+        }
         let K = stage_run.policy.K().to_owned();
         let rho = radius(problem, &K);
         stages.push(Stage {
@@ -302,11 +332,7 @@ pub fn run_annealed(
         gamma_i = next;
     }
     let offset = history.last().map_or(0, |r: &Record| r.iter);
-    let mut staged = Staged {
-        inner: observer,
-        stage: stages.len(),
-        offset,
-    };
+    let mut staged = Staged::new(observer, stages.len(), offset, false);
     let last = run(problem, update, policy, target.cost, settings, &mut staged)?;
     let rho = radius(problem, &last.policy.K().to_owned());
     stages.push(Stage {
@@ -460,11 +486,7 @@ pub fn anneal_on_env(
             ..run_settings.clone()
         };
         let offset = history.last().map_or(0, |r| r.iter);
-        let mut staged = Staged {
-            inner: observer,
-            stage: stages.len(),
-            offset,
-        };
+        let mut staged = Staged::new(observer, stages.len(), offset, false);
         let (stage_run, _) = learn_on_env(
             env,
             Objective {
@@ -502,11 +524,7 @@ pub fn anneal_on_env(
         .ok_or_else(|| stalled(gamma_i, stages.len()))?;
     }
     let offset = history.last().map_or(0, |r| r.iter);
-    let mut staged = Staged {
-        inner: observer,
-        stage: stages.len(),
-        offset,
-    };
+    let mut staged = Staged::new(observer, stages.len(), offset, false);
     let (last, last_settings) = learn_on_env(
         env,
         objective,
