@@ -59,6 +59,14 @@ fn learn_dict<'py>(
     Ok(d)
 }
 
+/// The environment a run learns on.
+enum Chosen {
+    /// `lqc.Simulator`: the core's fast engine.
+    Native(Box<Simulator>),
+    /// Any other object, through the batched protocol.
+    User(PyEnvironment),
+}
+
 /// Learn with "rpg" or "ipo" on `env`; see `lqc.model_free`.
 #[pyfunction]
 #[pyo3(signature = (env, gamma, tau, algorithm="ipo", iterations=None, rollouts=None, horizon=None, seed=0, reference=None, threads=None, anneal=false, K0=None, Sigma0=None, **settings))]
@@ -113,17 +121,14 @@ pub(crate) fn model_free<'py>(
     let reference = reference.map(|p| p.inner.clone());
     // The native simulator runs on the fast engine (a fresh one: samples count from 0);
     // any other object is called through the protocol.
-    let (mut native, mut user) = (None, None);
-    if let Ok(sim) = env.cast::<PySimulator>() {
-        native = Some(Simulator::new(&sim.borrow().problem));
-    } else {
-        user = Some(PyEnvironment::new(env).map_err(|m| fail(Failure::Input(m)))?);
-    }
+    let mut chosen = match env.cast::<PySimulator>() {
+        Ok(sim) => Chosen::Native(Box::new(Simulator::new(&sim.borrow().problem))),
+        Err(_) => Chosen::User(PyEnvironment::new(env).map_err(|m| fail(Failure::Input(m)))?),
+    };
     let (out, signal) = {
-        let env: &mut dyn Environment = match (&mut native, &mut user) {
-            (Some(s), _) => s,
-            (_, Some(u)) => u,
-            _ => unreachable!("one of the two is set above"),
+        let env: &mut dyn Environment = match &mut chosen {
+            Chosen::Native(s) => s.as_mut(),
+            Chosen::User(u) => u,
         };
         let learner = &learner;
         compute_raw(py, threads, move || {
@@ -154,7 +159,10 @@ pub(crate) fn model_free<'py>(
             Ok((r, resolved, Vec::new()))
         })
     };
-    let raised = user.as_mut().and_then(|u| u.raised.take());
+    let raised = match &mut chosen {
+        Chosen::User(u) => u.raised.take(),
+        Chosen::Native(_) => None,
+    };
     let (run, resolved, stages) = match (out, signal) {
         (Ok(r), Some(interrupt)) => {
             let partial = learn_dict(py, &r.0, &r.1)?;
