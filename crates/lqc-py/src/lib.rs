@@ -170,14 +170,12 @@ fn compute_on<T: Send>(
 
 /// A run's dict, or the KeyboardInterrupt that stopped it with the run so far attached
 /// as `partial`.
-pub(crate) fn run_or_partial<'py>(
+fn run_or_partial<'py>(
     py: Python<'py>,
     (out, signal): (PyResult<(lqc::Run, Vec<Stage>)>, Option<PyErr>),
-    extra: impl Fn(&Bound<'py, PyDict>, &lqc::Run) -> PyResult<()>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let dict = |(r, stages): &(lqc::Run, Vec<Stage>)| -> PyResult<Bound<'py, PyDict>> {
         let d = run_dict(py, r)?;
-        extra(&d, r)?;
         add_stages(py, &d, r, stages)?;
         Ok(d)
     };
@@ -487,7 +485,7 @@ impl Problem {
             .map_err(Failure::Algorithm)?;
             Ok((r, Vec::new()))
         });
-        run_or_partial(py, out, |_, _| Ok(()))
+        run_or_partial(py, out)
     }
 
     /// Transfer: IPO on `target` from this problem's optimum.
