@@ -208,10 +208,12 @@ fn same_seed_same_run_with_one_or_two_threads() {
     assert_eq!(a.policy.K().to_owned(), b.policy.K().to_owned());
 }
 
-/// An environment wrapper that only forwards: the learner works through the trait alone.
+/// An environment wrapper that only forwards (the learner works through the trait alone)
+/// and counts steps; with `fail_at`, its `fail_at`-th step fails with a message.
 struct Counting {
     inner: Simulator,
     steps: usize,
+    fail_at: Option<usize>,
 }
 
 impl Environment for Counting {
@@ -230,6 +232,12 @@ impl Environment for Counting {
         U: faer::MatRef<'_, f64>,
     ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
         self.steps += 1;
+        if self.fail_at == Some(self.steps) {
+            return Err(EnvError::Failed {
+                method: "step",
+                message: "the plant is offline".into(),
+            });
+        }
         self.inner.step(X, U)
     }
     fn samples(&self) -> u64 {
@@ -244,6 +252,7 @@ fn model_free_ipo_learns_through_the_interface_only() {
     let mut env = Counting {
         inner: Simulator::new(&p),
         steps: 0,
+        fail_at: None,
     };
     let mut learner = ModelFreeIpo::new(
         ModelFreeIpoSettings {
@@ -270,40 +279,6 @@ fn model_free_ipo_learns_through_the_interface_only() {
     let e = run.history.last().unwrap().normalized_error;
     assert!(e.abs() < 1e-3, "model-free IPO error {e}");
     assert_eq!(run.history.last().unwrap().samples, Some(6 * 60 * 500));
-}
-
-/// The counting environment, failing at its `fail_at`-th step with a message.
-struct Failing {
-    inner: Counting,
-    fail_at: usize,
-}
-
-impl Environment for Failing {
-    fn state_dim(&self) -> usize {
-        self.inner.state_dim()
-    }
-    fn action_dim(&self) -> usize {
-        self.inner.action_dim()
-    }
-    fn reset(&mut self, m: usize, seed: u64) -> Result<Mat<f64>, EnvError> {
-        self.inner.reset(m, seed)
-    }
-    fn step(
-        &mut self,
-        X: faer::MatRef<'_, f64>,
-        U: faer::MatRef<'_, f64>,
-    ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
-        if self.inner.steps + 1 == self.fail_at {
-            return Err(EnvError::Failed {
-                method: "step",
-                message: "the plant is offline".into(),
-            });
-        }
-        self.inner.step(X, U)
-    }
-    fn samples(&self) -> u64 {
-        self.inner.samples()
-    }
 }
 
 /// Without a reference problem the record has NaN exact columns and the learner's own
@@ -364,12 +339,10 @@ fn an_environment_that_fails_stops_the_run_with_its_error() {
     use lqc::model_free::learn_on_env;
     use lqc::settings::ModelFreeSettings;
     let p = problem();
-    let mut env = Failing {
-        inner: Counting {
-            inner: Simulator::new(&p),
-            steps: 0,
-        },
-        fail_at: 2 * 60 + 5,
+    let mut env = Counting {
+        inner: Simulator::new(&p),
+        steps: 0,
+        fail_at: Some(2 * 60 + 5),
     };
     let (run, _) = learn_on_env(
         &mut env,

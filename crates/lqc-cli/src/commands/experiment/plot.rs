@@ -6,6 +6,8 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::combinators::LogCoord;
+use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::prelude::*;
 
 use crate::error::{CliError, CliResult};
@@ -81,28 +83,71 @@ where
         .y_label_area_size(75)
         .build_cartesian_2d(0f64..xmax, (ymin..ymax).log_scale())
         .map_err(|e| e.to_string())?;
+    let lines: Vec<Band> = series
+        .iter()
+        .map(|s| Band {
+            label: s.label.clone(),
+            points: s.points.iter().map(|&(x, y)| (x, y, y, y)).collect(),
+        })
+        .collect();
+    paint(
+        &mut chart,
+        xlabel,
+        &xfmt,
+        &lines,
+        SeriesLabelPosition::UpperRight,
+    )?;
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// The mesh, each band (shaded where its low and high differ) with its median line
+/// (with markers when it has at most 40 points), and the legend at `legend`.
+fn paint<'a, DB, X>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, LogCoord<f64>>>,
+    xlabel: &str,
+    xfmt: &dyn Fn(&f64) -> String,
+    bands: &[Band],
+    legend: SeriesLabelPosition,
+) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
     chart
         .configure_mesh()
         .x_desc(xlabel)
         .y_desc("normalized error (C - C*)/|C*|")
         .y_label_formatter(&|v| format!("{v:.0e}"))
-        .x_label_formatter(&xfmt)
+        .x_label_formatter(xfmt)
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|e| e.to_string())?;
-    for (i, s) in series.iter().enumerate() {
+    for (i, b) in bands.iter().enumerate() {
         let color = COLORS[i % COLORS.len()];
-        let pts: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (x, y.max(FLOOR))).collect();
+        if b.points.iter().any(|p| p.2 != p.3) {
+            let mut outline: Vec<(f64, f64)> =
+                b.points.iter().map(|p| (p.0, p.3.max(FLOOR))).collect();
+            outline.extend(b.points.iter().rev().map(|p| (p.0, p.2.max(FLOOR))));
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    outline,
+                    color.mix(0.2).filled(),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+        let line: Vec<(f64, f64)> = b.points.iter().map(|p| (p.0, p.1.max(FLOOR))).collect();
         chart
-            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+            .draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))
             .map_err(|e| e.to_string())?
-            .label(s.label.clone())
+            .label(b.label.clone())
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
             });
-        if pts.len() <= 40 {
+        if line.len() <= 40 {
             chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                .draw_series(line.iter().map(|&p| Circle::new(p, 3, color.filled())))
                 .map_err(|e| e.to_string())?;
         }
     }
@@ -111,10 +156,9 @@ where
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperRight)
+        .position(legend)
         .draw()
         .map_err(|e| e.to_string())?;
-    root.present().map_err(|e| e.to_string())?;
     Ok(())
 }
 
@@ -155,42 +199,13 @@ where
             (ymin..ymax).log_scale(),
         )
         .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc(xlabel)
-        .y_desc("normalized error (C - C*)/|C*|")
-        .y_label_formatter(&|v| format!("{v:.0e}"))
-        .x_label_formatter(&|v| format!("{v:.0e}"))
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(|e| e.to_string())?;
-    for (i, b) in bands.iter().enumerate() {
-        let color = COLORS[i % COLORS.len()];
-        let mut outline: Vec<(f64, f64)> = b.points.iter().map(|p| (p.0, p.3.max(FLOOR))).collect();
-        outline.extend(b.points.iter().rev().map(|p| (p.0, p.2.max(FLOOR))));
-        chart
-            .draw_series(std::iter::once(Polygon::new(
-                outline,
-                color.mix(0.2).filled(),
-            )))
-            .map_err(|e| e.to_string())?;
-        let line: Vec<(f64, f64)> = b.points.iter().map(|p| (p.0, p.1.max(FLOOR))).collect();
-        chart
-            .draw_series(LineSeries::new(line, color.stroke_width(2)))
-            .map_err(|e| e.to_string())?
-            .label(b.label.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-            });
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::LowerLeft)
-        .draw()
-        .map_err(|e| e.to_string())?;
+    paint(
+        &mut chart,
+        xlabel,
+        &|v: &f64| format!("{v:.0e}"),
+        bands,
+        SeriesLabelPosition::LowerLeft,
+    )?;
     root.present().map_err(|e| e.to_string())?;
     Ok(())
 }
