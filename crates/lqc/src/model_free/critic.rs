@@ -228,19 +228,6 @@ impl Critic {
                 condition: f64::INFINITY,
             });
         }
-        let mut Theta = Mat::<f64>::zeros(d, d);
-        let mut p = 0;
-        for a in 0..d {
-            for bb in a..d {
-                Theta[(a, bb)] = theta[(p, 0)];
-                Theta[(bb, a)] = theta[(p, 0)];
-                p += 1;
-            }
-        }
-        Ok(QFunction {
-            Theta,
-            c: theta[(p, 0)],
-            n,
-        })
+        Ok(QFunction::from_solution(&theta, d, n))
     }
 }

@@ -16,13 +16,70 @@
 use super::critic::Critic;
 use super::estimator::estimate_gradients;
 use super::lstdq::lstdq;
-use super::{EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest};
+use super::{EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats};
 use crate::algorithms::{ipo_covariance, rpg_update, Iterate, RpgDirection, Step, Update};
 use crate::error::{AlgorithmError, SettingsError};
 use crate::linalg::{cholesky_lower, eigenvalues_sym, inverse_spd, mul, norm_2};
 use crate::policy::GaussianPolicy;
 use crate::settings::{Gradient, ModelFreeIpoSettings, ModelFreeRpgSettings};
 use crate::theory::lemma_4_3;
+
+/// `m` rollouts of the current policy with their transitions (the data of LSTD-Q), and
+/// the mean of their discounted soft costs (exact entropy mean): the learner's estimate
+/// of the policy's cost.
+fn on_policy_transitions(
+    env: &mut (dyn Environment + '_),
+    policy: &GaussianPolicy,
+    m: usize,
+    horizon: usize,
+    seed: u64,
+    objective: Objective,
+) -> Result<(RolloutStats, f64), AlgorithmError> {
+    let L = cholesky_lower(policy.Sigma())
+        .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
+    let stats = env.rollout(&RolloutRequest {
+        policies: PolicyBatch::Shared {
+            K: policy.K(),
+            L: L.as_ref(),
+        },
+        rollouts: m,
+        horizon,
+        seed,
+        objective,
+        entropy: EntropyMode::Exact,
+        want_S: false,
+        want_transitions: true,
+    })?;
+    if crate::interrupt::requested() {
+        return Err(AlgorithmError::Interrupted);
+    }
+    let estimated_cost = stats.costs.iter().sum::<f64>() / stats.costs.len() as f64;
+    Ok((stats, estimated_cost))
+}
+
+/// Lemma 4.3's step sizes from an estimate of `||H_K||` at `Sigma`, or the fixed ones of
+/// `s`, times `s.step_scale`.
+#[allow(non_snake_case)]
+fn lemma_steps(
+    s: &ModelFreeRpgSettings,
+    objective: Objective,
+    h: f64,
+    Sigma: faer::MatRef<'_, f64>,
+) -> (f64, f64) {
+    let smin = eigenvalues_sym(Sigma)
+        .and_then(|e| e.first().copied())
+        .unwrap_or(0.0);
+    let lemma = lemma_4_3(
+        h.max(f64::MIN_POSITIVE),
+        smin,
+        objective.gamma,
+        objective.tau,
+    );
+    (
+        s.eta1.unwrap_or(s.step_scale * lemma.eta1),
+        s.eta2.unwrap_or(s.step_scale * lemma.eta2),
+    )
+}
 
 /// Model-free RPG (Algorithm 1 estimates in eq. (RPG)).
 #[derive(Clone, Debug)]
@@ -68,33 +125,17 @@ impl ModelFreeRpg {
         at: &Iterate<'_>,
     ) -> Result<Step, AlgorithmError> {
         let (s, policy) = (&self.settings, at.policy);
-        let L = cholesky_lower(policy.Sigma())
-            .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
         let first = self.critic.is_none();
         let critic = self
             .critic
             .get_or_insert_with(|| Critic::new(env.state_dim(), env.action_dim()));
-        let stats = env.rollout(&RolloutRequest {
-            policies: PolicyBatch::Shared {
-                K: policy.K(),
-                L: L.as_ref(),
-            },
-            rollouts: if first {
-                s.critic_warmup
-            } else {
-                s.critic_rollouts
-            },
-            horizon: self.horizon,
-            seed: at.seed,
-            objective: self.objective,
-            entropy: EntropyMode::Exact,
-            want_S: false,
-            want_transitions: true,
-        })?;
-        if crate::interrupt::requested() {
-            return Err(AlgorithmError::Interrupted);
-        }
-        let estimated_cost = stats.costs.iter().sum::<f64>() / stats.costs.len() as f64;
+        let m = if first {
+            s.critic_warmup
+        } else {
+            s.critic_rollouts
+        };
+        let (stats, estimated_cost) =
+            on_policy_transitions(env, policy, m, self.horizon, at.seed, self.objective)?;
         if s.critic_forget > 0.0 {
             critic.forget(s.critic_forget);
         }
@@ -112,13 +153,7 @@ impl ModelFreeRpg {
         }
         self.t += 1;
         let (g, tau) = (self.objective.gamma, self.objective.tau);
-        let h = norm_2(H.as_ref()).max(f64::MIN_POSITIVE);
-        let smin = eigenvalues_sym(policy.Sigma())
-            .and_then(|e| e.first().copied())
-            .unwrap_or(0.0);
-        let lemma = lemma_4_3(h, smin, g, tau);
-        let eta1 = s.eta1.unwrap_or(s.step_scale * lemma.eta1);
-        let eta2 = s.eta2.unwrap_or(s.step_scale * lemma.eta2);
+        let (eta1, eta2) = lemma_steps(s, self.objective, norm_2(H.as_ref()), policy.Sigma());
         let S = policy.Sigma();
         let mut D = mul(mul(S, H.as_ref()).as_ref(), S);
         D -= S.to_owned() * faer::Scale(0.5 * tau);
@@ -174,13 +209,7 @@ impl Update<dyn Environment + '_> for ModelFreeRpg {
             .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
         let H_hat =
             est.grad_Sigma.as_ref() * faer::Scale(1.0 - g) + Sig_inv * faer::Scale(0.5 * tau);
-        let h = norm_2(H_hat.as_ref()).max(f64::MIN_POSITIVE);
-        let smin = eigenvalues_sym(policy.Sigma())
-            .and_then(|e| e.first().copied())
-            .unwrap_or(0.0);
-        let lemma = lemma_4_3(h, smin, g, tau);
-        let eta1 = s.eta1.unwrap_or(s.step_scale * lemma.eta1);
-        let eta2 = s.eta2.unwrap_or(s.step_scale * lemma.eta2);
+        let (eta1, eta2) = lemma_steps(s, self.objective, norm_2(H_hat.as_ref()), policy.Sigma());
         let Sinv = inverse_spd(est.S.as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
             what: "the estimate of S",
         })?;
@@ -248,25 +277,14 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
         at: &Iterate<'_>,
     ) -> Result<Step, AlgorithmError> {
         let policy = at.policy;
-        let L = cholesky_lower(policy.Sigma())
-            .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
-        let stats = env.rollout(&RolloutRequest {
-            policies: PolicyBatch::Shared {
-                K: policy.K(),
-                L: L.as_ref(),
-            },
-            rollouts: self.settings.rollouts,
-            horizon: self.horizon,
-            seed: at.seed,
-            objective: self.objective,
-            entropy: EntropyMode::Exact,
-            want_S: false,
-            want_transitions: true,
-        })?;
-        if crate::interrupt::requested() {
-            return Err(AlgorithmError::Interrupted);
-        }
-        let estimated_cost = stats.costs.iter().sum::<f64>() / stats.costs.len() as f64;
+        let (stats, estimated_cost) = on_policy_transitions(
+            env,
+            policy,
+            self.settings.rollouts,
+            self.horizon,
+            at.seed,
+            self.objective,
+        )?;
         let q = lstdq(
             &stats.transitions,
             policy.K(),

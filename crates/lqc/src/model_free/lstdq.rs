@@ -39,6 +39,26 @@ pub struct QFunction {
 
 #[allow(non_snake_case)]
 impl QFunction {
+    /// The Q-function of the solution `theta` of the normal equations: the `d(d+1)/2`
+    /// coefficients of `z_a z_b` (`a <= b`, `d = n + k`) fill `Theta` symmetrically (the
+    /// features double the off-diagonal products), the last one is `c`.
+    pub(crate) fn from_solution(theta: &Mat<f64>, d: usize, n: usize) -> Self {
+        let mut Theta = Mat::<f64>::zeros(d, d);
+        let mut p = 0;
+        for a in 0..d {
+            for bb in a..d {
+                Theta[(a, bb)] = theta[(p, 0)];
+                Theta[(bb, a)] = theta[(p, 0)];
+                p += 1;
+            }
+        }
+        Self {
+            Theta,
+            c: theta[(p, 0)],
+            n,
+        }
+    }
+
     /// `H_uu` (k×k): the estimate of `R + gamma B^T P_K B`.
     pub fn H_uu(&self) -> Mat<f64> {
         let d = self.Theta.nrows();
@@ -181,18 +201,5 @@ pub fn lstdq(
             condition: if min > 0.0 { max / min } else { f64::INFINITY },
         });
     }
-    let mut Theta = Mat::<f64>::zeros(d, d);
-    let mut p = 0;
-    for a in 0..d {
-        for bb in a..d {
-            Theta[(a, bb)] = theta[(p, 0)];
-            Theta[(bb, a)] = theta[(p, 0)];
-            p += 1;
-        }
-    }
-    Ok(QFunction {
-        Theta,
-        c: theta[(p, 0)],
-        n,
-    })
+    Ok(QFunction::from_solution(&theta, d, n))
 }
