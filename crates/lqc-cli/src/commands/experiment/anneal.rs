@@ -249,17 +249,5 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
             "\n**Interrupted** (a stop signal): the table holds the systems that ran."
         );
     }
-    crate::atomic::write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
-    eprintln!(
-        "lqc experiment anneal: wrote {} ({:.1} s)",
-        dir.display(),
-        start.elapsed().as_secs_f64()
-    );
-    if interrupted {
-        return Err(CliError::failure(format!(
-            "interrupted; partial results are in {}",
-            dir.display()
-        )));
-    }
-    Ok(())
+    super::finish("anneal", dir, &summary, start, interrupted)
 }

@@ -70,6 +70,31 @@ pub struct PaperArgs {
     pub quiet: bool,
 }
 
+/// The end of an experiment: `summary.md` written, where everything is said on stderr,
+/// and, if a stop signal cut it short, exit 1 (the files are complete for what ran; the
+/// experiment is not).
+fn finish(
+    name: &str,
+    dir: &std::path::Path,
+    summary: &str,
+    start: std::time::Instant,
+    interrupted: bool,
+) -> CliResult<()> {
+    crate::atomic::write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
+    eprintln!(
+        "lqc experiment {name}: wrote {} ({:.1} s)",
+        dir.display(),
+        start.elapsed().as_secs_f64()
+    );
+    if interrupted {
+        return Err(crate::error::CliError::failure(format!(
+            "interrupted; partial results are in {}",
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Run the chosen experiment.
 pub fn run_cmd(args: &ExperimentArgs) -> CliResult<()> {
     match &args.which {

@@ -191,19 +191,5 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         "samples (state-steps simulated)",
         &bands,
     )?;
-    crate::atomic::write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
-    eprintln!(
-        "lqc experiment model-free: wrote {} ({:.1} s)",
-        dir.display(),
-        start.elapsed().as_secs_f64()
-    );
-    if interrupted {
-        // As `experiment paper`: the files are complete for what ran; exit 1 says the
-        // experiment is not.
-        return Err(CliError::failure(format!(
-            "interrupted; partial results are in {}",
-            dir.display()
-        )));
-    }
-    Ok(())
+    super::finish("model-free", dir, &summary, start, interrupted)
 }
