@@ -32,6 +32,33 @@ fn policy(p: &Lqc) -> GaussianPolicy {
     GaussianPolicy::new(K, faer::mat![[0.6, 0.1], [0.1, 0.5]]).unwrap()
 }
 
+/// The transitions of `m` rollouts of `horizon` steps of `pol` on the simulator of `p`.
+fn transitions(
+    p: &Lqc,
+    pol: &GaussianPolicy,
+    m: usize,
+    horizon: usize,
+    seed: u64,
+) -> Vec<lqc::model_free::Transition> {
+    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
+    Simulator::new(p)
+        .rollout(&RolloutRequest {
+            policies: PolicyBatch::Shared {
+                K: pol.K(),
+                L: L.as_ref(),
+            },
+            rollouts: m,
+            horizon,
+            seed,
+            objective: objective(p),
+            entropy: EntropyMode::Exact,
+            want_S: false,
+            want_transitions: true,
+        })
+        .unwrap()
+        .transitions
+}
+
 fn objective(p: &Lqc) -> Objective {
     Objective {
         gamma: p.gamma(),
@@ -126,29 +153,13 @@ fn lstdq_recovers_the_exact_q_function_with_error_shrinking_in_samples() {
     let pol = policy(&p);
     let ev = lqc::evaluate_value(&p, &pol).unwrap();
     let Hux = p.B().transpose() * &ev.P * p.A() * faer::Scale(p.gamma());
-    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
     // Mean relative errors over 4 seeds: one run's error is itself random (seed 3 alone
     // once drew an H_uu error at m = 20 below the one at m = 2000's typical 1.5e-3).
     let err = |m: usize| {
         let (mut a, mut b) = (0.0, 0.0);
         for seed in 1..=4 {
-            let mut env = Simulator::new(&p);
-            let stats = env
-                .rollout(&RolloutRequest {
-                    policies: PolicyBatch::Shared {
-                        K: pol.K(),
-                        L: L.as_ref(),
-                    },
-                    rollouts: m,
-                    horizon: 60,
-                    seed,
-                    objective: objective(&p),
-                    entropy: EntropyMode::Exact,
-                    want_S: false,
-                    want_transitions: true,
-                })
-                .unwrap();
-            let q = lstdq(&stats.transitions, pol.K(), pol.Sigma(), objective(&p)).unwrap();
+            let data = transitions(&p, &pol, m, 60, seed);
+            let q = lstdq(&data, pol.K(), pol.Sigma(), objective(&p)).unwrap();
             a += rel(&q.H_uu(), &ev.H) / 4.0;
             b += rel(&q.H_ux(), &Hux) / 4.0;
         }
@@ -377,28 +388,12 @@ fn the_critic_is_lstdq_over_all_its_transitions() {
     use lqc::model_free::Critic;
     let p = problem();
     let pol = policy(&p);
-    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
-    let mut env = Simulator::new(&p);
-    let stats = env
-        .rollout(&RolloutRequest {
-            policies: PolicyBatch::Shared {
-                K: pol.K(),
-                L: L.as_ref(),
-            },
-            rollouts: 300,
-            horizon: 40,
-            seed: 5,
-            objective: objective(&p),
-            entropy: EntropyMode::Exact,
-            want_S: false,
-            want_transitions: true,
-        })
-        .unwrap();
+    let data = transitions(&p, &pol, 300, 40, 5);
     let mut critic = Critic::new(p.n(), p.k());
-    critic.add(&stats.transitions[..20]);
-    critic.add(&stats.transitions[20..]);
+    critic.add(&data[..20]);
+    critic.add(&data[20..]);
     let other = GaussianPolicy::paper_initial(&p);
-    let a = lstdq(&stats.transitions, other.K(), other.Sigma(), objective(&p)).unwrap();
+    let a = lstdq(&data, other.K(), other.Sigma(), objective(&p)).unwrap();
     let b = critic
         .q_function(other.K(), other.Sigma(), objective(&p))
         .unwrap();
@@ -419,29 +414,12 @@ fn the_critics_blocks_converge_to_h_k_and_e_k() {
     let p = problem();
     let pol = policy(&p);
     let ev = lqc::evaluate_value(&p, &pol).unwrap();
-    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
     let rel = |a: &Mat<f64>, b: &Mat<f64>| (a - b).norm_l2() / b.norm_l2();
     let err = |m: usize| {
         let (mut eh, mut ee) = (0.0, 0.0);
         for seed in 1..=4 {
-            let mut env = Simulator::new(&p);
-            let stats = env
-                .rollout(&RolloutRequest {
-                    policies: PolicyBatch::Shared {
-                        K: pol.K(),
-                        L: L.as_ref(),
-                    },
-                    rollouts: m,
-                    horizon: 40,
-                    seed,
-                    objective: objective(&p),
-                    entropy: EntropyMode::Exact,
-                    want_S: false,
-                    want_transitions: true,
-                })
-                .unwrap();
             let mut critic = Critic::new(p.n(), p.k());
-            critic.add(&stats.transitions);
+            critic.add(&transitions(&p, &pol, m, 40, seed));
             let q = critic
                 .q_function(pol.K(), pol.Sigma(), objective(&p))
                 .unwrap();
