@@ -5,20 +5,11 @@
 //! Exit code 0 on success, 2 for bad input, 1 for other failures.
 
 mod allocator;
-mod atomic;
-mod commands;
-mod error;
-mod input;
-mod json_stream;
-mod memory;
-mod npy;
-mod output;
-mod progress;
-mod runfile;
 
 use clap::{Parser, Subcommand};
 
-use error::CliError;
+use lqc_cli::error::{self, CliError};
+use lqc_cli::{commands, progress};
 
 /// Entropy-regularized discounted linear-quadratic control (Guo, Li, Xu).
 #[derive(Parser, Debug)]
@@ -50,6 +41,8 @@ enum Command {
     ModelFree(commands::model_free::ModelFreeArgs),
     /// Reproduce the paper's experiments (Figures 1–3) with plots and a summary.
     Experiment(commands::experiment::ExperimentArgs),
+    /// Run a grid of problems × algorithms × seeds, resumable, with tables and plots.
+    Sweep(lqc_cli::sweep::SweepArgs),
 }
 
 /// Size the process's thread pool from `--threads` or `LQC_THREADS` (the library's rule);
@@ -78,6 +71,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Bounds(a) => commands::bounds::run_cmd(a),
         Command::ModelFree(a) => commands::model_free::run_cmd(a),
         Command::Experiment(a) => commands::experiment::run_cmd(a),
+        Command::Sweep(a) => lqc_cli::sweep::run_cmd(a),
     }
 }
 

@@ -9,6 +9,7 @@
 mod environment;
 mod learn;
 mod simulator;
+mod sweep;
 
 use faer::Mat;
 use lqc::anneal::Stage;
@@ -649,5 +650,10 @@ fn _lqc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulator::PySimulator>()?;
     m.add_function(wrap_pyfunction!(learn::model_free, m)?)?;
     m.add_function(wrap_pyfunction!(learn::default_horizon, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_local, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_job, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_store, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_tables, m)?)?;
     Ok(())
 }

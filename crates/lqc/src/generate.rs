@@ -54,6 +54,27 @@ impl RandomSpec {
     }
 }
 
+impl RandomSpec {
+    /// Check what can be checked before drawing: `n, k >= 1`, `0 < gamma < 1`, `tau > 0`.
+    pub fn validate(&self) -> Result<(), ProblemError> {
+        if self.n == 0 {
+            return Err(ProblemError::EmptyDimension("n"));
+        }
+        if self.k == 0 {
+            return Err(ProblemError::EmptyDimension("k"));
+        }
+        if !(self.gamma > 0.0 && self.gamma < 1.0) {
+            return Err(ProblemError::Gamma(self.gamma));
+        }
+        if let Some(tau) = self.tau {
+            if !(tau > 0.0 && tau.is_finite()) {
+                return Err(ProblemError::Tau(tau));
+            }
+        }
+        Ok(())
+    }
+}
+
 fn gaussian(rng: &mut ChaCha8Rng, rows: usize, cols: usize, scale: f64) -> Mat<f64> {
     // Column-major fill order, fixed for reproducibility.
     let mut m = Mat::<f64>::zeros(rows, cols);
@@ -69,16 +90,8 @@ fn gaussian(rng: &mut ChaCha8Rng, rows: usize, cols: usize, scale: f64) -> Mat<f
 /// Draw a problem from `spec` (see [`RandomSpec`] for the distributions).
 #[allow(non_snake_case)]
 pub fn random_problem(spec: &RandomSpec) -> Result<Lqc, ProblemError> {
+    spec.validate()?;
     let (n, k) = (spec.n, spec.k);
-    if n == 0 {
-        return Err(ProblemError::EmptyDimension("n"));
-    }
-    if k == 0 {
-        return Err(ProblemError::EmptyDimension("k"));
-    }
-    if !(spec.gamma > 0.0 && spec.gamma < 1.0) {
-        return Err(ProblemError::Gamma(spec.gamma));
-    }
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let G = gaussian(&mut rng, n, n, 1.0);
     let smax = norm_2(G.as_ref()).max(f64::MIN_POSITIVE);

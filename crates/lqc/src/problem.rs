@@ -147,6 +147,16 @@ impl Lqc {
         Ok(p)
     }
 
+    /// The same problem with entropy weight `tau` (a sweep over `tau` of one problem file).
+    pub fn with_tau(&self, tau: f64) -> Result<Self, ProblemError> {
+        if !(tau > 0.0 && tau.is_finite()) {
+            return Err(ProblemError::Tau(tau));
+        }
+        let mut p = self.clone();
+        p.tau = tau;
+        Ok(p)
+    }
+
     /// Replace the dynamics `(A, B)` keeping `Q, R, W, D0, gamma, tau` (used by transfer learning).
     pub fn with_dynamics(&self, A: Mat<f64>, B: Mat<f64>) -> Result<Self, ProblemError> {
         let n = self.n();

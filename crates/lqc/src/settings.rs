@@ -185,8 +185,12 @@ impl std::str::FromStr for StepRule {
 pub const SIGMA_PIVOT_FLOOR: f64 = 1e-8;
 
 /// Settings of exact RPG, eq. (RPG).
+///
+/// Serialized flat: `{"step": "lemma", "sigma_halvings": 0}` or `{"step": "constant",
+/// "eta1": .., "eta2": .., ...}`. (serde cannot reject unknown keys beside a flattened
+/// enum, so this struct does not; front ends check the keys they pass.)
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct RpgSettings {
     /// The step-size rule (default: Lemma 4.3).
     #[serde(flatten)]

@@ -464,3 +464,30 @@ fn transfer_from_a_nearby_system_converges_and_perturbations_are_seeded() {
     assert!("uniform:0:1e-3".parse::<Perturbation>().is_ok());
     assert!("gauss:0:1".parse::<Perturbation>().is_err());
 }
+
+/// Every learner's settings read back what they write (a run file's `settings`, a sweep's
+/// resolved job), RPG's flattened step rule included.
+#[test]
+fn settings_round_trip_through_json() {
+    fn round_trip<T>(v: T)
+    where
+        T: serde::Serialize + serde::de::DeserializeOwned + PartialEq + std::fmt::Debug,
+    {
+        let json = serde_json::to_value(&v).unwrap();
+        let back: T =
+            serde_json::from_value(json.clone()).unwrap_or_else(|e| panic!("{json}: {e}"));
+        assert_eq!(back, v, "{json}");
+    }
+    round_trip(lqc::RpgSettings::default());
+    round_trip(lqc::RpgSettings {
+        step: lqc::StepRule::Constant {
+            eta1: 0.1,
+            eta2: 0.2,
+        },
+        sigma_halvings: 3,
+    });
+    round_trip(lqc::GaussNewtonSettings { sigma: 2.0 });
+    round_trip(lqc::settings::ModelFreeRpgSettings::default());
+    round_trip(lqc::settings::ModelFreeIpoSettings::default());
+    round_trip(lqc::RunSettings::default());
+}

@@ -262,6 +262,75 @@ pub fn settings_json(resolved: &ModelFreeSettings, run: &RunSettings, problem: &
     s
 }
 
+/// A finished model-free run: the run, the learner's settings as resolved (horizon), and
+/// the stages of a discount-annealed run.
+pub struct Learned {
+    /// The run.
+    pub run: Run,
+    /// The learner's settings with the horizon resolved.
+    pub resolved: ModelFreeSettings,
+    /// The annealing stages.
+    pub stages: Option<Vec<lqc::anneal::Stage>>,
+}
+
+impl Learned {
+    /// The run file: [`run_json`] with [`settings_json`], and the stages if annealed.
+    pub fn json(&self, run_settings: &RunSettings, problem: &str) -> CliResult<Value> {
+        let mut value = run_json(
+            &self.run,
+            settings_json(&self.resolved, run_settings, problem),
+        )?;
+        if let Some(stages) = &self.stages {
+            let anneal = lqc::anneal::AnnealSettings::default();
+            crate::runfile::add_stages(&mut value, &self.run, stages, &anneal)?;
+        }
+        Ok(value)
+    }
+}
+
+/// Learn from the simulator of `problem` (exact errors for the record); with `anneal`,
+/// through stages of smaller discount first. The one path of `lqc model-free` and of a
+/// sweep's model-free jobs.
+pub fn learn(
+    problem: &Lqc,
+    settings: &ModelFreeSettings,
+    init: GaussianPolicy,
+    run_settings: &RunSettings,
+    anneal: bool,
+    observer: &mut dyn lqc::Observer,
+) -> Result<Learned, lqc::AlgorithmError> {
+    if anneal {
+        let mut env = lqc::model_free::Simulator::new(problem);
+        let objective = lqc::model_free::Objective {
+            gamma: problem.gamma(),
+            tau: problem.tau(),
+        };
+        let (out, resolved) = lqc::anneal::anneal_on_env(
+            &mut env,
+            objective,
+            settings,
+            Some(init),
+            run_settings,
+            Some(problem),
+            &lqc::anneal::AnnealSettings::default(),
+            observer,
+        )?;
+        Ok(Learned {
+            run: out.run,
+            resolved,
+            stages: Some(out.stages),
+        })
+    } else {
+        let (run, resolved) =
+            learn_on_problem(problem, settings, Some(init), run_settings, observer)?;
+        Ok(Learned {
+            run,
+            resolved,
+            stages: None,
+        })
+    }
+}
+
 /// Run `lqc model-free`.
 pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
     a.out.check_writable()?;
@@ -297,38 +366,16 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
         }
     }
     let mut progress = Progress::new(settings.name(), run_settings.max_iterations, a.out.quiet);
-    let anneal = lqc::anneal::AnnealSettings::default();
-    let (result, stages) = if a.anneal {
-        let mut env = lqc::model_free::Simulator::new(&problem);
-        let objective = lqc::model_free::Objective {
-            gamma: problem.gamma(),
-            tau: problem.tau(),
-        };
-        match lqc::anneal::anneal_on_env(
-            &mut env,
-            objective,
-            &settings,
-            Some(init),
-            &run_settings,
-            Some(&problem),
-            &anneal,
-            &mut progress,
-        ) {
-            Ok((out, resolved)) => (Ok((out.run, resolved)), Some(out.stages)),
-            Err(e) => (Err(e), None),
-        }
-    } else {
-        let r = learn_on_problem(
-            &problem,
-            &settings,
-            Some(init),
-            &run_settings,
-            &mut progress,
-        );
-        (r, None)
-    };
+    let result = learn(
+        &problem,
+        &settings,
+        init,
+        &run_settings,
+        a.anneal,
+        &mut progress,
+    );
     progress.finish();
-    let (run, resolved): (Run, ModelFreeSettings) = result.map_err(|e| match e {
+    let learned = result.map_err(|e| match e {
         lqc::AlgorithmError::Optimal(e) => super::problem_error(&a.problem, e),
         lqc::AlgorithmError::Settings(e) => CliError::input(format!("lqc model-free: {e}")),
         e @ lqc::AlgorithmError::AnnealStalled { .. } => super::problem_error(&a.problem, e),
@@ -338,18 +385,13 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
             super::train::anneal_hint(&e)
         )),
     })?;
-    let mut value = run_json(
-        &run,
-        settings_json(&resolved, &run_settings, &a.problem.display().to_string()),
-    )?;
-    if let Some(stages) = &stages {
-        crate::runfile::add_stages(&mut value, &run, stages, &anneal)?;
-    }
+    let value = learned.json(&run_settings, &a.problem.display().to_string())?;
+    let run = &learned.run;
     write_json(a.out.output.as_deref(), &value)?;
     if let Some(csv) = &a.out.csv {
-        write_csv(csv, &run)?;
+        write_csv(csv, run)?;
     }
-    finish(&run, &format!("lqc model-free {}", run.algorithm))
+    finish(run, &format!("lqc model-free {}", run.algorithm))
 }
 
 #[cfg(test)]

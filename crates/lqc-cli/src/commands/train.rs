@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
-use lqc::{run, solve_optimal, GaussNewton, GaussianPolicy, Ipo, Rpg, Settings, StepRule, Update};
+use lqc::{
+    run, solve_optimal, GaussNewton, GaussianPolicy, Ipo, Lqc, Rpg, Run, Settings, StepRule, Update,
+};
 use serde_json::Value;
 
 use crate::error::{CliError, CliResult};
@@ -190,6 +192,79 @@ pub fn update_from(args: &TrainArgs) -> CliResult<(Box<dyn Update>, Value)> {
     })
 }
 
+/// A finished train run and, if it was discount-annealed, its stages and schedule.
+pub struct Trained {
+    /// The run (of the last stage's problem, the target, when annealed).
+    pub run: Run,
+    /// The annealing stages and the schedule's settings.
+    pub stages: Option<(Vec<lqc::anneal::Stage>, lqc::anneal::AnnealSettings)>,
+}
+
+impl Trained {
+    /// The run file: [`run_json`] with `settings`, and the stages of an annealed run.
+    pub fn json(&self, settings: Value) -> CliResult<Value> {
+        let mut value = run_json(&self.run, settings)?;
+        if let Some((stages, anneal)) = &self.stages {
+            crate::runfile::add_stages(&mut value, &self.run, stages, anneal)?;
+        }
+        Ok(value)
+    }
+}
+
+/// Why a train run did not start: the optimum (the problem's fault) or the run (its start).
+pub enum Failure {
+    /// `C*` could not be computed.
+    Optimal(lqc::OptimalError),
+    /// The run could not start (e.g. a non-stabilizing initial policy without anneal).
+    Run(lqc::AlgorithmError),
+}
+
+/// `update` on `problem` from `init`, exactly evaluated; with `anneal`, through stages of
+/// smaller discount first ([`lqc::anneal::run_annealed`], the library's schedule). The one
+/// path of `lqc train` and of a sweep's train jobs.
+pub fn learn(
+    problem: &Lqc,
+    update: &mut dyn Update,
+    init: GaussianPolicy,
+    settings: &Settings,
+    anneal: bool,
+    observer: &mut dyn lqc::Observer,
+) -> Result<Trained, Failure> {
+    if anneal {
+        let schedule = lqc::anneal::AnnealSettings::default();
+        let out = lqc::anneal::run_annealed(problem, update, init, settings, &schedule, observer)
+            .map_err(Failure::Run)?;
+        Ok(Trained {
+            run: out.run,
+            stages: Some((out.stages, schedule)),
+        })
+    } else {
+        let opt = solve_optimal(problem).map_err(Failure::Optimal)?;
+        let run = run(problem, update, init, opt.cost, settings, observer).map_err(Failure::Run)?;
+        Ok(Trained { run, stages: None })
+    }
+}
+
+/// The `settings` object of a train run file: the driver's settings, the problem, the
+/// initial policy and the algorithm's settings.
+pub fn settings_json(
+    settings: &Settings,
+    problem: &str,
+    initial_policy: Value,
+    algorithm_settings: Value,
+) -> Value {
+    let mut s = serde_json::to_value(settings).expect("settings serialize");
+    s["problem"] = Value::String(problem.to_string());
+    s["initial_policy"] = initial_policy;
+    if let (Value::Object(dst), Value::Object(src)) = (&mut s, algorithm_settings) {
+        dst.extend(src);
+    }
+    s
+}
+
+/// The initial policy's description in a run file when none is given.
+pub const PAPER_INITIAL: &str = "K0 = 0.01 (every entry), Sigma0 = I";
+
 /// Run and write the history.
 pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
     args.run.out.check_writable()?;
@@ -203,7 +278,7 @@ pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
         ),
         None => (
             GaussianPolicy::paper_initial(&problem),
-            Value::String("K0 = 0.01 (every entry), Sigma0 = I".into()),
+            Value::String(PAPER_INITIAL.into()),
         ),
     };
     let mut progress = Progress::new(update.name(), settings.max_iterations, args.run.out.quiet);
@@ -221,45 +296,31 @@ pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
             anneal_hint(&e)
         )),
     };
-    let (result, stages) = if args.anneal {
-        let anneal = lqc::anneal::AnnealSettings::default();
-        let out = lqc::anneal::run_annealed(
-            &problem,
-            update.as_mut(),
-            init,
-            &settings,
-            &anneal,
-            &mut progress,
-        );
-        progress.finish();
-        let out = out.map_err(fail)?;
-        (out.run, Some((out.stages, anneal)))
-    } else {
-        let opt = solve_optimal(&problem).map_err(|e| super::problem_error(&args.problem, e))?;
-        let result = run(
-            &problem,
-            update.as_mut(),
-            init,
-            opt.cost,
-            &settings,
-            &mut progress,
-        );
-        progress.finish();
-        (result.map_err(fail)?, None)
+    let out = learn(
+        &problem,
+        update.as_mut(),
+        init,
+        &settings,
+        args.anneal,
+        &mut progress,
+    );
+    progress.finish();
+    let trained = match out {
+        Err(Failure::Optimal(e)) => return Err(super::problem_error(&args.problem, e)),
+        Err(Failure::Run(e)) => return Err(fail(e)),
+        Ok(t) => t,
     };
-    let mut s = args.run.json(&settings);
-    s["problem"] = Value::String(args.problem.display().to_string());
-    s["initial_policy"] = init_json;
-    if let (Value::Object(dst), Value::Object(src)) = (&mut s, alg_json) {
-        dst.extend(src);
-    }
-    let mut value = run_json(&result, s)?;
-    if let Some((stages, anneal)) = &stages {
-        crate::runfile::add_stages(&mut value, &result, stages, anneal)?;
-    }
+    let s = settings_json(
+        &settings,
+        &args.problem.display().to_string(),
+        init_json,
+        alg_json,
+    );
+    let value = trained.json(s)?;
+    let result = &trained.run;
     write_json(args.run.out.output.as_deref(), &value)?;
     if let Some(csv) = &args.run.out.csv {
-        write_csv(csv, &result)?;
+        write_csv(csv, result)?;
     }
-    finish(&result, &format!("lqc train {}", update.name()))
+    finish(result, &format!("lqc train {}", update.name()))
 }

@@ -39,6 +39,28 @@ fn opt(v: Option<f64>) -> CliResult<Value> {
     v.map(number).transpose().map(|o| o.unwrap_or(Value::Null))
 }
 
+/// The run file of a transfer: [`run_json`] with `settings` and the `transfer` object
+/// (both optimal costs and Theorem 6.1's bound).
+pub fn run_value(out: &lqc::transfer::TransferOutcome, settings: Value) -> CliResult<Value> {
+    let mut value = run_json(&out.run, settings)?;
+    let b = &out.bound;
+    value["transfer"] = json!({
+        "source_optimal_cost": number(out.source.optimum.cost)?,
+        "target_optimal_cost": number(out.target.optimum.cost)?,
+        "theorem_6_1": {
+            "rho": number(b.rho)?,
+            "rho_source": b.rho_source,
+            "c_gamma_rho": opt(b.c_gamma_rho)?,
+            "delta_prime": opt(b.delta_prime)?,
+            "threshold": opt(b.threshold)?,
+            "distance": number(b.distance)?,
+            "satisfied": b.satisfied,
+            "assumptions_hold": b.assumptions_hold,
+        }
+    });
+    Ok(value)
+}
+
 /// Run the transfer and write the run with the bound.
 pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
     args.run.out.check_writable()?;
@@ -84,22 +106,8 @@ pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
         dst.extend(src);
     }
     s["initial_policy"] = Value::String("the source optimum (K*, Sigma*)".into());
-    let mut value = run_json(&out.run, s)?;
+    let value = run_value(&out, s)?;
     let b = &out.bound;
-    value["transfer"] = json!({
-        "source_optimal_cost": number(out.source.optimum.cost)?,
-        "target_optimal_cost": number(out.target.optimum.cost)?,
-        "theorem_6_1": {
-            "rho": number(b.rho)?,
-            "rho_source": b.rho_source,
-            "c_gamma_rho": opt(b.c_gamma_rho)?,
-            "delta_prime": opt(b.delta_prime)?,
-            "threshold": opt(b.threshold)?,
-            "distance": number(b.distance)?,
-            "satisfied": b.satisfied,
-            "assumptions_hold": b.assumptions_hold,
-        }
-    });
     write_json(args.run.out.output.as_deref(), &value)?;
     if let Some(csv) = &args.run.out.csv {
         write_csv(csv, &out.run)?;

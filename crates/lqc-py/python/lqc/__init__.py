@@ -13,6 +13,9 @@ Without a model: lqc.model_free(env, gamma, tau, "ipo") learns on any batched en
 (your numpy simulator, a Gymnasium VectorEnv); lqc.gym has Gymnasium environments of a
 problem (lqc.gym.LqcEnv, lqc.gym.LqcVectorEnv, "lqc/Lqc-v0").
 
+Many runs: lqc.sweep(spec, output, client=None) runs a sweep spec (problems x algorithms x
+seeds) here or, with a dask.distributed Client, on a cluster; the same folder as `lqc sweep`.
+
 Every computation releases the GIL. Errors: lqc.LqcError and its subclasses
 (InvalidInputError and NotStabilizingError are also ValueError; EnvError for a user
 environment that fails). Ctrl-C stops a run: the KeyboardInterrupt carries the run so far
@@ -25,9 +28,10 @@ import numpy as np
 
 from . import _lqc
 from ._errors import AlgorithmError, EnvError, InvalidInputError, LqcError, NotStabilizableError, NotStabilizingError
+from ._sweep import sweep
 
 __all__ = [
-    "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Simulator", "generate", "model_free",
+    "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Simulator", "generate", "model_free", "sweep",
     "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError", "EnvError",
 ]
 

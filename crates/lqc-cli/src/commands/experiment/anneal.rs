@@ -13,9 +13,9 @@ use lqc::settings::ModelFreeSettings;
 use lqc::{random_problem, run, solve_optimal, GaussianPolicy, Ipo, Lqc, RandomSpec, RunSettings};
 use serde_json::json;
 
-use super::plot::{plot, Series};
 use super::AnnealArgs;
 use crate::error::{CliError, CliResult};
+use crate::plot::{plot, Series};
 
 /// The paper's random problem of size (n, k) with `A` rescaled to `rho(sqrt(gamma) A) = target`.
 #[allow(non_snake_case)]

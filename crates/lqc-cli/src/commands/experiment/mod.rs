@@ -3,7 +3,6 @@
 mod anneal;
 mod model_free;
 mod paper;
-mod plot;
 mod summary;
 
 use std::path::PathBuf;

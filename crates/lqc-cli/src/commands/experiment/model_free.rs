@@ -11,9 +11,9 @@ use lqc::settings::{Gradient, ModelFreeRpgSettings, ModelFreeSettings};
 use lqc::{random_problem, RandomSpec, Run as ModelFreeRun, RunSettings};
 use serde_json::json;
 
-use super::plot::{plot_bands, Band};
 use super::ModelFreeExpArgs;
 use crate::error::{CliError, CliResult};
+use crate::plot::{plot_bands, Band};
 
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);

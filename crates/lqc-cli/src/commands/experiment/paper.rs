@@ -14,10 +14,10 @@ use lqc::{
 };
 use serde_json::{json, Value};
 
-use super::plot::{plot, Series};
 use super::summary::{self, Claims};
 use super::PaperArgs;
 use crate::error::{CliError, CliResult};
+use crate::plot::{plot, Series};
 use crate::progress::Progress;
 
 /// The experiment's full specification.

@@ -47,25 +47,17 @@ fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
     xlabel: &str,
-    series: &[Series],
+    lines: &[Band],
 ) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let xmax = series
-        .iter()
-        .flat_map(|s| s.points.iter().map(|p| p.0))
-        .fold(1.0f64, f64::max);
-    let ymax = series
-        .iter()
-        .flat_map(|s| s.points.iter().map(|p| p.1))
-        .fold(FLOOR, f64::max)
-        .max(1e-16)
-        * 10.0;
-    let ymin = series
-        .iter()
-        .flat_map(|s| s.points.iter().map(|p| p.1.max(FLOOR)))
+    let all = || lines.iter().flat_map(|b| b.points.iter());
+    let xmax = all().map(|p| p.0).fold(1.0f64, f64::max);
+    let ymax = all().map(|p| p.3.max(p.1)).fold(FLOOR, f64::max).max(1e-16) * 10.0;
+    let ymin = all()
+        .map(|p| p.2.max(FLOOR))
         .fold(ymax, f64::min)
         .max(FLOOR)
         / 10.0;
@@ -83,18 +75,11 @@ where
         .y_label_area_size(75)
         .build_cartesian_2d(0f64..xmax, (ymin..ymax).log_scale())
         .map_err(|e| e.to_string())?;
-    let lines: Vec<Band> = series
-        .iter()
-        .map(|s| Band {
-            label: s.label.clone(),
-            points: s.points.iter().map(|&(x, y)| (x, y, y, y)).collect(),
-        })
-        .collect();
     paint(
         &mut chart,
         xlabel,
         &xfmt,
-        &lines,
+        lines,
         SeriesLabelPosition::UpperRight,
     )?;
     root.present().map_err(|e| e.to_string())?;
@@ -162,7 +147,8 @@ where
     Ok(())
 }
 
-/// A method's median line with its spread (min–max over seeds) as a shaded band.
+/// A method's median line with its spread over seeds (e.g. min–max, or 10–90%) as a
+/// shaded band.
 pub struct Band {
     /// Legend label.
     pub label: String,
@@ -210,10 +196,10 @@ where
     Ok(())
 }
 
-/// What a figure shows: lines on a linear x axis, or bands on a log x axis.
+/// What a figure shows: lines or bands on a linear x axis, or bands on a log x axis.
 enum Figure<'a> {
-    Lines(&'a [Series]),
-    Bands(&'a [Band]),
+    Linear(&'a [Band]),
+    LogLog(&'a [Band]),
 }
 
 fn draw_figure<DB: DrawingBackend>(
@@ -226,8 +212,8 @@ where
     DB::ErrorType: 'static,
 {
     match figure {
-        Figure::Lines(series) => draw(root, title, xlabel, series),
-        Figure::Bands(bands) => draw_bands(root, title, xlabel, bands),
+        Figure::Linear(bands) => draw(root, title, xlabel, bands),
+        Figure::LogLog(bands) => draw_bands(root, title, xlabel, bands),
     }
 }
 
@@ -265,7 +251,26 @@ fn write_figure(
 
 /// Write `<stem>.svg` and `<stem>.png` in `dir`: lines, normalized error on a log axis.
 pub fn plot(dir: &Path, stem: &str, title: &str, xlabel: &str, series: &[Series]) -> CliResult<()> {
-    write_figure(dir, stem, title, xlabel, Figure::Lines(series))
+    let lines: Vec<Band> = series
+        .iter()
+        .map(|s| Band {
+            label: s.label.clone(),
+            points: s.points.iter().map(|&(x, y)| (x, y, y, y)).collect(),
+        })
+        .collect();
+    write_figure(dir, stem, title, xlabel, Figure::Linear(&lines))
+}
+
+/// Write `<stem>.svg` and `<stem>.png` in `dir`: one median line and shaded band per
+/// series on a linear x axis (iterations), normalized error on a log axis.
+pub fn plot_bands_linear(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    xlabel: &str,
+    bands: &[Band],
+) -> CliResult<()> {
+    write_figure(dir, stem, title, xlabel, Figure::Linear(bands))
 }
 
 /// Write `<stem>.svg` and `<stem>.png` in `dir`: log–log, one median line and shaded band
@@ -277,5 +282,5 @@ pub fn plot_bands(
     xlabel: &str,
     bands: &[Band],
 ) -> CliResult<()> {
-    write_figure(dir, stem, title, xlabel, Figure::Bands(bands))
+    write_figure(dir, stem, title, xlabel, Figure::LogLog(bands))
 }

@@ -1,0 +1,198 @@
+//! One job: build its problem, run it through the same path as `lqc train`,
+//! `lqc model-free` or `lqc transfer`, and return its run file. A job that cannot start
+//! or fails is a run file too (`stop.reason` `"error"` or `"failed"`, with the message), so
+//! the sweep goes on and the table says what happened.
+
+use lqc::settings::ModelFreeSettings;
+use lqc::theory::RhoChoice;
+use lqc::{GaussNewton, GaussianPolicy, Ipo, Lqc, Observer, Rpg, Stop, Update};
+use serde_json::{json, Value};
+
+use super::spec::{model_free_tagged, Job, ProblemSpec, TransferSettings};
+use crate::commands::{model_free, train, transfer};
+use crate::error::CliResult;
+
+/// The problem of a job.
+pub fn problem(spec: &ProblemSpec) -> Result<Lqc, String> {
+    match spec {
+        ProblemSpec::Generated {
+            n,
+            k,
+            seed,
+            gamma,
+            tau,
+            noise,
+            a_scale,
+        } => lqc::random_problem(&lqc::RandomSpec {
+            gamma: *gamma,
+            tau: *tau,
+            noise: *noise,
+            a_scale: *a_scale,
+            ..lqc::RandomSpec::new(*n, *k, *seed)
+        })
+        .map_err(|e| format!("problem n = {n}, k = {k}, seed = {seed}: {e}")),
+        ProblemSpec::File {
+            path, gamma, tau, ..
+        } => {
+            let mut p = crate::input::load_problem(path).map_err(|e| e.message)?;
+            if let Some(g) = gamma {
+                p = p.with_gamma(*g).map_err(|e| e.to_string())?;
+            }
+            if let Some(t) = tau {
+                p = p.with_tau(*t).map_err(|e| e.to_string())?;
+            }
+            Ok(p)
+        }
+    }
+}
+
+/// The problem as a run file names it.
+fn describe(spec: &ProblemSpec) -> String {
+    match spec {
+        ProblemSpec::Generated {
+            n,
+            k,
+            seed,
+            gamma,
+            tau,
+            noise,
+            a_scale,
+        } => {
+            let tau = tau.map_or("sigma_min(R)".to_string(), |t| t.to_string());
+            format!(
+                "lqc generate --n {n} --k {k} --seed {seed} --gamma {gamma} --tau {tau} --noise {noise} --a-scale {a_scale}"
+            )
+        }
+        ProblemSpec::File { path, .. } => path.display().to_string(),
+    }
+}
+
+/// The exact update of a train job.
+fn update(algorithm: &str, settings: &Value) -> Result<Box<dyn Update>, String> {
+    fn from<T: serde::de::DeserializeOwned>(v: &Value) -> Result<T, String> {
+        serde_json::from_value(v.clone()).map_err(|e| e.to_string())
+    }
+    Ok(match algorithm {
+        "rpg" => {
+            let s: lqc::RpgSettings = from(settings)?;
+            Box::new(Rpg::new(s).map_err(|e| e.to_string())?)
+        }
+        "ipo" => Box::new(Ipo),
+        "gauss-newton" => {
+            let s: lqc::GaussNewtonSettings = from(settings)?;
+            Box::new(GaussNewton::new(s).map_err(|e| e.to_string())?)
+        }
+        other => return Err(format!("{other} is not a train algorithm")),
+    })
+}
+
+/// The run file of a job that did not run (or not to the end): why.
+fn error_run(job: &Job, message: String) -> Value {
+    json!({
+        "algorithm": job.run.algorithm,
+        "settings": job.run.settings,
+        "iterations": [],
+        "stop": {"reason": "error", "message": message},
+    })
+}
+
+/// Run `job`, reporting each iterate to `observer`; `None` if a stop request interrupted
+/// it (the job is then not done: a resumed sweep runs it again).
+pub fn execute(job: &Job, observer: &mut dyn Observer) -> CliResult<Option<Value>> {
+    let mut value = match run(job, observer)? {
+        Outcome::Interrupted => return Ok(None),
+        Outcome::Done(v) => v,
+        Outcome::Error(message) => error_run(job, message),
+    };
+    value["job"] = json!({"id": job.id, "keys": job.keys, "problem": job.problem, "run": job.run});
+    Ok(Some(value))
+}
+
+enum Outcome {
+    Done(Value),
+    Error(String),
+    Interrupted,
+}
+
+fn done(stop: &Stop, value: CliResult<Value>) -> CliResult<Outcome> {
+    Ok(match stop {
+        Stop::Interrupted => Outcome::Interrupted,
+        _ => Outcome::Done(value?),
+    })
+}
+
+fn run(job: &Job, observer: &mut dyn Observer) -> CliResult<Outcome> {
+    let p = match problem(&job.problem) {
+        Ok(p) => p,
+        Err(e) => return Ok(Outcome::Error(e)),
+    };
+    let spec = &job.run;
+    let name = describe(&job.problem);
+    let interrupted = |e: &lqc::AlgorithmError| matches!(e, lqc::AlgorithmError::Interrupted);
+    match spec.algorithm.as_str() {
+        "rpg" | "ipo" | "gauss-newton" => {
+            let mut u = match update(&spec.algorithm, &spec.algorithm_settings) {
+                Ok(u) => u,
+                Err(e) => return Ok(Outcome::Error(e)),
+            };
+            let init = GaussianPolicy::paper_initial(&p);
+            match train::learn(&p, u.as_mut(), init, &spec.settings, spec.anneal, observer) {
+                Ok(t) => {
+                    let s = train::settings_json(
+                        &spec.settings,
+                        &name,
+                        Value::String(train::PAPER_INITIAL.into()),
+                        spec.algorithm_settings.clone(),
+                    );
+                    done(&t.run.stop, t.json(s))
+                }
+                Err(train::Failure::Optimal(e)) => Ok(Outcome::Error(e.to_string())),
+                Err(train::Failure::Run(e)) if interrupted(&e) => Ok(Outcome::Interrupted),
+                Err(train::Failure::Run(e)) => Ok(Outcome::Error(format!(
+                    "the initial policy K0 = 0.01: {e}{}",
+                    train::anneal_hint(&e).replace("--anneal", "anneal = true")
+                ))),
+            }
+        }
+        "model-free-rpg" | "model-free-ipo" => {
+            let tagged = model_free_tagged(&spec.algorithm, &spec.algorithm_settings);
+            let settings: ModelFreeSettings = match serde_json::from_value(tagged) {
+                Ok(s) => s,
+                Err(e) => return Ok(Outcome::Error(e.to_string())),
+            };
+            let init = GaussianPolicy::paper_initial(&p);
+            match model_free::learn(&p, &settings, init, &spec.settings, spec.anneal, observer) {
+                Ok(l) => done(&l.run.stop, l.json(&spec.settings, &name)),
+                Err(e) if interrupted(&e) => Ok(Outcome::Interrupted),
+                Err(e) => Ok(Outcome::Error(e.to_string())),
+            }
+        }
+        "transfer" => {
+            let t: TransferSettings = match serde_json::from_value(spec.algorithm_settings.clone())
+            {
+                Ok(t) => t,
+                Err(e) => return Ok(Outcome::Error(e.to_string())),
+            };
+            let perturbation: lqc::Perturbation = match t.perturb.parse() {
+                Ok(x) => x,
+                Err(e) => return Ok(Outcome::Error(format!("perturb = {:?}: {e}", t.perturb))),
+            };
+            let target = match lqc::perturb(&p, perturbation, t.perturb_seed) {
+                Ok(x) => x,
+                Err(e) => return Ok(Outcome::Error(format!("perturb: {e}"))),
+            };
+            match lqc::transfer(&p, &target, &spec.settings, observer, RhoChoice::Best) {
+                Ok(out) => {
+                    let mut s = serde_json::to_value(&spec.settings).expect("settings serialize");
+                    s["problem"] = Value::String(name);
+                    s["perturb"] = Value::String(t.perturb.clone());
+                    s["seed"] = json!(t.perturb_seed);
+                    s["initial_policy"] = Value::String("the source optimum (K*, Sigma*)".into());
+                    done(&out.run.stop, transfer::run_value(&out, s))
+                }
+                Err(e) => Ok(Outcome::Error(e.to_string())),
+            }
+        }
+        other => Ok(Outcome::Error(format!("unknown algorithm {other}"))),
+    }
+}

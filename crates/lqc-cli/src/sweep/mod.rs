@@ -1,0 +1,303 @@
+//! `lqc sweep SPEC --output DIR`: many problems × algorithms × seeds in one command,
+//! resumable; the same job list and folder as Python's `lqc.sweep` (which can run the
+//! jobs on a Dask cluster instead of this machine).
+//!
+//! The folder: `sweep.json` (the spec and its job list), `runs/<id>.json` (each job's run
+//! file, written as it finishes), `iterations.csv`, `jobs.csv` and `plots/` (rebuilt from
+//! the run files at the end). A job whose run file exists with its id is done and is not
+//! run again; a stop signal loses only the jobs in flight.
+
+pub mod figures;
+pub mod job;
+pub mod spec;
+pub mod tables;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde_json::{json, Value};
+
+pub use spec::{Job, Sweep};
+
+use crate::error::{CliError, CliResult};
+use crate::pool::Layout;
+
+/// Jobs with `n` at least this run one at a time with every thread; smaller ones side by
+/// side with one thread each. Measured (BENCHMARKS.md, "Sweeps"): an RPG iteration at
+/// n = 400 takes 4.3 ms on one thread and 5.5 ms on two, so below this size the
+/// dense kernels gain less from a second thread than a second job does.
+pub const LARGE_N: usize = 1000;
+
+/// Flags of `lqc sweep`.
+#[derive(clap::Args, Debug)]
+pub struct SweepArgs {
+    /// The sweep spec (.toml or .json).
+    pub spec: PathBuf,
+    /// Output folder (created if needed; a sweep already there is resumed).
+    #[arg(long)]
+    pub output: PathBuf,
+    /// Small jobs side by side (default: one per thread).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// A sweep's job list and the run files already in its folder.
+pub struct Plan {
+    /// The sweep.
+    pub sweep: Sweep,
+    /// The folder.
+    pub dir: PathBuf,
+    /// `runs[i]`: job `i`'s run file, if it is done.
+    pub runs: Vec<Option<Value>>,
+}
+
+fn run_path(dir: &Path, id: &str) -> PathBuf {
+    dir.join("runs").join(format!("{id}.json"))
+}
+
+/// A run file of job `id` in `dir`, if there is a readable one for this id.
+fn done_run(dir: &Path, id: &str) -> Option<Value> {
+    let text = std::fs::read_to_string(run_path(dir, id)).ok()?;
+    let v: Value = serde_json::from_str(&text).ok()?;
+    (v["job"]["id"].as_str() == Some(id)).then_some(v)
+}
+
+impl Plan {
+    /// Load the spec, prepare `dir` (`runs/`, `sweep.json`) and find the jobs done before.
+    pub fn new(spec: &Path, dir: &Path) -> CliResult<Self> {
+        let sweep = Sweep::load(spec)?;
+        crate::atomic::check_folder(dir, "--output")?;
+        let runs_dir = dir.join("runs");
+        std::fs::create_dir_all(&runs_dir)
+            .map_err(|e| CliError::failure(format!("cannot create {}: {e}", runs_dir.display())))?;
+        let list: Vec<Value> = sweep
+            .jobs
+            .iter()
+            .map(|j| json!({"id": j.id, "keys": j.keys}))
+            .collect();
+        let meta = json!({
+            "name": sweep.name,
+            "spec": sweep.source,
+            "columns": sweep.columns,
+            "jobs": list,
+        });
+        crate::atomic::write_atomic(
+            &dir.join("sweep.json"),
+            crate::output::render(&meta).as_bytes(),
+        )?;
+        let runs = sweep.jobs.iter().map(|j| done_run(dir, &j.id)).collect();
+        Ok(Self {
+            sweep,
+            dir: dir.to_path_buf(),
+            runs,
+        })
+    }
+
+    /// Indices of the jobs not done yet, largest first (they bound the sweep's end).
+    pub fn pending(&self) -> Vec<usize> {
+        let mut p: Vec<usize> = (0..self.sweep.jobs.len())
+            .filter(|&i| self.runs[i].is_none())
+            .collect();
+        p.sort_by(|&a, &b| {
+            self.sweep.jobs[b]
+                .work()
+                .total_cmp(&self.sweep.jobs[a].work())
+        });
+        p
+    }
+
+    /// Write job `i`'s run file and keep it.
+    pub fn store(&mut self, i: usize, run: Value) -> CliResult<()> {
+        let path = run_path(&self.dir, &self.sweep.jobs[i].id);
+        crate::atomic::write_atomic(&path, crate::output::render(&run).as_bytes())?;
+        self.runs[i] = Some(run);
+        Ok(())
+    }
+
+    /// Jobs done and, of them, failed (`stop.reason` `failed` or `error`).
+    pub fn counts(&self) -> (usize, usize) {
+        let done = self.runs.iter().flatten();
+        let failed = done
+            .clone()
+            .filter(|r| matches!(r["stop"]["reason"].as_str(), Some("failed" | "error")))
+            .count();
+        (done.count(), failed)
+    }
+
+    /// Write `iterations.csv`, `jobs.csv` and the plots from the run files.
+    pub fn write_tables(&self) -> CliResult<Vec<String>> {
+        tables::write(&self.dir, &self.sweep, &self.runs)?;
+        figures::write(&self.dir, &self.sweep, &self.runs)
+    }
+}
+
+/// How the jobs of a sweep share `threads`: small ones (`n < LARGE_N`) side by side
+/// (`jobs` at once, default one per thread), large ones one at a time with all threads.
+pub fn layouts(threads: usize, jobs: Option<usize>) -> (Layout, Layout) {
+    (
+        Layout::side_by_side(threads, jobs.unwrap_or(threads)),
+        Layout::one_at_a_time(threads),
+    )
+}
+
+/// Run job `i` of `plan` (`None`: interrupted; not done).
+pub fn run_job(job: &Job) -> CliResult<Option<Value>> {
+    let mut observer = |_: &lqc::Record| !lqc::interrupt::requested();
+    job::execute(job, &mut observer)
+}
+
+/// What a local sweep did.
+pub struct Report {
+    /// Jobs in the spec.
+    pub total: usize,
+    /// Done before this call (resumed).
+    pub before: usize,
+    /// Done now.
+    pub done: usize,
+    /// Failed among the done.
+    pub failed: usize,
+    /// The plots written.
+    pub plots: Vec<String>,
+    /// A stop request ended the sweep early.
+    pub interrupted: bool,
+}
+
+/// Run the pending jobs of `plan` on this machine with `threads` threads (`jobs` small jobs
+/// at once), then write the tables. `poll` is called every 50 ms on this thread (Python
+/// checks for Ctrl-C there); `quiet` hides the progress bar.
+pub fn run_local(
+    plan: &mut Plan,
+    threads: usize,
+    jobs: Option<usize>,
+    quiet: bool,
+    mut poll: impl FnMut() -> bool,
+) -> CliResult<Report> {
+    let (small, large) = layouts(threads, jobs);
+    let pending = plan.pending();
+    let before = plan.runs.len() - pending.len();
+    let (big, little): (Vec<usize>, Vec<usize>) = pending
+        .iter()
+        .partition(|&&i| plan.sweep.jobs[i].n >= LARGE_N);
+    if !quiet {
+        let mut how = Vec::new();
+        if !little.is_empty() {
+            how.push(format!(
+                "{} with n < {LARGE_N}: {}",
+                little.len(),
+                small.describe()
+            ));
+        }
+        if !big.is_empty() {
+            how.push(format!(
+                "{} with n >= {LARGE_N}: {}",
+                big.len(),
+                large.describe()
+            ));
+        }
+        eprintln!(
+            "lqc sweep {}: {} jobs, {before} done before; to run: {}",
+            plan.sweep.name,
+            plan.runs.len(),
+            if how.is_empty() {
+                "none".into()
+            } else {
+                how.join("; ")
+            }
+        );
+    }
+    let bar = ProgressBar::with_draw_target(
+        Some(plan.runs.len() as u64),
+        if quiet {
+            ProgressDrawTarget::hidden()
+        } else {
+            ProgressDrawTarget::stderr()
+        },
+    );
+    bar.set_style(
+        ProgressStyle::with_template(
+            "jobs [{elapsed_precise}] {bar:30} {pos}/{len} ETA {eta} {msg}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_position(before as u64);
+    let mut stored: CliResult<()> = Ok(());
+    for (order, layout) in [(&big, large), (&little, small)] {
+        if order.is_empty() || lqc::interrupt::requested() {
+            continue;
+        }
+        let jobs_list = plan.sweep.jobs.clone();
+        crate::pool::run(
+            &jobs_list,
+            order,
+            layout,
+            |_, job| run_job(job),
+            |i, r| match r {
+                Ok(Some(run)) => {
+                    if let Err(e) = plan.store(i, run) {
+                        lqc::interrupt::request();
+                        stored = Err(e);
+                    }
+                    bar.inc(1);
+                    let (_, failed) = plan.counts();
+                    if failed > 0 {
+                        bar.set_message(format!("{failed} failed"));
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    lqc::interrupt::request();
+                    stored = Err(e);
+                }
+            },
+            &mut poll,
+        )?;
+    }
+    bar.finish_and_clear();
+    stored?;
+    let plots = plan.write_tables()?;
+    let (done, failed) = plan.counts();
+    Ok(Report {
+        total: plan.runs.len(),
+        before,
+        done,
+        failed,
+        plots,
+        interrupted: done < plan.runs.len(),
+    })
+}
+
+/// `lqc sweep`.
+pub fn run_cmd(args: &SweepArgs) -> CliResult<()> {
+    if args.jobs == Some(0) {
+        return Err(CliError::input("--jobs must be at least 1"));
+    }
+    let start = Instant::now();
+    let mut plan = Plan::new(&args.spec, &args.output)?;
+    let threads = rayon::current_num_threads();
+    let r = run_local(&mut plan, threads, args.jobs, args.quiet, || true)?;
+    eprintln!(
+        "lqc sweep {}: {}/{} jobs done ({} before this run), {} failed; wrote {} (jobs.csv, iterations.csv, {} plots) in {:.1} s",
+        plan.sweep.name,
+        r.done,
+        r.total,
+        r.before,
+        r.failed,
+        args.output.display(),
+        r.plots.len(),
+        start.elapsed().as_secs_f64()
+    );
+    if r.failed > 0 {
+        eprintln!("lqc sweep: the failed jobs' errors are in jobs.csv (columns stop, error)");
+    }
+    if r.interrupted {
+        return Err(CliError::failure(format!(
+            "interrupted: {} of {} jobs done; run the same command again to resume",
+            r.done, r.total
+        )));
+    }
+    Ok(())
+}

@@ -1,0 +1,168 @@
+//! Sweeps from Python: the job list, one job, the run files and the tables of
+//! `lqc sweep` (`lqc_cli::sweep`), so that `lqc.sweep` — on this machine or as Dask tasks —
+//! writes the same folder as the command.
+
+use std::path::Path;
+
+use lqc_cli::error::CliError;
+use lqc_cli::sweep::{self, Job, Plan, Report};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+fn input(py: Python<'_>, e: CliError) -> PyErr {
+    if e.code == lqc_cli::error::EXIT_BAD_INPUT {
+        crate::raise(py, "InvalidInputError", e.message)
+    } else {
+        crate::raise(py, "LqcError", e.message)
+    }
+}
+
+fn report<'py>(py: Python<'py>, r: &Report, output: &str) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("output", output)?;
+    d.set_item("total", r.total)?;
+    d.set_item("before", r.before)?;
+    d.set_item("done", r.done)?;
+    d.set_item("failed", r.failed)?;
+    d.set_item("plots", r.plots.clone())?;
+    d.set_item("interrupted", r.interrupted)?;
+    Ok(d)
+}
+
+/// Run the sweep `spec` into `output` on this machine (`lqc sweep`); returns the report.
+/// Ctrl-C stops it after the jobs in flight (they are not recorded), writes the tables of
+/// what is done and raises KeyboardInterrupt with the report as `.partial`.
+#[pyfunction]
+#[pyo3(signature = (spec, output, jobs=None, threads=None, quiet=true))]
+pub fn sweep_local<'py>(
+    py: Python<'py>,
+    spec: &str,
+    output: &str,
+    jobs: Option<usize>,
+    threads: Option<usize>,
+    quiet: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    if jobs == Some(0) {
+        return Err(crate::raise(
+            py,
+            "InvalidInputError",
+            "jobs must be at least 1".into(),
+        ));
+    }
+    let threads = match threads {
+        Some(0) => {
+            return Err(crate::raise(
+                py,
+                "InvalidInputError",
+                "threads must be at least 1".into(),
+            ))
+        }
+        Some(t) => t,
+        None => lqc::parallel::default_threads()
+            .map_err(|e| crate::raise(py, "InvalidInputError", e.to_string()))?,
+    };
+    let mut plan = Plan::new(Path::new(spec), Path::new(output)).map_err(|e| input(py, e))?;
+    lqc::interrupt::clear();
+    let mut signal: Option<PyErr> = None;
+    let out = py.detach(|| {
+        sweep::run_local(&mut plan, threads, jobs, quiet, || {
+            if signal.is_some() {
+                return false;
+            }
+            match Python::attach(|py| py.check_signals()) {
+                Ok(()) => true,
+                Err(e) => {
+                    lqc::interrupt::request();
+                    signal = Some(e);
+                    false
+                }
+            }
+        })
+    });
+    lqc::interrupt::clear();
+    let r = out.map_err(|e| input(py, e))?;
+    let d = report(py, &r, output)?;
+    if let Some(signal) = signal {
+        signal.value(py).setattr("partial", &d)?;
+        return Err(signal);
+    }
+    Ok(d)
+}
+
+/// The jobs of `spec` not yet done in `output`, largest first, as `(id, job_json)`; writes
+/// `output/sweep.json` and creates `output/runs/`.
+#[pyfunction]
+pub fn sweep_plan(py: Python<'_>, spec: &str, output: &str) -> PyResult<Vec<(String, String)>> {
+    let plan = Plan::new(Path::new(spec), Path::new(output)).map_err(|e| input(py, e))?;
+    Ok(plan
+        .pending()
+        .into_iter()
+        .map(|i| {
+            let j = &plan.sweep.jobs[i];
+            (
+                j.id.clone(),
+                serde_json::to_string(j).expect("a job serializes"),
+            )
+        })
+        .collect())
+}
+
+/// Run one job (its JSON from `sweep_plan`) with `threads` threads, the GIL released;
+/// returns its run file as JSON text, or None if a stop request interrupted it.
+#[pyfunction]
+#[pyo3(signature = (job, threads=1))]
+pub fn sweep_job(py: Python<'_>, job: &str, threads: usize) -> PyResult<Option<String>> {
+    let job: Job = serde_json::from_str(job)
+        .map_err(|e| crate::raise(py, "InvalidInputError", format!("not a sweep job: {e}")))?;
+    let out = py.detach(|| {
+        lqc::parallel::with_threads(Some(threads), || {
+            std::panic::catch_unwind(|| sweep::run_job(&job))
+        })
+    });
+    match out {
+        Err(e) => Err(crate::raise(py, "InvalidInputError", e.to_string())),
+        Ok(Err(_)) => Err(crate::internal(py)),
+        Ok(Ok(Err(e))) => Err(input(py, e)),
+        Ok(Ok(Ok(run))) => Ok(run.map(|v| lqc_cli::output::render(&v))),
+    }
+}
+
+/// Write the run file of job `id` (JSON text from `sweep_job`) into `output/runs/`.
+#[pyfunction]
+pub fn sweep_store(py: Python<'_>, output: &str, id: &str, run: &str) -> PyResult<()> {
+    let v: serde_json::Value = serde_json::from_str(run)
+        .map_err(|e| crate::raise(py, "InvalidInputError", format!("not a run file: {e}")))?;
+    if v["job"]["id"].as_str() != Some(id) {
+        return Err(crate::raise(
+            py,
+            "InvalidInputError",
+            format!("the run file is not job {id}'s"),
+        ));
+    }
+    let path = Path::new(output).join("runs").join(format!("{id}.json"));
+    lqc_cli::atomic::write_atomic(&path, run.as_bytes()).map_err(|e| input(py, e))
+}
+
+/// Rebuild `iterations.csv`, `jobs.csv` and the plots of `spec` in `output` from its run
+/// files; returns the report.
+#[pyfunction]
+pub fn sweep_tables<'py>(
+    py: Python<'py>,
+    spec: &str,
+    output: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let plan = Plan::new(Path::new(spec), Path::new(output)).map_err(|e| input(py, e))?;
+    let plots = py
+        .detach(|| plan.write_tables())
+        .map_err(|e| input(py, e))?;
+    let (done, failed) = plan.counts();
+    let r = Report {
+        total: plan.runs.len(),
+        before: done,
+        done,
+        failed,
+        plots,
+        interrupted: done < plan.runs.len(),
+    };
+    report(py, &r, output)
+}
