@@ -83,3 +83,45 @@ impl Observer for Progress {
         !interrupted()
     }
 }
+
+/// A progress bar over independent jobs (a sweep's runs, an experiment's series):
+/// done / total, elapsed, ETA and a note (e.g. failures); silent with `quiet`.
+pub struct JobsBar {
+    bar: ProgressBar,
+}
+
+impl JobsBar {
+    /// A bar over `total` jobs of which `done` are done already, labelled `label`.
+    pub fn new(label: &str, total: usize, done: usize, quiet: bool) -> Self {
+        let bar = ProgressBar::with_draw_target(
+            Some(total as u64),
+            if quiet {
+                ProgressDrawTarget::hidden()
+            } else {
+                ProgressDrawTarget::stderr()
+            },
+        );
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix} [{elapsed_precise}] {bar:30} {pos}/{len} ETA {eta} {msg}",
+            )
+            .expect("valid template"),
+        );
+        bar.set_prefix(label.to_string());
+        bar.set_position(done as u64);
+        Self { bar }
+    }
+
+    /// One more job done; `note` is shown beside the count.
+    pub fn done(&self, note: Option<String>) {
+        self.bar.inc(1);
+        if let Some(n) = note {
+            self.bar.set_message(n);
+        }
+    }
+
+    /// Finish and clear the bar.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}

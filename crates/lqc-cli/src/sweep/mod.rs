@@ -15,7 +15,6 @@ pub mod tables;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{json, Value};
 
 pub use spec::{Job, Sweep};
@@ -64,6 +63,11 @@ fn done_run(dir: &Path, id: &str) -> Option<Value> {
     let text = std::fs::read_to_string(run_path(dir, id)).ok()?;
     let v: Value = serde_json::from_str(&text).ok()?;
     (v["job"]["id"].as_str() == Some(id)).then_some(v)
+}
+
+/// A run file of a job that failed (`stop.reason` `failed` or `error`).
+fn is_failure(run: &Value) -> bool {
+    matches!(run["stop"]["reason"].as_str(), Some("failed" | "error"))
 }
 
 impl Plan {
@@ -118,14 +122,10 @@ impl Plan {
         Ok(())
     }
 
-    /// Jobs done and, of them, failed (`stop.reason` `failed` or `error`).
+    /// Jobs done and, of them, failed.
     pub fn counts(&self) -> (usize, usize) {
         let done = self.runs.iter().flatten();
-        let failed = done
-            .clone()
-            .filter(|r| matches!(r["stop"]["reason"].as_str(), Some("failed" | "error")))
-            .count();
-        (done.count(), failed)
+        (done.clone().count(), done.filter(|r| is_failure(r)).count())
     }
 
     /// Write `iterations.csv`, `jobs.csv` and the plots from the run files.
@@ -209,22 +209,9 @@ pub fn run_local(
             }
         );
     }
-    let bar = ProgressBar::with_draw_target(
-        Some(plan.runs.len() as u64),
-        if quiet {
-            ProgressDrawTarget::hidden()
-        } else {
-            ProgressDrawTarget::stderr()
-        },
-    );
-    bar.set_style(
-        ProgressStyle::with_template(
-            "jobs [{elapsed_precise}] {bar:30} {pos}/{len} ETA {eta} {msg}",
-        )
-        .expect("valid template"),
-    );
-    bar.set_position(before as u64);
+    let bar = crate::progress::JobsBar::new("jobs", plan.runs.len(), before, quiet);
     let mut stored: CliResult<()> = Ok(());
+    let (_, mut failed) = plan.counts();
     for (order, layout) in [(&big, large), (&little, small)] {
         if order.is_empty() || lqc::interrupt::requested() {
             continue;
@@ -237,15 +224,12 @@ pub fn run_local(
             |_, job| run_job(job),
             |i, r| match r {
                 Ok(Some(run)) => {
+                    failed += usize::from(is_failure(&run));
                     if let Err(e) = plan.store(i, run) {
                         lqc::interrupt::request();
                         stored = Err(e);
                     }
-                    bar.inc(1);
-                    let (_, failed) = plan.counts();
-                    if failed > 0 {
-                        bar.set_message(format!("{failed} failed"));
-                    }
+                    bar.done((failed > 0).then(|| format!("{failed} failed")));
                 }
                 Ok(None) => {}
                 Err(e) => {
@@ -256,7 +240,7 @@ pub fn run_local(
             &mut poll,
         )?;
     }
-    bar.finish_and_clear();
+    bar.finish();
     stored?;
     let plots = plan.write_tables()?;
     let (done, failed) = plan.counts();

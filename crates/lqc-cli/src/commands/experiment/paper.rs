@@ -18,7 +18,6 @@ use super::summary::{self, Claims};
 use super::PaperArgs;
 use crate::error::{CliError, CliResult};
 use crate::plot::{plot, Series};
-use crate::progress::Progress;
 
 /// The experiment's full specification.
 #[derive(Clone, Debug)]
@@ -125,29 +124,130 @@ fn settings(iterations: usize) -> Settings {
     }
 }
 
-fn train(
-    p: &Lqc,
-    update: &mut dyn Update,
-    iterations: usize,
-    label: &str,
-    quiet: bool,
-) -> CliResult<Labelled> {
+fn train(p: &Lqc, update: &mut dyn Update, iterations: usize, label: &str) -> CliResult<Labelled> {
     let opt =
         solve_optimal(p).map_err(|e| CliError::failure(format!("experiment {label}: {e}")))?;
-    let mut progress = Progress::new(label, iterations, quiet);
+    let mut observer = |_: &lqc::Record| !crate::progress::interrupted();
     let r = lqc::run(
         p,
         update,
         GaussianPolicy::paper_initial(p),
         opt.cost,
         &settings(iterations),
-        &mut progress,
+        &mut observer,
     );
-    progress.finish();
     let r = r.map_err(|e| CliError::failure(format!("experiment {label}: {e}")))?;
     Ok(Labelled {
         label: label.to_string(),
         run: r,
+    })
+}
+
+/// The experiment's independent series (run side by side, largest first).
+enum Task {
+    Fig1Rpg,
+    Fig1Ipo,
+    Fig1Transfer,
+    Fig2 { k: usize, tau: f64 },
+    Fig3Ipo { i: usize },
+    Fig3GaussNewton { i: usize },
+}
+
+/// A finished series.
+enum Done {
+    Run(Labelled),
+    Transfer(Labelled, lqc::theory::Theorem61),
+    /// Gauss–Newton's run and the plateau it must reach, (C(K*, sigma I) - C*)/|C*|.
+    GaussNewton(Labelled, f64),
+}
+
+/// The problems the series share: Figure 1's and Figure 3's (one per tau).
+struct Problems {
+    fig1: Lqc,
+    fig3: Vec<Lqc>,
+}
+
+fn gauss_newton(spec: &Spec, p: &Lqc) -> CliResult<Done> {
+    let k3 = spec.fig3.1;
+    let mut gn_update = GaussNewton::new(lqc::GaussNewtonSettings {
+        sigma: spec.gn_sigma,
+    })
+    .map_err(|e| CliError::failure(e.to_string()))?;
+    let gn = train(
+        p,
+        &mut gn_update,
+        spec.ipo_iterations,
+        &format!("Gauss-Newton, Sigma = {} I", spec.gn_sigma),
+    )?;
+    // The plateau Gauss–Newton must reach: (C(K*, sigma I) - C*)/|C*|.
+    let opt = solve_optimal(p).map_err(|e| CliError::failure(e.to_string()))?;
+    let pol = GaussianPolicy::new(
+        opt.policy.K().to_owned(),
+        faer::Mat::<f64>::identity(k3, k3) * faer::Scale(spec.gn_sigma),
+    )
+    .map_err(|e| CliError::failure(e.to_string()))?;
+    let c_plateau = evaluate_value(p, &pol)
+        .map_err(|e| CliError::failure(e.to_string()))?
+        .cost;
+    Ok(Done::GaussNewton(
+        gn,
+        lqc::run::normalized_error(c_plateau, opt.cost),
+    ))
+}
+
+fn execute(spec: &Spec, problems: &Problems, task: &Task) -> CliResult<Done> {
+    let p1 = &problems.fig1;
+    Ok(match task {
+        Task::Fig1Rpg => Done::Run(train(
+            p1,
+            &mut lemma()?,
+            spec.fig1_rpg_iterations,
+            "RPG (Lemma 4.3 steps)",
+        )?),
+        Task::Fig1Ipo => Done::Run(train(p1, &mut Ipo, spec.ipo_iterations, "IPO")?),
+        Task::Fig1Transfer => {
+            let target = perturb(
+                p1,
+                Perturbation::Uniform {
+                    low: 0.0,
+                    high: 1e-3,
+                },
+                spec.transfer_seed,
+            )
+            .map_err(|e| CliError::failure(format!("experiment: perturbation: {e}")))?;
+            let mut observer = |_: &lqc::Record| !crate::progress::interrupted();
+            let tr = transfer(
+                p1,
+                &target,
+                &settings(spec.transfer_iterations),
+                &mut observer,
+                RhoChoice::Best,
+            )
+            .map_err(|e| CliError::failure(format!("experiment transfer: {e}")))?;
+            Done::Transfer(
+                Labelled {
+                    label: "IPO from the source optimum".into(),
+                    run: tr.run,
+                },
+                tr.bound,
+            )
+        }
+        Task::Fig2 { k, tau } => {
+            let p = problem(spec, spec.fig2_n, *k, spec.fig2_seed, Some(*tau))?;
+            Done::Run(train(
+                &p,
+                &mut lemma()?,
+                spec.fig2_rpg_iterations,
+                &format!("RPG tau = {tau}"),
+            )?)
+        }
+        Task::Fig3Ipo { i } => Done::Run(train(
+            &problems.fig3[*i],
+            &mut Ipo,
+            spec.ipo_iterations,
+            "IPO",
+        )?),
+        Task::Fig3GaussNewton { i } => gauss_newton(spec, &problems.fig3[*i])?,
     })
 }
 
@@ -188,7 +288,9 @@ fn lemma() -> CliResult<Rpg> {
     Rpg::new(StepRule::Lemma).map_err(|e| CliError::failure(e.to_string()))
 }
 
-/// Run all figures; each is written as soon as it is done.
+/// Run every series side by side through the job pool (largest first), then draw the
+/// figures, write the tables and the summary. A stop signal ends the series in flight
+/// (their iterations so far are kept) and starts no new one.
 pub fn run(args: &PaperArgs) -> CliResult<()> {
     let spec = Spec::new(args.quick);
     let dir = &args.output;
@@ -196,93 +298,119 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
     let spec_path = dir.join("spec.json");
     crate::atomic::write_atomic(&spec_path, crate::output::render(&spec.json()).as_bytes())?;
     let start = Instant::now();
-    let mut claims = Claims::default();
-    let q = args.quiet;
 
-    // Figure 1: n=400, k=200, tau = sigma_min(R).
     let (n, k, seed) = spec.fig1;
-    let p1 = problem(&spec, n, k, seed, None)?;
-    let a = vec![train(
-        &p1,
-        &mut lemma()?,
-        spec.fig1_rpg_iterations,
-        "RPG (Lemma 4.3 steps)",
-        q,
-    )?];
-    let b = vec![train(&p1, &mut Ipo, spec.ipo_iterations, "IPO", q)?];
-    let target = perturb(
-        &p1,
-        Perturbation::Uniform {
-            low: 0.0,
-            high: 1e-3,
+    let (n3, k3, seed3) = spec.fig3;
+    let problems = Problems {
+        fig1: problem(&spec, n, k, seed, None)?,
+        fig3: spec
+            .fig3_taus
+            .iter()
+            .map(|&tau| problem(&spec, n3, k3, seed3, Some(tau)))
+            .collect::<CliResult<_>>()?,
+    };
+    let mut tasks = vec![Task::Fig1Rpg];
+    for &k2 in &spec.fig2_ks {
+        for &tau in &spec.fig2_taus {
+            tasks.push(Task::Fig2 { k: k2, tau });
+        }
+    }
+    for i in 0..spec.fig3_taus.len() {
+        tasks.push(Task::Fig3GaussNewton { i });
+        tasks.push(Task::Fig3Ipo { i });
+    }
+    tasks.push(Task::Fig1Ipo);
+    tasks.push(Task::Fig1Transfer);
+    // Largest first: the order above (Figure 1's RPG at n = 400 bounds the end).
+    let order: Vec<usize> = (0..tasks.len()).collect();
+    let threads = rayon::current_num_threads();
+    let layout = crate::pool::Layout::side_by_side(threads, threads);
+    if !args.quiet {
+        eprintln!(
+            "lqc experiment paper: {} series, {}",
+            tasks.len(),
+            layout.describe()
+        );
+    }
+    let bar = crate::progress::JobsBar::new("series", tasks.len(), 0, args.quiet);
+    let mut results: Vec<Option<CliResult<Done>>> = (0..tasks.len()).map(|_| None).collect();
+    crate::pool::run(
+        &tasks,
+        &order,
+        layout,
+        |_, t| execute(&spec, &problems, t),
+        |i, r| {
+            results[i] = Some(r);
+            bar.done(None);
         },
-        spec.transfer_seed,
-    )
-    .map_err(|e| CliError::failure(format!("experiment: perturbation: {e}")))?;
-    let mut progress = Progress::new("transfer", spec.transfer_iterations, q);
-    let tr = transfer(
-        &p1,
-        &target,
-        &settings(spec.transfer_iterations),
-        &mut progress,
-        RhoChoice::Best,
-    )
-    .map_err(|e| CliError::failure(format!("experiment transfer: {e}")))?;
-    progress.finish();
-    claims.transfer_bound = Some(tr.bound.clone());
-    let c = vec![Labelled {
-        label: "IPO from the source optimum".into(),
-        run: tr.run,
-    }];
+        || true,
+    )?;
+    bar.finish();
+    let mut done: Vec<Option<Done>> = Vec::with_capacity(tasks.len());
+    for r in results {
+        done.push(r.transpose()?);
+    }
+    let mut take = |pick: &dyn Fn(&Task) -> bool| -> Option<Done> {
+        let i = tasks.iter().position(|t| pick(t))?;
+        done[i].take()
+    };
+    let mut claims = Claims::default();
+    let p1 = &problems.fig1;
     let title = |s: &str| {
         format!(
             "{s} (n = {n}, k = {k}, tau = sigma_min(R) = {:.3})",
             p1.tau()
         )
     };
-    plot(
-        dir,
-        "fig1a_rpg",
-        &title("Fig. 1a: RPG"),
-        "iteration",
-        &series(&a),
-    )?;
-    plot(
-        dir,
-        "fig1b_ipo",
-        &title("Fig. 1b: IPO"),
-        "iteration",
-        &series(&b),
-    )?;
-    plot(
-        dir,
-        "fig1c_transfer",
-        &title("Fig. 1c: transfer"),
-        "iteration",
-        &series(&c),
-    )?;
-    let fig1: Vec<Labelled> = a.into_iter().chain(b).chain(c).collect();
+    let mut fig1 = Vec::new();
+    for (pick, stem, name) in [
+        (
+            &(|t: &Task| matches!(t, Task::Fig1Rpg)) as &dyn Fn(&Task) -> bool,
+            "fig1a_rpg",
+            "Fig. 1a: RPG",
+        ),
+        (
+            &|t: &Task| matches!(t, Task::Fig1Ipo),
+            "fig1b_ipo",
+            "Fig. 1b: IPO",
+        ),
+        (
+            &|t: &Task| matches!(t, Task::Fig1Transfer),
+            "fig1c_transfer",
+            "Fig. 1c: transfer",
+        ),
+    ] {
+        let l = match take(pick) {
+            Some(Done::Transfer(l, bound)) => {
+                claims.transfer_bound = Some(bound);
+                l
+            }
+            Some(Done::Run(l)) | Some(Done::GaussNewton(l, _)) => l,
+            None => continue,
+        };
+        plot(
+            dir,
+            stem,
+            &title(name),
+            "iteration",
+            &series(std::slice::from_ref(&l)),
+        )?;
+        fig1.push(l);
+    }
     write_csv(dir, "fig1", &fig1)?;
     claims.fig1 = fig1;
-    if interrupted(&claims.fig1) {
-        return summary::finish(dir, &spec, &claims, start, true);
-    }
 
-    // Figure 2: RPG for several tau; n=200, k in {10, 50}.
     for &k2 in &spec.fig2_ks {
         let mut runs = Vec::new();
         for &tau in &spec.fig2_taus {
-            let p = problem(&spec, spec.fig2_n, k2, spec.fig2_seed, Some(tau))?;
-            runs.push(train(
-                &p,
-                &mut lemma()?,
-                spec.fig2_rpg_iterations,
-                &format!("RPG tau = {tau}"),
-                q,
-            )?);
-            if interrupted(&runs) {
-                break;
+            if let Some(Done::Run(l)) =
+                take(&|t| matches!(t, Task::Fig2 { k, tau: x } if *k == k2 && *x == tau))
+            {
+                runs.push(l);
             }
+        }
+        if runs.is_empty() {
+            continue;
         }
         let stem = format!("fig2_k{k2}");
         plot(
@@ -296,39 +424,15 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
             &series(&runs),
         )?;
         write_csv(dir, &stem, &runs)?;
-        let stop = interrupted(&runs);
         claims.fig2.push((k2, runs));
-        if stop {
-            return summary::finish(dir, &spec, &claims, start, true);
-        }
     }
 
-    // Figure 3: IPO vs Gauss–Newton with Sigma = sigma I; n=200, k=50.
-    let (n3, k3, seed3) = spec.fig3;
-    for &tau in &spec.fig3_taus {
-        let p = problem(&spec, n3, k3, seed3, Some(tau))?;
-        let ipo = train(&p, &mut Ipo, spec.ipo_iterations, "IPO", q)?;
-        let mut gn_update = GaussNewton::new(lqc::GaussNewtonSettings {
-            sigma: spec.gn_sigma,
-        })
-        .map_err(|e| CliError::failure(e.to_string()))?;
-        let gn = train(
-            &p,
-            &mut gn_update,
-            spec.ipo_iterations,
-            &format!("Gauss-Newton, Sigma = {} I", spec.gn_sigma),
-            q,
-        )?;
-        // The plateau Gauss–Newton must reach: (C(K*, sigma I) - C*)/|C*|.
-        let opt = solve_optimal(&p).map_err(|e| CliError::failure(e.to_string()))?;
-        let pol = GaussianPolicy::new(
-            opt.policy.K().to_owned(),
-            faer::Mat::<f64>::identity(k3, k3) * faer::Scale(spec.gn_sigma),
-        )
-        .map_err(|e| CliError::failure(e.to_string()))?;
-        let c_plateau = evaluate_value(&p, &pol)
-            .map_err(|e| CliError::failure(e.to_string()))?
-            .cost;
+    for (i, &tau) in spec.fig3_taus.iter().enumerate() {
+        let ipo = take(&|t| matches!(t, Task::Fig3Ipo { i: j } if *j == i));
+        let gn = take(&|t| matches!(t, Task::Fig3GaussNewton { i: j } if *j == i));
+        let (Some(Done::Run(ipo)), Some(Done::GaussNewton(gn, plateau))) = (ipo, gn) else {
+            continue;
+        };
         let runs = vec![ipo, gn];
         let stem = format!("fig3_tau{tau}");
         plot(
@@ -339,13 +443,11 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
             &series(&runs),
         )?;
         write_csv(dir, &stem, &runs)?;
-        let stop = interrupted(&runs);
-        claims
-            .fig3
-            .push((tau, runs, lqc::run::normalized_error(c_plateau, opt.cost)));
-        if stop {
-            return summary::finish(dir, &spec, &claims, start, true);
-        }
+        claims.fig3.push((tau, runs, plateau));
     }
-    summary::finish(dir, &spec, &claims, start, false)
+    let stopped = crate::progress::interrupted()
+        || interrupted(&claims.fig1)
+        || claims.fig2.iter().any(|(_, r)| interrupted(r))
+        || claims.fig3.iter().any(|(_, r, _)| interrupted(r));
+    summary::finish(dir, &spec, &claims, start, stopped)
 }
