@@ -65,7 +65,11 @@ pub fn sweep_local<'py>(
     lqc::interrupt::clear();
     let mut signal: Option<PyErr> = None;
     let out = py.detach(|| {
-        sweep::run_local(&mut plan, threads, jobs, quiet, || {
+        let show = sweep::Show {
+            plan: !quiet,
+            bar: !quiet,
+        };
+        sweep::run_local(&mut plan, threads, jobs, show, || {
             if signal.is_some() {
                 return false;
             }

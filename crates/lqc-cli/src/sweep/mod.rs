@@ -39,7 +39,7 @@ pub struct SweepArgs {
     /// Small jobs side by side (default: one per thread).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// No progress bar.
+    /// No progress bar (the first and last lines are still written).
     #[arg(long)]
     pub quiet: bool,
 }
@@ -166,14 +166,23 @@ pub struct Report {
     pub interrupted: bool,
 }
 
+/// What a local sweep shows on stderr.
+#[derive(Clone, Copy, Debug)]
+pub struct Show {
+    /// One line first: the jobs, those done before, and how the rest share the machine.
+    pub plan: bool,
+    /// The progress bar over jobs.
+    pub bar: bool,
+}
+
 /// Run the pending jobs of `plan` on this machine with `threads` threads (`jobs` small jobs
 /// at once), then write the tables. `poll` is called every 50 ms on this thread (Python
-/// checks for Ctrl-C there); `quiet` hides the progress bar.
+/// checks for Ctrl-C there).
 pub fn run_local(
     plan: &mut Plan,
     threads: usize,
     jobs: Option<usize>,
-    quiet: bool,
+    show: Show,
     mut poll: impl FnMut() -> bool,
 ) -> CliResult<Report> {
     let (small, large) = layouts(threads, jobs);
@@ -182,7 +191,7 @@ pub fn run_local(
     let (big, little): (Vec<usize>, Vec<usize>) = pending
         .iter()
         .partition(|&&i| plan.sweep.jobs[i].n >= LARGE_N);
-    if !quiet {
+    if show.plan {
         let mut how = Vec::new();
         if !little.is_empty() {
             how.push(format!(
@@ -209,7 +218,7 @@ pub fn run_local(
             }
         );
     }
-    let bar = crate::progress::JobsBar::new("jobs", plan.runs.len(), before, quiet);
+    let bar = crate::progress::JobsBar::new("jobs", plan.runs.len(), before, !show.bar);
     let mut stored: CliResult<()> = Ok(());
     let (_, mut failed) = plan.counts();
     for (order, layout) in [(&big, large), (&little, small)] {
@@ -262,7 +271,11 @@ pub fn run_cmd(args: &SweepArgs) -> CliResult<()> {
     let start = Instant::now();
     let mut plan = Plan::new(&args.spec, &args.output)?;
     let threads = rayon::current_num_threads();
-    let r = run_local(&mut plan, threads, args.jobs, args.quiet, || true)?;
+    let show = Show {
+        plan: true,
+        bar: !args.quiet,
+    };
+    let r = run_local(&mut plan, threads, args.jobs, show, || true)?;
     eprintln!(
         "lqc sweep {}: {}/{} jobs done ({} before this run), {} failed; wrote {} (jobs.csv, iterations.csv, {} plots) in {:.1} s",
         plan.sweep.name,

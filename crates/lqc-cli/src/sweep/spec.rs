@@ -381,6 +381,7 @@ fn overlay<T: Serialize + for<'de> Deserialize<'de>>(
                 .map(String::as_str)
                 .collect();
             all.sort_unstable();
+            all.dedup();
             return Err(format!(
                 "unknown setting `{key}` for {what} (known: {})",
                 all.join(", ")
@@ -433,7 +434,9 @@ fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunSpec, String
         }
     }
     let what = format!("algorithm {algorithm}");
-    let algorithm_settings = resolve_algorithm(&algorithm, &for_algorithm, &run_fields, gamma)?;
+    let mut elsewhere = run_fields.clone();
+    elsewhere.extend(["algorithm", "anneal"].map(String::from));
+    let algorithm_settings = resolve_algorithm(&algorithm, &for_algorithm, &elsewhere, gamma)?;
     let mut settings: RunSettings = overlay(&run_defaults, &for_run, &[], &what)?;
     if algorithm.starts_with("model-free") && !for_run.contains_key("iterations") {
         // The critic's default iteration count depends on its settings (the library's rule).
@@ -502,12 +505,10 @@ fn resolve_algorithm(
             };
             let rule = lqc::StepRule::from_options(eta1, eta2, step.as_deref())
                 .map_err(|e| e.to_string())?;
-            let mut s: lqc::RpgSettings = overlay(
-                &lqc::RpgSettings::default(),
-                &rest,
-                &["eta1".into(), "eta2".into(), "step".into()],
-                &what,
-            )?;
+            let mut known: Vec<String> = elsewhere.to_vec();
+            known.extend(["eta1", "eta2", "step"].map(String::from));
+            let mut s: lqc::RpgSettings =
+                overlay(&lqc::RpgSettings::default(), &rest, &known, &what)?;
             s.step = rule;
             s.validate().map_err(|e| e.to_string())?;
             to(&s)

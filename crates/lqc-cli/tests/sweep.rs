@@ -1,0 +1,364 @@
+//! `lqc sweep` as a user runs it: the job list and its ids, every job equal to the direct
+//! command, resume after SIGINT, a failing job recorded while the others finish, bad specs.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command as Std, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{fails, lqc};
+use serde_json::Value;
+use tempfile::TempDir;
+
+/// 24 jobs in seconds: 2 sizes × 3 seeds × 2 taus × {RPG, IPO}.
+const SMALL: &str = r#"
+name = "small"
+[problem]
+n = [6, 10]
+k = 2
+seed = [1, 2, 3]
+tau = [0.5, 1.0]
+[[run]]
+algorithm = "rpg"
+iterations = 60
+[[run]]
+algorithm = "ipo"
+iterations = 6
+"#;
+
+/// The same sweep with the tables, keys and lists reordered and a default written out.
+const SMALL_REORDERED: &str = r#"
+[[run]]
+iterations = 6
+algorithm = "ipo"
+[[run]]
+step = "lemma"
+algorithm = "rpg"
+iterations = 60
+[problem]
+tau = [1.0, 0.5]
+seed = [3, 1, 2]
+k = [2]
+n = [10, 6]
+gamma = 0.9
+"#;
+
+fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn sweep(spec: &Path, out: &Path) -> String {
+    let o = lqc()
+        .args(["sweep", spec.to_str().unwrap(), "--output"])
+        .arg(out)
+        .args(["--quiet"])
+        .timeout(Duration::from_secs(300))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{stderr}");
+    stderr
+}
+
+/// A CSV without its `seconds` column (timing is the one thing runs do not share).
+fn table(path: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let s = header.iter().position(|h| *h == "seconds").unwrap();
+    std::iter::once(header.iter().map(|h| h.to_string()).collect::<Vec<_>>())
+        .chain(lines.map(|l| {
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            f.remove(s);
+            f
+        }))
+        .collect()
+}
+
+fn rows(path: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(str::to_string))
+                .collect()
+        })
+        .collect()
+}
+
+fn ids(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = rows(&dir.join("jobs.csv"))
+        .into_iter()
+        .map(|r| r["id"].clone())
+        .collect();
+    v.sort();
+    v
+}
+
+/// The job list is the cross product (24 jobs, one table row each, one run file each);
+/// reordering the spec, or writing a default out, changes no id.
+#[test]
+fn the_job_list_and_its_ids_do_not_depend_on_the_specs_order() {
+    let d = TempDir::new().unwrap();
+    let a = write(d.path(), "a.toml", SMALL);
+    let b = write(d.path(), "b.toml", SMALL_REORDERED);
+    let stderr = sweep(&a, &d.path().join("a"));
+    assert!(stderr.contains("24 jobs, 0 done before"), "{stderr}");
+    assert!(
+        stderr.contains("side by side"),
+        "the layout is said: {stderr}"
+    );
+    sweep(&b, &d.path().join("b"));
+    let (ia, ib) = (ids(&d.path().join("a")), ids(&d.path().join("b")));
+    assert_eq!(ia.len(), 24);
+    assert_eq!(ia, ib);
+    let mut uniq = ia.clone();
+    uniq.dedup();
+    assert_eq!(uniq.len(), 24, "ids are distinct");
+    assert_eq!(
+        std::fs::read_dir(d.path().join("a/runs")).unwrap().count(),
+        24
+    );
+    let its = rows(&d.path().join("a/iterations.csv"));
+    assert_eq!(its.len(), 12 * 61 + 12 * 7, "one row per job and iterate");
+    assert!(d.path().join("a/plots").read_dir().unwrap().count() >= 2);
+    // Resuming a finished sweep runs nothing.
+    let again = sweep(&a, &d.path().join("a"));
+    assert!(again.contains("24 done before; to run: none"), "{again}");
+}
+
+/// Every job's final error equals the direct `lqc generate` + `lqc train` with the same
+/// settings, to the last digit.
+#[test]
+fn every_job_equals_the_direct_train_command() {
+    let d = TempDir::new().unwrap();
+    let spec = write(d.path(), "s.toml", SMALL);
+    let out = d.path().join("out");
+    sweep(&spec, &out);
+    for r in rows(&out.join("jobs.csv")) {
+        let p = d.path().join(format!("p{}.json", r["id"]));
+        lqc()
+            .args([
+                "generate", "--n", &r["n"], "--k", &r["k"], "--seed", &r["seed"],
+            ])
+            .args(["--tau", &r["tau"], "--output"])
+            .arg(&p)
+            .assert()
+            .success();
+        let run = d.path().join(format!("r{}.json", r["id"]));
+        lqc()
+            .args(["train", "--problem"])
+            .arg(&p)
+            .args([
+                "--algorithm",
+                &r["algorithm"],
+                "--iterations",
+                &r["iterations"],
+            ])
+            .args(["--quiet", "--output"])
+            .arg(&run)
+            .assert()
+            .success();
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(&run).unwrap()).unwrap();
+        let last = v["iterations"].as_array().unwrap().last().unwrap();
+        assert_eq!(
+            last["normalized_error"].to_string(),
+            r["final_error"],
+            "job {} ({} n={} seed={} tau={})",
+            r["id"],
+            r["algorithm"],
+            r["n"],
+            r["seed"],
+            r["tau"]
+        );
+        let sweep_run: Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("runs").join(format!("{}.json", r["id"]))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(sweep_run["policy"], v["policy"], "the learned policy too");
+    }
+}
+
+/// SIGINT after some jobs: exit 1, the finished jobs' run files kept; the same command
+/// again runs only the missing jobs and ends with the tables of an uninterrupted sweep.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_sweep_resumes_where_it_stopped() {
+    let d = TempDir::new().unwrap();
+    // 16 jobs of ~0.15 s each.
+    let spec = write(
+        d.path(),
+        "s.toml",
+        r#"
+[problem]
+n = 30
+k = 5
+seed = [1, 2, 3, 4, 5, 6, 7, 8]
+tau = [0.5, 1.0]
+[[run]]
+algorithm = "rpg"
+iterations = 1500
+record_gradients = false
+"#,
+    );
+    let (cut, full) = (d.path().join("cut"), d.path().join("full"));
+    let mut child = Std::new(assert_cmd::cargo::cargo_bin("lqc"))
+        .args([
+            "--threads",
+            "2",
+            "sweep",
+            spec.to_str().unwrap(),
+            "--quiet",
+            "--output",
+        ])
+        .arg(&cut)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    let runs = cut.join("runs");
+    let count = || std::fs::read_dir(&runs).map_or(0, |r| r.count());
+    while count() < 3 && start.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Std::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let status = child.wait().unwrap();
+    let kept = count();
+    assert_eq!(status.code(), Some(1), "an interrupted sweep exits 1");
+    assert!(
+        (3..16).contains(&kept),
+        "{kept} of 16 jobs were done at the signal"
+    );
+    let jobs = rows(&cut.join("jobs.csv"));
+    assert_eq!(
+        jobs.iter().filter(|r| r["stop"] == "not_run").count(),
+        16 - kept,
+        "the partial table marks the jobs not run"
+    );
+    let before: Vec<_> = std::fs::read_dir(&runs)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (e.path(), e.metadata().unwrap().modified().unwrap())
+        })
+        .collect();
+    let again = sweep(&spec, &cut);
+    assert!(
+        again.contains(&format!("16 jobs, {kept} done before")),
+        "{again}"
+    );
+    for (path, modified) in before {
+        assert_eq!(
+            std::fs::metadata(&path).unwrap().modified().unwrap(),
+            modified,
+            "{} was not run again",
+            path.display()
+        );
+    }
+    sweep(&spec, &full);
+    for t in ["jobs.csv", "iterations.csv"] {
+        assert_eq!(table(&cut.join(t)), table(&full.join(t)), "{t}");
+    }
+}
+
+/// A job whose constant step sizes diverge is recorded with its error; the others finish
+/// and the sweep succeeds.
+#[test]
+fn a_failing_job_is_recorded_and_the_others_finish() {
+    let d = TempDir::new().unwrap();
+    let spec = write(
+        d.path(),
+        "s.toml",
+        r#"
+[problem]
+n = 8
+k = 2
+seed = [1, 2]
+[[run]]
+algorithm = "rpg"
+iterations = 30
+eta1 = [1e-3, 50.0]
+eta2 = 1e-3
+[[run]]
+algorithm = "ipo"
+iterations = 5
+"#,
+    );
+    let out = d.path().join("out");
+    let stderr = sweep(&spec, &out);
+    assert!(stderr.contains("2 failed"), "{stderr}");
+    let jobs = rows(&out.join("jobs.csv"));
+    assert_eq!(jobs.len(), 6);
+    for r in &jobs {
+        let diverging = r["eta1"] == "50.0";
+        assert_eq!(r["stop"] == "failed", diverging, "{r:?}");
+        if diverging {
+            assert!(!r["error"].is_empty(), "the error is recorded: {r:?}");
+        } else {
+            assert!(
+                r["final_error"].parse::<f64>().unwrap().is_finite(),
+                "{r:?}"
+            );
+        }
+    }
+}
+
+/// Bad specs are exit 2 with one line that names the file and the key.
+#[test]
+fn bad_specs_are_named() {
+    let d = TempDir::new().unwrap();
+    let s = |name: &str, text: &str| write(d.path(), name, text).display().to_string();
+    let out = d.path().join("out").display().to_string();
+    let typo = s(
+        "typo.toml",
+        "[problem]\nn = 4\nk = 1\n[[run]]\nalgorithm = \"rpg\"\niteration = 5\n",
+    );
+    fails(
+        &["sweep", &typo, "--output", &out],
+        &["typo.toml", "unknown setting `iteration`", "iterations"],
+    );
+    let alg = s(
+        "alg.toml",
+        "[problem]\nn = 4\nk = 1\n[[run]]\nalgorithm = \"sgd\"\n",
+    );
+    fails(
+        &["sweep", &alg, "--output", &out],
+        &["alg.toml", "sgd", "model-free-ipo"],
+    );
+    let gamma = s(
+        "gamma.toml",
+        "[problem]\nn = 4\nk = 1\ngamma = [0.9, 1.5]\n[[run]]\nalgorithm = \"ipo\"\n",
+    );
+    fails(&["sweep", &gamma, "--output", &out], &["gamma.toml", "1.5"]);
+    let key = s(
+        "key.toml",
+        "[problem]\nm = 4\n[[run]]\nalgorithm = \"ipo\"\n",
+    );
+    fails(
+        &["sweep", &key, "--output", &out],
+        &["key.toml", "unknown key `m`"],
+    );
+    let dup = s(
+        "dup.toml",
+        "[problem]\nn = 4\nk = 1\nseed = [1, 1]\n[[run]]\nalgorithm = \"ipo\"\n",
+    );
+    fails(
+        &["sweep", &dup, "--output", &out],
+        &["dup.toml", "same run"],
+    );
+}

@@ -1,0 +1,130 @@
+"""lqc.sweep: the same folder on this machine and on a Dask cluster (LocalCluster with
+worker processes), resume after lost runs, failures recorded, bad specs named."""
+import csv
+import os
+import shutil
+import subprocess
+
+import pytest
+from dask.distributed import Client, LocalCluster
+
+import lqc
+
+SPEC = """
+name = "py-small"
+[problem]
+n = [5, 8]
+k = 2
+seed = [1, 2, 3]
+tau = [0.5, 1.0]
+[[run]]
+algorithm = "rpg"
+iterations = 40
+[[run]]
+algorithm = "ipo"
+iterations = 5
+[[run]]
+algorithm = "model-free-ipo"
+iterations = 3
+rollouts = 50
+seed = [7]
+"""
+
+
+def table(path):
+    """A CSV's rows without the seconds column (timing is all runs do not share)."""
+    with open(path, newline="") as f:
+        return [{k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(f)]
+
+
+def tables(out):
+    return {t: table(os.path.join(out, t)) for t in ("jobs.csv", "iterations.csv")}
+
+
+@pytest.fixture(scope="module")
+def client():
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with Client(cluster) as c:
+            yield c
+
+
+@pytest.fixture
+def spec(tmp_path):
+    p = tmp_path / "small.toml"
+    p.write_text(SPEC)
+    return p
+
+
+def test_local_and_dask_write_identical_tables(spec, tmp_path, client):
+    local = lqc.sweep(spec, tmp_path / "local")
+    dask = lqc.sweep(spec, tmp_path / "dask", client=client)
+    assert local["total"] == dask["total"] == 36
+    assert local["done"] == dask["done"] == 36 and dask["failed"] == 0
+    assert local["plots"] == dask["plots"] and local["plots"]
+    a, b = tables(tmp_path / "local"), tables(tmp_path / "dask")
+    assert a == b
+    assert len(a["jobs.csv"]) == 36
+    # Model-free jobs: the run seed is a column of its own (a problem key is also `seed`).
+    mf = [r for r in a["jobs.csv"] if r["algorithm"] == "model-free-ipo"]
+    assert mf and all(r["run_seed"] == "7" for r in mf)
+    # And the run files themselves are byte for byte the same apart from timing.
+    for name in os.listdir(tmp_path / "local" / "runs"):
+        with open(tmp_path / "local" / "runs" / name) as f1, open(tmp_path / "dask" / "runs" / name) as f2:
+            strip = lambda s: [l for l in s.splitlines() if '"seconds"' not in l]  # noqa: E731
+            assert strip(f1.read()) == strip(f2.read()), name
+
+
+def test_the_command_writes_the_same_tables(spec, tmp_path):
+    exe = os.environ.get("LQC_CLI") or shutil.which("lqc")
+    if exe is None:
+        pytest.skip("the lqc binary is not built (set LQC_CLI)")
+    subprocess.run([exe, "sweep", str(spec), "--output", str(tmp_path / "cli"), "--quiet"], check=True)
+    lqc.sweep(spec, tmp_path / "py")
+    assert tables(tmp_path / "cli") == tables(tmp_path / "py")
+
+
+def test_a_dask_sweep_resumes_only_the_missing_jobs(spec, tmp_path, client):
+    out = tmp_path / "out"
+    first = lqc.sweep(spec, out, client=client)
+    full = tables(out)
+    runs = sorted(os.listdir(out / "runs"))
+    for name in runs[:10]:
+        os.remove(out / "runs" / name)
+    kept = {n: os.stat(out / "runs" / n).st_mtime_ns for n in runs[10:]}
+    again = lqc.sweep(spec, out, client=client)
+    assert again["before"] == first["total"] - 10
+    assert again["done"] == first["total"]
+    for n, t in kept.items():
+        assert os.stat(out / "runs" / n).st_mtime_ns == t, f"{n} was run again"
+    assert tables(out) == full
+    # Nothing left: nothing runs.
+    assert lqc.sweep(spec, out, client=client)["before"] == first["total"]
+
+
+def test_a_failing_job_is_recorded_and_the_others_finish(tmp_path, client):
+    p = tmp_path / "fail.toml"
+    p.write_text("""
+[problem]
+n = 6
+k = 2
+seed = [1, 2]
+[[run]]
+algorithm = "rpg"
+iterations = 20
+eta1 = [1e-3, 50.0]
+eta2 = 1e-3
+""")
+    r = lqc.sweep(p, tmp_path / "out", client=client)
+    assert r["done"] == 4 and r["failed"] == 2
+    for row in table(tmp_path / "out" / "jobs.csv"):
+        assert (row["stop"] == "failed") == (row["eta1"] == "50.0"), row
+        assert (row["error"] != "") == (row["eta1"] == "50.0"), row
+
+
+def test_bad_specs_raise_invalid_input_naming_the_key(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('[problem]\nn = 4\nk = 1\n[[run]]\nalgorithm = "ipo"\nrollout = 3\n')
+    with pytest.raises(lqc.InvalidInputError, match="unknown setting `rollout`"):
+        lqc.sweep(p, tmp_path / "out")
+    with pytest.raises(lqc.InvalidInputError, match="jobs= applies to a local sweep"):
+        lqc.sweep(p, tmp_path / "out", client=object(), jobs=2)
