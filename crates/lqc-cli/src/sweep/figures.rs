@@ -107,6 +107,11 @@ fn band(label: String, runs: &[Vec<(usize, f64)>]) -> Band {
     Band { label, points }
 }
 
+/// A group's `(key, value)` pairs.
+type Group = Vec<(String, String)>;
+/// A line's label and its runs' `(iter, normalized error)` series.
+type Line = (String, Vec<Vec<(usize, f64)>>);
+
 /// Write `plots/<group>.svg` and `.png` in `dir`; returns the stems written.
 pub fn write(dir: &Path, sweep: &Sweep, runs: &[Option<Value>]) -> CliResult<Vec<String>> {
     let line = line_key(sweep)?;
@@ -133,8 +138,7 @@ pub fn write(dir: &Path, sweep: &Sweep, runs: &[Option<Value>]) -> CliResult<Vec
         }
     }
     // group → line value → runs (spec order within each).
-    let mut by_group: BTreeMap<Vec<(String, String)>, Vec<(String, Vec<Vec<(usize, f64)>>)>> =
-        BTreeMap::new();
+    let mut by_group: BTreeMap<Group, Vec<Line>> = BTreeMap::new();
     for (job, run) in sweep.jobs.iter().zip(runs) {
         let Some(run) = run else { continue };
         let errors = final_stage(run);

@@ -351,7 +351,7 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
         done.push(r.transpose()?);
     }
     let mut take = |pick: &dyn Fn(&Task) -> bool| -> Option<Done> {
-        let i = tasks.iter().position(|t| pick(t))?;
+        let i = tasks.iter().position(pick)?;
         done[i].take()
     };
     let mut claims = Claims::default();
