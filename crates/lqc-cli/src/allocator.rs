@@ -8,8 +8,12 @@
 //! threshold to 1 GiB, so freed blocks are reused by the next iteration instead
 //! (BENCHMARKS.md, "Parallelism and memory").
 //!
-//! It is a process-wide setting, so it is made by this program, not by the library
-//! (which can be embedded, e.g. in Python). Elsewhere than Linux with glibc it does nothing.
+//! It is a process-wide setting, so it is made by the programs that own their process —
+//! the `lqc` binary, and a Dask worker running sweep jobs (`lqc.sweep` with a client:
+//! Dask starts its workers with `MALLOC_TRIM_THRESHOLD_=65536`, which returns every
+//! freed matrix to the kernel and made RPG jobs at n = 100 2.5x slower there) — never by
+//! the library (which can be embedded anywhere). Elsewhere than Linux with glibc it does
+//! nothing.
 
 /// Keep freed large blocks for reuse (see the module documentation).
 pub fn keep_freed_memory() {

@@ -4,8 +4,6 @@
 //! write JSON. Results go to stdout (or `--output`), progress and errors to stderr.
 //! Exit code 0 on success, 2 for bad input, 1 for other failures.
 
-mod allocator;
-
 use clap::{Parser, Subcommand};
 
 use lqc_cli::error::{self, CliError};
@@ -76,7 +74,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
 }
 
 fn main() {
-    allocator::keep_freed_memory();
+    lqc_cli::allocator::keep_freed_memory();
     progress::install_signal_handler();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,

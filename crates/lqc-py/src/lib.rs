@@ -655,5 +655,6 @@ fn _lqc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::sweep_job, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_store, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_tables, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::keep_freed_memory, m)?)?;
     Ok(())
 }

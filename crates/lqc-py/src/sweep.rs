@@ -118,16 +118,20 @@ pub fn sweep_plan(py: Python<'_>, spec: &str, output: &str) -> PyResult<Vec<(Str
 pub fn sweep_job(py: Python<'_>, job: &str, threads: usize) -> PyResult<Option<String>> {
     let job: Job = serde_json::from_str(job)
         .map_err(|e| crate::raise(py, "InvalidInputError", format!("not a sweep job: {e}")))?;
+    // The job runs on a pool thread; its run file is built here (see `Computed`).
     let out = py.detach(|| {
         lqc::parallel::with_threads(Some(threads), || {
             std::panic::catch_unwind(|| sweep::run_job(&job))
         })
     });
-    match out {
-        Err(e) => Err(crate::raise(py, "InvalidInputError", e.to_string())),
-        Ok(Err(_)) => Err(crate::internal(py)),
-        Ok(Ok(Err(e))) => Err(input(py, e)),
-        Ok(Ok(Ok(run))) => Ok(run.map(|v| lqc_cli::output::render(&v))),
+    let computed = match out {
+        Err(e) => return Err(crate::raise(py, "InvalidInputError", e.to_string())),
+        Ok(Err(_)) => return Err(crate::internal(py)),
+        Ok(Ok(c)) => c,
+    };
+    match computed.into_json(&job) {
+        Err(e) => Err(input(py, e)),
+        Ok(run) => Ok(run.map(|v| lqc_cli::output::render(&v))),
     }
 }
 
@@ -161,12 +165,19 @@ pub fn sweep_tables<'py>(
         .map_err(|e| input(py, e))?;
     let (done, failed) = plan.counts();
     let r = Report {
-        total: plan.runs.len(),
+        total: plan.done.len(),
         before: done,
         done,
         failed,
         plots,
-        interrupted: done < plan.runs.len(),
+        interrupted: done < plan.done.len(),
     };
     report(py, &r, output)
+}
+
+/// Keep freed large blocks for reuse in this process (`lqc_cli::allocator`): what the
+/// `lqc` binary does at start, done once by each Dask worker that runs sweep jobs.
+#[pyfunction]
+pub fn keep_freed_memory() {
+    lqc_cli::allocator::keep_freed_memory();
 }

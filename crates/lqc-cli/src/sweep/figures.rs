@@ -8,10 +8,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use serde_json::Value;
-
 use super::spec::Sweep;
-use super::tables::{field, final_stage};
+use super::tables::{field, Errors};
 use crate::error::{CliError, CliResult};
 use crate::plot::{plot_bands_linear, Band};
 
@@ -113,7 +111,7 @@ type Group = Vec<(String, String)>;
 type Line = (String, Vec<Vec<(usize, f64)>>);
 
 /// Write `plots/<group>.svg` and `.png` in `dir`; returns the stems written.
-pub fn write(dir: &Path, sweep: &Sweep, runs: &[Option<Value>]) -> CliResult<Vec<String>> {
+pub fn write(dir: &Path, sweep: &Sweep, errors: &Errors) -> CliResult<Vec<String>> {
     let line = line_key(sweep)?;
     let mut groups: Vec<String> = varying(sweep)
         .into_iter()
@@ -139,12 +137,10 @@ pub fn write(dir: &Path, sweep: &Sweep, runs: &[Option<Value>]) -> CliResult<Vec
     }
     // group → line value → runs (spec order within each).
     let mut by_group: BTreeMap<Group, Vec<Line>> = BTreeMap::new();
-    for (job, run) in sweep.jobs.iter().zip(runs) {
-        let Some(run) = run else { continue };
-        let errors = final_stage(run);
-        if errors.is_empty() {
+    for (job, errors) in sweep.jobs.iter().zip(errors) {
+        let Some(errors) = errors.clone().filter(|e| !e.is_empty()) else {
             continue;
-        }
+        };
         let g: Vec<(String, String)> = groups
             .iter()
             .map(|k| (k.clone(), field(job.keys.get(k))))

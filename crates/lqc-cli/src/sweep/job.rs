@@ -96,47 +96,58 @@ fn error_run(job: &Job, message: String) -> Value {
     })
 }
 
-/// Run `job`, reporting each iterate to `observer`; `None` if a stop request interrupted
-/// it (the job is then not done: a resumed sweep runs it again).
-pub fn execute(job: &Job, observer: &mut dyn Observer) -> CliResult<Option<Value>> {
-    let mut value = match run(job, observer)? {
-        Outcome::Interrupted => return Ok(None),
-        Outcome::Done(v) => v,
-        Outcome::Error(message) => error_run(job, message),
-    };
-    value["job"] = json!({"id": job.id, "keys": job.keys, "problem": job.problem, "run": job.run});
-    Ok(Some(value))
-}
-
-enum Outcome {
-    Done(Value),
+/// What a job computed, before it is a run file. The run file (tens of thousands of small
+/// JSON values) is built by [`Computed::into_json`] on the thread that collects results,
+/// not on the job's: freed there, those values fragmented the job thread's heap and made
+/// the next job's kernels run 2.5x slower (BENCHMARKS.md, "Sweeps").
+pub enum Computed {
+    /// A train run and its settings object.
+    Trained(train::Trained, Value),
+    /// A model-free run, its driver settings and its problem's description.
+    Learned(model_free::Learned, String),
+    /// A transfer and its settings object.
+    Transferred(Box<lqc::transfer::TransferOutcome>, Value),
+    /// The job could not run: why.
     Error(String),
+    /// A stop request interrupted it: not done.
     Interrupted,
 }
 
-fn done(stop: &Stop, value: CliResult<Value>) -> CliResult<Outcome> {
-    Ok(match stop {
-        Stop::Interrupted => Outcome::Interrupted,
-        _ => Outcome::Done(value?),
-    })
+impl Computed {
+    /// The job's run file (`None` if interrupted), with its `job` object.
+    pub fn into_json(self, job: &Job) -> CliResult<Option<Value>> {
+        let mut value = match self {
+            Computed::Interrupted => return Ok(None),
+            Computed::Trained(t, s) => t.json(s)?,
+            Computed::Learned(l, name) => l.json(&job.run.settings, &name)?,
+            Computed::Transferred(out, s) => transfer::run_value(&out, s)?,
+            Computed::Error(message) => error_run(job, message),
+        };
+        value["job"] =
+            json!({"id": job.id, "keys": job.keys, "problem": job.problem, "run": job.run});
+        Ok(Some(value))
+    }
 }
 
-fn run(job: &Job, observer: &mut dyn Observer) -> CliResult<Outcome> {
+/// Run `job`, reporting each iterate to `observer`.
+pub fn compute(job: &Job, observer: &mut dyn Observer) -> Computed {
+    let interrupted = |stop: &Stop| *stop == Stop::Interrupted;
     let p = match problem(&job.problem) {
         Ok(p) => p,
-        Err(e) => return Ok(Outcome::Error(e)),
+        Err(e) => return Computed::Error(e),
     };
     let spec = &job.run;
     let name = describe(&job.problem);
-    let interrupted = |e: &lqc::AlgorithmError| matches!(e, lqc::AlgorithmError::Interrupted);
+    let stopped = |e: &lqc::AlgorithmError| matches!(e, lqc::AlgorithmError::Interrupted);
     match spec.algorithm.as_str() {
         "rpg" | "ipo" | "gauss-newton" => {
             let mut u = match update(&spec.algorithm, &spec.algorithm_settings) {
                 Ok(u) => u,
-                Err(e) => return Ok(Outcome::Error(e)),
+                Err(e) => return Computed::Error(e),
             };
             let init = GaussianPolicy::paper_initial(&p);
             match train::learn(&p, u.as_mut(), init, &spec.settings, spec.anneal, observer) {
+                Ok(t) if interrupted(&t.run.stop) => Computed::Interrupted,
                 Ok(t) => {
                     let s = train::settings_json(
                         &spec.settings,
@@ -144,55 +155,57 @@ fn run(job: &Job, observer: &mut dyn Observer) -> CliResult<Outcome> {
                         Value::String(train::PAPER_INITIAL.into()),
                         spec.algorithm_settings.clone(),
                     );
-                    done(&t.run.stop, t.json(s))
+                    Computed::Trained(t, s)
                 }
-                Err(train::Failure::Optimal(e)) => Ok(Outcome::Error(e.to_string())),
-                Err(train::Failure::Run(e)) if interrupted(&e) => Ok(Outcome::Interrupted),
-                Err(train::Failure::Run(e)) => Ok(Outcome::Error(format!(
+                Err(train::Failure::Optimal(e)) => Computed::Error(e.to_string()),
+                Err(train::Failure::Run(e)) if stopped(&e) => Computed::Interrupted,
+                Err(train::Failure::Run(e)) => Computed::Error(format!(
                     "the initial policy K0 = 0.01: {e}{}",
                     train::anneal_hint(&e).replace("--anneal", "anneal = true")
-                ))),
+                )),
             }
         }
         "model-free-rpg" | "model-free-ipo" => {
             let tagged = model_free_tagged(&spec.algorithm, &spec.algorithm_settings);
             let settings: ModelFreeSettings = match serde_json::from_value(tagged) {
                 Ok(s) => s,
-                Err(e) => return Ok(Outcome::Error(e.to_string())),
+                Err(e) => return Computed::Error(e.to_string()),
             };
             let init = GaussianPolicy::paper_initial(&p);
             match model_free::learn(&p, &settings, init, &spec.settings, spec.anneal, observer) {
-                Ok(l) => done(&l.run.stop, l.json(&spec.settings, &name)),
-                Err(e) if interrupted(&e) => Ok(Outcome::Interrupted),
-                Err(e) => Ok(Outcome::Error(e.to_string())),
+                Ok(l) if interrupted(&l.run.stop) => Computed::Interrupted,
+                Ok(l) => Computed::Learned(l, name),
+                Err(e) if stopped(&e) => Computed::Interrupted,
+                Err(e) => Computed::Error(e.to_string()),
             }
         }
         "transfer" => {
             let t: TransferSettings = match serde_json::from_value(spec.algorithm_settings.clone())
             {
                 Ok(t) => t,
-                Err(e) => return Ok(Outcome::Error(e.to_string())),
+                Err(e) => return Computed::Error(e.to_string()),
             };
             let perturbation: lqc::Perturbation = match t.perturb.parse() {
                 Ok(x) => x,
-                Err(e) => return Ok(Outcome::Error(format!("perturb = {:?}: {e}", t.perturb))),
+                Err(e) => return Computed::Error(format!("perturb = {:?}: {e}", t.perturb)),
             };
             let target = match lqc::perturb(&p, perturbation, t.perturb_seed) {
                 Ok(x) => x,
-                Err(e) => return Ok(Outcome::Error(format!("perturb: {e}"))),
+                Err(e) => return Computed::Error(format!("perturb: {e}")),
             };
             match lqc::transfer(&p, &target, &spec.settings, observer, RhoChoice::Best) {
+                Ok(out) if interrupted(&out.run.stop) => Computed::Interrupted,
                 Ok(out) => {
                     let mut s = serde_json::to_value(&spec.settings).expect("settings serialize");
                     s["problem"] = Value::String(name);
                     s["perturb"] = Value::String(t.perturb.clone());
                     s["seed"] = json!(t.perturb_seed);
                     s["initial_policy"] = Value::String("the source optimum (K*, Sigma*)".into());
-                    done(&out.run.stop, transfer::run_value(&out, s))
+                    Computed::Transferred(Box::new(out), s)
                 }
-                Err(e) => Ok(Outcome::Error(e.to_string())),
+                Err(e) => Computed::Error(e.to_string()),
             }
         }
-        other => Ok(Outcome::Error(format!("unknown algorithm {other}"))),
+        other => Computed::Error(format!("unknown algorithm {other}")),
     }
 }

@@ -50,16 +50,17 @@ pub struct Plan {
     pub sweep: Sweep,
     /// The folder.
     pub dir: PathBuf,
-    /// `runs[i]`: job `i`'s run file, if it is done.
-    pub runs: Vec<Option<Value>>,
+    /// `done[i]`: whether job `i` is done and, if so, whether it failed (its run file is
+    /// `runs/<id>.json`; files are read again for the tables, never all held at once).
+    pub done: Vec<Option<bool>>,
 }
 
 fn run_path(dir: &Path, id: &str) -> PathBuf {
     dir.join("runs").join(format!("{id}.json"))
 }
 
-/// A run file of job `id` in `dir`, if there is a readable one for this id.
-fn done_run(dir: &Path, id: &str) -> Option<Value> {
+/// The run file of job `id` in `dir`, if there is a readable one for this id.
+fn read_run(dir: &Path, id: &str) -> Option<Value> {
     let text = std::fs::read_to_string(run_path(dir, id)).ok()?;
     let v: Value = serde_json::from_str(&text).ok()?;
     (v["job"]["id"].as_str() == Some(id)).then_some(v)
@@ -93,18 +94,22 @@ impl Plan {
             &dir.join("sweep.json"),
             crate::output::render(&meta).as_bytes(),
         )?;
-        let runs = sweep.jobs.iter().map(|j| done_run(dir, &j.id)).collect();
+        let done = sweep
+            .jobs
+            .iter()
+            .map(|j| read_run(dir, &j.id).map(|v| is_failure(&v)))
+            .collect();
         Ok(Self {
             sweep,
             dir: dir.to_path_buf(),
-            runs,
+            done,
         })
     }
 
     /// Indices of the jobs not done yet, largest first (they bound the sweep's end).
     pub fn pending(&self) -> Vec<usize> {
         let mut p: Vec<usize> = (0..self.sweep.jobs.len())
-            .filter(|&i| self.runs[i].is_none())
+            .filter(|&i| self.done[i].is_none())
             .collect();
         p.sort_by(|&a, &b| {
             self.sweep.jobs[b]
@@ -114,24 +119,29 @@ impl Plan {
         p
     }
 
-    /// Write job `i`'s run file and keep it.
-    pub fn store(&mut self, i: usize, run: Value) -> CliResult<()> {
+    /// Write job `i`'s run file.
+    pub fn store(&mut self, i: usize, run: &Value) -> CliResult<()> {
         let path = run_path(&self.dir, &self.sweep.jobs[i].id);
-        crate::atomic::write_atomic(&path, crate::output::render(&run).as_bytes())?;
-        self.runs[i] = Some(run);
+        crate::atomic::write_atomic(&path, crate::output::render(run).as_bytes())?;
+        self.done[i] = Some(is_failure(run));
         Ok(())
     }
 
     /// Jobs done and, of them, failed.
     pub fn counts(&self) -> (usize, usize) {
-        let done = self.runs.iter().flatten();
-        (done.clone().count(), done.filter(|r| is_failure(r)).count())
+        let done = self.done.iter().flatten();
+        (done.clone().count(), done.filter(|f| **f).count())
     }
 
-    /// Write `iterations.csv`, `jobs.csv` and the plots from the run files.
+    /// Write `iterations.csv`, `jobs.csv` and the plots from the run files (read one at a
+    /// time).
     pub fn write_tables(&self) -> CliResult<Vec<String>> {
-        tables::write(&self.dir, &self.sweep, &self.runs)?;
-        figures::write(&self.dir, &self.sweep, &self.runs)
+        let load = |i: usize| {
+            self.done[i]?;
+            read_run(&self.dir, &self.sweep.jobs[i].id)
+        };
+        let errors = tables::write(&self.dir, &self.sweep, &load)?;
+        figures::write(&self.dir, &self.sweep, &errors)
     }
 }
 
@@ -144,10 +154,11 @@ pub fn layouts(threads: usize, jobs: Option<usize>) -> (Layout, Layout) {
     )
 }
 
-/// Run job `i` of `plan` (`None`: interrupted; not done).
-pub fn run_job(job: &Job) -> CliResult<Option<Value>> {
+/// Run `job` (stopping at a stop request); its run file is
+/// [`job::Computed::into_json`], built on the collecting thread.
+pub fn run_job(job: &Job) -> job::Computed {
     let mut observer = |_: &lqc::Record| !lqc::interrupt::requested();
-    job::execute(job, &mut observer)
+    job::compute(job, &mut observer)
 }
 
 /// What a local sweep did.
@@ -187,7 +198,7 @@ pub fn run_local(
 ) -> CliResult<Report> {
     let (small, large) = layouts(threads, jobs);
     let pending = plan.pending();
-    let before = plan.runs.len() - pending.len();
+    let before = plan.done.len() - pending.len();
     let (big, little): (Vec<usize>, Vec<usize>) = pending
         .iter()
         .partition(|&&i| plan.sweep.jobs[i].n >= LARGE_N);
@@ -210,7 +221,7 @@ pub fn run_local(
         eprintln!(
             "lqc sweep {}: {} jobs, {before} done before; to run: {}",
             plan.sweep.name,
-            plan.runs.len(),
+            plan.done.len(),
             if how.is_empty() {
                 "none".into()
             } else {
@@ -218,7 +229,7 @@ pub fn run_local(
             }
         );
     }
-    let bar = crate::progress::JobsBar::new("jobs", plan.runs.len(), before, !show.bar);
+    let bar = crate::progress::JobsBar::new("jobs", plan.done.len(), before, !show.bar);
     let mut stored: CliResult<()> = Ok(());
     let (_, mut failed) = plan.counts();
     for (order, layout) in [(&big, large), (&little, small)] {
@@ -231,10 +242,10 @@ pub fn run_local(
             order,
             layout,
             |_, job| run_job(job),
-            |i, r| match r {
+            |i, computed| match computed.into_json(&jobs_list[i]) {
                 Ok(Some(run)) => {
                     failed += usize::from(is_failure(&run));
-                    if let Err(e) = plan.store(i, run) {
+                    if let Err(e) = plan.store(i, &run) {
                         lqc::interrupt::request();
                         stored = Err(e);
                     }
@@ -254,12 +265,12 @@ pub fn run_local(
     let plots = plan.write_tables()?;
     let (done, failed) = plan.counts();
     Ok(Report {
-        total: plan.runs.len(),
+        total: plan.done.len(),
         before,
         done,
         failed,
         plots,
-        interrupted: done < plan.runs.len(),
+        interrupted: done < plan.done.len(),
     })
 }
 

@@ -101,9 +101,17 @@ fn summary(run: &Value) -> Vec<String> {
     row
 }
 
-/// Write `iterations.csv` and `jobs.csv` in `dir` for the jobs of `sweep` whose run files
-/// are `runs[i]` (`None`: not done).
-pub fn write(dir: &Path, sweep: &Sweep, runs: &[Option<Value>]) -> CliResult<()> {
+/// The `(iter, normalized error)` series of each job's last stage (`None`: not done), for
+/// the plots.
+pub type Errors = Vec<Option<Vec<(usize, f64)>>>;
+
+/// Write `iterations.csv` and `jobs.csv` in `dir` for the jobs of `sweep`, whose run files
+/// `load(i)` reads (`None`: not done); returns each job's errors.
+pub fn write(
+    dir: &Path,
+    sweep: &Sweep,
+    load: &dyn Fn(usize) -> Option<Value>,
+) -> CliResult<Errors> {
     let keys = |i: usize| -> Vec<String> {
         sweep
             .columns
@@ -125,12 +133,16 @@ pub fn write(dir: &Path, sweep: &Sweep, runs: &[Option<Value>]) -> CliResult<()>
         let _ = write!(jobs, ",{c}");
     }
     jobs.push('\n');
-    for (i, run) in runs.iter().enumerate() {
+    let mut errors = Vec::with_capacity(sweep.jobs.len());
+    for i in 0..sweep.jobs.len() {
         let k = keys(i).join(",");
-        let Some(run) = run else {
+        let Some(run) = load(i) else {
             let _ = writeln!(jobs, "{},{k},,,,,,,not_run,", sweep.jobs[i].id);
+            errors.push(None);
             continue;
         };
+        errors.push(Some(final_stage(&run)));
+        let run = &run;
         let _ = writeln!(jobs, "{},{k},{}", sweep.jobs[i].id, summary(run).join(","));
         for r in run["iterations"].as_array().into_iter().flatten() {
             let mut line = k.clone();
@@ -143,7 +155,8 @@ pub fn write(dir: &Path, sweep: &Sweep, runs: &[Option<Value>]) -> CliResult<()>
         }
     }
     crate::atomic::write_atomic(&dir.join("iterations.csv"), its.as_bytes())?;
-    crate::atomic::write_atomic(&dir.join("jobs.csv"), jobs.as_bytes())
+    crate::atomic::write_atomic(&dir.join("jobs.csv"), jobs.as_bytes())?;
+    Ok(errors)
 }
 
 #[cfg(test)]
