@@ -21,15 +21,15 @@ use faer::Mat;
 use lqc::equations::riccati::solve_riccati;
 use lqc::equations::stein::solve_stein;
 
-#[path = "../src/allocator.rs"]
-mod allocator;
+/// The allocator of the `lqc` process (main.rs).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[path = "common/timing.rs"]
 mod timing;
 use timing::read;
 
 fn main() {
-    // As the `lqc` process does (see allocator.rs).
-    allocator::keep_freed_memory();
     let args: Vec<String> = std::env::args().collect();
     let dir = Path::new(&args[1]);
     let stem = &args[2];

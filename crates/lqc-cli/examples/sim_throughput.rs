@@ -11,15 +11,15 @@ use lqc::model_free::{
     EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, Simulator,
 };
 
-#[path = "../src/allocator.rs"]
-mod allocator;
+/// The allocator of the `lqc` process (main.rs).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[path = "common/timing.rs"]
 mod timing;
 use timing::{median, read, time};
 
 fn main() {
-    // As the `lqc` process does (see allocator.rs).
-    allocator::keep_freed_memory();
     let a: Vec<String> = std::env::args().collect();
     let (dir, stem) = (Path::new(&a[1]), &a[2]);
     let gamma: f64 = a[3].parse().unwrap();

@@ -5,7 +5,6 @@
 //!
 //! Thin layer: parse input into the library's settings, call it, render the result.
 
-pub mod allocator;
 pub mod atomic;
 pub mod commands;
 pub mod error;

@@ -4,6 +4,15 @@
 //! write JSON. Results go to stdout (or `--output`), progress and errors to stderr.
 //! Exit code 0 on success, 2 for bad input, 1 for other failures.
 
+/// mimalloc for every allocation of the process. glibc's malloc let a long-lived
+/// process slow down as its heap aged: in a sweep, the fourth RPG job at n = 100 ran 2.5x
+/// slower than the first (faer's edge GEMM kernel went from 10% to 55% of the cycles), and
+/// without `mallopt` tuning it served n = 400 temporaries by `mmap`, a page fault per 4 KiB.
+/// With mimalloc every job of a sweep takes the same time and `solve`, `evaluate` and IPO
+/// keep their speed (BENCHMARKS.md, "Sweeps").
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use clap::{Parser, Subcommand};
 
 use lqc_cli::error::{self, CliError};
@@ -74,7 +83,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
 }
 
 fn main() {
-    lqc_cli::allocator::keep_freed_memory();
     progress::install_signal_handler();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,

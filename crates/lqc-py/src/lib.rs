@@ -11,6 +11,13 @@ mod learn;
 mod simulator;
 mod sweep;
 
+/// mimalloc for the extension's (Rust) allocations, as in the `lqc` binary: with the host
+/// process's glibc malloc, a Dask worker's jobs slowed down as its heap aged (and Dask
+/// starts workers with `MALLOC_TRIM_THRESHOLD_=65536`, which hands every freed matrix back
+/// to the kernel). BENCHMARKS.md, "Sweeps".
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use faer::Mat;
 use lqc::anneal::Stage;
 use lqc::theory::{bounds, RhoChoice};
@@ -655,6 +662,5 @@ fn _lqc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::sweep_job, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_store, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_tables, m)?)?;
-    m.add_function(wrap_pyfunction!(sweep::keep_freed_memory, m)?)?;
     Ok(())
 }

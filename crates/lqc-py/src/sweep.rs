@@ -174,10 +174,3 @@ pub fn sweep_tables<'py>(
     };
     report(py, &r, output)
 }
-
-/// Keep freed large blocks for reuse in this process (`lqc_cli::allocator`): what the
-/// `lqc` binary does at start, done once by each Dask worker that runs sweep jobs.
-#[pyfunction]
-pub fn keep_freed_memory() {
-    lqc_cli::allocator::keep_freed_memory();
-}

@@ -22,19 +22,8 @@ from ._errors import InvalidInputError
 __all__ = ["sweep"]
 
 
-_WORKER_READY = False
-
-
 def _run_job(job, threads=1):
-    """One Dask task: the job's run file as JSON text (None if it was interrupted).
-
-    The first task in a worker process makes glibc keep freed matrices for reuse, as the
-    lqc command does (Dask's default MALLOC_TRIM_THRESHOLD_=65536 hands each one back to
-    the kernel: 2.5x slower RPG jobs at n = 100, BENCHMARKS.md "Sweeps")."""
-    global _WORKER_READY
-    if not _WORKER_READY:
-        _lqc.keep_freed_memory()
-        _WORKER_READY = True
+    """One Dask task: the job's run file as JSON text (None if it was interrupted)."""
     return _lqc.sweep_job(job, threads)
 
 
