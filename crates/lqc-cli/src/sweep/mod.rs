@@ -23,10 +23,12 @@ use crate::error::{CliError, CliResult};
 use crate::pool::Layout;
 
 /// Jobs with `n` at least this run one at a time with every thread; smaller ones side by
-/// side with one thread each. Measured (BENCHMARKS.md, "Sweeps"): an RPG iteration at
-/// n = 400 takes 4.3 ms on one thread and 5.5 ms on two, so below this size the
-/// dense kernels gain less from a second thread than a second job does.
-pub const LARGE_N: usize = 1000;
+/// side with one thread each. Measured on 2 cores (BENCHMARKS.md, "Sweeps"): two RPG runs
+/// side by side on one thread each finish 2.9x sooner than one after the other on two
+/// threads at n = 200, 1.5x at n = 800 and 1200, 1.36x at n = 2000 — a second job uses a
+/// core better than a second kernel thread at every size measured. Above, a job's dozen
+/// n×n matrices (1.5 GB at n = 4000) make one at a time the safe choice.
+pub const LARGE_N: usize = 4000;
 
 /// Flags of `lqc sweep`.
 #[derive(clap::Args, Debug)]
