@@ -128,3 +128,35 @@ def test_bad_specs_raise_invalid_input_naming_the_key(tmp_path):
         lqc.sweep(p, tmp_path / "out")
     with pytest.raises(lqc.InvalidInputError, match="jobs= applies to a local sweep"):
         lqc.sweep(p, tmp_path / "out", client=object(), jobs=2)
+
+
+def test_ctrl_c_stops_a_local_sweep_and_the_next_call_resumes(tmp_path):
+    import signal
+    import threading
+
+    p = tmp_path / "slow.toml"
+    p.write_text("""
+[problem]
+n = 30
+k = 5
+seed = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]
+[[run]]
+algorithm = "rpg"
+iterations = 1500
+record_gradients = false
+""")
+    out = tmp_path / "out"
+    runs = out / "runs"
+    # SIGINT to this process once two jobs are written (as Ctrl-C would).
+    def interrupt():
+        while not (runs.exists() and len(os.listdir(runs)) >= 2):
+            threading.Event().wait(0.005)
+        os.kill(os.getpid(), signal.SIGINT)
+    threading.Thread(target=interrupt, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt) as e:
+        lqc.sweep(p, out, threads=2)
+    partial = e.value.partial
+    assert partial["interrupted"] and 2 <= partial["done"] < 12
+    assert len(os.listdir(runs)) == partial["done"], "the jobs in flight are not recorded"
+    again = lqc.sweep(p, out, threads=2)
+    assert again["before"] == partial["done"] and again["done"] == 12 and not again["interrupted"]
