@@ -144,6 +144,7 @@ fn train(p: &Lqc, update: &mut dyn Update, iterations: usize, label: &str) -> Cl
 }
 
 /// The experiment's independent series (run side by side, largest first).
+#[derive(Clone, Copy, Debug, PartialEq)]
 enum Task {
     Fig1Rpg,
     Fig1Ipo,
@@ -350,8 +351,8 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
     for r in results {
         done.push(r.transpose()?);
     }
-    let mut take = |pick: &dyn Fn(&Task) -> bool| -> Option<Done> {
-        let i = tasks.iter().position(pick)?;
+    let mut take = |want: Task| -> Option<Done> {
+        let i = tasks.iter().position(|t| *t == want)?;
         done[i].take()
     };
     let mut claims = Claims::default();
@@ -363,24 +364,12 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
         )
     };
     let mut fig1 = Vec::new();
-    for (pick, stem, name) in [
-        (
-            &(|t: &Task| matches!(t, Task::Fig1Rpg)) as &dyn Fn(&Task) -> bool,
-            "fig1a_rpg",
-            "Fig. 1a: RPG",
-        ),
-        (
-            &|t: &Task| matches!(t, Task::Fig1Ipo),
-            "fig1b_ipo",
-            "Fig. 1b: IPO",
-        ),
-        (
-            &|t: &Task| matches!(t, Task::Fig1Transfer),
-            "fig1c_transfer",
-            "Fig. 1c: transfer",
-        ),
+    for (task, stem, name) in [
+        (Task::Fig1Rpg, "fig1a_rpg", "Fig. 1a: RPG"),
+        (Task::Fig1Ipo, "fig1b_ipo", "Fig. 1b: IPO"),
+        (Task::Fig1Transfer, "fig1c_transfer", "Fig. 1c: transfer"),
     ] {
-        let l = match take(pick) {
+        let l = match take(task) {
             Some(Done::Transfer(l, bound)) => {
                 claims.transfer_bound = Some(bound);
                 l
@@ -403,9 +392,7 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
     for &k2 in &spec.fig2_ks {
         let mut runs = Vec::new();
         for &tau in &spec.fig2_taus {
-            if let Some(Done::Run(l)) =
-                take(&|t| matches!(t, Task::Fig2 { k, tau: x } if *k == k2 && *x == tau))
-            {
+            if let Some(Done::Run(l)) = take(Task::Fig2 { k: k2, tau }) {
                 runs.push(l);
             }
         }
@@ -428,8 +415,8 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
     }
 
     for (i, &tau) in spec.fig3_taus.iter().enumerate() {
-        let ipo = take(&|t| matches!(t, Task::Fig3Ipo { i: j } if *j == i));
-        let gn = take(&|t| matches!(t, Task::Fig3GaussNewton { i: j } if *j == i));
+        let ipo = take(Task::Fig3Ipo { i });
+        let gn = take(Task::Fig3GaussNewton { i });
         let (Some(Done::Run(ipo)), Some(Done::GaussNewton(gn, plateau))) = (ipo, gn) else {
             continue;
         };
