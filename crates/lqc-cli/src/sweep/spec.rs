@@ -123,6 +123,8 @@ fn bad(spec: &Path, what: impl std::fmt::Display) -> CliError {
 
 /// Read a spec file (`.toml` or `.json`) into JSON.
 fn read(path: &Path) -> CliResult<Value> {
+    // A regular file only, as every input of the command (a FIFO would block).
+    crate::npy::regular_file(path, &path.display().to_string())?;
     let text = std::fs::read_to_string(path)
         .map_err(|e| CliError::input(format!("{}: cannot read: {e}", path.display())))?;
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
