@@ -655,6 +655,12 @@ impl Sweep {
                             format!("[[run]] {} ({}): {e}", r + 1, given_summary(&given)),
                         )
                     })?;
+                    check_memory(&spec, p.n, p.k, p.gamma).map_err(|e| {
+                        bad(
+                            path,
+                            format!("[[run]] {} ({}): {e}", r + 1, given_summary(&given)),
+                        )
+                    })?;
                     let id = job_id(&p.spec, &spec);
                     let mut keys = Map::new();
                     for c in &columns {
@@ -701,6 +707,29 @@ impl Sweep {
             plot,
         })
     }
+}
+
+/// Refuse, before anything runs, a model-free job whose rollouts cannot fit in memory
+/// (the library's estimate, as `lqc model-free` checks it).
+fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> CliResult<()> {
+    if !spec.algorithm.starts_with("model-free") {
+        return Ok(());
+    }
+    let tagged = model_free_tagged(&spec.algorithm, &spec.algorithm_settings);
+    let Ok(settings) = serde_json::from_value::<ModelFreeSettings>(tagged) else {
+        return Ok(());
+    };
+    let horizon = settings
+        .horizon()
+        .unwrap_or_else(|| lqc::model_free::default_horizon(gamma));
+    crate::memory::require(
+        settings.memory_bytes(n, k, horizon),
+        &format!(
+            "{} with {} rollouts of {horizon} steps (n = {n}, k = {k})",
+            spec.algorithm,
+            settings.rollouts()
+        ),
+    )
 }
 
 fn given_summary(given: &Map<String, Value>) -> String {
