@@ -362,3 +362,68 @@ fn bad_specs_are_named() {
         &["dup.toml", "same run"],
     );
 }
+
+/// Every algorithm runs as a job (with its own settings and `anneal`), and its run file is
+/// the one its command writes: transfer's Theorem 6.1 block, annealing's stages.
+#[test]
+fn every_algorithm_runs_as_a_job() {
+    let d = TempDir::new().unwrap();
+    let spec = write(
+        d.path(),
+        "all.toml",
+        r#"
+[problem]
+n = 6
+k = 2
+seed = 4
+[[run]]
+algorithm = "rpg"
+iterations = 20
+step = ["lemma", "backtracking"]
+[[run]]
+algorithm = "ipo"
+iterations = 5
+anneal = true
+[[run]]
+algorithm = "gauss-newton"
+iterations = 5
+sigma = [0.5, 1.0]
+[[run]]
+algorithm = "transfer"
+iterations = 4
+perturb = "uniform:0:1e-3"
+perturb_seed = [1, 2]
+[[run]]
+algorithm = "model-free-ipo"
+iterations = 2
+rollouts = 60
+[[run]]
+algorithm = "model-free-rpg"
+iterations = 3
+rollouts = 400
+gradient = ["zeroth-order", "critic"]
+"#,
+    );
+    let out = d.path().join("out");
+    let stderr = sweep(&spec, &out);
+    assert!(stderr.contains("0 failed"), "{stderr}");
+    let jobs = rows(&out.join("jobs.csv"));
+    assert_eq!(jobs.len(), 10);
+    for r in &jobs {
+        let v: Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("runs").join(format!("{}.json", r["id"]))).unwrap(),
+        )
+        .unwrap();
+        match r["algorithm"].as_str() {
+            "transfer" => assert!(v["transfer"]["theorem_6_1"].is_object(), "{v}"),
+            "ipo" => assert!(v["stages"].is_array(), "annealed: {}", v["settings"]),
+            "model-free-rpg" | "model-free-ipo" => {
+                assert!(v["iterations"][1]["samples"].is_number())
+            }
+            _ => {}
+        }
+        assert_eq!(r["stop"], "max_iterations", "{r:?}");
+    }
+    let critic: Vec<_> = jobs.iter().filter(|r| r["gradient"] == "critic").collect();
+    assert_eq!(critic.len(), 1);
+}
