@@ -43,6 +43,32 @@ const COLORS: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
+/// The log axis of normalized errors: a decade below the lowest (at least [`FLOOR`]) to
+/// a decade above the highest (at least 1e-16).
+fn error_range(bands: &[Band]) -> (f64, f64) {
+    let all = || bands.iter().flat_map(|b| b.points.iter());
+    let ymax = all().map(|p| p.3.max(p.1)).fold(1e-16, f64::max) * 10.0;
+    let ymin = all()
+        .map(|p| p.2.max(FLOOR))
+        .fold(ymax, f64::min)
+        .max(FLOOR)
+        / 10.0;
+    (ymin, ymax)
+}
+
+/// A chart with the title and the layout every figure shares.
+fn chart_builder<'a, 'b, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, plotters::coord::Shift>,
+    title: &'b str,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut b = ChartBuilder::on(root);
+    b.caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(75);
+    b
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
@@ -53,14 +79,11 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let all = || lines.iter().flat_map(|b| b.points.iter());
-    let xmax = all().map(|p| p.0).fold(1.0f64, f64::max);
-    let ymax = all().map(|p| p.3.max(p.1)).fold(FLOOR, f64::max).max(1e-16) * 10.0;
-    let ymin = all()
-        .map(|p| p.2.max(FLOOR))
-        .fold(ymax, f64::min)
-        .max(FLOOR)
-        / 10.0;
+    let xmax = lines
+        .iter()
+        .flat_map(|b| b.points.iter().map(|p| p.0))
+        .fold(1.0f64, f64::max);
+    let (ymin, ymax) = error_range(lines);
     let xfmt = |v: &f64| {
         if xmax >= 1e5 {
             format!("{v:.1e}")
@@ -68,11 +91,7 @@ where
             format!("{v}")
         }
     };
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(75)
+    let mut chart = chart_builder(&root, title)
         .build_cartesian_2d(0f64..xmax, (ymin..ymax).log_scale())
         .map_err(|e| e.to_string())?;
     paint(
@@ -169,17 +188,8 @@ where
     let all = || bands.iter().flat_map(|b| b.points.iter());
     let xmin = all().map(|p| p.0).fold(f64::INFINITY, f64::min).max(1.0);
     let xmax = all().map(|p| p.0).fold(xmin * 10.0, f64::max);
-    let ymax = all().map(|p| p.3.max(p.1)).fold(1e-16, f64::max) * 10.0;
-    let ymin = all()
-        .map(|p| p.2.max(FLOOR))
-        .fold(ymax, f64::min)
-        .max(FLOOR)
-        / 10.0;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(75)
+    let (ymin, ymax) = error_range(bands);
+    let mut chart = chart_builder(&root, title)
         .build_cartesian_2d(
             (xmin / 1.5..xmax * 1.5).log_scale(),
             (ymin..ymax).log_scale(),

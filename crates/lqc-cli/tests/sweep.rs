@@ -322,45 +322,47 @@ iterations = 5
 #[test]
 fn bad_specs_are_named() {
     let d = TempDir::new().unwrap();
-    let s = |name: &str, text: &str| write(d.path(), name, text).display().to_string();
     let out = d.path().join("out").display().to_string();
-    let typo = s(
-        "typo.toml",
-        "[problem]\nn = 4\nk = 1\n[[run]]\nalgorithm = \"rpg\"\niteration = 5\n",
-    );
-    fails(
-        &["sweep", &typo, "--output", &out],
-        &["typo.toml", "unknown setting `iteration`", "iterations"],
-    );
-    let alg = s(
-        "alg.toml",
-        "[problem]\nn = 4\nk = 1\n[[run]]\nalgorithm = \"sgd\"\n",
-    );
-    fails(
-        &["sweep", &alg, "--output", &out],
-        &["alg.toml", "sgd", "model-free-ipo"],
-    );
-    let gamma = s(
-        "gamma.toml",
-        "[problem]\nn = 4\nk = 1\ngamma = [0.9, 1.5]\n[[run]]\nalgorithm = \"ipo\"\n",
-    );
-    fails(&["sweep", &gamma, "--output", &out], &["gamma.toml", "1.5"]);
-    let key = s(
-        "key.toml",
-        "[problem]\nm = 4\n[[run]]\nalgorithm = \"ipo\"\n",
-    );
-    fails(
-        &["sweep", &key, "--output", &out],
-        &["key.toml", "unknown key `m`"],
-    );
-    let dup = s(
-        "dup.toml",
-        "[problem]\nn = 4\nk = 1\nseed = [1, 1]\n[[run]]\nalgorithm = \"ipo\"\n",
-    );
-    fails(
-        &["sweep", &dup, "--output", &out],
-        &["dup.toml", "same run"],
-    );
+    let cases: [(&str, &str, &[&str]); 6] = [
+        (
+            "typo.toml",
+            "[problem]\nn = 4\nk = 1\n[[run]]\nalgorithm = \"rpg\"\niteration = 5\n",
+            &["unknown setting `iteration`", "iterations"],
+        ),
+        (
+            "alg.toml",
+            "[problem]\nn = 4\nk = 1\n[[run]]\nalgorithm = \"sgd\"\n",
+            &["sgd", "model-free-ipo"],
+        ),
+        (
+            "gamma.toml",
+            "[problem]\nn = 4\nk = 1\ngamma = [0.9, 1.5]\n[[run]]\nalgorithm = \"ipo\"\n",
+            &["1.5"],
+        ),
+        (
+            "key.toml",
+            "[problem]\nm = 4\n[[run]]\nalgorithm = \"ipo\"\n",
+            &["unknown key `m`"],
+        ),
+        (
+            "dup.toml",
+            "[problem]\nn = 4\nk = 1\nseed = [1, 1]\n[[run]]\nalgorithm = \"ipo\"\n",
+            &["same run"],
+        ),
+        (
+            "huge.toml",
+            "[problem]\nn = 50\nk = 10\n[[run]]\nalgorithm = \"model-free-rpg\"\nrollouts = 1000000000000\n",
+            &["of memory"],
+        ),
+    ];
+    for (name, text, needles) in cases {
+        let spec = write(d.path(), name, text).display().to_string();
+        let mut all = vec![name];
+        all.extend_from_slice(needles);
+        fails(&["sweep", &spec, "--output", &out], &all);
+    }
+    let folder = d.path().display().to_string();
+    fails(&["sweep", &folder, "--output", &out], &["is a folder"]);
 }
 
 /// Every algorithm runs as a job (with its own settings and `anneal`), and its run file is

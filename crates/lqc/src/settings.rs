@@ -390,6 +390,14 @@ impl ModelFreeSettings {
         }
     }
 
+    /// The learner's settings checked, with the horizon resolved for `gamma`.
+    pub fn validated(self, gamma: f64) -> Result<Self, SettingsError> {
+        Ok(match self {
+            Self::Rpg(s) => Self::Rpg(s.validated(gamma)?),
+            Self::Ipo(s) => Self::Ipo(s.validated(gamma)?),
+        })
+    }
+
     /// `"rpg"` or `"ipo"`.
     pub fn name(&self) -> &'static str {
         match self {

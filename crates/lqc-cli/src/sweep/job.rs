@@ -15,22 +15,15 @@ use crate::error::CliResult;
 /// The problem of a job.
 pub fn problem(spec: &ProblemSpec) -> Result<Lqc, String> {
     match spec {
-        ProblemSpec::Generated {
-            n,
-            k,
-            seed,
-            gamma,
-            tau,
-            noise,
-            a_scale,
-        } => lqc::random_problem(&lqc::RandomSpec {
-            gamma: *gamma,
-            tau: *tau,
-            noise: *noise,
-            a_scale: *a_scale,
-            ..lqc::RandomSpec::new(*n, *k, *seed)
-        })
-        .map_err(|e| format!("problem n = {n}, k = {k}, seed = {seed}: {e}")),
+        ProblemSpec::Generated { .. } => {
+            let rs = spec.random_spec().expect("a generated problem");
+            lqc::random_problem(&rs).map_err(|e| {
+                format!(
+                    "problem n = {}, k = {}, seed = {}: {e}",
+                    rs.n, rs.k, rs.seed
+                )
+            })
+        }
         ProblemSpec::File {
             path, gamma, tau, ..
         } => {
@@ -46,24 +39,20 @@ pub fn problem(spec: &ProblemSpec) -> Result<Lqc, String> {
     }
 }
 
-/// The problem as a run file names it.
+/// The problem as a run file names it: the `lqc generate` command, or the file.
 fn describe(spec: &ProblemSpec) -> String {
-    match spec {
-        ProblemSpec::Generated {
-            n,
-            k,
-            seed,
-            gamma,
-            tau,
-            noise,
-            a_scale,
-        } => {
-            let tau = tau.map_or("sigma_min(R)".to_string(), |t| t.to_string());
+    match (spec, spec.random_spec()) {
+        (_, Some(rs)) => {
+            let tau = rs.tau.map_or("sigma_min(R)".to_string(), |t| t.to_string());
             format!(
-                "lqc generate --n {n} --k {k} --seed {seed} --gamma {gamma} --tau {tau} --noise {noise} --a-scale {a_scale}"
+                "lqc generate --n {} --k {} --seed {} --gamma {} --tau {tau} --noise {} --a-scale {}",
+                rs.n, rs.k, rs.seed, rs.gamma, rs.noise, rs.a_scale
             )
         }
-        ProblemSpec::File { path, .. } => path.display().to_string(),
+        (ProblemSpec::File { path, .. }, None) => path.display().to_string(),
+        (ProblemSpec::Generated { .. }, None) => {
+            unreachable!("a generated problem has a RandomSpec")
+        }
     }
 }
 

@@ -55,6 +55,30 @@ pub enum ProblemSpec {
     },
 }
 
+impl ProblemSpec {
+    /// The generator's parameters of a generated problem (`None` for a file).
+    pub fn random_spec(&self) -> Option<lqc::RandomSpec> {
+        match *self {
+            ProblemSpec::Generated {
+                n,
+                k,
+                seed,
+                gamma,
+                tau,
+                noise,
+                a_scale,
+            } => Some(lqc::RandomSpec {
+                gamma,
+                tau,
+                noise,
+                a_scale,
+                ..lqc::RandomSpec::new(n, k, seed)
+            }),
+            ProblemSpec::File { .. } => None,
+        }
+    }
+}
+
 /// What a job runs: the algorithm, the driver's settings and the algorithm's, resolved.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunSpec {
@@ -537,27 +561,18 @@ fn resolve_algorithm(
             elsewhere,
             &what,
         )?),
-        "model-free-rpg" => {
-            let s: lqc::settings::ModelFreeRpgSettings = overlay(
-                &lqc::settings::ModelFreeRpgSettings::default(),
-                given,
-                elsewhere,
-                &what,
-            )?;
+        mf => {
+            // model-free-rpg | model-free-ipo: the library's tagged settings, without the tag.
+            let defaults = ModelFreeSettings::default_for(&mf["model-free-".len()..])
+                .expect("a model-free algorithm");
+            let s: ModelFreeSettings = overlay(&defaults, given, elsewhere, &what)?;
             s.clone().validated(gamma).map_err(|e| e.to_string())?;
-            to(&s)
+            let mut v = to(&s);
+            if let Value::Object(m) = &mut v {
+                m.shift_remove("algorithm");
+            }
+            v
         }
-        "model-free-ipo" => {
-            let s: lqc::settings::ModelFreeIpoSettings = overlay(
-                &lqc::settings::ModelFreeIpoSettings::default(),
-                given,
-                elsewhere,
-                &what,
-            )?;
-            s.clone().validated(gamma).map_err(|e| e.to_string())?;
-            to(&s)
-        }
-        _ => unreachable!("checked against ALGORITHMS"),
     })
 }
 
