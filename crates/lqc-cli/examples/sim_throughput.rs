@@ -51,6 +51,7 @@ fn main() {
             entropy: EntropyMode::Sampled,
             want_S: false,
             want_transitions: false,
+            cancel: lqc::model_free::CancelToken::never(),
         })
         .expect("the built-in simulator never fails")
     };

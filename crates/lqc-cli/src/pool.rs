@@ -55,13 +55,14 @@ impl Layout {
 
 /// Run `work(i, &jobs[i])` for every `i` in `order` with `layout`, calling `done(i, result)`
 /// on this thread as each finishes (in completion order). `poll` is called on this thread
-/// at least every 50 ms; when it returns `false` (or [`lqc::interrupt`] is requested) no
-/// further job starts, and the jobs in flight are awaited (they see the interrupt
-/// themselves). A panicking job is reported as an error after the others finish.
+/// at least every 50 ms; when it returns `false` (or `cancel` is cancelled) no further job
+/// starts, and the jobs in flight are awaited (they carry the token themselves). A
+/// panicking job is reported as an error after the others finish.
 pub fn run<J: Sync, R: Send>(
     jobs: &[J],
     order: &[usize],
     layout: Layout,
+    cancel: &lqc::CancelToken,
     work: impl Fn(usize, &J) -> R + Sync,
     mut done: impl FnMut(usize, R),
     mut poll: impl FnMut() -> bool,
@@ -73,14 +74,14 @@ pub fn run<J: Sync, R: Send>(
         let mut handles = Vec::new();
         for w in 0..layout.workers.min(order.len()) {
             let tx = tx.clone();
-            let (next, work) = (&next, &work);
+            let (next, work, cancel) = (&next, &work, cancel);
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(layout.threads_per_job)
                 .thread_name(move |t| format!("lqc-job{w}-{t}"))
                 .build()
                 .map_err(|e| CliError::failure(format!("cannot start a job's threads: {e}")))?;
             handles.push(scope.spawn(move || loop {
-                if lqc::interrupt::requested() {
+                if cancel.is_cancelled() {
                     break;
                 }
                 let at = next.fetch_add(1, Ordering::SeqCst);
@@ -133,6 +134,7 @@ mod tests {
             &jobs,
             &order,
             Layout::side_by_side(4, 2),
+            lqc::CancelToken::never(),
             |i, j| (i * 10 + j, rayon::current_num_threads()),
             |i, r| seen[i] = Some(r),
             || true,
@@ -153,6 +155,7 @@ mod tests {
             &jobs,
             &order,
             Layout::side_by_side(2, 2),
+            lqc::CancelToken::never(),
             |_, _| std::thread::sleep(Duration::from_millis(2)),
             |_, _| count += 1,
             || false,

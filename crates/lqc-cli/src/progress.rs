@@ -7,25 +7,33 @@ use std::time::{Duration, Instant};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use lqc::{Observer, Record};
 
+/// The cancellation token of this command's runs: every run the command starts carries a
+/// clone ([`lqc::RunSettings::cancel`]); the signal handler cancels it.
+pub fn token() -> lqc::CancelToken {
+    static TOKEN: std::sync::OnceLock<lqc::CancelToken> = std::sync::OnceLock::new();
+    TOKEN.get_or_init(lqc::CancelToken::new).clone()
+}
+
 /// Install the handler of SIGINT, SIGTERM and SIGHUP (Ctrl-C, `timeout`, a batch
-/// scheduler, a closed terminal): the first asks every loop to stop
-/// ([`lqc::interrupt::request`]) so that what was computed is written; a second one ends
-/// the process at once (exit 130). Called once, at the start.
+/// scheduler, a closed terminal): the first cancels the command's runs ([`token`]) so
+/// that what was computed is written; a second one ends the process at once (exit 130).
+/// Called once, at the start.
 pub fn install_signal_handler() {
     static SEEN: AtomicBool = AtomicBool::new(false);
+    let cancel = token();
     // If a handler cannot be installed, the signals keep their default action.
-    let _ = ctrlc::set_handler(|| {
+    let _ = ctrlc::set_handler(move || {
         if SEEN.swap(true, Ordering::SeqCst) {
             std::process::exit(130);
         }
         eprintln!("\nlqc: stopping (a second signal ends the process at once) ...");
-        lqc::interrupt::request();
+        cancel.cancel();
     });
 }
 
-/// Whether a stop was requested (a signal, see [`install_signal_handler`]).
+/// Whether the command's runs were cancelled (a signal, see [`install_signal_handler`]).
 pub fn interrupted() -> bool {
-    lqc::interrupt::requested()
+    token().is_cancelled()
 }
 
 /// A progress bar over `total` iterations, labelled `label`; silent with `quiet`.

@@ -39,12 +39,7 @@ pub fn run_json(run: &Run, settings: Value) -> CliResult<Value> {
         }
         iters.push(o.into_value());
     }
-    let stop = match &run.stop {
-        Stop::Failed { iteration, cause } => {
-            json!({"reason": "failed", "iteration": iteration, "message": cause.to_string()})
-        }
-        other => json!({"reason": other.name()}),
-    };
+    let stop = stop_json(&run.stop);
     let mut o = Object::new();
     o.val("algorithm", Value::String(run.algorithm.to_string()))
         .val("settings", settings)
@@ -58,24 +53,30 @@ pub fn run_json(run: &Run, settings: Value) -> CliResult<Value> {
     Ok(o.into_value())
 }
 
+/// `{"reason": ...}` of a run's or a stage's stop; a failure names its iteration and cause.
+pub fn stop_json(stop: &Stop) -> Value {
+    match stop {
+        Stop::Failed { iteration, cause } => {
+            json!({"reason": "failed", "iteration": iteration, "message": cause.to_string()})
+        }
+        other => json!({"reason": other.name()}),
+    }
+}
+
 /// An annealed run's additions to its JSON: `stages: [{gamma, iterations,
-/// spectral_radius_at_end}]`, each iteration's `stage`, and the schedule's settings as
-/// `settings.anneal`.
-pub fn add_stages(
-    value: &mut Value,
-    run: &Run,
-    stages: &[lqc::anneal::Stage],
-    anneal: &lqc::anneal::AnnealSettings,
-) -> CliResult<()> {
-    let mut list = Vec::with_capacity(stages.len());
-    for s in stages {
+/// spectral_radius_at_end, stop}]` (each stage's own stop, as it happened), each
+/// iteration's `stage`, and the schedule's settings as `settings.anneal`.
+pub fn add_stages(value: &mut Value, run: &Run, anneal: &lqc::AnnealSettings) -> CliResult<()> {
+    let mut list = Vec::with_capacity(run.stages.len());
+    for s in &run.stages {
         let mut o = Object::new();
         o.num("gamma", s.gamma)?
             .int("iterations", s.iterations)
             .val(
                 "spectral_radius_at_end",
                 opt(Some(s.spectral_radius_at_end))?,
-            );
+            )
+            .val("stop", stop_json(&s.stop));
         list.push(o.into_value());
     }
     value["stages"] = Value::Array(list);
@@ -86,6 +87,70 @@ pub fn add_stages(
     }
     value["settings"]["anneal"] = serde_json::to_value(anneal).expect("settings serialize");
     Ok(())
+}
+
+/// The `settings` object of a run file: the algorithm's settings (tagged by its name),
+/// the driver's, the problem's description, the initial policy's, and for a model-free
+/// run how its random streams derive from the seed.
+pub fn settings_json(
+    algorithm: &lqc::Algorithm,
+    run: &lqc::RunSettings,
+    problem: &str,
+    initial_policy: Value,
+) -> Value {
+    let mut s = serde_json::to_value(algorithm).expect("settings serialize");
+    if let (Value::Object(dst), Value::Object(src)) = (
+        &mut s,
+        serde_json::to_value(run).expect("settings serialize"),
+    ) {
+        dst.extend(src);
+    }
+    s["problem"] = Value::String(problem.to_string());
+    s["initial_policy"] = initial_policy;
+    if algorithm.is_model_free() {
+        s["rng"] = json!(lqc::model_free::seeds::description());
+    }
+    s
+}
+
+/// The run file of a job's outcome: [`run_json`] with `settings`, the stages of an
+/// annealed run (`anneal`: the schedule's settings) and a transfer's `transfer` object.
+pub fn outcome_json(
+    out: &lqc::Outcome,
+    anneal: Option<&lqc::AnnealSettings>,
+    settings: Value,
+) -> CliResult<Value> {
+    let mut value = run_json(&out.run, settings)?;
+    if let Some(a) = anneal {
+        add_stages(&mut value, &out.run, a)?;
+    }
+    if let Some(t) = &out.transfer {
+        value["transfer"] = transfer_json(t)?;
+    }
+    Ok(value)
+}
+
+fn opt_null(v: Option<f64>) -> CliResult<Value> {
+    v.map(number).transpose().map(|o| o.unwrap_or(Value::Null))
+}
+
+/// A transfer's `transfer` object: both optimal costs and Theorem 6.1's bound.
+pub fn transfer_json(t: &lqc::TransferReport) -> CliResult<Value> {
+    let b = &t.bound;
+    Ok(json!({
+        "source_optimal_cost": number(t.source.optimum.cost)?,
+        "target_optimal_cost": number(t.target.optimum.cost)?,
+        "theorem_6_1": {
+            "rho": number(b.rho)?,
+            "rho_source": b.rho_source,
+            "c_gamma_rho": opt_null(b.c_gamma_rho)?,
+            "delta_prime": opt_null(b.delta_prime)?,
+            "threshold": opt_null(b.threshold)?,
+            "distance": number(b.distance)?,
+            "satisfied": b.satisfied,
+            "assumptions_hold": b.assumptions_hold,
+        }
+    }))
 }
 
 /// The history as CSV: `iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2`;

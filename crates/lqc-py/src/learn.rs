@@ -1,11 +1,9 @@
 //! `lqc.model_free(env, gamma, tau, algorithm, ...)`: model-free learning on any batched
 //! environment (a Python object with the protocol of [`crate::environment`], or the
-//! native [`PySimulator`]), through the library's one entry point
-//! [`lqc::model_free::learn_on_env`].
+//! native [`PySimulator`]), through the library's one entry point [`lqc::learn`].
 
-use lqc::model_free::{learn_on_env, Environment, Objective, Simulator};
-use lqc::settings::ModelFreeSettings;
-use lqc::{AlgorithmError, Run, Stop};
+use lqc::model_free::{Environment, Objective, Simulator};
+use lqc::{Algorithm, AlgorithmError, Init, Job, Run, Source, Stop};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -20,10 +18,17 @@ fn resolve(
     rollouts: Option<usize>,
     horizon: Option<usize>,
     settings: Option<&Bound<'_, PyDict>>,
-) -> PyResult<Result<ModelFreeSettings, Failure>> {
-    let defaults = match ModelFreeSettings::default_for(algorithm) {
-        Ok(d) => d,
-        Err(e) => return Ok(Err(Failure::Settings(e))),
+) -> PyResult<Result<Algorithm, Failure>> {
+    let defaults = match algorithm {
+        "rpg" => Algorithm::ModelFreeRpg(Default::default()),
+        "ipo" => Algorithm::ModelFreeIpo(Default::default()),
+        other => {
+            return Ok(Err(Failure::Settings(lqc::SettingsError::Unknown {
+                setting: "algorithm",
+                value: other.to_string(),
+                expected: "rpg or ipo",
+            })))
+        }
     };
     let mut overrides: Vec<(String, serde_json::Value)> = Vec::new();
     if let Some(m) = rollouts {
@@ -42,8 +47,13 @@ fn resolve(
         }
     }
     Ok(match &defaults {
-        ModelFreeSettings::Rpg(s) => with_overrides(s, &overrides).map(ModelFreeSettings::Rpg),
-        ModelFreeSettings::Ipo(s) => with_overrides(s, &overrides).map(ModelFreeSettings::Ipo),
+        Algorithm::ModelFreeRpg(s) => {
+            with_overrides(s, &overrides).map(Algorithm::ModelFreeRpg)
+        }
+        Algorithm::ModelFreeIpo(s) => {
+            with_overrides(s, &overrides).map(Algorithm::ModelFreeIpo)
+        }
+        _ => unreachable!("a model-free algorithm"),
     })
 }
 
@@ -51,7 +61,7 @@ fn resolve(
 fn learn_dict<'py>(
     py: Python<'py>,
     r: &Run,
-    resolved: &ModelFreeSettings,
+    resolved: &Algorithm,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = run_dict(py, r)?;
     let json = serde_json::to_string(resolved).unwrap_or_default();
@@ -90,11 +100,12 @@ pub(crate) fn model_free<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let fail = |e: Failure| e.into_py(py);
     let learner = resolve(algorithm, rollouts, horizon, settings)?.map_err(fail)?;
-    let mut run_settings = learner.default_run();
+    let mut job = Job::new(learner);
     if let Some(n) = iterations {
-        run_settings.max_iterations = n;
+        job.run.max_iterations = n;
     }
-    run_settings.seed = seed;
+    job.run.seed = seed;
+    job.anneal = anneal.then(lqc::AnnealSettings::default);
     let objective = Objective { gamma, tau };
     // The initial policy: (K0, Sigma0) if given (the other one from the paper's start).
     let init = match (K0, Sigma0) {
@@ -118,6 +129,7 @@ pub(crate) fn model_free<'py>(
             Some(lqc::GaussianPolicy::new(K, Sigma).map_err(|e| fail(Failure::Problem(e)))?)
         }
     };
+    job.init = init.map_or(Init::Paper, Init::Policy);
     let reference = reference.map(|p| p.inner.clone());
     // The native simulator runs on the fast engine (a fresh one: samples count from 0);
     // any other object is called through the protocol.
@@ -130,52 +142,33 @@ pub(crate) fn model_free<'py>(
             Chosen::Native(s) => s.as_mut(),
             Chosen::User(u) => u,
         };
-        let learner = &learner;
-        compute_raw(py, threads, move || {
-            if anneal {
-                let (out, resolved) = lqc::anneal::anneal_on_env(
-                    env,
-                    objective,
-                    learner,
-                    init,
-                    &run_settings,
-                    reference.as_ref(),
-                    &lqc::anneal::AnnealSettings::default(),
-                    &mut lqc::run::Silent,
-                )
-                .map_err(Failure::Algorithm)?;
-                return Ok((out.run, resolved, out.stages));
-            }
-            let (r, resolved) = learn_on_env(
+        compute_raw(py, threads, move |cancel| {
+            job.run.cancel = cancel;
+            let source = Source::Environment {
                 env,
                 objective,
-                learner,
-                init,
-                &run_settings,
-                reference.as_ref(),
-                &mut lqc::run::Silent,
-            )
-            .map_err(Failure::Algorithm)?;
-            Ok((r, resolved, Vec::new()))
+                reference: reference.as_ref(),
+            };
+            lqc::learn(source, &job, &mut lqc::Silent).map_err(Failure::Algorithm)
         })
     };
     let raised = match &mut chosen {
         Chosen::User(u) => u.raised.take(),
         Chosen::Native(_) => None,
     };
-    let (run, resolved, stages) = match (out, signal) {
-        (Ok(r), Some(interrupt)) => {
-            let partial = learn_dict(py, &r.0, &r.1)?;
-            add_stages(py, &partial, &r.0, &r.2)?;
+    let (run, resolved) = match (out, signal) {
+        (Ok(o), Some(interrupt)) => {
+            let partial = learn_dict(py, &o.run, &o.algorithm)?;
+            add_stages(py, &partial, &o.run)?;
             interrupt.value(py).setattr("partial", partial)?;
             return Err(interrupt);
         }
         (_, Some(interrupt)) => return Err(interrupt),
         (Err(e), None) => return Err(e),
-        (Ok(r), None) => r,
+        (Ok(o), None) => (o.run, o.algorithm),
     };
     let d = learn_dict(py, &run, &resolved)?;
-    add_stages(py, &d, &run, &stages)?;
+    add_stages(py, &d, &run)?;
     if let Stop::Failed {
         iteration,
         cause: AlgorithmError::Environment(e),

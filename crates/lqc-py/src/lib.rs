@@ -19,12 +19,11 @@ mod sweep;
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use faer::Mat;
-use lqc::anneal::Stage;
 use lqc::theory::{bounds, RhoChoice};
 use lqc::{
-    evaluate, random_problem, run, solve_optimal, AlgorithmError, EvalError, GaussNewton,
-    GaussNewtonSettings, GaussianPolicy, Ipo, Lqc, OptimalError, ProblemError, RandomSpec,
-    RiccatiError, Rpg, RpgSettings, Settings, SettingsError, StepRule, Stop, Update,
+    evaluate, random_problem, solve_optimal, Algorithm, AlgorithmError, CancelToken, EvalError,
+    GaussNewtonSettings, GaussianPolicy, Init, Job, Lqc, OptimalError, ProblemError, RandomSpec,
+    RiccatiError, RpgSettings, SettingsError, Source, StepRule, Stop,
 };
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -119,26 +118,27 @@ pub(crate) fn internal(py: Python<'_>) -> PyErr {
 }
 
 /// Run `f` without the GIL on `threads` threads (`None`: `LQC_THREADS`, else every
-/// core); panics become `LqcError`. Returns the result and, separately, the
-/// `KeyboardInterrupt` that stopped the computation, if one did: a caller that can attach
-/// the partial result to it (`e.partial`) does so.
+/// core), handing it this call's cancellation token; panics become `LqcError`. Returns
+/// the result and, separately, the `KeyboardInterrupt` that stopped the computation, if
+/// one did: a caller that can attach the partial result to it (`e.partial`) does so.
 pub(crate) fn compute_raw<T: Send>(
     py: Python<'_>,
     threads: Option<usize>,
-    f: impl FnOnce() -> Result<T, Failure> + Send,
+    f: impl FnOnce(CancelToken) -> Result<T, Failure> + Send,
 ) -> (PyResult<T>, Option<PyErr>) {
     // The computation runs on a worker thread without the GIL; this thread takes the GIL
     // back every 20 ms to let Python's signal handlers run. A KeyboardInterrupt (Ctrl-C)
-    // asks the computation to stop (`lqc::interrupt`: at its next iteration or rollout
-    // step); it is returned beside the result once the computation has stopped. A worker
-    // that calls back into Python (a user environment) takes the GIL while this thread
-    // sleeps.
-    lqc::interrupt::clear();
+    // cancels this call's token (the computation stops at its next iteration or rollout
+    // step; other calls, in other threads, carry their own tokens and go on); it is
+    // returned beside the result once the computation has stopped. A worker that calls
+    // back into Python (a user environment) takes the GIL while this thread sleeps.
+    let cancel = CancelToken::new();
+    let token = cancel.clone();
     let mut signal: Option<PyErr> = None;
     let out = std::thread::scope(|scope| {
         let worker = scope.spawn(move || {
             lqc::parallel::with_threads(threads, || {
-                std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(token)))
             })
         });
         loop {
@@ -147,14 +147,13 @@ pub(crate) fn compute_raw<T: Send>(
             }
             if signal.is_none() {
                 if let Err(e) = py.check_signals() {
-                    lqc::interrupt::request();
+                    cancel.cancel();
                     signal = Some(e);
                 }
             }
             py.detach(|| std::thread::sleep(std::time::Duration::from_millis(20)));
         }
     });
-    lqc::interrupt::clear();
     let out = match out {
         Ok(Ok(Ok(Ok(v)))) => Ok(v),
         Ok(Ok(Ok(Err(e)))) => Err(e.into_py(py)),
@@ -170,7 +169,7 @@ fn compute_on<T: Send>(
     threads: Option<usize>,
     f: impl FnOnce() -> Result<T, Failure> + Send,
 ) -> PyResult<T> {
-    match compute_raw(py, threads, f) {
+    match compute_raw(py, threads, move |_| f()) {
         (_, Some(signal)) => Err(signal),
         (out, None) => out,
     }
@@ -180,11 +179,11 @@ fn compute_on<T: Send>(
 /// as `partial`.
 fn run_or_partial<'py>(
     py: Python<'py>,
-    (out, signal): (PyResult<(lqc::Run, Vec<Stage>)>, Option<PyErr>),
+    (out, signal): (PyResult<lqc::Run>, Option<PyErr>),
 ) -> PyResult<Bound<'py, PyDict>> {
-    let dict = |(r, stages): &(lqc::Run, Vec<Stage>)| -> PyResult<Bound<'py, PyDict>> {
+    let dict = |r: &lqc::Run| -> PyResult<Bound<'py, PyDict>> {
         let d = run_dict(py, r)?;
-        add_stages(py, &d, r, stages)?;
+        add_stages(py, &d, r)?;
         Ok(d)
     };
     let r = match (out, signal) {
@@ -204,17 +203,17 @@ pub(crate) fn add_stages<'py>(
     py: Python<'py>,
     d: &Bound<'py, PyDict>,
     r: &lqc::Run,
-    stages: &[Stage],
 ) -> PyResult<()> {
-    if stages.is_empty() {
+    if r.stages.is_empty() {
         return Ok(());
     }
     let list = pyo3::types::PyList::empty(py);
-    for s in stages {
+    for s in &r.stages {
         let o = PyDict::new(py);
         o.set_item("gamma", s.gamma)?;
         o.set_item("iterations", s.iterations)?;
         o.set_item("spectral_radius_at_end", s.spectral_radius_at_end)?;
+        o.set_item("stop", stop_name(&s.stop))?;
         list.append(o)?;
     }
     d.set_item("stages", list)?;
@@ -438,22 +437,19 @@ impl Problem {
         if algorithm != "gauss-newton" && sigma.is_some() {
             return Err(inapplicable("sigma (gauss-newton only)"));
         }
-        let mut update: Box<dyn Update + Send> = match algorithm {
-            "ipo" => Box::new(Ipo),
+        let algorithm = match algorithm {
+            "ipo" => Algorithm::Ipo(lqc::IpoSettings::default()),
             "gauss-newton" => {
                 let mut s = GaussNewtonSettings::default();
                 if let Some(sigma) = sigma {
                     s.sigma = sigma;
                 }
-                Box::new(GaussNewton::new(s).map_err(fail)?)
+                Algorithm::GaussNewton(s)
             }
-            "rpg" => {
-                let s = RpgSettings {
-                    step: StepRule::from_options(eta1, eta2, step).map_err(fail)?,
-                    ..RpgSettings::default()
-                };
-                Box::new(Rpg::new(s).map_err(fail)?)
-            }
+            "rpg" => Algorithm::Rpg(RpgSettings {
+                step: StepRule::from_options(eta1, eta2, step).map_err(fail)?,
+                ..RpgSettings::default()
+            }),
             other => {
                 return Err(raise(
                     py,
@@ -462,36 +458,18 @@ impl Problem {
                 ))
             }
         };
-        let settings = Settings {
-            max_iterations: iterations.unwrap_or(lqc::settings::EXACT_ITERATIONS),
-            target_error: tolerance,
-            ..Settings::default()
-        };
-        settings.validate().map_err(fail)?;
-        let out = compute_raw(py, threads, move || {
-            if anneal {
-                let out = lqc::anneal::run_annealed(
-                    &p,
-                    update.as_mut(),
-                    init,
-                    &settings,
-                    &lqc::anneal::AnnealSettings::default(),
-                    &mut lqc::run::Silent,
-                )
-                .map_err(Failure::Algorithm)?;
-                return Ok((out.run, out.stages));
-            }
-            let opt = solve_optimal(&p).map_err(Failure::Optimal)?;
-            let r = run(
-                &p,
-                update.as_mut(),
-                init,
-                opt.cost,
-                &settings,
-                &mut lqc::run::Silent,
-            )
-            .map_err(Failure::Algorithm)?;
-            Ok((r, Vec::new()))
+        let algorithm = algorithm.validated(p.gamma()).map_err(fail)?;
+        let mut job = Job::new(algorithm);
+        job.run.max_iterations = iterations.unwrap_or(job.run.max_iterations);
+        job.run.target_error = tolerance;
+        job.run.validate().map_err(fail)?;
+        job.anneal = anneal.then(lqc::AnnealSettings::default);
+        job.init = Init::Policy(init);
+        let out = compute_raw(py, threads, move |cancel| {
+            job.run.cancel = cancel;
+            lqc::learn(Source::Problem(&p), &job, &mut lqc::Silent)
+                .map(|o| o.run)
+                .map_err(Failure::Algorithm)
         });
         run_or_partial(py, out)
     }
@@ -506,16 +484,26 @@ impl Problem {
         py: Python<'py>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let (s, t) = (self.inner.clone(), target.inner.clone());
-        let settings =
-            Settings::with_iterations(iterations.unwrap_or(lqc::settings::TRANSFER_ITERATIONS));
-        let out = compute_on(py, threads, move || {
-            lqc::transfer(&s, &t, &settings, &mut lqc::run::Silent, RhoChoice::Best)
-                .map_err(Failure::Algorithm)
-        })?;
+        let mut job = Job {
+            init: Init::OptimumOf(std::sync::Arc::new(s)),
+            ..Job::new(Algorithm::Transfer(lqc::TransferSettings::default()))
+        };
+        if let Some(n) = iterations {
+            job.run.max_iterations = n;
+        }
+        let (out, signal) = compute_raw(py, threads, move |cancel| {
+            job.run.cancel = cancel;
+            lqc::learn(Source::Problem(&t), &job, &mut lqc::Silent).map_err(Failure::Algorithm)
+        });
+        if let Some(signal) = signal {
+            return Err(signal);
+        }
+        let out = out?;
         let d = run_dict(py, &out.run)?;
-        d.set_item("threshold", out.bound.threshold)?;
-        d.set_item("distance", out.bound.distance)?;
-        d.set_item("satisfied", out.bound.satisfied)?;
+        let bound = &out.transfer.as_ref().expect("a transfer reports its bound").bound;
+        d.set_item("threshold", bound.threshold)?;
+        d.set_item("distance", bound.distance)?;
+        d.set_item("satisfied", bound.satisfied)?;
         Ok(d)
     }
 

@@ -62,28 +62,27 @@ pub fn sweep_local<'py>(
             .map_err(|e| crate::raise(py, "InvalidInputError", e.to_string()))?,
     };
     let mut plan = Plan::new(Path::new(spec), Path::new(output)).map_err(|e| input(py, e))?;
-    lqc::interrupt::clear();
+    let cancel = lqc::CancelToken::new();
     let mut signal: Option<PyErr> = None;
     let out = py.detach(|| {
         let show = sweep::Show {
             plan: !quiet,
             bar: !quiet,
         };
-        sweep::run_local(&mut plan, threads, jobs, show, || {
+        sweep::run_local(&mut plan, threads, jobs, show, &cancel, || {
             if signal.is_some() {
                 return false;
             }
             match Python::attach(|py| py.check_signals()) {
                 Ok(()) => true,
                 Err(e) => {
-                    lqc::interrupt::request();
+                    cancel.cancel();
                     signal = Some(e);
                     false
                 }
             }
         })
     });
-    lqc::interrupt::clear();
     let r = out.map_err(|e| input(py, e))?;
     let d = report(py, &r, output)?;
     if let Some(signal) = signal {
@@ -112,7 +111,8 @@ pub fn sweep_plan(py: Python<'_>, spec: &str, output: &str) -> PyResult<Vec<(Str
 }
 
 /// Run one job (its JSON from `sweep_plan`) with `threads` threads, the GIL released;
-/// returns its run file as JSON text, or None if a stop request interrupted it.
+/// returns its run file as JSON text (a Dask task runs to its end: cancelling a task is
+/// Dask's business, not the job's).
 #[pyfunction]
 #[pyo3(signature = (job, threads=1))]
 pub fn sweep_job(py: Python<'_>, job: &str, threads: usize) -> PyResult<Option<String>> {
@@ -121,7 +121,7 @@ pub fn sweep_job(py: Python<'_>, job: &str, threads: usize) -> PyResult<Option<S
     // The job runs on a pool thread; its run file is built here (see `Computed`).
     let out = py.detach(|| {
         lqc::parallel::with_threads(Some(threads), || {
-            std::panic::catch_unwind(|| sweep::run_job(&job))
+            std::panic::catch_unwind(|| sweep::run_job(&job, lqc::CancelToken::never()))
         })
     });
     let computed = match out {

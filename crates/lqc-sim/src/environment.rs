@@ -1,5 +1,6 @@
 //! The environment interface and the rollout request every engine answers.
 
+use crate::CancelToken;
 use faer::{Mat, MatMut, MatRef};
 
 /// What is being minimized: `E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t))`.
@@ -98,11 +99,13 @@ pub struct RolloutRequest<'a> {
     pub want_S: bool,
     /// Record the transitions.
     pub want_transitions: bool,
+    /// The run's cancellation token, checked every step.
+    pub cancel: &'a CancelToken,
 }
 
-/// What a batch of rollouts measured. After a stop request
-/// ([`crate::interrupt::request`]) the rollouts end early and the statistics are
-/// partial: callers check [`crate::interrupt::requested`] before using them.
+/// What a batch of rollouts measured. Once the request's token is cancelled
+/// ([`CancelToken::cancel`]) the rollouts end early and the statistics are partial:
+/// callers check [`CancelToken::is_cancelled`] before using them.
 pub struct RolloutStats {
     /// `sum_{t<l} gamma^t (c_t + tau log pi(u_t|x_t))` per rollout (or with the exact
     /// entropy mean, see [`EntropyMode`]).

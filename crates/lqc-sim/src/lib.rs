@@ -28,13 +28,14 @@
 #![allow(non_snake_case)]
 #![warn(missing_docs)]
 
+mod cancel;
 mod environment;
 mod fast;
-pub mod interrupt;
 pub mod kernels;
 pub mod reference;
 mod system;
 
+pub use cancel::CancelToken;
 pub use environment::{
     EntropyMode, EnvError, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats,
     Transition,

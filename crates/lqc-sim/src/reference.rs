@@ -112,7 +112,7 @@ pub fn rollout<E: Environment + ?Sized>(
         let kept = width.min(m - first);
         let seed = batch_seed(req.seed, b, batches);
         rollout_batch(env, req, first, kept, width, seed, &mut out)?;
-        if crate::interrupt::requested() {
+        if req.cancel.is_cancelled() {
             break;
         }
     }
@@ -168,7 +168,7 @@ fn rollout_batch<E: Environment + ?Sized>(
     let (mut Xn, mut c, mut disc) = (Mat::<f64>::zeros(n, width), vec![0.0; width], 1.0);
     let m_total = req.rollouts as f64;
     for t in 0..req.horizon {
-        if crate::interrupt::requested() || !alive.iter().any(|&a| a) {
+        if req.cancel.is_cancelled() || !alive.iter().any(|&a| a) {
             break;
         }
         let Z = normals(&mut rng, k, width);

@@ -61,6 +61,7 @@ fn request<'a>(
         entropy,
         want_S: true,
         want_transitions: false,
+        cancel: lqc_sim::CancelToken::never(),
     }
 }
 

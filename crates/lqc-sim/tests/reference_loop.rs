@@ -109,6 +109,7 @@ fn request<'a>(K: &'a Mat<f64>, L: &'a Mat<f64>, m: usize, horizon: usize) -> Ro
         entropy: EntropyMode::Exact,
         want_S: true,
         want_transitions: true,
+        cancel: lqc_sim::CancelToken::never(),
     }
 }
 

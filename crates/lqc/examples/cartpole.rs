@@ -19,10 +19,10 @@
 
 use faer::{Mat, MatRef};
 use lqc::model_free::{
-    learn_on_env, EntropyMode, EnvError, Environment, Objective, PolicyBatch, RolloutRequest,
+    EntropyMode, EnvError, Environment, Objective, PolicyBatch, RolloutRequest,
 };
-use lqc::settings::{ModelFreeIpoSettings, ModelFreeSettings};
-use lqc::{solve_optimal, GaussianPolicy, Lqc, RunSettings};
+use lqc::settings::ModelFreeIpoSettings;
+use lqc::{learn, solve_optimal, Algorithm, GaussianPolicy, Job, Lqc, Source};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -156,6 +156,7 @@ fn cost_on_cartpole(policy: &GaussianPolicy, m: usize, seed: u64) -> (f64, f64) 
             entropy: EntropyMode::Exact,
             want_S: false,
             want_transitions: false,
+            cancel: lqc::model_free::CancelToken::never(),
         })
         .expect("the cart-pole stays finite under a stabilizing policy");
     let n = stats.costs.len() as f64;
@@ -169,22 +170,20 @@ fn main() {
         rng: ChaCha8Rng::seed_from_u64(0),
         samples: 0,
     };
-    let settings = ModelFreeSettings::Ipo(ModelFreeIpoSettings::default());
-    let run_settings = RunSettings {
-        seed: 1,
-        ..settings.default_run()
-    };
+    let mut job = Job::new(Algorithm::ModelFreeIpo(ModelFreeIpoSettings::default()));
+    job.run.seed = 1;
     let objective = Objective {
         gamma: GAMMA,
         tau: TAU,
     };
-    let (run, resolved) = learn_on_env(
-        &mut env,
+    let source = Source::Environment {
+        env: &mut env,
         objective,
-        &settings,
-        None,
-        &run_settings,
-        None,
+        reference: None,
+    };
+    let out = learn(
+        source,
+        &job,
         &mut |r: &lqc::Record| {
             if let Some(c) = r.estimated_cost {
                 println!(
@@ -197,7 +196,8 @@ fn main() {
         },
     )
     .expect("the learner's settings are valid");
-    println!("settings in force: {resolved:?}");
+    let run = &out.run;
+    println!("settings in force: {:?}", out.algorithm);
     println!("stop: {}", run.stop.name());
 
     let lqr = solve_optimal(&linearized()).expect("the linearization is stabilizable");

@@ -43,7 +43,7 @@ pub mod equations;
 pub mod error;
 pub mod evaluate;
 pub mod generate;
-pub use lqc_sim::interrupt;
+pub mod job;
 pub mod linalg;
 pub mod model_free;
 pub mod optimal;
@@ -55,7 +55,7 @@ pub mod settings;
 pub mod theory;
 pub mod transfer;
 
-pub use algorithms::{GaussNewton, Ipo, Iterate, Rpg, Source, Step, StepRule, Update};
+pub use algorithms::{GaussNewton, Ipo, Iterate, Rpg, Step, StepRule, Update};
 pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
 pub use error::{
     AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SettingsError, SteinError,
@@ -66,12 +66,13 @@ pub use generate::{random_problem, RandomSpec};
 pub use optimal::{solve_optimal, Optimum};
 pub use policy::GaussianPolicy;
 pub use problem::Lqc;
+pub use anneal::{AnnealSettings, Stage};
+pub use job::{learn, Algorithm, Init, Job, Outcome, Source, TransferSettings};
+pub use model_free::CancelToken;
 pub use run::{
-    execute, learn, run, Assessment, Evaluator, ExactEvaluator, Observer, Record, Run, RunSettings,
-    Settings, Stop,
+    run, Assessment, Evaluator, ExactEvaluator, Observer, Record, Run, RunSettings, Silent, Stop,
 };
 pub use settings::{
-    GaussNewtonSettings, IpoSettings, ModelFreeIpoSettings, ModelFreeRpgSettings,
-    ModelFreeSettings, RpgSettings,
+    GaussNewtonSettings, IpoSettings, ModelFreeIpoSettings, ModelFreeRpgSettings, RpgSettings,
 };
-pub use transfer::{perturb, transfer, Perturbation, TransferOutcome};
+pub use transfer::{check_transfer, perturb, Perturbation, TransferReport};

@@ -9,18 +9,16 @@
 
 use std::time::Instant;
 
-use crate::algorithms::{Iterate, Source, Step, Update};
+use crate::algorithms::{Data, Iterate, Step, Update};
+use crate::anneal::Stage;
 use crate::error::AlgorithmError;
 use crate::evaluate::{covariance_gradient, evaluate_value, state_correlation, ValueEvaluation};
 use crate::linalg::{fro, mul};
-use crate::model_free::{iteration_seed, Environment};
+use crate::model_free::iteration_seed;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
 pub use crate::settings::RunSettings;
-
-/// The driver's settings (the name of earlier releases).
-pub type Settings = RunSettings;
 
 /// One row of the history.
 #[derive(Clone, Debug, PartialEq)]
@@ -63,7 +61,10 @@ pub enum Stop {
     GradientTolerance,
     /// The wall-time limit was reached.
     WallTime,
-    /// An observer asked to stop (e.g. Ctrl-C in the CLI).
+    /// The exact cost stopped changing ([`RunSettings::stall_tolerance`]).
+    CostStalled,
+    /// The run was cancelled ([`RunSettings::cancel`], e.g. Ctrl-C) or an observer asked
+    /// to stop.
     Interrupted,
     /// An update or evaluation failed at `iteration` (the update from `iteration - 1`).
     Failed {
@@ -82,6 +83,7 @@ impl Stop {
             Stop::TargetError => "target_error",
             Stop::GradientTolerance => "gradient_tolerance",
             Stop::WallTime => "wall_time",
+            Stop::CostStalled => "cost_stalled",
             Stop::Interrupted => "interrupted",
             Stop::Failed { .. } => "failed",
         }
@@ -101,6 +103,9 @@ pub struct Run {
     pub stop: Stop,
     /// `C*` used for normalized errors.
     pub optimal_cost: f64,
+    /// The stages of a discount-annealed run ([`crate::anneal`]), each with its own stop
+    /// (the run's `stop` is the last stage's); empty otherwise.
+    pub stages: Vec<Stage>,
 }
 
 /// Watches a run; returning `false` stops it ([`Stop::Interrupted`]).
@@ -256,8 +261,9 @@ fn record(
     }
 }
 
-/// The stopping rule that `r` meets, if any.
-fn done(settings: &RunSettings, r: &Record) -> Option<Stop> {
+/// The stopping rule that the last record of `history` meets, if any.
+fn done(settings: &RunSettings, history: &[Record]) -> Option<Stop> {
+    let r = history.last()?;
     if settings
         .target_error
         .is_some_and(|t| r.normalized_error <= t)
@@ -272,21 +278,26 @@ fn done(settings: &RunSettings, r: &Record) -> Option<Stop> {
     if settings.max_seconds.is_some_and(|s| r.seconds >= s) {
         return Some(Stop::WallTime);
     }
+    if let (Some(tol), [.., previous, _]) = (settings.stall_tolerance, history) {
+        if (previous.cost - r.cost).abs() <= tol * r.cost.abs() {
+            return Some(Stop::CostStalled);
+        }
+    }
     None
 }
 
 /// Run `update`, learning from `data`, from `init`: the one driver.
 ///
-/// A stop request ([`crate::interrupt::request`], e.g. Ctrl-C in the CLI) ends the run
-/// with [`Stop::Interrupted`] before the next update, or during it when the update checks
-/// (model-free rollouts and LSTD-Q do); the iterates so far are kept.
+/// Cancelling the run's token ([`RunSettings::cancel`], e.g. Ctrl-C in the CLI) ends the
+/// run with [`Stop::Interrupted`] before the next update, or during it when the update
+/// checks (model-free rollouts and LSTD-Q do); the iterates so far are kept.
 ///
 /// Every iterate is assessed by `evaluator` (exact updates receive its value evaluation;
 /// model-free ones never do). Iteration `t` gets the seed
 /// [`iteration_seed`]`(settings.seed, t)`. Errors at iteration 0 (the initial policy is
 /// not stabilizing, has the wrong shape) are returned as `Err`; later failures end the run
 /// with [`Stop::Failed`].
-pub fn execute<D: ?Sized + Source>(
+pub(crate) fn execute<D: ?Sized + Data>(
     data: &mut D,
     update: &mut dyn Update<D>,
     init: GaussianPolicy,
@@ -301,7 +312,7 @@ pub fn execute<D: ?Sized + Source>(
     let mut stop = Stop::MaxIterations;
     if !observer.observe(&history[0]) {
         stop = Stop::Interrupted;
-    } else if let Some(s) = done(settings, &history[0]) {
+    } else if let Some(s) = done(settings, &history) {
         stop = s;
     } else {
         for t in 1..=settings.max_iterations {
@@ -314,8 +325,9 @@ pub fn execute<D: ?Sized + Source>(
                     None
                 },
                 seed: iteration_seed(settings.seed, t),
+                cancel: &settings.cancel,
             };
-            if crate::interrupt::requested() {
+            if settings.cancel.is_cancelled() {
                 stop = Stop::Interrupted;
                 break;
             }
@@ -361,7 +373,7 @@ pub fn execute<D: ?Sized + Source>(
                 stop = Stop::Interrupted;
                 break;
             }
-            if let Some(s) = done(settings, last) {
+            if let Some(s) = done(settings, &history) {
                 stop = s;
                 break;
             }
@@ -373,6 +385,7 @@ pub fn execute<D: ?Sized + Source>(
         policy,
         stop,
         optimal_cost: evaluator.optimal_cost(),
+        stages: Vec::new(),
     })
 }
 
@@ -393,17 +406,4 @@ pub fn run(
     );
     let mut model = problem.clone();
     execute(&mut model, update, init, settings, &mut evaluator, observer)
-}
-
-/// A model-free run: `update` learns from `env` only; `evaluator` assesses the iterates for
-/// the record (e.g. the [`ExactEvaluator`] of the problem behind a simulator).
-pub fn learn<'a>(
-    env: &mut (dyn Environment + 'a),
-    update: &mut dyn Update<dyn Environment + 'a>,
-    init: GaussianPolicy,
-    settings: &RunSettings,
-    evaluator: &mut dyn Evaluator,
-    observer: &mut dyn Observer,
-) -> Result<Run, AlgorithmError> {
-    execute(env, update, init, settings, evaluator, observer)
 }

@@ -9,6 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::SettingsError;
+use crate::model_free::CancelToken;
 use crate::model_free::{default_horizon, EntropyMode, Smoothing};
 
 /// The default number of updates of `lqc train` (every exact algorithm).
@@ -55,6 +56,16 @@ pub struct RunSettings {
     /// Master seed of a model-free run: iteration `t` uses
     /// [`crate::model_free::iteration_seed`]`(seed, t)`.
     pub seed: u64,
+    /// Stop when the exact cost changes by at most `stall_tolerance |C|` in one update
+    /// ([`crate::Stop::CostStalled`]): an algorithm that cannot reach the optimum
+    /// (Gauss–Newton with `Sigma` fixed) has converged. Earlier stages of an annealed run
+    /// use `1e-12`; off by default.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stall_tolerance: Option<f64>,
+    /// The run's cancellation token (not part of the settings' value: never serialized,
+    /// and equal to any other token).
+    #[serde(skip)]
+    pub cancel: CancelToken,
 }
 
 impl Default for RunSettings {
@@ -66,6 +77,8 @@ impl Default for RunSettings {
             max_seconds: None,
             record_gradients: true,
             seed: 0,
+            stall_tolerance: None,
+            cancel: CancelToken::default(),
         }
     }
 }
@@ -85,6 +98,7 @@ impl RunSettings {
             ("tolerance", self.target_error),
             ("grad_tolerance", self.grad_tolerance),
             ("max_seconds", self.max_seconds),
+            ("stall_tolerance", self.stall_tolerance),
         ] {
             if let Some(value) = v {
                 positive(setting, value)?;
@@ -364,133 +378,4 @@ fn resolve_horizon(horizon: Option<usize>, gamma: f64) -> Result<usize, Settings
     let l = horizon.unwrap_or_else(|| default_horizon(gamma));
     at_least_one("horizon", l)?;
     Ok(l)
-}
-
-/// A model-free learner and its settings (serialized with its `algorithm` name).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "algorithm", rename_all = "lowercase")]
-pub enum ModelFreeSettings {
-    /// Model-free RPG.
-    Rpg(ModelFreeRpgSettings),
-    /// Model-free IPO.
-    Ipo(ModelFreeIpoSettings),
-}
-
-impl ModelFreeSettings {
-    /// The defaults of the learner named `"rpg"` or `"ipo"`.
-    pub fn default_for(algorithm: &str) -> Result<Self, SettingsError> {
-        match algorithm {
-            "rpg" => Ok(Self::Rpg(ModelFreeRpgSettings::default())),
-            "ipo" => Ok(Self::Ipo(ModelFreeIpoSettings::default())),
-            other => Err(SettingsError::Unknown {
-                setting: "algorithm",
-                value: other.to_string(),
-                expected: "rpg or ipo",
-            }),
-        }
-    }
-
-    /// The learner's settings checked, with the horizon resolved for `gamma`.
-    pub fn validated(self, gamma: f64) -> Result<Self, SettingsError> {
-        Ok(match self {
-            Self::Rpg(s) => Self::Rpg(s.validated(gamma)?),
-            Self::Ipo(s) => Self::Ipo(s.validated(gamma)?),
-        })
-    }
-
-    /// `"rpg"` or `"ipo"`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Rpg(_) => "rpg",
-            Self::Ipo(_) => "ipo",
-        }
-    }
-
-    /// The default number of updates of this learner.
-    pub fn default_iterations(&self) -> usize {
-        match self {
-            Self::Rpg(s) if s.gradient == Gradient::Critic => CRITIC_RPG_ITERATIONS,
-            Self::Rpg(_) => MODEL_FREE_RPG_ITERATIONS,
-            Self::Ipo(_) => MODEL_FREE_IPO_ITERATIONS,
-        }
-    }
-
-    /// The default driver settings of this learner: its number of updates, no gradient
-    /// norms (the exact evaluator only reports).
-    pub fn default_run(&self) -> RunSettings {
-        RunSettings {
-            record_gradients: false,
-            ..RunSettings::with_iterations(self.default_iterations())
-        }
-    }
-
-    /// Rollouts per update.
-    pub fn rollouts(&self) -> usize {
-        match self {
-            Self::Rpg(s) if s.gradient == Gradient::Critic => s.critic_rollouts,
-            Self::Rpg(s) => s.rollouts,
-            Self::Ipo(s) => s.rollouts,
-        }
-    }
-
-    /// The rollout length (`None` before validation: the default rule).
-    pub fn horizon(&self) -> Option<usize> {
-        match self {
-            Self::Rpg(s) => s.horizon,
-            Self::Ipo(s) => s.horizon,
-        }
-    }
-}
-
-impl ModelFreeSettings {
-    /// State-steps simulated by one update with rollouts of `horizon` steps: RPG's four
-    /// batches of `m` (`±` perturbations of K and of Sigma; two with one-point smoothing),
-    /// IPO's one.
-    pub fn state_steps_per_iteration(&self, horizon: usize) -> f64 {
-        match self {
-            Self::Rpg(s) if s.gradient == Gradient::Critic => {
-                s.critic_rollouts.max(s.critic_warmup) as f64 * horizon as f64
-            }
-            Self::Rpg(s) => {
-                let batches = if s.smoothing == Smoothing::OnePoint {
-                    2.0
-                } else {
-                    4.0
-                };
-                batches * s.rollouts as f64 * horizon as f64
-            }
-            Self::Ipo(s) => s.rollouts as f64 * horizon as f64,
-        }
-    }
-
-    /// An upper estimate of the bytes one update holds at once on a system with `n`
-    /// states and `k` actions (in `f64`, so that no product of user sizes overflows):
-    /// RPG keeps four perturbed copies of every rollout's `(K, L)` and a dozen state and
-    /// action batches; IPO keeps every transition of its rollouts and the LSTD-Q system
-    /// (`D = (n+k)(n+k+1)/2 + 1` features: `D^2` twice, and `D` a transition while
-    /// accumulating).
-    pub fn memory_bytes(&self, n: usize, k: usize, horizon: usize) -> f64 {
-        let (n, k, l) = (n as f64, k as f64, horizon as f64);
-        match self {
-            Self::Rpg(s) if s.gradient == Gradient::Critic => {
-                // The critic's sums (D^2 + D D_x + 2D) and a batch of transitions.
-                let m = s.critic_rollouts.max(s.critic_warmup) as f64;
-                let d = (n + k) * (n + k + 1.0) / 2.0 + 1.0;
-                let dx = n * (n + 1.0) / 2.0 + 1.0;
-                8.0 * (3.0 * d * d + d * dx + m * l * (2.0 * n + k + 1.0))
-            }
-            Self::Rpg(s) => {
-                let m = s.rollouts as f64;
-                8.0 * m * (4.0 * (k * n + k * k) + 12.0 * (n + k))
-            }
-            Self::Ipo(s) => {
-                let m = s.rollouts as f64;
-                let d = (n + k) * (n + k + 1.0) / 2.0 + 1.0;
-                8.0 * (m * l * (2.0 * n + k + 1.0)
-                    + 2.0 * d * d
-                    + 3.0 * 256.0 * d
-                    + 12.0 * m * (n + k))
-            }
-        }
-    }
 }

@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::algorithms::Ipo;
 use crate::error::{AlgorithmError, ProblemError, TransferError};
 use crate::problem::Lqc;
-use crate::run::{run, Observer, Run, Settings};
+use crate::run::{run, Observer, Run, RunSettings};
 use crate::theory::{optimum_summary, theorem_6_1, OptimumSummary, RhoChoice, Theorem61};
 
 /// An entrywise perturbation of `A` and `B`.
@@ -73,15 +73,13 @@ pub fn perturb(source: &Lqc, perturbation: Perturbation, seed: u64) -> Result<Lq
     source.with_dynamics(source.A() + U, source.B() + V)
 }
 
-/// The outcome of a transfer.
+/// What a transfer reports besides its run: both optima and Theorem 6.1's bound.
 #[derive(Clone, Debug)]
-pub struct TransferOutcome {
+pub struct TransferReport {
     /// The source's optimum and its norms.
     pub source: OptimumSummary,
     /// The target's optimum and its norms (for normalized errors).
     pub target: OptimumSummary,
-    /// IPO on the target from the source optimum.
-    pub run: Run,
     /// Theorem 6.1's closeness bound.
     pub bound: Theorem61,
 }
@@ -116,18 +114,20 @@ pub fn check_transfer(source: &Lqc, target: &Lqc) -> Result<(), TransferError> {
     Ok(())
 }
 
-/// Transfer from `source` to `target`: IPO on the target from the source's optimum.
-/// The problems must differ in `A, B` only ([`check_transfer`]).
-pub fn transfer(
+/// Transfer from `source` to `target`: IPO on the target from the source's optimum, with
+/// Theorem 6.1's bound at `rho` (`None`: the best). The problems must differ in `A, B`
+/// only ([`check_transfer`]). Run by [`crate::learn`] for [`crate::Algorithm::Transfer`].
+pub(crate) fn transfer_run(
     source: &Lqc,
     target: &Lqc,
-    settings: &Settings,
+    settings: &RunSettings,
     observer: &mut dyn Observer,
-    rho: RhoChoice,
-) -> Result<TransferOutcome, AlgorithmError> {
+    rho: Option<f64>,
+) -> Result<(TransferReport, Run), AlgorithmError> {
     check_transfer(source, target)?;
     let s = optimum_summary(source)?;
     let t = optimum_summary(target)?;
+    let rho = rho.map_or(RhoChoice::Best, RhoChoice::Given);
     let bound = theorem_6_1(source, &s, target, &t, rho);
     let run = run(
         target,
@@ -137,10 +137,12 @@ pub fn transfer(
         settings,
         observer,
     )?;
-    Ok(TransferOutcome {
-        source: s,
-        target: t,
+    Ok((
+        TransferReport {
+            source: s,
+            target: t,
+            bound,
+        },
         run,
-        bound,
-    })
+    ))
 }

@@ -10,9 +10,9 @@ use faer::Mat;
 use lqc::run::Silent;
 use lqc::theory::{lemma_4_3_steps, optimum_summary, theorem_4_1, theorem_5_1};
 use lqc::{
-    evaluate, evaluate_value, perturb, random_problem, run, transfer, AlgorithmError, GaussNewton,
-    GaussNewtonSettings, GaussianPolicy, Ipo, Iterate, Lqc, Perturbation, RandomSpec, Rpg,
-    Settings, StepRule, Stop, Update,
+    evaluate, evaluate_value, perturb, random_problem, run, Algorithm, AlgorithmError,
+    GaussNewton, GaussNewtonSettings, GaussianPolicy, Init, Ipo, Iterate, Job, Lqc, Perturbation,
+    RandomSpec, Rpg, RunSettings as Settings, StepRule, Stop, Update,
 };
 
 fn problems() -> Vec<Lqc> {
@@ -450,17 +450,18 @@ fn transfer_from_a_nearby_system_converges_and_perturbations_are_seeded() {
     assert_eq!(rel(&t1.A().to_owned(), &t2.A().to_owned()), 0.0);
     let d = t1.A() - p.A();
     assert!((0..p.n()).all(|i| (0..p.n()).all(|j| d[(i, j)] >= 0.0 && d[(i, j)] < 1e-3)));
-    let out = transfer(
-        p,
-        &t1,
-        &settings(4),
-        &mut Silent,
-        lqc::theory::RhoChoice::Best,
-    )
-    .unwrap();
+    let job = Job {
+        run: settings(4),
+        init: Init::OptimumOf(std::sync::Arc::new(p.clone())),
+        ..Job::new(Algorithm::Transfer(lqc::TransferSettings::default()))
+    };
+    let out = lqc::learn(lqc::Source::Problem(&t1), &job, &mut Silent).unwrap();
     let e = out.run.history.last().unwrap().normalized_error;
     assert!(e.abs() < 1e-12, "transfer error {e}");
-    assert!(out.bound.distance > 0.0);
+    assert!(out.transfer.unwrap().bound.distance > 0.0);
+    // A transfer needs its source: from the paper's start it is refused.
+    let no_source = Job::new(Algorithm::Transfer(lqc::TransferSettings::default()));
+    assert!(lqc::learn(lqc::Source::Problem(&t1), &no_source, &mut Silent).is_err());
     assert!("uniform:0:1e-3".parse::<Perturbation>().is_ok());
     assert!("gauss:0:1".parse::<Perturbation>().is_err());
 }
@@ -490,4 +491,35 @@ fn settings_round_trip_through_json() {
     round_trip(lqc::settings::ModelFreeRpgSettings::default());
     round_trip(lqc::settings::ModelFreeIpoSettings::default());
     round_trip(lqc::RunSettings::default());
+    for name in [
+        "rpg",
+        "ipo",
+        "gauss-newton",
+        "transfer",
+        "model-free-rpg",
+        "model-free-ipo",
+    ] {
+        let a = Algorithm::default_for(name).unwrap();
+        assert_eq!(a.tag(), name);
+        assert_eq!(serde_json::to_value(&a).unwrap()["algorithm"], name);
+        round_trip(a);
+    }
+}
+
+/// A job's algorithm is tagged by its name and refuses unknown settings (RPG's flattened
+/// step rule is the one place serde cannot check, see `RpgSettings`).
+#[test]
+fn algorithms_are_tagged_and_refuse_unknown_settings() {
+    let a: Algorithm =
+        serde_json::from_value(serde_json::json!({"algorithm": "gauss-newton", "sigma": 0.5}))
+            .unwrap();
+    assert_eq!(a, Algorithm::GaussNewton(GaussNewtonSettings { sigma: 0.5 }));
+    for bad in [
+        serde_json::json!({"algorithm": "gauss-newton", "sigmaa": 0.5}),
+        serde_json::json!({"algorithm": "model-free-ipo", "radius": 0.1}),
+        serde_json::json!({"algorithm": "newton"}),
+    ] {
+        assert!(serde_json::from_value::<Algorithm>(bad.clone()).is_err(), "{bad}");
+    }
+    assert!(Algorithm::default_for("newton").is_err());
 }

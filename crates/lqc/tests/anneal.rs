@@ -5,14 +5,36 @@
 #![allow(non_snake_case)]
 
 use faer::Mat;
-use lqc::anneal::{anneal_on_env, run_annealed, stage_bound, AnnealSettings};
+use lqc::anneal::stage_bound;
 use lqc::linalg::spectral_radius;
-use lqc::model_free::{Objective, Simulator};
-use lqc::settings::{ModelFreeIpoSettings, ModelFreeSettings};
+use lqc::settings::ModelFreeIpoSettings;
 use lqc::{
-    random_problem, run, solve_optimal, AlgorithmError, GaussianPolicy, Ipo, Lqc, OptimalError,
-    RandomSpec, RiccatiError, RunSettings,
+    learn, random_problem, solve_optimal, Algorithm, AlgorithmError, AnnealSettings,
+    GaussianPolicy, Init, IpoSettings, Job, Lqc, OptimalError, RandomSpec, RiccatiError, Run,
+    RunSettings, Source, Stop,
 };
+
+/// `algorithm` on `p` from `init` with `run` settings, annealed with the defaults if
+/// `anneal`.
+fn go(
+    p: &Lqc,
+    algorithm: Algorithm,
+    init: GaussianPolicy,
+    run: RunSettings,
+    anneal: bool,
+) -> Result<Run, AlgorithmError> {
+    let job = Job {
+        algorithm,
+        run,
+        anneal: anneal.then(AnnealSettings::default),
+        init: Init::Policy(init),
+    };
+    learn(Source::Problem(p), &job, &mut lqc::Silent).map(|o| o.run)
+}
+
+fn ipo() -> Algorithm {
+    Algorithm::Ipo(IpoSettings::default())
+}
 
 /// A random problem with `A` rescaled so that `rho(sqrt(gamma) A) = target`.
 fn unstable(n: usize, k: usize, seed: u64, target: f64) -> Lqc {
@@ -31,13 +53,12 @@ fn ipo_with_annealing_reaches_the_optimum_of_unstable_systems_from_zero() {
     let anneal = AnnealSettings::default();
     for (n, k, target) in [(10, 3, 1.2), (20, 5, 2.0), (50, 10, 5.0)] {
         let p = unstable(n, k, 3, target);
-        let out = run_annealed(
+        let out = go(
             &p,
-            &mut Ipo,
+            ipo(),
             zero_start(&p),
-            &RunSettings::with_iterations(30),
-            &anneal,
-            &mut lqc::run::Silent,
+            RunSettings::with_iterations(30),
+            true,
         )
         .unwrap();
         // The exact optimum, to the precision the evaluator has on the problem: against
@@ -46,7 +67,7 @@ fn ipo_with_annealing_reaches_the_optimum_of_unstable_systems_from_zero() {
         // conditioning, not the learner.)
         let opt = solve_optimal(&p).unwrap();
         let best = lqc::evaluate(&p, &opt.policy).unwrap().value.cost;
-        let last = out.run.history.last().unwrap();
+        let last = out.history.last().unwrap();
         let gap = (last.cost - best) / best.abs();
         assert!(gap.abs() <= 1e-12, "n {n}, rho {target}: gap {gap:e}");
         assert!(
@@ -73,43 +94,26 @@ fn ipo_with_annealing_reaches_the_optimum_of_unstable_systems_from_zero() {
         assert!((gamma_0 - anneal.margin / (rho_A * rho_A)).abs() < 1e-12);
         // The stages raise the discount and every record carries its stage.
         assert!(out.stages.windows(2).all(|w| w[0].gamma < w[1].gamma));
-        assert_eq!(out.run.history.last().unwrap().stage, stages);
+        assert_eq!(out.history.last().unwrap().stage, stages);
     }
 }
 
 #[test]
 fn a_stabilizing_start_runs_exactly_as_without_annealing() {
     let p = random_problem(&RandomSpec::new(8, 3, 5)).unwrap();
-    let opt = solve_optimal(&p).unwrap();
     let settings = RunSettings::with_iterations(6);
-    let plain = run(
-        &p,
-        &mut Ipo,
-        GaussianPolicy::paper_initial(&p),
-        opt.cost,
-        &settings,
-        &mut lqc::run::Silent,
-    )
-    .unwrap();
-    let annealed = run_annealed(
-        &p,
-        &mut Ipo,
-        GaussianPolicy::paper_initial(&p),
-        &settings,
-        &AnnealSettings::default(),
-        &mut lqc::run::Silent,
-    )
-    .unwrap();
+    let start = GaussianPolicy::paper_initial(&p);
+    let plain = go(&p, ipo(), start.clone(), settings.clone(), false).unwrap();
+    let annealed = go(&p, ipo(), start, settings, true).unwrap();
     assert_eq!(annealed.stages.len(), 1);
-    assert_eq!(annealed.run.history.len(), plain.history.len());
-    for (a, b) in annealed.run.history.iter().zip(&plain.history) {
+    assert!(plain.stages.is_empty());
+    assert_eq!(annealed.stages[0].stop, annealed.stop);
+    assert_eq!(annealed.history.len(), plain.history.len());
+    for (a, b) in annealed.history.iter().zip(&plain.history) {
         assert_eq!(a.cost, b.cost);
         assert_eq!(a.iter, b.iter);
     }
-    assert_eq!(
-        annealed.run.policy.K().to_owned(),
-        plain.policy.K().to_owned()
-    );
+    assert_eq!(annealed.policy.K().to_owned(), plain.policy.K().to_owned());
 }
 
 #[test]
@@ -118,13 +122,12 @@ fn a_system_that_is_not_stabilizable_ends_with_the_typed_error() {
     let A = faer::mat![[2.0, 0.0], [0.0, 0.5]];
     let B = faer::mat![[0.0], [1.0]];
     let p = Lqc::new(A, B, Mat::identity(2, 2), Mat::identity(1, 1), 0.9, 1.0).unwrap();
-    let err = run_annealed(
+    let err = go(
         &p,
-        &mut Ipo,
+        ipo(),
         zero_start(&p),
-        &RunSettings::with_iterations(10),
-        &AnnealSettings::default(),
-        &mut lqc::run::Silent,
+        RunSettings::with_iterations(10),
+        true,
     )
     .unwrap_err();
     assert!(
@@ -139,30 +142,72 @@ fn a_system_that_is_not_stabilizable_ends_with_the_typed_error() {
 #[test]
 fn model_free_ipo_with_annealing_learns_an_unstable_system() {
     let p = unstable(3, 2, 7, 1.5);
-    let mut env = Simulator::new(&p);
-    let settings = ModelFreeSettings::Ipo(ModelFreeIpoSettings::default());
-    let (out, _) = anneal_on_env(
-        &mut env,
-        Objective {
-            gamma: p.gamma(),
-            tau: p.tau(),
-        },
-        &settings,
-        Some(zero_start(&p)),
-        &RunSettings {
-            seed: 2,
-            ..settings.default_run()
-        },
-        Some(&p),
-        &AnnealSettings::default(),
-        &mut lqc::run::Silent,
-    )
-    .unwrap();
-    let e = out.run.history.last().unwrap().normalized_error;
+    let settings = Algorithm::ModelFreeIpo(ModelFreeIpoSettings::default());
+    let run = RunSettings {
+        seed: 2,
+        ..settings.default_run()
+    };
+    let out = go(&p, settings, zero_start(&p), run, true).unwrap();
+    let e = out.history.last().unwrap().normalized_error;
     assert!(out.stages.len() >= 2, "{:?}", out.stages);
     assert!(
         (0.0..=1e-2).contains(&e),
         "error {e:e}, stages {:?}",
         out.stages
     );
+}
+
+/// Each stage records why it ended, as it happened: IPO's earlier stages at their
+/// tolerance, Gauss–Newton's (which cannot reach a stage's optimum with `Sigma` fixed)
+/// when their cost stalls, and the last stage as the run.
+#[test]
+fn each_stage_records_its_own_stop() {
+    let p = unstable(10, 3, 3, 2.0);
+    let ipo_run = go(&p, ipo(), zero_start(&p), RunSettings::with_iterations(30), true).unwrap();
+    let gn = Algorithm::GaussNewton(lqc::GaussNewtonSettings { sigma: 0.5 });
+    let gn_run = go(&p, gn, zero_start(&p), RunSettings::with_iterations(10), true).unwrap();
+    for (name, run, earlier) in [
+        ("ipo", &ipo_run, Stop::TargetError),
+        ("gauss-newton", &gn_run, Stop::CostStalled),
+    ] {
+        let (last, before) = run.stages.split_last().unwrap();
+        assert!(!before.is_empty(), "{name}: an unstable start needs stages");
+        for s in before {
+            assert_eq!(s.stop, earlier, "{name}: {s:?}");
+            assert!(s.iterations < AnnealSettings::default().stage_iterations);
+        }
+        assert_eq!(last.stop, run.stop, "{name}");
+    }
+    assert_eq!(gn_run.stop, Stop::MaxIterations);
+}
+
+/// A run whose token is cancelled stops with `Interrupted` before its first update and
+/// keeps its initial record; another run's token is not touched.
+#[test]
+fn a_cancelled_token_stops_its_run_only() {
+    let p = random_problem(&RandomSpec::new(6, 2, 1)).unwrap();
+    let cancelled = lqc::CancelToken::new();
+    cancelled.cancel();
+    let stopped = go(
+        &p,
+        ipo(),
+        GaussianPolicy::paper_initial(&p),
+        RunSettings {
+            cancel: cancelled,
+            ..RunSettings::with_iterations(5)
+        },
+        false,
+    )
+    .unwrap();
+    assert_eq!(stopped.stop, Stop::Interrupted);
+    assert_eq!(stopped.history.len(), 1);
+    let other = go(
+        &p,
+        ipo(),
+        GaussianPolicy::paper_initial(&p),
+        RunSettings::with_iterations(5),
+        false,
+    )
+    .unwrap();
+    assert_eq!(other.history.len(), 6);
 }

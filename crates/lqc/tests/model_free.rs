@@ -8,13 +8,31 @@ mod common;
 use common::*;
 use faer::Mat;
 use lqc::model_free::{
-    cholesky_chain_rule, estimate_gradients, lstdq, EntropyMode, EnvError, Environment,
-    ModelFreeIpo, ModelFreeRpg, Objective, PolicyBatch, RolloutRequest, Simulator, Smoothing,
+    cholesky_chain_rule, estimate_gradients, lstdq, CancelToken, EntropyMode, EnvError,
+    Environment, Objective, PolicyBatch, RolloutRequest, Simulator, Smoothing,
 };
 use lqc::{
-    evaluate, learn, random_problem, solve_optimal, ExactEvaluator, GaussianPolicy, Lqc,
-    ModelFreeIpoSettings, ModelFreeRpgSettings, RandomSpec, RunSettings,
+    evaluate, learn, random_problem, solve_optimal, Algorithm, GaussianPolicy, Job, Lqc,
+    ModelFreeIpoSettings, ModelFreeRpgSettings, RandomSpec, RunSettings, Source,
 };
+
+/// The job of `algorithm` with `run` settings from the paper's start.
+fn job(algorithm: Algorithm, run: RunSettings) -> Job {
+    Job {
+        run,
+        ..Job::new(algorithm)
+    }
+}
+
+/// A model-free run on `env` for the objective of `p`, with `reference` for the record.
+fn on_env(env: &mut dyn Environment, p: &Lqc, reference: Option<&Lqc>, job: &Job) -> lqc::Run {
+    let source = Source::Environment {
+        env,
+        objective: objective(p),
+        reference,
+    };
+    learn(source, job, &mut lqc::Silent).unwrap().run
+}
 
 fn problem() -> Lqc {
     random_problem(&RandomSpec {
@@ -54,6 +72,7 @@ fn transitions(
             entropy: EntropyMode::Exact,
             want_S: false,
             want_transitions: true,
+            cancel: lqc::model_free::CancelToken::never(),
         })
         .unwrap()
         .transitions
@@ -85,6 +104,7 @@ fn gradient_estimates_converge_to_the_exact_gradients_as_m_grows() {
             Smoothing::Antithetic,
             EntropyMode::Exact,
             seed,
+            CancelToken::never(),
         )
         .unwrap();
         (
@@ -159,7 +179,7 @@ fn lstdq_recovers_the_exact_q_function_with_error_shrinking_in_samples() {
         let (mut a, mut b) = (0.0, 0.0);
         for seed in 1..=4 {
             let data = transitions(&p, &pol, m, 60, seed);
-            let q = lstdq(&data, pol.K(), pol.Sigma(), objective(&p)).unwrap();
+            let q = lstdq(&data, pol.K(), pol.Sigma(), objective(&p), CancelToken::never()).unwrap();
             a += rel(&q.H_uu(), &ev.H) / 4.0;
             b += rel(&q.H_ux(), &Hux) / 4.0;
         }
@@ -194,21 +214,17 @@ fn same_seed_same_run_with_one_or_two_threads() {
                 decay_after: None,
                 ..ModelFreeRpgSettings::default()
             };
-            let mut learner = ModelFreeRpg::new(settings, objective(&p)).unwrap();
-            let opt = solve_optimal(&p).unwrap();
-            learn(
+            let run = RunSettings {
+                seed: 9,
+                record_gradients: false,
+                ..RunSettings::with_iterations(5)
+            };
+            on_env(
                 &mut env,
-                &mut learner,
-                GaussianPolicy::paper_initial(&p),
-                &RunSettings {
-                    seed: 9,
-                    record_gradients: false,
-                    ..RunSettings::with_iterations(5)
-                },
-                &mut ExactEvaluator::new(&p, opt.cost, false),
-                &mut lqc::run::Silent,
+                &p,
+                Some(&p),
+                &job(Algorithm::ModelFreeRpg(settings), run),
             )
-            .unwrap()
         })
     };
     let (a, b) = (go(1), go(2));
@@ -259,33 +275,21 @@ impl Environment for Counting {
 #[test]
 fn model_free_ipo_learns_through_the_interface_only() {
     let p = problem();
-    let opt = solve_optimal(&p).unwrap();
     let mut env = Counting {
         inner: Simulator::new(&p),
         steps: 0,
         fail_at: None,
     };
-    let mut learner = ModelFreeIpo::new(
-        ModelFreeIpoSettings {
-            rollouts: 500,
-            horizon: Some(60),
-        },
-        objective(&p),
-    )
-    .unwrap();
-    let run = learn(
-        &mut env,
-        &mut learner,
-        GaussianPolicy::paper_initial(&p),
-        &RunSettings {
-            seed: 1,
-            record_gradients: false,
-            ..RunSettings::with_iterations(6)
-        },
-        &mut ExactEvaluator::new(&p, opt.cost, false),
-        &mut lqc::run::Silent,
-    )
-    .unwrap();
+    let algorithm = Algorithm::ModelFreeIpo(ModelFreeIpoSettings {
+        rollouts: 500,
+        horizon: Some(60),
+    });
+    let run_settings = RunSettings {
+        seed: 1,
+        record_gradients: false,
+        ..RunSettings::with_iterations(6)
+    };
+    let run = on_env(&mut env, &p, Some(&p), &job(algorithm, run_settings));
     assert_eq!(env.steps, 6 * 60);
     let e = run.history.last().unwrap().normalized_error;
     assert!(e.abs() < 1e-3, "model-free IPO error {e}");
@@ -295,15 +299,12 @@ fn model_free_ipo_learns_through_the_interface_only() {
 /// Without a reference problem the record has NaN exact columns and the learner's own
 /// estimates, which match the exact cost of the policy each iteration started from (the
 /// costs are near 0 here, so the bound is absolute: 0.3, about 4 standard errors of the
-/// mean of 500 rollouts, plus 2%); with one, `learn_on_env` is `learn_on_problem` (the
-/// same numbers).
+/// mean of 500 rollouts, plus 2%); on the problem's own simulator the learner makes the
+/// same steps.
 #[test]
 fn learning_on_an_environment_without_a_model_records_the_learners_estimates() {
-    use lqc::model_free::{learn_on_env, learn_on_problem};
-    use lqc::settings::ModelFreeSettings;
     let p = problem();
-    let objective = objective(&p);
-    let settings = ModelFreeSettings::Ipo(ModelFreeIpoSettings {
+    let settings = Algorithm::ModelFreeIpo(ModelFreeIpoSettings {
         rollouts: 500,
         horizon: Some(60),
     });
@@ -311,19 +312,12 @@ fn learning_on_an_environment_without_a_model_records_the_learners_estimates() {
         seed: 3,
         ..RunSettings::with_iterations(4)
     };
+    let the_job = job(settings, run_settings);
     let mut env = Simulator::new(&p);
-    let (blind, _) = learn_on_env(
-        &mut env,
-        objective,
-        &settings,
-        None,
-        &run_settings,
-        None,
-        &mut lqc::run::Silent,
-    )
-    .unwrap();
-    let (exact, _) =
-        learn_on_problem(&p, &settings, None, &run_settings, &mut lqc::run::Silent).unwrap();
+    let blind = on_env(&mut env, &p, None, &the_job);
+    let exact = learn(Source::Problem(&p), &the_job, &mut lqc::Silent)
+        .unwrap()
+        .run;
     assert_eq!(blind.policy.K().to_owned(), exact.policy.K().to_owned());
     assert!(blind.optimal_cost.is_nan());
     for (t, (b, e)) in blind.history.iter().zip(&exact.history).enumerate() {
@@ -347,27 +341,22 @@ fn learning_on_an_environment_without_a_model_records_the_learners_estimates() {
 /// iteration and the environment's error; the iterates before it are kept.
 #[test]
 fn an_environment_that_fails_stops_the_run_with_its_error() {
-    use lqc::model_free::learn_on_env;
-    use lqc::settings::ModelFreeSettings;
     let p = problem();
     let mut env = Counting {
         inner: Simulator::new(&p),
         steps: 0,
         fail_at: Some(2 * 60 + 5),
     };
-    let (run, _) = learn_on_env(
+    let algorithm = Algorithm::ModelFreeIpo(ModelFreeIpoSettings {
+        rollouts: 300,
+        horizon: Some(60),
+    });
+    let run = on_env(
         &mut env,
-        objective(&p),
-        &ModelFreeSettings::Ipo(ModelFreeIpoSettings {
-            rollouts: 300,
-            horizon: Some(60),
-        }),
-        None,
-        &RunSettings::with_iterations(5),
+        &p,
         Some(&p),
-        &mut lqc::run::Silent,
-    )
-    .unwrap();
+        &job(algorithm, RunSettings::with_iterations(5)),
+    );
     assert_eq!(run.history.len(), 3);
     match &run.stop {
         lqc::Stop::Failed {
@@ -393,7 +382,7 @@ fn the_critic_is_lstdq_over_all_its_transitions() {
     critic.add(&data[..20]);
     critic.add(&data[20..]);
     let other = GaussianPolicy::paper_initial(&p);
-    let a = lstdq(&data, other.K(), other.Sigma(), objective(&p)).unwrap();
+    let a = lstdq(&data, other.K(), other.Sigma(), objective(&p), CancelToken::never()).unwrap();
     let b = critic
         .q_function(other.K(), other.Sigma(), objective(&p))
         .unwrap();
@@ -442,22 +431,21 @@ fn the_critics_blocks_converge_to_h_k_and_e_k() {
 /// within 1e-3 on a small system (measured ~1e-5), and within 10x IPO's samples to 1e-2.
 #[test]
 fn critic_rpg_with_defaults_meets_its_accuracy_target() {
-    use lqc::model_free::learn_on_problem;
-    use lqc::settings::{Gradient, ModelFreeSettings};
+    use lqc::settings::Gradient;
     let p = problem();
-    let critic = ModelFreeSettings::Rpg(ModelFreeRpgSettings {
+    let critic = Algorithm::ModelFreeRpg(ModelFreeRpgSettings {
         gradient: Gradient::Critic,
         ..ModelFreeRpgSettings::default()
     });
-    let ipo = ModelFreeSettings::Ipo(ModelFreeIpoSettings::default());
-    let go = |s: &ModelFreeSettings| {
+    let ipo = Algorithm::ModelFreeIpo(ModelFreeIpoSettings::default());
+    let go = |s: &Algorithm| {
         let run_settings = RunSettings {
             seed: 1,
             ..s.default_run()
         };
-        learn_on_problem(&p, s, None, &run_settings, &mut lqc::run::Silent)
+        learn(Source::Problem(&p), &job(s.clone(), run_settings), &mut lqc::Silent)
             .unwrap()
-            .0
+            .run
     };
     let (c, i) = (go(&critic), go(&ipo));
     let e = c.history.last().unwrap().normalized_error;

@@ -4,16 +4,15 @@
 
 use std::path::PathBuf;
 
-use lqc::model_free::{learn_on_problem, lstdq_size, EntropyMode, Smoothing};
-use lqc::settings::ModelFreeSettings;
-use lqc::{GaussianPolicy, Lqc, Run, RunSettings};
-use serde_json::{json, Value};
+use lqc::model_free::{lstdq_size, EntropyMode, Smoothing};
+use lqc::{Algorithm, Init, Job, Lqc, RunSettings, Source};
+use serde_json::Value;
 
 use crate::error::{CliError, CliResult};
 use crate::input::{load_policy, load_problem};
 use crate::output::write_json;
 use crate::progress::Progress;
-use crate::runfile::{finish, run_json, write_csv};
+use crate::runfile::{finish, outcome_json, settings_json, write_csv};
 
 /// Model-free algorithms.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -129,11 +128,13 @@ pub struct ModelFreeArgs {
 
 /// The library's defaults for the algorithm with the given flags applied: the learner's
 /// settings and the driver's. A flag that does not apply to the algorithm is an error.
-pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(ModelFreeSettings, RunSettings)> {
-    let bad = |e: lqc::SettingsError| CliError::input(format!("lqc model-free: {e}"));
-    let mut s = ModelFreeSettings::default_for(a.algorithm.name()).map_err(bad)?;
+pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(Algorithm, RunSettings)> {
+    let mut s = match a.algorithm {
+        MfAlgorithm::Rpg => Algorithm::ModelFreeRpg(Default::default()),
+        MfAlgorithm::Ipo => Algorithm::ModelFreeIpo(Default::default()),
+    };
     match &mut s {
-        ModelFreeSettings::Rpg(r) => {
+        Algorithm::ModelFreeRpg(r) => {
             if let Some(v) = a.rollouts {
                 r.rollouts = v;
             }
@@ -195,7 +196,7 @@ pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(ModelFreeSettings, RunSett
                 ));
             }
         }
-        ModelFreeSettings::Ipo(i) => {
+        Algorithm::ModelFreeIpo(i) => {
             for (flag, given) in [
                 ("--radius", a.radius.is_some()),
                 ("--eta1", a.eta1.is_some()),
@@ -221,8 +222,10 @@ pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(ModelFreeSettings, RunSett
                 i.horizon = a.horizon;
             }
         }
+        _ => unreachable!("a model-free algorithm"),
     }
     let mut run = s.default_run();
+    run.cancel = crate::progress::token();
     if let Some(n) = a.iterations {
         run.max_iterations = n;
     }
@@ -247,97 +250,13 @@ fn lstdq_cost_note(n: usize, k: usize, rollouts: usize, horizon: usize) -> Optio
     })
 }
 
-/// The settings object of a model-free run file: the learner's (horizon resolved), the
-/// driver's, the problem and how the random streams derive from the seed.
-pub fn settings_json(resolved: &ModelFreeSettings, run: &RunSettings, problem: &str) -> Value {
-    let mut s = serde_json::to_value(resolved).expect("settings serialize");
-    if let (Value::Object(dst), Value::Object(src)) = (
-        &mut s,
-        serde_json::to_value(run).expect("settings serialize"),
-    ) {
-        dst.extend(src);
-    }
-    s["problem"] = Value::String(problem.to_string());
-    s["rng"] = json!(lqc::model_free::seeds::description());
-    s
-}
-
-/// A finished model-free run: the run, the learner's settings as resolved (horizon), and
-/// the stages of a discount-annealed run.
-pub struct Learned {
-    /// The run.
-    pub run: Run,
-    /// The learner's settings with the horizon resolved.
-    pub resolved: ModelFreeSettings,
-    /// The annealing stages.
-    pub stages: Option<Vec<lqc::anneal::Stage>>,
-}
-
-impl Learned {
-    /// The run file: [`run_json`] with [`settings_json`], and the stages if annealed.
-    pub fn json(&self, run_settings: &RunSettings, problem: &str) -> CliResult<Value> {
-        let mut value = run_json(
-            &self.run,
-            settings_json(&self.resolved, run_settings, problem),
-        )?;
-        if let Some(stages) = &self.stages {
-            let anneal = lqc::anneal::AnnealSettings::default();
-            crate::runfile::add_stages(&mut value, &self.run, stages, &anneal)?;
-        }
-        Ok(value)
-    }
-}
-
-/// Learn from the simulator of `problem` (exact errors for the record); with `anneal`,
-/// through stages of smaller discount first. The one path of `lqc model-free` and of a
-/// sweep's model-free jobs.
-pub fn learn(
-    problem: &Lqc,
-    settings: &ModelFreeSettings,
-    init: GaussianPolicy,
-    run_settings: &RunSettings,
-    anneal: bool,
-    observer: &mut dyn lqc::Observer,
-) -> Result<Learned, lqc::AlgorithmError> {
-    if anneal {
-        let mut env = lqc::model_free::Simulator::new(problem);
-        let objective = lqc::model_free::Objective {
-            gamma: problem.gamma(),
-            tau: problem.tau(),
-        };
-        let (out, resolved) = lqc::anneal::anneal_on_env(
-            &mut env,
-            objective,
-            settings,
-            Some(init),
-            run_settings,
-            Some(problem),
-            &lqc::anneal::AnnealSettings::default(),
-            observer,
-        )?;
-        Ok(Learned {
-            run: out.run,
-            resolved,
-            stages: Some(out.stages),
-        })
-    } else {
-        let (run, resolved) =
-            learn_on_problem(problem, settings, Some(init), run_settings, observer)?;
-        Ok(Learned {
-            run,
-            resolved,
-            stages: None,
-        })
-    }
-}
-
 /// Run `lqc model-free`.
 pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
     a.out.check_writable()?;
     let problem: Lqc = load_problem(&a.problem)?;
     let init = match &a.policy {
-        Some(p) => load_policy(p, &problem)?,
-        None => GaussianPolicy::paper_initial(&problem),
+        Some(p) => Init::Policy(load_policy(p, &problem)?),
+        None => Init::Paper,
     };
     let (settings, run_settings) = settings_from(a)?;
     let (n, k) = (problem.n(), problem.k());
@@ -348,7 +267,7 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
         settings.memory_bytes(n, k, horizon),
         &format!(
             "lqc model-free --algorithm {} with {} rollouts of {horizon} steps (n = {n}, k = {k})",
-            settings.name(),
+            a.algorithm.name(),
             settings.rollouts()
         ),
     )?;
@@ -360,20 +279,19 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
             steps / 1e6 / 3600.0
         );
     }
-    if let (ModelFreeSettings::Ipo(i), false) = (&settings, a.out.quiet) {
+    if let (Algorithm::ModelFreeIpo(i), false) = (&settings, a.out.quiet) {
         if let Some(note) = lstdq_cost_note(n, k, i.rollouts, horizon) {
             eprintln!("{note}");
         }
     }
-    let mut progress = Progress::new(settings.name(), run_settings.max_iterations, a.out.quiet);
-    let result = learn(
-        &problem,
-        &settings,
+    let mut progress = Progress::new(a.algorithm.name(), run_settings.max_iterations, a.out.quiet);
+    let job = Job {
+        algorithm: settings,
+        run: run_settings,
+        anneal: a.anneal.then(lqc::AnnealSettings::default),
         init,
-        &run_settings,
-        a.anneal,
-        &mut progress,
-    );
+    };
+    let result = lqc::learn(Source::Problem(&problem), &job, &mut progress);
     progress.finish();
     let learned = result.map_err(|e| match e {
         lqc::AlgorithmError::Optimal(e) => super::problem_error(&a.problem, e),
@@ -385,7 +303,17 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
             super::train::anneal_hint(&e)
         )),
     })?;
-    let value = learned.json(&run_settings, &a.problem.display().to_string())?;
+    let init_json = match &a.policy {
+        Some(p) => Value::String(p.display().to_string()),
+        None => Value::String(super::train::PAPER_INITIAL.into()),
+    };
+    let s = settings_json(
+        &learned.algorithm,
+        &job.run,
+        &a.problem.display().to_string(),
+        init_json,
+    );
+    let value = outcome_json(&learned, job.anneal.as_ref(), s)?;
     let run = &learned.run;
     write_json(a.out.output.as_deref(), &value)?;
     if let Some(csv) = &a.out.csv {

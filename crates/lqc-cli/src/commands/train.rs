@@ -2,20 +2,18 @@
 
 use std::path::PathBuf;
 
-use lqc::{
-    run, solve_optimal, GaussNewton, GaussianPolicy, Ipo, Lqc, Rpg, Run, Settings, StepRule, Update,
-};
+use lqc::{Algorithm, Init, Job, RunSettings, Source, StepRule};
 use serde_json::Value;
 
 use crate::error::{CliError, CliResult};
 use crate::input::{load_policy, load_problem};
 use crate::output::write_json;
 use crate::progress::Progress;
-use crate::runfile::{finish, run_json, write_csv};
+use crate::runfile::{finish, outcome_json, settings_json, write_csv};
 
 /// Algorithms of `lqc train`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Algorithm {
+pub enum AlgorithmArg {
     /// Regularized policy gradient, eq. (RPG).
     Rpg,
     /// Iterative policy optimization, eq. (IPO).
@@ -73,24 +71,20 @@ pub struct OutputFlags {
 
 impl RunFlags {
     /// The library's driver settings with `default_iterations` updates, the flags applied
-    /// and validated.
-    pub fn settings(&self, default_iterations: usize) -> CliResult<Settings> {
-        let s = Settings {
+    /// and validated, cancelled by the command's signal handler.
+    pub fn settings(&self, default_iterations: usize) -> CliResult<RunSettings> {
+        let s = RunSettings {
             max_iterations: self.iterations.unwrap_or(default_iterations),
             target_error: self.tolerance,
             grad_tolerance: self.grad_tolerance,
             max_seconds: self.max_seconds,
             record_gradients: !self.no_gradients,
-            ..Settings::default()
+            cancel: crate::progress::token(),
+            ..RunSettings::default()
         };
         s.validate()
             .map_err(|e| CliError::input(format!("--{}", e.to_string().replace('_', "-"))))?;
         Ok(s)
-    }
-
-    /// The settings as JSON for the output file.
-    pub fn json(&self, s: &Settings) -> Value {
-        serde_json::to_value(s).expect("settings serialize")
     }
 }
 
@@ -115,7 +109,7 @@ pub struct TrainArgs {
     pub problem: PathBuf,
     /// The algorithm.
     #[arg(long, value_enum)]
-    pub algorithm: Algorithm,
+    pub algorithm: AlgorithmArg,
     /// RPG: constant K step size (with --eta2).
     #[arg(long, requires = "eta2", conflicts_with = "step")]
     pub eta1: Option<f64>,
@@ -150,116 +144,44 @@ pub fn anneal_hint(e: &lqc::AlgorithmError) -> &'static str {
     }
 }
 
-/// Build the update from the flags, with its settings JSON.
-pub fn update_from(args: &TrainArgs) -> CliResult<(Box<dyn Update>, Value)> {
+/// The algorithm of the flags, with the library's defaults for what they leave out.
+pub fn algorithm_from(args: &TrainArgs) -> CliResult<Algorithm> {
     let bad = |e: lqc::SettingsError| CliError::input(format!("lqc train: {e}"));
-    if args.algorithm != Algorithm::Rpg && (args.eta1.is_some() || args.step.is_some()) {
+    if args.algorithm != AlgorithmArg::Rpg && (args.eta1.is_some() || args.step.is_some()) {
         return Err(CliError::input(
             "lqc train: --eta1/--eta2/--step apply to --algorithm rpg only",
         ));
     }
-    if args.algorithm != Algorithm::GaussNewton && args.sigma.is_some() {
+    if args.algorithm != AlgorithmArg::GaussNewton && args.sigma.is_some() {
         return Err(CliError::input(
             "lqc train: --sigma applies to --algorithm gauss-newton only",
         ));
     }
-    fn to_json(v: &impl serde::Serialize) -> Value {
-        serde_json::to_value(v).expect("settings serialize")
-    }
-    Ok(match args.algorithm {
-        Algorithm::Ipo => (Box::new(Ipo), to_json(&lqc::IpoSettings::default())),
-        Algorithm::GaussNewton => {
+    let algorithm = match args.algorithm {
+        AlgorithmArg::Ipo => Algorithm::Ipo(lqc::IpoSettings::default()),
+        AlgorithmArg::GaussNewton => {
             let mut settings = lqc::GaussNewtonSettings::default();
             if let Some(sigma) = args.sigma {
                 settings.sigma = sigma;
             }
-            let j = to_json(&settings);
-            (Box::new(GaussNewton::new(settings).map_err(bad)?), j)
+            Algorithm::GaussNewton(settings)
         }
-        Algorithm::Rpg => {
+        AlgorithmArg::Rpg => {
             let step = args.step.map(|s| match s {
                 StepArg::Theorem => "theorem",
                 StepArg::Lemma => "lemma",
                 StepArg::Backtracking => "backtracking",
             });
-            let settings = lqc::RpgSettings {
+            Algorithm::Rpg(lqc::RpgSettings {
                 step: StepRule::from_options(args.eta1, args.eta2, step).map_err(bad)?,
                 ..lqc::RpgSettings::default()
-            };
-            let j = to_json(&settings);
-            (Box::new(Rpg::new(settings).map_err(bad)?), j)
+            })
         }
-    })
-}
-
-/// A finished train run and, if it was discount-annealed, its stages and schedule.
-pub struct Trained {
-    /// The run (of the last stage's problem, the target, when annealed).
-    pub run: Run,
-    /// The annealing stages and the schedule's settings.
-    pub stages: Option<(Vec<lqc::anneal::Stage>, lqc::anneal::AnnealSettings)>,
-}
-
-impl Trained {
-    /// The run file: [`run_json`] with `settings`, and the stages of an annealed run.
-    pub fn json(&self, settings: Value) -> CliResult<Value> {
-        let mut value = run_json(&self.run, settings)?;
-        if let Some((stages, anneal)) = &self.stages {
-            crate::runfile::add_stages(&mut value, &self.run, stages, anneal)?;
-        }
-        Ok(value)
-    }
-}
-
-/// Why a train run did not start: the optimum (the problem's fault) or the run (its start).
-pub enum Failure {
-    /// `C*` could not be computed.
-    Optimal(lqc::OptimalError),
-    /// The run could not start (e.g. a non-stabilizing initial policy without anneal).
-    Run(lqc::AlgorithmError),
-}
-
-/// `update` on `problem` from `init`, exactly evaluated; with `anneal`, through stages of
-/// smaller discount first ([`lqc::anneal::run_annealed`], the library's schedule). The one
-/// path of `lqc train` and of a sweep's train jobs.
-pub fn learn(
-    problem: &Lqc,
-    update: &mut dyn Update,
-    init: GaussianPolicy,
-    settings: &Settings,
-    anneal: bool,
-    observer: &mut dyn lqc::Observer,
-) -> Result<Trained, Failure> {
-    if anneal {
-        let schedule = lqc::anneal::AnnealSettings::default();
-        let out = lqc::anneal::run_annealed(problem, update, init, settings, &schedule, observer)
-            .map_err(Failure::Run)?;
-        Ok(Trained {
-            run: out.run,
-            stages: Some((out.stages, schedule)),
-        })
-    } else {
-        let opt = solve_optimal(problem).map_err(Failure::Optimal)?;
-        let run = run(problem, update, init, opt.cost, settings, observer).map_err(Failure::Run)?;
-        Ok(Trained { run, stages: None })
-    }
-}
-
-/// The `settings` object of a train run file: the driver's settings, the problem, the
-/// initial policy and the algorithm's settings.
-pub fn settings_json(
-    settings: &Settings,
-    problem: &str,
-    initial_policy: Value,
-    algorithm_settings: Value,
-) -> Value {
-    let mut s = serde_json::to_value(settings).expect("settings serialize");
-    s["problem"] = Value::String(problem.to_string());
-    s["initial_policy"] = initial_policy;
-    if let (Value::Object(dst), Value::Object(src)) = (&mut s, algorithm_settings) {
-        dst.extend(src);
-    }
-    s
+    };
+    // Settings are checked before any work (the problem's gamma matters to model-free
+    // learners only).
+    algorithm.clone().validated(0.5).map_err(bad)?;
+    Ok(algorithm)
 }
 
 /// The initial policy's description in a run file when none is given.
@@ -269,19 +191,19 @@ pub const PAPER_INITIAL: &str = "K0 = 0.01 (every entry), Sigma0 = I";
 pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
     args.run.out.check_writable()?;
     let problem = load_problem(&args.problem)?;
-    let (mut update, alg_json) = update_from(args)?;
-    let settings = args.run.settings(lqc::settings::EXACT_ITERATIONS)?;
-    let (init, init_json) = match &args.policy {
-        Some(p) => (
-            load_policy(p, &problem)?,
-            Value::String(p.display().to_string()),
-        ),
-        None => (
-            GaussianPolicy::paper_initial(&problem),
-            Value::String(PAPER_INITIAL.into()),
-        ),
+    let algorithm = algorithm_from(args)?;
+    let mut job = Job::new(algorithm);
+    job.run = args.run.settings(job.run.max_iterations)?;
+    job.anneal = args.anneal.then(lqc::AnnealSettings::default);
+    let init_json = match &args.policy {
+        Some(p) => {
+            job.init = Init::Policy(load_policy(p, &problem)?);
+            Value::String(p.display().to_string())
+        }
+        None => Value::String(PAPER_INITIAL.into()),
     };
-    let mut progress = Progress::new(update.name(), settings.max_iterations, args.run.out.quiet);
+    let label = job.algorithm.tag();
+    let mut progress = Progress::new(label, job.run.max_iterations, args.run.out.quiet);
     let fail = |e: lqc::AlgorithmError| match (&e, &args.policy) {
         (lqc::AlgorithmError::Optimal(_), _) => super::problem_error(&args.problem, e),
         (lqc::AlgorithmError::AnnealStalled { .. }, _) => super::problem_error(&args.problem, e),
@@ -296,31 +218,19 @@ pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
             anneal_hint(&e)
         )),
     };
-    let out = learn(
-        &problem,
-        update.as_mut(),
-        init,
-        &settings,
-        args.anneal,
-        &mut progress,
-    );
+    let out = lqc::learn(Source::Problem(&problem), &job, &mut progress);
     progress.finish();
-    let trained = match out {
-        Err(Failure::Optimal(e)) => return Err(super::problem_error(&args.problem, e)),
-        Err(Failure::Run(e)) => return Err(fail(e)),
-        Ok(t) => t,
-    };
-    let s = settings_json(
-        &settings,
+    let out = out.map_err(fail)?;
+    let settings = settings_json(
+        &out.algorithm,
+        &job.run,
         &args.problem.display().to_string(),
         init_json,
-        alg_json,
     );
-    let value = trained.json(s)?;
-    let result = &trained.run;
+    let value = outcome_json(&out, job.anneal.as_ref(), settings)?;
     write_json(args.run.out.output.as_deref(), &value)?;
     if let Some(csv) = &args.run.out.csv {
-        write_csv(csv, result)?;
+        write_csv(csv, &out.run)?;
     }
-    finish(result, &format!("lqc train {}", update.name()))
+    finish(&out.run, &format!("lqc train {label}"))
 }

@@ -2,16 +2,18 @@
 
 use std::path::PathBuf;
 
-use lqc::theory::RhoChoice;
-use lqc::{perturb, transfer, Perturbation};
+use lqc::{perturb, Algorithm, Init, Job, Perturbation, Source};
 use serde_json::{json, Value};
 
 use super::train::RunFlags;
 use crate::error::{CliError, CliResult};
 use crate::input::load_problem;
-use crate::output::{number, write_json};
+use crate::output::write_json;
 use crate::progress::Progress;
-use crate::runfile::{finish, run_json, write_csv};
+use crate::runfile::{finish, outcome_json, settings_json, write_csv};
+
+/// The initial policy's description in a transfer's run file.
+pub const TRANSFER_INITIAL: &str = "the source optimum (K*, Sigma*)";
 
 /// Flags of `lqc transfer`.
 #[derive(clap::Args, Debug)]
@@ -33,32 +35,6 @@ pub struct TransferArgs {
     pub rho: Option<f64>,
     #[command(flatten)]
     pub run: RunFlags,
-}
-
-fn opt(v: Option<f64>) -> CliResult<Value> {
-    v.map(number).transpose().map(|o| o.unwrap_or(Value::Null))
-}
-
-/// The run file of a transfer: [`run_json`] with `settings` and the `transfer` object
-/// (both optimal costs and Theorem 6.1's bound).
-pub fn run_value(out: &lqc::transfer::TransferOutcome, settings: Value) -> CliResult<Value> {
-    let mut value = run_json(&out.run, settings)?;
-    let b = &out.bound;
-    value["transfer"] = json!({
-        "source_optimal_cost": number(out.source.optimum.cost)?,
-        "target_optimal_cost": number(out.target.optimum.cost)?,
-        "theorem_6_1": {
-            "rho": number(b.rho)?,
-            "rho_source": b.rho_source,
-            "c_gamma_rho": opt(b.c_gamma_rho)?,
-            "delta_prime": opt(b.delta_prime)?,
-            "threshold": opt(b.threshold)?,
-            "distance": number(b.distance)?,
-            "satisfied": b.satisfied,
-            "assumptions_hold": b.assumptions_hold,
-        }
-    });
-    Ok(value)
 }
 
 /// Run the transfer and write the run with the bound.
@@ -87,27 +63,31 @@ pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
         }
     };
     let settings = args.run.settings(lqc::settings::TRANSFER_ITERATIONS)?;
-    let rho = match args.rho {
-        Some(r) if r > 0.0 && r.is_finite() => RhoChoice::Given(r),
-        Some(r) => {
-            return Err(CliError::input(format!(
-                "--rho {r}: must be a positive number"
-            )))
-        }
-        None => RhoChoice::Best,
+    if let Some(r) = args.rho.filter(|r| !(*r > 0.0 && r.is_finite())) {
+        return Err(CliError::input(format!(
+            "--rho {r}: must be a positive number"
+        )));
+    }
+    let job = Job {
+        run: settings,
+        init: Init::OptimumOf(std::sync::Arc::new(source)),
+        ..Job::new(Algorithm::Transfer(lqc::TransferSettings { rho: args.rho }))
     };
-    let mut progress = Progress::new("transfer", settings.max_iterations, args.run.out.quiet);
-    let out = transfer(&source, &target, &settings, &mut progress, rho);
+    let mut progress = Progress::new("transfer", job.run.max_iterations, args.run.out.quiet);
+    let out = lqc::learn(Source::Problem(&target), &job, &mut progress);
     progress.finish();
     let out = out.map_err(|e| CliError::input(format!("lqc transfer: {e}")))?;
-    let mut s = args.run.json(&settings);
-    s["problem"] = Value::String(args.problem.display().to_string());
+    let mut s = settings_json(
+        &out.algorithm,
+        &job.run,
+        &args.problem.display().to_string(),
+        Value::String(TRANSFER_INITIAL.into()),
+    );
     if let (Value::Object(dst), Value::Object(src)) = (&mut s, target_json) {
         dst.extend(src);
     }
-    s["initial_policy"] = Value::String("the source optimum (K*, Sigma*)".into());
-    let value = run_value(&out, s)?;
-    let b = &out.bound;
+    let value = outcome_json(&out, None, s)?;
+    let b = &out.transfer.as_ref().expect("a transfer reports its bound").bound;
     write_json(args.run.out.output.as_deref(), &value)?;
     if let Some(csv) = &args.run.out.csv {
         write_csv(csv, &out.run)?;

@@ -3,14 +3,13 @@
 //! or fails is a run file too (`stop.reason` `"error"` or `"failed"`, with the message), so
 //! the sweep goes on and the table says what happened.
 
-use lqc::settings::ModelFreeSettings;
-use lqc::theory::RhoChoice;
-use lqc::{GaussNewton, GaussianPolicy, Ipo, Lqc, Observer, Rpg, Stop, Update};
+use lqc::{Lqc, Observer, Stop};
 use serde_json::{json, Value};
 
-use super::spec::{model_free_tagged, Job, ProblemSpec, TransferSettings};
-use crate::commands::{model_free, train, transfer};
+use super::spec::{Job, ProblemSpec, TransferSettings};
+use crate::commands::train;
 use crate::error::CliResult;
+use crate::runfile;
 
 /// The problem of a job.
 pub fn problem(spec: &ProblemSpec) -> Result<Lqc, String> {
@@ -56,25 +55,6 @@ fn describe(spec: &ProblemSpec) -> String {
     }
 }
 
-/// The exact update of a train job.
-fn update(algorithm: &str, settings: &Value) -> Result<Box<dyn Update>, String> {
-    fn from<T: serde::de::DeserializeOwned>(v: &Value) -> Result<T, String> {
-        serde_json::from_value(v.clone()).map_err(|e| e.to_string())
-    }
-    Ok(match algorithm {
-        "rpg" => {
-            let s: lqc::RpgSettings = from(settings)?;
-            Box::new(Rpg::new(s).map_err(|e| e.to_string())?)
-        }
-        "ipo" => Box::new(Ipo),
-        "gauss-newton" => {
-            let s: lqc::GaussNewtonSettings = from(settings)?;
-            Box::new(GaussNewton::new(s).map_err(|e| e.to_string())?)
-        }
-        other => return Err(format!("{other} is not a train algorithm")),
-    })
-}
-
 /// The run file of a job that did not run (or not to the end): why.
 fn error_run(job: &Job, message: String) -> Value {
     json!({
@@ -90,12 +70,8 @@ fn error_run(job: &Job, message: String) -> Value {
 /// not on the job's: freed there, those values fragmented the job thread's heap and made
 /// the next job's kernels run 2.5x slower (BENCHMARKS.md, "Sweeps").
 pub enum Computed {
-    /// A train run and its settings object.
-    Trained(train::Trained, Value),
-    /// A model-free run, its driver settings and its problem's description.
-    Learned(model_free::Learned, String),
-    /// A transfer and its settings object.
-    Transferred(Box<lqc::transfer::TransferOutcome>, Value),
+    /// A run, the driver's settings it ran with and its `settings` object.
+    Done(Box<lqc::Outcome>, Option<lqc::AnnealSettings>, Value),
     /// The job could not run: why.
     Error(String),
     /// A stop request interrupted it: not done.
@@ -107,9 +83,7 @@ impl Computed {
     pub fn into_json(self, job: &Job) -> CliResult<Option<Value>> {
         let mut value = match self {
             Computed::Interrupted => return Ok(None),
-            Computed::Trained(t, s) => t.json(s)?,
-            Computed::Learned(l, name) => l.json(&job.run.settings, &name)?,
-            Computed::Transferred(out, s) => transfer::run_value(&out, s)?,
+            Computed::Done(out, anneal, s) => runfile::outcome_json(&out, anneal.as_ref(), s)?,
             Computed::Error(message) => error_run(job, message),
         };
         value["job"] =
@@ -118,83 +92,93 @@ impl Computed {
     }
 }
 
-/// Run `job`, reporting each iterate to `observer`.
-pub fn compute(job: &Job, observer: &mut dyn Observer) -> Computed {
-    let interrupted = |stop: &Stop| *stop == Stop::Interrupted;
+/// The library's job of a sweep job: its algorithm (the spec's settings under the
+/// algorithm's tag), driver settings with `cancel`, annealing, and the start (a transfer's
+/// is the optimum of the problem it perturbs).
+fn library_job(
+    job: &Job,
+    problem: &Lqc,
+    cancel: &lqc::CancelToken,
+) -> Result<(lqc::Job, Option<Lqc>), String> {
+    let spec = &job.run;
+    let (mut tagged, target) = if spec.algorithm == "transfer" {
+        let t: TransferSettings =
+            serde_json::from_value(spec.algorithm_settings.clone()).map_err(|e| e.to_string())?;
+        let perturbation: lqc::Perturbation = t
+            .perturb
+            .parse()
+            .map_err(|e| format!("perturb = {:?}: {e}", t.perturb))?;
+        let target = lqc::perturb(problem, perturbation, t.perturb_seed)
+            .map_err(|e| format!("perturb: {e}"))?;
+        (json!({}), Some(target))
+    } else {
+        (spec.algorithm_settings.clone(), None)
+    };
+    tagged["algorithm"] = Value::String(spec.algorithm.clone());
+    let algorithm: lqc::Algorithm = serde_json::from_value(tagged).map_err(|e| e.to_string())?;
+    let init = match target {
+        Some(_) => lqc::Init::OptimumOf(std::sync::Arc::new(problem.clone())),
+        None => lqc::Init::Paper,
+    };
+    let library = lqc::Job {
+        algorithm,
+        run: lqc::RunSettings {
+            cancel: cancel.clone(),
+            ..spec.settings.clone()
+        },
+        anneal: spec.anneal.then(lqc::AnnealSettings::default),
+        init,
+    };
+    Ok((library, target))
+}
+
+/// The `settings` object of a sweep job's run file, as its command writes it.
+fn settings_object(job: &Job, out: &lqc::Outcome, name: String) -> Value {
+    let initial = if job.run.algorithm == "transfer" {
+        crate::commands::transfer::TRANSFER_INITIAL
+    } else {
+        crate::commands::train::PAPER_INITIAL
+    };
+    let mut s = runfile::settings_json(
+        &out.algorithm,
+        &job.run.settings,
+        &name,
+        Value::String(initial.into()),
+    );
+    if job.run.algorithm == "transfer" {
+        for key in ["perturb", "perturb_seed"] {
+            s[key] = job.run.algorithm_settings[key].clone();
+        }
+    }
+    s
+}
+
+/// Run `job`, reporting each iterate to `observer`; `cancel` stops it.
+pub fn compute(job: &Job, cancel: &lqc::CancelToken, observer: &mut dyn Observer) -> Computed {
     let p = match problem(&job.problem) {
         Ok(p) => p,
         Err(e) => return Computed::Error(e),
     };
-    let spec = &job.run;
     let name = describe(&job.problem);
-    let stopped = |e: &lqc::AlgorithmError| matches!(e, lqc::AlgorithmError::Interrupted);
-    match spec.algorithm.as_str() {
-        "rpg" | "ipo" | "gauss-newton" => {
-            let mut u = match update(&spec.algorithm, &spec.algorithm_settings) {
-                Ok(u) => u,
-                Err(e) => return Computed::Error(e),
-            };
-            let init = GaussianPolicy::paper_initial(&p);
-            match train::learn(&p, u.as_mut(), init, &spec.settings, spec.anneal, observer) {
-                Ok(t) if interrupted(&t.run.stop) => Computed::Interrupted,
-                Ok(t) => {
-                    let s = train::settings_json(
-                        &spec.settings,
-                        &name,
-                        Value::String(train::PAPER_INITIAL.into()),
-                        spec.algorithm_settings.clone(),
-                    );
-                    Computed::Trained(t, s)
-                }
-                Err(train::Failure::Optimal(e)) => Computed::Error(e.to_string()),
-                Err(train::Failure::Run(e)) if stopped(&e) => Computed::Interrupted,
-                Err(train::Failure::Run(e)) => Computed::Error(format!(
-                    "the initial policy K0 = 0.01: {e}{}",
-                    train::anneal_hint(&e).replace("--anneal", "anneal = true")
-                )),
-            }
+    let (library, target) = match library_job(job, &p, cancel) {
+        Ok(j) => j,
+        Err(e) => return Computed::Error(e),
+    };
+    let source = lqc::Source::Problem(target.as_ref().unwrap_or(&p));
+    match lqc::learn(source, &library, observer) {
+        Ok(out) if out.run.stop == Stop::Interrupted => Computed::Interrupted,
+        Ok(out) => {
+            let s = settings_object(job, &out, name);
+            Computed::Done(Box::new(out), library.anneal, s)
         }
-        "model-free-rpg" | "model-free-ipo" => {
-            let tagged = model_free_tagged(&spec.algorithm, &spec.algorithm_settings);
-            let settings: ModelFreeSettings = match serde_json::from_value(tagged) {
-                Ok(s) => s,
-                Err(e) => return Computed::Error(e.to_string()),
-            };
-            let init = GaussianPolicy::paper_initial(&p);
-            match model_free::learn(&p, &settings, init, &spec.settings, spec.anneal, observer) {
-                Ok(l) if interrupted(&l.run.stop) => Computed::Interrupted,
-                Ok(l) => Computed::Learned(l, name),
-                Err(e) if stopped(&e) => Computed::Interrupted,
-                Err(e) => Computed::Error(e.to_string()),
-            }
+        Err(lqc::AlgorithmError::Interrupted) => Computed::Interrupted,
+        Err(e @ lqc::AlgorithmError::Optimal(_)) => Computed::Error(e.to_string()),
+        Err(e) if library.algorithm.is_model_free() || target.is_some() => {
+            Computed::Error(e.to_string())
         }
-        "transfer" => {
-            let t: TransferSettings = match serde_json::from_value(spec.algorithm_settings.clone())
-            {
-                Ok(t) => t,
-                Err(e) => return Computed::Error(e.to_string()),
-            };
-            let perturbation: lqc::Perturbation = match t.perturb.parse() {
-                Ok(x) => x,
-                Err(e) => return Computed::Error(format!("perturb = {:?}: {e}", t.perturb)),
-            };
-            let target = match lqc::perturb(&p, perturbation, t.perturb_seed) {
-                Ok(x) => x,
-                Err(e) => return Computed::Error(format!("perturb: {e}")),
-            };
-            match lqc::transfer(&p, &target, &spec.settings, observer, RhoChoice::Best) {
-                Ok(out) if interrupted(&out.run.stop) => Computed::Interrupted,
-                Ok(out) => {
-                    let mut s = serde_json::to_value(&spec.settings).expect("settings serialize");
-                    s["problem"] = Value::String(name);
-                    s["perturb"] = Value::String(t.perturb.clone());
-                    s["seed"] = json!(t.perturb_seed);
-                    s["initial_policy"] = Value::String("the source optimum (K*, Sigma*)".into());
-                    Computed::Transferred(Box::new(out), s)
-                }
-                Err(e) => Computed::Error(e.to_string()),
-            }
-        }
-        other => Computed::Error(format!("unknown algorithm {other}")),
+        Err(e) => Computed::Error(format!(
+            "the initial policy K0 = 0.01: {e}{}",
+            train::anneal_hint(&e).replace("--anneal", "anneal = true")
+        )),
     }
 }

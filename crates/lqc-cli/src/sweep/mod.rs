@@ -156,11 +156,10 @@ pub fn layouts(threads: usize, jobs: Option<usize>) -> (Layout, Layout) {
     )
 }
 
-/// Run `job` (stopping at a stop request); its run file is
-/// [`job::Computed::into_json`], built on the collecting thread.
-pub fn run_job(job: &Job) -> job::Computed {
-    let mut observer = |_: &lqc::Record| !lqc::interrupt::requested();
-    job::compute(job, &mut observer)
+/// Run `job` until `cancel` is cancelled; its run file is [`job::Computed::into_json`],
+/// built on the collecting thread.
+pub fn run_job(job: &Job, cancel: &lqc::CancelToken) -> job::Computed {
+    job::compute(job, cancel, &mut lqc::Silent)
 }
 
 /// What a local sweep did.
@@ -189,13 +188,15 @@ pub struct Show {
 }
 
 /// Run the pending jobs of `plan` on this machine with `threads` threads (`jobs` small jobs
-/// at once), then write the tables. `poll` is called every 50 ms on this thread (Python
-/// checks for Ctrl-C there).
+/// at once), then write the tables. `cancel` stops the sweep (no new job starts, the jobs
+/// in flight stop at their next iteration); `poll` is called every 50 ms on this thread
+/// (Python checks for Ctrl-C there).
 pub fn run_local(
     plan: &mut Plan,
     threads: usize,
     jobs: Option<usize>,
     show: Show,
+    cancel: &lqc::CancelToken,
     mut poll: impl FnMut() -> bool,
 ) -> CliResult<Report> {
     let (small, large) = layouts(threads, jobs);
@@ -235,7 +236,7 @@ pub fn run_local(
     let mut stored: CliResult<()> = Ok(());
     let (_, mut failed) = plan.counts();
     for (order, layout) in [(&big, large), (&little, small)] {
-        if order.is_empty() || lqc::interrupt::requested() {
+        if order.is_empty() || cancel.is_cancelled() {
             continue;
         }
         let jobs_list = plan.sweep.jobs.clone();
@@ -243,19 +244,20 @@ pub fn run_local(
             &jobs_list,
             order,
             layout,
-            |_, job| run_job(job),
+            cancel,
+            |_, job| run_job(job, cancel),
             |i, computed| match computed.into_json(&jobs_list[i]) {
                 Ok(Some(run)) => {
                     failed += usize::from(is_failure(&run));
                     if let Err(e) = plan.store(i, &run) {
-                        lqc::interrupt::request();
+                        cancel.cancel();
                         stored = Err(e);
                     }
                     bar.done((failed > 0).then(|| format!("{failed} failed")));
                 }
                 Ok(None) => {}
                 Err(e) => {
-                    lqc::interrupt::request();
+                    cancel.cancel();
                     stored = Err(e);
                 }
             },
@@ -288,7 +290,14 @@ pub fn run_cmd(args: &SweepArgs) -> CliResult<()> {
         plan: true,
         bar: !args.quiet,
     };
-    let r = run_local(&mut plan, threads, args.jobs, show, || true)?;
+    let r = run_local(
+        &mut plan,
+        threads,
+        args.jobs,
+        show,
+        &crate::progress::token(),
+        || true,
+    )?;
     eprintln!(
         "lqc sweep {}: {}/{} jobs done ({} before this run), {} failed; wrote {} (jobs.csv, iterations.csv, {} plots) in {:.1} s",
         plan.sweep.name,

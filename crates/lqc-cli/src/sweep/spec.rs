@@ -7,7 +7,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use lqc::settings::ModelFreeSettings;
+use lqc::Algorithm;
 use lqc::RunSettings;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
@@ -443,7 +443,7 @@ fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunSpec, String
             RunSettings::with_iterations(lqc::settings::EXACT_ITERATIONS)
         }
         "transfer" => RunSettings::with_iterations(lqc::settings::TRANSFER_ITERATIONS),
-        mf => ModelFreeSettings::default_for(&mf["model-free-".len()..])
+        mf => Algorithm::default_for(mf)
             .expect("a model-free algorithm")
             .default_run(),
     };
@@ -466,8 +466,8 @@ fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunSpec, String
     let mut settings: RunSettings = overlay(&run_defaults, &for_run, &[], &what)?;
     if algorithm.starts_with("model-free") && !for_run.contains_key("iterations") {
         // The critic's default iteration count depends on its settings (the library's rule).
-        let mf: ModelFreeSettings =
-            serde_json::from_value(model_free_tagged(&algorithm, &algorithm_settings))
+        let mf: Algorithm =
+            serde_json::from_value(tagged(&algorithm, &algorithm_settings))
                 .map_err(|e| e.to_string())?;
         settings.max_iterations = mf.default_iterations();
     }
@@ -480,10 +480,10 @@ fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunSpec, String
     })
 }
 
-/// `{"algorithm": "rpg" | "ipo", ...settings}`: the library's tagged model-free settings.
-pub fn model_free_tagged(algorithm: &str, settings: &Value) -> Value {
+/// `{"algorithm": name, ...settings}`: the library's tagged [`Algorithm`].
+pub fn tagged(algorithm: &str, settings: &Value) -> Value {
     let mut v = settings.clone();
-    v["algorithm"] = Value::String(algorithm["model-free-".len()..].to_string());
+    v["algorithm"] = Value::String(algorithm.to_string());
     v
 }
 
@@ -563,9 +563,8 @@ fn resolve_algorithm(
         )?),
         mf => {
             // model-free-rpg | model-free-ipo: the library's tagged settings, without the tag.
-            let defaults = ModelFreeSettings::default_for(&mf["model-free-".len()..])
-                .expect("a model-free algorithm");
-            let s: ModelFreeSettings = overlay(&defaults, given, elsewhere, &what)?;
+            let defaults = Algorithm::default_for(mf).expect("a model-free algorithm");
+            let s: Algorithm = overlay(&defaults, given, elsewhere, &what)?;
             s.clone().validated(gamma).map_err(|e| e.to_string())?;
             let mut v = to(&s);
             if let Value::Object(m) = &mut v {
@@ -730,8 +729,8 @@ fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> CliResult<()>
     if !spec.algorithm.starts_with("model-free") {
         return Ok(());
     }
-    let tagged = model_free_tagged(&spec.algorithm, &spec.algorithm_settings);
-    let Ok(settings) = serde_json::from_value::<ModelFreeSettings>(tagged) else {
+    let tagged = tagged(&spec.algorithm, &spec.algorithm_settings);
+    let Ok(settings) = serde_json::from_value::<Algorithm>(tagged) else {
         return Ok(());
     };
     let horizon = settings

@@ -149,7 +149,7 @@ impl Part for Whole<'_> {
 }
 
 /// What a rollout loop needs besides its own part, rollouts and streams.
-struct LoopSpec {
+struct LoopSpec<'a> {
     objective: Objective,
     horizon: usize,
     entropy: EntropyMode,
@@ -157,6 +157,8 @@ struct LoopSpec {
     want_transitions: bool,
     /// The batch size (the `1/m` of `S`).
     m_total: usize,
+    /// The run's cancellation token.
+    cancel: &'a crate::CancelToken,
 }
 
 /// The loop over the horizon for one group of rollouts (columns of `X`, the initial
@@ -165,7 +167,7 @@ struct LoopSpec {
 /// (1 inside a parallel group), `par` the product of `S`.
 #[allow(clippy::too_many_arguments)]
 fn rollout_loop(
-    spec: &LoopSpec,
+    spec: &LoopSpec<'_>,
     part: &mut dyn Part,
     policies: &PolicyBatch<'_>,
     mut X: Mat<f64>,
@@ -208,7 +210,7 @@ fn rollout_loop(
         PolicyBatch::PerRollout { .. } => None,
     };
     for _ in 0..spec.horizon {
-        if crate::interrupt::requested() {
+        if spec.cancel.is_cancelled() {
             break;
         }
         match policies {
@@ -342,6 +344,7 @@ pub(crate) fn rollout(sim: &mut Simulator, req: &RolloutRequest<'_>) -> RolloutS
         want_S: req.want_S,
         want_transitions: req.want_transitions,
         m_total: m,
+        cancel: req.cancel,
     };
     let widths = group_widths(m);
     if widths.len() > 1 {

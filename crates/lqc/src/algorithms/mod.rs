@@ -22,7 +22,7 @@ pub use crate::settings::StepRule;
 use crate::error::AlgorithmError;
 use crate::evaluate::ValueEvaluation;
 use crate::linalg::{gemm, inverse_spd};
-use crate::model_free::Environment;
+use crate::model_free::{CancelToken, Environment};
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
@@ -66,10 +66,12 @@ pub struct Iterate<'a> {
     /// The current policy.
     pub policy: &'a GaussianPolicy,
     /// Its exact value evaluation: given to exact updates only (their
-    /// [`Source::EXACT`] is true); a model-free update never sees it.
+    /// [`Data::EXACT`] is true); a model-free update never sees it.
     pub evaluation: Option<&'a ValueEvaluation>,
     /// The seed of this update's random draws ([`crate::model_free::iteration_seed`]).
     pub seed: u64,
+    /// The run's cancellation token: long updates (rollouts, LSTD-Q) check it.
+    pub cancel: &'a CancelToken,
 }
 
 impl<'a> Iterate<'a> {
@@ -81,6 +83,7 @@ impl<'a> Iterate<'a> {
             policy,
             evaluation: Some(evaluation),
             seed: 0,
+            cancel: CancelToken::never(),
         }
     }
 
@@ -93,21 +96,21 @@ impl<'a> Iterate<'a> {
 
 /// What updates learn from: the model itself (exact updates) or an environment
 /// (model-free updates).
-pub trait Source {
+pub trait Data {
     /// Whether updates receive the exact evaluation of the current policy.
     const EXACT: bool;
     /// State-steps simulated so far (model-free sources).
     fn samples(&self) -> Option<u64>;
 }
 
-impl Source for Lqc {
+impl Data for Lqc {
     const EXACT: bool = true;
     fn samples(&self) -> Option<u64> {
         None
     }
 }
 
-impl Source for dyn Environment + '_ {
+impl Data for dyn Environment + '_ {
     const EXACT: bool = false;
     fn samples(&self) -> Option<u64> {
         Some(Environment::samples(self))
@@ -115,7 +118,7 @@ impl Source for dyn Environment + '_ {
 }
 
 /// One iteration of a policy-learning algorithm that learns from `D`.
-pub trait Update<D: ?Sized + Source = Lqc> {
+pub trait Update<D: ?Sized + Data = Lqc> {
     /// Short name, as in the CLI (`"rpg"`, `"ipo"`, `"gauss-newton"`).
     fn name(&self) -> &'static str;
     /// The next policy from the iterate `at`, learning from `data`.

@@ -21,7 +21,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::seeds;
-use super::{EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest};
+use super::{CancelToken, EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest};
 use crate::error::{AlgorithmError, SettingsError};
 use crate::linalg::cholesky_lower;
 
@@ -125,7 +125,8 @@ pub fn cholesky_chain_rule(L: MatRef<'_, f64>, g_L: MatRef<'_, f64>) -> Mat<f64>
     G
 }
 
-/// Algorithm 1 at `(K, Sigma)`: `m` perturbations, rollouts of `horizon` steps, radius `r`.
+/// Algorithm 1 at `(K, Sigma)`: `m` perturbations, rollouts of `horizon` steps, radius `r`;
+/// stops with [`AlgorithmError::Interrupted`] once `cancel` is cancelled.
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn estimate_gradients(
     env: &mut dyn Environment,
@@ -138,6 +139,7 @@ pub fn estimate_gradients(
     smoothing: Smoothing,
     entropy: EntropyMode,
     seed: u64,
+    cancel: &CancelToken,
 ) -> Result<GradientEstimate, AlgorithmError> {
     let (n, k) = (env.state_dim(), env.action_dim());
     if smoothing == Smoothing::Regression && m < k * n {
@@ -187,10 +189,12 @@ pub fn estimate_gradients(
                 entropy,
                 want_S,
                 want_transitions: false,
+                cancel,
             })
         };
     let stopped = || {
-        crate::interrupt::requested()
+        cancel
+            .is_cancelled()
             .then_some(AlgorithmError::Interrupted)
             .map_or(Ok(()), Err)
     };

@@ -16,7 +16,7 @@
 use super::critic::Critic;
 use super::estimator::estimate_gradients;
 use super::lstdq::lstdq;
-use super::{EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats};
+use super::{CancelToken, EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats};
 use crate::algorithms::{ipo_covariance, rpg_update, Iterate, RpgDirection, Step, Update};
 use crate::error::{AlgorithmError, SettingsError};
 use crate::linalg::{cholesky_lower, eigenvalues_sym, inverse_spd, mul, norm_2};
@@ -34,6 +34,7 @@ fn on_policy_transitions(
     horizon: usize,
     seed: u64,
     objective: Objective,
+    cancel: &CancelToken,
 ) -> Result<(RolloutStats, f64), AlgorithmError> {
     let L = cholesky_lower(policy.Sigma())
         .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
@@ -49,8 +50,9 @@ fn on_policy_transitions(
         entropy: EntropyMode::Exact,
         want_S: false,
         want_transitions: true,
+        cancel,
     })?;
-    if crate::interrupt::requested() {
+    if cancel.is_cancelled() {
         return Err(AlgorithmError::Interrupted);
     }
     let estimated_cost = stats.costs.iter().sum::<f64>() / stats.costs.len() as f64;
@@ -135,7 +137,15 @@ impl ModelFreeRpg {
             s.critic_rollouts
         };
         let (stats, estimated_cost) =
-            on_policy_transitions(env, policy, m, self.horizon, at.seed, self.objective)?;
+            on_policy_transitions(
+                env,
+                policy,
+                m,
+                self.horizon,
+                at.seed,
+                self.objective,
+                at.cancel,
+            )?;
         if s.critic_forget > 0.0 {
             critic.forget(s.critic_forget);
         }
@@ -199,6 +209,7 @@ impl Update<dyn Environment + '_> for ModelFreeRpg {
             s.smoothing,
             s.entropy,
             at.seed,
+            at.cancel,
         )?;
         self.t += 1;
         let decay = s
@@ -284,12 +295,14 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
             self.horizon,
             at.seed,
             self.objective,
+            at.cancel,
         )?;
         let q = lstdq(
             &stats.transitions,
             policy.K(),
             policy.Sigma(),
             self.objective,
+            at.cancel,
         )?;
         let Hinv = inverse_spd(q.H_uu().as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
             what: "the LSTD-Q estimate of H_uu = R + gamma B^T P_K B (more rollouts needed)",

@@ -21,7 +21,7 @@ use faer::{Accum, Mat, MatRef};
 
 use lqc_sim::kernels::{column, column_mut};
 
-use super::{Objective, Transition};
+use super::{CancelToken, Objective, Transition};
 use crate::error::AlgorithmError;
 use crate::linalg::{gemm, logdet_spd};
 
@@ -119,6 +119,7 @@ pub fn lstdq(
     K: MatRef<'_, f64>,
     Sigma: MatRef<'_, f64>,
     objective: Objective,
+    cancel: &CancelToken,
 ) -> Result<QFunction, AlgorithmError> {
     use faer::linalg::solvers::Solve;
     let (k, n) = (K.nrows(), K.ncols());
@@ -178,7 +179,7 @@ pub fn lstdq(
             if filled == BLOCK {
                 accumulate(&mut A, &mut b, &Phi, &Delta, &y, filled);
                 filled = 0;
-                if crate::interrupt::requested() {
+                if cancel.is_cancelled() {
                     return Err(AlgorithmError::Interrupted);
                 }
             }

@@ -27,10 +27,10 @@ pub use env::{default_horizon, Simulator};
 pub use estimator::{cholesky_chain_rule, estimate_gradients, GradientEstimate, Smoothing};
 pub use learner::{ModelFreeIpo, ModelFreeRpg};
 pub use lqc_sim::{
-    EntropyMode, EnvError, Environment, Objective, PolicyBatch, ReferenceSimulator, RolloutRequest,
+    CancelToken,     EntropyMode, EnvError, Environment, Objective, PolicyBatch, ReferenceSimulator, RolloutRequest,
     RolloutStats, Transition,
 };
 pub use lstdq::{lstdq, QFunction};
-pub use on_env::{learn_on_env, learner, BoxedLearner};
-pub use on_problem::{learn_on_problem, lstdq_size};
+pub(crate) use on_env::{learn_on_env, BoxedLearner};
+pub use on_problem::lstdq_size;
 pub use seeds::iteration_seed;

@@ -2,38 +2,19 @@
 //! environment, a plant. The learner sees the environment and the objective only; a
 //! reference problem, when the user has one, is used for the record alone.
 
-use super::{Environment, ModelFreeIpo, ModelFreeRpg, Objective};
+use super::{Environment, Objective};
 use crate::algorithms::Update;
 use crate::error::{AlgorithmError, SettingsError};
+use crate::job::Algorithm;
 use crate::optimal::solve_optimal;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
-use crate::run::{learn, Evaluator, ExactEvaluator, Observer, Run, RunSettings, Unreferenced};
-use crate::settings::ModelFreeSettings;
+use crate::run::{execute, Evaluator, ExactEvaluator, Observer, Run, RunSettings, Unreferenced};
 
 /// A model-free update, as the driver takes it.
-pub type BoxedLearner = Box<dyn for<'e> Update<dyn Environment + 'e> + Send>;
+pub(crate) type BoxedLearner = Box<dyn for<'e> Update<dyn Environment + 'e> + Send>;
 
-/// The learner of `settings` for `objective`, with its settings resolved (horizon).
-pub fn learner(
-    settings: &ModelFreeSettings,
-    objective: Objective,
-) -> Result<(BoxedLearner, ModelFreeSettings), AlgorithmError> {
-    Ok(match settings {
-        ModelFreeSettings::Rpg(s) => {
-            let l = ModelFreeRpg::new(s.clone(), objective)?;
-            let resolved = ModelFreeSettings::Rpg(l.settings().clone());
-            (Box::new(l), resolved)
-        }
-        ModelFreeSettings::Ipo(s) => {
-            let l = ModelFreeIpo::new(s.clone(), objective)?;
-            let resolved = ModelFreeSettings::Ipo(l.settings().clone());
-            (Box::new(l), resolved)
-        }
-    })
-}
-
-/// A model-free run of the learner of `settings` on `env` for `objective` (`gamma`, `tau`)
+/// A model-free run of the learner of `algorithm` on `env` for `objective` (`gamma`, `tau`)
 /// from `init` (default: the paper's `K0 = 0.01`, `Sigma0 = I` of the environment's
 /// dimensions).
 ///
@@ -42,15 +23,15 @@ pub fn learner(
 /// one they are NaN and the record is the learner's own estimate
 /// ([`crate::run::Record::estimated_cost`]). Returns the run and the settings in force
 /// (horizon resolved).
-pub fn learn_on_env(
+pub(crate) fn learn_on_env(
     env: &mut dyn Environment,
     objective: Objective,
-    settings: &ModelFreeSettings,
+    algorithm: &Algorithm,
     init: Option<GaussianPolicy>,
     run_settings: &RunSettings,
     reference: Option<&Lqc>,
     observer: &mut dyn Observer,
-) -> Result<(Run, ModelFreeSettings), AlgorithmError> {
+) -> Result<(Run, Algorithm), AlgorithmError> {
     run_settings.validate()?;
     let Objective { gamma, tau } = objective;
     if !(gamma > 0.0 && gamma < 1.0 && tau > 0.0 && tau.is_finite()) {
@@ -86,7 +67,7 @@ pub fn learn_on_env(
             .into());
         }
     }
-    let (mut update, resolved) = learner(settings, objective)?;
+    let (mut update, resolved) = algorithm.model_free_learner(objective)?;
     let init = init.unwrap_or_else(|| GaussianPolicy::paper_initial_of(n, k));
     if (init.K().nrows(), init.K().ncols()) != (k, n) {
         return Err(SettingsError::Malformed(format!(
@@ -106,7 +87,7 @@ pub fn learn_on_env(
         }
         None => &mut none,
     };
-    let run = learn(
+    let run = execute(
         env,
         update.as_mut(),
         init,

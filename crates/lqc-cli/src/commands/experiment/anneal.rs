@@ -6,11 +6,12 @@ use std::fmt::Write as _;
 use std::time::Instant;
 
 use faer::Mat;
-use lqc::anneal::{anneal_on_env, run_annealed, stage_bound, AnnealSettings, Annealed};
+use lqc::anneal::stage_bound;
 use lqc::linalg::spectral_radius;
-use lqc::model_free::{Objective, Simulator};
-use lqc::settings::ModelFreeSettings;
-use lqc::{random_problem, run, solve_optimal, GaussianPolicy, Ipo, Lqc, RandomSpec, RunSettings};
+use lqc::{
+    random_problem, solve_optimal, Algorithm, AnnealSettings, GaussianPolicy, Init, Job, Lqc,
+    RandomSpec, RunSettings, Source,
+};
 use serde_json::json;
 
 use super::AnnealArgs;
@@ -62,7 +63,14 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
         max_iterations: 30,
         target_error: Some(1e-12),
         record_gradients: false,
+        cancel: crate::progress::token(),
         ..RunSettings::default()
+    };
+    let ipo = |init: GaussianPolicy, anneal: Option<AnnealSettings>| Job {
+        algorithm: Algorithm::Ipo(lqc::IpoSettings::default()),
+        run: settings.clone(),
+        anneal,
+        init: Init::Policy(init),
     };
     let spec = json!({
         "problems": {"generator": "lqc generate (paper setup), A rescaled to rho(sqrt(gamma) A) = target", "sizes": sizes, "targets": radii, "seed": seed},
@@ -91,29 +99,22 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
             let p = unstable_problem(n, k, seed, target).map_err(|e| fail(&what, e))?;
             let zero = GaussianPolicy::new(Mat::zeros(k, n), Mat::identity(k, k))
                 .map_err(|e| fail(&what, e.to_string()))?;
-            let out: Annealed = run_annealed(
-                &p,
-                &mut Ipo,
-                zero,
-                &settings,
-                &anneal,
-                &mut lqc::run::Silent,
+            let out = lqc::learn(
+                Source::Problem(&p),
+                &ipo(zero, Some(anneal.clone())),
+                &mut lqc::Silent,
             )
-            .map_err(|e| fail(&what, e.to_string()))?;
+            .map_err(|e| fail(&what, e.to_string()))?
+            .run;
             let opt = solve_optimal(&p).map_err(|e| fail(&what, e.to_string()))?;
             // The evaluator's precision on this problem: K* itself, evaluated.
             let floor = lqc::evaluate(&p, &opt.policy)
                 .map(|e| (e.value.cost - opt.cost) / opt.cost.abs())
                 .map_err(|e| fail(&what, e.to_string()))?;
-            let base = run(
-                &p,
-                &mut Ipo,
-                cautious_start(&p).map_err(|e| fail(&what, e))?,
-                opt.cost,
-                &settings,
-                &mut lqc::run::Silent,
-            )
-            .map_err(|e| fail(&what, e.to_string()))?;
+            let start = cautious_start(&p).map_err(|e| fail(&what, e))?;
+            let base = lqc::learn(Source::Problem(&p), &ipo(start, None), &mut lqc::Silent)
+                .map_err(|e| fail(&what, e.to_string()))?
+                .run;
             let before = out.stages.len() - 1;
             let r = out.stages[..before]
                 .iter()
@@ -121,7 +122,7 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
                 .fold(0.0, f64::max);
             let bound = stage_bound(p.gamma(), out.stages[0].gamma, anneal.margin, r)
                 .map_or("-".to_string(), |b| b.to_string());
-            let last = out.run.history.last().expect("history has the start");
+            let last = out.history.last().expect("history has the start");
             let total = last.iter;
             let _ = writeln!(
                 table,
@@ -130,7 +131,7 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
                 base.history.len() - 1,
                 last.normalized_error
             );
-            for h in &out.run.history {
+            for h in &out.history {
                 let _ = writeln!(
                     csv,
                     "{n},{k},{target},zero,{},{},{},{:e}",
@@ -150,7 +151,6 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
                 series.push(Series {
                     label: format!("rho {target}: annealed from K0 = 0 ({before} earlier stages)"),
                     points: out
-                        .run
                         .history
                         .iter()
                         .map(|h| (h.iter as f64, h.normalized_error.abs()))
@@ -182,27 +182,21 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
         let p = unstable_problem(4, 2, 1, 2.0).map_err(|e| fail("model-free", e))?;
         let zero = GaussianPolicy::new(Mat::zeros(2, 4), Mat::identity(2, 2))
             .map_err(|e| fail("model-free", e.to_string()))?;
-        let settings =
-            ModelFreeSettings::default_for("ipo").map_err(|e| fail("model-free", e.to_string()))?;
-        let mut env = Simulator::new(&p);
-        let (out, _) = anneal_on_env(
-            &mut env,
-            Objective {
-                gamma: p.gamma(),
-                tau: p.tau(),
-            },
-            &settings,
-            Some(zero),
-            &RunSettings {
+        let algorithm = Algorithm::ModelFreeIpo(Default::default());
+        let job = Job {
+            run: RunSettings {
                 seed: 1,
-                ..settings.default_run()
+                cancel: crate::progress::token(),
+                ..algorithm.default_run()
             },
-            Some(&p),
-            &anneal,
-            &mut lqc::run::Silent,
-        )
-        .map_err(|e| fail("model-free", e.to_string()))?;
-        let last = out.run.history.last().expect("history has the start");
+            anneal: Some(anneal.clone()),
+            init: Init::Policy(zero),
+            algorithm,
+        };
+        let out = lqc::learn(Source::Problem(&p), &job, &mut lqc::Silent)
+            .map_err(|e| fail("model-free", e.to_string()))?;
+        let out = out.run;
+        let last = out.history.last().expect("history has the start");
         let gammas: Vec<String> = out
             .stages
             .iter()

@@ -6,9 +6,8 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use lqc::model_free::learn_on_problem;
-use lqc::settings::{Gradient, ModelFreeRpgSettings, ModelFreeSettings};
-use lqc::{random_problem, RandomSpec, Run as ModelFreeRun, RunSettings};
+use lqc::settings::{Gradient, ModelFreeRpgSettings};
+use lqc::{random_problem, Algorithm, Job, RandomSpec, Run as ModelFreeRun, RunSettings, Source};
 use serde_json::json;
 
 use super::ModelFreeExpArgs;
@@ -36,15 +35,14 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
     } else {
         (lqc::settings::MODEL_FREE_RPG_ITERATIONS, defaults.rollouts)
     };
-    let rpg = ModelFreeSettings::Rpg(ModelFreeRpgSettings {
+    let rpg = Algorithm::ModelFreeRpg(ModelFreeRpgSettings {
         rollouts: rpg_m,
         decay_after: Some(rpg_iters * 2 / 5),
         ..defaults
     });
-    let ipo =
-        ModelFreeSettings::default_for("ipo").map_err(|e| CliError::failure(e.to_string()))?;
+    let ipo = Algorithm::ModelFreeIpo(Default::default());
     // RPG from the critic, with the library's defaults (fast enough for --quick too).
-    let critic = ModelFreeSettings::Rpg(ModelFreeRpgSettings {
+    let critic = Algorithm::ModelFreeRpg(ModelFreeRpgSettings {
         gradient: Gradient::Critic,
         ..ModelFreeRpgSettings::default()
     });
@@ -76,19 +74,18 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
             if !args.quiet {
                 eprintln!("model-free {method}, seed {seed} ...");
             }
-            let run_settings = RunSettings {
-                seed,
-                max_iterations: iterations,
-                ..settings.default_run()
+            let job = Job {
+                run: RunSettings {
+                    seed,
+                    max_iterations: iterations,
+                    cancel: crate::progress::token(),
+                    ..settings.default_run()
+                },
+                ..Job::new(settings.clone())
             };
-            let (run, _) = learn_on_problem(
-                &problem,
-                settings,
-                None,
-                &run_settings,
-                &mut lqc::run::Silent,
-            )
-            .map_err(|e| CliError::failure(format!("model-free {method} seed {seed}: {e}")))?;
+            let run = lqc::learn(Source::Problem(&problem), &job, &mut lqc::Silent)
+                .map_err(|e| CliError::failure(format!("model-free {method} seed {seed}: {e}")))?
+                .run;
             for r in &run.history {
                 let _ = writeln!(
                     csv,

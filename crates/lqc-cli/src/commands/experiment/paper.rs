@@ -7,10 +7,9 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-use lqc::theory::RhoChoice;
 use lqc::{
-    evaluate_value, perturb, random_problem, solve_optimal, transfer, GaussNewton, GaussianPolicy,
-    Ipo, Lqc, Perturbation, RandomSpec, Rpg, Run, Settings, StepRule, Stop, Update,
+    evaluate_value, perturb, random_problem, solve_optimal, Algorithm, GaussianPolicy, Init, Job,
+    Lqc, Perturbation, RandomSpec, Run, RunSettings, Source, StepRule, Stop,
 };
 use serde_json::{json, Value};
 
@@ -117,30 +116,33 @@ pub struct Labelled {
     pub run: Run,
 }
 
-fn settings(iterations: usize) -> Settings {
-    Settings {
-        record_gradients: false,
-        ..Settings::with_iterations(iterations)
+/// The job of a series: `algorithm` for `iterations` updates from `init`, no gradient
+/// norms, cancelled by the command's signal handler.
+fn job(algorithm: Algorithm, iterations: usize, init: Init) -> Job {
+    Job {
+        run: RunSettings {
+            record_gradients: false,
+            cancel: crate::progress::token(),
+            ..RunSettings::with_iterations(iterations)
+        },
+        init,
+        ..Job::new(algorithm)
     }
 }
 
-fn train(p: &Lqc, update: &mut dyn Update, iterations: usize, label: &str) -> CliResult<Labelled> {
-    let opt =
-        solve_optimal(p).map_err(|e| CliError::failure(format!("experiment {label}: {e}")))?;
-    let mut observer = |_: &lqc::Record| !crate::progress::interrupted();
-    let r = lqc::run(
-        p,
-        update,
-        GaussianPolicy::paper_initial(p),
-        opt.cost,
-        &settings(iterations),
-        &mut observer,
-    );
-    let r = r.map_err(|e| CliError::failure(format!("experiment {label}: {e}")))?;
+/// `algorithm` on `p` from the paper's start for `iterations` updates.
+fn train(p: &Lqc, algorithm: Algorithm, iterations: usize, label: &str) -> CliResult<Labelled> {
+    let job = job(algorithm, iterations, Init::Paper);
+    let out = lqc::learn(Source::Problem(p), &job, &mut lqc::Silent)
+        .map_err(|e| CliError::failure(format!("experiment {label}: {e}")))?;
     Ok(Labelled {
         label: label.to_string(),
-        run: r,
+        run: out.run,
     })
+}
+
+fn ipo() -> Algorithm {
+    Algorithm::Ipo(lqc::IpoSettings::default())
 }
 
 /// The experiment's independent series (run side by side, largest first).
@@ -170,13 +172,11 @@ struct Problems {
 
 fn gauss_newton(spec: &Spec, p: &Lqc) -> CliResult<Done> {
     let k3 = spec.fig3.1;
-    let mut gn_update = GaussNewton::new(lqc::GaussNewtonSettings {
-        sigma: spec.gn_sigma,
-    })
-    .map_err(|e| CliError::failure(e.to_string()))?;
     let gn = train(
         p,
-        &mut gn_update,
+        Algorithm::GaussNewton(lqc::GaussNewtonSettings {
+            sigma: spec.gn_sigma,
+        }),
         spec.ipo_iterations,
         &format!("Gauss-Newton, Sigma = {} I", spec.gn_sigma),
     )?;
@@ -201,11 +201,11 @@ fn execute(spec: &Spec, problems: &Problems, task: &Task) -> CliResult<Done> {
     Ok(match task {
         Task::Fig1Rpg => Done::Run(train(
             p1,
-            &mut lemma()?,
+            lemma(),
             spec.fig1_rpg_iterations,
             "RPG (Lemma 4.3 steps)",
         )?),
-        Task::Fig1Ipo => Done::Run(train(p1, &mut Ipo, spec.ipo_iterations, "IPO")?),
+        Task::Fig1Ipo => Done::Run(train(p1, ipo(), spec.ipo_iterations, "IPO")?),
         Task::Fig1Transfer => {
             let target = perturb(
                 p1,
@@ -216,35 +216,32 @@ fn execute(spec: &Spec, problems: &Problems, task: &Task) -> CliResult<Done> {
                 spec.transfer_seed,
             )
             .map_err(|e| CliError::failure(format!("experiment: perturbation: {e}")))?;
-            let mut observer = |_: &lqc::Record| !crate::progress::interrupted();
-            let tr = transfer(
-                p1,
-                &target,
-                &settings(spec.transfer_iterations),
-                &mut observer,
-                RhoChoice::Best,
-            )
-            .map_err(|e| CliError::failure(format!("experiment transfer: {e}")))?;
-            Done::Transfer(
-                Labelled {
-                    label: "IPO from the source optimum".into(),
-                    run: tr.run,
-                },
-                tr.bound,
-            )
+            let transfer = job(
+                Algorithm::Transfer(lqc::TransferSettings::default()),
+                spec.transfer_iterations,
+                Init::OptimumOf(std::sync::Arc::new(p1.clone())),
+            );
+            let out = lqc::learn(Source::Problem(&target), &transfer, &mut lqc::Silent)
+                .map_err(|e| CliError::failure(format!("experiment transfer: {e}")))?;
+            let report = out.transfer.expect("a transfer reports its bound");
+            let run = Labelled {
+                label: "IPO from the source optimum".into(),
+                run: out.run,
+            };
+            Done::Transfer(run, report.bound)
         }
         Task::Fig2 { k, tau } => {
             let p = problem(spec, spec.fig2_n, *k, spec.fig2_seed, Some(*tau))?;
             Done::Run(train(
                 &p,
-                &mut lemma()?,
+                lemma(),
                 spec.fig2_rpg_iterations,
                 &format!("RPG tau = {tau}"),
             )?)
         }
         Task::Fig3Ipo { i } => Done::Run(train(
             &problems.fig3[*i],
-            &mut Ipo,
+            ipo(),
             spec.ipo_iterations,
             "IPO",
         )?),
@@ -285,8 +282,12 @@ fn interrupted(runs: &[Labelled]) -> bool {
     runs.iter().any(|l| l.run.stop == Stop::Interrupted)
 }
 
-fn lemma() -> CliResult<Rpg> {
-    Rpg::new(StepRule::Lemma).map_err(|e| CliError::failure(e.to_string()))
+/// RPG with Lemma 4.3's steps (the library's default rule).
+fn lemma() -> Algorithm {
+    Algorithm::Rpg(lqc::RpgSettings {
+        step: StepRule::Lemma,
+        ..Default::default()
+    })
 }
 
 /// Run every series side by side through the job pool (largest first), then draw the
@@ -339,6 +340,7 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
         &tasks,
         &order,
         layout,
+        &crate::progress::token(),
         |_, t| execute(&spec, &problems, t),
         |i, r| {
             results[i] = Some(r);

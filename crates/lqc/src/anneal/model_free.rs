@@ -1,0 +1,265 @@
+//! The model-free schedule: `rho` is unknown, so the discount rises to the largest of
+//! `gamma_i + (gamma - gamma_i) / 2^j`, `j = 0, 1, ...`, at which the current policy passes
+//! a rollout test of cost growth ([`passes_growth_test`]); a stage is a fixed number of
+//! iterations ([`AnnealSettings::model_free_stage_iterations`]).
+
+use super::exact::radius;
+use super::{anneal, AnnealSettings, Schedule};
+use crate::error::{AlgorithmError, EvalError};
+use crate::job::Algorithm;
+use crate::model_free::{
+    default_horizon, iteration_seed, learn_on_env, CancelToken, EntropyMode, Environment,
+    Objective, PolicyBatch, RolloutRequest,
+};
+use crate::policy::GaussianPolicy;
+use crate::problem::Lqc;
+use crate::run::{Observer, Run, RunSettings};
+
+/// The model-free growth test: does `policy` keep the discounted stage cost from growing
+/// at discount `gamma`? `m` rollouts of `2h` steps, `h = default_horizon(gamma)` (where
+/// `gamma^h <= 1e-3`), with the stage cost only (`tau = 0`): it passes when the discounted
+/// cost of steps `h..2h` is at most a quarter of that of steps `0..h`. A cost growing like
+/// `q^t` under the discount (`q = rho(sqrt(gamma)(A - B K))^2` for a linear system) gives
+/// the ratio `q^h`: a stabilizing policy with margin passes (`q^h <= 1/4`), a
+/// non-stabilizing one (`q >= 1`) fails, and so does one whose rollouts diverge (a
+/// non-finite state). Both halves come from the same seed, so they share their first `h`
+/// steps.
+pub fn passes_growth_test(
+    env: &mut dyn Environment,
+    policy: &GaussianPolicy,
+    gamma: f64,
+    m: usize,
+    seed: u64,
+    cancel: &CancelToken,
+) -> Result<bool, AlgorithmError> {
+    let L = crate::linalg::cholesky_lower(policy.Sigma())
+        .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
+    let h = default_horizon(gamma);
+    let mean_cost =
+        |env: &mut dyn Environment, horizon: usize| -> Result<Option<f64>, AlgorithmError> {
+            let stats = env.rollout(&RolloutRequest {
+                policies: PolicyBatch::Shared {
+                    K: policy.K(),
+                    L: L.as_ref(),
+                },
+                rollouts: m,
+                horizon,
+                seed,
+                objective: Objective { gamma, tau: 0.0 },
+                entropy: EntropyMode::Exact,
+                want_S: false,
+                want_transitions: false,
+                cancel,
+            });
+            match stats {
+                Ok(s) => {
+                    let mean = s.costs.iter().sum::<f64>() / s.costs.len() as f64;
+                    Ok(mean.is_finite().then_some(mean))
+                }
+                Err(crate::model_free::EnvError::NonFinite { .. }) => Ok(None),
+                Err(e) => Err(e.into()),
+            }
+        };
+    let (Some(head), Some(all)) = (mean_cost(env, h)?, mean_cost(env, 2 * h)?) else {
+        return Ok(false);
+    };
+    if cancel.is_cancelled() {
+        return Err(AlgorithmError::Interrupted);
+    }
+    Ok(all - head <= 0.25 * head.abs())
+}
+
+/// The largest of `from + (gamma - from) / 2^j`, `j = 0, 1, ...`, above `from +
+/// min_increase`, at which `policy` passes [`passes_growth_test`]; `None` if none does.
+/// With `from = 0` this is the model-free `gamma_0`.
+fn largest_passing(
+    env: &mut dyn Environment,
+    policy: &GaussianPolicy,
+    from: f64,
+    gamma: f64,
+    anneal: &AnnealSettings,
+    seed: u64,
+    cancel: &CancelToken,
+) -> Result<Option<f64>, AlgorithmError> {
+    let mut step = gamma - from;
+    let mut j = 0;
+    while step >= anneal.min_increase && j < 60 {
+        let candidate = from + step;
+        if passes_growth_test(
+            env,
+            policy,
+            candidate,
+            anneal.test_rollouts,
+            iteration_seed(seed, j),
+            cancel,
+        )? {
+            return Ok(Some(candidate));
+        }
+        step /= 2.0;
+        j += 1;
+    }
+    Ok(None)
+}
+
+/// Model-free annealing of a learner on an environment.
+struct GrowthSchedule<'a> {
+    env: &'a mut dyn Environment,
+    objective: Objective,
+    algorithm: &'a Algorithm,
+    reference: Option<&'a Lqc>,
+    anneal: &'a AnnealSettings,
+    /// The master seed of the run (the growth tests and the stages derive from it).
+    seed: u64,
+    cancel: CancelToken,
+    /// The learner's settings in force in the last stage run.
+    resolved: Option<Algorithm>,
+}
+
+impl GrowthSchedule<'_> {
+    fn test_seed(&self, stage: usize) -> u64 {
+        iteration_seed(self.seed ^ 0x00A1_1EA1, stage)
+    }
+
+    fn stalled(&self, gamma_i: f64, stages: usize) -> AlgorithmError {
+        AlgorithmError::AnnealStalled {
+            gamma: gamma_i,
+            target: self.objective.gamma,
+            stages,
+            spectral_radius: f64::NAN,
+        }
+    }
+}
+
+impl Schedule for GrowthSchedule<'_> {
+    fn gamma(&self) -> f64 {
+        self.objective.gamma
+    }
+
+    fn first(&mut self, init: &GaussianPolicy) -> Result<f64, AlgorithmError> {
+        let (gamma, seed) = (self.objective.gamma, self.test_seed(0));
+        let m = self.anneal.test_rollouts;
+        if passes_growth_test(self.env, init, gamma, m, seed, &self.cancel)? {
+            return Ok(gamma);
+        }
+        largest_passing(self.env, init, 0.0, gamma, self.anneal, seed, &self.cancel)?
+            .ok_or_else(|| self.stalled(0.0, 0))
+    }
+
+    fn stage(
+        &mut self,
+        stage: usize,
+        gamma_i: f64,
+        policy: GaussianPolicy,
+        settings: &RunSettings,
+        observer: &mut dyn Observer,
+    ) -> Result<Run, AlgorithmError> {
+        let (run, resolved) = if gamma_i >= self.objective.gamma {
+            learn_on_env(
+                self.env,
+                self.objective,
+                self.algorithm,
+                Some(policy),
+                settings,
+                self.reference,
+                observer,
+            )?
+        } else {
+            let stage_reference = self
+                .reference
+                .map(|r| r.with_gamma(gamma_i))
+                .transpose()
+                .map_err(|e| AlgorithmError::Eval(EvalError::Policy(e)))?;
+            let stage_settings = RunSettings {
+                max_iterations: self.anneal.model_free_stage_iterations,
+                target_error: None,
+                grad_tolerance: None,
+                max_seconds: None,
+                seed: iteration_seed(settings.seed, 1_000_000 + stage),
+                ..settings.clone()
+            };
+            learn_on_env(
+                self.env,
+                Objective {
+                    gamma: gamma_i,
+                    tau: self.objective.tau,
+                },
+                self.algorithm,
+                Some(policy),
+                &stage_settings,
+                stage_reference.as_ref(),
+                observer,
+            )?
+        };
+        self.resolved = Some(resolved);
+        Ok(run)
+    }
+
+    fn next(
+        &mut self,
+        gamma_i: f64,
+        policy: &GaussianPolicy,
+        stages: usize,
+    ) -> Result<f64, AlgorithmError> {
+        let seed = self.test_seed(stages);
+        largest_passing(
+            self.env,
+            policy,
+            gamma_i,
+            self.objective.gamma,
+            self.anneal,
+            seed,
+            &self.cancel,
+        )?
+        .ok_or_else(|| self.stalled(gamma_i, stages))
+    }
+
+    fn radius(&self, policy: &GaussianPolicy, gamma_i: f64) -> f64 {
+        self.reference
+            .map_or(f64::NAN, |r| gamma_i.sqrt() * radius(r, &policy.K().to_owned()))
+    }
+
+    fn out_of_stages(&self, gamma_i: f64, stages: usize, _: &GaussianPolicy) -> AlgorithmError {
+        self.stalled(gamma_i, stages)
+    }
+
+    fn stopped_optimal_cost(&self) -> f64 {
+        f64::NAN
+    }
+}
+
+/// Model-free annealing on `env` for `objective` (its `gamma` is the target): the
+/// learner of `algorithm` runs [`AnnealSettings::model_free_stage_iterations`] iterations
+/// a stage at discounts raised by [`passes_growth_test`]; then `run_settings` on the target
+/// discount, as [`learn_on_env`]. A start that passes the test at the target discount gives
+/// one stage: the same run as without annealing. `reference` (the problem behind `env`,
+/// if known) only reports exact errors, stage by stage. Returns the run and the learner's
+/// settings in force.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn on_env(
+    env: &mut dyn Environment,
+    objective: Objective,
+    algorithm: &Algorithm,
+    init: Option<GaussianPolicy>,
+    run_settings: &RunSettings,
+    reference: Option<&Lqc>,
+    anneal_settings: &AnnealSettings,
+    observer: &mut dyn Observer,
+) -> Result<(Run, Algorithm), AlgorithmError> {
+    anneal_settings.validate()?;
+    run_settings.validate()?;
+    let init =
+        init.unwrap_or_else(|| GaussianPolicy::paper_initial_of(env.state_dim(), env.action_dim()));
+    let mut schedule = GrowthSchedule {
+        env,
+        objective,
+        algorithm,
+        reference,
+        anneal: anneal_settings,
+        seed: run_settings.seed,
+        cancel: run_settings.cancel.clone(),
+        resolved: None,
+    };
+    let run = anneal(&mut schedule, init, run_settings, anneal_settings, observer)?;
+    let resolved = schedule.resolved.unwrap_or_else(|| algorithm.clone());
+    Ok((run, resolved))
+}

@@ -1,0 +1,470 @@
+//! THE entry point. A [`Job`] says what runs — the [`Algorithm`] with its settings, the
+//! driver's [`RunSettings`], whether to anneal and where to start — and [`learn`] runs it
+//! on a [`Source`] (the model itself, or an environment): it builds the update, chooses
+//! annealing and drives it. Every front end (the `lqc` commands, sweep jobs, the
+//! experiments, Python) parses its input into a `Job` and calls [`learn`]; none of them
+//! names a learner. Adding a learner is one file and one [`Algorithm`] variant.
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::algorithms::{GaussNewton, Ipo, Rpg, Update};
+use crate::anneal::{self, AnnealSettings};
+use crate::error::{AlgorithmError, SettingsError};
+use crate::model_free::{Environment, ModelFreeIpo, ModelFreeRpg, Objective, Simulator};
+use crate::optimal::solve_optimal;
+use crate::policy::GaussianPolicy;
+use crate::problem::Lqc;
+use crate::run::{self as driver, Observer, Run, RunSettings};
+use crate::settings::{
+    GaussNewtonSettings, Gradient, IpoSettings, ModelFreeIpoSettings, ModelFreeRpgSettings,
+    RpgSettings, CRITIC_RPG_ITERATIONS, EXACT_ITERATIONS, MODEL_FREE_IPO_ITERATIONS,
+    MODEL_FREE_RPG_ITERATIONS, TRANSFER_ITERATIONS,
+};
+use crate::transfer::{transfer_run, TransferReport};
+
+/// Settings of a transfer (Section 6): IPO on the target from the source's optimum, and
+/// Theorem 6.1's closeness bound at `rho`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransferSettings {
+    /// `rho` of Theorem 6.1; `None`: the one maximizing the threshold.
+    pub rho: Option<f64>,
+}
+
+/// The algorithm of a job and its settings, serialized with its name as the tag
+/// `algorithm` (`{"algorithm": "rpg", "step": "lemma", ...}`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "algorithm", rename_all = "kebab-case")]
+pub enum Algorithm {
+    /// Exact RPG, eq. (RPG).
+    Rpg(RpgSettings),
+    /// Exact IPO, eq. (IPO).
+    Ipo(IpoSettings),
+    /// Gauss–Newton with `Sigma = sigma I` fixed, eq. (7.1).
+    GaussNewton(GaussNewtonSettings),
+    /// IPO on the job's problem from the optimum of a source problem ([`Init::OptimumOf`]),
+    /// with Theorem 6.1's bound.
+    Transfer(TransferSettings),
+    /// Model-free RPG (Algorithm 1's or a critic's estimates in eq. (RPG)).
+    ModelFreeRpg(ModelFreeRpgSettings),
+    /// Model-free IPO (LSTD-Q, then eq. (IPO)).
+    ModelFreeIpo(ModelFreeIpoSettings),
+}
+
+impl Algorithm {
+    /// The library's defaults of the algorithm named `name` (`"rpg"`, `"ipo"`,
+    /// `"gauss-newton"`, `"transfer"`, `"model-free-rpg"`, `"model-free-ipo"`).
+    pub fn default_for(name: &str) -> Result<Self, SettingsError> {
+        Ok(match name {
+            "rpg" => Self::Rpg(RpgSettings::default()),
+            "ipo" => Self::Ipo(IpoSettings::default()),
+            "gauss-newton" => Self::GaussNewton(GaussNewtonSettings::default()),
+            "transfer" => Self::Transfer(TransferSettings::default()),
+            "model-free-rpg" => Self::ModelFreeRpg(ModelFreeRpgSettings::default()),
+            "model-free-ipo" => Self::ModelFreeIpo(ModelFreeIpoSettings::default()),
+            other => {
+                return Err(SettingsError::Unknown {
+                    setting: "algorithm",
+                    value: other.to_string(),
+                    expected: Self::NAMES,
+                })
+            }
+        })
+    }
+
+    /// Every algorithm's name, as [`Algorithm::default_for`] takes them.
+    pub const NAMES: &'static str =
+        "rpg, ipo, gauss-newton, transfer, model-free-rpg or model-free-ipo";
+
+    /// The algorithm's tag (`"model-free-rpg"`, ...).
+    pub fn tag(&self) -> &'static str {
+        match self {
+            Self::Rpg(_) => "rpg",
+            Self::Ipo(_) => "ipo",
+            Self::GaussNewton(_) => "gauss-newton",
+            Self::Transfer(_) => "transfer",
+            Self::ModelFreeRpg(_) => "model-free-rpg",
+            Self::ModelFreeIpo(_) => "model-free-ipo",
+        }
+    }
+
+    /// Whether the algorithm learns from an environment (it never sees the model).
+    pub fn is_model_free(&self) -> bool {
+        matches!(self, Self::ModelFreeRpg(_) | Self::ModelFreeIpo(_))
+    }
+
+    /// The default number of updates.
+    pub fn default_iterations(&self) -> usize {
+        match self {
+            Self::Rpg(_) | Self::Ipo(_) | Self::GaussNewton(_) => EXACT_ITERATIONS,
+            Self::Transfer(_) => TRANSFER_ITERATIONS,
+            Self::ModelFreeRpg(s) if s.gradient == Gradient::Critic => CRITIC_RPG_ITERATIONS,
+            Self::ModelFreeRpg(_) => MODEL_FREE_RPG_ITERATIONS,
+            Self::ModelFreeIpo(_) => MODEL_FREE_IPO_ITERATIONS,
+        }
+    }
+
+    /// The default driver settings: the default number of updates; gradient norms are
+    /// recorded in exact runs only (a model-free run's exact evaluator only reports).
+    pub fn default_run(&self) -> RunSettings {
+        RunSettings {
+            record_gradients: !self.is_model_free(),
+            ..RunSettings::with_iterations(self.default_iterations())
+        }
+    }
+
+    /// Check every setting; a model-free learner's horizon is resolved for discount
+    /// `gamma`.
+    pub fn validated(self, gamma: f64) -> Result<Self, SettingsError> {
+        Ok(match self {
+            Self::Rpg(s) => {
+                s.validate()?;
+                Self::Rpg(s)
+            }
+            Self::GaussNewton(s) => {
+                s.validate()?;
+                Self::GaussNewton(s)
+            }
+            Self::Transfer(s) => {
+                if let Some(r) = s.rho {
+                    crate::settings::positive("rho", r)?;
+                }
+                Self::Transfer(s)
+            }
+            Self::ModelFreeRpg(s) => Self::ModelFreeRpg(s.validated(gamma)?),
+            Self::ModelFreeIpo(s) => Self::ModelFreeIpo(s.validated(gamma)?),
+            ipo @ Self::Ipo(_) => ipo,
+        })
+    }
+
+    /// Rollouts of one model-free update (0 for exact algorithms).
+    pub fn rollouts(&self) -> usize {
+        match self {
+            Self::ModelFreeRpg(s) if s.gradient == Gradient::Critic => s.critic_rollouts,
+            Self::ModelFreeRpg(s) => s.rollouts,
+            Self::ModelFreeIpo(s) => s.rollouts,
+            _ => 0,
+        }
+    }
+
+    /// The rollout length of a model-free learner (`None` for exact algorithms, and
+    /// before validation: the default rule).
+    pub fn horizon(&self) -> Option<usize> {
+        match self {
+            Self::ModelFreeRpg(s) => s.horizon,
+            Self::ModelFreeIpo(s) => s.horizon,
+            _ => None,
+        }
+    }
+
+    /// State-steps simulated by one model-free update with rollouts of `horizon` steps:
+    /// RPG's four batches of `m` (`±` perturbations of K and of Sigma; two with one-point
+    /// smoothing), the critic's fresh rollouts (its warm-up the first time), IPO's one
+    /// batch; 0 for exact algorithms.
+    pub fn state_steps_per_iteration(&self, horizon: usize) -> f64 {
+        use crate::model_free::Smoothing;
+        match self {
+            Self::ModelFreeRpg(s) if s.gradient == Gradient::Critic => {
+                s.critic_rollouts.max(s.critic_warmup) as f64 * horizon as f64
+            }
+            Self::ModelFreeRpg(s) => {
+                let batches = if s.smoothing == Smoothing::OnePoint {
+                    2.0
+                } else {
+                    4.0
+                };
+                batches * s.rollouts as f64 * horizon as f64
+            }
+            Self::ModelFreeIpo(s) => s.rollouts as f64 * horizon as f64,
+            _ => 0.0,
+        }
+    }
+
+    /// An upper estimate of the bytes one model-free update holds at once on a system
+    /// with `n` states and `k` actions (in `f64`, so that no product of user sizes
+    /// overflows): RPG keeps four perturbed copies of every rollout's `(K, L)` and a dozen
+    /// state and action batches; IPO keeps every transition of its rollouts and the
+    /// LSTD-Q system (`D = (n+k)(n+k+1)/2 + 1` features: `D^2` twice, and `D` a transition
+    /// while accumulating); the critic its sums and a batch of transitions. 0 for exact
+    /// algorithms.
+    pub fn memory_bytes(&self, n: usize, k: usize, horizon: usize) -> f64 {
+        let (n, k, l) = (n as f64, k as f64, horizon as f64);
+        let d = (n + k) * (n + k + 1.0) / 2.0 + 1.0;
+        match self {
+            Self::ModelFreeRpg(s) if s.gradient == Gradient::Critic => {
+                let m = s.critic_rollouts.max(s.critic_warmup) as f64;
+                let dx = n * (n + 1.0) / 2.0 + 1.0;
+                8.0 * (3.0 * d * d + d * dx + m * l * (2.0 * n + k + 1.0))
+            }
+            Self::ModelFreeRpg(s) => {
+                let m = s.rollouts as f64;
+                8.0 * m * (4.0 * (k * n + k * k) + 12.0 * (n + k))
+            }
+            Self::ModelFreeIpo(s) => {
+                let m = s.rollouts as f64;
+                8.0 * (m * l * (2.0 * n + k + 1.0)
+                    + 2.0 * d * d
+                    + 3.0 * 256.0 * d
+                    + 12.0 * m * (n + k))
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// The exact update of an exact algorithm (`None` for the model-free ones and for a
+    /// transfer, which [`learn`] runs itself).
+    fn exact_update(&self) -> Result<Option<Box<dyn Update<Lqc> + Send>>, SettingsError> {
+        Ok(match self {
+            Self::Rpg(s) => Some(Box::new(Rpg::new(s.clone())?)),
+            Self::Ipo(_) => Some(Box::new(Ipo)),
+            Self::GaussNewton(s) => Some(Box::new(GaussNewton::new(s.clone())?)),
+            _ => None,
+        })
+    }
+
+    /// The model-free learner of a model-free algorithm for `objective`, and the
+    /// algorithm with its settings in force (horizon resolved).
+    pub(crate) fn model_free_learner(
+        &self,
+        objective: Objective,
+    ) -> Result<(crate::model_free::BoxedLearner, Algorithm), AlgorithmError> {
+        Ok(match self {
+            Self::ModelFreeRpg(s) => {
+                let l = ModelFreeRpg::new(s.clone(), objective)?;
+                let resolved = Self::ModelFreeRpg(l.settings().clone());
+                (Box::new(l), resolved)
+            }
+            Self::ModelFreeIpo(s) => {
+                let l = ModelFreeIpo::new(s.clone(), objective)?;
+                let resolved = Self::ModelFreeIpo(l.settings().clone());
+                (Box::new(l), resolved)
+            }
+            other => {
+                return Err(SettingsError::Malformed(format!(
+                    "algorithm {} needs the model, not an environment",
+                    other.tag()
+                ))
+                .into())
+            }
+        })
+    }
+}
+
+/// Where a job starts.
+#[derive(Clone, Debug, Default)]
+pub enum Init {
+    /// The paper's `K0 = 0.01` (every entry), `Sigma0 = I` (Section 7).
+    #[default]
+    Paper,
+    /// A given policy.
+    Policy(GaussianPolicy),
+    /// The optimum (Theorem 2.1) of another problem: a transfer's source.
+    OptimumOf(Arc<Lqc>),
+}
+
+impl Init {
+    /// The initial policy on a system with `n` states and `k` actions (the optimum of a
+    /// source problem is computed here).
+    fn policy(&self, n: usize, k: usize) -> Result<GaussianPolicy, AlgorithmError> {
+        Ok(match self {
+            Init::Paper => GaussianPolicy::paper_initial_of(n, k),
+            Init::Policy(p) => p.clone(),
+            Init::OptimumOf(source) => {
+                solve_optimal(source)
+                    .map_err(AlgorithmError::Optimal)?
+                    .policy
+            }
+        })
+    }
+}
+
+/// One run to make: what runs, the driver's settings, annealing, the start.
+#[derive(Clone, Debug)]
+pub struct Job {
+    /// The algorithm and its settings.
+    pub algorithm: Algorithm,
+    /// The driver's settings (stopping rules, seed, cancellation token).
+    pub run: RunSettings,
+    /// Discount annealing ([`crate::anneal`]): start from any policy. `None`: the start
+    /// must have finite cost.
+    pub anneal: Option<AnnealSettings>,
+    /// The initial policy.
+    pub init: Init,
+}
+
+impl Job {
+    /// `algorithm` with its default driver settings, no annealing, the paper's start.
+    pub fn new(algorithm: Algorithm) -> Self {
+        Self {
+            run: algorithm.default_run(),
+            algorithm,
+            anneal: None,
+            init: Init::Paper,
+        }
+    }
+}
+
+/// What a job learns from.
+pub enum Source<'a> {
+    /// A known problem: exact algorithms use the model; model-free ones learn from its
+    /// simulator ([`Simulator`], the fast engine) and the problem only reports exact
+    /// errors.
+    Problem(&'a Lqc),
+    /// Any environment (a user's simulator, a Python object, Gymnasium), for model-free
+    /// algorithms.
+    Environment {
+        /// The environment.
+        env: &'a mut dyn Environment,
+        /// The cost being minimized (`gamma`, `tau`).
+        objective: Objective,
+        /// The problem behind `env`, when known: exact costs and normalized errors for the
+        /// record only.
+        reference: Option<&'a Lqc>,
+    },
+}
+
+/// A finished (or stopped) job.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// The run: its history, final policy, stop and (annealed) stages.
+    pub run: Run,
+    /// The algorithm with the settings in force (a model-free horizon resolved).
+    pub algorithm: Algorithm,
+    /// A transfer's optima and Theorem 6.1's bound.
+    pub transfer: Option<Box<TransferReport>>,
+}
+
+/// Run `job` on `source`, reporting each recorded iterate to `observer`: THE entry point.
+///
+/// Exact algorithms need [`Source::Problem`]. With [`Job::anneal`], a start that is not
+/// stabilizing runs through stages of smaller discount first (a stabilizing one gives the
+/// same run as without). Errors before the first iterate (bad settings, a start of the
+/// wrong shape or, without annealing, not stabilizing, a problem without optimum) are
+/// `Err`; later failures and cancellation end the run with its [`crate::Stop`].
+pub fn learn(
+    source: Source<'_>,
+    job: &Job,
+    observer: &mut dyn Observer,
+) -> Result<Outcome, AlgorithmError> {
+    job.run.validate()?;
+    if let Some(a) = &job.anneal {
+        a.validate()?;
+    }
+    match source {
+        Source::Problem(problem) if !job.algorithm.is_model_free() => {
+            learn_exact(problem, job, observer)
+        }
+        Source::Problem(problem) => {
+            let mut env = Simulator::new(problem);
+            let objective = Objective {
+                gamma: problem.gamma(),
+                tau: problem.tau(),
+            };
+            learn_model_free(&mut env, objective, Some(problem), job, observer)
+        }
+        Source::Environment {
+            env,
+            objective,
+            reference,
+        } => learn_model_free(env, objective, reference, job, observer),
+    }
+}
+
+fn learn_exact(
+    problem: &Lqc,
+    job: &Job,
+    observer: &mut dyn Observer,
+) -> Result<Outcome, AlgorithmError> {
+    let algorithm = job.algorithm.clone().validated(problem.gamma())?;
+    let init = job.init.policy(problem.n(), problem.k())?;
+    if let Algorithm::Transfer(t) = &algorithm {
+        let Init::OptimumOf(from) = &job.init else {
+            return Err(SettingsError::Malformed(
+                "a transfer starts from the optimum of its source problem (Init::OptimumOf)".into(),
+            )
+            .into());
+        };
+        if job.anneal.is_some() {
+            return Err(SettingsError::Malformed(
+                "a transfer starts from the source optimum: annealing does not apply".into(),
+            )
+            .into());
+        }
+        let (report, run) = transfer_run(from, problem, &job.run, observer, t.rho)?;
+        return Ok(Outcome {
+            run,
+            algorithm,
+            transfer: Some(Box::new(report)),
+        });
+    }
+    let mut update = algorithm
+        .exact_update()?
+        .expect("an exact algorithm has an exact update");
+    let run = match &job.anneal {
+        Some(a) => anneal::exact(problem, update.as_mut(), init, &job.run, a, observer)?,
+        None => {
+            let optimum = solve_optimal(problem).map_err(AlgorithmError::Optimal)?;
+            driver::run(
+                problem,
+                update.as_mut(),
+                init,
+                optimum.cost,
+                &job.run,
+                observer,
+            )?
+        }
+    };
+    Ok(Outcome {
+        run,
+        algorithm,
+        transfer: None,
+    })
+}
+
+fn learn_model_free(
+    env: &mut dyn Environment,
+    objective: Objective,
+    reference: Option<&Lqc>,
+    job: &Job,
+    observer: &mut dyn Observer,
+) -> Result<Outcome, AlgorithmError> {
+    if !job.algorithm.is_model_free() {
+        return Err(SettingsError::Malformed(format!(
+            "algorithm {} needs the model, not an environment",
+            job.algorithm.tag()
+        ))
+        .into());
+    }
+    let init = match &job.init {
+        Init::Paper => None,
+        other => Some(other.policy(env.state_dim(), env.action_dim())?),
+    };
+    let (run, algorithm) = match &job.anneal {
+        Some(a) => anneal::on_env(
+            env,
+            objective,
+            &job.algorithm,
+            init,
+            &job.run,
+            reference,
+            a,
+            observer,
+        )?,
+        None => crate::model_free::learn_on_env(
+            env,
+            objective,
+            &job.algorithm,
+            init,
+            &job.run,
+            reference,
+            observer,
+        )?,
+    };
+    Ok(Outcome {
+        run,
+        algorithm,
+        transfer: None,
+    })
+}
