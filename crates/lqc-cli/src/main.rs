@@ -15,8 +15,10 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use clap::{Parser, Subcommand};
 
-use lqc_cli::error::{self, CliError};
-use lqc_cli::{commands, progress};
+use lqc_io::error::{self, UserError};
+
+mod commands;
+mod progress;
 
 /// Entropy-regularized discounted linear-quadratic control (Guo, Li, Xu).
 #[derive(Parser, Debug)]
@@ -49,25 +51,25 @@ enum Command {
     /// Reproduce the paper's experiments (Figures 1–3) with plots and a summary.
     Experiment(commands::experiment::ExperimentArgs),
     /// Run a grid of problems × algorithms × seeds, resumable, with tables and plots.
-    Sweep(lqc_cli::sweep::SweepArgs),
+    Sweep(commands::sweep::SweepArgs),
 }
 
 /// Size the process's thread pool from `--threads` or `LQC_THREADS` (the library's rule);
 /// without either, rayon's own pool of every core is left to start on first use.
-fn set_threads(threads: Option<usize>) -> Result<(), CliError> {
+fn set_threads(threads: Option<usize>) -> Result<(), UserError> {
     let t = match threads {
-        Some(0) => return Err(CliError::input("--threads must be at least 1")),
+        Some(0) => return Err(UserError::input("--threads must be at least 1")),
         Some(t) => t,
         None if std::env::var_os("LQC_THREADS").is_none() => return Ok(()),
-        None => lqc::parallel::default_threads().map_err(|e| CliError::input(e.to_string()))?,
+        None => lqc::parallel::default_threads().map_err(|e| UserError::input(e.to_string()))?,
     };
     rayon::ThreadPoolBuilder::new()
         .num_threads(t)
         .build_global()
-        .map_err(|e| CliError::failure(format!("cannot start {t} threads: {e}")))
+        .map_err(|e| UserError::failure(format!("cannot start {t} threads: {e}")))
 }
 
-fn run(cli: Cli) -> Result<(), CliError> {
+fn run(cli: Cli) -> Result<(), UserError> {
     set_threads(cli.threads)?;
     match &cli.command {
         Command::Generate(a) => commands::generate::run(a),
@@ -78,7 +80,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Bounds(a) => commands::bounds::run_cmd(a),
         Command::ModelFree(a) => commands::model_free::run_cmd(a),
         Command::Experiment(a) => commands::experiment::run_cmd(a),
-        Command::Sweep(a) => lqc_cli::sweep::run_cmd(a),
+        Command::Sweep(a) => commands::sweep::run_cmd(a),
     }
 }
 

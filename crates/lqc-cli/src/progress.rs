@@ -9,9 +9,9 @@ use lqc::{Observer, Record};
 
 /// The cancellation token of this command's runs: every run the command starts carries a
 /// clone ([`lqc::RunSettings::cancel`]); the signal handler cancels it.
-pub fn token() -> lqc::CancelToken {
+pub fn token() -> &'static lqc::CancelToken {
     static TOKEN: std::sync::OnceLock<lqc::CancelToken> = std::sync::OnceLock::new();
-    TOKEN.get_or_init(lqc::CancelToken::new).clone()
+    TOKEN.get_or_init(lqc::CancelToken::new)
 }
 
 /// Install the handler of SIGINT, SIGTERM and SIGHUP (Ctrl-C, `timeout`, a batch
@@ -20,7 +20,7 @@ pub fn token() -> lqc::CancelToken {
 /// Called once, at the start.
 pub fn install_signal_handler() {
     static SEEN: AtomicBool = AtomicBool::new(false);
-    let cancel = token();
+    let cancel = token().clone();
     // If a handler cannot be installed, the signals keep their default action.
     let _ = ctrlc::set_handler(move || {
         if SEEN.swap(true, Ordering::SeqCst) {
@@ -89,6 +89,49 @@ impl Observer for Progress {
                 .set_message(format!("error {:.3e}", r.normalized_error));
         }
         !interrupted()
+    }
+}
+
+/// How a command shows a study's progress: job bars on stderr (`bars`), one-line notes
+/// (`notes`); its runs are cancelled by the signal handler ([`token`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Bars {
+    /// Progress bars over jobs.
+    pub bars: bool,
+    /// One-line notes (what runs, and how).
+    pub notes: bool,
+}
+
+impl Bars {
+    /// The watch of a study run by this command.
+    pub fn watch(&self) -> lqc_study::Watch<'_> {
+        lqc_study::Watch {
+            cancel: token(),
+            reporter: self,
+        }
+    }
+}
+
+impl lqc_study::Reporter for Bars {
+    fn jobs(
+        &self,
+        label: &str,
+        total: usize,
+        done: usize,
+    ) -> Box<dyn lqc_study::JobsProgress + '_> {
+        Box::new(JobsBar::new(label, total, done, !self.bars))
+    }
+    fn notes(&self) -> bool {
+        self.notes
+    }
+}
+
+impl lqc_study::JobsProgress for JobsBar {
+    fn done(&self, note: Option<String>) {
+        JobsBar::done(self, note);
+    }
+    fn finish(&self) {
+        JobsBar::finish(self);
     }
 }
 

@@ -47,22 +47,14 @@ fn resolve(
         }
     }
     Ok(match &defaults {
-        Algorithm::ModelFreeRpg(s) => {
-            with_overrides(s, &overrides).map(Algorithm::ModelFreeRpg)
-        }
-        Algorithm::ModelFreeIpo(s) => {
-            with_overrides(s, &overrides).map(Algorithm::ModelFreeIpo)
-        }
+        Algorithm::ModelFreeRpg(s) => with_overrides(s, &overrides).map(Algorithm::ModelFreeRpg),
+        Algorithm::ModelFreeIpo(s) => with_overrides(s, &overrides).map(Algorithm::ModelFreeIpo),
         _ => unreachable!("a model-free algorithm"),
     })
 }
 
 /// The run as the dict of `TrainResult`, with the model-free columns and the settings.
-fn learn_dict<'py>(
-    py: Python<'py>,
-    r: &Run,
-    resolved: &Algorithm,
-) -> PyResult<Bound<'py, PyDict>> {
+fn learn_dict<'py>(py: Python<'py>, r: &Run, resolved: &Algorithm) -> PyResult<Bound<'py, PyDict>> {
     let d = run_dict(py, r)?;
     let json = serde_json::to_string(resolved).unwrap_or_default();
     d.set_item("settings", json)?;

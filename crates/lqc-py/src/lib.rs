@@ -500,7 +500,11 @@ impl Problem {
         }
         let out = out?;
         let d = run_dict(py, &out.run)?;
-        let bound = &out.transfer.as_ref().expect("a transfer reports its bound").bound;
+        let bound = &out
+            .transfer
+            .as_ref()
+            .expect("a transfer reports its bound")
+            .bound;
         d.set_item("threshold", bound.threshold)?;
         d.set_item("distance", bound.distance)?;
         d.set_item("satisfied", bound.satisfied)?;

@@ -1,19 +1,31 @@
 //! Sweeps from Python: the job list, one job, the run files and the tables of
-//! `lqc sweep` (`lqc_cli::sweep`), so that `lqc.sweep` — on this machine or as Dask tasks —
+//! `lqc sweep` (`lqc_study::sweep`), so that `lqc.sweep` — on this machine or as Dask tasks —
 //! writes the same folder as the command.
 
 use std::path::Path;
 
-use lqc_cli::error::CliError;
-use lqc_cli::sweep::{self, Job, Plan, Report};
+use lqc_io::UserError;
+use lqc_study::sweep::{self, Job, Plan, Report};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-fn input(py: Python<'_>, e: CliError) -> PyErr {
-    if e.code == lqc_cli::error::EXIT_BAD_INPUT {
+fn input(py: Python<'_>, e: UserError) -> PyErr {
+    if e.code == lqc_io::EXIT_BAD_INPUT {
         crate::raise(py, "InvalidInputError", e.message)
     } else {
         crate::raise(py, "LqcError", e.message)
+    }
+}
+
+/// What `lqc.sweep` shows on stderr: the plan line (unless `quiet`), no bars.
+struct Notes(bool);
+
+impl lqc_study::Reporter for Notes {
+    fn jobs(&self, _: &str, _: usize, _: usize) -> Box<dyn lqc_study::JobsProgress + '_> {
+        Box::new(lqc_study::Quiet)
+    }
+    fn notes(&self) -> bool {
+        self.0
     }
 }
 
@@ -64,12 +76,13 @@ pub fn sweep_local<'py>(
     let mut plan = Plan::new(Path::new(spec), Path::new(output)).map_err(|e| input(py, e))?;
     let cancel = lqc::CancelToken::new();
     let mut signal: Option<PyErr> = None;
+    let notes = Notes(!quiet);
+    let watch = lqc_study::Watch {
+        cancel: &cancel,
+        reporter: &notes,
+    };
     let out = py.detach(|| {
-        let show = sweep::Show {
-            plan: !quiet,
-            bar: !quiet,
-        };
-        sweep::run_local(&mut plan, threads, jobs, show, &cancel, || {
+        sweep::run_local(&mut plan, threads, jobs, watch, || {
             if signal.is_some() {
                 return false;
             }
@@ -131,7 +144,7 @@ pub fn sweep_job(py: Python<'_>, job: &str, threads: usize) -> PyResult<Option<S
     };
     match computed.into_json(&job) {
         Err(e) => Err(input(py, e)),
-        Ok(run) => Ok(run.map(|v| lqc_cli::output::render(&v))),
+        Ok(run) => Ok(run.map(|v| lqc_io::output::render(&v))),
     }
 }
 
@@ -148,7 +161,7 @@ pub fn sweep_store(py: Python<'_>, output: &str, id: &str, run: &str) -> PyResul
         ));
     }
     let path = Path::new(output).join("runs").join(format!("{id}.json"));
-    lqc_cli::atomic::write_atomic(&path, run.as_bytes()).map_err(|e| input(py, e))
+    lqc_io::atomic::write_atomic(&path, run.as_bytes()).map_err(|e| input(py, e))
 }
 
 /// Rebuild `iterations.csv`, `jobs.csv` and the plots of `spec` in `output` from its run

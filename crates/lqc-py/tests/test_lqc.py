@@ -214,3 +214,37 @@ def test_ctrl_c_stops_a_long_call():
     timer.cancel()
     # The next call runs normally (the stop request was withdrawn).
     assert p.model_free("ipo", iterations=1).normalized_errors.shape == (2,)
+
+
+def test_ctrl_c_cancels_only_the_call_it_interrupted():
+    # Two threads each running train: Ctrl-C (delivered to the main thread) stops the main
+    # thread's call; the other thread's run carries its own cancellation token and makes
+    # all of its iterations.
+    import _thread
+    import time
+
+    p = lqc.generate(20, 5, seed=2)
+    iterations = 15000
+    other = {}
+
+    def background():
+        other["result"] = p.train("rpg", iterations=iterations, threads=1)
+        other["ended"] = time.monotonic()
+
+    worker = threading.Thread(target=background)
+    worker.start()
+    time.sleep(0.2)
+    timer = threading.Timer(0.3, _thread.interrupt_main)
+    timer.start()
+    with pytest.raises(KeyboardInterrupt) as info:
+        p.train("rpg", iterations=10 * iterations, threads=1)
+    interrupted = time.monotonic()
+    timer.cancel()
+    assert info.value.partial.stop == "interrupted"
+    assert len(info.value.partial.costs) < 10 * iterations + 1
+    worker.join()
+    # The interrupt came while the other run was still going (else this proves nothing).
+    assert interrupted < other["ended"], "the background run ended before the interrupt"
+    run = other["result"]
+    assert run.stop == "max_iterations"
+    assert len(run.costs) == iterations + 1

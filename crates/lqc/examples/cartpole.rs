@@ -18,9 +18,7 @@
 #![allow(non_snake_case)]
 
 use faer::{Mat, MatRef};
-use lqc::model_free::{
-    EntropyMode, EnvError, Environment, Objective, PolicyBatch, RolloutRequest,
-};
+use lqc::model_free::{EntropyMode, EnvError, Environment, Objective, PolicyBatch, RolloutRequest};
 use lqc::settings::ModelFreeIpoSettings;
 use lqc::{learn, solve_optimal, Algorithm, GaussianPolicy, Job, Lqc, Source};
 use rand::SeedableRng;
@@ -181,20 +179,16 @@ fn main() {
         objective,
         reference: None,
     };
-    let out = learn(
-        source,
-        &job,
-        &mut |r: &lqc::Record| {
-            if let Some(c) = r.estimated_cost {
-                println!(
-                    "iteration {:2}: estimated cost of the previous policy {c:.5}, {} state-steps",
-                    r.iter,
-                    r.samples.unwrap_or(0)
-                );
-            }
-            true
-        },
-    )
+    let out = learn(source, &job, &mut |r: &lqc::Record| {
+        if let Some(c) = r.estimated_cost {
+            println!(
+                "iteration {:2}: estimated cost of the previous policy {c:.5}, {} state-steps",
+                r.iter,
+                r.samples.unwrap_or(0)
+            );
+        }
+        true
+    })
     .expect("the learner's settings are valid");
     let run = &out.run;
     println!("settings in force: {:?}", out.algorithm);

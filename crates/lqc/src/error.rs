@@ -292,6 +292,15 @@ pub enum AlgorithmError {
     Optimal(OptimalError),
 }
 
+impl AlgorithmError {
+    /// Whether this is the start's fault: the initial policy has no finite cost (not
+    /// stabilizing before any step), which discount annealing ([`crate::Job::anneal`])
+    /// starts from. Front ends say so in their own words.
+    pub fn is_unstable_start(&self) -> bool {
+        matches!(self, AlgorithmError::NotStabilizing { eta1: None, .. })
+    }
+}
+
 impl From<EvalError> for AlgorithmError {
     fn from(e: EvalError) -> Self {
         match e {

@@ -56,6 +56,7 @@ pub mod theory;
 pub mod transfer;
 
 pub use algorithms::{GaussNewton, Ipo, Iterate, Rpg, Step, StepRule, Update};
+pub use anneal::{AnnealSettings, Stage};
 pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
 pub use error::{
     AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SettingsError, SteinError,
@@ -63,12 +64,11 @@ pub use error::{
 };
 pub use evaluate::{evaluate, evaluate_value, Evaluation, ValueEvaluation};
 pub use generate::{random_problem, RandomSpec};
+pub use job::{learn, Algorithm, Init, Job, Outcome, Source, TransferSettings};
+pub use model_free::CancelToken;
 pub use optimal::{solve_optimal, Optimum};
 pub use policy::GaussianPolicy;
 pub use problem::Lqc;
-pub use anneal::{AnnealSettings, Stage};
-pub use job::{learn, Algorithm, Init, Job, Outcome, Source, TransferSettings};
-pub use model_free::CancelToken;
 pub use run::{
     run, Assessment, Evaluator, ExactEvaluator, Observer, Record, Run, RunSettings, Silent, Stop,
 };

@@ -10,9 +10,9 @@ use faer::Mat;
 use lqc::run::Silent;
 use lqc::theory::{lemma_4_3_steps, optimum_summary, theorem_4_1, theorem_5_1};
 use lqc::{
-    evaluate, evaluate_value, perturb, random_problem, run, Algorithm, AlgorithmError,
-    GaussNewton, GaussNewtonSettings, GaussianPolicy, Init, Ipo, Iterate, Job, Lqc, Perturbation,
-    RandomSpec, Rpg, RunSettings as Settings, StepRule, Stop, Update,
+    evaluate, evaluate_value, perturb, random_problem, run, Algorithm, AlgorithmError, GaussNewton,
+    GaussNewtonSettings, GaussianPolicy, Init, Ipo, Iterate, Job, Lqc, Perturbation, RandomSpec,
+    Rpg, RunSettings as Settings, StepRule, Stop, Update,
 };
 
 fn problems() -> Vec<Lqc> {
@@ -513,13 +513,19 @@ fn algorithms_are_tagged_and_refuse_unknown_settings() {
     let a: Algorithm =
         serde_json::from_value(serde_json::json!({"algorithm": "gauss-newton", "sigma": 0.5}))
             .unwrap();
-    assert_eq!(a, Algorithm::GaussNewton(GaussNewtonSettings { sigma: 0.5 }));
+    assert_eq!(
+        a,
+        Algorithm::GaussNewton(GaussNewtonSettings { sigma: 0.5 })
+    );
     for bad in [
         serde_json::json!({"algorithm": "gauss-newton", "sigmaa": 0.5}),
         serde_json::json!({"algorithm": "model-free-ipo", "radius": 0.1}),
         serde_json::json!({"algorithm": "newton"}),
     ] {
-        assert!(serde_json::from_value::<Algorithm>(bad.clone()).is_err(), "{bad}");
+        assert!(
+            serde_json::from_value::<Algorithm>(bad.clone()).is_err(),
+            "{bad}"
+        );
     }
     assert!(Algorithm::default_for("newton").is_err());
 }

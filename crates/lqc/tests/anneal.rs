@@ -163,9 +163,23 @@ fn model_free_ipo_with_annealing_learns_an_unstable_system() {
 #[test]
 fn each_stage_records_its_own_stop() {
     let p = unstable(10, 3, 3, 2.0);
-    let ipo_run = go(&p, ipo(), zero_start(&p), RunSettings::with_iterations(30), true).unwrap();
+    let ipo_run = go(
+        &p,
+        ipo(),
+        zero_start(&p),
+        RunSettings::with_iterations(30),
+        true,
+    )
+    .unwrap();
     let gn = Algorithm::GaussNewton(lqc::GaussNewtonSettings { sigma: 0.5 });
-    let gn_run = go(&p, gn, zero_start(&p), RunSettings::with_iterations(10), true).unwrap();
+    let gn_run = go(
+        &p,
+        gn,
+        zero_start(&p),
+        RunSettings::with_iterations(10),
+        true,
+    )
+    .unwrap();
     for (name, run, earlier) in [
         ("ipo", &ipo_run, Stop::TargetError),
         ("gauss-newton", &gn_run, Stop::CostStalled),

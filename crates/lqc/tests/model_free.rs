@@ -179,7 +179,14 @@ fn lstdq_recovers_the_exact_q_function_with_error_shrinking_in_samples() {
         let (mut a, mut b) = (0.0, 0.0);
         for seed in 1..=4 {
             let data = transitions(&p, &pol, m, 60, seed);
-            let q = lstdq(&data, pol.K(), pol.Sigma(), objective(&p), CancelToken::never()).unwrap();
+            let q = lstdq(
+                &data,
+                pol.K(),
+                pol.Sigma(),
+                objective(&p),
+                CancelToken::never(),
+            )
+            .unwrap();
             a += rel(&q.H_uu(), &ev.H) / 4.0;
             b += rel(&q.H_ux(), &Hux) / 4.0;
         }
@@ -382,7 +389,14 @@ fn the_critic_is_lstdq_over_all_its_transitions() {
     critic.add(&data[..20]);
     critic.add(&data[20..]);
     let other = GaussianPolicy::paper_initial(&p);
-    let a = lstdq(&data, other.K(), other.Sigma(), objective(&p), CancelToken::never()).unwrap();
+    let a = lstdq(
+        &data,
+        other.K(),
+        other.Sigma(),
+        objective(&p),
+        CancelToken::never(),
+    )
+    .unwrap();
     let b = critic
         .q_function(other.K(), other.Sigma(), objective(&p))
         .unwrap();
@@ -443,9 +457,13 @@ fn critic_rpg_with_defaults_meets_its_accuracy_target() {
             seed: 1,
             ..s.default_run()
         };
-        learn(Source::Problem(&p), &job(s.clone(), run_settings), &mut lqc::Silent)
-            .unwrap()
-            .run
+        learn(
+            Source::Problem(&p),
+            &job(s.clone(), run_settings),
+            &mut lqc::Silent,
+        )
+        .unwrap()
+        .run
     };
     let (c, i) = (go(&critic), go(&ipo));
     let e = c.history.last().unwrap().normalized_error;

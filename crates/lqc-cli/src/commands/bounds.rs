@@ -6,9 +6,9 @@ use lqc::theory::{bounds, RhoChoice};
 use lqc::{AlgorithmError, GaussianPolicy};
 use serde_json::{json, Value};
 
-use crate::error::{CliError, CliResult};
-use crate::input::{load_policy, load_problem};
-use crate::output::{number, write_json};
+use lqc_io::error::{UserError, UserResult};
+use lqc_io::input::{load_policy, load_problem};
+use lqc_io::output::{number, write_json};
 
 /// Flags of `lqc bounds`.
 #[derive(clap::Args, Debug)]
@@ -30,7 +30,7 @@ pub struct BoundsArgs {
     pub output: Option<PathBuf>,
 }
 
-fn opt(v: Option<f64>) -> CliResult<Value> {
+fn opt(v: Option<f64>) -> UserResult<Value> {
     match v {
         Some(x) if x.is_finite() => number(x),
         _ => Ok(Value::Null),
@@ -38,9 +38,9 @@ fn opt(v: Option<f64>) -> CliResult<Value> {
 }
 
 /// Compute and write the constants.
-pub fn run_cmd(args: &BoundsArgs) -> CliResult<()> {
+pub fn run_cmd(args: &BoundsArgs) -> UserResult<()> {
     if let Some(p) = &args.output {
-        crate::atomic::check_writable(p, "--output")?;
+        lqc_io::atomic::check_writable(p, "--output")?;
     }
     let problem = load_problem(&args.problem)?;
     let init = match &args.policy {
@@ -57,9 +57,9 @@ pub fn run_cmd(args: &BoundsArgs) -> CliResult<()> {
         None => RhoChoice::Best,
     };
     let b = bounds(&problem, &init, rho, args.epsilon).map_err(|e| match e {
-        AlgorithmError::Settings(e) => CliError::input(format!("--{e}")),
+        AlgorithmError::Settings(e) => UserError::input(format!("--{e}")),
         AlgorithmError::Optimal(e) => super::problem_error(&args.problem, e),
-        e => CliError::input(format!("{label}: initial policy: {e}")),
+        e => UserError::input(format!("{label}: initial policy: {e}")),
     })?;
     let (s, t41, l43, t51, t53, gap0) = (
         &b.summary,

@@ -4,9 +4,9 @@ use std::path::PathBuf;
 
 use lqc::evaluate::evaluate;
 
-use crate::error::{CliError, CliResult};
-use crate::input::{load_policy, load_problem};
-use crate::json_stream::JsonStream;
+use lqc_io::error::{UserError, UserResult};
+use lqc_io::input::{load_policy, load_problem};
+use lqc_io::json_stream::JsonStream;
 
 /// Flags of `lqc evaluate`.
 #[derive(clap::Args, Debug)]
@@ -24,15 +24,15 @@ pub struct EvaluateArgs {
 
 /// Evaluate and write `cost`, `q`, the Stein residuals, `P`, `S`, `grad_K`, `grad_Sigma`,
 /// `E_K` and `spectral_radius`.
-pub fn run(args: &EvaluateArgs) -> CliResult<()> {
+pub fn run(args: &EvaluateArgs) -> UserResult<()> {
     if let Some(p) = &args.output {
-        crate::atomic::check_writable(p, "--output")?;
+        lqc_io::atomic::check_writable(p, "--output")?;
     }
     let problem = load_problem(&args.problem)?;
     let policy = load_policy(&args.policy, &problem)?;
     // The spectral radius is computed on one core beside the Stein pair on the other.
     let ev = evaluate(&problem, &policy)
-        .map_err(|e| CliError::input(format!("{}: {e}", args.policy.display())))?;
+        .map_err(|e| UserError::input(format!("{}: {e}", args.policy.display())))?;
     let mut o = JsonStream::create(args.output.as_deref())?;
     o.num("cost", ev.value.cost)?
         .num("q", ev.value.q)?

@@ -6,9 +6,9 @@ use faer::Mat;
 use lqc::{random_problem, Lqc, RandomSpec};
 use serde_json::{json, Value};
 
-use crate::error::{CliError, CliResult};
-use crate::npy::write_matrix;
-use crate::output::{matrix, write_json, Object};
+use lqc_io::error::{UserError, UserResult};
+use lqc_io::npy::write_matrix;
+use lqc_io::output::{matrix, write_json, Object};
 
 /// Flags of `lqc generate`.
 #[derive(clap::Args, Debug)]
@@ -43,36 +43,36 @@ pub struct GenerateArgs {
 }
 
 /// Generate and write the problem file.
-pub fn run(args: &GenerateArgs) -> CliResult<()> {
+pub fn run(args: &GenerateArgs) -> UserResult<()> {
     if args.output.extension().and_then(|e| e.to_str()) != Some("json") {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "--output {}: must end in .json",
             args.output.display()
         )));
     }
     if let Some(t) = args.tau {
         if !(t > 0.0 && t.is_finite()) {
-            return Err(CliError::input(format!(
+            return Err(UserError::input(format!(
                 "--tau {t}: must be a positive number"
             )));
         }
     }
     if !(args.noise >= 0.0 && args.noise.is_finite()) {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "--noise {}: must be a non-negative number",
             args.noise
         )));
     }
     if !(args.a_scale > 0.0 && args.a_scale.is_finite()) {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "--a-scale {}: must be a positive number",
             args.a_scale
         )));
     }
-    crate::atomic::check_writable(&args.output, "--output")?;
+    lqc_io::atomic::check_writable(&args.output, "--output")?;
     // The generator holds a handful of n×n and n×k matrices (and their Gaussian draws).
     let (n, k) = (args.n as f64, args.k as f64);
-    crate::memory::require(
+    lqc_io::memory::require(
         8.0 * (10.0 * n * n + 4.0 * n * k + 4.0 * k * k),
         &format!("lqc generate --n {} --k {}", args.n, args.k),
     )?;
@@ -84,7 +84,7 @@ pub fn run(args: &GenerateArgs) -> CliResult<()> {
         ..RandomSpec::new(args.n, args.k, args.seed)
     };
     let problem =
-        random_problem(&spec).map_err(|e| CliError::input(format!("lqc generate: {e}")))?;
+        random_problem(&spec).map_err(|e| UserError::input(format!("lqc generate: {e}")))?;
     let value = problem_json(&problem, &spec, &args.output, args.npy)?;
     write_json(Some(&args.output), &value)?;
     eprintln!(
@@ -99,7 +99,7 @@ pub fn run(args: &GenerateArgs) -> CliResult<()> {
 }
 
 /// The problem as a problem file, matrices inline or as `.npy` files beside `path`.
-pub fn problem_json(problem: &Lqc, spec: &RandomSpec, path: &Path, npy: bool) -> CliResult<Value> {
+pub fn problem_json(problem: &Lqc, spec: &RandomSpec, path: &Path, npy: bool) -> UserResult<Value> {
     let mut o = Object::new();
     o.num("gamma", problem.gamma())?.num("tau", problem.tau())?;
     let stem = path

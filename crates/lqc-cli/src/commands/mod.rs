@@ -6,12 +6,34 @@ pub mod experiment;
 pub mod generate;
 pub mod model_free;
 pub mod solve;
+pub mod sweep;
 pub mod train;
 pub mod transfer;
 
-use crate::error::CliError;
+use lqc::{Run, Stop};
+use lqc_io::error::{UserError, UserResult};
 
 /// Map a library error about the problem file to a CLI error naming the file.
-pub fn problem_error(path: &std::path::Path, e: impl std::fmt::Display) -> CliError {
-    CliError::input(format!("{}: {e}", path.display()))
+pub fn problem_error(path: &std::path::Path, e: impl std::fmt::Display) -> UserError {
+    UserError::input(format!("{}: {e}", path.display()))
+}
+
+/// After writing: a failed run is an error (exit 2: a step size or start to change).
+pub fn finish(run: &Run, what: &str) -> UserResult<()> {
+    let last = run.history.last().expect("history has the initial policy");
+    match &run.stop {
+        Stop::Failed { iteration, cause } => Err(UserError::input(format!(
+            "{what}: stopped at iteration {iteration}: {cause} (the {} iterations before were written)",
+            run.history.len()
+        ))),
+        stop => {
+            eprintln!(
+                "{what}: {} iterations, normalized error {:.3e}, stopped by {}",
+                run.history.len() - 1,
+                last.normalized_error,
+                stop.name()
+            );
+            Ok(())
+        }
+    }
 }

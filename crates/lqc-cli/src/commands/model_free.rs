@@ -8,11 +8,12 @@ use lqc::model_free::{lstdq_size, EntropyMode, Smoothing};
 use lqc::{Algorithm, Init, Job, Lqc, RunSettings, Source};
 use serde_json::Value;
 
-use crate::error::{CliError, CliResult};
-use crate::input::{load_policy, load_problem};
-use crate::output::write_json;
+use super::finish;
 use crate::progress::Progress;
-use crate::runfile::{finish, outcome_json, settings_json, write_csv};
+use lqc_io::error::{UserError, UserResult};
+use lqc_io::input::{load_policy, load_problem};
+use lqc_io::output::write_json;
+use lqc_io::runfile::{outcome_json, settings_json, write_csv, PAPER_INITIAL};
 
 /// Model-free algorithms.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -128,7 +129,7 @@ pub struct ModelFreeArgs {
 
 /// The library's defaults for the algorithm with the given flags applied: the learner's
 /// settings and the driver's. A flag that does not apply to the algorithm is an error.
-pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(Algorithm, RunSettings)> {
+pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> {
     let mut s = match a.algorithm {
         MfAlgorithm::Rpg => Algorithm::ModelFreeRpg(Default::default()),
         MfAlgorithm::Ipo => Algorithm::ModelFreeIpo(Default::default()),
@@ -182,7 +183,7 @@ pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(Algorithm, RunSettings)> {
                     ("--smoothing", a.smoothing.is_some()),
                 ] {
                     if given {
-                        return Err(CliError::input(format!(
+                        return Err(UserError::input(format!(
                             "lqc model-free: {flag} applies to --gradient zeroth-order only (the critic uses --critic-rollouts)"
                         )));
                     }
@@ -191,7 +192,7 @@ pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(Algorithm, RunSettings)> {
                     r.critic_rollouts = m;
                 }
             } else if a.critic_rollouts.is_some() {
-                return Err(CliError::input(
+                return Err(UserError::input(
                     "lqc model-free: --critic-rollouts applies to --gradient critic only",
                 ));
             }
@@ -210,7 +211,7 @@ pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(Algorithm, RunSettings)> {
                 ("--critic-rollouts", a.critic_rollouts.is_some()),
             ] {
                 if given {
-                    return Err(CliError::input(format!(
+                    return Err(UserError::input(format!(
                         "lqc model-free: {flag} applies to --algorithm rpg only"
                     )));
                 }
@@ -225,7 +226,7 @@ pub fn settings_from(a: &ModelFreeArgs) -> CliResult<(Algorithm, RunSettings)> {
         _ => unreachable!("a model-free algorithm"),
     }
     let mut run = s.default_run();
-    run.cancel = crate::progress::token();
+    run.cancel = crate::progress::token().clone();
     if let Some(n) = a.iterations {
         run.max_iterations = n;
     }
@@ -251,7 +252,7 @@ fn lstdq_cost_note(n: usize, k: usize, rollouts: usize, horizon: usize) -> Optio
 }
 
 /// Run `lqc model-free`.
-pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
+pub fn run_cmd(a: &ModelFreeArgs) -> UserResult<()> {
     a.out.check_writable()?;
     let problem: Lqc = load_problem(&a.problem)?;
     let init = match &a.policy {
@@ -263,7 +264,7 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
     let horizon = settings
         .horizon()
         .unwrap_or_else(|| lqc::model_free::default_horizon(problem.gamma()));
-    crate::memory::require(
+    lqc_io::memory::require(
         settings.memory_bytes(n, k, horizon),
         &format!(
             "lqc model-free --algorithm {} with {} rollouts of {horizon} steps (n = {n}, k = {k})",
@@ -295,9 +296,9 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
     progress.finish();
     let learned = result.map_err(|e| match e {
         lqc::AlgorithmError::Optimal(e) => super::problem_error(&a.problem, e),
-        lqc::AlgorithmError::Settings(e) => CliError::input(format!("lqc model-free: {e}")),
+        lqc::AlgorithmError::Settings(e) => UserError::input(format!("lqc model-free: {e}")),
         e @ lqc::AlgorithmError::AnnealStalled { .. } => super::problem_error(&a.problem, e),
-        e => CliError::input(format!(
+        e => UserError::input(format!(
             "{}: initial policy: {e}{}",
             a.problem.display(),
             super::train::anneal_hint(&e)
@@ -305,7 +306,7 @@ pub fn run_cmd(a: &ModelFreeArgs) -> CliResult<()> {
     })?;
     let init_json = match &a.policy {
         Some(p) => Value::String(p.display().to_string()),
-        None => Value::String(super::train::PAPER_INITIAL.into()),
+        None => Value::String(PAPER_INITIAL.into()),
     };
     let s = settings_json(
         &learned.algorithm,

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 use lqc::evaluate::discounted_spectral_radius;
 use lqc::optimal::solve_optimal_no_radius;
 
-use crate::error::CliResult;
-use crate::input::load_problem;
-use crate::json_stream::JsonStream;
+use lqc_io::error::UserResult;
+use lqc_io::input::load_problem;
+use lqc_io::json_stream::JsonStream;
 
 /// Flags of `lqc solve`.
 #[derive(clap::Args, Debug)]
@@ -22,9 +22,9 @@ pub struct SolveArgs {
 
 /// Solve and write `q`, `cost`, `riccati_residual`, the step counts, `K`, `Sigma`, `P` and
 /// `spectral_radius`.
-pub fn run(args: &SolveArgs) -> CliResult<()> {
+pub fn run(args: &SolveArgs) -> UserResult<()> {
     if let Some(p) = &args.output {
-        crate::atomic::check_writable(p, "--output")?;
+        lqc_io::atomic::check_writable(p, "--output")?;
     }
     let problem = load_problem(&args.problem)?;
     let opt =
@@ -34,7 +34,7 @@ pub fn run(args: &SolveArgs) -> CliResult<()> {
     // comes last in the file.
     let (spectral_radius, written) = rayon::join(
         || discounted_spectral_radius(&problem, opt.policy.K()),
-        || -> CliResult<JsonStream> {
+        || -> UserResult<JsonStream> {
             let mut o = JsonStream::create(args.output.as_deref())?;
             o.num("q", opt.q)?
                 .num("cost", opt.cost)?

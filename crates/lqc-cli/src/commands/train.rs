@@ -5,11 +5,12 @@ use std::path::PathBuf;
 use lqc::{Algorithm, Init, Job, RunSettings, Source, StepRule};
 use serde_json::Value;
 
-use crate::error::{CliError, CliResult};
-use crate::input::{load_policy, load_problem};
-use crate::output::write_json;
+use super::finish;
 use crate::progress::Progress;
-use crate::runfile::{finish, outcome_json, settings_json, write_csv};
+use lqc_io::error::{UserError, UserResult};
+use lqc_io::input::{load_policy, load_problem};
+use lqc_io::output::write_json;
+use lqc_io::runfile::{outcome_json, settings_json, write_csv, PAPER_INITIAL};
 
 /// Algorithms of `lqc train`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -72,30 +73,30 @@ pub struct OutputFlags {
 impl RunFlags {
     /// The library's driver settings with `default_iterations` updates, the flags applied
     /// and validated, cancelled by the command's signal handler.
-    pub fn settings(&self, default_iterations: usize) -> CliResult<RunSettings> {
+    pub fn settings(&self, default_iterations: usize) -> UserResult<RunSettings> {
         let s = RunSettings {
             max_iterations: self.iterations.unwrap_or(default_iterations),
             target_error: self.tolerance,
             grad_tolerance: self.grad_tolerance,
             max_seconds: self.max_seconds,
             record_gradients: !self.no_gradients,
-            cancel: crate::progress::token(),
+            cancel: crate::progress::token().clone(),
             ..RunSettings::default()
         };
         s.validate()
-            .map_err(|e| CliError::input(format!("--{}", e.to_string().replace('_', "-"))))?;
+            .map_err(|e| UserError::input(format!("--{}", e.to_string().replace('_', "-"))))?;
         Ok(s)
     }
 }
 
 impl OutputFlags {
     /// Check, before any work, that `--output` and `--csv` can be written.
-    pub fn check_writable(&self) -> CliResult<()> {
+    pub fn check_writable(&self) -> UserResult<()> {
         if let Some(p) = &self.output {
-            crate::atomic::check_writable(p, "--output")?;
+            lqc_io::atomic::check_writable(p, "--output")?;
         }
         if let Some(p) = &self.csv {
-            crate::atomic::check_writable(p, "--csv")?;
+            lqc_io::atomic::check_writable(p, "--csv")?;
         }
         Ok(())
     }
@@ -136,24 +137,23 @@ pub struct TrainArgs {
 
 /// The hint added to a "not stabilizing" error of a run started without `--anneal`.
 pub fn anneal_hint(e: &lqc::AlgorithmError) -> &'static str {
-    match e {
-        lqc::AlgorithmError::NotStabilizing { eta1: None, .. } => {
-            "; use --anneal to start from it (discount annealing)"
-        }
-        _ => "",
+    if e.is_unstable_start() {
+        "; use --anneal to start from it (discount annealing)"
+    } else {
+        ""
     }
 }
 
 /// The algorithm of the flags, with the library's defaults for what they leave out.
-pub fn algorithm_from(args: &TrainArgs) -> CliResult<Algorithm> {
-    let bad = |e: lqc::SettingsError| CliError::input(format!("lqc train: {e}"));
+pub fn algorithm_from(args: &TrainArgs) -> UserResult<Algorithm> {
+    let bad = |e: lqc::SettingsError| UserError::input(format!("lqc train: {e}"));
     if args.algorithm != AlgorithmArg::Rpg && (args.eta1.is_some() || args.step.is_some()) {
-        return Err(CliError::input(
+        return Err(UserError::input(
             "lqc train: --eta1/--eta2/--step apply to --algorithm rpg only",
         ));
     }
     if args.algorithm != AlgorithmArg::GaussNewton && args.sigma.is_some() {
-        return Err(CliError::input(
+        return Err(UserError::input(
             "lqc train: --sigma applies to --algorithm gauss-newton only",
         ));
     }
@@ -184,11 +184,8 @@ pub fn algorithm_from(args: &TrainArgs) -> CliResult<Algorithm> {
     Ok(algorithm)
 }
 
-/// The initial policy's description in a run file when none is given.
-pub const PAPER_INITIAL: &str = "K0 = 0.01 (every entry), Sigma0 = I";
-
 /// Run and write the history.
-pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
+pub fn run_cmd(args: &TrainArgs) -> UserResult<()> {
     args.run.out.check_writable()?;
     let problem = load_problem(&args.problem)?;
     let algorithm = algorithm_from(args)?;
@@ -207,12 +204,12 @@ pub fn run_cmd(args: &TrainArgs) -> CliResult<()> {
     let fail = |e: lqc::AlgorithmError| match (&e, &args.policy) {
         (lqc::AlgorithmError::Optimal(_), _) => super::problem_error(&args.problem, e),
         (lqc::AlgorithmError::AnnealStalled { .. }, _) => super::problem_error(&args.problem, e),
-        (_, Some(p)) => CliError::input(format!(
+        (_, Some(p)) => UserError::input(format!(
             "{}: initial policy: {e}{}",
             p.display(),
             anneal_hint(&e)
         )),
-        (_, None) => CliError::input(format!(
+        (_, None) => UserError::input(format!(
             "{}: the default initial policy K0 = 0.01: {e}{}",
             args.problem.display(),
             anneal_hint(&e)

@@ -5,15 +5,13 @@ use std::path::PathBuf;
 use lqc::{perturb, Algorithm, Init, Job, Perturbation, Source};
 use serde_json::{json, Value};
 
+use super::finish;
 use super::train::RunFlags;
-use crate::error::{CliError, CliResult};
-use crate::input::load_problem;
-use crate::output::write_json;
 use crate::progress::Progress;
-use crate::runfile::{finish, outcome_json, settings_json, write_csv};
-
-/// The initial policy's description in a transfer's run file.
-pub const TRANSFER_INITIAL: &str = "the source optimum (K*, Sigma*)";
+use lqc_io::error::{UserError, UserResult};
+use lqc_io::input::load_problem;
+use lqc_io::output::write_json;
+use lqc_io::runfile::{outcome_json, settings_json, write_csv, TRANSFER_INITIAL};
 
 /// Flags of `lqc transfer`.
 #[derive(clap::Args, Debug)]
@@ -38,33 +36,33 @@ pub struct TransferArgs {
 }
 
 /// Run the transfer and write the run with the bound.
-pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
+pub fn run_cmd(args: &TransferArgs) -> UserResult<()> {
     args.run.out.check_writable()?;
     let source = load_problem(&args.problem)?;
     let (target, target_json) = match (&args.target, &args.perturb) {
         (Some(t), _) => {
             let p = load_problem(t)?;
             lqc::transfer::check_transfer(&source, &p)
-                .map_err(|e| CliError::input(format!("{}: {e}", t.display())))?;
+                .map_err(|e| UserError::input(format!("{}: {e}", t.display())))?;
             (p, json!({"target": t.display().to_string()}))
         }
         (None, Some(spec)) => {
             let pert: Perturbation = spec
                 .parse()
-                .map_err(|e: String| CliError::input(format!("--perturb: {e}")))?;
+                .map_err(|e: String| UserError::input(format!("--perturb: {e}")))?;
             let p = perturb(&source, pert, args.seed)
-                .map_err(|e| CliError::input(format!("--perturb: {e}")))?;
+                .map_err(|e| UserError::input(format!("--perturb: {e}")))?;
             (p, json!({"perturb": spec, "seed": args.seed}))
         }
         (None, None) => {
-            return Err(CliError::input(
+            return Err(UserError::input(
                 "lqc transfer: give --target T.json or --perturb uniform:LOW:HIGH",
             ))
         }
     };
     let settings = args.run.settings(lqc::settings::TRANSFER_ITERATIONS)?;
     if let Some(r) = args.rho.filter(|r| !(*r > 0.0 && r.is_finite())) {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "--rho {r}: must be a positive number"
         )));
     }
@@ -76,7 +74,7 @@ pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
     let mut progress = Progress::new("transfer", job.run.max_iterations, args.run.out.quiet);
     let out = lqc::learn(Source::Problem(&target), &job, &mut progress);
     progress.finish();
-    let out = out.map_err(|e| CliError::input(format!("lqc transfer: {e}")))?;
+    let out = out.map_err(|e| UserError::input(format!("lqc transfer: {e}")))?;
     let mut s = settings_json(
         &out.algorithm,
         &job.run,
@@ -87,7 +85,11 @@ pub fn run_cmd(args: &TransferArgs) -> CliResult<()> {
         dst.extend(src);
     }
     let value = outcome_json(&out, None, s)?;
-    let b = &out.transfer.as_ref().expect("a transfer reports its bound").bound;
+    let b = &out
+        .transfer
+        .as_ref()
+        .expect("a transfer reports its bound")
+        .bound;
     write_json(args.run.out.output.as_deref(), &value)?;
     if let Some(csv) = &args.run.out.csv {
         write_csv(csv, &out.run)?;

@@ -46,8 +46,8 @@ pub(crate) mod exact;
 pub(crate) mod model_free;
 
 pub(crate) use exact::exact;
-pub use model_free::passes_growth_test;
 pub(crate) use model_free::on_env;
+pub use model_free::passes_growth_test;
 
 /// The schedule's settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

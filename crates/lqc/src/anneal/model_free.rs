@@ -214,8 +214,9 @@ impl Schedule for GrowthSchedule<'_> {
     }
 
     fn radius(&self, policy: &GaussianPolicy, gamma_i: f64) -> f64 {
-        self.reference
-            .map_or(f64::NAN, |r| gamma_i.sqrt() * radius(r, &policy.K().to_owned()))
+        self.reference.map_or(f64::NAN, |r| {
+            gamma_i.sqrt() * radius(r, &policy.K().to_owned())
+        })
     }
 
     fn out_of_stages(&self, gamma_i: f64, stages: usize, _: &GaussianPolicy) -> AlgorithmError {

@@ -16,7 +16,9 @@
 use super::critic::Critic;
 use super::estimator::estimate_gradients;
 use super::lstdq::lstdq;
-use super::{CancelToken, EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats};
+use super::{
+    CancelToken, EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats,
+};
 use crate::algorithms::{ipo_covariance, rpg_update, Iterate, RpgDirection, Step, Update};
 use crate::error::{AlgorithmError, SettingsError};
 use crate::linalg::{cholesky_lower, eigenvalues_sym, inverse_spd, mul, norm_2};
@@ -136,16 +138,15 @@ impl ModelFreeRpg {
         } else {
             s.critic_rollouts
         };
-        let (stats, estimated_cost) =
-            on_policy_transitions(
-                env,
-                policy,
-                m,
-                self.horizon,
-                at.seed,
-                self.objective,
-                at.cancel,
-            )?;
+        let (stats, estimated_cost) = on_policy_transitions(
+            env,
+            policy,
+            m,
+            self.horizon,
+            at.seed,
+            self.objective,
+            at.cancel,
+        )?;
         if s.critic_forget > 0.0 {
             critic.forget(s.critic_forget);
         }

@@ -6,10 +6,10 @@ use std::path::Path;
 use lqc::{Run, Stop};
 use serde_json::{json, Value};
 
-use crate::error::{CliError, CliResult};
+use crate::error::UserResult;
 use crate::output::{matrix, number, Object};
 
-fn opt(v: Option<f64>) -> CliResult<Value> {
+fn opt(v: Option<f64>) -> UserResult<Value> {
     match v {
         Some(x) if x.is_finite() => number(x),
         _ => Ok(Value::Null),
@@ -17,7 +17,7 @@ fn opt(v: Option<f64>) -> CliResult<Value> {
 }
 
 /// The JSON of a run, with `settings` as given.
-pub fn run_json(run: &Run, settings: Value) -> CliResult<Value> {
+pub fn run_json(run: &Run, settings: Value) -> UserResult<Value> {
     let mut iters = Vec::with_capacity(run.history.len());
     for r in &run.history {
         let mut o = Object::new();
@@ -53,6 +53,12 @@ pub fn run_json(run: &Run, settings: Value) -> CliResult<Value> {
     Ok(o.into_value())
 }
 
+/// The initial policy's description in a run file when none is given.
+pub const PAPER_INITIAL: &str = "K0 = 0.01 (every entry), Sigma0 = I";
+
+/// The initial policy's description in a transfer's run file.
+pub const TRANSFER_INITIAL: &str = "the source optimum (K*, Sigma*)";
+
 /// `{"reason": ...}` of a run's or a stage's stop; a failure names its iteration and cause.
 pub fn stop_json(stop: &Stop) -> Value {
     match stop {
@@ -66,7 +72,7 @@ pub fn stop_json(stop: &Stop) -> Value {
 /// An annealed run's additions to its JSON: `stages: [{gamma, iterations,
 /// spectral_radius_at_end, stop}]` (each stage's own stop, as it happened), each
 /// iteration's `stage`, and the schedule's settings as `settings.anneal`.
-pub fn add_stages(value: &mut Value, run: &Run, anneal: &lqc::AnnealSettings) -> CliResult<()> {
+pub fn add_stages(value: &mut Value, run: &Run, anneal: &lqc::AnnealSettings) -> UserResult<()> {
     let mut list = Vec::with_capacity(run.stages.len());
     for s in &run.stages {
         let mut o = Object::new();
@@ -119,7 +125,7 @@ pub fn outcome_json(
     out: &lqc::Outcome,
     anneal: Option<&lqc::AnnealSettings>,
     settings: Value,
-) -> CliResult<Value> {
+) -> UserResult<Value> {
     let mut value = run_json(&out.run, settings)?;
     if let Some(a) = anneal {
         add_stages(&mut value, &out.run, a)?;
@@ -130,12 +136,12 @@ pub fn outcome_json(
     Ok(value)
 }
 
-fn opt_null(v: Option<f64>) -> CliResult<Value> {
+fn opt_null(v: Option<f64>) -> UserResult<Value> {
     v.map(number).transpose().map(|o| o.unwrap_or(Value::Null))
 }
 
 /// A transfer's `transfer` object: both optimal costs and Theorem 6.1's bound.
-pub fn transfer_json(t: &lqc::TransferReport) -> CliResult<Value> {
+pub fn transfer_json(t: &lqc::TransferReport) -> UserResult<Value> {
     let b = &t.bound;
     Ok(json!({
         "source_optimal_cost": number(t.source.optimum.cost)?,
@@ -155,7 +161,7 @@ pub fn transfer_json(t: &lqc::TransferReport) -> CliResult<Value> {
 
 /// The history as CSV: `iter,cost,normalized_error,grad_norm_K,grad_norm_Sigma,seconds,eta1,eta2`;
 /// for a model-free run `iter,cost,normalized_error,samples,seconds,sigma_shortened`.
-pub fn write_csv(path: &Path, run: &Run) -> CliResult<()> {
+pub fn write_csv(path: &Path, run: &Run) -> UserResult<()> {
     let f = |v: Option<f64>| v.map(|x| format!("{x:e}")).unwrap_or_default();
     let model_free = run.history.first().is_some_and(|r| r.samples.is_some());
     let mut s = String::from(if model_free {
@@ -183,24 +189,4 @@ pub fn write_csv(path: &Path, run: &Run) -> CliResult<()> {
         });
     }
     crate::atomic::write_atomic(path, s.as_bytes())
-}
-
-/// After writing: a failed run is an error (exit 2: a step size or start to change).
-pub fn finish(run: &Run, what: &str) -> CliResult<()> {
-    let last = run.history.last().expect("history has the initial policy");
-    match &run.stop {
-        Stop::Failed { iteration, cause } => Err(CliError::input(format!(
-            "{what}: stopped at iteration {iteration}: {cause} (the {} iterations before were written)",
-            run.history.len()
-        ))),
-        stop => {
-            eprintln!(
-                "{what}: {} iterations, normalized error {:.3e}, stopped by {}",
-                run.history.len() - 1,
-                last.normalized_error,
-                stop.name()
-            );
-            Ok(())
-        }
-    }
 }

@@ -14,9 +14,10 @@ use lqc::{
 };
 use serde_json::json;
 
-use super::AnnealArgs;
-use crate::error::{CliError, CliResult};
+use super::Options;
 use crate::plot::{plot, Series};
+use crate::Watch;
+use lqc_io::error::{UserError, UserResult};
 
 /// The paper's random problem of size (n, k) with `A` rescaled to `rho(sqrt(gamma) A) = target`.
 #[allow(non_snake_case)]
@@ -46,11 +47,13 @@ fn cautious_start(p: &Lqc) -> Result<GaussianPolicy, String> {
 }
 
 /// Run the experiment.
-pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
+/// Run the experiment into `args.output`, watched by `watch`.
+pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
     let start = Instant::now();
     let dir = &args.output;
-    crate::atomic::check_folder(dir, "--output")?;
-    let fail = |what: &str, e: String| CliError::failure(format!("experiment anneal, {what}: {e}"));
+    lqc_io::atomic::check_folder(dir, "--output")?;
+    let fail =
+        |what: &str, e: String| UserError::failure(format!("experiment anneal, {what}: {e}"));
     let sizes: &[(usize, usize)] = if args.quick {
         &[(10, 3), (20, 5)]
     } else {
@@ -63,7 +66,7 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
         max_iterations: 30,
         target_error: Some(1e-12),
         record_gradients: false,
-        cancel: crate::progress::token(),
+        cancel: watch.cancel.clone(),
         ..RunSettings::default()
     };
     let ipo = |init: GaussianPolicy, anneal: Option<AnnealSettings>| Job {
@@ -80,9 +83,9 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
         "stabilizing_start": "K = the optimal gain of the same system with 100 R, Sigma0 = I",
         "model_free": {"n": 4, "k": 2, "target": 2.0, "algorithm": "ipo (library defaults)", "seed": 1},
     });
-    crate::atomic::write_atomic(
+    lqc_io::atomic::write_atomic(
         &dir.join("spec.json"),
-        crate::output::render(&spec).as_bytes(),
+        lqc_io::output::render(&spec).as_bytes(),
     )?;
     let mut csv = String::from("n,k,rho,start,stage,gamma,iter,normalized_error\n");
     let mut table = String::from(
@@ -92,7 +95,7 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
     let mut interrupted = false;
     'sizes: for &(n, k) in sizes {
         for &target in &radii {
-            if !args.quiet {
+            if watch.reporter.notes() {
                 eprintln!("anneal: n = {n}, rho = {target} ...");
             }
             let what = format!("n = {n}, rho = {target}");
@@ -167,7 +170,7 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
                     });
                 }
             }
-            if crate::progress::interrupted() {
+            if watch.cancelled() {
                 interrupted = true;
                 break 'sizes;
             }
@@ -176,7 +179,7 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
     // One model-free run: IPO on the simulator of an unstable n = 4 system from K0 = 0.
     let mut mf_line = String::from("not run (interrupted)");
     if !interrupted {
-        if !args.quiet {
+        if watch.reporter.notes() {
             eprintln!("anneal: model-free IPO, n = 4 ...");
         }
         let p = unstable_problem(4, 2, 1, 2.0).map_err(|e| fail("model-free", e))?;
@@ -186,7 +189,7 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
         let job = Job {
             run: RunSettings {
                 seed: 1,
-                cancel: crate::progress::token(),
+                cancel: watch.cancel.clone(),
                 ..algorithm.default_run()
             },
             anneal: Some(anneal.clone()),
@@ -211,7 +214,7 @@ pub fn run_exp(args: &AnnealArgs) -> CliResult<()> {
             last.normalized_error
         );
     }
-    crate::atomic::write_atomic(&dir.join("anneal.csv"), csv.as_bytes())?;
+    lqc_io::atomic::write_atomic(&dir.join("anneal.csv"), csv.as_bytes())?;
     plot(
         dir,
         "anneal",

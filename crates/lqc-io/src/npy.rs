@@ -7,24 +7,24 @@ use std::path::Path;
 use faer::Mat;
 use npyz::WriterBuilder;
 
-use crate::error::{CliError, CliResult};
+use crate::error::{UserError, UserResult};
 
 /// Read a 2-D f64 `.npy` file (a 0-D scalar is a 1×1 matrix; 1-D arrays are rejected as ambiguous).
 ///
 /// `what` names the matrix for error messages (e.g. `"P.json: B"`).
-pub fn read_matrix(path: &Path, what: &str) -> CliResult<Mat<f64>> {
+pub fn read_matrix(path: &Path, what: &str) -> UserResult<Mat<f64>> {
     let label = format!("{what}: {}", path.display());
     let size = regular_file(path, &label)?;
     let header_end = check_header(path, &label, size)?;
     let file = File::open(path).map_err(|e| {
-        CliError::input(format!(
+        UserError::input(format!(
             "{what}: cannot open {}: {}",
             path.display(),
             io_reason(&e)
         ))
     })?;
     let npy = npyz::NpyFile::new(BufReader::new(file)).map_err(|e| {
-        CliError::input(format!(
+        UserError::input(format!(
             "{label} is not a valid .npy file: {}",
             one_line(&e.to_string())
         ))
@@ -36,7 +36,7 @@ pub fn read_matrix(path: &Path, what: &str) -> CliResult<Mat<f64>> {
         [r, c] => (*r, *c),
         [] => (1, 1),
         other => {
-            return Err(CliError::input(format!(
+            return Err(UserError::input(format!(
                 "{what}: {} has {} dimensions {:?}, expected a 2-D matrix",
                 path.display(),
                 other.len(),
@@ -49,7 +49,7 @@ pub fn read_matrix(path: &Path, what: &str) -> CliResult<Mat<f64>> {
         other => other.descr().to_string(),
     };
     if !matches!(descr.as_str(), "<f8" | ">f8" | "=f8") {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "{label}: the values are {}; expected float64 (<f8)",
             dtype_name(&descr)
         )));
@@ -58,20 +58,20 @@ pub fn read_matrix(path: &Path, what: &str) -> CliResult<Mat<f64>> {
     let values = (rows as u128) * (cols as u128);
     let held = (size.saturating_sub(header_end)) as u128 / 8;
     if values > held {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "{label}: the header declares shape {rows}x{cols} ({values} values) but the file holds {held}"
         )));
     }
     let (rows, cols) = (rows as usize, cols as usize);
     crate::memory::require(16.0 * values as f64, &format!("reading {label}"))?;
     let data: Vec<f64> = npy.into_vec::<f64>().map_err(|e| {
-        CliError::input(format!(
+        UserError::input(format!(
             "{label}: cannot read its values: {}",
             one_line(&e.to_string())
         ))
     })?;
     if data.len() != rows * cols {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "{label} is truncated: {} values for shape {rows}x{cols}",
             data.len()
         )));
@@ -84,9 +84,9 @@ pub fn read_matrix(path: &Path, what: &str) -> CliResult<Mat<f64>> {
 }
 
 /// Write a matrix as a C-order f64 `.npy` file.
-pub fn write_matrix(path: &Path, m: &Mat<f64>) -> CliResult<()> {
+pub fn write_matrix(path: &Path, m: &Mat<f64>) -> UserResult<()> {
     let fail =
-        |e: std::io::Error| CliError::failure(format!("cannot write {}: {e}", path.display()));
+        |e: std::io::Error| UserError::failure(format!("cannot write {}: {e}", path.display()));
     let mut atomic = crate::atomic::AtomicFile::create(path)?;
     let mut file = std::io::BufWriter::new(&mut atomic);
     let mut w = npyz::WriteOptions::new()
@@ -108,9 +108,9 @@ pub fn write_matrix(path: &Path, m: &Mat<f64>) -> CliResult<()> {
 
 /// Check that `path` is a regular file (not a folder, a FIFO, a device or a socket, which
 /// could block or never end) and return its size in bytes.
-pub fn regular_file(path: &Path, label: &str) -> CliResult<u64> {
+pub fn regular_file(path: &Path, label: &str) -> UserResult<u64> {
     let meta = std::fs::metadata(path)
-        .map_err(|e| CliError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
+        .map_err(|e| UserError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
     let kind = meta.file_type();
     if kind.is_file() {
         return Ok(meta.len());
@@ -136,23 +136,23 @@ pub fn regular_file(path: &Path, label: &str) -> CliResult<u64> {
             "not a regular file"
         }
     };
-    Err(CliError::input(format!(
+    Err(UserError::input(format!(
         "{label}: is {what}, not a regular file"
     )))
 }
 
 /// Check the `.npy` preamble before the reader sees it: the magic string, a known
 /// version, and a header length within the file. Returns where the data start.
-fn check_header(path: &Path, label: &str, size: u64) -> CliResult<u64> {
+fn check_header(path: &Path, label: &str, size: u64) -> UserResult<u64> {
     use std::io::Read;
     let mut head = [0u8; 12];
     let mut f = File::open(path)
-        .map_err(|e| CliError::input(format!("{label}: cannot open: {}", io_reason(&e))))?;
+        .map_err(|e| UserError::input(format!("{label}: cannot open: {}", io_reason(&e))))?;
     let got = f
         .read(&mut head)
-        .map_err(|e| CliError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
+        .map_err(|e| UserError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
     if got < 10 || &head[..6] != b"\x93NUMPY" {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "{label} is not a .npy file (no \\x93NUMPY magic string)"
         )));
     }
@@ -163,13 +163,13 @@ fn check_header(path: &Path, label: &str, size: u64) -> CliResult<u64> {
             12,
         ),
         v => {
-            return Err(CliError::input(format!(
+            return Err(UserError::input(format!(
                 "{label}: unsupported .npy version {v}"
             )))
         }
     };
     if start + len > size {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "{label}: the header declares {len} bytes but the file has {size}"
         )));
     }

@@ -1,4 +1,5 @@
-//! The CLI's error: one line for the user and an exit code.
+//! The error a user reads: one line (naming the file, the matrix or field, and what is
+//! wrong) and the exit code of its class.
 
 use std::fmt;
 
@@ -7,16 +8,16 @@ pub const EXIT_BAD_INPUT: i32 = 2;
 /// Exit code for a failure that is not the input's fault (writing output, ...).
 pub const EXIT_FAILURE: i32 = 1;
 
-/// An error the CLI prints as one line on stderr.
+/// An error a front end shows as one line (the CLI on stderr, Python as an exception).
 #[derive(Debug)]
-pub struct CliError {
+pub struct UserError {
     /// The message, naming the file, the matrix or field, and what is wrong.
     pub message: String,
     /// The process exit code.
     pub code: i32,
 }
 
-impl CliError {
+impl UserError {
     /// Bad input (exit code 2).
     pub fn input(message: impl Into<String>) -> Self {
         Self {
@@ -33,13 +34,13 @@ impl CliError {
     }
 }
 
-impl fmt::Display for CliError {
+impl fmt::Display for UserError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.message)
     }
 }
 
-impl std::error::Error for CliError {}
+impl std::error::Error for UserError {}
 
-/// Result alias of the CLI.
-pub type CliResult<T> = Result<T, CliError>;
+/// A result whose error is a [`UserError`].
+pub type UserResult<T> = Result<T, UserError>;

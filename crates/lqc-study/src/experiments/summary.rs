@@ -7,7 +7,7 @@ use std::time::Instant;
 use lqc::theory::Theorem61;
 
 use super::paper::{Labelled, Spec};
-use crate::error::{CliError, CliResult};
+use lqc_io::error::{UserError, UserResult};
 
 /// What the figures produced, for the summary.
 #[derive(Default)]
@@ -83,7 +83,7 @@ pub fn finish(
     c: &Claims,
     start: Instant,
     interrupted: bool,
-) -> CliResult<()> {
+) -> UserResult<()> {
     let mut s = String::new();
     let secs = start.elapsed().as_secs_f64();
     let _ = writeln!(
@@ -204,13 +204,13 @@ pub fn finish(
     }
     let _ = writeln!(s, "\nFiles: `fig1a_rpg`, `fig1b_ipo`, `fig1c_transfer`, `fig2_k*`, `fig3_tau*` as `.png` and `.svg`; data as `fig1.csv`, `fig2_k*.csv`, `fig3_tau*.csv` (`series,iter,cost,normalized_error,seconds`).");
     let path = dir.join("summary.md");
-    crate::atomic::write_atomic(&path, s.as_bytes())?;
+    lqc_io::atomic::write_atomic(&path, s.as_bytes())?;
     eprintln!(
         "lqc experiment paper: wrote {} ({secs:.1} s)",
         dir.display()
     );
     if interrupted {
-        return Err(CliError::failure(format!(
+        return Err(UserError::failure(format!(
             "interrupted; partial results are in {}",
             dir.display()
         )));

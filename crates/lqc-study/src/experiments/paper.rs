@@ -8,15 +8,16 @@ use std::path::Path;
 use std::time::Instant;
 
 use lqc::{
-    evaluate_value, perturb, random_problem, solve_optimal, Algorithm, GaussianPolicy, Init, Job,
-    Lqc, Perturbation, RandomSpec, Run, RunSettings, Source, StepRule, Stop,
+    evaluate_value, perturb, random_problem, solve_optimal, Algorithm, CancelToken, GaussianPolicy,
+    Init, Job, Lqc, Perturbation, RandomSpec, Run, RunSettings, Source, StepRule, Stop,
 };
 use serde_json::{json, Value};
 
 use super::summary::{self, Claims};
-use super::PaperArgs;
-use crate::error::{CliError, CliResult};
+use super::Options;
 use crate::plot::{plot, Series};
+use crate::Watch;
+use lqc_io::error::{UserError, UserResult};
 
 /// The experiment's full specification.
 #[derive(Clone, Debug)]
@@ -98,7 +99,7 @@ impl Spec {
     }
 }
 
-fn problem(spec: &Spec, n: usize, k: usize, seed: u64, tau: Option<f64>) -> CliResult<Lqc> {
+fn problem(spec: &Spec, n: usize, k: usize, seed: u64, tau: Option<f64>) -> UserResult<Lqc> {
     let rs = RandomSpec {
         gamma: spec.gamma,
         tau,
@@ -107,7 +108,7 @@ fn problem(spec: &Spec, n: usize, k: usize, seed: u64, tau: Option<f64>) -> CliR
         ..RandomSpec::new(n, k, seed)
     };
     random_problem(&rs)
-        .map_err(|e| CliError::failure(format!("experiment: problem n={n} k={k}: {e}")))
+        .map_err(|e| UserError::failure(format!("experiment: problem n={n} k={k}: {e}")))
 }
 
 /// One finished run with its label.
@@ -118,11 +119,11 @@ pub struct Labelled {
 
 /// The job of a series: `algorithm` for `iterations` updates from `init`, no gradient
 /// norms, cancelled by the command's signal handler.
-fn job(algorithm: Algorithm, iterations: usize, init: Init) -> Job {
+fn job(algorithm: Algorithm, iterations: usize, init: Init, cancel: &CancelToken) -> Job {
     Job {
         run: RunSettings {
             record_gradients: false,
-            cancel: crate::progress::token(),
+            cancel: cancel.clone(),
             ..RunSettings::with_iterations(iterations)
         },
         init,
@@ -131,10 +132,16 @@ fn job(algorithm: Algorithm, iterations: usize, init: Init) -> Job {
 }
 
 /// `algorithm` on `p` from the paper's start for `iterations` updates.
-fn train(p: &Lqc, algorithm: Algorithm, iterations: usize, label: &str) -> CliResult<Labelled> {
-    let job = job(algorithm, iterations, Init::Paper);
+fn train(
+    p: &Lqc,
+    algorithm: Algorithm,
+    iterations: usize,
+    label: &str,
+    cancel: &CancelToken,
+) -> UserResult<Labelled> {
+    let job = job(algorithm, iterations, Init::Paper, cancel);
     let out = lqc::learn(Source::Problem(p), &job, &mut lqc::Silent)
-        .map_err(|e| CliError::failure(format!("experiment {label}: {e}")))?;
+        .map_err(|e| UserError::failure(format!("experiment {label}: {e}")))?;
     Ok(Labelled {
         label: label.to_string(),
         run: out.run,
@@ -170,7 +177,7 @@ struct Problems {
     fig3: Vec<Lqc>,
 }
 
-fn gauss_newton(spec: &Spec, p: &Lqc) -> CliResult<Done> {
+fn gauss_newton(spec: &Spec, p: &Lqc, cancel: &CancelToken) -> UserResult<Done> {
     let k3 = spec.fig3.1;
     let gn = train(
         p,
@@ -179,16 +186,17 @@ fn gauss_newton(spec: &Spec, p: &Lqc) -> CliResult<Done> {
         }),
         spec.ipo_iterations,
         &format!("Gauss-Newton, Sigma = {} I", spec.gn_sigma),
+        cancel,
     )?;
     // The plateau Gauss–Newton must reach: (C(K*, sigma I) - C*)/|C*|.
-    let opt = solve_optimal(p).map_err(|e| CliError::failure(e.to_string()))?;
+    let opt = solve_optimal(p).map_err(|e| UserError::failure(e.to_string()))?;
     let pol = GaussianPolicy::new(
         opt.policy.K().to_owned(),
         faer::Mat::<f64>::identity(k3, k3) * faer::Scale(spec.gn_sigma),
     )
-    .map_err(|e| CliError::failure(e.to_string()))?;
+    .map_err(|e| UserError::failure(e.to_string()))?;
     let c_plateau = evaluate_value(p, &pol)
-        .map_err(|e| CliError::failure(e.to_string()))?
+        .map_err(|e| UserError::failure(e.to_string()))?
         .cost;
     Ok(Done::GaussNewton(
         gn,
@@ -196,7 +204,12 @@ fn gauss_newton(spec: &Spec, p: &Lqc) -> CliResult<Done> {
     ))
 }
 
-fn execute(spec: &Spec, problems: &Problems, task: &Task) -> CliResult<Done> {
+fn execute(
+    spec: &Spec,
+    problems: &Problems,
+    task: &Task,
+    cancel: &CancelToken,
+) -> UserResult<Done> {
     let p1 = &problems.fig1;
     Ok(match task {
         Task::Fig1Rpg => Done::Run(train(
@@ -204,8 +217,9 @@ fn execute(spec: &Spec, problems: &Problems, task: &Task) -> CliResult<Done> {
             lemma(),
             spec.fig1_rpg_iterations,
             "RPG (Lemma 4.3 steps)",
+            cancel,
         )?),
-        Task::Fig1Ipo => Done::Run(train(p1, ipo(), spec.ipo_iterations, "IPO")?),
+        Task::Fig1Ipo => Done::Run(train(p1, ipo(), spec.ipo_iterations, "IPO", cancel)?),
         Task::Fig1Transfer => {
             let target = perturb(
                 p1,
@@ -215,14 +229,15 @@ fn execute(spec: &Spec, problems: &Problems, task: &Task) -> CliResult<Done> {
                 },
                 spec.transfer_seed,
             )
-            .map_err(|e| CliError::failure(format!("experiment: perturbation: {e}")))?;
+            .map_err(|e| UserError::failure(format!("experiment: perturbation: {e}")))?;
             let transfer = job(
                 Algorithm::Transfer(lqc::TransferSettings::default()),
                 spec.transfer_iterations,
                 Init::OptimumOf(std::sync::Arc::new(p1.clone())),
+                cancel,
             );
             let out = lqc::learn(Source::Problem(&target), &transfer, &mut lqc::Silent)
-                .map_err(|e| CliError::failure(format!("experiment transfer: {e}")))?;
+                .map_err(|e| UserError::failure(format!("experiment transfer: {e}")))?;
             let report = out.transfer.expect("a transfer reports its bound");
             let run = Labelled {
                 label: "IPO from the source optimum".into(),
@@ -237,6 +252,7 @@ fn execute(spec: &Spec, problems: &Problems, task: &Task) -> CliResult<Done> {
                 lemma(),
                 spec.fig2_rpg_iterations,
                 &format!("RPG tau = {tau}"),
+                cancel,
             )?)
         }
         Task::Fig3Ipo { i } => Done::Run(train(
@@ -244,8 +260,9 @@ fn execute(spec: &Spec, problems: &Problems, task: &Task) -> CliResult<Done> {
             ipo(),
             spec.ipo_iterations,
             "IPO",
+            cancel,
         )?),
-        Task::Fig3GaussNewton { i } => gauss_newton(spec, &problems.fig3[*i])?,
+        Task::Fig3GaussNewton { i } => gauss_newton(spec, &problems.fig3[*i], cancel)?,
     })
 }
 
@@ -263,7 +280,7 @@ fn series(runs: &[Labelled]) -> Vec<Series> {
         .collect()
 }
 
-fn write_csv(dir: &Path, stem: &str, runs: &[Labelled]) -> CliResult<()> {
+fn write_csv(dir: &Path, stem: &str, runs: &[Labelled]) -> UserResult<()> {
     let mut s = String::from("series,iter,cost,normalized_error,seconds\n");
     for l in runs {
         for r in &l.run.history {
@@ -275,7 +292,7 @@ fn write_csv(dir: &Path, stem: &str, runs: &[Labelled]) -> CliResult<()> {
         }
     }
     let path = dir.join(format!("{stem}.csv"));
-    crate::atomic::write_atomic(&path, s.as_bytes())
+    lqc_io::atomic::write_atomic(&path, s.as_bytes())
 }
 
 fn interrupted(runs: &[Labelled]) -> bool {
@@ -293,12 +310,12 @@ fn lemma() -> Algorithm {
 /// Run every series side by side through the job pool (largest first), then draw the
 /// figures, write the tables and the summary. A stop signal ends the series in flight
 /// (their iterations so far are kept) and starts no new one.
-pub fn run(args: &PaperArgs) -> CliResult<()> {
+pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
     let spec = Spec::new(args.quick);
     let dir = &args.output;
-    crate::atomic::check_folder(dir, "--output")?;
+    lqc_io::atomic::check_folder(dir, "--output")?;
     let spec_path = dir.join("spec.json");
-    crate::atomic::write_atomic(&spec_path, crate::output::render(&spec.json()).as_bytes())?;
+    lqc_io::atomic::write_atomic(&spec_path, lqc_io::output::render(&spec.json()).as_bytes())?;
     let start = Instant::now();
 
     let (n, k, seed) = spec.fig1;
@@ -309,7 +326,7 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
             .fig3_taus
             .iter()
             .map(|&tau| problem(&spec, n3, k3, seed3, Some(tau)))
-            .collect::<CliResult<_>>()?,
+            .collect::<UserResult<_>>()?,
     };
     let mut tasks = vec![Task::Fig1Rpg];
     for &k2 in &spec.fig2_ks {
@@ -327,21 +344,21 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
     let order: Vec<usize> = (0..tasks.len()).collect();
     let threads = rayon::current_num_threads();
     let layout = crate::pool::Layout::side_by_side(threads, threads);
-    if !args.quiet {
+    if watch.reporter.notes() {
         eprintln!(
             "lqc experiment paper: {} series, {}",
             tasks.len(),
             layout.describe()
         );
     }
-    let bar = crate::progress::JobsBar::new("series", tasks.len(), 0, args.quiet);
-    let mut results: Vec<Option<CliResult<Done>>> = (0..tasks.len()).map(|_| None).collect();
+    let bar = watch.reporter.jobs("series", tasks.len(), 0);
+    let mut results: Vec<Option<UserResult<Done>>> = (0..tasks.len()).map(|_| None).collect();
     crate::pool::run(
         &tasks,
         &order,
         layout,
-        &crate::progress::token(),
-        |_, t| execute(&spec, &problems, t),
+        watch.cancel,
+        |_, t| execute(&spec, &problems, t, watch.cancel),
         |i, r| {
             results[i] = Some(r);
             bar.done(None);
@@ -434,7 +451,7 @@ pub fn run(args: &PaperArgs) -> CliResult<()> {
         write_csv(dir, &stem, &runs)?;
         claims.fig3.push((tau, runs, plateau));
     }
-    let stopped = crate::progress::interrupted()
+    let stopped = watch.cancelled()
         || interrupted(&claims.fig1)
         || claims.fig2.iter().any(|(_, r)| interrupted(r))
         || claims.fig3.iter().any(|(_, r, _)| interrupted(r));

@@ -2,7 +2,7 @@
 //! memory of this machine before anything is allocated: a request that cannot fit is a
 //! one-line error that says how much it needs, never an aborted allocation.
 
-use crate::error::{CliError, CliResult};
+use crate::error::{UserError, UserResult};
 
 /// Bytes of memory available to a new allocation: `MemAvailable` of `/proc/meminfo`
 /// (Linux); elsewhere, or if it cannot be read, 1 TiB (only the sanity bound applies).
@@ -30,11 +30,11 @@ pub fn human(bytes: f64) -> String {
 
 /// Refuse `what` if it needs more than the memory available (`bytes` may be an
 /// estimate; `f64` so that no product of user sizes can overflow).
-pub fn require(bytes: f64, what: &str) -> CliResult<()> {
+pub fn require(bytes: f64, what: &str) -> UserResult<()> {
     let available = available_bytes();
     // NaN (an impossible estimate) is refused too.
     if bytes.is_nan() || bytes > available {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "{what} needs about {} of memory; this machine has {} available",
             human(bytes),
             human(available)

@@ -10,7 +10,7 @@ use plotters::coord::combinators::LogCoord;
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::prelude::*;
 
-use crate::error::{CliError, CliResult};
+use lqc_io::error::{UserError, UserResult};
 
 /// Errors at or below this are drawn at this floor (rounding level; may be <= 0).
 pub const FLOOR: f64 = 1e-17;
@@ -235,32 +235,38 @@ fn write_figure(
     title: &str,
     xlabel: &str,
     figure: Figure<'_>,
-) -> CliResult<()> {
+) -> UserResult<()> {
     register_font();
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    crate::atomic::write_via_path(&svg, |tmp| {
+    lqc_io::atomic::write_via_path(&svg, |tmp| {
         draw_figure(
             SVGBackend::new(tmp, (800, 560)).into_drawing_area(),
             title,
             xlabel,
             &figure,
         )
-        .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", svg.display())))
+        .map_err(|e| UserError::failure(format!("cannot draw {}: {e}", svg.display())))
     })?;
-    crate::atomic::write_via_path(&png, |tmp| {
+    lqc_io::atomic::write_via_path(&png, |tmp| {
         draw_figure(
             BitMapBackend::new(tmp, (800, 560)).into_drawing_area(),
             title,
             xlabel,
             &figure,
         )
-        .map_err(|e| CliError::failure(format!("cannot draw {}: {e}", png.display())))
+        .map_err(|e| UserError::failure(format!("cannot draw {}: {e}", png.display())))
     })
 }
 
 /// Write `<stem>.svg` and `<stem>.png` in `dir`: lines, normalized error on a log axis.
-pub fn plot(dir: &Path, stem: &str, title: &str, xlabel: &str, series: &[Series]) -> CliResult<()> {
+pub fn plot(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    xlabel: &str,
+    series: &[Series],
+) -> UserResult<()> {
     let lines: Vec<Band> = series
         .iter()
         .map(|s| Band {
@@ -279,7 +285,7 @@ pub fn plot_bands_linear(
     title: &str,
     xlabel: &str,
     bands: &[Band],
-) -> CliResult<()> {
+) -> UserResult<()> {
     write_figure(dir, stem, title, xlabel, Figure::Linear(bands))
 }
 
@@ -291,6 +297,6 @@ pub fn plot_bands(
     title: &str,
     xlabel: &str,
     bands: &[Band],
-) -> CliResult<()> {
+) -> UserResult<()> {
     write_figure(dir, stem, title, xlabel, Figure::LogLog(bands))
 }

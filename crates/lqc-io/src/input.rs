@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use faer::Mat;
 use lqc::{GaussianPolicy, Lqc};
 
-use crate::error::{CliError, CliResult};
+use crate::error::{UserError, UserResult};
 use crate::npy::{io_reason, read_matrix};
 
 /// A parsed file as a tree; keeps NaN/inf from TOML (JSON has no such literals).
@@ -137,7 +137,7 @@ fn from_toml(v: toml::Value) -> Node {
 }
 
 /// Read and parse a `.json` or `.toml` file into a top-level table.
-pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
+pub fn read_table(path: &Path) -> UserResult<BTreeMap<String, Node>> {
     let label = path.display().to_string();
     let size = crate::npy::regular_file(path, &label)?;
     let ext = path
@@ -145,7 +145,7 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase());
     if !matches!(ext.as_deref(), Some("json") | Some("toml")) {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "{label}: unknown file type, expected a .json or .toml extension"
         )));
     }
@@ -153,9 +153,9 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
     // bytes of text), structure and rows besides: at most ~6 bytes a byte of text.
     crate::memory::require(6.0 * size as f64, &format!("reading {label}"))?;
     let bytes = std::fs::read(path)
-        .map_err(|e| CliError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
+        .map_err(|e| UserError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
     let text = String::from_utf8(bytes)
-        .map_err(|_| CliError::input(format!("{label}: is not UTF-8 text")))?;
+        .map_err(|_| UserError::input(format!("{label}: is not UTF-8 text")))?;
     let root = match ext.as_deref() {
         Some("json") => {
             let mut de = serde_json::Deserializer::from_str(&text);
@@ -167,7 +167,7 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
                     } else {
                         "malformed JSON"
                     };
-                    CliError::input(format!("{label}: {what}: {e}"))
+                    UserError::input(format!("{label}: {what}: {e}"))
                 })?;
             v
         }
@@ -183,7 +183,7 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
                         )
                     })
                     .unwrap_or((0, 0));
-                CliError::input(format!(
+                UserError::input(format!(
                     "{label}: malformed TOML at line {line} column {col}: {}",
                     e.message().trim().replace('\n', "; ")
                 ))
@@ -191,14 +191,14 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
             from_toml(toml::Value::Table(t))
         }
         _ => {
-            return Err(CliError::input(format!(
+            return Err(UserError::input(format!(
                 "{label}: unknown file type, expected a .json or .toml extension"
             )))
         }
     };
     match root {
         Node::Table(t) => Ok(t),
-        other => Err(CliError::input(format!(
+        other => Err(UserError::input(format!(
             "{label}: the top level is {}, expected an object/table",
             other.kind()
         ))),
@@ -206,22 +206,22 @@ pub fn read_table(path: &Path) -> CliResult<BTreeMap<String, Node>> {
 }
 
 /// Parse a matrix field: a list of rows, a single number (1×1) or a `.npy` path relative to `base`.
-pub fn parse_matrix(node: &Node, name: &str, base: &Path, label: &str) -> CliResult<Mat<f64>> {
+pub fn parse_matrix(node: &Node, name: &str, base: &Path, label: &str) -> UserResult<Mat<f64>> {
     match node {
         Node::Str(rel) => {
             let p = base.join(rel);
             read_matrix(&p, &format!("{label}: {name}"))
         }
         Node::Num(v) => Ok(Mat::from_fn(1, 1, |_, _| *v)),
-        Node::Row(r) if r.is_empty() => Err(CliError::input(format!(
+        Node::Row(r) if r.is_empty() => Err(UserError::input(format!(
             "{label}: {name} is an empty list, expected a list of rows"
         ))),
-        Node::Row(_) => Err(CliError::input(format!(
+        Node::Row(_) => Err(UserError::input(format!(
             "{label}: {name} is a list of numbers, expected a list of rows (e.g. [[1.0, 0.0], [0.0, 1.0]]; a 1x1 matrix may be a bare number)"
         ))),
         Node::List(rows) => {
             if rows.is_empty() {
-                return Err(CliError::input(format!(
+                return Err(UserError::input(format!(
                     "{label}: {name} is an empty list, expected a list of rows"
                 )));
             }
@@ -235,13 +235,13 @@ pub fn parse_matrix(node: &Node, name: &str, base: &Path, label: &str) -> CliRes
                             .enumerate()
                             .find(|(_, e)| !matches!(e, Node::Num(_)))
                             .expect("a list of numbers is a Row");
-                        return Err(CliError::input(format!(
+                        return Err(UserError::input(format!(
                             "{label}: {name}[{i}][{j}] is {}, expected a number",
                             bad.kind()
                         )));
                     }
                     _ => {
-                        return Err(CliError::input(format!(
+                        return Err(UserError::input(format!(
                             "{label}: {name} must be a list of rows (e.g. [[1.0, 0.0], [0.0, 1.0]]), but row {i} is {}",
                             row.kind()
                         )))
@@ -249,7 +249,7 @@ pub fn parse_matrix(node: &Node, name: &str, base: &Path, label: &str) -> CliRes
                 };
                 if let Some(first) = data.first() {
                     if r.len() != first.len() {
-                        return Err(CliError::input(format!(
+                        return Err(UserError::input(format!(
                             "{label}: {name} is ragged: row {i} has {} entries, row 0 has {}",
                             r.len(),
                             first.len()
@@ -260,11 +260,11 @@ pub fn parse_matrix(node: &Node, name: &str, base: &Path, label: &str) -> CliRes
             }
             let cols = data[0].len();
             if cols == 0 {
-                return Err(CliError::input(format!("{label}: {name} has empty rows")));
+                return Err(UserError::input(format!("{label}: {name} has empty rows")));
             }
             Ok(Mat::from_fn(data.len(), cols, |i, j| data[i][j]))
         }
-        other => Err(CliError::input(format!(
+        other => Err(UserError::input(format!(
             "{label}: {name} is {}, expected a list of rows or the path of a .npy file",
             other.kind()
         ))),
@@ -275,10 +275,10 @@ fn base_dir(path: &Path) -> PathBuf {
     path.parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
-fn check_keys(table: &BTreeMap<String, Node>, allowed: &[&str], label: &str) -> CliResult<()> {
+fn check_keys(table: &BTreeMap<String, Node>, allowed: &[&str], label: &str) -> UserResult<()> {
     for key in table.keys() {
         if !allowed.contains(&key.as_str()) {
-            return Err(CliError::input(format!(
+            return Err(UserError::input(format!(
                 "{label}: unknown field '{key}' (allowed: {})",
                 allowed.join(", ")
             )));
@@ -287,16 +287,16 @@ fn check_keys(table: &BTreeMap<String, Node>, allowed: &[&str], label: &str) -> 
     Ok(())
 }
 
-fn required<'a>(table: &'a BTreeMap<String, Node>, key: &str, label: &str) -> CliResult<&'a Node> {
+fn required<'a>(table: &'a BTreeMap<String, Node>, key: &str, label: &str) -> UserResult<&'a Node> {
     table
         .get(key)
-        .ok_or_else(|| CliError::input(format!("{label}: missing field '{key}'")))
+        .ok_or_else(|| UserError::input(format!("{label}: missing field '{key}'")))
 }
 
-fn number(node: &Node, key: &str, label: &str) -> CliResult<f64> {
+fn number(node: &Node, key: &str, label: &str) -> UserResult<f64> {
     match node {
         Node::Num(v) => Ok(*v),
-        other => Err(CliError::input(format!(
+        other => Err(UserError::input(format!(
             "{label}: {key} is {}, expected a number",
             other.kind()
         ))),
@@ -311,7 +311,7 @@ enum Tau {
 
 /// Load and validate a problem file (format in the README).
 #[allow(non_snake_case)]
-pub fn load_problem(path: &Path) -> CliResult<Lqc> {
+pub fn load_problem(path: &Path) -> UserResult<Lqc> {
     let label = path.display().to_string();
     let table = read_table(path)?;
     check_keys(
@@ -325,17 +325,17 @@ pub fn load_problem(path: &Path) -> CliResult<Lqc> {
         Node::Num(v) => Tau::Value(*v),
         Node::Str(s) if s == "sigma_min_R" => Tau::SigmaMinR,
         other => {
-            return Err(CliError::input(format!(
+            return Err(UserError::input(format!(
                 "{label}: tau is {}, expected a positive number or the string \"sigma_min_R\"",
                 other.kind()
             )))
         }
     };
-    let m = |key: &str| -> CliResult<Mat<f64>> {
+    let m = |key: &str| -> UserResult<Mat<f64>> {
         parse_matrix(required(&table, key, &label)?, key, &base, &label)
     };
     let (A, B, Q, R) = (m("A")?, m("B")?, m("Q")?, m("R")?);
-    let bad = |e: lqc::ProblemError| CliError::input(format!("{label}: {e}"));
+    let bad = |e: lqc::ProblemError| UserError::input(format!("{label}: {e}"));
     // tau = sigma_min(R) needs a validated R first: build with tau = 1, then rebuild.
     let tau_value = match tau {
         Tau::Value(v) => v,
@@ -359,7 +359,7 @@ pub fn load_problem(path: &Path) -> CliResult<Lqc> {
 
 /// Load a policy file `{"K": ..., "Sigma": ...}` and check it against the problem.
 #[allow(non_snake_case)]
-pub fn load_policy(path: &Path, problem: &Lqc) -> CliResult<GaussianPolicy> {
+pub fn load_policy(path: &Path, problem: &Lqc) -> UserResult<GaussianPolicy> {
     let label = path.display().to_string();
     let mut table = read_table(path)?;
     // A `solve` output is a policy file (its result fields are ignored), and so is a run
@@ -396,6 +396,6 @@ pub fn load_policy(path: &Path, problem: &Lqc) -> CliResult<GaussianPolicy> {
     let base = base_dir(path);
     let K = parse_matrix(required(&table, "K", &label)?, "K", &base, &label)?;
     let Sigma = parse_matrix(required(&table, "Sigma", &label)?, "Sigma", &base, &label)?;
-    let bad = |e: lqc::ProblemError| CliError::input(format!("{label}: {e}"));
+    let bad = |e: lqc::ProblemError| UserError::input(format!("{label}: {e}"));
     GaussianPolicy::new_for(problem, K, Sigma).map_err(bad)
 }

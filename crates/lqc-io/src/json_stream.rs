@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use faer::MatRef;
 
 use crate::atomic::AtomicFile;
-use crate::error::{CliError, CliResult};
+use crate::error::{UserError, UserResult};
 
 /// A JSON object being written to a file or stdout.
 pub struct JsonStream {
@@ -21,7 +21,7 @@ pub struct JsonStream {
 
 impl JsonStream {
     /// Start an object in `path` (created or truncated), or on stdout when `None`.
-    pub fn create(path: Option<&Path>) -> CliResult<Self> {
+    pub fn create(path: Option<&Path>) -> UserResult<Self> {
         let sink = match path {
             Some(p) => Sink::File(AtomicFile::create(p)?),
             None => Sink::Stdout(Vec::new()),
@@ -36,20 +36,20 @@ impl JsonStream {
         Ok(s)
     }
 
-    fn io_error(&self, e: std::io::Error) -> CliError {
+    fn io_error(&self, e: std::io::Error) -> UserError {
         match &self.target {
-            Some(p) => CliError::failure(format!("cannot write {}: {e}", p.display())),
+            Some(p) => UserError::failure(format!("cannot write {}: {e}", p.display())),
             None => crate::output::stdout_error(&e),
         }
     }
 
-    fn put(&mut self, text: &str) -> CliResult<()> {
+    fn put(&mut self, text: &str) -> UserResult<()> {
         self.out
             .write_all(text.as_bytes())
             .map_err(|e| self.io_error(e))
     }
 
-    fn key(&mut self, key: &str) -> CliResult<()> {
+    fn key(&mut self, key: &str) -> UserResult<()> {
         let sep = if self.first { "  " } else { ",\n  " };
         self.first = false;
         self.put(sep)?;
@@ -59,7 +59,7 @@ impl JsonStream {
     }
 
     /// A finite number (a non-finite one is an internal error, reported, not printed).
-    pub fn num(&mut self, key: &str, v: f64) -> CliResult<&mut Self> {
+    pub fn num(&mut self, key: &str, v: f64) -> UserResult<&mut Self> {
         finite(key, v)?;
         self.key(key)?;
         let text = self.number.format_finite(v).to_string();
@@ -68,7 +68,7 @@ impl JsonStream {
     }
 
     /// A count.
-    pub fn int(&mut self, key: &str, v: usize) -> CliResult<&mut Self> {
+    pub fn int(&mut self, key: &str, v: usize) -> UserResult<&mut Self> {
         self.key(key)?;
         self.put(&v.to_string())?;
         Ok(self)
@@ -77,7 +77,7 @@ impl JsonStream {
     /// A matrix as a list of rows, one row a line (shortest round-trip numbers). Blocks of
     /// rows are rendered in parallel (formatting the numbers is most of the writing) and
     /// written in order.
-    pub fn mat(&mut self, key: &str, m: MatRef<'_, f64>) -> CliResult<&mut Self> {
+    pub fn mat(&mut self, key: &str, m: MatRef<'_, f64>) -> UserResult<&mut Self> {
         use rayon::prelude::*;
         const ROWS: usize = 16;
         self.key(key)?;
@@ -85,7 +85,7 @@ impl JsonStream {
         // Groups of 16 blocks: the text of at most 256 rows in memory at a time.
         let blocks: Vec<usize> = (0..m.nrows()).step_by(ROWS).collect();
         for group in blocks.chunks(16) {
-            let texts: Vec<CliResult<String>> = group
+            let texts: Vec<UserResult<String>> = group
                 .par_iter()
                 .map(|&first| render_rows(key, m, first..(first + ROWS).min(m.nrows())))
                 .collect();
@@ -99,14 +99,14 @@ impl JsonStream {
 
     /// Close the object and write it: the file renamed into place, or stdout at once.
     /// Nothing reaches the output before this (an error on the way leaves no partial JSON).
-    pub fn finish(mut self) -> CliResult<()> {
+    pub fn finish(mut self) -> UserResult<()> {
         self.put("\n}\n")?;
         self.out.flush().map_err(|e| self.io_error(e))?;
         let target = self.target.clone();
         let sink = self.out.into_inner().map_err(|e| {
             let e = e.into_error();
             match &target {
-                Some(p) => CliError::failure(format!("cannot write {}: {e}", p.display())),
+                Some(p) => UserError::failure(format!("cannot write {}: {e}", p.display())),
                 None => crate::output::stdout_error(&e),
             }
         })?;
@@ -124,7 +124,7 @@ impl JsonStream {
 }
 
 /// Rows `rows` of `m`, one a line, each but the matrix's last followed by a comma.
-fn render_rows(key: &str, m: MatRef<'_, f64>, rows: std::ops::Range<usize>) -> CliResult<String> {
+fn render_rows(key: &str, m: MatRef<'_, f64>, rows: std::ops::Range<usize>) -> UserResult<String> {
     let mut number = ryu::Buffer::new();
     let mut text = String::with_capacity(24 * m.ncols() * rows.len() + 8);
     for i in rows {
@@ -146,11 +146,11 @@ fn render_rows(key: &str, m: MatRef<'_, f64>, rows: std::ops::Range<usize>) -> C
     Ok(text)
 }
 
-fn finite(key: &str, v: f64) -> CliResult<()> {
+fn finite(key: &str, v: f64) -> UserResult<()> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(CliError::input(format!(
+        Err(UserError::input(format!(
             "{key} overflows f64 ({v}): the problem's scale is beyond double precision"
         )))
     }

@@ -10,8 +10,8 @@ use std::path::Path;
 
 use super::spec::Sweep;
 use super::tables::{field, Errors};
-use crate::error::{CliError, CliResult};
 use crate::plot::{plot_bands_linear, Band};
+use lqc_io::error::{UserError, UserResult};
 
 /// The keys a band is taken over.
 pub const SEED_KEYS: [&str; 2] = ["seed", "run_seed"];
@@ -38,11 +38,11 @@ fn varying(sweep: &Sweep) -> Vec<String> {
 }
 
 /// The line key (see the module documentation).
-pub fn line_key(sweep: &Sweep) -> CliResult<Option<String>> {
+pub fn line_key(sweep: &Sweep) -> UserResult<Option<String>> {
     let vary = varying(sweep);
     if let Some(line) = &sweep.plot.line {
         if !sweep.columns.contains(line) {
-            return Err(CliError::input(format!(
+            return Err(UserError::input(format!(
                 "[plot] line = {line:?}: not a key of the sweep (keys: {})",
                 sweep.columns.join(", ")
             )));
@@ -111,7 +111,7 @@ type Group = Vec<(String, String)>;
 type Line = (String, Vec<Vec<(usize, f64)>>);
 
 /// Write `plots/<group>.svg` and `.png` in `dir`; returns the stems written.
-pub fn write(dir: &Path, sweep: &Sweep, errors: &Errors) -> CliResult<Vec<String>> {
+pub fn write(dir: &Path, sweep: &Sweep, errors: &Errors) -> UserResult<Vec<String>> {
     let line = line_key(sweep)?;
     let mut groups: Vec<String> = varying(sweep)
         .into_iter()
@@ -158,7 +158,7 @@ pub fn write(dir: &Path, sweep: &Sweep, errors: &Errors) -> CliResult<Vec<String
     let plots = dir.join("plots");
     if !by_group.is_empty() {
         std::fs::create_dir_all(&plots)
-            .map_err(|e| CliError::failure(format!("cannot create {}: {e}", plots.display())))?;
+            .map_err(|e| UserError::failure(format!("cannot create {}: {e}", plots.display())))?;
     }
     let mut stems = Vec::new();
     for (g, lines) in &by_group {

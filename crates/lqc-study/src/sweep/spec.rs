@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 use sha2::{Digest, Sha256};
 
-use crate::error::{CliError, CliResult};
+use lqc_io::error::{UserError, UserResult};
 
 /// Keys of the generator (`lqc generate`), in their column order.
 pub const GENERATOR_KEYS: [&str; 7] = ["n", "k", "seed", "gamma", "tau", "noise", "a_scale"];
@@ -37,20 +37,31 @@ const FORMAT: &str = "lqc-sweep-1";
 pub enum ProblemSpec {
     /// `lqc generate`'s random problem; `tau: None` is `sigma_min(R)`.
     Generated {
+        /// States.
         n: usize,
+        /// Actions.
         k: usize,
+        /// The generator's seed.
         seed: u64,
+        /// Discount.
         gamma: f64,
+        /// Entropy weight (`None`: `sigma_min(R)`).
         tau: Option<f64>,
+        /// Noise covariance `W = noise I`.
         noise: f64,
+        /// `A` rescaled by this factor.
         a_scale: f64,
     },
     /// A problem file, its content's SHA-256 (an edited file is a new job), and the
     /// spec's `gamma`/`tau` if it sets them.
     File {
+        /// The problem file.
         path: PathBuf,
+        /// SHA-256 of its content.
         sha256: String,
+        /// The spec's discount, if it sets one.
         gamma: Option<f64>,
+        /// The spec's entropy weight, if it sets one.
         tau: Option<f64>,
     },
 }
@@ -141,16 +152,16 @@ pub struct Sweep {
     pub plot: PlotSpec,
 }
 
-fn bad(spec: &Path, what: impl std::fmt::Display) -> CliError {
-    CliError::input(format!("{}: {what}", spec.display()))
+fn bad(spec: &Path, what: impl std::fmt::Display) -> UserError {
+    UserError::input(format!("{}: {what}", spec.display()))
 }
 
 /// Read a spec file (`.toml` or `.json`) into JSON.
-fn read(path: &Path) -> CliResult<Value> {
+fn read(path: &Path) -> UserResult<Value> {
     // A regular file only, as every input of the command (a FIFO would block).
-    crate::npy::regular_file(path, &path.display().to_string())?;
+    lqc_io::npy::regular_file(path, &path.display().to_string())?;
     let text = std::fs::read_to_string(path)
-        .map_err(|e| CliError::input(format!("{}: cannot read: {e}", path.display())))?;
+        .map_err(|e| UserError::input(format!("{}: cannot read: {e}", path.display())))?;
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     match ext {
         "toml" => {
@@ -213,12 +224,12 @@ pub fn job_id(problem: &ProblemSpec, run: &RunSpec) -> String {
     sha256_hex(v.to_string().as_bytes())[..16].to_string()
 }
 
-fn number(spec: &Path, key: &str, v: &Value) -> CliResult<f64> {
+fn number(spec: &Path, key: &str, v: &Value) -> UserResult<f64> {
     v.as_f64()
         .ok_or_else(|| bad(spec, format!("[problem] {key} = {v}: expected a number")))
 }
 
-fn count(spec: &Path, key: &str, v: &Value) -> CliResult<u64> {
+fn count(spec: &Path, key: &str, v: &Value) -> UserResult<u64> {
     v.as_u64().ok_or_else(|| {
         bad(
             spec,
@@ -236,7 +247,7 @@ struct Problem {
     gamma: f64,
 }
 
-fn generated(spec_path: &Path, keys: &Map<String, Value>) -> CliResult<Problem> {
+fn generated(spec_path: &Path, keys: &Map<String, Value>) -> UserResult<Problem> {
     let get = |k: &str| keys.get(k);
     let n = count(spec_path, "n", get("n").expect("n present"))? as usize;
     let k = match get("k") {
@@ -282,7 +293,7 @@ fn from_file(
     file: &str,
     keys: &Map<String, Value>,
     loaded: &mut BTreeMap<PathBuf, (String, lqc::Lqc)>,
-) -> CliResult<Problem> {
+) -> UserResult<Problem> {
     let base = spec_path.parent().unwrap_or(Path::new("."));
     let path = base.join(file);
     let path = std::fs::canonicalize(&path).map_err(|e| {
@@ -293,8 +304,8 @@ fn from_file(
     })?;
     if !loaded.contains_key(&path) {
         let bytes = std::fs::read(&path)
-            .map_err(|e| CliError::input(format!("{}: cannot read: {e}", path.display())))?;
-        let problem = crate::input::load_problem(&path)?;
+            .map_err(|e| UserError::input(format!("{}: cannot read: {e}", path.display())))?;
+        let problem = lqc_io::input::load_problem(&path)?;
         loaded.insert(path.clone(), (sha256_hex(&bytes), problem));
     }
     let (sha256, problem) = &loaded[&path];
@@ -327,7 +338,7 @@ fn from_file(
 }
 
 /// The problems of `[problem]`: the generator grid (if `n` is given) and the files.
-fn problems(spec_path: &Path, table: &Map<String, Value>) -> CliResult<Vec<Problem>> {
+fn problems(spec_path: &Path, table: &Map<String, Value>) -> UserResult<Vec<Problem>> {
     for key in table.keys() {
         if key != "files" && !GENERATOR_KEYS.contains(&key.as_str()) {
             return Err(bad(
@@ -466,9 +477,8 @@ fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunSpec, String
     let mut settings: RunSettings = overlay(&run_defaults, &for_run, &[], &what)?;
     if algorithm.starts_with("model-free") && !for_run.contains_key("iterations") {
         // The critic's default iteration count depends on its settings (the library's rule).
-        let mf: Algorithm =
-            serde_json::from_value(tagged(&algorithm, &algorithm_settings))
-                .map_err(|e| e.to_string())?;
+        let mf: Algorithm = serde_json::from_value(tagged(&algorithm, &algorithm_settings))
+            .map_err(|e| e.to_string())?;
         settings.max_iterations = mf.default_iterations();
     }
     settings.validate().map_err(|e| e.to_string())?;
@@ -599,7 +609,7 @@ fn run_column(key: &str) -> String {
 impl Sweep {
     /// Read and expand the spec at `path`; every job is resolved and validated, so a bad
     /// key or value is reported before anything runs.
-    pub fn load(path: &Path) -> CliResult<Self> {
+    pub fn load(path: &Path) -> UserResult<Self> {
         let source = read(path)?;
         let Value::Object(top) = &source else {
             return Err(bad(path, "a sweep spec is a table"));
@@ -628,7 +638,7 @@ impl Sweep {
             Some(Value::Array(a)) if !a.is_empty() => a
                 .iter()
                 .map(|r| r.as_object().ok_or_else(|| bad(path, "[[run]] is a table")))
-                .collect::<CliResult<_>>()?,
+                .collect::<UserResult<_>>()?,
             _ => return Err(bad(path, "no [[run]] table")),
         };
         let plot: PlotSpec = match top.get("plot") {
@@ -725,7 +735,7 @@ impl Sweep {
 
 /// Refuse, before anything runs, a model-free job whose rollouts cannot fit in memory
 /// (the library's estimate, as `lqc model-free` checks it).
-fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> CliResult<()> {
+fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> UserResult<()> {
     if !spec.algorithm.starts_with("model-free") {
         return Ok(());
     }
@@ -736,7 +746,7 @@ fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> CliResult<()>
     let horizon = settings
         .horizon()
         .unwrap_or_else(|| lqc::model_free::default_horizon(gamma));
-    crate::memory::require(
+    lqc_io::memory::require(
         settings.memory_bytes(n, k, horizon),
         &format!(
             "{} with {} rollouts of {horizon} steps (n = {n}, k = {k})",

@@ -8,7 +8,7 @@ use std::path::Path;
 use serde_json::Value;
 
 use super::spec::Sweep;
-use crate::error::CliResult;
+use lqc_io::error::UserResult;
 
 /// Error levels of `jobs.csv`'s `iterations_to_…` columns.
 pub const LEVELS: [(&str, f64); 2] = [("iterations_to_1e-6", 1e-6), ("iterations_to_1e-12", 1e-12)];
@@ -111,7 +111,7 @@ pub fn write(
     dir: &Path,
     sweep: &Sweep,
     load: &dyn Fn(usize) -> Option<Value>,
-) -> CliResult<Errors> {
+) -> UserResult<Errors> {
     let keys = |i: usize| -> Vec<String> {
         sweep
             .columns
@@ -154,8 +154,8 @@ pub fn write(
             its.push('\n');
         }
     }
-    crate::atomic::write_atomic(&dir.join("iterations.csv"), its.as_bytes())?;
-    crate::atomic::write_atomic(&dir.join("jobs.csv"), jobs.as_bytes())?;
+    lqc_io::atomic::write_atomic(&dir.join("iterations.csv"), its.as_bytes())?;
+    lqc_io::atomic::write_atomic(&dir.join("jobs.csv"), jobs.as_bytes())?;
     Ok(errors)
 }
 

@@ -10,9 +10,10 @@ use lqc::settings::{Gradient, ModelFreeRpgSettings};
 use lqc::{random_problem, Algorithm, Job, RandomSpec, Run as ModelFreeRun, RunSettings, Source};
 use serde_json::json;
 
-use super::ModelFreeExpArgs;
-use crate::error::{CliError, CliResult};
+use super::Options;
 use crate::plot::{plot_bands, Band};
+use crate::Watch;
+use lqc_io::error::{UserError, UserResult};
 
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -20,10 +21,10 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 /// Run the experiment.
-pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
+pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
     let start = Instant::now();
     let dir = &args.output;
-    crate::atomic::check_folder(dir, "--output")?;
+    lqc_io::atomic::check_folder(dir, "--output")?;
     let (n, k, pseed) = (4usize, 2usize, 7u64);
     let seeds: Vec<u64> = (0..if args.quick { 2 } else { 5 }).collect();
     // RPG as `lqc model-free` defaults: 1000 perturbations, 500 updates, decay after 200.
@@ -47,7 +48,7 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         ..ModelFreeRpgSettings::default()
     });
     let problem = random_problem(&RandomSpec::new(n, k, pseed))
-        .map_err(|e| CliError::failure(e.to_string()))?;
+        .map_err(|e| UserError::failure(e.to_string()))?;
     let horizon = lqc::model_free::default_horizon(problem.gamma());
     let spec = json!({
         "problem": {"generator": "lqc generate (paper setup, see README)", "n": n, "k": k, "seed": pseed, "gamma": problem.gamma(), "tau": problem.tau()},
@@ -58,9 +59,9 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
         "rng": format!("run seed s: {}", lqc::model_free::seeds::description()),
         "reporting": "exact normalized error (C - C*)/|C*| of each iterate; the learners see only the simulator",
     });
-    crate::atomic::write_atomic(
+    lqc_io::atomic::write_atomic(
         &dir.join("spec.json"),
-        crate::output::render(&spec).as_bytes(),
+        lqc_io::output::render(&spec).as_bytes(),
     )?;
     let methods = [
         ("ipo", &ipo, ipo.default_iterations()),
@@ -71,20 +72,20 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
     let mut csv = String::from("method,seed,iter,samples,normalized_error\n");
     for &seed in &seeds {
         for &(method, settings, iterations) in &methods {
-            if !args.quiet {
+            if watch.reporter.notes() {
                 eprintln!("model-free {method}, seed {seed} ...");
             }
             let job = Job {
                 run: RunSettings {
                     seed,
                     max_iterations: iterations,
-                    cancel: crate::progress::token(),
+                    cancel: watch.cancel.clone(),
                     ..settings.default_run()
                 },
                 ..Job::new(settings.clone())
             };
             let run = lqc::learn(Source::Problem(&problem), &job, &mut lqc::Silent)
-                .map_err(|e| CliError::failure(format!("model-free {method} seed {seed}: {e}")))?
+                .map_err(|e| UserError::failure(format!("model-free {method} seed {seed}: {e}")))?
                 .run;
             for r in &run.history {
                 let _ = writeln!(
@@ -96,16 +97,16 @@ pub fn run(args: &ModelFreeExpArgs) -> CliResult<()> {
                 );
             }
             runs.push((method, seed, run));
-            if crate::progress::interrupted() {
+            if watch.cancelled() {
                 break;
             }
         }
-        if crate::progress::interrupted() {
+        if watch.cancelled() {
             break;
         }
     }
-    let interrupted = crate::progress::interrupted();
-    crate::atomic::write_atomic(&dir.join("model_free.csv"), csv.as_bytes())?;
+    let interrupted = watch.cancelled();
+    lqc_io::atomic::write_atomic(&dir.join("model_free.csv"), csv.as_bytes())?;
     // Median and spread per method, per iteration (sample counts are the same for every
     // seed); the table: the samples at which the median first reaches 1e-1, 1e-2, 1e-3.
     let mut bands = Vec::new();

@@ -9,7 +9,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use crate::error::{CliError, CliResult};
+use crate::error::{UserError, UserResult};
 
 /// A file being written: a temporary file beside its path, renamed onto the path by
 /// [`AtomicFile::commit`]. Dropped without a commit, the temporary file is removed.
@@ -64,8 +64,8 @@ fn temporary(path: &Path) -> PathBuf {
     folder(path).join(format!(".{name}.lqc-tmp-{}-{n}{ext}", std::process::id()))
 }
 
-fn write_error(path: &Path, e: &std::io::Error) -> CliError {
-    CliError::failure(format!(
+fn write_error(path: &Path, e: &std::io::Error) -> UserError {
+    UserError::failure(format!(
         "cannot write {}: {}",
         path.display(),
         crate::npy::io_reason(e)
@@ -74,7 +74,7 @@ fn write_error(path: &Path, e: &std::io::Error) -> CliError {
 
 impl AtomicFile {
     /// Start writing `path`.
-    pub fn create(path: &Path) -> CliResult<Self> {
+    pub fn create(path: &Path) -> UserResult<Self> {
         if is_special(path) {
             let file = OpenOptions::new()
                 .write(true)
@@ -108,7 +108,7 @@ impl AtomicFile {
     }
 
     /// Flush to disk and rename onto the path (then flush the folder's entry).
-    pub fn commit(mut self) -> CliResult<()> {
+    pub fn commit(mut self) -> UserResult<()> {
         let mut file = self.file.take().expect("committed once");
         if self.direct {
             return file.flush().map_err(|e| write_error(&self.path, &e));
@@ -141,7 +141,7 @@ impl Drop for AtomicFile {
 }
 
 /// Write `bytes` to `path` atomically.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> UserResult<()> {
     let mut f = AtomicFile::create(path)?;
     f.write_all(bytes).map_err(|e| write_error(path, &e))?;
     f.commit()
@@ -149,7 +149,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
 
 /// Run `draw` on a temporary path beside `path` (for writers that take a path, such as
 /// the plotting backends), then rename the finished file onto `path`.
-pub fn write_via_path(path: &Path, draw: impl FnOnce(&Path) -> CliResult<()>) -> CliResult<()> {
+pub fn write_via_path(path: &Path, draw: impl FnOnce(&Path) -> UserResult<()>) -> UserResult<()> {
     let f = AtomicFile::create(path)?;
     draw(f.temporary_path())?;
     f.commit()
@@ -157,14 +157,14 @@ pub fn write_via_path(path: &Path, draw: impl FnOnce(&Path) -> CliResult<()>) ->
 
 /// Check, before any work, that `path` can be written: its folder exists and takes a
 /// new file, and `path` is not a folder.
-pub fn check_writable(path: &Path, flag: &str) -> CliResult<()> {
+pub fn check_writable(path: &Path, flag: &str) -> UserResult<()> {
     if is_special(path) {
         return OpenOptions::new()
             .write(true)
             .open(path)
             .map(drop)
             .map_err(|e| {
-                CliError::input(format!(
+                UserError::input(format!(
                     "{flag} {}: {}",
                     path.display(),
                     crate::npy::io_reason(&e)
@@ -173,21 +173,21 @@ pub fn check_writable(path: &Path, flag: &str) -> CliResult<()> {
     }
     let path = &target(path);
     if path.is_dir() {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "{flag} {}: is a folder, not a file",
             path.display()
         )));
     }
     let dir = folder(path);
     if !dir.is_dir() {
-        return Err(CliError::input(format!(
+        return Err(UserError::input(format!(
             "{flag} {}: the folder {} does not exist",
             path.display(),
             dir.display()
         )));
     }
     let probe = AtomicFile::create(path).map_err(|e| {
-        CliError::input(format!(
+        UserError::input(format!(
             "{flag} {}: {}",
             path.display(),
             e.message.trim_start_matches("cannot write ")
@@ -198,9 +198,9 @@ pub fn check_writable(path: &Path, flag: &str) -> CliResult<()> {
 }
 
 /// Check that the folder `dir` exists or can be made, and takes new files.
-pub fn check_folder(dir: &Path, flag: &str) -> CliResult<()> {
+pub fn check_folder(dir: &Path, flag: &str) -> UserResult<()> {
     std::fs::create_dir_all(dir).map_err(|e| {
-        CliError::input(format!(
+        UserError::input(format!(
             "{flag} {}: cannot create the folder: {}",
             dir.display(),
             crate::npy::io_reason(&e)

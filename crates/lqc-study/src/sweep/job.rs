@@ -7,9 +7,8 @@ use lqc::{Lqc, Observer, Stop};
 use serde_json::{json, Value};
 
 use super::spec::{Job, ProblemSpec, TransferSettings};
-use crate::commands::train;
-use crate::error::CliResult;
-use crate::runfile;
+use lqc_io::error::UserResult;
+use lqc_io::runfile;
 
 /// The problem of a job.
 pub fn problem(spec: &ProblemSpec) -> Result<Lqc, String> {
@@ -26,7 +25,7 @@ pub fn problem(spec: &ProblemSpec) -> Result<Lqc, String> {
         ProblemSpec::File {
             path, gamma, tau, ..
         } => {
-            let mut p = crate::input::load_problem(path).map_err(|e| e.message)?;
+            let mut p = lqc_io::input::load_problem(path).map_err(|e| e.message)?;
             if let Some(g) = gamma {
                 p = p.with_gamma(*g).map_err(|e| e.to_string())?;
             }
@@ -80,7 +79,7 @@ pub enum Computed {
 
 impl Computed {
     /// The job's run file (`None` if interrupted), with its `job` object.
-    pub fn into_json(self, job: &Job) -> CliResult<Option<Value>> {
+    pub fn into_json(self, job: &Job) -> UserResult<Option<Value>> {
         let mut value = match self {
             Computed::Interrupted => return Ok(None),
             Computed::Done(out, anneal, s) => runfile::outcome_json(&out, anneal.as_ref(), s)?,
@@ -135,9 +134,9 @@ fn library_job(
 /// The `settings` object of a sweep job's run file, as its command writes it.
 fn settings_object(job: &Job, out: &lqc::Outcome, name: String) -> Value {
     let initial = if job.run.algorithm == "transfer" {
-        crate::commands::transfer::TRANSFER_INITIAL
+        runfile::TRANSFER_INITIAL
     } else {
-        crate::commands::train::PAPER_INITIAL
+        runfile::PAPER_INITIAL
     };
     let mut s = runfile::settings_json(
         &out.algorithm,
@@ -178,7 +177,11 @@ pub fn compute(job: &Job, cancel: &lqc::CancelToken, observer: &mut dyn Observer
         }
         Err(e) => Computed::Error(format!(
             "the initial policy K0 = 0.01: {e}{}",
-            train::anneal_hint(&e).replace("--anneal", "anneal = true")
+            if e.is_unstable_start() {
+                "; use anneal = true to start from it (discount annealing)"
+            } else {
+                ""
+            }
         )),
     }
 }

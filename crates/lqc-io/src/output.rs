@@ -6,11 +6,11 @@ use std::path::Path;
 use faer::MatRef;
 use serde_json::{Map, Value};
 
-use crate::error::{CliError, CliResult};
+use crate::error::{UserError, UserResult};
 
 /// A matrix as a JSON list of rows. Non-finite entries are an internal error
 /// (the library never returns them), reported instead of printed.
-pub fn matrix(m: MatRef<'_, f64>) -> CliResult<Value> {
+pub fn matrix(m: MatRef<'_, f64>) -> UserResult<Value> {
     let mut rows = Vec::with_capacity(m.nrows());
     for i in 0..m.nrows() {
         let mut row = Vec::with_capacity(m.ncols());
@@ -23,11 +23,11 @@ pub fn matrix(m: MatRef<'_, f64>) -> CliResult<Value> {
 }
 
 /// A finite number as JSON.
-pub fn number(v: f64) -> CliResult<Value> {
+pub fn number(v: f64) -> UserResult<Value> {
     serde_json::Number::from_f64(v)
         .map(Value::Number)
         .ok_or_else(|| {
-            CliError::input(format!(
+            UserError::input(format!(
                 "a result overflows f64 ({v}): the problem's scale is beyond double precision"
             ))
         })
@@ -44,7 +44,7 @@ impl Object {
         Self(Map::new())
     }
     /// Add a finite number.
-    pub fn num(&mut self, key: &str, v: f64) -> CliResult<&mut Self> {
+    pub fn num(&mut self, key: &str, v: f64) -> UserResult<&mut Self> {
         self.0.insert(key.to_string(), number(v)?);
         Ok(self)
     }
@@ -133,11 +133,11 @@ fn render_into(v: &Value, indent: usize, out: &mut String) {
 }
 
 /// Write JSON to `path`, or to stdout when `path` is `None`.
-pub fn write_json(path: Option<&Path>, v: &Value) -> CliResult<()> {
+pub fn write_json(path: Option<&Path>, v: &Value) -> UserResult<()> {
     write_text(path, render(v))
 }
 
-fn write_text(path: Option<&Path>, text: String) -> CliResult<()> {
+fn write_text(path: Option<&Path>, text: String) -> UserResult<()> {
     match path {
         Some(p) => crate::atomic::write_atomic(p, text.as_bytes()),
         None => {
@@ -153,9 +153,9 @@ fn write_text(path: Option<&Path>, text: String) -> CliResult<()> {
 /// The error for a failed write to stdout. A closed pipe (`lqc solve | head`) is how the
 /// reader says it has read enough: the process ends quietly with status 0, as `cat` and
 /// `ripgrep` do, instead of reporting an error.
-pub fn stdout_error(e: &std::io::Error) -> CliError {
+pub fn stdout_error(e: &std::io::Error) -> UserError {
     if e.kind() == std::io::ErrorKind::BrokenPipe {
         std::process::exit(0);
     }
-    CliError::failure(format!("cannot write to stdout: {e}"))
+    UserError::failure(format!("cannot write to stdout: {e}"))
 }

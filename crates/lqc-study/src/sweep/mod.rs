@@ -13,14 +13,14 @@ pub mod spec;
 pub mod tables;
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use serde_json::{json, Value};
 
 pub use spec::{Job, Sweep};
 
-use crate::error::{CliError, CliResult};
 use crate::pool::Layout;
+use crate::Watch;
+use lqc_io::error::{UserError, UserResult};
 
 /// Jobs with `n` at least this run one at a time with every thread; smaller ones side by
 /// side with one thread each. Measured on 2 cores (BENCHMARKS.md, "Sweeps"): two RPG runs
@@ -29,22 +29,6 @@ use crate::pool::Layout;
 /// core better than a second kernel thread at every size measured. Above, a job's dozen
 /// n×n matrices (1.5 GB at n = 4000) make one at a time the safe choice.
 pub const LARGE_N: usize = 4000;
-
-/// Flags of `lqc sweep`.
-#[derive(clap::Args, Debug)]
-pub struct SweepArgs {
-    /// The sweep spec (.toml or .json).
-    pub spec: PathBuf,
-    /// Output folder (created if needed; a sweep already there is resumed).
-    #[arg(long)]
-    pub output: PathBuf,
-    /// Small jobs side by side (default: one per thread).
-    #[arg(long)]
-    pub jobs: Option<usize>,
-    /// No progress bar (the first and last lines are still written).
-    #[arg(long)]
-    pub quiet: bool,
-}
 
 /// A sweep's job list and the run files already in its folder.
 pub struct Plan {
@@ -75,12 +59,13 @@ fn is_failure(run: &Value) -> bool {
 
 impl Plan {
     /// Load the spec, prepare `dir` (`runs/`, `sweep.json`) and find the jobs done before.
-    pub fn new(spec: &Path, dir: &Path) -> CliResult<Self> {
+    pub fn new(spec: &Path, dir: &Path) -> UserResult<Self> {
         let sweep = Sweep::load(spec)?;
-        crate::atomic::check_folder(dir, "--output")?;
+        lqc_io::atomic::check_folder(dir, "--output")?;
         let runs_dir = dir.join("runs");
-        std::fs::create_dir_all(&runs_dir)
-            .map_err(|e| CliError::failure(format!("cannot create {}: {e}", runs_dir.display())))?;
+        std::fs::create_dir_all(&runs_dir).map_err(|e| {
+            UserError::failure(format!("cannot create {}: {e}", runs_dir.display()))
+        })?;
         let list: Vec<Value> = sweep
             .jobs
             .iter()
@@ -92,9 +77,9 @@ impl Plan {
             "columns": sweep.columns,
             "jobs": list,
         });
-        crate::atomic::write_atomic(
+        lqc_io::atomic::write_atomic(
             &dir.join("sweep.json"),
-            crate::output::render(&meta).as_bytes(),
+            lqc_io::output::render(&meta).as_bytes(),
         )?;
         let done = sweep
             .jobs
@@ -122,9 +107,9 @@ impl Plan {
     }
 
     /// Write job `i`'s run file.
-    pub fn store(&mut self, i: usize, run: &Value) -> CliResult<()> {
+    pub fn store(&mut self, i: usize, run: &Value) -> UserResult<()> {
         let path = run_path(&self.dir, &self.sweep.jobs[i].id);
-        crate::atomic::write_atomic(&path, crate::output::render(run).as_bytes())?;
+        lqc_io::atomic::write_atomic(&path, lqc_io::output::render(run).as_bytes())?;
         self.done[i] = Some(is_failure(run));
         Ok(())
     }
@@ -137,7 +122,7 @@ impl Plan {
 
     /// Write `iterations.csv`, `jobs.csv` and the plots from the run files (read one at a
     /// time).
-    pub fn write_tables(&self) -> CliResult<Vec<String>> {
+    pub fn write_tables(&self) -> UserResult<Vec<String>> {
         let load = |i: usize| {
             self.done[i]?;
             read_run(&self.dir, &self.sweep.jobs[i].id)
@@ -178,34 +163,26 @@ pub struct Report {
     pub interrupted: bool,
 }
 
-/// What a local sweep shows on stderr.
-#[derive(Clone, Copy, Debug)]
-pub struct Show {
-    /// One line first: the jobs, those done before, and how the rest share the machine.
-    pub plan: bool,
-    /// The progress bar over jobs.
-    pub bar: bool,
-}
-
 /// Run the pending jobs of `plan` on this machine with `threads` threads (`jobs` small jobs
-/// at once), then write the tables. `cancel` stops the sweep (no new job starts, the jobs
-/// in flight stop at their next iteration); `poll` is called every 50 ms on this thread
-/// (Python checks for Ctrl-C there).
+/// at once), then write the tables. `watch.cancel` stops the sweep (no new job starts, the
+/// jobs in flight stop at their next iteration); with `watch.reporter.notes()` one line
+/// first says what runs and how, and a display counts the jobs. `poll` is called every
+/// 50 ms on this thread (Python checks for Ctrl-C there).
 pub fn run_local(
     plan: &mut Plan,
     threads: usize,
     jobs: Option<usize>,
-    show: Show,
-    cancel: &lqc::CancelToken,
+    watch: Watch<'_>,
     mut poll: impl FnMut() -> bool,
-) -> CliResult<Report> {
+) -> UserResult<Report> {
+    let cancel = watch.cancel;
     let (small, large) = layouts(threads, jobs);
     let pending = plan.pending();
     let before = plan.done.len() - pending.len();
     let (big, little): (Vec<usize>, Vec<usize>) = pending
         .iter()
         .partition(|&&i| plan.sweep.jobs[i].n >= LARGE_N);
-    if show.plan {
+    if watch.reporter.notes() {
         let mut how = Vec::new();
         if !little.is_empty() {
             how.push(format!(
@@ -232,8 +209,8 @@ pub fn run_local(
             }
         );
     }
-    let bar = crate::progress::JobsBar::new("jobs", plan.done.len(), before, !show.bar);
-    let mut stored: CliResult<()> = Ok(());
+    let bar = watch.reporter.jobs("jobs", plan.done.len(), before);
+    let mut stored: UserResult<()> = Ok(());
     let (_, mut failed) = plan.counts();
     for (order, layout) in [(&big, large), (&little, small)] {
         if order.is_empty() || cancel.is_cancelled() {
@@ -276,47 +253,4 @@ pub fn run_local(
         plots,
         interrupted: done < plan.done.len(),
     })
-}
-
-/// `lqc sweep`.
-pub fn run_cmd(args: &SweepArgs) -> CliResult<()> {
-    if args.jobs == Some(0) {
-        return Err(CliError::input("--jobs must be at least 1"));
-    }
-    let start = Instant::now();
-    let mut plan = Plan::new(&args.spec, &args.output)?;
-    let threads = rayon::current_num_threads();
-    let show = Show {
-        plan: true,
-        bar: !args.quiet,
-    };
-    let r = run_local(
-        &mut plan,
-        threads,
-        args.jobs,
-        show,
-        &crate::progress::token(),
-        || true,
-    )?;
-    eprintln!(
-        "lqc sweep {}: {}/{} jobs done ({} before this run), {} failed; wrote {} (jobs.csv, iterations.csv, {} plots) in {:.1} s",
-        plan.sweep.name,
-        r.done,
-        r.total,
-        r.before,
-        r.failed,
-        args.output.display(),
-        r.plots.len(),
-        start.elapsed().as_secs_f64()
-    );
-    if r.failed > 0 {
-        eprintln!("lqc sweep: the failed jobs' errors are in jobs.csv (columns stop, error)");
-    }
-    if r.interrupted {
-        return Err(CliError::failure(format!(
-            "interrupted: {} of {} jobs done; run the same command again to resume",
-            r.done, r.total
-        )));
-    }
-    Ok(())
 }

@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use crate::error::{CliError, CliResult};
+use lqc_io::error::{UserError, UserResult};
 
 /// How many jobs run at once and with how many threads each.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -66,11 +66,11 @@ pub fn run<J: Sync, R: Send>(
     work: impl Fn(usize, &J) -> R + Sync,
     mut done: impl FnMut(usize, R),
     mut poll: impl FnMut() -> bool,
-) -> CliResult<()> {
+) -> UserResult<()> {
     let next = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel::<(usize, std::thread::Result<R>)>();
     let mut panicked = None;
-    std::thread::scope(|scope| -> CliResult<()> {
+    std::thread::scope(|scope| -> UserResult<()> {
         let mut handles = Vec::new();
         for w in 0..layout.workers.min(order.len()) {
             let tx = tx.clone();
@@ -79,7 +79,7 @@ pub fn run<J: Sync, R: Send>(
                 .num_threads(layout.threads_per_job)
                 .thread_name(move |t| format!("lqc-job{w}-{t}"))
                 .build()
-                .map_err(|e| CliError::failure(format!("cannot start a job's threads: {e}")))?;
+                .map_err(|e| UserError::failure(format!("cannot start a job's threads: {e}")))?;
             handles.push(scope.spawn(move || loop {
                 if cancel.is_cancelled() {
                     break;
@@ -113,7 +113,7 @@ pub fn run<J: Sync, R: Send>(
         Ok(())
     })?;
     match panicked {
-        Some(i) => Err(CliError::failure(format!(
+        Some(i) => Err(UserError::failure(format!(
             "internal error in job {i} (a panic; please report it)"
         ))),
         None => Ok(()),
