@@ -44,7 +44,7 @@ fn main() {
     let L = &A - &B * &K0;
     let M = &Q + K0.transpose() * &R * &K0;
     // Stein problem 2: the same L rescaled to rho(sqrt(gamma) L) = 0.99 (SciPy does the same).
-    let rho = lqc::linalg::spectral_radius(L.as_ref()) * gamma.sqrt();
+    let rho = lqc::matrix::spectral_radius(L.as_ref()) * gamma.sqrt();
     let L99 = &L * faer::Scale(0.99 / rho);
     let problem = lqc::Lqc::new(A.clone(), B.clone(), Q.clone(), R.clone(), gamma, 1.0).unwrap();
     let pol = lqc::GaussianPolicy::paper_initial(&problem);

@@ -3,6 +3,7 @@
 //! Thin layer: parse flags (clap), load and validate files once, call the library,
 //! write JSON. Results go to stdout (or `--output`), progress and errors to stderr.
 //! Exit code 0 on success, 2 for bad input, 1 for other failures.
+#![forbid(unsafe_code)]
 
 /// mimalloc for every allocation of the process. glibc's malloc let a long-lived
 /// process slow down as its heap aged: in a sweep, the fourth RPG job at n = 100 ran 2.5x
@@ -61,7 +62,7 @@ fn set_threads(threads: Option<usize>) -> Result<(), UserError> {
         Some(0) => return Err(UserError::input("--threads must be at least 1")),
         Some(t) => t,
         None if std::env::var_os("LQC_THREADS").is_none() => return Ok(()),
-        None => lqc::parallel::default_threads().map_err(|e| UserError::input(e.to_string()))?,
+        None => lqc::default_threads().map_err(|e| UserError::input(e.to_string()))?,
     };
     rayon::ThreadPoolBuilder::new()
         .num_threads(t)

@@ -137,7 +137,7 @@ pub(crate) fn compute_raw<T: Send>(
     let mut signal: Option<PyErr> = None;
     let out = std::thread::scope(|scope| {
         let worker = scope.spawn(move || {
-            lqc::parallel::with_threads(threads, || {
+            lqc::with_threads(threads, || {
                 std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(token)))
             })
         });

@@ -70,7 +70,7 @@ pub fn sweep_local<'py>(
             ))
         }
         Some(t) => t,
-        None => lqc::parallel::default_threads()
+        None => lqc::default_threads()
             .map_err(|e| crate::raise(py, "InvalidInputError", e.to_string()))?,
     };
     let mut plan = Plan::new(Path::new(spec), Path::new(output)).map_err(|e| input(py, e))?;
@@ -133,7 +133,7 @@ pub fn sweep_job(py: Python<'_>, job: &str, threads: usize) -> PyResult<Option<S
         .map_err(|e| crate::raise(py, "InvalidInputError", format!("not a sweep job: {e}")))?;
     // The job runs on a pool thread; its run file is built here (see `Computed`).
     let out = py.detach(|| {
-        lqc::parallel::with_threads(Some(threads), || {
+        lqc::with_threads(Some(threads), || {
             std::panic::catch_unwind(|| sweep::run_job(&job, lqc::CancelToken::never()))
         })
     });

@@ -33,7 +33,7 @@ fn stein(bencher: divan::Bencher, n: usize) {
 fn stein_rho_099(bencher: divan::Bencher, n: usize) {
     let p = problem(n);
     let (L, M) = stein_data(&p);
-    let rho = lqc::linalg::spectral_radius(L.as_ref()) * p.gamma().sqrt();
+    let rho = lqc::matrix::spectral_radius(L.as_ref()) * p.gamma().sqrt();
     let L = L * faer::Scale(0.99 / rho);
     bencher.bench(|| solve_stein(L.as_ref(), M.as_ref(), p.gamma()).unwrap());
 }

@@ -216,21 +216,8 @@ pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, Ev
     }
 }
 
-/// [`evaluate`] without the eigenvalue computation: `spectral_radius` is NaN (callers that
-/// overlap [`discounted_spectral_radius`] with other work fill it in). A non-stabilizing
-/// `K` is still an error.
-#[allow(non_snake_case)]
-pub fn evaluate_no_radius(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
-    policy.check_for(problem).map_err(EvalError::Policy)?;
-    evaluate_at(
-        Kernels::all(),
-        problem,
-        policy,
-        closed_loop(problem, policy.K()).as_ref(),
-    )
-}
-
-/// [`evaluate_no_radius`] for a checked policy whose closed loop `L = A - B K` is given.
+/// The evaluation of a checked policy whose closed loop `L = A - B K` is given, without
+/// the spectral radius (NaN).
 #[allow(non_snake_case)]
 fn evaluate_at(
     kernels: Kernels<'_>,

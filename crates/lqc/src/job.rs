@@ -11,12 +11,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::algorithms::{GaussNewton, Ipo, Rpg, Update};
 use crate::anneal::{self, AnnealSettings};
+use crate::driver::{self as driver, Observer, Run, RunSettings};
 use crate::error::{AlgorithmError, SettingsError};
 use crate::model_free::{Environment, ModelFreeIpo, ModelFreeRpg, Objective, Simulator};
 use crate::optimal::solve_optimal;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
-use crate::run::{self as driver, Observer, Run, RunSettings};
 use crate::settings::{
     GaussNewtonSettings, Gradient, IpoSettings, ModelFreeIpoSettings, ModelFreeRpgSettings,
     RpgSettings, CRITIC_RPG_ITERATIONS, EXACT_ITERATIONS, MODEL_FREE_IPO_ITERATIONS,

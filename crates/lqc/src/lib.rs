@@ -39,24 +39,26 @@
 
 pub mod algorithms;
 pub mod anneal;
+pub mod driver;
 pub mod equations;
 pub mod error;
 pub mod evaluate;
 pub mod generate;
 pub mod job;
-pub mod linalg;
+pub(crate) mod linalg;
+pub mod matrix;
 pub mod model_free;
 pub mod optimal;
-pub mod parallel;
+mod parallel;
 pub mod policy;
 pub mod problem;
-pub mod run;
 pub mod settings;
 pub mod theory;
 pub mod transfer;
 
 pub use algorithms::{GaussNewton, Ipo, Iterate, Rpg, Step, StepRule, Update};
 pub use anneal::{AnnealSettings, Stage};
+pub use driver::{normalized_error, run, Observer, Record, Run, RunSettings, Silent, Stop};
 pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
 pub use error::{
     AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SettingsError, SteinError,
@@ -65,13 +67,12 @@ pub use error::{
 pub use evaluate::{evaluate, evaluate_value, Evaluation, ValueEvaluation};
 pub use generate::{random_problem, RandomSpec};
 pub use job::{learn, Algorithm, Init, Job, Outcome, Source, TransferSettings};
+pub use matrix::spectral_radius;
 pub use model_free::CancelToken;
 pub use optimal::{solve_optimal, Optimum};
+pub use parallel::{default_threads, with_threads};
 pub use policy::GaussianPolicy;
 pub use problem::Lqc;
-pub use run::{
-    run, Assessment, Evaluator, ExactEvaluator, Observer, Record, Run, RunSettings, Silent, Stop,
-};
 pub use settings::{
     GaussNewtonSettings, IpoSettings, ModelFreeIpoSettings, ModelFreeRpgSettings, RpgSettings,
 };

@@ -91,18 +91,42 @@ fn solve_riccati_balanced(
     Ok(sol)
 }
 
+/// What [`solve_optimal_with`] computes besides `K*, Sigma*, C*` (faer's `*Params` style).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct OptimalParams {
+    /// Compute `rho(sqrt(gamma)(A - B K*))` (an eigenvalue problem; default on). Off:
+    /// [`Optimum::spectral_radius`] is NaN, for loops that only need the optimum.
+    pub spectral_radius: bool,
+}
+
+impl Default for OptimalParams {
+    fn default() -> Self {
+        Self {
+            spectral_radius: true,
+        }
+    }
+}
+
 /// Compute the optimum of Theorem 2.1, including the closed-loop spectral radius.
 #[allow(non_snake_case)]
 pub fn solve_optimal(problem: &Lqc) -> Result<Optimum, OptimalError> {
-    let mut opt = solve_optimal_no_radius(problem)?;
-    opt.spectral_radius = discounted_spectral_radius(problem, opt.policy.K());
+    solve_optimal_with(problem, OptimalParams::default())
+}
+
+/// Theorem 2.1 with `params`: `K* = gamma H^{-1} B^T P A`, `Sigma* = tau/2 H^{-1}`,
+/// `H = R + gamma B^T P B`, `P` the stabilizing solution of the discounted Riccati equation.
+#[allow(non_snake_case)]
+pub fn solve_optimal_with(problem: &Lqc, params: OptimalParams) -> Result<Optimum, OptimalError> {
+    let mut opt = optimum(problem)?;
+    if params.spectral_radius {
+        opt.spectral_radius = discounted_spectral_radius(problem, opt.policy.K());
+    }
     Ok(opt)
 }
 
-/// Theorem 2.1 without the eigenvalue computation for the spectral radius
-/// (`spectral_radius` is NaN); for hot loops that only need `K*, Sigma*, C*`.
+/// Theorem 2.1 without the spectral radius (NaN).
 #[allow(non_snake_case)]
-pub fn solve_optimal_no_radius(problem: &Lqc) -> Result<Optimum, OptimalError> {
+fn optimum(problem: &Lqc) -> Result<Optimum, OptimalError> {
     let sol = solve_riccati_balanced(problem)?;
     let k = problem.k() as f64;
     let tau = problem.tau();

@@ -13,7 +13,7 @@ use faer::Mat;
 use crate::error::AlgorithmError;
 use crate::evaluate::{state_correlation, ValueEvaluation};
 use crate::linalg::{eigenvalues_sym, mul, norm_2, sigma_min};
-use crate::optimal::{solve_optimal_no_radius, Optimum};
+use crate::optimal::{solve_optimal_with, OptimalParams, Optimum};
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
@@ -46,7 +46,10 @@ pub struct OptimumSummary {
 /// Solve for the optimum and the quantities the bounds use.
 #[allow(non_snake_case)]
 pub fn optimum_summary(problem: &Lqc) -> Result<OptimumSummary, AlgorithmError> {
-    let optimum = solve_optimal_no_radius(problem).map_err(AlgorithmError::Optimal)?;
+    let params = OptimalParams {
+        spectral_radius: false,
+    };
+    let optimum = solve_optimal_with(problem, params).map_err(AlgorithmError::Optimal)?;
     let (S, _) = state_correlation(problem, &optimum.policy)?;
     let se = eigenvalues_sym(S.as_ref()).unwrap_or_default();
     let he = eigenvalues_sym(optimum.H.as_ref()).unwrap_or_default();

@@ -6,9 +6,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::algorithms::Ipo;
+use crate::driver::{run, Observer, Run, RunSettings};
 use crate::error::{AlgorithmError, ProblemError, TransferError};
 use crate::problem::Lqc;
-use crate::run::{run, Observer, Run, RunSettings};
 use crate::theory::{optimum_summary, theorem_6_1, OptimumSummary, RhoChoice, Theorem61};
 
 /// An entrywise perturbation of `A` and `B`.

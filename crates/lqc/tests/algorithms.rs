@@ -7,8 +7,8 @@ mod common;
 
 use common::*;
 use faer::Mat;
-use lqc::run::Silent;
 use lqc::theory::{lemma_4_3_steps, optimum_summary, theorem_4_1, theorem_5_1};
+use lqc::Silent;
 use lqc::{
     evaluate, evaluate_value, perturb, random_problem, run, Algorithm, AlgorithmError, GaussNewton,
     GaussNewtonSettings, GaussianPolicy, Init, Ipo, Iterate, Job, Lqc, Perturbation, RandomSpec,
@@ -92,7 +92,7 @@ fn rpg_with_lemma_steps_contracts_by_one_minus_zeta() {
                 .unwrap()
                 .policy;
             // Lemma 4.3 also guarantees a I <= Sigma' <= I.
-            let ev_sigma = lqc::linalg::eigenvalues_sym(next.Sigma()).unwrap();
+            let ev_sigma = lqc::matrix::eigenvalues_sym(next.Sigma()).unwrap();
             assert!(*ev_sigma.last().unwrap() <= 1.0 + 1e-12, "Sigma' not <= I");
             let c1 = evaluate_value(&p, &next).unwrap().cost;
             let (g0, g1) = (ev.cost - s.optimum.cost, c1 - s.optimum.cost);
@@ -117,7 +117,7 @@ fn gradient_dominance_of_lemma_3_2() {
                 + gaussian(&mut r, p.k(), p.n()) * faer::Scale(scale);
             // Sigma <= I as the lemma requires: a random SPD matrix scaled into (0, I].
             let G = spd(&mut r, p.k(), 0.1);
-            let top = *lqc::linalg::eigenvalues_sym(G.as_ref())
+            let top = *lqc::matrix::eigenvalues_sym(G.as_ref())
                 .unwrap()
                 .last()
                 .unwrap();
@@ -133,7 +133,7 @@ fn gradient_dominance_of_lemma_3_2() {
                 "upper bound: gap {gap} > {upper}"
             );
             let lower =
-                p.mu() / lqc::linalg::norm_2(ev.value.H.as_ref()) * ev.value.E.norm_l2().powi(2);
+                p.mu() / lqc::matrix::norm_2(ev.value.H.as_ref()) * ev.value.E.norm_l2().powi(2);
             assert!(
                 gap >= lower * (1.0 - 1e-10),
                 "lower bound: gap {gap} < {lower}"

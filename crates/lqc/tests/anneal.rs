@@ -6,7 +6,7 @@
 
 use faer::Mat;
 use lqc::anneal::stage_bound;
-use lqc::linalg::spectral_radius;
+use lqc::matrix::spectral_radius;
 use lqc::settings::ModelFreeIpoSettings;
 use lqc::{
     learn, random_problem, solve_optimal, Algorithm, AlgorithmError, AnnealSettings,

@@ -58,7 +58,7 @@ fn transitions(
     horizon: usize,
     seed: u64,
 ) -> Vec<lqc::model_free::Transition> {
-    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
+    let L = lqc::matrix::cholesky_lower(pol.Sigma()).unwrap();
     Simulator::new(p)
         .rollout(&RolloutRequest {
             policies: PolicyBatch::Shared {
@@ -136,7 +136,7 @@ fn cholesky_chain_rule_inverts_the_exact_map_and_matches_finite_differences() {
     let p = problem();
     let pol = policy(&p);
     let ev = evaluate(&p, &pol).unwrap();
-    let L = lqc::linalg::cholesky_lower(pol.Sigma()).unwrap();
+    let L = lqc::matrix::cholesky_lower(pol.Sigma()).unwrap();
     // grad_L C = tril(2 G L) for the exact G = grad_Sigma C ...
     let GL = &ev.grad_Sigma * &L * faer::Scale(2.0);
     let g_L = Mat::from_fn(2, 2, |i, j| if i >= j { GL[(i, j)] } else { 0.0 });

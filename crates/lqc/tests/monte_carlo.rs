@@ -28,13 +28,13 @@ fn simulate(
     seed: u64,
 ) -> Estimate {
     let (n, k) = (p.n(), p.k());
-    let chol = |M: Mat<f64>| lqc::linalg::cholesky_lower(M.as_ref()).unwrap();
+    let chol = |M: Mat<f64>| lqc::matrix::cholesky_lower(M.as_ref()).unwrap();
     let LD = chol(p.D0().to_owned());
     let LS = chol(Sigma.clone());
     // W may be singular: use sqrt via eigen-free trick W = w I in these tests.
     let w = p.W()[(0, 0)];
-    let Sinv = lqc::linalg::inverse_spd(Sigma.as_ref()).unwrap();
-    let logdet = lqc::linalg::logdet_spd(Sigma.as_ref()).unwrap();
+    let Sinv = lqc::matrix::inverse_spd(Sigma.as_ref()).unwrap();
+    let logdet = lqc::matrix::logdet_spd(Sigma.as_ref()).unwrap();
     let log2pi = (2.0 * std::f64::consts::PI).ln();
     let (A, B, Q, R) = (p.A(), p.B(), p.Q(), p.R());
     let g = p.gamma();

@@ -25,7 +25,7 @@ fn residual_sweep_over_sizes() {
         let L = p.A().to_owned() - p.B() * &sol.K;
         assert!(p.gamma().sqrt() * rho(&L) < 1.0, "n={n}: not stabilizing");
         // P is PSD.
-        let ev = lqc::linalg::eigenvalues_sym(sol.P.as_ref()).unwrap();
+        let ev = lqc::matrix::eigenvalues_sym(sol.P.as_ref()).unwrap();
         assert!(ev[0] > -1e-12 * ev[ev.len() - 1], "n={n}: P not PSD");
     }
 }

@@ -6,7 +6,29 @@ mod common;
 
 use common::*;
 use faer::Mat;
-use lqc::equations::stein::{solve_stein_schur, stein_residual, SteinMethod, STEIN_TOLERANCE};
+use lqc::equations::stein::{stein_residual, SteinMethod, STEIN_TOLERANCE};
+use lqc::equations::{solve_stein_with, SteinParams, SteinSolver, Verification};
+
+/// Bartels–Stewart alone.
+fn solve_stein_schur(
+    L: faer::MatRef<'_, f64>,
+    M: faer::MatRef<'_, f64>,
+    gamma: f64,
+) -> Result<lqc::equations::SteinSolution, lqc::SteinError> {
+    let params = SteinParams {
+        solver: SteinSolver::BartelsStewart,
+        ..SteinParams::default()
+    };
+    solve_stein_with(L, M, gamma, params)
+}
+
+/// Doubling with the probed residual check.
+fn probed() -> SteinParams {
+    SteinParams {
+        verification: Verification::Probed,
+        ..SteinParams::default()
+    }
+}
 use lqc::{solve_stein, solve_stein_transposed, SteinError};
 
 const GAMMA: f64 = 0.9;
@@ -117,7 +139,7 @@ fn residual_sweep_non_normal() {
                 let mut Ft = F.clone();
                 let mut peak: f64 = 0.0;
                 for _ in 0..60 {
-                    peak = peak.max(lqc::linalg::norm_2(Ft.as_ref()));
+                    peak = peak.max(lqc::matrix::norm_2(Ft.as_ref()));
                     Ft = &Ft * &F;
                 }
                 if peak > 100.0 {
@@ -186,13 +208,12 @@ fn paired_solve_equals_the_two_single_solves() {
 #[test]
 fn probed_residual_tracks_the_exact_one_and_catches_a_wrong_solution() {
     use lqc::equations::stein_residual::{probe_residual, PROBES};
-    use lqc::equations::{solve_stein_with, Verification};
     for &(n, target) in &[(5usize, 0.5), (50, 0.99), (200, 0.5)] {
         let L = with_radius(n as u64 + 11, n, target);
         let mut r = rng(5);
         let M = spd(&mut r, n, 0.1);
         let F = &L * faer::Scale(GAMMA.sqrt());
-        let sol = solve_stein_with(L.as_ref(), M.as_ref(), GAMMA, Verification::Probed).unwrap();
+        let sol = solve_stein_with(L.as_ref(), M.as_ref(), GAMMA, probed()).unwrap();
         assert_eq!(sol.verification, Verification::Probed, "n={n}");
         let exact = solve_stein(L.as_ref(), M.as_ref(), GAMMA).unwrap();
         assert!(rel(&sol.X, &exact.X) == 0.0, "same X whatever the check");
@@ -244,7 +265,6 @@ fn doubling_stops_on_the_tail_bound_with_full_accuracy() {
 
 #[test]
 fn probed_verification_falls_back_to_exact_and_never_accepts_a_bad_residual() {
-    use lqc::equations::{solve_stein_with, Verification};
     // Hard cases (rho near 1, strongly non-normal): the probe bound, 8 sqrt(n) times the
     // probe estimate, may exceed the tolerance when the true residual is near it; the
     // solver then checks exactly. Either way the exact residual must meet the tolerance.
@@ -256,7 +276,7 @@ fn probed_verification_falls_back_to_exact_and_never_accepts_a_bad_residual() {
     for (c, L) in cases.iter().enumerate() {
         let mut r = rng(11);
         let M = spd(&mut r, L.nrows(), 0.1);
-        let sol = solve_stein_with(L.as_ref(), M.as_ref(), GAMMA, Verification::Probed)
+        let sol = solve_stein_with(L.as_ref(), M.as_ref(), GAMMA, probed())
             .unwrap_or_else(|e| panic!("case {c}: {e}"));
         let F = L * faer::Scale(GAMMA.sqrt());
         let exact = stein_residual(F.as_ref(), M.as_ref(), sol.X.as_ref());

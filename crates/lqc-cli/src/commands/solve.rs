@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use lqc::evaluate::discounted_spectral_radius;
-use lqc::optimal::solve_optimal_no_radius;
+use lqc::optimal::{solve_optimal_with, OptimalParams};
 
 use lqc_io::error::UserResult;
 use lqc_io::input::load_problem;
@@ -27,8 +27,13 @@ pub fn run(args: &SolveArgs) -> UserResult<()> {
         lqc_io::atomic::check_writable(p, "--output")?;
     }
     let problem = load_problem(&args.problem)?;
-    let opt =
-        solve_optimal_no_radius(&problem).map_err(|e| super::problem_error(&args.problem, e))?;
+    let opt = solve_optimal_with(
+        &problem,
+        OptimalParams {
+            spectral_radius: false,
+        },
+    )
+    .map_err(|e| super::problem_error(&args.problem, e))?;
     // The spectral radius of the optimal closed loop (an eigenvalue computation, mostly
     // sequential) runs on one core while the other renders and writes the matrices; it
     // comes last in the file.

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use faer::Mat;
 use lqc::anneal::stage_bound;
-use lqc::linalg::spectral_radius;
+use lqc::matrix::spectral_radius;
 use lqc::{
     random_problem, solve_optimal, Algorithm, AnnealSettings, GaussianPolicy, Init, Job, Lqc,
     RandomSpec, RunSettings, Source,

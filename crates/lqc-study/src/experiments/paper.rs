@@ -200,7 +200,7 @@ fn gauss_newton(spec: &Spec, p: &Lqc, cancel: &CancelToken) -> UserResult<Done> 
         .cost;
     Ok(Done::GaussNewton(
         gn,
-        lqc::run::normalized_error(c_plateau, opt.cost),
+        lqc::normalized_error(c_plateau, opt.cost),
     ))
 }
 

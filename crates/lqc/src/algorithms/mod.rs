@@ -1,21 +1,23 @@
 //! Policy-learning updates. Each algorithm is one small [`Update`]: from the current
-//! iterate to the next policy. The one driver ([`crate::run`]) owns stopping rules,
+//! iterate to the next policy. The one driver ([`crate::driver`]) owns stopping rules,
 //! timing, history and observers, for exact and model-free learners alike.
 //!
 //! * [`Rpg`]: regularized policy gradient, eq. (RPG), with step-size rules [`StepRule`];
 //! * [`Ipo`]: iterative policy optimization, eq. (IPO);
 //! * [`GaussNewton`]: IPO's K-step with a fixed covariance `sigma I`, eq. (7.1);
 //! * the model-free updates ([`crate::model_free::ModelFreeRpg`],
-//!   [`crate::model_free::ModelFreeIpo`]) use the same formulas ([`rpg_update`],
-//!   [`ipo_covariance`]) on estimates instead of the exact evaluation.
+//!   [`crate::model_free::ModelFreeIpo`]) use the same formulas (`rpg_update`,
+//!   `ipo_covariance`) on estimates instead of the exact evaluation.
 
 mod gauss_newton;
 mod ipo;
 mod rpg;
 
 pub use gauss_newton::GaussNewton;
-pub use ipo::{ipo_covariance, Ipo};
-pub use rpg::{rpg_update, Rpg, RpgDirection, MAX_HALVINGS};
+pub(crate) use ipo::ipo_covariance;
+pub use ipo::Ipo;
+pub(crate) use rpg::{rpg_update, RpgDirection};
+pub use rpg::{Rpg, MAX_HALVINGS};
 
 pub use crate::settings::StepRule;
 

@@ -6,13 +6,13 @@ use faer::Mat;
 
 use super::{anneal, AnnealSettings, Schedule};
 use crate::algorithms::Update;
+use crate::driver::{run, Observer, Run, RunSettings};
 use crate::error::{AlgorithmError, EvalError};
 use crate::evaluate::closed_loop;
 use crate::linalg::spectral_radius;
 use crate::optimal::solve_optimal;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
-use crate::run::{run, Observer, Run, RunSettings};
 
 /// The relative change of the exact cost at which an earlier stage has converged (an
 /// algorithm that cannot reach the stage's optimum, Gauss–Newton with `Sigma` fixed,

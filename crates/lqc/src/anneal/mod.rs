@@ -26,21 +26,22 @@
 //! ends with [`AlgorithmError::AnnealStalled`] when a raise falls below
 //! [`AnnealSettings::min_increase`] or after [`AnnealSettings::max_stages`] stages.
 //!
-//! **One loop, two schedules.** [`anneal`] is the stage loop; a [`Schedule`] says where it
-//! starts, how a stage runs and how far the discount rises: [`exact::ExactSchedule`] from
-//! the spectral radius, [`model_free::GrowthSchedule`] from rollouts. Each [`Stage`]
-//! records why it stopped; the run's stop is the last stage's, as it happened.
+//! **One loop, two schedules.** One stage loop runs every annealed job; a schedule says
+//! where it starts, how a stage runs and how far the discount rises: the exact one from
+//! the spectral radius, the model-free one from rollouts. Each [`Stage`] records why it
+//! stopped; the run's stop is the last stage's, as it happened. Annealing is asked for
+//! by [`crate::Job::anneal`].
 //!
-//! **Model-free** ([`model_free`]): `rho` is unknown. The raise is the largest of
+//! **Model-free**: `rho` is unknown. The raise is the largest of
 //! `gamma_i + (gamma - gamma_i) / 2^j`, `j = 0, 1, ...`, that the current policy passes a
 //! rollout test of cost growth ([`passes_growth_test`]); a stage is a fixed number of
 //! iterations ([`AnnealSettings::model_free_stage_iterations`]).
 
 use serde::{Deserialize, Serialize};
 
+use crate::driver::{Observer, Record, Run, RunSettings, Stop};
 use crate::error::{AlgorithmError, SettingsError};
 use crate::policy::GaussianPolicy;
-use crate::run::{Observer, Record, Run, RunSettings, Stop};
 
 pub(crate) mod exact;
 pub(crate) mod model_free;

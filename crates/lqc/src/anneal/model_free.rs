@@ -5,6 +5,7 @@
 
 use super::exact::radius;
 use super::{anneal, AnnealSettings, Schedule};
+use crate::driver::{Observer, Run, RunSettings};
 use crate::error::{AlgorithmError, EvalError};
 use crate::job::Algorithm;
 use crate::model_free::{
@@ -13,7 +14,6 @@ use crate::model_free::{
 };
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
-use crate::run::{Observer, Run, RunSettings};
 
 /// The model-free growth test: does `policy` keep the discounted stage cost from growing
 /// at discount `gamma`? `m` rollouts of `2h` steps, `h = default_horizon(gamma)` (where

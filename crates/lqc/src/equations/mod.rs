@@ -8,6 +8,7 @@ pub mod stein_residual;
 
 pub use riccati::{solve_riccati, RiccatiSolution};
 pub use stein::{
-    solve_stein, solve_stein_transposed, solve_stein_with, SteinMethod, SteinSolution,
+    solve_stein, solve_stein_transposed, solve_stein_with, SteinMethod, SteinParams, SteinSolution,
+    SteinSolver,
 };
 pub use stein_residual::Verification;

@@ -27,9 +27,10 @@ use crate::linalg::{fro, gemm, mul, mul_sym};
 pub const PROBES: usize = 8;
 
 /// How a Stein solution was verified.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Verification {
     /// The exact relative residual ([`stein_residual`]).
+    #[default]
     Exact,
     /// The probe estimate and its high-probability bound ([`probe_residual`]).
     Probed,

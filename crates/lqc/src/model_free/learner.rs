@@ -1,4 +1,4 @@
-//! The model-free updates of Section 6, run by the one driver ([`crate::run`]):
+//! The model-free updates of Section 6, run by the one driver ([`crate::driver`]):
 //!
 //! * [`ModelFreeRpg`]: eq. (RPG) ([`rpg_update`]) on Algorithm 1's estimates:
 //!   `K <- K - eta1 grad_K_hat S_hat^{-1}`, `Sigma <- Sigma - eta2 Sigma grad_Sigma_hat Sigma`,

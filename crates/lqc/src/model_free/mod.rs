@@ -10,7 +10,7 @@
 //! * [`Critic`]: the same estimate over every transition so far, at a constant cost an
 //!   iteration (the critic of model-free RPG with `gradient = critic`);
 //! * [`ModelFreeRpg`], [`ModelFreeIpo`]: the updates of eq. (RPG) and (IPO) on those
-//!   estimates, run by the one driver [`crate::run`];
+//!   estimates, run by the one driver [`crate::driver`];
 //! * [`seeds`]: how every random draw derives from the run's seed.
 
 mod critic;

@@ -4,12 +4,12 @@
 
 use super::{Environment, Objective};
 use crate::algorithms::Update;
+use crate::driver::{execute, Evaluator, ExactEvaluator, Observer, Run, RunSettings, Unreferenced};
 use crate::error::{AlgorithmError, SettingsError};
 use crate::job::Algorithm;
 use crate::optimal::solve_optimal;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
-use crate::run::{execute, Evaluator, ExactEvaluator, Observer, Run, RunSettings, Unreferenced};
 
 /// A model-free update, as the driver takes it.
 pub(crate) type BoxedLearner = Box<dyn for<'e> Update<dyn Environment + 'e> + Send>;
@@ -21,7 +21,7 @@ pub(crate) type BoxedLearner = Box<dyn for<'e> Update<dyn Environment + 'e> + Se
 /// With a `reference` problem (the model behind `env`, when the user knows it), every
 /// iterate is reported with its exact cost and normalized error against `C*`; without
 /// one they are NaN and the record is the learner's own estimate
-/// ([`crate::run::Record::estimated_cost`]). Returns the run and the settings in force
+/// ([`crate::driver::Record::estimated_cost`]). Returns the run and the settings in force
 /// (horizon resolved).
 pub(crate) fn learn_on_env(
     env: &mut dyn Environment,

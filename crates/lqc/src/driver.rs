@@ -1,4 +1,4 @@
-//! THE driver: iterate an [`Update`] from an initial policy, evaluate every iterate for
+//! THE driver (module `driver`; [`run`] is its exact entry): iterate an [`Update`] from an initial policy, evaluate every iterate for
 //! the record, keep the history, stop by rule, and never lose what was computed — for
 //! exact and model-free learners alike (argmin's executor/solver split: the update is
 //! the only per-algorithm part).
@@ -135,7 +135,7 @@ pub fn normalized_error(cost: f64, optimal_cost: f64) -> f64 {
 }
 
 /// What the driver records of an iterate.
-pub struct Assessment {
+pub(crate) struct Assessment {
     /// `C(K, Sigma)`.
     pub cost: f64,
     /// `(C - C*)/|C*|`.
@@ -150,7 +150,7 @@ pub struct Assessment {
 }
 
 /// Evaluates iterates for the record (and, in exact runs, for the update).
-pub trait Evaluator {
+pub(crate) trait Evaluator {
     /// `C*` of the normalized errors.
     fn optimal_cost(&self) -> f64;
     /// Assess `policy`; `known` is its value evaluation when an update already computed it.
@@ -164,7 +164,7 @@ pub trait Evaluator {
 /// The exact evaluator of a problem: cost, normalized error against `C*`, `||grad_Sigma||`,
 /// and `||grad_K|| = ||2 E_K S||` when `record_gradients` (one more Stein solve). In a
 /// model-free run it reports only; the learner never sees it.
-pub struct ExactEvaluator<'a> {
+pub(crate) struct ExactEvaluator<'a> {
     problem: &'a Lqc,
     optimal_cost: f64,
     record_gradients: bool,
@@ -216,7 +216,7 @@ impl Evaluator for ExactEvaluator<'_> {
 /// The evaluator of a model-free run on an environment whose model is unknown: nothing
 /// exact can be said, so costs, normalized errors and gradient norms are NaN and `C*` is
 /// NaN; the learner's own estimates ([`Record::estimated_cost`]) are the record.
-pub struct Unreferenced;
+pub(crate) struct Unreferenced;
 
 impl Evaluator for Unreferenced {
     fn optimal_cost(&self) -> f64 {

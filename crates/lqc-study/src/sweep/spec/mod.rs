@@ -1,0 +1,318 @@
+//! A sweep spec (TOML or JSON) and its job list: the cross product of the problem grid
+//! (generated problems and/or problem files) with each `[[run]]` and its own grid axes.
+//! A list anywhere is a grid axis. Every job is resolved in full — the library's
+//! settings with every default filled in — and its id is a hash of that resolution, so
+//! reordering the spec, or writing a default out, changes no id.
+
+mod grid;
+mod problems;
+mod runs;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use lqc::{Algorithm, RunSettings};
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+pub use grid::job_id;
+use grid::{axis, bad, product, read};
+use lqc_io::error::UserResult;
+use problems::problems;
+use runs::{resolve_run, run_column};
+pub use runs::{tagged, TransferSettings};
+
+/// Keys of the generator (`lqc generate`), in their column order.
+pub const GENERATOR_KEYS: [&str; 7] = ["n", "k", "seed", "gamma", "tau", "noise", "a_scale"];
+
+/// The algorithms of a `[[run]]`: `lqc train`'s, `lqc model-free`'s (prefixed), `transfer`.
+pub const ALGORITHMS: [&str; 6] = [
+    "rpg",
+    "ipo",
+    "gauss-newton",
+    "model-free-rpg",
+    "model-free-ipo",
+    "transfer",
+];
+
+/// Bumped when the meaning of a resolved job changes (old run files are then re-run).
+const FORMAT: &str = "lqc-sweep-1";
+
+/// Where a job's problem comes from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum ProblemSpec {
+    /// `lqc generate`'s random problem; `tau: None` is `sigma_min(R)`.
+    Generated {
+        /// States.
+        n: usize,
+        /// Actions.
+        k: usize,
+        /// The generator's seed.
+        seed: u64,
+        /// Discount.
+        gamma: f64,
+        /// Entropy weight (`None`: `sigma_min(R)`).
+        tau: Option<f64>,
+        /// Noise covariance `W = noise I`.
+        noise: f64,
+        /// `A` rescaled by this factor.
+        a_scale: f64,
+    },
+    /// A problem file, its content's SHA-256 (an edited file is a new job), and the
+    /// spec's `gamma`/`tau` if it sets them.
+    File {
+        /// The problem file.
+        path: PathBuf,
+        /// SHA-256 of its content.
+        sha256: String,
+        /// The spec's discount, if it sets one.
+        gamma: Option<f64>,
+        /// The spec's entropy weight, if it sets one.
+        tau: Option<f64>,
+    },
+}
+
+impl ProblemSpec {
+    /// The generator's parameters of a generated problem (`None` for a file).
+    pub fn random_spec(&self) -> Option<lqc::RandomSpec> {
+        match *self {
+            ProblemSpec::Generated {
+                n,
+                k,
+                seed,
+                gamma,
+                tau,
+                noise,
+                a_scale,
+            } => Some(lqc::RandomSpec {
+                gamma,
+                tau,
+                noise,
+                a_scale,
+                ..lqc::RandomSpec::new(n, k, seed)
+            }),
+            ProblemSpec::File { .. } => None,
+        }
+    }
+}
+
+/// What a job runs: the algorithm, the driver's settings and the algorithm's, resolved.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    /// One of [`ALGORITHMS`].
+    pub algorithm: String,
+    /// Start with discount annealing (`--anneal`).
+    pub anneal: bool,
+    /// The driver's settings.
+    pub settings: RunSettings,
+    /// The algorithm's settings, as the library's struct serializes (for transfer:
+    /// `perturb` and `perturb_seed`).
+    pub algorithm_settings: Value,
+}
+
+/// One job: its id, its keys (the spec's values, as table columns) and what it runs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    /// Hash of the resolved problem and run.
+    pub id: String,
+    /// Column → value, in the sweep's column order.
+    pub keys: Map<String, Value>,
+    /// The problem.
+    pub problem: ProblemSpec,
+    /// The run.
+    pub run: RunSpec,
+    /// `n` and `k` of the problem (for the schedule).
+    pub n: usize,
+    /// Action dimension.
+    pub k: usize,
+}
+
+impl Job {
+    /// A rough cost for scheduling (largest first): `n^3` a step times the iterations.
+    pub fn work(&self) -> f64 {
+        (self.n as f64).powi(3) * self.run.settings.max_iterations.max(1) as f64
+    }
+}
+
+/// How the plots group runs (`[plot]`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlotSpec {
+    /// The key with one line per value (default: `tau`, else `algorithm`, else the first
+    /// varying key that is not a seed).
+    pub line: Option<String>,
+}
+
+/// A parsed spec: its name, the columns of its tables, its jobs in spec order.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    /// `name` of the spec (default: the file's stem).
+    pub name: String,
+    /// The spec as read (JSON), written to `sweep.json`.
+    pub source: Value,
+    /// Table columns: problem keys, `algorithm`, run keys (`run_` before a problem key).
+    pub columns: Vec<String>,
+    /// The jobs.
+    pub jobs: Vec<Job>,
+    /// Plot grouping.
+    pub plot: PlotSpec,
+}
+
+impl Sweep {
+    /// Read and expand the spec at `path`; every job is resolved and validated, so a bad
+    /// key or value is reported before anything runs.
+    pub fn load(path: &Path) -> UserResult<Self> {
+        let source = read(path)?;
+        let Value::Object(top) = &source else {
+            return Err(bad(path, "a sweep spec is a table"));
+        };
+        for key in top.keys() {
+            if !["name", "problem", "run", "plot"].contains(&key.as_str()) {
+                return Err(bad(
+                    path,
+                    format!("unknown key `{key}` (known: name, problem, run, plot)"),
+                ));
+            }
+        }
+        let name = match top.get("name") {
+            Some(Value::String(s)) => s.clone(),
+            Some(other) => return Err(bad(path, format!("name = {other}: expected a string"))),
+            None => path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "sweep".into()),
+        };
+        let problem_table = match top.get("problem") {
+            Some(Value::Object(t)) => t,
+            _ => return Err(bad(path, "no [problem] table")),
+        };
+        let runs: Vec<&Map<String, Value>> = match top.get("run") {
+            Some(Value::Array(a)) if !a.is_empty() => a
+                .iter()
+                .map(|r| r.as_object().ok_or_else(|| bad(path, "[[run]] is a table")))
+                .collect::<UserResult<_>>()?,
+            _ => return Err(bad(path, "no [[run]] table")),
+        };
+        let plot: PlotSpec = match top.get("plot") {
+            Some(v) => {
+                serde_json::from_value(v.clone()).map_err(|e| bad(path, format!("[plot]: {e}")))?
+            }
+            None => PlotSpec::default(),
+        };
+        let problems = problems(path, problem_table)?;
+
+        let mut columns: Vec<String> = ["file"]
+            .iter()
+            .copied()
+            .chain(GENERATOR_KEYS)
+            .filter(|k| problems.iter().any(|p| p.keys.contains_key(*k)))
+            .map(str::to_string)
+            .collect();
+        columns.push("algorithm".into());
+        let mut run_keys: Vec<String> = runs
+            .iter()
+            .flat_map(|r| r.keys())
+            .filter(|k| *k != "algorithm")
+            .map(|k| run_column(k))
+            .collect();
+        run_keys.sort();
+        run_keys.dedup();
+        columns.extend(run_keys);
+
+        let mut jobs = Vec::new();
+        for (r, run) in runs.iter().enumerate() {
+            let axes: Vec<(String, Vec<Value>)> =
+                run.iter().map(|(k, v)| (k.clone(), axis(v))).collect();
+            for given in product(&axes) {
+                for p in &problems {
+                    let spec = resolve_run(&given, p.gamma).map_err(|e| {
+                        bad(
+                            path,
+                            format!("[[run]] {} ({}): {e}", r + 1, given_summary(&given)),
+                        )
+                    })?;
+                    check_memory(&spec, p.n, p.k, p.gamma).map_err(|e| {
+                        bad(
+                            path,
+                            format!("[[run]] {} ({}): {e}", r + 1, given_summary(&given)),
+                        )
+                    })?;
+                    let id = job_id(&p.spec, &spec);
+                    let mut keys = Map::new();
+                    for c in &columns {
+                        let v = p.keys.get(c).cloned().or_else(|| {
+                            given
+                                .iter()
+                                .find(|(k, _)| run_column(k) == *c)
+                                .map(|(_, v)| v.clone())
+                        });
+                        if let Some(v) = v {
+                            keys.insert(c.clone(), v);
+                        }
+                    }
+                    jobs.push(Job {
+                        id,
+                        keys,
+                        problem: p.spec.clone(),
+                        run: spec,
+                        n: p.n,
+                        k: p.k,
+                    });
+                }
+            }
+        }
+        let mut seen = BTreeMap::new();
+        for (i, j) in jobs.iter().enumerate() {
+            if let Some(first) = seen.insert(j.id.clone(), i) {
+                return Err(bad(
+                    path,
+                    format!(
+                        "jobs {} and {} are the same run (id {}): remove the repeated value",
+                        first + 1,
+                        i + 1,
+                        j.id
+                    ),
+                ));
+            }
+        }
+        Ok(Self {
+            name,
+            source: source.clone(),
+            columns,
+            jobs,
+            plot,
+        })
+    }
+}
+
+/// Refuse, before anything runs, a model-free job whose rollouts cannot fit in memory
+/// (the library's estimate, as `lqc model-free` checks it).
+fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> UserResult<()> {
+    if !spec.algorithm.starts_with("model-free") {
+        return Ok(());
+    }
+    let tagged = tagged(&spec.algorithm, &spec.algorithm_settings);
+    let Ok(settings) = serde_json::from_value::<Algorithm>(tagged) else {
+        return Ok(());
+    };
+    let horizon = settings
+        .horizon()
+        .unwrap_or_else(|| lqc::model_free::default_horizon(gamma));
+    lqc_io::memory::require(
+        settings.memory_bytes(n, k, horizon),
+        &format!(
+            "{} with {} rollouts of {horizon} steps (n = {n}, k = {k})",
+            spec.algorithm,
+            settings.rollouts()
+        ),
+    )
+}
+
+fn given_summary(given: &Map<String, Value>) -> String {
+    given
+        .iter()
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}

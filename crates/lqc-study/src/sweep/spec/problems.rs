@@ -1,0 +1,184 @@
+//! The problem grid of a spec: generated problems (`lqc generate`'s keys) and problem
+//! files (read once, hashed, checked).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde_json::{Map, Value};
+
+use super::grid::{axis, bad, product, sha256_hex};
+use super::{ProblemSpec, GENERATOR_KEYS};
+use lqc_io::error::{UserError, UserResult};
+
+pub(super) fn number(spec: &Path, key: &str, v: &Value) -> UserResult<f64> {
+    v.as_f64()
+        .ok_or_else(|| bad(spec, format!("[problem] {key} = {v}: expected a number")))
+}
+
+pub(super) fn count(spec: &Path, key: &str, v: &Value) -> UserResult<u64> {
+    v.as_u64().ok_or_else(|| {
+        bad(
+            spec,
+            format!("[problem] {key} = {v}: expected a non-negative integer"),
+        )
+    })
+}
+
+/// A problem of the grid, with its `(n, k, gamma)` (loaded once for a file).
+pub(super) struct Problem {
+    /// The spec's values of the problem keys (table columns).
+    pub(super) keys: Map<String, Value>,
+    /// Where the problem comes from.
+    pub(super) spec: ProblemSpec,
+    /// States.
+    pub(super) n: usize,
+    /// Actions.
+    pub(super) k: usize,
+    /// Discount.
+    pub(super) gamma: f64,
+}
+
+pub(super) fn generated(spec_path: &Path, keys: &Map<String, Value>) -> UserResult<Problem> {
+    let get = |k: &str| keys.get(k);
+    let n = count(spec_path, "n", get("n").expect("n present"))? as usize;
+    let k = match get("k") {
+        Some(v) => count(spec_path, "k", v)? as usize,
+        None => return Err(bad(spec_path, "[problem]: n without k")),
+    };
+    let defaults = lqc::RandomSpec::new(n, k, 0);
+    let f = |key: &str, d: f64| get(key).map_or(Ok(d), |v| number(spec_path, key, v));
+    let tau = match get("tau") {
+        None => None,
+        Some(Value::String(s)) if s == "sigma_min_R" => None,
+        Some(v) => Some(number(spec_path, "tau", v)?),
+    };
+    let rs = lqc::RandomSpec {
+        seed: get("seed").map_or(Ok(0), |v| count(spec_path, "seed", v))?,
+        gamma: f("gamma", defaults.gamma)?,
+        tau,
+        noise: f("noise", defaults.noise)?,
+        a_scale: f("a_scale", defaults.a_scale)?,
+        ..defaults
+    };
+    rs.validate()
+        .map_err(|e| bad(spec_path, format!("[problem] {e}")))?;
+    Ok(Problem {
+        keys: keys.clone(),
+        spec: ProblemSpec::Generated {
+            n,
+            k,
+            seed: rs.seed,
+            gamma: rs.gamma,
+            tau: rs.tau,
+            noise: rs.noise,
+            a_scale: rs.a_scale,
+        },
+        n,
+        k,
+        gamma: rs.gamma,
+    })
+}
+
+pub(super) fn from_file(
+    spec_path: &Path,
+    file: &str,
+    keys: &Map<String, Value>,
+    loaded: &mut BTreeMap<PathBuf, (String, lqc::Lqc)>,
+) -> UserResult<Problem> {
+    let base = spec_path.parent().unwrap_or(Path::new("."));
+    let path = base.join(file);
+    let path = std::fs::canonicalize(&path).map_err(|e| {
+        bad(
+            spec_path,
+            format!("[problem] files: {}: {e}", path.display()),
+        )
+    })?;
+    if !loaded.contains_key(&path) {
+        let bytes = std::fs::read(&path)
+            .map_err(|e| UserError::input(format!("{}: cannot read: {e}", path.display())))?;
+        let problem = lqc_io::input::load_problem(&path)?;
+        loaded.insert(path.clone(), (sha256_hex(&bytes), problem));
+    }
+    let (sha256, problem) = &loaded[&path];
+    let opt = |key: &str| keys.get(key).map(|v| number(spec_path, key, v)).transpose();
+    let (gamma, tau) = (opt("gamma")?, opt("tau")?);
+    let mut p = problem.clone();
+    if let Some(g) = gamma {
+        p = p
+            .with_gamma(g)
+            .map_err(|e| bad(spec_path, format!("[problem] {e}")))?;
+    }
+    if let Some(t) = tau {
+        p.with_tau(t)
+            .map_err(|e| bad(spec_path, format!("[problem] {e}")))?;
+    }
+    let mut k = keys.clone();
+    k.insert("file".into(), Value::String(file.to_string()));
+    Ok(Problem {
+        keys: k,
+        spec: ProblemSpec::File {
+            path,
+            sha256: sha256.clone(),
+            gamma,
+            tau,
+        },
+        n: p.n(),
+        k: p.k(),
+        gamma: p.gamma(),
+    })
+}
+
+/// The problems of `[problem]`: the generator grid (if `n` is given) and the files.
+pub(super) fn problems(spec_path: &Path, table: &Map<String, Value>) -> UserResult<Vec<Problem>> {
+    for key in table.keys() {
+        if key != "files" && !GENERATOR_KEYS.contains(&key.as_str()) {
+            return Err(bad(
+                spec_path,
+                format!(
+                    "[problem]: unknown key `{key}` (known: files, {})",
+                    GENERATOR_KEYS.join(", ")
+                ),
+            ));
+        }
+    }
+    let axes = |keys: &[&str]| -> Vec<(String, Vec<Value>)> {
+        keys.iter()
+            .filter_map(|k| table.get(*k).map(|v| (k.to_string(), axis(v))))
+            .collect()
+    };
+    let mut out = Vec::new();
+    if table.contains_key("n") {
+        for keys in product(&axes(&GENERATOR_KEYS)) {
+            out.push(generated(spec_path, &keys)?);
+        }
+    } else if let Some(key) = ["k", "seed", "noise", "a_scale"]
+        .iter()
+        .find(|k| table.contains_key(**k))
+    {
+        return Err(bad(
+            spec_path,
+            format!("[problem] {key}: a generator key needs n (and k)"),
+        ));
+    }
+    if let Some(files) = table.get("files") {
+        let mut loaded = BTreeMap::new();
+        for f in axis(files) {
+            let Value::String(file) = f else {
+                return Err(bad(
+                    spec_path,
+                    format!("[problem] files: {f} is not a path"),
+                ));
+            };
+            for keys in product(&axes(&["gamma", "tau"])) {
+                out.push(from_file(spec_path, &file, &keys, &mut loaded)?);
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(bad(
+            spec_path,
+            "[problem]: give a generator grid (n, k, ...) or files",
+        ));
+    }
+    Ok(out)
+}

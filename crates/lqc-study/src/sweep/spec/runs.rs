@@ -1,0 +1,222 @@
+//! A `[[run]]`'s keys resolved into the library's settings: the driver's and the
+//! algorithm's (every default filled in, every value checked as the command's flag is).
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+use super::{RunSpec, ALGORITHMS, GENERATOR_KEYS};
+use lqc::{Algorithm, RunSettings};
+
+/// The keys a settings struct serializes: what a spec may set on it.
+pub(super) fn fields(v: &impl Serialize) -> Vec<String> {
+    match serde_json::to_value(v).expect("settings serialize") {
+        Value::Object(m) => m.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Deserialize `given` over `defaults`' serialization into `T`, after checking that every
+/// given key is one of `T`'s (settings with flattened enums do not reject unknown keys).
+pub(super) fn overlay<T: Serialize + for<'de> Deserialize<'de>>(
+    defaults: &T,
+    given: &Map<String, Value>,
+    known_elsewhere: &[String],
+    what: &str,
+) -> Result<T, String> {
+    let known = fields(defaults);
+    let mut v = serde_json::to_value(defaults).expect("settings serialize");
+    for (key, value) in given {
+        if !known.contains(key) {
+            let mut all: Vec<&str> = known
+                .iter()
+                .chain(known_elsewhere)
+                .map(String::as_str)
+                .collect();
+            all.sort_unstable();
+            all.dedup();
+            return Err(format!(
+                "unknown setting `{key}` for {what} (known: {})",
+                all.join(", ")
+            ));
+        }
+        v[key] = value.clone();
+    }
+    serde_json::from_value(v).map_err(|e| format!("{what}: {e}"))
+}
+
+/// Resolve one run's keys into the library's settings (validated with the problem's `gamma`).
+pub(super) fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunSpec, String> {
+    let algorithm = match given.get("algorithm") {
+        Some(Value::String(a)) if ALGORITHMS.contains(&a.as_str()) => a.clone(),
+        Some(other) => {
+            return Err(format!(
+                "algorithm = {other}: expected one of {}",
+                ALGORITHMS.join(", ")
+            ))
+        }
+        None => return Err("no algorithm".into()),
+    };
+    let anneal = match given.get("anneal") {
+        None => false,
+        Some(Value::Bool(b)) => *b,
+        Some(other) => return Err(format!("anneal = {other}: expected true or false")),
+    };
+    if anneal && algorithm == "transfer" {
+        return Err("anneal applies to train and model-free runs, not transfer".into());
+    }
+    let run_defaults = match algorithm.as_str() {
+        "rpg" | "ipo" | "gauss-newton" => {
+            RunSettings::with_iterations(lqc::settings::EXACT_ITERATIONS)
+        }
+        "transfer" => RunSettings::with_iterations(lqc::settings::TRANSFER_ITERATIONS),
+        mf => Algorithm::default_for(mf)
+            .expect("a model-free algorithm")
+            .default_run(),
+    };
+    let run_fields = fields(&run_defaults);
+    let (mut for_run, mut for_algorithm) = (Map::new(), Map::new());
+    for (key, value) in given {
+        if key == "algorithm" || key == "anneal" {
+            continue;
+        }
+        if run_fields.contains(key) {
+            for_run.insert(key.clone(), value.clone());
+        } else {
+            for_algorithm.insert(key.clone(), value.clone());
+        }
+    }
+    let what = format!("algorithm {algorithm}");
+    let mut elsewhere = run_fields.clone();
+    elsewhere.extend(["algorithm", "anneal"].map(String::from));
+    let algorithm_settings = resolve_algorithm(&algorithm, &for_algorithm, &elsewhere, gamma)?;
+    let mut settings: RunSettings = overlay(&run_defaults, &for_run, &[], &what)?;
+    if algorithm.starts_with("model-free") && !for_run.contains_key("iterations") {
+        // The critic's default iteration count depends on its settings (the library's rule).
+        let mf: Algorithm = serde_json::from_value(tagged(&algorithm, &algorithm_settings))
+            .map_err(|e| e.to_string())?;
+        settings.max_iterations = mf.default_iterations();
+    }
+    settings.validate().map_err(|e| e.to_string())?;
+    Ok(RunSpec {
+        algorithm,
+        anneal,
+        settings,
+        algorithm_settings,
+    })
+}
+
+/// `{"algorithm": name, ...settings}`: the library's tagged [`Algorithm`].
+pub fn tagged(algorithm: &str, settings: &Value) -> Value {
+    let mut v = settings.clone();
+    v["algorithm"] = Value::String(algorithm.to_string());
+    v
+}
+
+/// The transfer settings of a `[[run]]`: the perturbation of the problem and its seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransferSettings {
+    /// `uniform:LOW:HIGH` (as `lqc transfer --perturb`; Section 7: `uniform:0:1e-3`).
+    pub perturb: String,
+    /// Seed of the perturbation.
+    pub perturb_seed: u64,
+}
+
+impl Default for TransferSettings {
+    fn default() -> Self {
+        Self {
+            perturb: "uniform:0:1e-3".into(),
+            perturb_seed: 0,
+        }
+    }
+}
+
+pub(super) fn resolve_algorithm(
+    algorithm: &str,
+    given: &Map<String, Value>,
+    elsewhere: &[String],
+    gamma: f64,
+) -> Result<Value, String> {
+    let what = format!("algorithm {algorithm}");
+    let to = |v: &dyn erased::Ser| v.json();
+    Ok(match algorithm {
+        "rpg" => {
+            // Like `lqc train`: eta1 and eta2 are constant steps; `step` names a rule.
+            let mut rest = given.clone();
+            let eta = |k: &str, rest: &mut Map<String, Value>| {
+                rest.remove(k)
+                    .map(|v| v.as_f64().ok_or(format!("{k} = {v}: expected a number")))
+                    .transpose()
+            };
+            let (eta1, eta2) = (eta("eta1", &mut rest)?, eta("eta2", &mut rest)?);
+            let step = match rest.remove("step") {
+                None => None,
+                Some(Value::String(s)) => Some(s),
+                Some(other) => return Err(format!("step = {other}: expected a rule name")),
+            };
+            let rule = lqc::StepRule::from_options(eta1, eta2, step.as_deref())
+                .map_err(|e| e.to_string())?;
+            let mut known: Vec<String> = elsewhere.to_vec();
+            known.extend(["eta1", "eta2", "step"].map(String::from));
+            let mut s: lqc::RpgSettings =
+                overlay(&lqc::RpgSettings::default(), &rest, &known, &what)?;
+            s.step = rule;
+            s.validate().map_err(|e| e.to_string())?;
+            to(&s)
+        }
+        "ipo" => to(&overlay(
+            &lqc::IpoSettings::default(),
+            given,
+            elsewhere,
+            &what,
+        )?),
+        "gauss-newton" => {
+            let s: lqc::GaussNewtonSettings = overlay(
+                &lqc::GaussNewtonSettings::default(),
+                given,
+                elsewhere,
+                &what,
+            )?;
+            s.validate().map_err(|e| e.to_string())?;
+            to(&s)
+        }
+        "transfer" => to(&overlay(
+            &TransferSettings::default(),
+            given,
+            elsewhere,
+            &what,
+        )?),
+        mf => {
+            // model-free-rpg | model-free-ipo: the library's tagged settings, without the tag.
+            let defaults = Algorithm::default_for(mf).expect("a model-free algorithm");
+            let s: Algorithm = overlay(&defaults, given, elsewhere, &what)?;
+            s.clone().validated(gamma).map_err(|e| e.to_string())?;
+            let mut v = to(&s);
+            if let Value::Object(m) = &mut v {
+                m.shift_remove("algorithm");
+            }
+            v
+        }
+    })
+}
+
+/// Serialization behind a trait object (the settings structs differ in type).
+pub(super) mod erased {
+    pub trait Ser {
+        fn json(&self) -> serde_json::Value;
+    }
+    impl<T: serde::Serialize> Ser for T {
+        fn json(&self) -> serde_json::Value {
+            serde_json::to_value(self).expect("settings serialize")
+        }
+    }
+}
+
+/// The column of a run key: `run_<key>` when a problem key has the same name.
+pub(super) fn run_column(key: &str) -> String {
+    if GENERATOR_KEYS.contains(&key) || key == "file" || key == "files" {
+        format!("run_{key}")
+    } else {
+        key.to_string()
+    }
+}

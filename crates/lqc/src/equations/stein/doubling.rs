@@ -1,0 +1,85 @@
+//! Smith doubling, `X_{j+1} = X_j + F_j^T X_j F_j`, `F_{j+1} = F_j^2`, with a rigorous
+//! bound on the neglected tail; and the paired doubling of `P_K` and `S_{K,Sigma}`, which
+//! share the powers of `F`.
+
+use faer::{Accum, Mat, MatRef};
+
+use crate::linalg::{add_symmetric_lower, fro, gemm, gemm_lower, mul};
+
+/// A rigorous bound on the Frobenius norm of the tail neglected after a doubling step.
+///
+/// After step `j` (`X_{j+1} = X_j + D_j` with the increment `D_j = F_j^T X_j F_j` and
+/// `F_j = F^(2^j)`), the neglected tail `T_{j+1} = X_inf - X_{j+1}` satisfies
+/// `T_{j+1} = F_j^T T_j F_j` and `T_j = D_j + T_{j+1}`, so with `f = ||F_j||_F >= ||F_j||_2`:
+/// `||T_{j+1}||_F <= f^2 (||D_j||_F + ||T_{j+1}||_F)`, i.e.
+/// `||T_{j+1}||_F <= f^2 ||D_j||_F / (1 - f^2)` when `f < 1` (infinite otherwise).
+/// It is never weaker than `f^4 ||X|| / (1 - f^2)` (as `||D_j||_F <= f^2 ||X_j||_F`) and
+/// typically smaller by `||F_j||_F^2 / ||F_j||_2^2`, which saves a doubling step.
+pub(super) fn tail_bound(f_norm: f64, inc_norm: f64) -> f64 {
+    let f2 = f_norm * f_norm;
+    if f2 < 1.0 {
+        f2 * inc_norm / (1.0 - f2)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Smith doubling for `X = M + F^T X F`, stopping when the neglected tail is at most
+/// `rel_tol * ||X||_F` by the rigorous bound [`tail_bound`], or when the last increment
+/// is below `rel_tol * ||X||_F` with `||F^(2^j)||_F <= 1/2`; either certifies
+/// `rho(F) < 1`. `None` if that does not happen within `max_steps` steps or the iterates
+/// blow up.
+#[allow(non_snake_case)]
+pub(crate) fn doubling(
+    F: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    max_steps: usize,
+    rel_tol: f64,
+) -> Option<(Mat<f64>, usize)> {
+    let n = F.nrows();
+    let mut X = M.to_owned();
+    if fro(M) == 0.0 {
+        // X = 0, but only if rho(F) < 1: certify by squaring until ||F^(2^j)||_F <= 1/2.
+        let mut Fk = F.to_owned();
+        for step in 0..max_steps {
+            let f_norm = fro(Fk.as_ref());
+            if f_norm <= 0.5 {
+                return Some((X, step));
+            }
+            if !f_norm.is_finite() || f_norm > 1e150 {
+                return None;
+            }
+            Fk = mul(Fk.as_ref(), Fk.as_ref());
+        }
+        return None;
+    }
+    let mut XF = Mat::<f64>::zeros(n, n);
+    let mut inc = Mat::<f64>::zeros(n, n);
+    // F^(2^j) lives in `power` from the first squaring on (step 0 reads F itself), the
+    // next square goes to `spare`.
+    let (mut power, mut spare) = (Mat::<f64>::zeros(0, 0), Mat::<f64>::zeros(0, 0));
+    for step in 0..max_steps {
+        let Fk = if step == 0 { F } else { power.as_ref() };
+        gemm(XF.as_mut(), Accum::Replace, X.as_ref(), Fk, 1.0);
+        gemm_lower(&mut inc, Accum::Replace, Fk.transpose(), XF.as_ref(), 1.0);
+        let (inc_norm, x_norm) = add_symmetric_lower(&mut X, &inc);
+        if !x_norm.is_finite() {
+            return None;
+        }
+        let f_norm = fro(Fk);
+        if tail_bound(f_norm, inc_norm) <= rel_tol * x_norm
+            || (inc_norm <= rel_tol * x_norm && f_norm <= 0.5)
+        {
+            return Some((X, step + 1));
+        }
+        if !f_norm.is_finite() || f_norm > 1e150 {
+            return None;
+        }
+        if spare.nrows() != n {
+            spare = Mat::zeros(n, n);
+        }
+        gemm(spare.as_mut(), Accum::Replace, Fk, Fk, 1.0);
+        std::mem::swap(&mut power, &mut spare);
+    }
+    None
+}
