@@ -20,10 +20,13 @@ def test_train_without_anneal_says_use_anneal_and_with_it_reaches_the_optimum():
         p.train("ipo", K0=K0)
     r = p.train("ipo", K0=K0, iterations=20, anneal=True)
     assert abs(r.normalized_errors[-1]) <= 1e-12
-    stages = r.extra["stages"]
-    assert len(stages) >= 2 and stages[-1]["gamma"] == p.gamma
-    assert all(a["gamma"] < b["gamma"] for a, b in zip(stages, stages[1:]))
-    assert r.extra["stage"][-1] == len(stages) - 1
+    stages = r.stages
+    assert len(stages) >= 2 and stages[-1].gamma == p.gamma
+    assert all(a.gamma < b.gamma for a, b in zip(stages, stages[1:]))
+    assert r.stage[-1] == len(stages) - 1
+    # Each stage says why it ended: the earlier ones at their tolerance, the last as the run.
+    assert all(s.stop.reason == "target_error" for s in stages[:-1])
+    assert stages[-1].stop == r.stop
 
 
 def test_a_stabilizing_start_with_anneal_is_the_plain_run():
@@ -31,7 +34,7 @@ def test_a_stabilizing_start_with_anneal_is_the_plain_run():
     a = p.train("ipo", iterations=5)
     b = p.train("ipo", iterations=5, anneal=True)
     np.testing.assert_array_equal(a.costs, b.costs)
-    assert len(b.extra["stages"]) == 1
+    assert len(b.stages) == 1 and a.stages == ()
 
 
 def test_model_free_ipo_anneals_on_a_user_environment():
@@ -41,7 +44,7 @@ def test_model_free_ipo_anneals_on_a_user_environment():
     with pytest.raises(lqc.NotStabilizingError):
         lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", K0=np.zeros((2, 3)), iterations=2, reference=p)
     r = lqc.model_free(env, p.gamma, p.tau, "ipo", reference=p, anneal=True, K0=np.zeros((2, 3)))
-    assert len(r.extra["stages"]) >= 2
+    assert len(r.stages) >= 2
     assert 0 <= r.normalized_errors[-1] <= 1e-2
     same = p.model_free("ipo", anneal=True)
     assert 0 <= same.normalized_errors[-1] <= 1e-2

@@ -86,7 +86,7 @@ def test_without_a_reference_errors_are_nan_and_the_estimates_are_the_record(p):
 def test_rpg_learns_on_a_numpy_environment(p):
     r = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "rpg", iterations=60, rollouts=200, reference=p)
     assert r.normalized_errors[-1] < 0.5 * r.normalized_errors[0]
-    assert r.samples[-1] > 0 and r.stop == "max_iterations"
+    assert r.samples[-1] > 0 and r.stop.reason == "max_iterations"
 
 
 def test_the_core_calls_step_once_per_batched_step(p):
@@ -231,7 +231,7 @@ def test_a_vector_env_that_truncates_before_the_horizon_says_which_max_episode_s
         lqc.model_free(env, p.gamma, p.tau, "ipo", rollouts=8)
     # A horizon within the episode length is fine.
     r = lqc.model_free(env, p.gamma, p.tau, "ipo", rollouts=200, horizon=20, iterations=2)
-    assert r.stop == "max_iterations"
+    assert r.stop.reason == "max_iterations"
 
 
 def test_terminated_rollouts_stop_accruing_cost():
@@ -262,14 +262,14 @@ def test_ctrl_c_stops_a_run_on_a_user_environment_with_the_partial_run_attached(
     with pytest.raises(KeyboardInterrupt) as info:
         lqc.model_free(Interrupting(p), p.gamma, p.tau, "ipo", reference=p)
     partial = info.value.partial
-    assert isinstance(partial, lqc.TrainResult) and partial.stop == "interrupted"
+    assert isinstance(partial, lqc.TrainResult) and partial.stop.reason == "interrupted"
     assert 1 <= len(partial.costs) <= 3
 
 
 def test_critic_rpg_learns_a_numpy_environment_at_ipo_like_sample_cost(p):
     r = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "rpg", gradient="critic", reference=p)
     assert 0 <= r.normalized_errors[-1] <= 1e-3
-    assert json.loads(r.extra["settings"])["gradient"] == "critic"
+    assert r.settings["gradient"] == "critic"
     hit = next(s for s, e in zip(r.samples[1:], r.normalized_errors[1:]) if e <= 1e-2)
     ipo = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", reference=p)
     ipo_hit = next(s for s, e in zip(ipo.samples[1:], ipo.normalized_errors[1:]) if e <= 1e-2)

@@ -114,7 +114,7 @@ def test_errors_are_typed_and_name_the_matrix():
         lqc.Problem(np.diag([2.0, 0.5]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1), gamma=0.9, tau=1.0).solve()
     with pytest.raises(lqc.AlgorithmError, match="lower eta2"):
         r = p.train("rpg", iterations=5, eta1=1e-4, eta2=100.0)
-        raise lqc.AlgorithmError(r.stop) if r.stop.startswith("failed") else AssertionError("no failure")
+        raise lqc.AlgorithmError(str(r.stop)) if r.stop.reason == "failed" else AssertionError("no failure")
 
 
 def test_train_transfer_bounds_model_free():
@@ -127,9 +127,10 @@ def test_train_transfer_bounds_model_free():
     assert rpg.costs[-1] < rpg.costs[0]
     q = lqc.Problem(p.A + 1e-4, p.B, p.Q, p.R, gamma=p.gamma, tau=p.tau, W=p.W)
     t = p.transfer(q, iterations=3)
-    assert abs(t.normalized_errors[-1]) < 1e-10 and "distance" in t.extra
+    assert abs(t.normalized_errors[-1]) < 1e-10 and t.transfer.distance > 0
     b = p.bounds()
-    assert 0 < b["theorem_5_1_rate"] <= 1
+    assert isinstance(b, lqc.Bounds) and 0 < b.theorem_5_1_rate <= 1
+    assert b.lemma_4_3.eta1 > 0 and b.theorem_4_1.r0 > 0
     mf = lqc.generate(3, 2, seed=5).model_free("ipo", seed=1)
     assert abs(mf.normalized_errors[-1]) < 1e-3 and mf.samples[-1] > 0
 
@@ -195,7 +196,7 @@ def test_model_free_defaults_give_the_cli_run(tmp_path, algorithm):
     cli_errors = np.array([r["normalized_error"] for r in cli["iterations"]])
     assert np.array_equal(cli_errors, py.normalized_errors)
     assert np.array_equal(np.array(cli["policy"]["K"]), py.policy.K)
-    assert json.loads(py.extra["settings"])["horizon"] == cli["settings"]["horizon"]
+    assert py.settings["horizon"] == cli["settings"]["horizon"]
 
 
 def test_ctrl_c_stops_a_long_call():
@@ -240,11 +241,11 @@ def test_ctrl_c_cancels_only_the_call_it_interrupted():
         p.train("rpg", iterations=10 * iterations, threads=1)
     interrupted = time.monotonic()
     timer.cancel()
-    assert info.value.partial.stop == "interrupted"
+    assert info.value.partial.stop.reason == "interrupted"
     assert len(info.value.partial.costs) < 10 * iterations + 1
     worker.join()
     # The interrupt came while the other run was still going (else this proves nothing).
     assert interrupted < other["ended"], "the background run ended before the interrupt"
     run = other["result"]
-    assert run.stop == "max_iterations"
+    assert run.stop.reason == "max_iterations"
     assert len(run.costs) == iterations + 1

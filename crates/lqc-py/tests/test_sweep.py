@@ -58,9 +58,9 @@ def spec(tmp_path):
 def test_local_and_dask_write_identical_tables(spec, tmp_path, client):
     local = lqc.sweep(spec, tmp_path / "local")
     dask = lqc.sweep(spec, tmp_path / "dask", client=client)
-    assert local["total"] == dask["total"] == 36
-    assert local["done"] == dask["done"] == 36 and dask["failed"] == 0
-    assert local["plots"] == dask["plots"] and local["plots"]
+    assert local.total == dask.total == 36
+    assert local.done == dask.done == 36 and dask.failed == 0
+    assert local.plots == dask.plots and local.plots
     a, b = tables(tmp_path / "local"), tables(tmp_path / "dask")
     assert a == b
     assert len(a["jobs.csv"]) == 36
@@ -92,13 +92,13 @@ def test_a_dask_sweep_resumes_only_the_missing_jobs(spec, tmp_path, client):
         os.remove(out / "runs" / name)
     kept = {n: os.stat(out / "runs" / n).st_mtime_ns for n in runs[10:]}
     again = lqc.sweep(spec, out, client=client)
-    assert again["before"] == first["total"] - 10
-    assert again["done"] == first["total"]
+    assert again.before == first.total - 10
+    assert again.done == first.total
     for n, t in kept.items():
         assert os.stat(out / "runs" / n).st_mtime_ns == t, f"{n} was run again"
     assert tables(out) == full
     # Nothing left: nothing runs.
-    assert lqc.sweep(spec, out, client=client)["before"] == first["total"]
+    assert lqc.sweep(spec, out, client=client).before == first.total
 
 
 def test_a_failing_job_is_recorded_and_the_others_finish(tmp_path, client):
@@ -115,7 +115,7 @@ eta1 = [1e-3, 50.0]
 eta2 = 1e-3
 """)
     r = lqc.sweep(p, tmp_path / "out", client=client)
-    assert r["done"] == 4 and r["failed"] == 2
+    assert r.done == 4 and r.failed == 2
     for row in table(tmp_path / "out" / "jobs.csv"):
         assert (row["stop"] == "failed") == (row["eta1"] == "50.0"), row
         assert (row["error"] != "") == (row["eta1"] == "50.0"), row
@@ -156,7 +156,7 @@ record_gradients = false
     with pytest.raises(KeyboardInterrupt) as e:
         lqc.sweep(p, out, threads=2)
     partial = e.value.partial
-    assert partial["interrupted"] and 2 <= partial["done"] < 12
-    assert len(os.listdir(runs)) == partial["done"], "the jobs in flight are not recorded"
+    assert partial.interrupted and 2 <= partial.done < 12
+    assert len(os.listdir(runs)) == partial.done, "the jobs in flight are not recorded"
     again = lqc.sweep(p, out, threads=2)
-    assert again["before"] == partial["done"] and again["done"] == 12 and not again["interrupted"]
+    assert again.before == partial.done and again.done == 12 and not again.interrupted

@@ -4,10 +4,12 @@ The problem: x_{t+1} = A x_t + B u_t + w_t (Cov w = W, E x0 x0^T = D0), Gaussian
 u ~ N(-K x, Sigma), cost C(K, Sigma) = E sum_t gamma^t (x'Qx + u'Ru + tau log pi(u|x)).
 
     >>> import lqc, numpy as np
-    >>> p = lqc.Problem(A, B, Q, R, gamma=0.9, tau=1.0)
-    >>> sol = p.solve()          # Theorem 2.1: sol.K, sol.Sigma, sol.P, sol.cost
-    >>> ev = p.evaluate(K, Sigma)  # exact cost, P_K, S, gradients, spectral radius
-    >>> run = p.train("ipo", iterations=10)  # run.normalized_errors, run.policy
+    >>> p = lqc.Problem(np.diag([0.9, 0.5]), np.eye(2), np.eye(2), np.eye(2), gamma=0.9, tau=1.0)
+    >>> sol = p.solve()                        # Theorem 2.1: K*, Sigma*, P, C*
+    >>> ev = p.evaluate(sol.K, sol.Sigma)      # exact cost, P_K, S, gradients, radius
+    >>> run = p.train("ipo", iterations=10)    # every iterate evaluated exactly
+    >>> bool(abs(run.costs[-1] - sol.cost) < 1e-9 * abs(sol.cost))
+    True
 
 Without a model: lqc.model_free(env, gamma, tau, "ipo") learns on any batched environment
 (your numpy simulator, a Gymnasium VectorEnv); lqc.gym has Gymnasium environments of a
@@ -21,17 +23,19 @@ Every computation releases the GIL. Errors: lqc.LqcError and its subclasses
 environment that fails). Ctrl-C stops a run: the KeyboardInterrupt carries the run so far
 as .partial (a TrainResult) for train and model_free.
 """
-from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Dict, Optional
 
 import numpy as np
 
 from . import _lqc
 from ._errors import AlgorithmError, EnvError, InvalidInputError, LqcError, NotStabilizableError, NotStabilizingError
+from ._results import (Bounds, Evaluation, Lemma43, Policy, Solution, Stage, Stop, SweepReport, Theorem41, Theorem53,
+                       TrainResult, TransferBound)
 from ._sweep import sweep
 
 __all__ = [
-    "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Simulator", "generate", "model_free", "sweep",
+    "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Stop", "Stage", "TransferBound", "Bounds",
+    "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Simulator", "generate", "model_free", "sweep",
     "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError", "EnvError",
 ]
 
@@ -47,70 +51,25 @@ def _matrix(x, name):
     return np.ascontiguousarray(a)
 
 
-@dataclass(frozen=True)
-class Policy:
-    """A Gaussian policy N(-K x, Sigma)."""
-    K: np.ndarray
-    Sigma: np.ndarray
+def _stop(d) -> Stop:
+    return Stop(d["reason"], d.get("message"), d.get("iteration"))
 
 
-@dataclass(frozen=True)
-class Solution:
-    """Theorem 2.1: K* = gamma H^-1 B'PA, Sigma* = tau/2 H^-1 (H = R + gamma B'PB), C* = Tr(P D0) + q."""
-    K: np.ndarray
-    Sigma: np.ndarray
-    P: np.ndarray
-    q: float
-    cost: float
-    riccati_residual: float
-    spectral_radius: float
-
-    @property
-    def policy(self) -> Policy:
-        return Policy(self.K, self.Sigma)
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """Exact evaluation: P_K = Q + K'RK + gamma L'P_K L (L = A - BK), S = sum_t gamma^t E x_t x_t',
-    grad_K = 2 E_K S, grad_Sigma = (H_K - tau/2 Sigma^-1)/(1 - gamma)."""
-    cost: float
-    P: np.ndarray
-    q: float
-    S: np.ndarray
-    grad_K: np.ndarray
-    grad_Sigma: np.ndarray
-    spectral_radius: float
-
-
-@dataclass(frozen=True)
-class TrainResult:
-    """A learning run: entry 0 of every array is the initial policy's, entry t the t-th
-    iterate's.
-
-    costs, normalized_errors: exact cost and (C - C*)/|C*| (NaN in a model-free run without
-    a reference problem); samples: state-steps simulated so far (0 in exact runs);
-    estimated_costs: the learner's own estimate, from its rollouts, of the cost of the
-    policy it started iteration t from (NaN at 0 and in exact runs); stop: why it stopped
-    ("max_iterations", "target_error", "interrupted", "failed at iteration t: ...").
-    """
-    costs: np.ndarray
-    normalized_errors: np.ndarray
-    policy: Policy
-    optimal_cost: float
-    stop: str
-    extra: dict = field(default_factory=dict)
-    samples: Optional[np.ndarray] = None
-    estimated_costs: Optional[np.ndarray] = None
-
-
-_FIELDS = ("costs", "normalized_errors", "K", "Sigma", "optimal_cost", "stop", "samples", "estimated_costs")
-
-
-def _run(d):
-    extra = {k: v for k, v in d.items() if k not in _FIELDS}
-    return TrainResult(d["costs"], d["normalized_errors"], Policy(d["K"], d["Sigma"]), d.get("optimal_cost", float("nan")),
-                       d["stop"], extra, d.get("samples"), d.get("estimated_costs"))
+def _run(d: Dict[str, Any]) -> TrainResult:
+    """The core's dict of a run as a TrainResult."""
+    import json
+    stages = tuple(Stage(s["gamma"], int(s["iterations"]), s["spectral_radius_at_end"], _stop(s["stop"]))
+                   for s in d.get("stages", ()))
+    transfer = None
+    if "distance" in d:
+        transfer = TransferBound(d["threshold"], d["distance"], bool(d["satisfied"]))
+    settings = json.loads(d["settings"]) if "settings" in d else None
+    return TrainResult(
+        costs=d["costs"], normalized_errors=d["normalized_errors"], policy=Policy(d["K"], d["Sigma"]),
+        optimal_cost=d.get("optimal_cost", float("nan")), stop=_stop(d["stop"]), samples=d.get("samples"),
+        estimated_costs=d.get("estimated_costs"), grad_norms_K=d.get("grad_norms_K"),
+        sigma_halvings=d.get("sigma_halvings"), stages=stages, stage=d.get("stage"), settings=settings,
+        transfer=transfer)
 
 
 def _with_partial(call):
@@ -124,14 +83,44 @@ def _with_partial(call):
 
 
 class Problem:
-    """A validated problem (A, B, Q, R, W, D0, gamma, tau).
+    """A validated entropy-regularized LQC problem ``(A, B, Q, R, W, D0, gamma, tau)``.
 
-    A n x n, B n x k, Q n x n symmetric PSD, R k x k symmetric PD, W n x n PSD (default 0),
-    D0 = E[x0 x0'] n x n PD (default I), 0 < gamma < 1, tau > 0. Any float64-convertible
-    array layout is accepted. Bad input raises InvalidInputError naming the matrix.
+    Dynamics ``x' = A x + B u + w`` with ``Cov w = W``, ``E x0 x0' = D0``; cost
+    ``E sum_t gamma^t (x'Qx + u'Ru + tau log pi(u|x))`` of a policy ``u ~ N(-K x, Sigma)``.
+
+    Parameters
+    ----------
+    A : array_like, n x n
+        Dynamics.
+    B : array_like, n x k
+        Input matrix.
+    Q : array_like, n x n
+        State cost, symmetric positive semi-definite.
+    R : array_like, k x k
+        Action cost, symmetric positive definite.
+    gamma : float
+        Discount, ``0 < gamma < 1``.
+    tau : float
+        Entropy weight, ``tau > 0``.
+    W : array_like, n x n, optional
+        Noise covariance, positive semi-definite (default 0).
+    D0 : array_like, n x n, optional
+        ``E[x0 x0']``, positive definite (default I).
+
+    Raises
+    ------
+    InvalidInputError
+        A shape, symmetry, definiteness or range problem; the message names the matrix.
+
+    Examples
+    --------
+    >>> import numpy as np, lqc
+    >>> p = lqc.Problem([[0.9, 0.2], [0.0, 0.8]], [[0.0], [1.0]], np.eye(2), [[1.0]], 0.9, 0.5)
+    >>> (p.n, p.k)
+    (2, 1)
     """
 
-    def __init__(self, A, B, Q, R, gamma, tau, W=None, D0=None):
+    def __init__(self, A, B, Q, R, gamma, tau, *, W=None, D0=None):
         args = [_matrix(A, "A"), _matrix(B, "B"), _matrix(Q, "Q"), _matrix(R, "R")]
         W = None if W is None else _matrix(W, "W")
         D0 = None if D0 is None else _matrix(D0, "D0")
@@ -143,89 +132,343 @@ class Problem:
         self._p = inner
         return self
 
-    n = property(lambda self: self._p.n, doc="state dimension")
-    k = property(lambda self: self._p.k, doc="action dimension")
-    gamma = property(lambda self: self._p.gamma, doc="discount factor")
-    tau = property(lambda self: self._p.tau, doc="entropy weight")
-    A = property(lambda self: self._p.A)
-    B = property(lambda self: self._p.B)
-    Q = property(lambda self: self._p.Q)
-    R = property(lambda self: self._p.R)
-    W = property(lambda self: self._p.W)
-    D0 = property(lambda self: self._p.D0)
+    @property
+    def n(self) -> int:
+        """The state dimension."""
+        return self._p.n
+
+    @property
+    def k(self) -> int:
+        """The action dimension."""
+        return self._p.k
+
+    @property
+    def gamma(self) -> float:
+        """The discount factor."""
+        return self._p.gamma
+
+    @property
+    def tau(self) -> float:
+        """The entropy weight."""
+        return self._p.tau
+
+    @property
+    def A(self) -> np.ndarray:
+        """The dynamics matrix (a copy)."""
+        return self._p.A
+
+    @property
+    def B(self) -> np.ndarray:
+        """The input matrix (a copy)."""
+        return self._p.B
+
+    @property
+    def Q(self) -> np.ndarray:
+        """The state cost (a copy)."""
+        return self._p.Q
+
+    @property
+    def R(self) -> np.ndarray:
+        """The action cost (a copy)."""
+        return self._p.R
+
+    @property
+    def W(self) -> np.ndarray:
+        """The noise covariance (a copy)."""
+        return self._p.W
+
+    @property
+    def D0(self) -> np.ndarray:
+        """``E[x0 x0']`` (a copy)."""
+        return self._p.D0
 
     def solve(self) -> Solution:
-        """The optimum of Theorem 2.1 (Riccati by doubling + Newton, residual <= 1e-12)."""
+        """The optimum of Theorem 2.1.
+
+        Returns
+        -------
+        Solution
+            ``K* = gamma H^-1 B'PA``, ``Sigma* = tau/2 H^-1``, ``P``, ``q``, ``C*``, the
+            Riccati residual (at most 1e-12) and ``rho(sqrt(gamma)(A - B K*))``.
+
+        Raises
+        ------
+        NotStabilizableError
+            No ``K`` makes ``rho(sqrt(gamma)(A - B K)) < 1``.
+        LqcError
+            The Riccati solution cannot reach its residual tolerance.
+
+        Examples
+        --------
+        >>> import lqc
+        >>> sol = lqc.generate(4, 2, seed=1).solve()
+        >>> sol.riccati_residual < 1e-12 and sol.spectral_radius < 1
+        True
+        """
         return Solution(**self._p.solve())
 
     def evaluate(self, K, Sigma) -> Evaluation:
-        """Exact cost, value matrix, state correlation, gradients of N(-K x, Sigma).
+        """The exact evaluation of the policy ``N(-K x, Sigma)``.
 
-        Raises NotStabilizingError (with .spectral_radius) if rho(sqrt(gamma)(A - BK)) >= 1.
+        Parameters
+        ----------
+        K : array_like, k x n
+            The gain.
+        Sigma : array_like, k x k
+            The covariance, symmetric positive definite.
+
+        Returns
+        -------
+        Evaluation
+            Cost, ``P_K``, ``q``, ``S``, both gradients and the spectral radius.
+
+        Raises
+        ------
+        NotStabilizingError
+            ``rho(sqrt(gamma)(A - B K)) >= 1`` (its ``.spectral_radius`` says by how much).
+        InvalidInputError
+            A shape or definiteness problem.
+
+        Examples
+        --------
+        >>> import lqc
+        >>> p = lqc.generate(4, 2, seed=1)
+        >>> opt = p.solve()
+        >>> ev = p.evaluate(opt.K, opt.Sigma)
+        >>> abs(ev.cost - opt.cost) < 1e-9 * abs(opt.cost)
+        True
         """
         return Evaluation(**self._p.evaluate(_matrix(K, "K"), _matrix(Sigma, "Sigma")))
 
-    def train(self, algorithm, iterations=None, tolerance=None, eta1=None, eta2=None, step=None, sigma=None, K0=None, Sigma0=None, threads=None, anneal=False) -> TrainResult:
-        """RPG ("rpg": eta1/eta2 or step = "theorem" | "lemma" | "backtracking"), IPO ("ipo")
-        or Gauss-Newton with Sigma = sigma I ("gauss-newton") from (K0, Sigma0)
-        (default K0 = 0.01, Sigma0 = I as in the paper). Defaults are the library's (as
-        `lqc train`); threads: worker threads (default LQC_THREADS, else every core).
-        anneal=True starts from any (K0, Sigma0): if K0 is not stabilizing, stages of
-        smaller discount run first (discount annealing, as `lqc train --anneal`);
-        extra["stages"] lists them (gamma, iterations, spectral_radius_at_end) and
-        extra["stage"] gives each iterate's stage."""
+    def train(self, algorithm, *, iterations=None, tolerance=None, eta1=None, eta2=None, step=None, sigma=None,
+              K0=None, Sigma0=None, threads=None, anneal=False) -> TrainResult:
+        """Learn with the model: RPG, IPO or Gauss-Newton, every iterate evaluated exactly.
+
+        Parameters
+        ----------
+        algorithm : {"rpg", "ipo", "gauss-newton"}
+            Regularized policy gradient (eq. RPG), iterative policy optimization (eq. IPO)
+            or Gauss-Newton with ``Sigma = sigma I`` fixed (eq. 7.1).
+        iterations : int, optional
+            Largest number of updates (default 100).
+        tolerance : float, optional
+            Stop at normalized error ``(C - C*)/|C*| <= tolerance``.
+        eta1, eta2 : float, optional
+            RPG's constant step sizes (both or neither).
+        step : {"theorem", "lemma", "backtracking"}, optional
+            RPG's step-size rule (default Lemma 4.3's).
+        sigma : float, optional
+            Gauss-Newton's fixed covariance scale (default 1).
+        K0, Sigma0 : array_like, optional
+            The initial policy (default the paper's ``K0 = 0.01``, ``Sigma0 = I``).
+        threads : int, optional
+            Worker threads (default ``LQC_THREADS``, else every core); results do not
+            depend on it.
+        anneal : bool
+            Start from any ``K0``: if it is not stabilizing, stages of smaller discount run
+            first (discount annealing, as ``lqc train --anneal``); ``stages`` lists them.
+
+        Returns
+        -------
+        TrainResult
+            The history, the last policy and the stop.
+
+        Raises
+        ------
+        NotStabilizingError
+            ``K0`` is not stabilizing (and ``anneal`` is off).
+        InvalidInputError
+            A bad setting or shape.
+        KeyboardInterrupt
+            Ctrl-C stopped this call (only this one); ``.partial`` is the run so far.
+
+        Examples
+        --------
+        >>> import lqc
+        >>> run = lqc.generate(5, 2, seed=3).train("ipo", iterations=10)
+        >>> run.stop.reason, bool(run.normalized_errors[-1] < 1e-10)
+        ('max_iterations', True)
+        """
         K0 = None if K0 is None else _matrix(K0, "K0")
         Sigma0 = None if Sigma0 is None else _matrix(Sigma0, "Sigma0")
-        return _with_partial(lambda: self._p.train(algorithm, iterations, tolerance, eta1, eta2, step, sigma, K0, Sigma0, threads,
-                                                   bool(anneal)))
+        return _with_partial(lambda: self._p.train(algorithm, iterations, tolerance, eta1, eta2, step, sigma, K0, Sigma0,
+                                                   threads, bool(anneal)))
 
-    def transfer(self, target: "Problem", iterations=None, threads=None) -> TrainResult:
-        """IPO on `target` from this problem's optimum (Section 6); extra holds Theorem 6.1's
-        threshold, the distance ||A - A'|| + ||B - B'|| and whether it is satisfied."""
-        return _run(self._p.transfer(target._p, iterations, threads))
+    def transfer(self, target: "Problem", *, iterations=None, threads=None) -> TrainResult:
+        """Transfer learning (Section 6): IPO on ``target`` from this problem's optimum.
 
-    def bounds(self) -> dict:
-        """Constants of Theorems 4.1, 5.1, 5.3 and Lemma 4.3 at the paper's initial policy."""
-        return self._p.bounds()
+        Parameters
+        ----------
+        target : Problem
+            The same problem with other ``A, B``.
+        iterations : int, optional
+            IPO updates (default 10).
+        threads : int, optional
+            Worker threads.
 
-    def model_free(self, algorithm, iterations=None, rollouts=None, horizon=None, seed=0, threads=None, anneal=False,
-                   K0=None, Sigma0=None, **settings) -> TrainResult:
-        """Learn from the simulator of this problem only: "rpg" (Algorithm 1) or "ipo" (LSTD-Q).
+        Returns
+        -------
+        TrainResult
+            The run on the target; ``transfer`` holds Theorem 6.1's threshold, the
+            distance ``||A - A'|| + ||B - B'||`` and whether it is satisfied.
 
-        The same as lqc.model_free(lqc.Simulator(self), self.gamma, self.tau, algorithm,
-        reference=self, ...): the learner sees the simulator only, the errors are exact.
-        Every setting left out is the library's default, the same as `lqc model-free`'s."""
+        Raises
+        ------
+        InvalidInputError
+            The problems differ in more than ``A, B``.
+
+        Examples
+        --------
+        >>> import lqc, numpy as np
+        >>> p = lqc.generate(4, 2, seed=1)
+        >>> q = lqc.Problem(p.A + 1e-4, p.B, p.Q, p.R, p.gamma, p.tau, W=p.W, D0=p.D0)
+        >>> run = p.transfer(q, iterations=4)
+        >>> bool(abs(run.normalized_errors[-1]) < 1e-10), run.transfer.distance > 0
+        (True, True)
+        """
+        return _with_partial(lambda: self._p.transfer(target._p, iterations, threads))
+
+    def bounds(self) -> Bounds:
+        """The theory's constants at the paper's initial policy.
+
+        Returns
+        -------
+        Bounds
+            Theorem 4.1's constants and steps, Lemma 4.3's steps, Theorem 5.1's rate,
+            Theorem 5.3's region and the initial gap ``C(K0, Sigma0) - C*``.
+
+        Examples
+        --------
+        >>> import lqc
+        >>> b = lqc.generate(4, 2, seed=1).bounds()
+        >>> 0 < b.theorem_5_1_rate < 1 and b.lemma_4_3.eta1 > 0
+        True
+        """
+        d = self._p.bounds()
+        return Bounds(Theorem41(**d["theorem_4_1"]), Lemma43(**d["lemma_4_3"]), d["theorem_5_1_rate"],
+                      Theorem53(**d["theorem_5_3"]), d["initial_gap"])
+
+    def model_free(self, algorithm, *, iterations=None, rollouts=None, horizon=None, seed=0, threads=None,
+                   anneal=False, K0=None, Sigma0=None, **settings) -> TrainResult:
+        """Learn from this problem's simulator only (the errors are still exact).
+
+        The same as ``lqc.model_free(lqc.Simulator(self), self.gamma, self.tau, algorithm,
+        reference=self, ...)``; see :func:`lqc.model_free` for the parameters.
+
+        Parameters
+        ----------
+        algorithm : {"rpg", "ipo"}
+            Model-free RPG (Algorithm 1's or a critic's gradient) or IPO (LSTD-Q).
+        iterations, rollouts, horizon, seed, threads, anneal, K0, Sigma0, **settings
+            As for :func:`lqc.model_free`.
+
+        Returns
+        -------
+        TrainResult
+
+        Raises
+        ------
+        InvalidInputError
+            A bad setting.
+
+        Examples
+        --------
+        >>> import lqc
+        >>> run = lqc.generate(3, 2, seed=1).model_free("ipo", iterations=3, rollouts=200)
+        >>> bool(run.samples[-1] > 0)
+        True
+        """
         return model_free(Simulator(self), self.gamma, self.tau, algorithm, iterations=iterations, rollouts=rollouts,
                           horizon=horizon, seed=seed, reference=self, threads=threads, anneal=anneal, K0=K0,
                           Sigma0=Sigma0, **settings)
 
     def __reduce__(self):
         """Pickling (and copy.deepcopy, which gymnasium.make applies to its kwargs): by value."""
-        return (Problem, (self.A, self.B, self.Q, self.R, self.gamma, self.tau, self.W, self.D0))
+        return (_rebuild, (self.A, self.B, self.Q, self.R, self.gamma, self.tau, self.W, self.D0))
 
     def __repr__(self):
         return f"lqc.Problem(n={self.n}, k={self.k}, gamma={self.gamma}, tau={self.tau})"
 
 
+def _rebuild(A, B, Q, R, gamma, tau, W, D0):
+    """Unpickle a Problem."""
+    return Problem(A, B, Q, R, gamma, tau, W=W, D0=D0)
+
+
 class Simulator:
-    """The Rust simulator of a problem with the batched protocol: x' = A x + B u + w,
-    w ~ N(0, W), x0 ~ N(0, D0), stage cost x'Qx + u'Ru; rows are rollouts.
+    """The Rust simulator of a problem, with the batched protocol.
 
-        reset(m, seed) -> X (m x n);  step(X, U) -> (X_next (m x n), costs (m,))
+    ``x' = A x + B u + w``, ``w ~ N(0, W)``, ``x0 ~ N(0, D0)``, stage cost
+    ``x'Qx + u'Ru``; rows are rollouts. Given to :func:`lqc.model_free` it runs on the
+    core's fast engine (no Python call a step).
 
-    Given to lqc.model_free it runs on the core's fast engine (no Python call a step)."""
+    Parameters
+    ----------
+    problem : Problem
+        The system to simulate.
+
+    Examples
+    --------
+    >>> import lqc, numpy as np
+    >>> sim = lqc.Simulator(lqc.generate(3, 2, seed=1))
+    >>> X = sim.reset(5, seed=0)
+    >>> X_next, costs = sim.step(X, np.zeros((5, 2)))
+    >>> X_next.shape, costs.shape
+    ((5, 3), (5,))
+    """
 
     def __init__(self, problem: "Problem"):
         self._s = _lqc.Simulator(problem._p)
 
-    state_dim = property(lambda self: self._s.state_dim, doc="n")
-    action_dim = property(lambda self: self._s.action_dim, doc="k")
-    samples = property(lambda self: self._s.samples, doc="state-steps simulated so far")
+    @property
+    def state_dim(self) -> int:
+        """n."""
+        return self._s.state_dim
 
-    def reset(self, m, seed):
+    @property
+    def action_dim(self) -> int:
+        """k."""
+        return self._s.action_dim
+
+    @property
+    def samples(self) -> int:
+        """State-steps simulated so far."""
+        return self._s.samples
+
+    def reset(self, m, seed) -> np.ndarray:
+        """Start ``m`` rollouts.
+
+        Parameters
+        ----------
+        m : int
+            Rollouts.
+        seed : int
+            Seed of the initial states and of the noise of the steps that follow.
+
+        Returns
+        -------
+        numpy.ndarray
+            The initial states, m x n.
+        """
         return self._s.reset(int(m), int(seed))
 
     def step(self, X, U):
+        """One step of every rollout.
+
+        Parameters
+        ----------
+        X : array_like, m x n
+            States.
+        U : array_like, m x k
+            Actions.
+
+        Returns
+        -------
+        X_next : numpy.ndarray
+            Next states, m x n.
+        costs : numpy.ndarray
+            Stage costs ``x'Qx + u'Ru``, (m,).
+        """
         return self._s.step(_matrix(X, "X"), _matrix(U, "U"))
 
     def __repr__(self):
@@ -234,35 +477,68 @@ class Simulator:
 
 def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=None, horizon=None, seed=0,
                reference=None, threads=None, anneal=False, K0=None, Sigma0=None, **settings) -> TrainResult:
-    """Learn an entropy-regularized Gaussian policy N(-K x, Sigma) on `env` without a model:
-    "ipo" (LSTD-Q, eq. IPO) or "rpg" (Algorithm 1's zeroth-order gradients, eq. RPG).
+    """Learn a Gaussian policy ``N(-K x, Sigma)`` on any environment, without a model.
 
-    env is one of
-      * an object with the batched protocol: attributes state_dim (n), action_dim (k);
-        reset(m, seed) -> X, a float64 array m x n (initial states of m rollouts);
-        step(X, U) -> (X_next, costs): X m x n, U m x k, costs (m,) the stage cost c(x, u)
-        (the entropy term is the learner's). Rows are rollouts. Optionally batch_size
-        (rollouts per reset, if fixed) and a third item of step, terminated (bool (m,));
-      * a gymnasium.vector.VectorEnv with Box spaces (reward = -cost; num_envs rollouts a
-        batch, more batches when the learner needs more; a terminated rollout stops
-        accruing cost; one that truncates before the horizon is an error);
-      * lqc.Simulator(problem): the core's own simulator.
-    gamma, tau: the objective E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t)).
-    The core calls env.step once per batched step, with the GIL held only for the call.
+    Parameters
+    ----------
+    env : object
+        One of: an object with the batched protocol (attributes ``state_dim`` (n) and
+        ``action_dim`` (k); ``reset(m, seed) -> X`` (m x n); ``step(X, U) -> (X_next,
+        costs)`` with ``U`` m x k and ``costs`` (m,) the stage cost; optionally
+        ``batch_size`` and a third item of ``step``, ``terminated``); a
+        ``gymnasium.vector.VectorEnv`` with Box spaces (reward = -cost); or
+        :class:`lqc.Simulator`. The core calls ``env.step`` once per batched step, with
+        the GIL held only for the call.
+    gamma, tau : float
+        The objective ``E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t))``.
+    algorithm : {"ipo", "rpg"}
+        Model-free IPO (LSTD-Q, eq. IPO) or RPG (eq. RPG with Algorithm 1's zeroth-order
+        gradients, or ``gradient="critic"``).
+    iterations : int, optional
+        Updates (default: the learner's, as ``lqc model-free``).
+    rollouts : int, optional
+        Rollouts an update (default 1000).
+    horizon : int, optional
+        Rollout length (default: the smallest ``l`` with ``gamma^l <= 1e-3``, at most 200).
+    seed : int
+        Master seed; every random draw derives from it.
+    reference : Problem, optional
+        The problem behind ``env``, when known: the errors are then exact (otherwise NaN,
+        and ``estimated_costs`` is the record).
+    threads : int, optional
+        Worker threads.
+    anneal : bool
+        Start from a ``K0`` that is not stabilizing: stages of smaller discount first,
+        each raised by a rollout test of cost growth.
+    K0, Sigma0 : array_like, optional
+        The initial policy (default ``K0 = 0.01``, ``Sigma0 = I``).
+    **settings
+        The learner's other settings by name (``radius``, ``eta1``, ``eta2``,
+        ``smoothing``, ``entropy``, ``decay_after``, ``step_scale``, ``sigma_halvings``,
+        ``gradient``, ``critic_rollouts``, ``critic_warmup``, ``critic_forget``).
 
-    Settings left out are the library's defaults (as `lqc model-free`); **settings
-    override the learner's fields by name (radius=, eta1=, eta2=, smoothing=, entropy=,
-    decay_after=, step_scale=, sigma_halvings=). The initial policy is (K0, Sigma0), by
-    default the paper's K0 = 0.01, Sigma0 = I: it must keep the discounted cost finite on
-    env, unless anneal=True.
+    Returns
+    -------
+    TrainResult
+        With ``samples``, ``estimated_costs`` and the ``settings`` in force.
 
-    reference: the lqc.Problem behind env, when known: normalized_errors are then exact;
-    otherwise they are NaN and estimated_costs is the record.
-    anneal=True: start from a K0 that is not stabilizing (an unstable plant): stages of
-    smaller discount first, each raised by a rollout test of cost growth (lqc.anneal);
-    extra["stages"], extra["stage"] as for Problem.train.
-    Raises EnvError if env fails (exception as __cause__; .iteration; .partial: the run
-    so far); Ctrl-C raises KeyboardInterrupt with .partial.
+    Raises
+    ------
+    EnvError
+        ``env`` failed (its exception is the ``__cause__``; ``.iteration``; ``.partial``
+        is the run so far).
+    InvalidInputError
+        A bad setting, or an environment that is not one of the above.
+    KeyboardInterrupt
+        Ctrl-C stopped this call; ``.partial`` is the run so far.
+
+    Examples
+    --------
+    >>> import lqc
+    >>> p = lqc.generate(3, 2, seed=1)
+    >>> run = lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, "ipo", iterations=4, reference=p)
+    >>> bool(abs(run.normalized_errors[-1]) < 1e-2)
+    True
     """
     if not isinstance(env, Simulator):
         env = _batched(env, gamma, horizon)
@@ -292,6 +568,33 @@ def _batched(env, gamma, horizon):
     return env
 
 
-def generate(n, k, seed=0, gamma=0.9, tau=None) -> Problem:
-    """A random problem in the paper's setup (as `lqc generate`); tau defaults to sigma_min(R)."""
+def generate(n, k, *, seed=0, gamma=0.9, tau=None) -> Problem:
+    """A random problem in the paper's setup (Section 7), as ``lqc generate``.
+
+    Parameters
+    ----------
+    n, k : int
+        State and action dimensions.
+    seed : int
+        The generator's seed.
+    gamma : float
+        Discount (default 0.9).
+    tau : float, optional
+        Entropy weight (default ``sigma_min(R)``).
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    InvalidInputError
+        A bad size or value.
+
+    Examples
+    --------
+    >>> import lqc
+    >>> lqc.generate(4, 2, seed=1)
+    lqc.Problem(n=4, k=2, gamma=0.9, tau=...)
+    """
     return Problem._wrap(_lqc.generate(int(n), int(k), int(seed), float(gamma), tau))

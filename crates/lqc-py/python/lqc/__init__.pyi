@@ -1,13 +1,29 @@
-from typing import Optional
-import numpy as np
-from ._errors import AlgorithmError as AlgorithmError, InvalidInputError as InvalidInputError, LqcError as LqcError
-from ._errors import NotStabilizableError as NotStabilizableError, NotStabilizingError as NotStabilizingError
-from ._errors import EnvError as EnvError
+from dataclasses import dataclass
+from os import PathLike
+from typing import Any, Dict, List, Optional, Tuple, Union
 
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._errors import AlgorithmError as AlgorithmError
+from ._errors import EnvError as EnvError
+from ._errors import InvalidInputError as InvalidInputError
+from ._errors import LqcError as LqcError
+from ._errors import NotStabilizableError as NotStabilizableError
+from ._errors import NotStabilizingError as NotStabilizingError
+
+__all__ = [
+    "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Stop", "Stage", "TransferBound", "Bounds",
+    "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Simulator", "generate", "model_free", "sweep",
+    "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError", "EnvError",
+]
+
+@dataclass(frozen=True)
 class Policy:
     K: np.ndarray
     Sigma: np.ndarray
 
+@dataclass(frozen=True)
 class Solution:
     K: np.ndarray
     Sigma: np.ndarray
@@ -19,6 +35,7 @@ class Solution:
     @property
     def policy(self) -> Policy: ...
 
+@dataclass(frozen=True)
 class Evaluation:
     cost: float
     P: np.ndarray
@@ -28,50 +45,137 @@ class Evaluation:
     grad_Sigma: np.ndarray
     spectral_radius: float
 
+@dataclass(frozen=True)
+class Stop:
+    reason: str
+    message: Optional[str] = None
+    iteration: Optional[int] = None
+
+@dataclass(frozen=True)
+class Stage:
+    gamma: float
+    iterations: int
+    spectral_radius_at_end: float
+    stop: Stop
+
+@dataclass(frozen=True)
+class TransferBound:
+    threshold: Optional[float]
+    distance: float
+    satisfied: bool
+
+@dataclass(frozen=True)
 class TrainResult:
     costs: np.ndarray
     normalized_errors: np.ndarray
     policy: Policy
     optimal_cost: float
-    stop: str
-    extra: dict
-    samples: Optional[np.ndarray]
-    estimated_costs: Optional[np.ndarray]
+    stop: Stop
+    samples: Optional[np.ndarray] = None
+    estimated_costs: Optional[np.ndarray] = None
+    grad_norms_K: Optional[np.ndarray] = None
+    sigma_halvings: Optional[np.ndarray] = None
+    stages: Tuple[Stage, ...] = ()
+    stage: Optional[np.ndarray] = None
+    settings: Optional[Dict[str, Any]] = None
+    transfer: Optional[TransferBound] = None
+
+@dataclass(frozen=True)
+class Theorem41:
+    M_tau: float
+    r0: float
+    eta1: float
+    eta2: float
+    tau_le_2_sigma_min_R: bool
+
+@dataclass(frozen=True)
+class Lemma43:
+    eta1: float
+    a: float
+    eta2: float
+    zeta: float
+
+@dataclass(frozen=True)
+class Theorem53:
+    rho: float
+    delta: float
+    region: Optional[float]
+    rate_constant: Optional[float]
+
+@dataclass(frozen=True)
+class Bounds:
+    theorem_4_1: Theorem41
+    lemma_4_3: Lemma43
+    theorem_5_1_rate: float
+    theorem_5_3: Theorem53
+    initial_gap: float
+
+@dataclass(frozen=True)
+class SweepReport:
+    output: str
+    total: int
+    before: int
+    done: int
+    failed: int
+    plots: List[str]
+    interrupted: bool
+    lost: List[Tuple[str, str]] = ...
 
 class Problem:
-    def __init__(self, A, B, Q, R, gamma: float, tau: float, W=None, D0=None) -> None: ...
-    n: int
-    k: int
-    gamma: float
-    tau: float
-    A: np.ndarray
-    B: np.ndarray
-    Q: np.ndarray
-    R: np.ndarray
-    W: np.ndarray
-    D0: np.ndarray
+    def __init__(self, A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, gamma: float, tau: float, *,
+                 W: Optional[ArrayLike] = None, D0: Optional[ArrayLike] = None) -> None: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def k(self) -> int: ...
+    @property
+    def gamma(self) -> float: ...
+    @property
+    def tau(self) -> float: ...
+    @property
+    def A(self) -> np.ndarray: ...
+    @property
+    def B(self) -> np.ndarray: ...
+    @property
+    def Q(self) -> np.ndarray: ...
+    @property
+    def R(self) -> np.ndarray: ...
+    @property
+    def W(self) -> np.ndarray: ...
+    @property
+    def D0(self) -> np.ndarray: ...
     def solve(self) -> Solution: ...
-    def evaluate(self, K, Sigma) -> Evaluation: ...
-    def train(self, algorithm: str, iterations: Optional[int] = None, tolerance: Optional[float] = None, eta1: Optional[float] = None,
-              eta2: Optional[float] = None, step: Optional[str] = None, sigma: Optional[float] = None, K0=None, Sigma0=None,
+    def evaluate(self, K: ArrayLike, Sigma: ArrayLike) -> Evaluation: ...
+    def train(self, algorithm: str, *, iterations: Optional[int] = None, tolerance: Optional[float] = None,
+              eta1: Optional[float] = None, eta2: Optional[float] = None, step: Optional[str] = None,
+              sigma: Optional[float] = None, K0: Optional[ArrayLike] = None, Sigma0: Optional[ArrayLike] = None,
               threads: Optional[int] = None, anneal: bool = False) -> TrainResult: ...
-    def transfer(self, target: "Problem", iterations: Optional[int] = None, threads: Optional[int] = None) -> TrainResult: ...
-    def bounds(self) -> dict: ...
-    def model_free(self, algorithm: str, iterations: Optional[int] = None, rollouts: Optional[int] = None,
-                   horizon: Optional[int] = None, seed: int = 0, threads: Optional[int] = None,
-                   anneal: bool = False, K0=None, Sigma0=None, **settings) -> TrainResult: ...
+    def transfer(self, target: Problem, *, iterations: Optional[int] = None,
+                 threads: Optional[int] = None) -> TrainResult: ...
+    def bounds(self) -> Bounds: ...
+    def model_free(self, algorithm: str, *, iterations: Optional[int] = None, rollouts: Optional[int] = None,
+                   horizon: Optional[int] = None, seed: int = 0, threads: Optional[int] = None, anneal: bool = False,
+                   K0: Optional[ArrayLike] = None, Sigma0: Optional[ArrayLike] = None,
+                   **settings: Any) -> TrainResult: ...
 
 class Simulator:
     def __init__(self, problem: Problem) -> None: ...
-    state_dim: int
-    action_dim: int
-    samples: int
+    @property
+    def state_dim(self) -> int: ...
+    @property
+    def action_dim(self) -> int: ...
+    @property
+    def samples(self) -> int: ...
     def reset(self, m: int, seed: int) -> np.ndarray: ...
-    def step(self, X, U) -> tuple[np.ndarray, np.ndarray]: ...
+    def step(self, X: ArrayLike, U: ArrayLike) -> Tuple[np.ndarray, np.ndarray]: ...
 
-def model_free(env, gamma: float, tau: float, algorithm: str = "ipo", *, iterations: Optional[int] = None,
+def model_free(env: Any, gamma: float, tau: float, algorithm: str = "ipo", *, iterations: Optional[int] = None,
                rollouts: Optional[int] = None, horizon: Optional[int] = None, seed: int = 0,
                reference: Optional[Problem] = None, threads: Optional[int] = None, anneal: bool = False,
-               K0=None, Sigma0=None, **settings) -> TrainResult: ...
+               K0: Optional[ArrayLike] = None, Sigma0: Optional[ArrayLike] = None,
+               **settings: Any) -> TrainResult: ...
 
-def generate(n: int, k: int, seed: int = 0, gamma: float = 0.9, tau: Optional[float] = None) -> Problem: ...
+def generate(n: int, k: int, *, seed: int = 0, gamma: float = 0.9, tau: Optional[float] = None) -> Problem: ...
+
+def sweep(spec: Union[str, PathLike[str]], output: Union[str, PathLike[str]], client: Any = None, *,
+          jobs: Optional[int] = None, threads: Optional[int] = None, quiet: bool = True) -> SweepReport: ...

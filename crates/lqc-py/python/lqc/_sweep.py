@@ -1,11 +1,11 @@
 """Sweeps: many problems x algorithms x seeds from one spec file, on this machine or on a
 Dask cluster, resumable; the same job list and output folder as ``lqc sweep``.
 
-    >>> import lqc
-    >>> lqc.sweep("examples/sweeps/fig2_seeds.toml", "results/fig2-seeds")      # this machine
-    >>> from dask.distributed import Client
-    >>> client = Client("tcp://scheduler:8786")        # or LocalCluster(), dask-jobqueue, ...
-    >>> lqc.sweep("examples/sweeps/fig2_seeds.toml", "results/fig2-seeds", client=client)
+    import lqc
+    lqc.sweep("examples/sweeps/fig2_seeds.toml", "results/fig2-seeds")      # this machine
+    from dask.distributed import Client
+    client = Client("tcp://scheduler:8786")        # or LocalCluster(), dask-jobqueue, ...
+    lqc.sweep("examples/sweeps/fig2_seeds.toml", "results/fig2-seeds", client=client)
 
 With a client every job is one Dask task (the Rust core releases the GIL while it runs);
 the run files come back to this process, which writes ``output/runs/<id>.json`` as each
@@ -15,9 +15,11 @@ seeds derive from the spec only, so the tables equal the local command's (apart 
 the same path (a shared file system).
 """
 import os
+from typing import Optional
 
-from . import _lqc
+from . import _lqc  # type: ignore[attr-defined]  # the compiled core: private, no stub
 from ._errors import InvalidInputError
+from ._results import SweepReport
 
 __all__ = ["sweep"]
 
@@ -27,23 +29,63 @@ def _run_job(job, threads=1):
     return _lqc.sweep_job(job, threads)
 
 
-def sweep(spec, output, client=None, *, jobs=None, threads=None, quiet=True):
-    """Run the sweep ``spec`` (a .toml or .json file) into the folder ``output``.
+def _report(d, **changes) -> SweepReport:
+    fields = dict(d, **changes)
+    return SweepReport(output=fields["output"], total=int(fields["total"]), before=int(fields["before"]),
+                       done=int(fields["done"]), failed=int(fields["failed"]), plots=list(fields["plots"]),
+                       interrupted=bool(fields["interrupted"]), lost=list(fields.get("lost", [])))
 
-    client: None runs the jobs here (as ``lqc sweep``: ``jobs`` small jobs side by side,
-    ``threads`` threads in all); a ``dask.distributed.Client`` runs each job as a task with
-    ``threads`` threads (default 1: one job per Dask worker thread).
 
-    Jobs already done in ``output`` (their run file exists) are not run again; a job that
-    fails is recorded with its error and the others go on. Ctrl-C stops the sweep, writes
-    the tables of the jobs done and raises KeyboardInterrupt (``.partial`` is the report).
+def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Optional[int] = None,
+          quiet: bool = True) -> SweepReport:
+    """Run the sweep ``spec`` into the folder ``output``, here or on a Dask cluster.
 
-    Returns a dict: output, total, before (done before this call), done, failed, plots,
-    interrupted.
+    Parameters
+    ----------
+    spec : str or os.PathLike
+        The sweep spec (``.toml`` or ``.json``; see the README's "Sweeps").
+    output : str or os.PathLike
+        The folder (created if needed; a sweep already there is resumed).
+    client : dask.distributed.Client, optional
+        None runs the jobs here, as ``lqc sweep``; a client runs each job as a task.
+    jobs : int, optional
+        Local sweeps: small jobs side by side (default one per thread).
+    threads : int, optional
+        Local: threads in all (default every core); Dask: threads of each task (default 1).
+    quiet : bool
+        Local sweeps: no plan line on stderr.
+
+    Returns
+    -------
+    SweepReport
+        Jobs in the spec, done before, done now, failed, the figures, whether it was
+        interrupted and (Dask) the tasks lost with a worker.
+
+    Raises
+    ------
+    InvalidInputError
+        A bad spec (one line naming the spec, the ``[[run]]`` and the key), or ``jobs``
+        with a client.
+    KeyboardInterrupt
+        Ctrl-C: the tables of the jobs done are written; ``.partial`` is the report.
+
+    Examples
+    --------
+    >>> import lqc, pathlib, tempfile
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "spec.toml").write_text('[problem]\\nn = 4\\nk = 2\\nseed = [1, 2]\\n[[run]]\\nalgorithm = "ipo"\\niterations = 5\\n')
+    >>> r = lqc.sweep(d / "spec.toml", d / "out")
+    >>> r.total, r.done, r.failed
+    (2, 2, 0)
     """
     spec, output = os.fspath(spec), os.fspath(output)
     if client is None:
-        return _lqc.sweep_local(spec, output, jobs, threads, quiet)
+        try:
+            return _report(_lqc.sweep_local(spec, output, jobs, threads, quiet))
+        except KeyboardInterrupt as e:
+            if isinstance(getattr(e, "partial", None), dict):
+                setattr(e, "partial", _report(getattr(e, "partial")))
+            raise
     if jobs is not None:
         raise InvalidInputError("jobs= applies to a local sweep; a Dask sweep runs one task per job")
     from dask.distributed import as_completed
@@ -66,9 +108,7 @@ def sweep(spec, output, client=None, *, jobs=None, threads=None, quiet=True):
                     _lqc.sweep_store(output, by_key[future.key], run)
         except KeyboardInterrupt as e:
             client.cancel(futures)
-            e.partial = _lqc.sweep_tables(spec, output)
+            setattr(e, "partial", _report(_lqc.sweep_tables(spec, output)))
             raise
     report = _lqc.sweep_tables(spec, output)
-    report["before"] = report["total"] - len(pending)
-    report["lost"] = lost
-    return report
+    return _report(report, before=report["total"] - len(pending), lost=lost)

@@ -45,7 +45,33 @@ def _sqrt_psd(W):
 
 
 class LqcEnv(gymnasium.Env):
-    """One rollout of the problem's system (see the module documentation)."""
+    """One rollout of a problem's system as a ``gymnasium.Env``.
+
+    ``x0 ~ N(0, D0)``, ``x' = A x + B u + w`` with ``w ~ N(0, W)``, reward
+    ``-(x'Qx + u'Ru)``; it never terminates.
+
+    Parameters
+    ----------
+    problem : lqc.Problem
+        The system.
+    max_episode_steps : int, optional
+        Truncate after this many steps (default never).
+
+    Raises
+    ------
+    InvalidInputError
+        ``problem`` is not an ``lqc.Problem`` or ``max_episode_steps`` not a positive
+        integer.
+
+    Examples
+    --------
+    >>> import lqc, lqc.gym, numpy as np
+    >>> env = lqc.gym.LqcEnv(lqc.generate(3, 2, seed=1), max_episode_steps=5)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs, reward, terminated, truncated, info = env.step(np.zeros(2))
+    >>> obs.shape, bool(reward <= 0), terminated
+    ((3,), True, False)
+    """
 
     metadata = {"render_modes": []}
 
@@ -62,12 +88,48 @@ class LqcEnv(gymnasium.Env):
         self._t = 0
 
     def reset(self, *, seed=None, options=None):
+        """Start an episode: draw ``x0 ~ N(0, D0)``.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds the environment's generator (Gymnasium's convention).
+        options : dict, optional
+            Unused.
+
+        Returns
+        -------
+        observation : numpy.ndarray
+            ``x0``, shape (n,).
+        info : dict
+            Empty.
+        """
         super().reset(seed=seed)
         self._x = self._D0_chol @ self.np_random.standard_normal(self.problem.n)
         self._t = 0
         return self._x.copy(), {}
 
     def step(self, action):
+        """Apply ``action`` for one step.
+
+        Parameters
+        ----------
+        action : array_like, shape (k,)
+            ``u``.
+
+        Returns
+        -------
+        observation : numpy.ndarray
+            ``x' = A x + B u + w``.
+        reward : float
+            ``-(x'Qx + u'Ru)``.
+        terminated : bool
+            Always False.
+        truncated : bool
+            Whether ``max_episode_steps`` steps were made.
+        info : dict
+            Empty.
+        """
         u = np.asarray(action, dtype=np.float64).reshape(self.problem.k)
         x = self._x
         cost = float(x @ self._Q @ x + u @ self._R @ u)
@@ -78,11 +140,35 @@ class LqcEnv(gymnasium.Env):
 
 
 class LqcVectorEnv(VectorEnv):
-    """num_envs rollouts of the problem's system, stepped together by the Rust simulator.
+    """``num_envs`` rollouts of a problem's system, stepped together by the Rust simulator.
 
     Autoreset (NEXT_STEP, Gymnasium's default): after a truncation at max_episode_steps,
     the next step resets every copy (they all start together, so they all truncate
-    together) and ignores its actions."""
+    together) and ignores its actions.
+
+    Parameters
+    ----------
+    problem : lqc.Problem
+        The system.
+    num_envs : int
+        Rollouts stepped together.
+    max_episode_steps : int, optional
+        Truncate after this many steps (default never).
+
+    Raises
+    ------
+    InvalidInputError
+        A bad problem, ``num_envs`` or ``max_episode_steps``.
+
+    Examples
+    --------
+    >>> import lqc, lqc.gym, numpy as np
+    >>> env = lqc.gym.LqcVectorEnv(lqc.generate(3, 2, seed=1), 4)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs, reward, terminated, truncated, info = env.step(np.zeros((4, 2)))
+    >>> obs.shape, reward.shape
+    ((4, 3), (4,))
+    """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
@@ -106,6 +192,22 @@ class LqcVectorEnv(VectorEnv):
         return int(self.np_random.integers(0, 2**63 - 1))
 
     def reset(self, *, seed=None, options=None):
+        """Start every copy: draw each ``x0 ~ N(0, D0)``.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seed of the batch (default: drawn from the environment's generator).
+        options : dict, optional
+            Unused.
+
+        Returns
+        -------
+        observations : numpy.ndarray
+            num_envs x n.
+        info : dict
+            Empty.
+        """
         super().reset(seed=seed)
         self._X = self._sim.reset(self.num_envs, seed if seed is not None else self._draw_seed())
         self._t = 0
@@ -113,6 +215,26 @@ class LqcVectorEnv(VectorEnv):
         return self._X.copy(), {}
 
     def step(self, actions):
+        """Step every copy.
+
+        Parameters
+        ----------
+        actions : array_like, num_envs x k
+            One action a copy.
+
+        Returns
+        -------
+        observations : numpy.ndarray
+            num_envs x n.
+        rewards : numpy.ndarray
+            ``-(x'Qx + u'Ru)`` of each copy.
+        terminated : numpy.ndarray
+            All False.
+        truncated : numpy.ndarray
+            All True after ``max_episode_steps`` steps.
+        info : dict
+            Empty.
+        """
         m = self.num_envs
         if self._pending_reset:
             obs, info = self.reset()
