@@ -403,7 +403,11 @@ rollouts = 60
 algorithm = "model-free-rpg"
 iterations = 3
 rollouts = 400
-gradient = ["zeroth-order", "critic"]
+[[run]]
+algorithm = "model-free-rpg"
+iterations = 3
+gradient = "critic"
+critic_rollouts = 20
 "#,
     );
     let out = d.path().join("out");
@@ -428,4 +432,26 @@ gradient = ["zeroth-order", "critic"]
     }
     let critic: Vec<_> = jobs.iter().filter(|r| r["gradient"] == "critic").collect();
     assert_eq!(critic.len(), 1);
+}
+
+/// Each gradient estimator of model-free RPG has its own keys: a key of the other one is
+/// refused before anything runs, with the keys that apply.
+#[test]
+fn a_key_of_the_other_gradient_estimator_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let spec = write(
+        d.path(),
+        "mix.toml",
+        "[problem]\nn = 3\nk = 2\n[[run]]\nalgorithm = \"model-free-rpg\"\ngradient = \"critic\"\nradius = 0.1\n",
+    );
+    let out = d.path().join("out");
+    fails(
+        &[
+            "sweep",
+            spec.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ],
+        &["unknown setting `radius`", "critic_rollouts"],
+    );
 }

@@ -2,7 +2,6 @@
 //! settings and the settings structs (through their serde names).
 
 use faer::Mat;
-use lqc::SettingsError;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 
@@ -28,20 +27,6 @@ pub(crate) fn json_of(v: &Bound<'_, PyAny>) -> Result<serde_json::Value, Failure
             "setting value {v} must be a number, a string, a boolean or None"
         )))
     }
-}
-
-/// `defaults` with the fields named in `overrides` replaced, validated by the settings'
-/// own deserializer (an unknown name or a wrong type is an error that names it).
-pub(crate) fn with_overrides<T: serde::Serialize + serde::de::DeserializeOwned>(
-    defaults: &T,
-    overrides: &[(String, serde_json::Value)],
-) -> Result<T, Failure> {
-    let mut v = serde_json::to_value(defaults).map_err(|e| Failure::Input(e.to_string()))?;
-    for (key, value) in overrides {
-        v[key.as_str()] = value.clone();
-    }
-    serde_json::from_value(v)
-        .map_err(|e| Failure::Settings(SettingsError::Malformed(e.to_string())))
 }
 
 pub(crate) fn to_mat(a: &PyReadonlyArray2<'_, f64>) -> Mat<f64> {

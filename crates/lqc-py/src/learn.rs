@@ -9,7 +9,7 @@ use pyo3::types::PyDict;
 
 use crate::environment::PyEnvironment;
 use crate::simulator::PySimulator;
-use crate::{add_stages, compute_raw, json_of, raise, run_dict, with_overrides, Failure, Problem};
+use crate::{add_stages, compute_raw, json_of, raise, run_dict, Failure, Problem};
 
 /// The learner's settings: the library's defaults for `algorithm`, with `rollouts`,
 /// `horizon` and the named `settings` replaced.
@@ -30,27 +30,26 @@ fn resolve(
             })))
         }
     };
-    let mut overrides: Vec<(String, serde_json::Value)> = Vec::new();
+    let mut overrides = serde_json::Map::new();
     if let Some(m) = rollouts {
-        overrides.push(("rollouts".into(), m.into()));
+        overrides.insert("rollouts".into(), m.into());
     }
     if let Some(l) = horizon {
-        overrides.push(("horizon".into(), l.into()));
+        overrides.insert("horizon".into(), l.into());
     }
     if let Some(kw) = settings {
         for (k, v) in kw.iter() {
             let key: String = k.extract()?;
             match json_of(&v) {
-                Ok(v) => overrides.push((key, v)),
+                Ok(v) => overrides.insert(key, v),
                 Err(e) => return Ok(Err(e)),
-            }
+            };
         }
     }
-    Ok(match &defaults {
-        Algorithm::ModelFreeRpg(s) => with_overrides(s, &overrides).map(Algorithm::ModelFreeRpg),
-        Algorithm::ModelFreeIpo(s) => with_overrides(s, &overrides).map(Algorithm::ModelFreeIpo),
-        _ => unreachable!("a model-free algorithm"),
-    })
+    // The library's one rule for settings by name (the sweep's `[[run]]` keys use it too).
+    Ok(defaults
+        .with_settings(&overrides, &[])
+        .map_err(Failure::Settings))
 }
 
 /// The run as the dict of `TrainResult`, with the model-free columns and the settings.

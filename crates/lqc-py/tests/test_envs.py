@@ -274,3 +274,15 @@ def test_critic_rpg_learns_a_numpy_environment_at_ipo_like_sample_cost(p):
     ipo = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", reference=p)
     ipo_hit = next(s for s, e in zip(ipo.samples[1:], ipo.normalized_errors[1:]) if e <= 1e-2)
     assert hit <= 10 * ipo_hit, (hit, ipo_hit)
+
+
+def test_settings_by_name_follow_the_librarys_one_rule():
+    # An unknown name, or a setting of the other gradient estimator, is refused naming it
+    # and the names that apply (the rule the sweep's [[run]] keys follow too).
+    p = lqc.generate(3, 2, seed=1)
+    with pytest.raises(lqc.InvalidInputError, match="unknown setting `radiuss`.*radius"):
+        p.model_free("rpg", iterations=1, radiuss=0.1)
+    with pytest.raises(lqc.InvalidInputError, match="unknown setting `radius`.*critic_rollouts"):
+        p.model_free("rpg", iterations=1, gradient="critic", radius=0.1)
+    r = p.model_free("rpg", iterations=2, gradient="critic", critic_rollouts=20, critic_warmup=50)
+    assert r.settings["critic_rollouts"] == 20 and "radius" not in r.settings

@@ -100,7 +100,9 @@ impl Algorithm {
         match self {
             Self::Rpg(_) | Self::Ipo(_) | Self::GaussNewton(_) => EXACT_ITERATIONS,
             Self::Transfer(_) => TRANSFER_ITERATIONS,
-            Self::ModelFreeRpg(s) if s.gradient == Gradient::Critic => CRITIC_RPG_ITERATIONS,
+            Self::ModelFreeRpg(s) if matches!(s.gradient, Gradient::Critic(_)) => {
+                CRITIC_RPG_ITERATIONS
+            }
             Self::ModelFreeRpg(_) => MODEL_FREE_RPG_ITERATIONS,
             Self::ModelFreeIpo(_) => MODEL_FREE_IPO_ITERATIONS,
         }
@@ -142,8 +144,10 @@ impl Algorithm {
     /// Rollouts of one model-free update (0 for exact algorithms).
     pub fn rollouts(&self) -> usize {
         match self {
-            Self::ModelFreeRpg(s) if s.gradient == Gradient::Critic => s.critic_rollouts,
-            Self::ModelFreeRpg(s) => s.rollouts,
+            Self::ModelFreeRpg(s) => match &s.gradient {
+                Gradient::ZerothOrder(z) => z.rollouts,
+                Gradient::Critic(c) => c.critic_rollouts,
+            },
             Self::ModelFreeIpo(s) => s.rollouts,
             _ => 0,
         }
@@ -166,17 +170,19 @@ impl Algorithm {
     pub fn state_steps_per_iteration(&self, horizon: usize) -> f64 {
         use crate::model_free::Smoothing;
         match self {
-            Self::ModelFreeRpg(s) if s.gradient == Gradient::Critic => {
-                s.critic_rollouts.max(s.critic_warmup) as f64 * horizon as f64
-            }
-            Self::ModelFreeRpg(s) => {
-                let batches = if s.smoothing == Smoothing::OnePoint {
-                    2.0
-                } else {
-                    4.0
-                };
-                batches * s.rollouts as f64 * horizon as f64
-            }
+            Self::ModelFreeRpg(s) => match &s.gradient {
+                Gradient::Critic(c) => {
+                    c.critic_rollouts.max(c.critic_warmup) as f64 * horizon as f64
+                }
+                Gradient::ZerothOrder(z) => {
+                    let batches = if z.smoothing == Smoothing::OnePoint {
+                        2.0
+                    } else {
+                        4.0
+                    };
+                    batches * z.rollouts as f64 * horizon as f64
+                }
+            },
             Self::ModelFreeIpo(s) => s.rollouts as f64 * horizon as f64,
             _ => 0.0,
         }
@@ -193,15 +199,17 @@ impl Algorithm {
         let (n, k, l) = (n as f64, k as f64, horizon as f64);
         let d = (n + k) * (n + k + 1.0) / 2.0 + 1.0;
         match self {
-            Self::ModelFreeRpg(s) if s.gradient == Gradient::Critic => {
-                let m = s.critic_rollouts.max(s.critic_warmup) as f64;
-                let dx = n * (n + 1.0) / 2.0 + 1.0;
-                8.0 * (3.0 * d * d + d * dx + m * l * (2.0 * n + k + 1.0))
-            }
-            Self::ModelFreeRpg(s) => {
-                let m = s.rollouts as f64;
-                8.0 * m * (4.0 * (k * n + k * k) + 12.0 * (n + k))
-            }
+            Self::ModelFreeRpg(s) => match &s.gradient {
+                Gradient::Critic(c) => {
+                    let m = c.critic_rollouts.max(c.critic_warmup) as f64;
+                    let dx = n * (n + 1.0) / 2.0 + 1.0;
+                    8.0 * (3.0 * d * d + d * dx + m * l * (2.0 * n + k + 1.0))
+                }
+                Gradient::ZerothOrder(z) => {
+                    let m = z.rollouts as f64;
+                    8.0 * m * (4.0 * (k * n + k * k) + 12.0 * (n + k))
+                }
+            },
             Self::ModelFreeIpo(s) => {
                 let m = s.rollouts as f64;
                 8.0 * (m * l * (2.0 * n + k + 1.0)
@@ -211,6 +219,57 @@ impl Algorithm {
             }
             _ => 0.0,
         }
+    }
+
+    /// These settings with the keys of `given` replaced, checked as the settings' own
+    /// deserializer checks them, and every key known: the one rule by which the sweep's
+    /// `[[run]]` keys and Python's keyword settings override a default. A model-free RPG's
+    /// `gradient` key picks its estimator first (with that estimator's defaults), so
+    /// `{"gradient": "critic", "critic_rollouts": 20}` is a critic with 20 rollouts and a
+    /// key of the other estimator is refused. `known_elsewhere` lists keys the caller takes
+    /// itself (named in the error, never applied here).
+    pub fn with_settings(
+        &self,
+        given: &serde_json::Map<String, serde_json::Value>,
+        known_elsewhere: &[&str],
+    ) -> Result<Self, SettingsError> {
+        use serde_json::Value;
+        let mut start = self.clone();
+        if let (Self::ModelFreeRpg(s), Some(g)) = (&mut start, given.get("gradient")) {
+            s.gradient = match g.as_str() {
+                Some("zeroth-order") => Gradient::ZerothOrder(Default::default()),
+                Some("critic") => Gradient::Critic(Default::default()),
+                _ => {
+                    return Err(SettingsError::Malformed(format!(
+                        "gradient = {g}: expected \"zeroth-order\" or \"critic\""
+                    )))
+                }
+            };
+        }
+        let mut v = serde_json::to_value(&start).expect("settings serialize");
+        let Value::Object(fields) = &mut v else {
+            unreachable!("settings serialize to an object")
+        };
+        for (key, value) in given {
+            if key == "algorithm" || !fields.contains_key(key) {
+                let mut known: Vec<&str> = fields
+                    .keys()
+                    .map(String::as_str)
+                    .filter(|k| *k != "algorithm")
+                    .chain(known_elsewhere.iter().copied())
+                    .collect();
+                known.sort_unstable();
+                known.dedup();
+                return Err(SettingsError::Malformed(format!(
+                    "unknown setting `{key}` for algorithm {} (known: {})",
+                    self.tag(),
+                    known.join(", ")
+                )));
+            }
+            fields.insert(key.clone(), value.clone());
+        }
+        serde_json::from_value(v)
+            .map_err(|e| SettingsError::Malformed(format!("algorithm {}: {e}", self.tag())))
     }
 
     /// The exact update of an exact algorithm (`None` for the model-free ones and for a

@@ -25,17 +25,6 @@ pub const MODEL_FREE_IPO_ITERATIONS: usize = 8;
 /// iterations to 1e-2), and the critic makes an iteration cheap.
 pub const CRITIC_RPG_ITERATIONS: usize = 1000;
 
-/// How model-free RPG estimates `E_K` and `H_K`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Gradient {
-    /// Algorithm 1's zeroth-order estimates from perturbed rollouts (the paper).
-    ZerothOrder,
-    /// The blocks of the LSTD-Q estimate of the Q-function (`H_K = H_uu`,
-    /// `E_K = H_uu K - H_ux`), over every transition so far ([`crate::model_free::Critic`]).
-    Critic,
-}
-
 /// The driver's settings: stopping rules, what to record, the seed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -252,24 +241,61 @@ impl GaussNewtonSettings {
     }
 }
 
-/// Settings of model-free RPG: Algorithm 1's estimates in eq. (RPG).
+/// Settings of model-free RPG: eq. (RPG) on estimates of `E_K`, `H_K` from rollouts.
+///
+/// Serialized flat, the gradient's variant named by `gradient`:
+/// `{"gradient": "zeroth-order", "rollouts": 1000, "radius": 0.05, ..., "step_scale": 1}` or
+/// `{"gradient": "critic", "critic_rollouts": 10, ...}`: each estimator has exactly its
+/// own settings. (serde cannot reject unknown keys beside a flattened enum; front ends
+/// go through [`crate::Algorithm::with_settings`], which does.)
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct ModelFreeRpgSettings {
-    /// Perturbations per estimate `m`. Default 1000: with 200, 2 of 4 systems with n = 5,
-    /// k = 3 ended above the 5e-2 accuracy target (BENCHMARKS.md, "Targets").
-    pub rollouts: usize,
+    /// How `E_K` and `H_K` are estimated (default: Algorithm 1's zeroth-order estimates).
+    #[serde(flatten)]
+    pub gradient: Gradient,
     /// Rollout length `l`; `None`: [`default_horizon`]`(gamma)`.
     pub horizon: Option<usize>,
-    /// Smoothing radius `r` (default 0.05; below the smallest diagonal entry of
-    /// `chol(Sigma)`, checked at each estimate).
-    pub radius: f64,
-    /// K step size; `None`: Lemma 4.3's `1/(2||Ĥ_K||)` with the estimate
-    /// `Ĥ_K = (1-gamma) grad_Sigma_hat + tau/2 Sigma^{-1}`.
+    /// K step size; `None`: Lemma 4.3's `1/(2||Ĥ_K||)` with the estimate `Ĥ_K`.
     pub eta1: Option<f64>,
     /// Sigma step size; `None`: Lemma 4.3's `2(1-gamma) a^2/tau`,
     /// `a = 0.99 min{tau/(2||Ĥ_K||), sigma_min(Sigma)}`.
     pub eta2: Option<f64>,
+    /// Multiplier of the automatic (Lemma 4.3) step sizes (default 1).
+    pub step_scale: f64,
+    /// Halvings of `eta2` allowed when a noisy Sigma step leaves the PD cone (default 40;
+    /// see [`SIGMA_PIVOT_FLOOR`]).
+    pub sigma_halvings: usize,
+}
+
+/// How model-free RPG estimates `E_K` and `H_K`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "gradient", rename_all = "kebab-case")]
+pub enum Gradient {
+    /// Algorithm 1's zeroth-order estimates from perturbed rollouts (the paper), with
+    /// `Ĥ_K = (1-gamma) grad_Sigma_hat + tau/2 Sigma^{-1}`.
+    ZerothOrder(ZerothOrderSettings),
+    /// The blocks of the LSTD-Q estimate of the Q-function (`H_K = H_uu`,
+    /// `E_K = H_uu K - H_ux`), over every transition so far ([`crate::model_free::Critic`]).
+    Critic(CriticSettings),
+}
+
+impl Default for Gradient {
+    fn default() -> Self {
+        Gradient::ZerothOrder(ZerothOrderSettings::default())
+    }
+}
+
+/// Algorithm 1's settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ZerothOrderSettings {
+    /// Perturbations per estimate `m`. Default 1000: with 200, 2 of 4 systems with n = 5,
+    /// k = 3 ended above the 5e-2 accuracy target (BENCHMARKS.md, "Targets").
+    pub rollouts: usize,
+    /// Smoothing radius `r` (default 0.05; below the smallest diagonal entry of
+    /// `chol(Sigma)`, checked at each estimate).
+    pub radius: f64,
     /// One-point (the paper), antithetic (default) or regression estimates.
     pub smoothing: Smoothing,
     /// Sampled or exact (default) entropy term.
@@ -278,40 +304,38 @@ pub struct ModelFreeRpgSettings {
     /// Noisy gradients make a constant step stall at a noise floor; the `1/t` tail
     /// averages it out.
     pub decay_after: Option<usize>,
-    /// Multiplier of the automatic (Lemma 4.3) step sizes (default 1).
-    pub step_scale: f64,
-    /// Halvings of `eta2` allowed when a noisy Sigma step leaves the PD cone (default 40;
-    /// see [`SIGMA_PIVOT_FLOOR`]).
-    pub sigma_halvings: usize,
-    /// Zeroth-order (default, Algorithm 1) or critic estimates of `E_K`, `H_K`. With the
-    /// critic, `rollouts`, `radius`, `smoothing`, `entropy` and `decay_after` do not apply
-    /// (its error shrinks as its data grow, so its steps need no decay).
-    pub gradient: Gradient,
-    /// Critic: fresh rollouts of the current policy an iteration (default 10).
+}
+
+impl Default for ZerothOrderSettings {
+    fn default() -> Self {
+        Self {
+            rollouts: 1000,
+            radius: 0.05,
+            smoothing: Smoothing::Antithetic,
+            entropy: EntropyMode::Exact,
+            decay_after: Some(200),
+        }
+    }
+}
+
+/// The critic's settings (its error shrinks as its data grow, so its steps need no decay).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CriticSettings {
+    /// Fresh rollouts of the current policy an iteration (default 10).
     pub critic_rollouts: usize,
-    /// Critic: rollouts of the first iteration (default 100), so that the first estimate
-    /// excites every feature.
+    /// Rollouts of the first iteration (default 100), so that the first estimate excites
+    /// every feature.
     pub critic_warmup: usize,
-    /// Critic: old transitions lose this fraction of their weight an iteration (default 0:
-    /// all kept with equal weight; off-policy LSTD-Q with exact features adds no bias from
+    /// Old transitions lose this fraction of their weight an iteration (default 0: all
+    /// kept with equal weight; off-policy LSTD-Q with exact features adds no bias from
     /// them).
     pub critic_forget: f64,
 }
 
-impl Default for ModelFreeRpgSettings {
+impl Default for CriticSettings {
     fn default() -> Self {
         Self {
-            rollouts: 1000,
-            horizon: None,
-            radius: 0.05,
-            eta1: None,
-            eta2: None,
-            smoothing: Smoothing::Antithetic,
-            entropy: EntropyMode::Exact,
-            decay_after: Some(200),
-            step_scale: 1.0,
-            sigma_halvings: 40,
-            gradient: Gradient::ZerothOrder,
             critic_rollouts: 10,
             critic_warmup: 100,
             critic_forget: 0.0,
@@ -319,28 +343,55 @@ impl Default for ModelFreeRpgSettings {
     }
 }
 
+impl Default for ModelFreeRpgSettings {
+    fn default() -> Self {
+        Self {
+            gradient: Gradient::default(),
+            horizon: None,
+            eta1: None,
+            eta2: None,
+            step_scale: 1.0,
+            sigma_halvings: 40,
+        }
+    }
+}
+
 impl ModelFreeRpgSettings {
+    /// The defaults with the critic's gradient.
+    pub fn critic() -> Self {
+        Self {
+            gradient: Gradient::Critic(CriticSettings::default()),
+            ..Self::default()
+        }
+    }
+
     /// Check every field, and resolve the horizon for discount `gamma`.
     pub fn validated(mut self, gamma: f64) -> Result<Self, SettingsError> {
-        at_least_one("rollouts", self.rollouts)?;
         self.horizon = Some(resolve_horizon(self.horizon, gamma)?);
-        positive("radius", self.radius)?;
         positive("step_scale", self.step_scale)?;
         for (setting, v) in [("eta1", self.eta1), ("eta2", self.eta2)] {
             if let Some(value) = v {
                 positive(setting, value)?;
             }
         }
-        if let Some(t) = self.decay_after {
-            at_least_one("decay_after", t)?;
-        }
-        at_least_one("critic_rollouts", self.critic_rollouts)?;
-        at_least_one("critic_warmup", self.critic_warmup)?;
-        if !(0.0..1.0).contains(&self.critic_forget) {
-            return Err(SettingsError::Malformed(format!(
-                "critic_forget must be in [0, 1), got {}",
-                self.critic_forget
-            )));
+        match &self.gradient {
+            Gradient::ZerothOrder(z) => {
+                at_least_one("rollouts", z.rollouts)?;
+                positive("radius", z.radius)?;
+                if let Some(t) = z.decay_after {
+                    at_least_one("decay_after", t)?;
+                }
+            }
+            Gradient::Critic(c) => {
+                at_least_one("critic_rollouts", c.critic_rollouts)?;
+                at_least_one("critic_warmup", c.critic_warmup)?;
+                if !(0.0..1.0).contains(&c.critic_forget) {
+                    return Err(SettingsError::Malformed(format!(
+                        "critic_forget must be in [0, 1), got {}",
+                        c.critic_forget
+                    )));
+                }
+            }
         }
         Ok(self)
     }

@@ -215,10 +215,15 @@ fn same_seed_same_run_with_one_or_two_threads() {
         pool.install(|| {
             let mut env = Simulator::new(&p);
             let settings = ModelFreeRpgSettings {
-                rollouts: 40,
+                gradient: lqc::settings::Gradient::ZerothOrder(
+                    lqc::settings::ZerothOrderSettings {
+                        rollouts: 40,
+                        entropy: EntropyMode::Sampled,
+                        decay_after: None,
+                        ..Default::default()
+                    },
+                ),
                 horizon: Some(30),
-                entropy: EntropyMode::Sampled,
-                decay_after: None,
                 ..ModelFreeRpgSettings::default()
             };
             let run = RunSettings {
@@ -445,12 +450,8 @@ fn the_critics_blocks_converge_to_h_k_and_e_k() {
 /// within 1e-3 on a small system (measured ~1e-5), and within 10x IPO's samples to 1e-2.
 #[test]
 fn critic_rpg_with_defaults_meets_its_accuracy_target() {
-    use lqc::settings::Gradient;
     let p = problem();
-    let critic = Algorithm::ModelFreeRpg(ModelFreeRpgSettings {
-        gradient: Gradient::Critic,
-        ..ModelFreeRpgSettings::default()
-    });
+    let critic = Algorithm::ModelFreeRpg(ModelFreeRpgSettings::critic());
     let ipo = Algorithm::ModelFreeIpo(ModelFreeIpoSettings::default());
     let go = |s: &Algorithm| {
         let run_settings = RunSettings {
@@ -486,4 +487,58 @@ fn critic_rpg_with_defaults_meets_its_accuracy_target() {
         reach(&c),
         reach(&i)
     );
+}
+
+/// Settings are overridden by name through one rule: a `gradient` key picks the estimator
+/// (with its defaults), a key of the other estimator or an unknown key is refused, with the
+/// known keys; values are checked as the settings' own deserializer checks them.
+#[test]
+fn settings_are_overridden_by_name_and_each_estimator_has_its_own() {
+    use lqc::settings::Gradient;
+    use serde_json::json;
+    let map = |v: serde_json::Value| v.as_object().unwrap().clone();
+    let rpg = Algorithm::default_for("model-free-rpg").unwrap();
+    let critic = rpg
+        .with_settings(
+            &map(json!({"gradient": "critic", "critic_rollouts": 20})),
+            &[],
+        )
+        .unwrap();
+    match &critic {
+        Algorithm::ModelFreeRpg(s) => match &s.gradient {
+            Gradient::Critic(c) => assert_eq!((c.critic_rollouts, c.critic_warmup), (20, 100)),
+            other => panic!("{other:?}"),
+        },
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(
+        critic.default_iterations(),
+        lqc::settings::CRITIC_RPG_ITERATIONS
+    );
+    let radius = rpg
+        .with_settings(&map(json!({"radius": 0.02})), &[])
+        .unwrap();
+    assert_eq!(radius.rollouts(), 1000);
+    for (given, says) in [
+        (
+            json!({"gradient": "critic", "radius": 0.1}),
+            "unknown setting `radius`",
+        ),
+        (
+            json!({"critic_rollouts": 5}),
+            "unknown setting `critic_rollouts`",
+        ),
+        (json!({"radiuss": 0.1}), "known: decay_after, entropy, eta1"),
+        (
+            json!({"gradient": "second-order"}),
+            "expected \"zeroth-order\" or \"critic\"",
+        ),
+        (json!({"rollouts": "many"}), "algorithm model-free-rpg"),
+    ] {
+        let e = rpg
+            .with_settings(&map(given.clone()), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(says), "{given}: {e}");
+    }
 }

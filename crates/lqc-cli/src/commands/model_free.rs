@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 
 use lqc::model_free::{lstdq_size, EntropyMode, Smoothing};
+use lqc::settings::{CriticSettings, Gradient, ZerothOrderSettings};
 use lqc::{Algorithm, Init, Job, Lqc, RunSettings, Source};
 use serde_json::Value;
 
@@ -136,14 +137,8 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
     };
     match &mut s {
         Algorithm::ModelFreeRpg(r) => {
-            if let Some(v) = a.rollouts {
-                r.rollouts = v;
-            }
             if a.horizon.is_some() {
                 r.horizon = a.horizon;
-            }
-            if let Some(v) = a.radius {
-                r.radius = v;
             }
             if a.eta1.is_some() {
                 r.eta1 = a.eta1;
@@ -151,51 +146,13 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
             if a.eta2.is_some() {
                 r.eta2 = a.eta2;
             }
-            if let Some(t) = a.decay_after {
-                r.decay_after = (t > 0).then_some(t);
-            }
             if let Some(v) = a.step_scale {
                 r.step_scale = v;
             }
             if let Some(v) = a.sigma_halvings {
                 r.sigma_halvings = v;
             }
-            if let Some(e) = a.entropy {
-                r.entropy = match e {
-                    EntropyArg::Sampled => EntropyMode::Sampled,
-                    EntropyArg::Exact => EntropyMode::Exact,
-                };
-            }
-            if let Some(m) = a.smoothing {
-                r.smoothing = match m {
-                    SmoothingArg::OnePoint => Smoothing::OnePoint,
-                    SmoothingArg::Antithetic => Smoothing::Antithetic,
-                    SmoothingArg::Regression => Smoothing::Regression,
-                };
-            }
-            if a.gradient == Some(GradientArg::Critic) {
-                r.gradient = lqc::settings::Gradient::Critic;
-                for (flag, given) in [
-                    ("--rollouts", a.rollouts.is_some()),
-                    ("--radius", a.radius.is_some()),
-                    ("--decay-after", a.decay_after.is_some()),
-                    ("--entropy", a.entropy.is_some()),
-                    ("--smoothing", a.smoothing.is_some()),
-                ] {
-                    if given {
-                        return Err(UserError::input(format!(
-                            "lqc model-free: {flag} applies to --gradient zeroth-order only (the critic uses --critic-rollouts)"
-                        )));
-                    }
-                }
-                if let Some(m) = a.critic_rollouts {
-                    r.critic_rollouts = m;
-                }
-            } else if a.critic_rollouts.is_some() {
-                return Err(UserError::input(
-                    "lqc model-free: --critic-rollouts applies to --gradient critic only",
-                ));
-            }
+            r.gradient = gradient_from(a)?;
         }
         Algorithm::ModelFreeIpo(i) => {
             for (flag, given) in [
@@ -234,6 +191,60 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
         run.seed = seed;
     }
     Ok((s, run))
+}
+
+/// The gradient estimator of the flags: zeroth-order (`--rollouts`, `--radius`,
+/// `--decay-after`, `--entropy`, `--smoothing`) or the critic (`--critic-rollouts`); a
+/// flag of the other estimator is an error.
+fn gradient_from(a: &ModelFreeArgs) -> UserResult<Gradient> {
+    let zeroth_order_flags = [
+        ("--rollouts", a.rollouts.is_some()),
+        ("--radius", a.radius.is_some()),
+        ("--decay-after", a.decay_after.is_some()),
+        ("--entropy", a.entropy.is_some()),
+        ("--smoothing", a.smoothing.is_some()),
+    ];
+    if a.gradient == Some(GradientArg::Critic) {
+        if let Some((flag, _)) = zeroth_order_flags.iter().find(|(_, given)| *given) {
+            return Err(UserError::input(format!(
+                "lqc model-free: {flag} applies to --gradient zeroth-order only (the critic uses --critic-rollouts)"
+            )));
+        }
+        let mut c = CriticSettings::default();
+        if let Some(m) = a.critic_rollouts {
+            c.critic_rollouts = m;
+        }
+        return Ok(Gradient::Critic(c));
+    }
+    if a.critic_rollouts.is_some() {
+        return Err(UserError::input(
+            "lqc model-free: --critic-rollouts applies to --gradient critic only",
+        ));
+    }
+    let mut z = ZerothOrderSettings::default();
+    if let Some(v) = a.rollouts {
+        z.rollouts = v;
+    }
+    if let Some(v) = a.radius {
+        z.radius = v;
+    }
+    if let Some(t) = a.decay_after {
+        z.decay_after = (t > 0).then_some(t);
+    }
+    if let Some(e) = a.entropy {
+        z.entropy = match e {
+            EntropyArg::Sampled => EntropyMode::Sampled,
+            EntropyArg::Exact => EntropyMode::Exact,
+        };
+    }
+    if let Some(m) = a.smoothing {
+        z.smoothing = match m {
+            SmoothingArg::OnePoint => Smoothing::OnePoint,
+            SmoothingArg::Antithetic => Smoothing::Antithetic,
+            SmoothingArg::Regression => Smoothing::Regression,
+        };
+    }
+    Ok(Gradient::ZerothOrder(z))
 }
 
 /// A note before a model-free IPO run whose LSTD-Q system is large (`None` below ~1e11

@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use lqc::settings::{Gradient, ModelFreeRpgSettings};
+use lqc::settings::{Gradient, ModelFreeRpgSettings, ZerothOrderSettings};
 use lqc::{random_problem, Algorithm, Job, RandomSpec, Run as ModelFreeRun, RunSettings, Source};
 use serde_json::json;
 
@@ -30,23 +30,23 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
     // RPG as `lqc model-free` defaults: 1000 perturbations, 500 updates, decay after 200.
     // RPG and IPO with the library's defaults (`lqc model-free`); --quick shortens RPG to
     // 60 updates of 60 perturbations, with the decay after 2/5 of them as the defaults do.
-    let defaults = ModelFreeRpgSettings::default();
+    let defaults = ZerothOrderSettings::default();
     let (rpg_iters, rpg_m) = if args.quick {
         (60, 60)
     } else {
         (lqc::settings::MODEL_FREE_RPG_ITERATIONS, defaults.rollouts)
     };
     let rpg = Algorithm::ModelFreeRpg(ModelFreeRpgSettings {
-        rollouts: rpg_m,
-        decay_after: Some(rpg_iters * 2 / 5),
-        ..defaults
+        gradient: Gradient::ZerothOrder(ZerothOrderSettings {
+            rollouts: rpg_m,
+            decay_after: Some(rpg_iters * 2 / 5),
+            ..defaults
+        }),
+        ..ModelFreeRpgSettings::default()
     });
     let ipo = Algorithm::ModelFreeIpo(Default::default());
     // RPG from the critic, with the library's defaults (fast enough for --quick too).
-    let critic = Algorithm::ModelFreeRpg(ModelFreeRpgSettings {
-        gradient: Gradient::Critic,
-        ..ModelFreeRpgSettings::default()
-    });
+    let critic = Algorithm::ModelFreeRpg(ModelFreeRpgSettings::critic());
     let problem = random_problem(&RandomSpec::new(n, k, pseed))
         .map_err(|e| UserError::failure(e.to_string()))?;
     let horizon = lqc::model_free::default_horizon(problem.gamma());

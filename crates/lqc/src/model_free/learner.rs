@@ -129,14 +129,17 @@ impl ModelFreeRpg {
         at: &Iterate<'_>,
     ) -> Result<Step, AlgorithmError> {
         let (s, policy) = (&self.settings, at.policy);
+        let Gradient::Critic(c) = &s.gradient else {
+            unreachable!("the critic's step")
+        };
         let first = self.critic.is_none();
         let critic = self
             .critic
             .get_or_insert_with(|| Critic::new(env.state_dim(), env.action_dim()));
         let m = if first {
-            s.critic_warmup
+            c.critic_warmup
         } else {
-            s.critic_rollouts
+            c.critic_rollouts
         };
         let (stats, estimated_cost) = on_policy_transitions(
             env,
@@ -147,8 +150,8 @@ impl ModelFreeRpg {
             self.objective,
             at.cancel,
         )?;
-        if s.critic_forget > 0.0 {
-            critic.forget(s.critic_forget);
+        if c.critic_forget > 0.0 {
+            critic.forget(c.critic_forget);
         }
         critic.add(&stats.transitions);
         let q = critic.q_function(policy.K(), policy.Sigma(), self.objective)?;
@@ -195,25 +198,26 @@ impl Update<dyn Environment + '_> for ModelFreeRpg {
         env: &mut (dyn Environment + '_),
         at: &Iterate<'_>,
     ) -> Result<Step, AlgorithmError> {
-        if self.settings.gradient == Gradient::Critic {
-            return self.critic_step(env, at);
-        }
         let (s, policy) = (&self.settings, at.policy);
+        let z = match &s.gradient {
+            Gradient::Critic(_) => return self.critic_step(env, at),
+            Gradient::ZerothOrder(z) => z,
+        };
         let est = estimate_gradients(
             env,
             self.objective,
             policy.K(),
             policy.Sigma(),
-            s.rollouts,
+            z.rollouts,
             self.horizon,
-            s.radius,
-            s.smoothing,
-            s.entropy,
+            z.radius,
+            z.smoothing,
+            z.entropy,
             at.seed,
             at.cancel,
         )?;
         self.t += 1;
-        let decay = s
+        let decay = z
             .decay_after
             .map_or(1.0, |T| (T as f64 / self.t as f64).min(1.0));
         let (g, tau) = (self.objective.gamma, self.objective.tau);

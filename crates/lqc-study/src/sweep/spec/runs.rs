@@ -189,7 +189,10 @@ pub(super) fn resolve_algorithm(
         mf => {
             // model-free-rpg | model-free-ipo: the library's tagged settings, without the tag.
             let defaults = Algorithm::default_for(mf).expect("a model-free algorithm");
-            let s: Algorithm = overlay(&defaults, given, elsewhere, &what)?;
+            let elsewhere: Vec<&str> = elsewhere.iter().map(String::as_str).collect();
+            let s = defaults
+                .with_settings(given, &elsewhere)
+                .map_err(|e| e.to_string())?;
             s.clone().validated(gamma).map_err(|e| e.to_string())?;
             let mut v = to(&s);
             if let Value::Object(m) = &mut v {
