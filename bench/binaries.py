@@ -7,6 +7,10 @@ For each command, runs old and new alternately (a warm-up each, then `--runs` ro
 run each), and prints the median wall time of each side, the ratio of the medians
 (old / new: above 1 means the new binary is faster) and the median of the per-round
 ratios. Inputs are generated once by the old binary; both sides read the same files.
+
+With `--old-kernels` and `--new-kernels` (two builds of the `kernel_timings` example) it also
+times the kernels in-process at n = 400, k = 200 (Stein, nearly unstable Stein, Riccati, an
+IPO iteration): both processes stay up and are asked for a round of 3 runs alternately.
 """
 import argparse
 import os
@@ -57,13 +61,48 @@ def timed(binary, args, d):
     return time.perf_counter() - t
 
 
+def kernels(old_kt, new_kt, old, runs):
+    import json
+    with tempfile.TemporaryDirectory() as d:
+        subprocess.run([old, "generate", "--n", "400", "--k", "200", "--seed", "1", "--npy", "--output",
+                        os.path.join(d, "K400.json")], check=True, capture_output=True)
+        procs = [subprocess.Popen([kt, d, "K400", "0.9"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                 for kt in (old_kt, new_kt)]
+
+        def ask(p, kernel):
+            p.stdin.write(f"{kernel} 3\n")
+            p.stdin.flush()
+            return statistics.median(json.loads(p.stdout.readline())["seconds"])
+
+        print("\n| kernel, n = 400 | old (median s) | new (median s) | old / new |")
+        print("|---|---|---|---|")
+        for kernel in ("stein", "stein99", "riccati", "ipo"):
+            t = ([], [])
+            for _ in range(runs):
+                for side, p in enumerate(procs):
+                    t[side].append(ask(p, kernel))
+                    time.sleep(0.2)
+            mo, mn = statistics.median(t[0]), statistics.median(t[1])
+            print(f"| {kernel} | {mo:.4f} | {mn:.4f} | {mo / mn:.2f} |", flush=True)
+        for p in procs:
+            p.stdin.close()
+            p.wait()
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--old", required=True)
     ap.add_argument("--new", required=True)
     ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--old-kernels")
+    ap.add_argument("--new-kernels")
+    ap.add_argument("--kernels-only", action="store_true")
     a = ap.parse_args()
     old, new = os.path.abspath(a.old), os.path.abspath(a.new)
+    if a.old_kernels and a.new_kernels:
+        kernels(os.path.abspath(a.old_kernels), os.path.abspath(a.new_kernels), old, a.runs)
+    if a.kernels_only:
+        return
     with tempfile.TemporaryDirectory() as d:
         setup(old, d)
         print("| command | old (median s) | new (median s) | old / new | paired |")
