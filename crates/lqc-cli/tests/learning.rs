@@ -464,3 +464,78 @@ fn model_free_rpg_from_the_critic_is_selected_by_a_flag_and_recorded() {
     assert_eq!(refused.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&refused.stderr).contains("--gradient zeroth-order only"));
 }
+
+/// `lqc model-free --algorithm ce`: certainty equivalence reaches 1e-3 in a few thousand
+/// state-steps, its run file records each update's estimate errors against the problem
+/// file, an RPG flag is refused, and a sweep runs it as `model-free-ce`.
+#[test]
+fn certainty_equivalence_from_the_command_line_and_a_sweep() {
+    let d = TempDir::new().unwrap();
+    let p = generate(&d, 4, 2);
+    let out = d.path().join("ce.json");
+    lqc()
+        .args([
+            "model-free",
+            "--problem",
+            &p,
+            "--algorithm",
+            "ce",
+            "--quiet",
+            "--output",
+        ])
+        .arg(&out)
+        .assert()
+        .success();
+    let v = json(&out);
+    assert_eq!(v["algorithm"], "ce");
+    assert_eq!(v["settings"]["algorithm"], "model-free-ce");
+    let iters = v["iterations"].as_array().unwrap();
+    let last = iters.last().unwrap();
+    assert!(
+        last["normalized_error"].as_f64().unwrap().abs() < 1e-3,
+        "{last}"
+    );
+    assert!(last["samples"].as_u64().unwrap() <= 30_000);
+    let e = &iters[1]["estimate_errors"];
+    assert!(
+        e["A"].as_f64().unwrap() < 0.5 && e["Q"].as_f64().unwrap() < 1e-9,
+        "{e}"
+    );
+    let refused = lqc()
+        .args([
+            "model-free",
+            "--problem",
+            &p,
+            "--algorithm",
+            "ce",
+            "--radius",
+            "0.1",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr)
+        .contains("--radius applies to --algorithm rpg only"));
+    let spec = d.path().join("ce.toml");
+    std::fs::write(
+        &spec,
+        "[problem]\nn = 3\nk = 2\nseed = [1, 2]\n[[run]]\nalgorithm = \"model-free-ce\"\niterations = 20\n",
+    )
+    .unwrap();
+    let sweep = lqc()
+        .args(["sweep", spec.to_str().unwrap(), "--quiet", "--output"])
+        .arg(d.path().join("sweep"))
+        .output()
+        .unwrap();
+    assert!(
+        sweep.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sweep.stderr)
+    );
+    let jobs = std::fs::read_to_string(d.path().join("sweep").join("jobs.csv")).unwrap();
+    assert_eq!(
+        jobs.lines().filter(|l| l.contains("model-free-ce")).count(),
+        2,
+        "{jobs}"
+    );
+}

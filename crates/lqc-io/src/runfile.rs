@@ -37,6 +37,20 @@ pub fn run_json(run: &Run, settings: Value) -> UserResult<Value> {
                 .val("estimated_cost", opt(r.estimated_cost)?)
                 .int("sigma_shortened", r.sigma_halvings);
         }
+        if let Some(e) = &r.estimate_errors {
+            // A model-based learner's estimates against the true problem.
+            let mut errors = Object::new();
+            errors
+                .num("A", e.A)?
+                .num("B", e.B)?
+                .num("Q", e.Q)?
+                .num("R", e.R)?
+                .num("W", e.W)?;
+            o.val("estimate_errors", errors.into_value());
+        }
+        if let Some(note) = &r.note {
+            o.val("note", Value::String(note.clone()));
+        }
         iters.push(o.into_value());
     }
     let stop = stop_json(&run.stop);

@@ -22,11 +22,12 @@ fn resolve(
     let defaults = match algorithm {
         "rpg" => Algorithm::ModelFreeRpg(Default::default()),
         "ipo" => Algorithm::ModelFreeIpo(Default::default()),
+        "ce" => Algorithm::ModelFreeCe(Default::default()),
         other => {
             return Ok(Err(Failure::Settings(lqc::SettingsError::Unknown {
                 setting: "algorithm",
                 value: other.to_string(),
-                expected: "rpg or ipo",
+                expected: "rpg, ipo or ce",
             })))
         }
     };

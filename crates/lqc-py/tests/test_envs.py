@@ -286,3 +286,19 @@ def test_settings_by_name_follow_the_librarys_one_rule():
         p.model_free("rpg", iterations=1, gradient="critic", radius=0.1)
     r = p.model_free("rpg", iterations=2, gradient="critic", critic_rollouts=20, critic_warmup=50)
     assert r.settings["critic_rollouts"] == 20 and "radius" not in r.settings
+
+
+def test_certainty_equivalence_on_a_numpy_environment_matches_the_simulator():
+    # The same learner on the same system written in numpy (other random streams) and on the
+    # core's simulator: over 3 seeds each, the final normalized errors are in the same range
+    # (the error after N transitions is a random variable of order 1/N: here ~1e-5).
+    p = lqc.generate(4, 2, seed=1, gamma=0.9)
+    q = lqc.Problem(p.A, p.B, p.Q, p.R, p.gamma, p.tau, W=0.01 * np.eye(4))
+    mine = [lqc.model_free(NumpyEnv(q), q.gamma, q.tau, "ce", reference=q, seed=s).normalized_errors[-1]
+            for s in range(3)]
+    ours = [q.model_free("ce", seed=s).normalized_errors[-1] for s in range(3)]
+    for e in mine + ours:
+        assert 0 <= e <= 1e-3, (mine, ours)
+    assert max(np.mean(mine), np.mean(ours)) <= 10 * min(np.mean(mine), np.mean(ours)), (mine, ours)
+    r = q.model_free("ce", iterations=3)
+    assert r.settings["algorithm"] == "model-free-ce" and r.stop.reason == "max_iterations"

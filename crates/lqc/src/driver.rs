@@ -48,6 +48,26 @@ pub struct Record {
     pub estimated_cost: Option<f64>,
     /// The stage of a discount-annealed run ([`crate::anneal`]); 0 otherwise.
     pub stage: usize,
+    /// A model-based learner's estimates against the true problem, when it is known.
+    pub estimate_errors: Option<EstimateErrors>,
+    /// What the update said about this step (e.g. why it kept the policy).
+    pub note: Option<String>,
+}
+
+/// Relative Frobenius errors `||M_hat - M||_F / ||M||_F` of an estimated model (absolute
+/// where `M = 0`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EstimateErrors {
+    /// Of `A`.
+    pub A: f64,
+    /// Of `B`.
+    pub B: f64,
+    /// Of `Q`.
+    pub Q: f64,
+    /// Of `R`.
+    pub R: f64,
+    /// Of `W`.
+    pub W: f64,
 }
 
 /// Why a run stopped.
@@ -153,6 +173,10 @@ pub(crate) struct Assessment {
 pub(crate) trait Evaluator {
     /// `C*` of the normalized errors.
     fn optimal_cost(&self) -> f64;
+    /// The problem behind the data, when known (for the errors of estimated models).
+    fn reference(&self) -> Option<&Lqc> {
+        None
+    }
     /// Assess `policy`; `known` is its value evaluation when an update already computed it.
     fn assess(
         &mut self,
@@ -184,6 +208,10 @@ impl<'a> ExactEvaluator<'a> {
 impl Evaluator for ExactEvaluator<'_> {
     fn optimal_cost(&self) -> f64 {
         self.optimal_cost
+    }
+
+    fn reference(&self) -> Option<&Lqc> {
+        Some(self.problem)
     }
 
     fn assess(
@@ -258,6 +286,8 @@ fn record(
         samples,
         estimated_cost: step.and_then(|s| s.estimated_cost),
         stage: 0,
+        estimate_errors: None,
+        note: step.and_then(|s| s.note.clone()),
     }
 }
 
@@ -365,7 +395,12 @@ pub(crate) fn execute<D: ?Sized + Data>(
                     break;
                 }
             };
-            history.push(record(t, &next, Some(&step), data.samples(), &start));
+            let mut r = record(t, &next, Some(&step), data.samples(), &start);
+            r.estimate_errors = match (&step.estimate, evaluator.reference()) {
+                (Some(e), Some(p)) => Some(e.errors_against(p)),
+                _ => None,
+            };
+            history.push(r);
             policy = step.policy;
             current = next;
             let last = history.last().expect("just pushed");

@@ -13,7 +13,10 @@ use crate::algorithms::{GaussNewton, Ipo, Rpg, Update};
 use crate::anneal::{self, AnnealSettings};
 use crate::driver::{self as driver, Observer, Run, RunSettings};
 use crate::error::{AlgorithmError, SettingsError};
-use crate::model_free::{Environment, ModelFreeIpo, ModelFreeRpg, Objective, Simulator};
+use crate::model_free::{
+    CertaintyEquivalence, Environment, ModelFreeCeSettings, ModelFreeIpo, ModelFreeRpg, Objective,
+    Simulator, CE_ITERATIONS,
+};
 use crate::optimal::solve_optimal;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
@@ -51,6 +54,9 @@ pub enum Algorithm {
     ModelFreeRpg(ModelFreeRpgSettings),
     /// Model-free IPO (LSTD-Q, then eq. (IPO)).
     ModelFreeIpo(ModelFreeIpoSettings),
+    /// Certainty equivalence: least squares for `A, B, Q, R, W` from every transition so
+    /// far, then Theorem 2.1 on the estimated problem.
+    ModelFreeCe(ModelFreeCeSettings),
 }
 
 impl Algorithm {
@@ -64,6 +70,7 @@ impl Algorithm {
             "transfer" => Self::Transfer(TransferSettings::default()),
             "model-free-rpg" => Self::ModelFreeRpg(ModelFreeRpgSettings::default()),
             "model-free-ipo" => Self::ModelFreeIpo(ModelFreeIpoSettings::default()),
+            "model-free-ce" => Self::ModelFreeCe(ModelFreeCeSettings::default()),
             other => {
                 return Err(SettingsError::Unknown {
                     setting: "algorithm",
@@ -76,7 +83,7 @@ impl Algorithm {
 
     /// Every algorithm's name, as [`Algorithm::default_for`] takes them.
     pub const NAMES: &'static str =
-        "rpg, ipo, gauss-newton, transfer, model-free-rpg or model-free-ipo";
+        "rpg, ipo, gauss-newton, transfer, model-free-rpg, model-free-ipo or model-free-ce";
 
     /// The algorithm's tag (`"model-free-rpg"`, ...).
     pub fn tag(&self) -> &'static str {
@@ -87,12 +94,16 @@ impl Algorithm {
             Self::Transfer(_) => "transfer",
             Self::ModelFreeRpg(_) => "model-free-rpg",
             Self::ModelFreeIpo(_) => "model-free-ipo",
+            Self::ModelFreeCe(_) => "model-free-ce",
         }
     }
 
     /// Whether the algorithm learns from an environment (it never sees the model).
     pub fn is_model_free(&self) -> bool {
-        matches!(self, Self::ModelFreeRpg(_) | Self::ModelFreeIpo(_))
+        matches!(
+            self,
+            Self::ModelFreeRpg(_) | Self::ModelFreeIpo(_) | Self::ModelFreeCe(_)
+        )
     }
 
     /// The default number of updates.
@@ -105,6 +116,7 @@ impl Algorithm {
             }
             Self::ModelFreeRpg(_) => MODEL_FREE_RPG_ITERATIONS,
             Self::ModelFreeIpo(_) => MODEL_FREE_IPO_ITERATIONS,
+            Self::ModelFreeCe(_) => CE_ITERATIONS,
         }
     }
 
@@ -137,6 +149,7 @@ impl Algorithm {
             }
             Self::ModelFreeRpg(s) => Self::ModelFreeRpg(s.validated(gamma)?),
             Self::ModelFreeIpo(s) => Self::ModelFreeIpo(s.validated(gamma)?),
+            Self::ModelFreeCe(s) => Self::ModelFreeCe(s.validated(gamma)?),
             ipo @ Self::Ipo(_) => ipo,
         })
     }
@@ -149,6 +162,7 @@ impl Algorithm {
                 Gradient::Critic(c) => c.critic_rollouts,
             },
             Self::ModelFreeIpo(s) => s.rollouts,
+            Self::ModelFreeCe(s) => s.rollouts,
             _ => 0,
         }
     }
@@ -159,6 +173,7 @@ impl Algorithm {
         match self {
             Self::ModelFreeRpg(s) => s.horizon,
             Self::ModelFreeIpo(s) => s.horizon,
+            Self::ModelFreeCe(s) => s.horizon,
             _ => None,
         }
     }
@@ -184,6 +199,7 @@ impl Algorithm {
                 }
             },
             Self::ModelFreeIpo(s) => s.rollouts as f64 * horizon as f64,
+            Self::ModelFreeCe(s) => s.rollouts as f64 * horizon as f64,
             _ => 0.0,
         }
     }
@@ -216,6 +232,13 @@ impl Algorithm {
                     + 2.0 * d * d
                     + 3.0 * 256.0 * d
                     + 12.0 * m * (n + k))
+            }
+            Self::ModelFreeCe(s) => {
+                // The rollouts' transitions and the fits' sums ((n+k)^2 + n(n+k) + n^2
+                // and D^2 with D ~ (n^2 + k^2)/2 cost features).
+                let m = s.rollouts as f64;
+                let p = n * (n + 1.0) / 2.0 + k * (k + 1.0) / 2.0;
+                8.0 * (m * l * (2.0 * n + k + 1.0) + 3.0 * (n + k) * (n + k) + 2.0 * p * p)
             }
             _ => 0.0,
         }
@@ -298,6 +321,11 @@ impl Algorithm {
             Self::ModelFreeIpo(s) => {
                 let l = ModelFreeIpo::new(s.clone(), objective)?;
                 let resolved = Self::ModelFreeIpo(l.settings().clone());
+                (Box::new(l), resolved)
+            }
+            Self::ModelFreeCe(s) => {
+                let l = CertaintyEquivalence::new(s.clone(), objective)?;
+                let resolved = Self::ModelFreeCe(l.settings().clone());
                 (Box::new(l), resolved)
             }
             other => {

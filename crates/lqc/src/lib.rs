@@ -56,9 +56,11 @@ pub mod settings;
 pub mod theory;
 pub mod transfer;
 
-pub use algorithms::{GaussNewton, Ipo, Iterate, Rpg, Step, StepRule, Update};
+pub use algorithms::{GaussNewton, Ipo, Iterate, ModelEstimate, Rpg, Step, StepRule, Update};
 pub use anneal::{AnnealSettings, Stage};
-pub use driver::{normalized_error, run, Observer, Record, Run, RunSettings, Silent, Stop};
+pub use driver::{
+    normalized_error, run, EstimateErrors, Observer, Record, Run, RunSettings, Silent, Stop,
+};
 pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
 pub use error::{
     AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SettingsError, SteinError,

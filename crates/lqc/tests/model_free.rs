@@ -542,3 +542,131 @@ fn settings_are_overridden_by_name_and_each_estimator_has_its_own() {
         assert!(e.contains(says), "{given}: {e}");
     }
 }
+
+/// The benchmark problem of the sample-efficiency comparison: n = 4, k = 2, W = 0.01 I.
+fn benchmark_problem(n: usize, k: usize) -> Lqc {
+    random_problem(&RandomSpec {
+        noise: 0.01,
+        ..RandomSpec::new(n, k, 1)
+    })
+    .unwrap()
+}
+
+/// Certainty equivalence on `p`'s simulator with `settings` and `iterations` updates.
+fn ce(
+    p: &Lqc,
+    settings: lqc::model_free::ModelFreeCeSettings,
+    iterations: usize,
+    seed: u64,
+) -> lqc::Run {
+    let run = RunSettings {
+        seed,
+        record_gradients: false,
+        ..RunSettings::with_iterations(iterations)
+    };
+    learn(
+        Source::Problem(p),
+        &job(Algorithm::ModelFreeCe(settings), run),
+        &mut lqc::Silent,
+    )
+    .unwrap()
+    .run
+}
+
+/// The estimates of `A, B` converge as 1/sqrt(samples): 64 times the rollouts divide the
+/// mean relative error over 4 seeds by at least 4 (8 for an exact 1/sqrt; measured ~7);
+/// the noise-free stage costs give `Q, R` to rounding from the first batch; `W`'s error
+/// shrinks too.
+#[test]
+fn certainty_equivalence_estimates_converge_as_one_over_root_samples() {
+    use lqc::model_free::ModelFreeCeSettings;
+    let p = benchmark_problem(4, 2);
+    let err = |rollouts: usize| {
+        let (mut a, mut b, mut w, mut qr) = (0.0, 0.0, 0.0, 0.0f64);
+        for seed in 1..=4 {
+            let settings = ModelFreeCeSettings {
+                rollouts,
+                horizon: Some(40),
+            };
+            let run = ce(&p, settings, 1, seed);
+            let e = run.history[1].estimate_errors.expect("a known reference");
+            a += e.A / 4.0;
+            b += e.B / 4.0;
+            w += e.W / 4.0;
+            qr = qr.max(e.Q).max(e.R);
+        }
+        (a, b, w, qr)
+    };
+    let (small, large) = (err(5), err(320));
+    assert!(
+        large.0 < small.0 / 4.0 && large.1 < small.1 / 4.0,
+        "{small:?} -> {large:?}"
+    );
+    assert!(large.2 < small.2 / 2.0, "W: {small:?} -> {large:?}");
+    assert!(
+        small.3 < 1e-9 && large.3 < 1e-9,
+        "Q, R: {small:?} {large:?}"
+    );
+}
+
+/// With its defaults, certainty equivalence meets the frontier's targets at n = 4, k = 2
+/// (median over 5 seeds of the state-steps to 1e-2 at most 1e3, to 1e-4 at most 3e4;
+/// measured 132 and ~3000) and reaches 1e-4 at n = 10, k = 5.
+#[test]
+fn certainty_equivalence_with_defaults_meets_its_targets() {
+    let reach = |r: &lqc::Run, target: f64| {
+        r.history
+            .iter()
+            .skip(1)
+            .find(|h| h.normalized_error.abs() <= target)
+            .and_then(|h| h.samples)
+            .map_or(f64::INFINITY, |s| s as f64)
+    };
+    let p = benchmark_problem(4, 2);
+    let default_iterations = Algorithm::default_for("model-free-ce")
+        .unwrap()
+        .default_iterations();
+    let runs: Vec<lqc::Run> = (1..=5)
+        .map(|seed| ce(&p, Default::default(), default_iterations, seed))
+        .collect();
+    let median = |t: f64| {
+        let mut v: Vec<f64> = runs.iter().map(|r| reach(r, t)).collect();
+        v.sort_by(f64::total_cmp);
+        v[2]
+    };
+    assert!(median(1e-2) <= 1e3, "to 1e-2: {}", median(1e-2));
+    assert!(median(1e-4) <= 3e4, "to 1e-4: {}", median(1e-4));
+    let big = benchmark_problem(10, 5);
+    let r = ce(&big, Default::default(), default_iterations, 1);
+    let e = r.history.last().unwrap().normalized_error;
+    assert!((0.0..=1e-4).contains(&e), "n = 10: {e:e}");
+}
+
+/// Too few transitions to determine `[A B]` keep the policy and say so; the next updates,
+/// with more data, fit the model and move.
+#[test]
+fn certainty_equivalence_keeps_the_policy_until_the_data_determine_the_model() {
+    use lqc::model_free::ModelFreeCeSettings;
+    let p = benchmark_problem(4, 2);
+    let settings = ModelFreeCeSettings {
+        rollouts: 1,
+        horizon: Some(2),
+    };
+    let run = ce(&p, settings, 12, 3);
+    let first = &run.history[1];
+    assert!(
+        first
+            .note
+            .as_deref()
+            .is_some_and(|n| n.contains("do not determine [A B]")),
+        "{:?}",
+        first.note
+    );
+    assert_eq!(first.cost, run.history[0].cost, "the policy was kept");
+    let last = run.history.last().unwrap();
+    assert!(
+        last.note.is_none() && last.estimate_errors.is_some(),
+        "{last:?}"
+    );
+    assert!(last.cost < run.history[0].cost);
+}

@@ -23,6 +23,8 @@ pub enum MfAlgorithm {
     Rpg,
     /// IPO with an LSTD-Q estimate of the Q-function.
     Ipo,
+    /// Certainty equivalence: least squares for A, B, Q, R, W, then Theorem 2.1.
+    Ce,
 }
 
 impl MfAlgorithm {
@@ -31,6 +33,7 @@ impl MfAlgorithm {
         match self {
             MfAlgorithm::Rpg => "rpg",
             MfAlgorithm::Ipo => "ipo",
+            MfAlgorithm::Ce => "ce",
         }
     }
 }
@@ -134,6 +137,7 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
     let mut s = match a.algorithm {
         MfAlgorithm::Rpg => Algorithm::ModelFreeRpg(Default::default()),
         MfAlgorithm::Ipo => Algorithm::ModelFreeIpo(Default::default()),
+        MfAlgorithm::Ce => Algorithm::ModelFreeCe(Default::default()),
     };
     match &mut s {
         Algorithm::ModelFreeRpg(r) => {
@@ -155,29 +159,21 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
             r.gradient = gradient_from(a)?;
         }
         Algorithm::ModelFreeIpo(i) => {
-            for (flag, given) in [
-                ("--radius", a.radius.is_some()),
-                ("--eta1", a.eta1.is_some()),
-                ("--eta2", a.eta2.is_some()),
-                ("--decay-after", a.decay_after.is_some()),
-                ("--step-scale", a.step_scale.is_some()),
-                ("--sigma-halvings", a.sigma_halvings.is_some()),
-                ("--entropy", a.entropy.is_some()),
-                ("--smoothing", a.smoothing.is_some()),
-                ("--gradient", a.gradient.is_some()),
-                ("--critic-rollouts", a.critic_rollouts.is_some()),
-            ] {
-                if given {
-                    return Err(UserError::input(format!(
-                        "lqc model-free: {flag} applies to --algorithm rpg only"
-                    )));
-                }
-            }
+            refuse_rpg_flags(a)?;
             if let Some(v) = a.rollouts {
                 i.rollouts = v;
             }
             if a.horizon.is_some() {
                 i.horizon = a.horizon;
+            }
+        }
+        Algorithm::ModelFreeCe(c) => {
+            refuse_rpg_flags(a)?;
+            if let Some(v) = a.rollouts {
+                c.rollouts = v;
+            }
+            if a.horizon.is_some() {
+                c.horizon = a.horizon;
             }
         }
         _ => unreachable!("a model-free algorithm"),
@@ -191,6 +187,30 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
         run.seed = seed;
     }
     Ok((s, run))
+}
+
+/// IPO and certainty equivalence take `--rollouts` and `--horizon` only: a flag of RPG's is
+/// an error that says so.
+fn refuse_rpg_flags(a: &ModelFreeArgs) -> UserResult<()> {
+    for (flag, given) in [
+        ("--radius", a.radius.is_some()),
+        ("--eta1", a.eta1.is_some()),
+        ("--eta2", a.eta2.is_some()),
+        ("--decay-after", a.decay_after.is_some()),
+        ("--step-scale", a.step_scale.is_some()),
+        ("--sigma-halvings", a.sigma_halvings.is_some()),
+        ("--entropy", a.entropy.is_some()),
+        ("--smoothing", a.smoothing.is_some()),
+        ("--gradient", a.gradient.is_some()),
+        ("--critic-rollouts", a.critic_rollouts.is_some()),
+    ] {
+        if given {
+            return Err(UserError::input(format!(
+                "lqc model-free: {flag} applies to --algorithm rpg only"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The gradient estimator of the flags: zeroth-order (`--rollouts`, `--radius`,

@@ -357,8 +357,9 @@ class Problem:
 
         Parameters
         ----------
-        algorithm : {"rpg", "ipo"}
-            Model-free RPG (Algorithm 1's or a critic's gradient) or IPO (LSTD-Q).
+        algorithm : {"rpg", "ipo", "ce"}
+            Model-free RPG (Algorithm 1's or a critic's gradient), IPO (LSTD-Q) or
+            certainty equivalence.
         iterations, rollouts, horizon, seed, threads, anneal, K0, Sigma0, **settings
             As for :func:`lqc.model_free`.
 
@@ -491,9 +492,10 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
         the GIL held only for the call.
     gamma, tau : float
         The objective ``E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t))``.
-    algorithm : {"ipo", "rpg"}
-        Model-free IPO (LSTD-Q, eq. IPO) or RPG (eq. RPG with Algorithm 1's zeroth-order
-        gradients, or ``gradient="critic"``).
+    algorithm : {"ipo", "rpg", "ce"}
+        Model-free IPO (LSTD-Q, eq. IPO), RPG (eq. RPG with Algorithm 1's zeroth-order
+        gradients, or ``gradient="critic"``) or certainty equivalence (least squares for
+        ``A, B, Q, R, W`` from every transition so far, then Theorem 2.1 on the estimate).
     iterations : int, optional
         Updates (default: the learner's, as ``lqc model-free``).
     rollouts : int, optional

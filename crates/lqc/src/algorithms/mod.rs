@@ -44,6 +44,48 @@ pub struct Step {
     pub evaluation: Option<ValueEvaluation>,
     /// The update's own estimate of the current policy's cost, from rollouts (model-free).
     pub estimated_cost: Option<f64>,
+    /// The model a model-based update estimated (certainty equivalence), for the record.
+    pub estimate: Option<Box<ModelEstimate>>,
+    /// What the update has to say about this step (e.g. why it kept the policy).
+    pub note: Option<String>,
+}
+
+/// A model estimated from data: `A, B, Q, R, W`.
+#[derive(Clone, Debug)]
+pub struct ModelEstimate {
+    /// The estimate of `A`.
+    pub A: faer::Mat<f64>,
+    /// The estimate of `B`.
+    pub B: faer::Mat<f64>,
+    /// The estimate of `Q`.
+    pub Q: faer::Mat<f64>,
+    /// The estimate of `R`.
+    pub R: faer::Mat<f64>,
+    /// The estimate of `W`.
+    pub W: faer::Mat<f64>,
+}
+
+impl ModelEstimate {
+    /// `||M_hat - M||_F / ||M||_F` of each matrix against `problem` (absolute when
+    /// `||M||_F = 0`, as for `W = 0`).
+    pub fn errors_against(&self, problem: &Lqc) -> crate::driver::EstimateErrors {
+        let rel = |hat: &faer::Mat<f64>, truth: faer::MatRef<'_, f64>| {
+            let d = (hat - truth).norm_l2();
+            let t = truth.norm_l2();
+            if t > 0.0 {
+                d / t
+            } else {
+                d
+            }
+        };
+        crate::driver::EstimateErrors {
+            A: rel(&self.A, problem.A()),
+            B: rel(&self.B, problem.B()),
+            Q: rel(&self.Q, problem.Q()),
+            R: rel(&self.R, problem.R()),
+            W: rel(&self.W, problem.W()),
+        }
+    }
 }
 
 impl Step {
@@ -56,6 +98,8 @@ impl Step {
             sigma_halvings: 0,
             evaluation: None,
             estimated_cost: None,
+            estimate: None,
+            note: None,
         }
     }
 }

@@ -29,7 +29,7 @@ use crate::theory::lemma_4_3;
 /// `m` rollouts of the current policy with their transitions (the data of LSTD-Q), and
 /// the mean of their discounted soft costs (exact entropy mean): the learner's estimate
 /// of the policy's cost.
-fn on_policy_transitions(
+pub(super) fn on_policy_transitions(
     env: &mut (dyn Environment + '_),
     policy: &GaussianPolicy,
     m: usize,

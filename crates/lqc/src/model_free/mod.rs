@@ -11,8 +11,11 @@
 //!   iteration (the critic of model-free RPG with `gradient = critic`);
 //! * [`ModelFreeRpg`], [`ModelFreeIpo`]: the updates of eq. (RPG) and (IPO) on those
 //!   estimates, run by the one driver [`crate::driver`];
+//! * [`CertaintyEquivalence`]: fit `A, B, Q, R, W` by least squares from every transition
+//!   so far and take the estimated problem's optimum (the model-based baseline);
 //! * [`seeds`]: how every random draw derives from the run's seed.
 
+mod certainty_equivalence;
 mod critic;
 mod env;
 mod estimator;
@@ -22,6 +25,7 @@ mod on_env;
 mod on_problem;
 pub mod seeds;
 
+pub use certainty_equivalence::{CertaintyEquivalence, ModelFreeCeSettings, CE_ITERATIONS};
 pub use critic::Critic;
 pub use env::{default_horizon, Simulator};
 pub use estimator::{cholesky_chain_rule, estimate_gradients, GradientEstimate, Smoothing};

@@ -26,12 +26,13 @@ pub use runs::{tagged, TransferSettings};
 pub const GENERATOR_KEYS: [&str; 7] = ["n", "k", "seed", "gamma", "tau", "noise", "a_scale"];
 
 /// The algorithms of a `[[run]]`: `lqc train`'s, `lqc model-free`'s (prefixed), `transfer`.
-pub const ALGORITHMS: [&str; 6] = [
+pub const ALGORITHMS: [&str; 7] = [
     "rpg",
     "ipo",
     "gauss-newton",
     "model-free-rpg",
     "model-free-ipo",
+    "model-free-ce",
     "transfer",
 ];
 
