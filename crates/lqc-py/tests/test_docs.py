@@ -8,10 +8,11 @@ import pytest
 
 import lqc
 import lqc._results
+import lqc._score
 import lqc._sweep
 import lqc.gym
 
-MODULES = [lqc, lqc._results, lqc._sweep, lqc.gym]
+MODULES = [lqc, lqc._results, lqc._score, lqc._sweep, lqc.gym]
 
 
 @pytest.mark.parametrize("module", MODULES, ids=lambda m: m.__name__)

@@ -249,3 +249,55 @@ def test_ctrl_c_cancels_only_the_call_it_interrupted():
     run = other["result"]
     assert run.stop.reason == "max_iterations"
     assert len(run.costs) == iterations + 1
+
+
+def _linear_gaussian(K, Sigma, seed):
+    """A black-box agent u ~ N(-K x, Sigma) with its log-density."""
+    rng = np.random.default_rng(seed)
+    L = np.linalg.cholesky(Sigma)
+    k = Sigma.shape[0]
+    logdet = np.linalg.slogdet(Sigma)[1]
+
+    def agent(X):
+        Z = rng.standard_normal((X.shape[0], k))
+        return -X @ K.T + Z @ L.T, -0.5 * (k * np.log(2 * np.pi) + logdet + (Z * Z).sum(axis=1))
+    return agent
+
+
+def test_score_of_a_linear_gaussian_policy_is_its_exact_cost():
+    # lqc.score knows nothing of the agent but its actions and log-densities; for a
+    # linear-Gaussian agent its estimate must cover the exact evaluation (3 seeds, 95%
+    # intervals: each covers with probability 0.95, so the check allows 2 of them; a bias of
+    # the estimator beyond the interval's width would fail it).
+    p = lqc.generate(4, 2, seed=1)
+    opt = p.solve()
+    K = opt.K * 0.7
+    Sigma = 0.5 * np.eye(2)
+    exact = p.evaluate(K, Sigma).cost
+    covered = 0
+    for seed in range(3):
+        s = lqc.score(_linear_gaussian(K, Sigma, 10 + seed), p, rollouts=2000, seed=seed)
+        assert s.cost_ci95 > 0 and s.normalized_error > 0
+        covered += abs(s.cost - exact) <= s.cost_ci95
+        assert abs(s.cost - exact) <= 2 * s.cost_ci95, (s, exact)
+    assert covered >= 2
+
+
+def test_score_of_the_optimal_policy_is_zero_and_its_interval_shrinks_with_the_gap():
+    p = lqc.generate(4, 2, seed=1)
+    opt = p.solve()
+    best = lqc.score(_linear_gaussian(opt.K, opt.Sigma, 3), p, rollouts=2000, seed=1)
+    assert abs(best.normalized_error) <= 2 * best.ci95
+    far = lqc.score(_linear_gaussian(0.3 * opt.K, 2 * opt.Sigma, 3), p, rollouts=2000, seed=1)
+    assert far.ci95 > best.ci95 and far.normalized_error > 5 * far.ci95
+    assert best.optimal_cost == opt.cost and best.horizon >= 170
+
+
+def test_score_refuses_a_policy_that_returns_the_wrong_thing():
+    p = lqc.generate(3, 2, seed=1)
+    with pytest.raises(lqc.InvalidInputError, match="expected"):
+        lqc.score(lambda X: (np.zeros((X.shape[0], 3)), np.zeros(X.shape[0])), p, rollouts=10)
+    with pytest.raises(lqc.InvalidInputError, match="pair"):
+        lqc.score(lambda X: np.zeros((X.shape[0], 2)), p, rollouts=10)
+    with pytest.raises(lqc.InvalidInputError, match="non-finite"):
+        lqc.score(lambda X: (np.full((X.shape[0], 2), np.nan), np.zeros(X.shape[0])), p, rollouts=10)

@@ -31,11 +31,13 @@ from . import _lqc
 from ._errors import AlgorithmError, EnvError, InvalidInputError, LqcError, NotStabilizableError, NotStabilizingError
 from ._results import (Bounds, Evaluation, Lemma43, Policy, Solution, Stage, Stop, SweepReport, Theorem41, Theorem53,
                        TrainResult, TransferBound)
+from ._score import Score, score
 from ._sweep import sweep
 
 __all__ = [
     "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Stop", "Stage", "TransferBound", "Bounds",
-    "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Simulator", "generate", "model_free", "sweep",
+    "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Score", "Simulator", "generate", "model_free", "score",
+    "sweep",
     "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError", "EnvError",
 ]
 

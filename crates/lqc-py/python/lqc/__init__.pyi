@@ -1,6 +1,6 @@
 from dataclasses import dataclass
 from os import PathLike
-from typing import Any, Dict, List, Optional, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -14,7 +14,8 @@ from ._errors import NotStabilizingError as NotStabilizingError
 
 __all__ = [
     "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Stop", "Stage", "TransferBound", "Bounds",
-    "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Simulator", "generate", "model_free", "sweep",
+    "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Score", "Simulator", "generate", "model_free", "score",
+    "sweep",
     "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError", "EnvError",
 ]
 
@@ -120,6 +121,19 @@ class SweepReport:
     plots: List[str]
     interrupted: bool
     lost: List[Tuple[str, str]] = ...
+
+@dataclass(frozen=True)
+class Score:
+    normalized_error: float
+    ci95: float
+    cost: float
+    cost_ci95: float
+    optimal_cost: float
+    rollouts: int
+    horizon: int
+
+def score(policy: Callable[[np.ndarray], Tuple[Any, Any]], problem: Problem, *, rollouts: int = 1000,
+          horizon: Optional[int] = None, seed: int = 0) -> Score: ...
 
 class Problem:
     def __init__(self, A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, gamma: float, tau: float, *,

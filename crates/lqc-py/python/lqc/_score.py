@@ -1,0 +1,150 @@
+"""A score for any agent: its entropy-regularized cost on a problem's true dynamics, by Monte
+Carlo with the optimal policy as a control variate, against the exact optimum."""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._errors import InvalidInputError
+
+__all__ = ["Score", "score"]
+
+#: Rollouts are long enough that the discounted tail after them is below this fraction of
+#: the per-step cost scale: ``gamma^horizon <= TAIL``.
+TAIL = 1e-8
+
+
+@dataclass(frozen=True)
+class Score:
+    """An agent's score on a problem.
+
+    Attributes
+    ----------
+    normalized_error : float
+        ``(C(agent) - C*)/|C*|``, estimated.
+    ci95 : float
+        Half-width of its 95% confidence interval.
+    cost : float
+        ``C(agent)``, estimated: ``C*`` (exact) plus the mean paired difference.
+    cost_ci95 : float
+        Half-width of the cost's 95% interval.
+    optimal_cost : float
+        ``C*`` (Theorem 2.1, exact).
+    rollouts : int
+        Rollouts simulated.
+    horizon : int
+        Steps a rollout.
+    """
+    normalized_error: float
+    ci95: float
+    cost: float
+    cost_ci95: float
+    optimal_cost: float
+    rollouts: int
+    horizon: int
+
+
+def _sqrt_psd(W):
+    w, V = np.linalg.eigh((W + W.T) / 2)
+    return (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+
+
+def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
+    """Score any agent on ``problem``'s true dynamics against the exact optimum.
+
+    Runs ``rollouts`` rollouts of the agent and, from the same initial states and with the
+    same process noise, of the optimal policy (Theorem 2.1). The agent's discounted soft
+    cost ``sum_t gamma^t (x'Qx + u'Ru + tau log pi(u|x))`` minus the optimal policy's, per
+    rollout, has a small variance when the agent is near the optimum (the control
+    variate): the estimate is ``C* + mean(difference)`` with ``C*`` exact, so the interval
+    shrinks with the gap.
+
+    Parameters
+    ----------
+    policy : callable
+        ``policy(X) -> (U, log_prob)``: a batch of states ``X`` (m x n) to actions ``U``
+        (m x k) and their log-densities ``log pi(u|x)`` (m,). Anything: an SB3 model, a
+        torch network, a linear-Gaussian rule.
+    problem : lqc.Problem
+        The true system and cost.
+    rollouts : int
+        Rollouts (default 1000).
+    horizon : int, optional
+        Steps a rollout (default: the smallest with ``gamma^horizon <= 1e-8``, so that the
+        discounted tail is far below the interval).
+    seed : int
+        Seed of the initial states, the process noise and the optimal policy's actions.
+
+    Returns
+    -------
+    Score
+
+    Raises
+    ------
+    InvalidInputError
+        A bad argument, or a policy that returns the wrong shapes or non-finite values.
+
+    Examples
+    --------
+    >>> import lqc, numpy as np
+    >>> p = lqc.generate(3, 2, seed=1)
+    >>> opt = p.solve()
+    >>> L = np.linalg.cholesky(opt.Sigma)
+    >>> rng = np.random.default_rng(5)
+    >>> def agent(X):
+    ...     Z = rng.standard_normal((X.shape[0], 2))
+    ...     logp = -0.5 * (2 * np.log(2 * np.pi) + np.log(np.linalg.det(opt.Sigma)) + (Z * Z).sum(1))
+    ...     return -X @ opt.K.T + Z @ L.T, logp
+    >>> s = lqc.score(agent, p, rollouts=400)
+    >>> bool(abs(s.normalized_error) <= 3 * s.ci95)
+    True
+    """
+    from . import Problem
+    if not isinstance(problem, Problem):
+        raise InvalidInputError(f"problem must be an lqc.Problem, got {type(problem).__name__}")
+    if int(rollouts) != rollouts or rollouts < 2:
+        raise InvalidInputError(f"rollouts must be an integer of at least 2, got {rollouts}")
+    gamma, tau, n, k = problem.gamma, problem.tau, problem.n, problem.k
+    if horizon is None:
+        horizon = int(math.ceil(math.log(TAIL) / math.log(gamma)))
+    if int(horizon) != horizon or horizon < 1:
+        raise InvalidInputError(f"horizon must be a positive integer, got {horizon}")
+    m, horizon = int(rollouts), int(horizon)
+    opt = problem.solve()
+    A, B, Q, R = problem.A, problem.B, problem.Q, problem.R
+    W_sqrt, D0_chol = _sqrt_psd(problem.W), np.linalg.cholesky(problem.D0)
+    L_opt = np.linalg.cholesky(opt.Sigma)
+    logdet_opt = float(np.linalg.slogdet(opt.Sigma)[1])
+    rng = np.random.default_rng(seed)
+    X = rng.standard_normal((m, n)) @ D0_chol.T
+    Xo = X.copy()
+    diff = np.zeros(m)
+    disc = 1.0
+    for t in range(horizon):
+        out = policy(X.copy())
+        if not (isinstance(out, tuple) and len(out) == 2):
+            raise InvalidInputError("policy(X) must return a pair (U, log_prob)")
+        U = np.asarray(out[0], dtype=np.float64).reshape(m, -1) if np.size(out[0]) == m * k else None
+        logp = np.asarray(out[1], dtype=np.float64).reshape(-1)
+        if U is None or logp.shape != (m,):
+            raise InvalidInputError(f"policy(X) returned U of shape {np.shape(out[0])} and log_prob of shape "
+                                    f"{np.shape(out[1])} at step {t}; expected ({m}, {k}) and ({m},)")
+        if not (np.isfinite(U).all() and np.isfinite(logp).all()):
+            raise InvalidInputError(f"policy(X) returned a non-finite action or log-density at step {t}")
+        Z = rng.standard_normal((m, k))
+        Uo = -Xo @ opt.K.T + Z @ L_opt.T
+        logp_o = -0.5 * (k * math.log(2 * math.pi) + logdet_opt + (Z * Z).sum(axis=1))
+        c = np.einsum("ij,jk,ik->i", X, Q, X) + np.einsum("ij,jk,ik->i", U, R, U) + tau * logp
+        co = np.einsum("ij,jk,ik->i", Xo, Q, Xo) + np.einsum("ij,jk,ik->i", Uo, R, Uo) + tau * logp_o
+        diff += disc * (c - co)
+        w = rng.standard_normal((m, n)) @ W_sqrt.T
+        X = X @ A.T + U @ B.T + w
+        Xo = Xo @ A.T + Uo @ B.T + w
+        disc *= gamma
+        if not np.isfinite(X).all():
+            raise InvalidInputError(f"the agent's states diverged at step {t}: it does not stabilize the system")
+    mean = float(diff.mean())
+    half = 1.96 * float(diff.std(ddof=1)) / math.sqrt(m)
+    scale = abs(opt.cost)
+    return Score(normalized_error=mean / scale, ci95=half / scale, cost=opt.cost + mean, cost_ci95=half,
+                 optimal_cost=opt.cost, rollouts=m, horizon=horizon)
