@@ -528,27 +528,16 @@ fn learn_model_free(
         Init::Paper => None,
         other => Some(other.policy(env.state_dim(), env.action_dim())?),
     };
-    let (run, algorithm) = match &job.anneal {
-        Some(a) => anneal::on_env(
-            env,
-            objective,
-            &job.algorithm,
-            init,
-            &job.run,
-            reference,
-            a,
-            observer,
-        )?,
-        None => crate::model_free::learn_on_env(
-            env,
-            objective,
-            &job.algorithm,
-            init,
-            &job.run,
-            reference,
-            observer,
-        )?,
-    };
+    let (run, algorithm) = anneal::on_env(
+        env,
+        objective,
+        &job.algorithm,
+        init,
+        &job.run,
+        reference,
+        job.anneal.as_ref(),
+        observer,
+    )?;
     Ok(Outcome {
         run,
         algorithm,

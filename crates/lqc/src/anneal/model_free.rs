@@ -228,7 +228,8 @@ impl Schedule for GrowthSchedule<'_> {
     }
 }
 
-/// Model-free annealing on `env` for `objective` (its `gamma` is the target): the
+/// A model-free run of `algorithm` on `env` for `objective`, annealed when
+/// `anneal_settings` is given (else exactly [`learn_on_env`]). Annealing: the
 /// learner of `algorithm` runs [`AnnealSettings::model_free_stage_iterations`] iterations
 /// a stage at discounts raised by [`passes_growth_test`]; then `run_settings` on the target
 /// discount, as [`learn_on_env`]. A start that passes the test at the target discount gives
@@ -243,9 +244,20 @@ pub(crate) fn on_env(
     init: Option<GaussianPolicy>,
     run_settings: &RunSettings,
     reference: Option<&Lqc>,
-    anneal_settings: &AnnealSettings,
+    anneal_settings: Option<&AnnealSettings>,
     observer: &mut dyn Observer,
 ) -> Result<(Run, Algorithm), AlgorithmError> {
+    let Some(anneal_settings) = anneal_settings else {
+        return learn_on_env(
+            env,
+            objective,
+            algorithm,
+            init,
+            run_settings,
+            reference,
+            observer,
+        );
+    };
     anneal_settings.validate()?;
     run_settings.validate()?;
     let init =
