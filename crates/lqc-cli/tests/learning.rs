@@ -344,6 +344,27 @@ fn model_free_ipo_meets_its_target_and_is_reproducible() {
     );
     assert!(last["samples"].as_u64().unwrap() > 0);
     assert_eq!(a["settings"]["seed"], 3);
+    assert_eq!(a["settings"]["critic"], "replayed");
+    assert_eq!(a["settings"]["rollouts"], 2);
+    // On-policy LSTD-Q stays an option: 8 updates of 1000 rollouts by default; a key of
+    // the other estimate is refused with the known keys.
+    let on = dir.path().join("on.json");
+    lqc()
+        .args(["model-free", "--problem", p.to_str().unwrap(), "--algorithm", "ipo"])
+        .args(["--critic", "on-policy", "--seed", "3", "--quiet", "--output"])
+        .arg(&on)
+        .assert()
+        .success();
+    let on = json(&on);
+    assert_eq!(on["settings"]["critic"], "on-policy");
+    assert_eq!(on["settings"]["rollouts"], 1000);
+    assert_eq!(on["iterations"].as_array().unwrap().len(), 9);
+    lqc()
+        .args(["model-free", "--problem", p.to_str().unwrap(), "--algorithm", "ipo"])
+        .args(["--critic", "on-policy", "--set", "warmup=3", "--quiet"])
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains("unknown setting `warmup`"));
     // A short RPG run works and records samples; bad settings exit 2. (50 perturbations: with
     // 20, 2 of 10 seeds on this system diverged in 5 iterations, 1 of 10 with the generator
     // before the xoshiro streams: too few for the 9 parameters of K and Sigma.)
@@ -436,6 +457,8 @@ fn model_free_rpg_from_the_critic_is_selected_by_a_flag_and_recorded() {
             "rpg",
             "--gradient",
             "critic",
+            "--set",
+            "critic_warmup=3",
         ])
         .args(["--iterations", "300", "--seed", "1", "--quiet", "--output"])
         .arg(&out)
@@ -443,7 +466,9 @@ fn model_free_rpg_from_the_critic_is_selected_by_a_flag_and_recorded() {
         .success();
     let v = json(&out);
     assert_eq!(v["settings"]["gradient"], "critic");
-    assert_eq!(v["settings"]["critic_rollouts"], 10);
+    assert_eq!(v["settings"]["critic_rollouts"], 1);
+    assert_eq!(v["settings"]["critic_every"], 25);
+    assert_eq!(v["settings"]["critic_warmup"], 3);
     let e = v["iterations"].as_array().unwrap().last().unwrap()["normalized_error"]
         .as_f64()
         .unwrap();

@@ -266,6 +266,13 @@ pub enum AlgorithmError {
     /// feature.
     #[error("the LSTD-Q system ({features} features) is singular (estimated condition number {condition:e}): more rollouts or a longer horizon are needed")]
     SingularLstdq { features: usize, condition: f64 },
+    /// A replayed critic holds too few transitions for its features yet.
+    #[error("the critic holds {transitions} transitions, fewer than the {needed} it needs for {features} Q-function features")]
+    NotEnoughData {
+        transitions: f64,
+        needed: f64,
+        features: usize,
+    },
     /// Backtracking found no step that does not increase the cost.
     #[error("backtracking found no decrease of the cost after {halvings} halvings (converged to rounding level?)")]
     NoDecrease { halvings: usize },

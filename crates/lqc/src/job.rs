@@ -21,9 +21,9 @@ use crate::optimal::solve_optimal;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 use crate::settings::{
-    GaussNewtonSettings, Gradient, IpoSettings, ModelFreeIpoSettings, ModelFreeRpgSettings,
+    GaussNewtonSettings, Gradient, IpoCritic, IpoSettings, ModelFreeIpoSettings, ModelFreeRpgSettings,
     RpgSettings, CRITIC_RPG_ITERATIONS, EXACT_ITERATIONS, MODEL_FREE_IPO_ITERATIONS,
-    MODEL_FREE_RPG_ITERATIONS, TRANSFER_ITERATIONS,
+    MODEL_FREE_RPG_ITERATIONS, REPLAYED_IPO_ITERATIONS, TRANSFER_ITERATIONS,
 };
 use crate::transfer::{transfer_run, TransferReport};
 
@@ -115,7 +115,10 @@ impl Algorithm {
                 CRITIC_RPG_ITERATIONS
             }
             Self::ModelFreeRpg(_) => MODEL_FREE_RPG_ITERATIONS,
-            Self::ModelFreeIpo(_) => MODEL_FREE_IPO_ITERATIONS,
+            Self::ModelFreeIpo(s) => match s.critic {
+                IpoCritic::Replayed(_) => REPLAYED_IPO_ITERATIONS,
+                IpoCritic::OnPolicy(_) => MODEL_FREE_IPO_ITERATIONS,
+            },
             Self::ModelFreeCe(_) => CE_ITERATIONS,
         }
     }
@@ -161,7 +164,7 @@ impl Algorithm {
                 Gradient::ZerothOrder(z) => z.rollouts,
                 Gradient::Critic(c) => c.critic_rollouts,
             },
-            Self::ModelFreeIpo(s) => s.rollouts,
+            Self::ModelFreeIpo(s) => s.rollouts(),
             Self::ModelFreeCe(s) => s.rollouts,
             _ => 0,
         }
@@ -178,16 +181,16 @@ impl Algorithm {
         }
     }
 
-    /// State-steps simulated by one model-free update with rollouts of `horizon` steps:
-    /// RPG's four batches of `m` (`±` perturbations of K and of Sigma; two with one-point
-    /// smoothing), the critic's fresh rollouts (its warm-up the first time), IPO's one
-    /// batch; 0 for exact algorithms.
+    /// State-steps simulated by one model-free update with rollouts of `horizon` steps, on
+    /// average (a replayed critic's warm-up aside): RPG's four batches of `m` (`±`
+    /// perturbations of K and of Sigma; two with one-point smoothing), the critic's fresh
+    /// rollouts every `critic_every` updates, IPO's one batch; 0 for exact algorithms.
     pub fn state_steps_per_iteration(&self, horizon: usize) -> f64 {
         use crate::model_free::Smoothing;
         match self {
             Self::ModelFreeRpg(s) => match &s.gradient {
                 Gradient::Critic(c) => {
-                    c.critic_rollouts.max(c.critic_warmup) as f64 * horizon as f64
+                    c.critic_rollouts as f64 / c.critic_every as f64 * horizon as f64
                 }
                 Gradient::ZerothOrder(z) => {
                     let batches = if z.smoothing == Smoothing::OnePoint {
@@ -198,7 +201,10 @@ impl Algorithm {
                     batches * z.rollouts as f64 * horizon as f64
                 }
             },
-            Self::ModelFreeIpo(s) => s.rollouts as f64 * horizon as f64,
+            Self::ModelFreeIpo(s) => match &s.critic {
+                IpoCritic::Replayed(r) => r.rollouts as f64 * horizon as f64,
+                IpoCritic::OnPolicy(o) => o.rollouts as f64 * horizon as f64,
+            },
             Self::ModelFreeCe(s) => s.rollouts as f64 * horizon as f64,
             _ => 0.0,
         }
@@ -226,13 +232,20 @@ impl Algorithm {
                     8.0 * m * (4.0 * (k * n + k * k) + 12.0 * (n + k))
                 }
             },
-            Self::ModelFreeIpo(s) => {
-                let m = s.rollouts as f64;
-                8.0 * (m * l * (2.0 * n + k + 1.0)
-                    + 2.0 * d * d
-                    + 3.0 * 256.0 * d
-                    + 12.0 * m * (n + k))
-            }
+            Self::ModelFreeIpo(s) => match &s.critic {
+                IpoCritic::Replayed(r) => {
+                    let m = r.rollouts.max(r.warmup) as f64;
+                    let dx = n * (n + 1.0) / 2.0 + 1.0;
+                    8.0 * (3.0 * d * d + d * dx + m * l * (2.0 * n + k + 1.0))
+                }
+                IpoCritic::OnPolicy(o) => {
+                    let m = o.rollouts as f64;
+                    8.0 * (m * l * (2.0 * n + k + 1.0)
+                        + 2.0 * d * d
+                        + 3.0 * 256.0 * d
+                        + 12.0 * m * (n + k))
+                }
+            },
             Self::ModelFreeCe(s) => {
                 // The rollouts' transitions and the fits' sums ((n+k)^2 + n(n+k) + n^2
                 // and D^2 with D ~ (n^2 + k^2)/2 cost features).
@@ -258,16 +271,30 @@ impl Algorithm {
     ) -> Result<Self, SettingsError> {
         use serde_json::Value;
         let mut start = self.clone();
-        if let (Self::ModelFreeRpg(s), Some(g)) = (&mut start, given.get("gradient")) {
-            s.gradient = match g.as_str() {
-                Some("zeroth-order") => Gradient::ZerothOrder(Default::default()),
-                Some("critic") => Gradient::Critic(Default::default()),
-                _ => {
-                    return Err(SettingsError::Malformed(format!(
-                        "gradient = {g}: expected \"zeroth-order\" or \"critic\""
-                    )))
+        // A flattened variant's tag picks the variant first, with its defaults.
+        let tag = |key: &str, g: &Value, expected: &str| {
+            SettingsError::Malformed(format!("{key} = {g}: expected {expected}"))
+        };
+        match &mut start {
+            Self::ModelFreeRpg(s) => {
+                if let Some(g) = given.get("gradient") {
+                    s.gradient = match g.as_str() {
+                        Some("zeroth-order") => Gradient::ZerothOrder(Default::default()),
+                        Some("critic") => Gradient::Critic(Default::default()),
+                        _ => return Err(tag("gradient", g, "\"zeroth-order\" or \"critic\"")),
+                    };
                 }
-            };
+            }
+            Self::ModelFreeIpo(s) => {
+                if let Some(g) = given.get("critic") {
+                    s.critic = match g.as_str() {
+                        Some("replayed") => IpoCritic::Replayed(Default::default()),
+                        Some("on-policy") => IpoCritic::OnPolicy(Default::default()),
+                        _ => return Err(tag("critic", g, "\"replayed\" or \"on-policy\"")),
+                    };
+                }
+            }
+            _ => {}
         }
         let mut v = serde_json::to_value(&start).expect("settings serialize");
         let Value::Object(fields) = &mut v else {

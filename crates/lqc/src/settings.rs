@@ -18,12 +18,18 @@ pub const EXACT_ITERATIONS: usize = 100;
 pub const TRANSFER_ITERATIONS: usize = 10;
 /// The default number of model-free RPG updates.
 pub const MODEL_FREE_RPG_ITERATIONS: usize = 500;
-/// The default number of model-free IPO updates.
+/// The default number of model-free IPO updates on on-policy LSTD-Q (each update's
+/// estimate is as good as its own rollouts: IPO converges in a few).
 pub const MODEL_FREE_IPO_ITERATIONS: usize = 8;
+/// The default number of model-free IPO updates on the replayed critic (each update adds
+/// a few rollouts: the estimate improves with every one).
+pub const REPLAYED_IPO_ITERATIONS: usize = 200;
 /// Default updates of model-free RPG from a learned critic (`gradient = critic`): RPG's
 /// Lemma 4.3 steps contract slowly (exact RPG on the n = 4 benchmark problem needs ~360
-/// iterations to 1e-2), and the critic makes an iteration cheap.
-pub const CRITIC_RPG_ITERATIONS: usize = 1000;
+/// iterations to 1e-2), and the critic makes an iteration cheap (microseconds at n = 4);
+/// with a rollout every [`CriticSettings::critic_every`] = 25 updates, 8000 updates are 320
+/// rollouts.
+pub const CRITIC_RPG_ITERATIONS: usize = 8000;
 
 /// The driver's settings: stopping rules, what to record, the seed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -322,23 +328,30 @@ impl Default for ZerothOrderSettings {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CriticSettings {
-    /// Fresh rollouts of the current policy an iteration (default 10).
+    /// Fresh rollouts of the current policy each time data are collected (default 1).
     pub critic_rollouts: usize,
-    /// Rollouts of the first iteration (default 100), so that the first estimate excites
-    /// every feature.
+    /// Rollouts of the first iteration (default 2); an estimate from fewer than
+    /// [`crate::model_free::MIN_TRANSITIONS_PER_FEATURE`] transitions a feature is not used
+    /// (the policy is kept, and more data collected).
     pub critic_warmup: usize,
     /// Old transitions lose this fraction of their weight an iteration (default 0: all
     /// kept with equal weight; off-policy LSTD-Q with exact features adds no bias from
     /// them).
     pub critic_forget: f64,
+    /// Fresh rollouts are collected every `critic_every` updates (default 25); the updates
+    /// between re-evaluate the moved policy on the data so far (off-policy, at no sample
+    /// cost). RPG's Lemma 4.3 steps need hundreds of updates, so this, not the number of
+    /// rollouts, sets its sample cost.
+    pub critic_every: usize,
 }
 
 impl Default for CriticSettings {
     fn default() -> Self {
         Self {
-            critic_rollouts: 10,
-            critic_warmup: 100,
+            critic_rollouts: 1,
+            critic_warmup: 2,
             critic_forget: 0.0,
+            critic_every: 25,
         }
     }
 }
@@ -385,43 +398,138 @@ impl ModelFreeRpgSettings {
             Gradient::Critic(c) => {
                 at_least_one("critic_rollouts", c.critic_rollouts)?;
                 at_least_one("critic_warmup", c.critic_warmup)?;
-                if !(0.0..1.0).contains(&c.critic_forget) {
-                    return Err(SettingsError::Malformed(format!(
-                        "critic_forget must be in [0, 1), got {}",
-                        c.critic_forget
-                    )));
-                }
+                at_least_one("critic_every", c.critic_every)?;
+                forget_fraction("critic_forget", c.critic_forget)?;
             }
         }
         Ok(self)
     }
 }
 
-/// Settings of model-free IPO: LSTD-Q, then eq. (IPO).
+/// Settings of model-free IPO: an LSTD-Q estimate of the Q-function, then eq. (IPO).
+///
+/// Serialized flat, the estimate's variant named by `critic`:
+/// `{"critic": "replayed", "rollouts": 2, "warmup": 2, "forget": 0, "horizon": ..}` (the
+/// default) or `{"critic": "on-policy", "rollouts": 1000, "horizon": ..}`. (serde cannot
+/// reject unknown keys beside a flattened enum; front ends go through
+/// [`crate::Algorithm::with_settings`], which does.)
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct ModelFreeIpoSettings {
-    /// Rollouts per iteration (default 1000).
-    pub rollouts: usize,
+    /// Which transitions the Q-function is estimated from (default: every one so far).
+    #[serde(flatten)]
+    pub critic: IpoCritic,
     /// Rollout length; `None`: [`default_horizon`]`(gamma)`.
     pub horizon: Option<usize>,
+}
+
+/// How model-free IPO estimates the Q-function of its current policy.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "critic", rename_all = "kebab-case")]
+pub enum IpoCritic {
+    /// Off-policy LSTD-Q over every transition collected so far
+    /// ([`crate::model_free::Critic`]): a few fresh rollouts an update, nothing forgotten.
+    Replayed(ReplaySettings),
+    /// LSTD-Q on the update's own fresh rollouts only (each update forgets the data
+    /// before it).
+    OnPolicy(OnPolicySettings),
+}
+
+impl Default for IpoCritic {
+    fn default() -> Self {
+        IpoCritic::Replayed(ReplaySettings::default())
+    }
+}
+
+/// A replayed critic's data collection.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReplaySettings {
+    /// Fresh rollouts of the current policy an update (default 2: the estimate uses every
+    /// transition so far, as certainty equivalence's fit does).
+    pub rollouts: usize,
+    /// Rollouts of the first update (default 2: with the default horizon, 132 transitions
+    /// for the `(n+k)(n+k+1)/2 + 1` features at n + k = 6; an estimate that is not
+    /// usable yet keeps the policy and collects more).
+    pub warmup: usize,
+    /// Old transitions lose this fraction of their weight an update (default 0).
+    pub forget: f64,
+}
+
+impl Default for ReplaySettings {
+    fn default() -> Self {
+        Self {
+            rollouts: 2,
+            warmup: 2,
+            forget: 0.0,
+        }
+    }
+}
+
+/// On-policy LSTD-Q's data.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OnPolicySettings {
+    /// Rollouts an update (default 1000).
+    pub rollouts: usize,
+}
+
+impl Default for OnPolicySettings {
+    fn default() -> Self {
+        Self { rollouts: 1000 }
+    }
 }
 
 impl Default for ModelFreeIpoSettings {
     fn default() -> Self {
         Self {
-            rollouts: 1000,
+            critic: IpoCritic::default(),
             horizon: None,
         }
     }
 }
 
 impl ModelFreeIpoSettings {
+    /// On-policy LSTD-Q with `rollouts` an update (the default before the replayed
+    /// critic).
+    pub fn on_policy(rollouts: usize) -> Self {
+        Self {
+            critic: IpoCritic::OnPolicy(OnPolicySettings { rollouts }),
+            horizon: None,
+        }
+    }
+
+    /// Fresh rollouts an update (the warm-up aside).
+    pub fn rollouts(&self) -> usize {
+        match &self.critic {
+            IpoCritic::Replayed(r) => r.rollouts,
+            IpoCritic::OnPolicy(o) => o.rollouts,
+        }
+    }
+
     /// Check every field, and resolve the horizon for discount `gamma`.
     pub fn validated(mut self, gamma: f64) -> Result<Self, SettingsError> {
-        at_least_one("rollouts", self.rollouts)?;
+        match &self.critic {
+            IpoCritic::Replayed(r) => {
+                at_least_one("rollouts", r.rollouts)?;
+                at_least_one("warmup", r.warmup)?;
+                forget_fraction("forget", r.forget)?;
+            }
+            IpoCritic::OnPolicy(o) => at_least_one("rollouts", o.rollouts)?,
+        }
         self.horizon = Some(resolve_horizon(self.horizon, gamma)?);
         Ok(self)
+    }
+}
+
+/// `value` must be in `[0, 1)`.
+fn forget_fraction(setting: &'static str, value: f64) -> Result<(), SettingsError> {
+    if (0.0..1.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(SettingsError::Malformed(format!(
+            "{setting} must be in [0, 1), got {value}"
+        )))
     }
 }
 

@@ -293,8 +293,8 @@ fn model_free_ipo_learns_through_the_interface_only() {
         fail_at: None,
     };
     let algorithm = Algorithm::ModelFreeIpo(ModelFreeIpoSettings {
-        rollouts: 500,
         horizon: Some(60),
+        ..ModelFreeIpoSettings::on_policy(500)
     });
     let run_settings = RunSettings {
         seed: 1,
@@ -317,8 +317,8 @@ fn model_free_ipo_learns_through_the_interface_only() {
 fn learning_on_an_environment_without_a_model_records_the_learners_estimates() {
     let p = problem();
     let settings = Algorithm::ModelFreeIpo(ModelFreeIpoSettings {
-        rollouts: 500,
         horizon: Some(60),
+        ..ModelFreeIpoSettings::on_policy(500)
     });
     let run_settings = RunSettings {
         seed: 3,
@@ -360,8 +360,8 @@ fn an_environment_that_fails_stops_the_run_with_its_error() {
         fail_at: Some(2 * 60 + 5),
     };
     let algorithm = Algorithm::ModelFreeIpo(ModelFreeIpoSettings {
-        rollouts: 300,
         horizon: Some(60),
+        ..ModelFreeIpoSettings::on_policy(300)
     });
     let run = on_env(
         &mut env,
@@ -382,15 +382,15 @@ fn an_environment_that_fails_stops_the_run_with_its_error() {
     }
 }
 
-/// The critic's sufficient statistics give LSTD-Q's estimate on the same transitions (to
-/// rounding), for a policy other than the one that collected them.
+/// The critic's sufficient statistics (unweighted) give LSTD-Q's estimate on the same
+/// transitions (to rounding), for a policy other than the one that collected them.
 #[test]
 fn the_critic_is_lstdq_over_all_its_transitions() {
     use lqc::model_free::Critic;
     let p = problem();
     let pol = policy(&p);
     let data = transitions(&p, &pol, 300, 40, 5);
-    let mut critic = Critic::new(p.n(), p.k());
+    let mut critic = Critic::unweighted(p.n(), p.k());
     critic.add(&data[..20]);
     critic.add(&data[20..]);
     let other = GaussianPolicy::paper_initial(&p);
@@ -446,49 +446,6 @@ fn the_critics_blocks_converge_to_h_k_and_e_k() {
     assert!(large.0 < 1e-2 && large.1 < 2e-2, "{large:?}");
 }
 
-/// Model-free RPG from the critic with the library's defaults reaches the exact optimum
-/// within 1e-3 on a small system (measured ~1e-5), and within 10x IPO's samples to 1e-2.
-#[test]
-fn critic_rpg_with_defaults_meets_its_accuracy_target() {
-    let p = problem();
-    let critic = Algorithm::ModelFreeRpg(ModelFreeRpgSettings::critic());
-    let ipo = Algorithm::ModelFreeIpo(ModelFreeIpoSettings::default());
-    let go = |s: &Algorithm| {
-        let run_settings = RunSettings {
-            seed: 1,
-            ..s.default_run()
-        };
-        learn(
-            Source::Problem(&p),
-            &job(s.clone(), run_settings),
-            &mut lqc::Silent,
-        )
-        .unwrap()
-        .run
-    };
-    let (c, i) = (go(&critic), go(&ipo));
-    let e = c.history.last().unwrap().normalized_error;
-    assert!(
-        (0.0..=1e-3).contains(&e),
-        "critic RPG error {e:e} ({:?})",
-        c.stop
-    );
-    let reach = |r: &lqc::Run| {
-        r.history
-            .iter()
-            .skip(1)
-            .find(|h| h.normalized_error <= 1e-2)
-            .and_then(|h| h.samples)
-            .unwrap() as f64
-    };
-    assert!(
-        reach(&c) <= 10.0 * reach(&i),
-        "{} against {}",
-        reach(&c),
-        reach(&i)
-    );
-}
-
 /// Settings are overridden by name through one rule: a `gradient` key picks the estimator
 /// (with its defaults), a key of the other estimator or an unknown key is refused, with the
 /// known keys; values are checked as the settings' own deserializer checks them.
@@ -506,7 +463,7 @@ fn settings_are_overridden_by_name_and_each_estimator_has_its_own() {
         .unwrap();
     match &critic {
         Algorithm::ModelFreeRpg(s) => match &s.gradient {
-            Gradient::Critic(c) => assert_eq!((c.critic_rollouts, c.critic_warmup), (20, 100)),
+            Gradient::Critic(c) => assert_eq!((c.critic_rollouts, c.critic_warmup), (20, 2)),
             other => panic!("{other:?}"),
         },
         other => panic!("{other:?}"),
@@ -669,4 +626,112 @@ fn certainty_equivalence_keeps_the_policy_until_the_data_determine_the_model() {
         "{last:?}"
     );
     assert!(last.cost < run.history[0].cost);
+}
+
+/// State-steps until the exact normalized error is first at most `target` (infinite if
+/// never).
+fn reach(r: &lqc::Run, target: f64) -> f64 {
+    r.history
+        .iter()
+        .skip(1)
+        .find(|h| h.normalized_error.abs() <= target)
+        .and_then(|h| h.samples)
+        .map_or(f64::INFINITY, |s| s as f64)
+}
+
+/// The median over `runs` of the state-steps to `target`.
+fn median_reach(runs: &[lqc::Run], target: f64) -> f64 {
+    let mut v: Vec<f64> = runs.iter().map(|r| reach(r, target)).collect();
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The frontier at n = 4, k = 2 with every learner's defaults, 5 seeds: IPO on the
+/// replayed critic and critic RPG reach 1e-2 and 1e-4 within 10x certainty equivalence's
+/// median state-steps (measured: CE 132 and 3036; IPO 264 and ~9000; critic RPG ~1100
+/// and ~9200), and IPO reaches 1e-4.
+#[test]
+fn replayed_ipo_and_critic_rpg_stand_within_10x_of_certainty_equivalence() {
+    let p = benchmark_problem(4, 2);
+    let runs = |name: &str| -> Vec<lqc::Run> {
+        let algorithm = Algorithm::default_for(name).unwrap();
+        (1..=5)
+            .map(|seed| {
+                let run = RunSettings {
+                    seed,
+                    ..algorithm.default_run()
+                };
+                learn(
+                    Source::Problem(&p),
+                    &job(algorithm.clone(), run),
+                    &mut lqc::Silent,
+                )
+                .unwrap()
+                .run
+            })
+            .collect()
+    };
+    let ce = runs("model-free-ce");
+    let ipo = runs("model-free-ipo");
+    let critic = {
+        let a = Algorithm::default_for("model-free-rpg")
+            .unwrap()
+            .with_settings(
+                serde_json::json!({"gradient": "critic"}).as_object().unwrap(),
+                &[],
+            )
+            .unwrap();
+        (1..=5)
+            .map(|seed| {
+                let run = RunSettings {
+                    seed,
+                    ..a.default_run()
+                };
+                learn(Source::Problem(&p), &job(a.clone(), run), &mut lqc::Silent)
+                    .unwrap()
+                    .run
+            })
+            .collect::<Vec<_>>()
+    };
+    for target in [1e-2, 1e-4] {
+        let base = median_reach(&ce, target);
+        for (name, r) in [("ipo", &ipo), ("critic rpg", &critic)] {
+            let m = median_reach(r, target);
+            assert!(
+                m <= 10.0 * base,
+                "{name} to {target:e}: {m} state-steps against certainty equivalence's {base}"
+            );
+        }
+    }
+    assert!(median_reach(&ipo, 1e-4).is_finite());
+}
+
+/// A replayed critic's warm-up goes on until it holds 2 transitions a feature: with
+/// rollouts of 20 steps and D = 22 features, three rollouts (60 transitions) at the first
+/// update, then one an update; IPO moves from the first update on.
+#[test]
+fn the_replayed_warm_up_collects_until_the_critic_has_enough_data() {
+    let p = benchmark_problem(4, 2);
+    let a = Algorithm::default_for("model-free-ipo")
+        .unwrap()
+        .with_settings(
+            serde_json::json!({"warmup": 1, "rollouts": 1, "horizon": 20})
+                .as_object()
+                .unwrap(),
+            &[],
+        )
+        .unwrap();
+    let run = RunSettings {
+        seed: 2,
+        ..RunSettings::with_iterations(4)
+    };
+    let r = learn(Source::Problem(&p), &job(a, run), &mut lqc::Silent)
+        .unwrap()
+        .run;
+    let samples: Vec<u64> = r.history.iter().map(|h| h.samples.unwrap()).collect();
+    assert_eq!(samples, [0, 60, 80, 100, 120]);
+    for h in &r.history[1..] {
+        assert!(h.note.is_none(), "{:?}", h.note);
+    }
+    assert!(r.history[1].cost < r.history[0].cost);
 }

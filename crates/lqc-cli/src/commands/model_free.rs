@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use lqc::model_free::{lstdq_size, EntropyMode, Smoothing};
-use lqc::settings::{CriticSettings, Gradient, ZerothOrderSettings};
+use lqc::settings::{CriticSettings, Gradient, IpoCritic, ZerothOrderSettings};
 use lqc::{Algorithm, Init, Job, Lqc, RunSettings, Source};
 use serde_json::Value;
 
@@ -56,6 +56,15 @@ pub enum GradientArg {
     Critic,
 }
 
+/// Which transitions model-free IPO estimates its Q-function from.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CriticArg {
+    /// Every transition so far (off-policy LSTD-Q; the default).
+    Replayed,
+    /// The update's own fresh rollouts only.
+    OnPolicy,
+}
+
 /// Gradient smoothing.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SmoothingArg {
@@ -76,12 +85,17 @@ pub struct ModelFreeArgs {
     /// The learner.
     #[arg(long, value_enum)]
     pub algorithm: MfAlgorithm,
-    /// Updates (default: rpg 500, ipo 8).
+    /// Updates (default: rpg 500, critic rpg 1000, ipo 200 (on-policy 8), ce 200).
     #[arg(long)]
     pub iterations: Option<usize>,
-    /// Rollouts per update (rpg: perturbations m; default 1000).
+    /// Rollouts per update (rpg: perturbations m, default 1000; ipo: fresh rollouts,
+    /// default 2, on-policy 1000; ce: default 2).
     #[arg(long)]
     pub rollouts: Option<usize>,
+    /// IPO's Q-function estimate: replayed (every transition so far, the default) or
+    /// on-policy (the update's own rollouts).
+    #[arg(long, value_enum)]
+    pub critic: Option<CriticArg>,
     /// Rollout length l (default: gamma^l <= 1e-3, at most 200).
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -113,9 +127,14 @@ pub struct ModelFreeArgs {
     /// IPO's sample cost; 1000 iterations by default).
     #[arg(long, value_enum)]
     pub gradient: Option<GradientArg>,
-    /// RPG with --gradient critic: fresh rollouts an iteration (default 10; 100 the first).
+    /// RPG with --gradient critic: fresh rollouts an iteration.
     #[arg(long)]
     pub critic_rollouts: Option<usize>,
+    /// Any setting of the learner by its run-file name, KEY=VALUE (repeatable; VALUE is
+    /// JSON, or a string): e.g. --set warmup=4, --set critic_warmup=10. Applied after
+    /// the flags, checked as a sweep's [[run]] keys are.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Master seed (default 0).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -160,8 +179,15 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
         }
         Algorithm::ModelFreeIpo(i) => {
             refuse_rpg_flags(a)?;
+            match a.critic {
+                Some(CriticArg::OnPolicy) => i.critic = IpoCritic::OnPolicy(Default::default()),
+                Some(CriticArg::Replayed) | None => {}
+            }
             if let Some(v) = a.rollouts {
-                i.rollouts = v;
+                match &mut i.critic {
+                    IpoCritic::Replayed(r) => r.rollouts = v,
+                    IpoCritic::OnPolicy(o) => o.rollouts = v,
+                }
             }
             if a.horizon.is_some() {
                 i.horizon = a.horizon;
@@ -169,6 +195,11 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
         }
         Algorithm::ModelFreeCe(c) => {
             refuse_rpg_flags(a)?;
+            if a.critic.is_some() {
+                return Err(UserError::input(
+                    "lqc model-free: --critic applies to --algorithm ipo only",
+                ));
+            }
             if let Some(v) = a.rollouts {
                 c.rollouts = v;
             }
@@ -178,6 +209,12 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
         }
         _ => unreachable!("a model-free algorithm"),
     }
+    if matches!(s, Algorithm::ModelFreeRpg(_)) && a.critic.is_some() {
+        return Err(UserError::input(
+            "lqc model-free: --critic applies to --algorithm ipo only (RPG's is --gradient critic)",
+        ));
+    }
+    let s = with_set(s, &a.set)?;
     let mut run = s.default_run();
     run.cancel = crate::progress::token().clone();
     if let Some(n) = a.iterations {
@@ -187,6 +224,27 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
         run.seed = seed;
     }
     Ok((s, run))
+}
+
+/// The settings with every `--set KEY=VALUE` applied, by the library's one rule for
+/// settings by name ([`Algorithm::with_settings`]).
+fn with_set(s: Algorithm, set: &[String]) -> UserResult<Algorithm> {
+    if set.is_empty() {
+        return Ok(s);
+    }
+    let mut given = serde_json::Map::new();
+    for item in set {
+        let Some((key, value)) = item.split_once('=') else {
+            return Err(UserError::input(format!(
+                "lqc model-free: --set {item}: expected KEY=VALUE"
+            )));
+        };
+        let value = serde_json::from_str(value.trim())
+            .unwrap_or_else(|_| Value::String(value.trim().to_string()));
+        given.insert(key.trim().to_string(), value);
+    }
+    s.with_settings(&given, &[])
+        .map_err(|e| UserError::input(format!("lqc model-free: --set: {e}")))
 }
 
 /// IPO and certainty equivalence take `--rollouts` and `--horizon` only: a flag of RPG's is
@@ -312,7 +370,7 @@ pub fn run_cmd(a: &ModelFreeArgs) -> UserResult<()> {
         );
     }
     if let (Algorithm::ModelFreeIpo(i), false) = (&settings, a.out.quiet) {
-        if let Some(note) = lstdq_cost_note(n, k, i.rollouts, horizon) {
+        if let Some(note) = lstdq_cost_note(n, k, i.rollouts(), horizon) {
             eprintln!("{note}");
         }
     }

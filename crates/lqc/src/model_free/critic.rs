@@ -11,14 +11,27 @@
 //! psi(x')` is linear in the products `psi(x') = (x'_a x'_b)_{a<=b}, 1`, so the normal
 //! equations `A theta = b` of all transitions so far are
 //!
-//! `A = sum phi phi^T - gamma (sum phi psi'^T) T(K, Sigma)^T`,
-//! `b = sum phi c + gamma tau l(Sigma) sum phi`,
+//! `A = sum w phi phi^T - gamma (sum w phi psi'^T) T(K, Sigma)^T`,
+//! `b = sum w phi c + gamma tau l(Sigma) sum w phi`,
 //!
 //! where the four sums do not depend on the policy: they are accumulated once per
 //! transition ([`Critic::add`]), and each iteration costs `D^2 D_x + 2/3 D^3`
 //! (`D = (n+k)(n+k+1)/2 + 1`, `D_x = n(n+1)/2 + 1`) however much data there is. This is a
 //! replay buffer of unbounded size kept as sufficient statistics; `forget` in `[0, 1)`
 //! down-weights old data geometrically (0: keep all with equal weight).
+//!
+//! **Weights** (beyond plain LSTD-Q). The TD noise of a transition is
+//! `gamma (V(x') - E[V(x') | z])`, `V(x) = x^T P x + const`, `x' = A x + B u + w`: its variance
+//! is `4 gamma^2 (Az + ...)^T P W P (Az + ...) + O(W^2)`, growing as `|z|^2`, while the
+//! features grow as `|z|^2`. Plain least squares lets the noisiest equations (large states,
+//! the first steps from `D0`) dominate. Each TD equation is therefore weighted by
+//! `w = 1/(s + |z|^2)` (`s`: [`WEIGHT_SCALE`] times the mean `|z|^2` of the first batch, fixed
+//! afterwards), an
+//! approximation of generalized least squares. Any weight that is a function of `z` alone
+//! keeps the estimate consistent (the TD noise has mean zero given `z`, so
+//! `E[w(z) phi(z) noise] = 0`); on the benchmark problem (n = 4, k = 2, `W = 0.01 I`) this
+//! weight halves IPO's final error for the same data and cuts its state-steps to 1e-4 by
+//! ~2.5x (BENCHMARKS.md, "the sample-efficiency frontier"): see [`WEIGHT_SCALE`].
 
 use faer::linalg::solvers::Solve;
 use faer::{Accum, Mat, MatRef};
@@ -26,6 +39,20 @@ use faer::{Accum, Mat, MatRef};
 use super::{Objective, QFunction, Transition};
 use crate::error::AlgorithmError;
 use crate::linalg::{gemm, logdet_spd};
+
+/// `s / mean |z|^2` of the first batch in the weights `1/(s + |z|^2)`. Final errors of
+/// replayed IPO (200 updates of 2 rollouts, 5 seeds, geometric mean) on the n = 4 benchmark
+/// problem: 1.3e-4 unweighted, 8.0e-5 at 1, 5.0e-5 at 0.1, 4.8e-5 at 0.03 and 0.01, 4.9e-5
+/// at 0.001; at n = 10, k = 5: 1.2e-3 unweighted, 8.8e-4 at 1, 7.0e-4 at 0.1, 6.9e-4 at
+/// 0.01. Small values approach `1/|z|^2`; the floor keeps `z = 0` harmless.
+pub const WEIGHT_SCALE: f64 = 0.05;
+
+/// Transitions a feature a replayed critic needs before its estimate is used: with fewer
+/// than `D` the system is singular, and with barely more than `D` an estimate on the
+/// n = 10, k = 5 benchmark problem (D = 121) chose a policy with 10x the cost, then one that
+/// was not stabilizing; at 2 the first estimate used is already better than the initial
+/// policy there.
+pub const MIN_TRANSITIONS_PER_FEATURE: f64 = 2.0;
 
 /// The sufficient statistics of LSTD-Q over the transitions seen so far.
 #[allow(non_snake_case)]
@@ -43,6 +70,26 @@ pub struct Critic {
     f: Mat<f64>,
     /// Transitions added (with weights, after forgetting).
     count: f64,
+    /// `s` of the weights `1/(s + |z|^2)`: [`WEIGHT_SCALE`] times the mean `|z|^2` of the
+    /// first batch added.
+    scale: Option<f64>,
+    /// Whether the TD equations are weighted (false: plain LSTD-Q, every weight 1).
+    weighted: bool,
+}
+
+/// The mean of `|z|^2 = |x|^2 + |u|^2` over `transitions` (1 when there are none, or when
+/// every `z` is 0).
+fn mean_square(transitions: &[Transition]) -> f64 {
+    let (mut sum, mut count) = (0.0, 0usize);
+    for (X, U, _, _) in transitions {
+        sum += X.squared_norm_l2() + U.squared_norm_l2();
+        count += X.ncols();
+    }
+    if count == 0 || sum <= 0.0 || !sum.is_finite() {
+        1.0
+    } else {
+        sum / count as f64
+    }
 }
 
 /// The `d(d+1)/2` products `z_a z_b` (`a <= b`) of `z`, off-diagonal ones doubled, then 1:
@@ -89,12 +136,34 @@ impl Critic {
             h: Mat::zeros(D, 1),
             f: Mat::zeros(D, 1),
             count: 0.0,
+            scale: None,
+            weighted: true,
+        }
+    }
+
+    /// An empty critic with every weight 1: its estimate is [`super::lstdq`]'s on the same
+    /// transitions (the weights' effect is measured against it).
+    pub fn unweighted(n: usize, k: usize) -> Self {
+        Self {
+            weighted: false,
+            ..Self::new(n, k)
         }
     }
 
     /// Transitions seen so far (weighted, after forgetting).
     pub fn transitions(&self) -> f64 {
         self.count
+    }
+
+    /// The number of features `D = (n+k)(n+k+1)/2 + 1`.
+    pub fn features(&self) -> usize {
+        self.G.nrows()
+    }
+
+    /// Whether the critic holds at least [`MIN_TRANSITIONS_PER_FEATURE`] transitions a
+    /// feature: below that an estimate is not used.
+    pub fn has_enough_data(&self) -> bool {
+        self.count >= MIN_TRANSITIONS_PER_FEATURE * self.features() as f64
     }
 
     /// Down-weight everything seen so far by `1 - forget`.
@@ -114,18 +183,28 @@ impl Critic {
         let (n, k) = (self.n, self.k);
         let (D, Dx) = (self.G.nrows(), self.C.ncols());
         let mut Phi = Mat::<f64>::zeros(D, BLOCK);
+        let mut Wphi = Mat::<f64>::zeros(D, BLOCK);
         let mut Psi = Mat::<f64>::zeros(Dx, BLOCK);
         let mut c = Mat::<f64>::zeros(BLOCK, 1);
         let mut z = vec![0.0; n + k];
         let mut x = vec![0.0; n];
         let mut filled = 0;
-        let flush = |s: &mut Self, Phi: &Mat<f64>, Psi: &Mat<f64>, c: &Mat<f64>, w: usize| {
-            let (P, S, cc) = (
+        let scale = *self
+            .scale
+            .get_or_insert_with(|| WEIGHT_SCALE * mean_square(transitions));
+        let flush = |s: &mut Self,
+                     Wphi: &Mat<f64>,
+                     Phi: &Mat<f64>,
+                     Psi: &Mat<f64>,
+                     c: &Mat<f64>,
+                     w: usize| {
+            let (P, Pp, S, cc) = (
+                Wphi.as_ref().subcols(0, w),
                 Phi.as_ref().subcols(0, w),
                 Psi.as_ref().subcols(0, w),
                 c.as_ref().subrows(0, w),
             );
-            gemm(s.G.as_mut(), Accum::Add, P, P.transpose(), 1.0);
+            gemm(s.G.as_mut(), Accum::Add, P, Pp.transpose(), 1.0);
             gemm(s.C.as_mut(), Accum::Add, P, S.transpose(), 1.0);
             gemm(s.h.as_mut(), Accum::Add, P, cc, 1.0);
             for j in 0..w {
@@ -147,15 +226,24 @@ impl Critic {
                 quadratic_features(&z, Phi.col_as_slice_mut(filled));
                 products(&x, Psi.col_as_slice_mut(filled));
                 c[(filled, 0)] = costs[j];
+                let z2: f64 = z.iter().map(|v| v * v).sum();
+                let wt = if self.weighted {
+                    1.0 / (scale + z2)
+                } else {
+                    1.0
+                };
+                for i in 0..D {
+                    Wphi[(i, filled)] = wt * Phi[(i, filled)];
+                }
                 filled += 1;
                 if filled == BLOCK {
-                    flush(self, &Phi, &Psi, &c, filled);
+                    flush(self, &Wphi, &Phi, &Psi, &c, filled);
                     filled = 0;
                 }
             }
         }
         if filled > 0 {
-            flush(self, &Phi, &Psi, &c, filled);
+            flush(self, &Wphi, &Phi, &Psi, &c, filled);
         }
     }
 

@@ -13,9 +13,9 @@
 //!
 //! Both see `&mut dyn Environment` and the [`Objective`] only.
 
-use super::critic::Critic;
+use super::critic::{Critic, MIN_TRANSITIONS_PER_FEATURE};
 use super::estimator::estimate_gradients;
-use super::lstdq::lstdq;
+use super::lstdq::{lstdq, QFunction};
 use super::{
     CancelToken, EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats,
 };
@@ -23,7 +23,7 @@ use crate::algorithms::{ipo_covariance, rpg_update, Iterate, RpgDirection, Step,
 use crate::error::{AlgorithmError, SettingsError};
 use crate::linalg::{cholesky_lower, eigenvalues_sym, inverse_spd, mul, norm_2};
 use crate::policy::GaussianPolicy;
-use crate::settings::{Gradient, ModelFreeIpoSettings, ModelFreeRpgSettings};
+use crate::settings::{Gradient, IpoCritic, ModelFreeIpoSettings, ModelFreeRpgSettings};
 use crate::theory::lemma_4_3;
 
 /// `m` rollouts of the current policy with their transitions (the data of LSTD-Q), and
@@ -85,6 +85,72 @@ fn lemma_steps(
     )
 }
 
+/// Batches of `warmup` rollouts the first update adds at most while the critic holds
+/// fewer than [`MIN_TRANSITIONS_PER_FEATURE`] transitions a feature.
+const MAX_WARMUP_BATCHES: usize = 1000;
+
+/// How a replayed critic collects its data: `warmup` rollouts at the first update,
+/// `rollouts` at every `every`-th later one, old data down-weighted by `forget` each time.
+#[derive(Clone, Copy, Debug)]
+struct Replay {
+    warmup: usize,
+    rollouts: usize,
+    forget: f64,
+    every: usize,
+}
+
+/// Fresh rollouts of the current policy into `critic` (created at the first call, with
+/// `warmup` rollouts and as many more batches of them as it takes to hold
+/// [`MIN_TRANSITIONS_PER_FEATURE`] transitions a feature; later at update `t` when `t - 1`
+/// is a multiple of `replay.every`), and the critic's LSTD-Q
+/// estimate of the current policy's Q-function from every transition so far, with the
+/// rollouts' mean cost (`None` when none ran). The estimate's own failure (a singular system:
+/// too few or too little varied transitions) is the inner `Err`, for the caller to
+/// decide; a failure of the rollouts is the outer one.
+#[allow(clippy::type_complexity)]
+fn replayed_q_function(
+    critic: &mut Option<Critic>,
+    env: &mut (dyn Environment + '_),
+    at: &Iterate<'_>,
+    replay: Replay,
+    horizon: usize,
+    objective: Objective,
+) -> Result<(Result<QFunction, AlgorithmError>, Option<f64>), AlgorithmError> {
+    let first = critic.is_none();
+    let critic = critic.get_or_insert_with(|| Critic::new(env.state_dim(), env.action_dim()));
+    let mut estimated_cost = None;
+    if first || (at.t - 1) % replay.every == 0 {
+        let m = if first { replay.warmup } else { replay.rollouts };
+        let (stats, cost) =
+            on_policy_transitions(env, at.policy, m, horizon, at.seed, objective, at.cancel)?;
+        if replay.forget > 0.0 {
+            critic.forget(replay.forget);
+        }
+        critic.add(&stats.transitions);
+        estimated_cost = Some(cost);
+        // The warm-up goes on until the critic can be used (short rollouts, as in the early
+        // stages of annealing, or many features), a batch of `warmup` rollouts at a time.
+        let mut batch = 0;
+        while first && !critic.has_enough_data() && batch < MAX_WARMUP_BATCHES {
+            batch += 1;
+            let seed = super::iteration_seed(at.seed, batch);
+            let (stats, _) =
+                on_policy_transitions(env, at.policy, m, horizon, seed, objective, at.cancel)?;
+            critic.add(&stats.transitions);
+        }
+    }
+    let q = if critic.has_enough_data() {
+        critic.q_function(at.policy.K(), at.policy.Sigma(), objective)
+    } else {
+        Err(AlgorithmError::NotEnoughData {
+            transitions: critic.transitions(),
+            needed: MIN_TRANSITIONS_PER_FEATURE * critic.features() as f64,
+            features: critic.features(),
+        })
+    };
+    Ok((q, estimated_cost))
+}
+
 /// Model-free RPG (Algorithm 1 estimates in eq. (RPG)).
 #[derive(Clone, Debug)]
 pub struct ModelFreeRpg {
@@ -132,38 +198,39 @@ impl ModelFreeRpg {
         let Gradient::Critic(c) = &s.gradient else {
             unreachable!("the critic's step")
         };
-        let first = self.critic.is_none();
-        let critic = self
-            .critic
-            .get_or_insert_with(|| Critic::new(env.state_dim(), env.action_dim()));
-        let m = if first {
-            c.critic_warmup
-        } else {
-            c.critic_rollouts
-        };
-        let (stats, estimated_cost) = on_policy_transitions(
+        let (q, estimated_cost) = replayed_q_function(
+            &mut self.critic,
             env,
-            policy,
-            m,
+            at,
+            Replay {
+                warmup: c.critic_warmup,
+                rollouts: c.critic_rollouts,
+                forget: c.critic_forget,
+                every: c.critic_every,
+            },
             self.horizon,
-            at.seed,
             self.objective,
-            at.cancel,
         )?;
-        if c.critic_forget > 0.0 {
-            critic.forget(c.critic_forget);
-        }
-        critic.add(&stats.transitions);
-        let q = critic.q_function(policy.K(), policy.Sigma(), self.objective)?;
+        // An estimate not usable yet keeps the policy; the next update has more data.
+        let keep = |note: String| Step {
+            estimated_cost,
+            note: Some(format!("kept the policy: {note}")),
+            ..Step::to(policy.clone())
+        };
+        let q = match q {
+            Ok(q) => q,
+            Err(e) => return Ok(keep(e.to_string())),
+        };
         let H = q.H_uu();
         let E = mul(H.as_ref(), policy.K()) - q.H_ux();
         if eigenvalues_sym(H.as_ref())
             .and_then(|e| e.first().copied())
             .is_none_or(|m| m <= 0.0)
         {
-            return Err(AlgorithmError::NotPositiveDefinite {
-                what: "the critic's estimate of H_K = R + gamma B^T P_K B (more rollouts needed)",
-            });
+            return Ok(keep(format!(
+                "the critic's estimate of H_K = R + gamma B^T P_K B from {} transitions is not positive definite",
+                self.critic.as_ref().map_or(0.0, Critic::transitions)
+            )));
         }
         self.t += 1;
         let (g, tau) = (self.objective.gamma, self.objective.tau);
@@ -181,7 +248,7 @@ impl ModelFreeRpg {
             eta1: Some(eta1),
             eta2: Some(eta2 * 0.5f64.powi(sigma_halvings as i32)),
             sigma_halvings,
-            estimated_cost: Some(estimated_cost),
+            estimated_cost,
             ..Step::to(next)
         })
     }
@@ -252,12 +319,15 @@ impl Update<dyn Environment + '_> for ModelFreeRpg {
     }
 }
 
-/// Model-free IPO: LSTD-Q on on-policy transitions, then eq. (IPO).
+/// Model-free IPO: an LSTD-Q estimate of the Q-function (over every transition so far,
+/// or on the update's own rollouts), then eq. (IPO).
 #[derive(Clone, Debug)]
 pub struct ModelFreeIpo {
     settings: ModelFreeIpoSettings,
     horizon: usize,
     objective: Objective,
+    /// The replayed critic's data, from the first update on.
+    critic: Option<Critic>,
 }
 
 impl ModelFreeIpo {
@@ -272,6 +342,7 @@ impl ModelFreeIpo {
             horizon: settings.horizon.expect("resolved by validated"),
             settings,
             objective,
+            critic: None,
         })
     }
 
@@ -279,6 +350,16 @@ impl ModelFreeIpo {
     pub fn settings(&self) -> &ModelFreeIpoSettings {
         &self.settings
     }
+}
+
+/// Eq. (IPO) on an estimated Q-function: `K' = H_uu^{-1} H_ux`, `Sigma' = tau/2 H_uu^{-1}`;
+/// `None` when the estimate of `H_uu` is not positive definite.
+#[allow(non_snake_case)]
+fn ipo_on(q: &QFunction, tau: f64) -> Option<GaussianPolicy> {
+    let Hinv = inverse_spd(q.H_uu().as_ref())?;
+    let K = mul(Hinv.as_ref(), q.H_ux().as_ref());
+    let Sigma = ipo_covariance(Hinv, tau);
+    Some(GaussianPolicy::from_parts_unchecked(K, Sigma))
 }
 
 impl Update<dyn Environment + '_> for ModelFreeIpo {
@@ -293,30 +374,66 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
         at: &Iterate<'_>,
     ) -> Result<Step, AlgorithmError> {
         let policy = at.policy;
-        let (stats, estimated_cost) = on_policy_transitions(
-            env,
-            policy,
-            self.settings.rollouts,
-            self.horizon,
-            at.seed,
-            self.objective,
-            at.cancel,
-        )?;
-        let q = lstdq(
-            &stats.transitions,
-            policy.K(),
-            policy.Sigma(),
-            self.objective,
-            at.cancel,
-        )?;
-        let Hinv = inverse_spd(q.H_uu().as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
-            what: "the LSTD-Q estimate of H_uu = R + gamma B^T P_K B (more rollouts needed)",
-        })?;
-        let K = mul(Hinv.as_ref(), q.H_ux().as_ref());
-        let Sigma = ipo_covariance(Hinv, self.objective.tau);
-        Ok(Step {
-            estimated_cost: Some(estimated_cost),
-            ..Step::to(GaussianPolicy::from_parts_unchecked(K, Sigma))
-        })
+        let tau = self.objective.tau;
+        match &self.settings.critic {
+            IpoCritic::OnPolicy(o) => {
+                let (stats, estimated_cost) = on_policy_transitions(
+                    env,
+                    policy,
+                    o.rollouts,
+                    self.horizon,
+                    at.seed,
+                    self.objective,
+                    at.cancel,
+                )?;
+                let q = lstdq(
+                    &stats.transitions,
+                    policy.K(),
+                    policy.Sigma(),
+                    self.objective,
+                    at.cancel,
+                )?;
+                let next = ipo_on(&q, tau).ok_or(AlgorithmError::NotPositiveDefinite {
+                    what: "the LSTD-Q estimate of H_uu = R + gamma B^T P_K B (more rollouts needed)",
+                })?;
+                Ok(Step {
+                    estimated_cost: Some(estimated_cost),
+                    ..Step::to(next)
+                })
+            }
+            IpoCritic::Replayed(r) => {
+                let replay = Replay {
+                    warmup: r.warmup,
+                    rollouts: r.rollouts,
+                    forget: r.forget,
+                    every: 1,
+                };
+                let (q, estimated_cost) = replayed_q_function(
+                    &mut self.critic,
+                    env,
+                    at,
+                    replay,
+                    self.horizon,
+                    self.objective,
+                )?;
+                // An estimate not usable yet keeps the policy; the next update has more data.
+                let (next, note) = match q.as_ref().map(|q| ipo_on(q, tau)) {
+                    Ok(Some(next)) => (next, None),
+                    Ok(None) => (
+                        policy.clone(),
+                        Some(format!(
+                            "kept the policy: the estimate of H_uu = R + gamma B^T P_K B from {} transitions is not positive definite",
+                            self.critic.as_ref().map_or(0.0, Critic::transitions)
+                        )),
+                    ),
+                    Err(e) => (policy.clone(), Some(format!("kept the policy: {e}"))),
+                };
+                Ok(Step {
+                    estimated_cost,
+                    note,
+                    ..Step::to(next)
+                })
+            }
+        }
     }
 }

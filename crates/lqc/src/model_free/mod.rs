@@ -26,7 +26,7 @@ mod on_problem;
 pub mod seeds;
 
 pub use certainty_equivalence::{CertaintyEquivalence, ModelFreeCeSettings, CE_ITERATIONS};
-pub use critic::Critic;
+pub use critic::{Critic, MIN_TRANSITIONS_PER_FEATURE, WEIGHT_SCALE};
 pub use env::{default_horizon, Simulator};
 pub use estimator::{cholesky_chain_rule, estimate_gradients, GradientEstimate, Smoothing};
 pub use learner::{ModelFreeIpo, ModelFreeRpg};
