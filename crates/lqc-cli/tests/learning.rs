@@ -350,8 +350,21 @@ fn model_free_ipo_meets_its_target_and_is_reproducible() {
     // the other estimate is refused with the known keys.
     let on = dir.path().join("on.json");
     lqc()
-        .args(["model-free", "--problem", p.to_str().unwrap(), "--algorithm", "ipo"])
-        .args(["--critic", "on-policy", "--seed", "3", "--quiet", "--output"])
+        .args([
+            "model-free",
+            "--problem",
+            p.to_str().unwrap(),
+            "--algorithm",
+            "ipo",
+        ])
+        .args([
+            "--critic",
+            "on-policy",
+            "--seed",
+            "3",
+            "--quiet",
+            "--output",
+        ])
         .arg(&on)
         .assert()
         .success();
@@ -360,7 +373,13 @@ fn model_free_ipo_meets_its_target_and_is_reproducible() {
     assert_eq!(on["settings"]["rollouts"], 1000);
     assert_eq!(on["iterations"].as_array().unwrap().len(), 9);
     lqc()
-        .args(["model-free", "--problem", p.to_str().unwrap(), "--algorithm", "ipo"])
+        .args([
+            "model-free",
+            "--problem",
+            p.to_str().unwrap(),
+            "--algorithm",
+            "ipo",
+        ])
         .args(["--critic", "on-policy", "--set", "warmup=3", "--quiet"])
         .assert()
         .code(2)
@@ -430,17 +449,44 @@ fn model_free_experiment_quick() {
         assert!(out.join(f).exists(), "missing {f}");
     }
     let csv = std::fs::read_to_string(out.join("model_free.csv")).unwrap();
-    assert!(csv.lines().next().unwrap() == "method,seed,iter,samples,normalized_error");
-    assert!(csv.lines().any(|l| l.starts_with("rpg-critic,")));
-    // The three methods side by side, with the samples to each level; the critic meets
-    // its targets even in the quick run (its defaults are not shortened).
+    assert_eq!(
+        csv.lines().next().unwrap(),
+        "n,k,method,seed,iter,samples,normalized_error"
+    );
+    for method in ["ce", "ipo", "rpg-critic", "rpg"] {
+        assert!(
+            csv.lines()
+                .any(|l| l.starts_with(&format!("4,2,{method},"))),
+            "{method}"
+        );
+    }
+    // The four learners side by side with the state-steps to each level and the ratio to
+    // certainty equivalence; IPO and the critic meet the within-10x target even in the
+    // quick run (their defaults are not shortened).
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
-    let critic = summary
-        .lines()
-        .find(|l| l.starts_with("| RPG (critic)"))
-        .expect("a critic row");
-    assert!(critic.contains("| met |"), "{critic}");
-    assert!(summary.contains("samples IPO needs"), "{summary}");
+    assert!(
+        summary.contains("| to 1e-1 | to 1e-2 | to 1e-3 | to 1e-4 |"),
+        "{summary}"
+    );
+    for label in [
+        "certainty equivalence",
+        "IPO (replayed critic)",
+        "RPG (critic)",
+        "RPG (Algorithm 1",
+    ] {
+        assert!(
+            summary
+                .lines()
+                .any(|l| l.starts_with(&format!("| {label}"))),
+            "{label}: {summary}"
+        );
+    }
+    for verdict in [
+        "- IPO (replayed critic): within 10x",
+        "- RPG (critic): within 10x",
+    ] {
+        assert!(summary.contains(verdict), "{verdict}: {summary}");
+    }
 }
 
 #[test]

@@ -52,16 +52,20 @@ def exact_error(p, policy):
 def test_ipo_on_a_numpy_environment_reaches_the_optimum_and_agrees_with_problem_model_free(p):
     mine = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", reference=p)
     ours = p.model_free("ipo")
-    # Defaults: 8 iterations of 1000 rollouts of 66 steps (gamma = 0.9).
-    assert mine.samples[-1] == ours.samples[-1] == 8 * 1000 * 66
+    # Defaults: the replayed critic, 200 updates of 2 rollouts of 66 steps (gamma = 0.9).
+    assert mine.samples[-1] == ours.samples[-1] == 200 * 2 * 66
     assert 0 <= mine.normalized_errors[-1] <= 1e-3
     assert 0 <= ours.normalized_errors[-1] <= 1e-3
     assert exact_error(p, mine.policy) == pytest.approx(mine.normalized_errors[-1], rel=1e-9)
     # numpy's and the core's noise streams differ: the two policies agree statistically
-    # (measured: ~1% apart in K at 1000 rollouts; 5% is several standard errors).
+    # (measured: 1.2% apart in K from 26 400 transitions; 5% is several standard errors).
     rel = np.linalg.norm(mine.policy.K - ours.policy.K) / np.linalg.norm(ours.policy.K)
     assert rel < 0.05, rel
     assert np.all(np.isfinite(mine.estimated_costs[1:]))
+    # On-policy LSTD-Q stays an option: 8 updates of 1000 rollouts.
+    on = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", critic="on-policy", reference=p)
+    assert on.samples[-1] == 8 * 1000 * 66 and 0 <= on.normalized_errors[-1] <= 1e-3
+    assert '"critic":"on-policy"' in on.settings.replace(" ", "")
 
 
 def test_problem_model_free_is_lqc_model_free_on_its_simulator(p):
@@ -73,12 +77,12 @@ def test_problem_model_free_is_lqc_model_free_on_its_simulator(p):
 
 
 def test_without_a_reference_errors_are_nan_and_the_estimates_are_the_record(p):
-    r = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", iterations=4)
+    r = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", critic="on-policy", iterations=4)
     assert np.all(np.isnan(r.normalized_errors)) and np.all(np.isnan(r.costs)) and np.isnan(r.optimal_cost)
     assert np.isnan(r.estimated_costs[0])
     # The last estimate is of the policy iteration 4 started from (the 3rd iterate); its
     # exact cost within 5% (1000 rollouts; C ~ 10 here, standard error ~ 0.1).
-    third = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", iterations=3).policy
+    third = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", critic="on-policy", iterations=3).policy
     truth = p.evaluate(third.K, third.Sigma).cost
     assert abs(r.estimated_costs[-1] - truth) <= 0.05 * abs(truth)
 
@@ -99,7 +103,24 @@ def test_lqc_vector_env_as_the_environment_reaches_the_same_accuracy(p):
     env = lqc.gym.LqcVectorEnv(p, num_envs=250)
     r = lqc.model_free(env, p.gamma, p.tau, "ipo", reference=p)
     assert 0 <= r.normalized_errors[-1] <= 1e-3
-    assert r.samples[-1] == 8 * 1000 * 66  # four batches of 250 an iteration
+    # The replayed critic keeps every rollout of a batch the vector env simulates anyway:
+    # 2 rollouts an update become one batch of 250.
+    assert r.samples[-1] == 200 * 250 * 66
+    on = lqc.model_free(env, p.gamma, p.tau, "ipo", critic="on-policy", reference=p)
+    assert 0 <= on.normalized_errors[-1] <= 1e-3
+    assert on.samples[-1] == 8 * 1000 * 66  # four batches of 250 an iteration
+
+
+def test_certainty_equivalence_on_a_gymnasium_vector_env_matches_the_simulator(p):
+    # A Gymnasium VectorEnv of 4 copies: each update's 2 rollouts become a batch of 4.
+    env = gymnasium.vector.SyncVectorEnv([lambda: lqc.gym.LqcEnv(p) for _ in range(4)])
+    r = lqc.model_free(env, p.gamma, p.tau, "ce", iterations=40, reference=p)
+    sim = p.model_free("ce", iterations=40, rollouts=4)
+    assert r.samples[-1] == sim.samples[-1] == 40 * 4 * 66
+    # Different noise streams: both errors small and of the same order (measured: 5e-5 and
+    # 4e-5 here; the error after N transitions falls as 1/N).
+    assert 0 <= r.normalized_errors[-1] <= 1e-3 and 0 <= sim.normalized_errors[-1] <= 1e-3
+    assert r.normalized_errors[-1] <= 20 * sim.normalized_errors[-1]
 
 
 def test_a_sync_vector_env_of_lqc_envs_learns_too(p):

@@ -21,9 +21,10 @@ use crate::optimal::solve_optimal;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 use crate::settings::{
-    GaussNewtonSettings, Gradient, IpoCritic, IpoSettings, ModelFreeIpoSettings, ModelFreeRpgSettings,
-    RpgSettings, CRITIC_RPG_ITERATIONS, EXACT_ITERATIONS, MODEL_FREE_IPO_ITERATIONS,
-    MODEL_FREE_RPG_ITERATIONS, REPLAYED_IPO_ITERATIONS, TRANSFER_ITERATIONS,
+    GaussNewtonSettings, Gradient, IpoCritic, IpoSettings, ModelFreeIpoSettings,
+    ModelFreeRpgSettings, RpgSettings, CRITIC_RPG_ITERATIONS, EXACT_ITERATIONS,
+    MODEL_FREE_IPO_ITERATIONS, MODEL_FREE_RPG_ITERATIONS, REPLAYED_IPO_ITERATIONS,
+    TRANSFER_ITERATIONS,
 };
 use crate::transfer::{transfer_run, TransferReport};
 

@@ -677,7 +677,9 @@ fn replayed_ipo_and_critic_rpg_stand_within_10x_of_certainty_equivalence() {
         let a = Algorithm::default_for("model-free-rpg")
             .unwrap()
             .with_settings(
-                serde_json::json!({"gradient": "critic"}).as_object().unwrap(),
+                serde_json::json!({"gradient": "critic"})
+                    .as_object()
+                    .unwrap(),
                 &[],
             )
             .unwrap();

@@ -501,7 +501,11 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
     iterations : int, optional
         Updates (default: the learner's, as ``lqc model-free``).
     rollouts : int, optional
-        Rollouts an update (default 1000).
+        Fresh rollouts an update (default: the learner's; IPO on the replayed critic and
+        certainty equivalence 2, on-policy IPO and zeroth-order RPG 1000; RPG from the
+        critic takes ``critic_rollouts``). On an environment with a fixed batch size the
+        learners that keep every transition (IPO's replayed critic, certainty
+        equivalence) keep whole batches.
     horizon : int, optional
         Rollout length (default: the smallest ``l`` with ``gamma^l <= 1e-3``, at most 200).
     seed : int
@@ -517,9 +521,13 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
     K0, Sigma0 : array_like, optional
         The initial policy (default ``K0 = 0.01``, ``Sigma0 = I``).
     **settings
-        The learner's other settings by name (``radius``, ``eta1``, ``eta2``,
-        ``smoothing``, ``entropy``, ``decay_after``, ``step_scale``, ``sigma_halvings``,
-        ``gradient``, ``critic_rollouts``, ``critic_warmup``, ``critic_forget``).
+        The learner's other settings by name: IPO's ``critic`` (``"replayed"``, the
+        default: LSTD-Q over every transition so far, or ``"on-policy"``), ``warmup``,
+        ``forget``; RPG's ``radius``, ``eta1``, ``eta2``, ``smoothing``, ``entropy``,
+        ``decay_after``, ``step_scale``, ``sigma_halvings``, ``gradient``
+        (``"zeroth-order"`` or ``"critic"``), ``critic_rollouts``, ``critic_warmup``,
+        ``critic_forget``, ``critic_every``. An unknown key, or one of another
+        estimator, is an ``InvalidInputError`` that lists the known ones.
 
     Returns
     -------

@@ -21,7 +21,7 @@
 use faer::{Mat, MatRef, Side};
 use serde::{Deserialize, Serialize};
 
-use super::learner::on_policy_transitions;
+use super::learner::{on_policy_transitions, whole_batches};
 use super::{Environment, Objective};
 use crate::algorithms::{Iterate, ModelEstimate, Step, Update};
 use crate::error::{AlgorithmError, SettingsError};
@@ -208,10 +208,11 @@ impl Update<dyn Environment + '_> for CertaintyEquivalence {
         at: &Iterate<'_>,
     ) -> Result<Step, AlgorithmError> {
         let (n, k) = (env.state_dim(), env.action_dim());
+        let m = whole_batches(env, self.settings.rollouts);
         let (stats, estimated_cost) = on_policy_transitions(
             env,
             at.policy,
-            self.settings.rollouts,
+            m,
             self.horizon,
             at.seed,
             self.objective,

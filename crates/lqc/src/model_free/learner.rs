@@ -61,6 +61,17 @@ pub(super) fn on_policy_transitions(
     Ok((stats, estimated_cost))
 }
 
+/// `m` rounded up to whole batches of an environment with a fixed batch size (a
+/// Gymnasium vector environment's `num_envs`): the learners that keep every transition
+/// (certainty equivalence, a replayed critic) keep every rollout such an environment
+/// simulates anyway, instead of discarding the rest of the last batch.
+pub(super) fn whole_batches(env: &(dyn Environment + '_), m: usize) -> usize {
+    match env.batch_size() {
+        Some(b) if b > 0 => m.div_ceil(b) * b,
+        _ => m,
+    }
+}
+
 /// Lemma 4.3's step sizes from an estimate of `||H_K||` at `Sigma`, or the fixed ones of
 /// `s`, times `s.step_scale`.
 #[allow(non_snake_case)]
@@ -120,7 +131,14 @@ fn replayed_q_function(
     let critic = critic.get_or_insert_with(|| Critic::new(env.state_dim(), env.action_dim()));
     let mut estimated_cost = None;
     if first || (at.t - 1) % replay.every == 0 {
-        let m = if first { replay.warmup } else { replay.rollouts };
+        let m = whole_batches(
+            env,
+            if first {
+                replay.warmup
+            } else {
+                replay.rollouts
+            },
+        );
         let (stats, cost) =
             on_policy_transitions(env, at.policy, m, horizon, at.seed, objective, at.cancel)?;
         if replay.forget > 0.0 {
@@ -394,7 +412,8 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
                     at.cancel,
                 )?;
                 let next = ipo_on(&q, tau).ok_or(AlgorithmError::NotPositiveDefinite {
-                    what: "the LSTD-Q estimate of H_uu = R + gamma B^T P_K B (more rollouts needed)",
+                    what:
+                        "the LSTD-Q estimate of H_uu = R + gamma B^T P_K B (more rollouts needed)",
                 })?;
                 Ok(Step {
                     estimated_cost: Some(estimated_cost),
