@@ -2,13 +2,14 @@
 
 Stable-Baselines3's SAC (maximum-entropy RL: it maximizes E sum_t gamma^t (r + alpha H(pi)),
 with r = -c that is exactly lqc's objective for alpha = tau) learns on lqc.gym.LqcEnv;
-lqc's model-free IPO and RPG learn on the same problem. Every method's normalized error
+lqc's model-free learners (certainty equivalence, IPO on the replayed critic, RPG from the
+critic, zeroth-order RPG) learn on the same problem. Every method's normalized error
 (C - C*)/|C*| is plotted against the state-steps it simulated:
 
 * lqc's learners return Gaussian policies N(-K x, Sigma), evaluated exactly;
-* SAC's policy is a tanh-squashed Gaussian network: its entropy-regularized cost
-  C = E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t)) is estimated by Monte Carlo
-  (rollouts from x0 ~ N(0, D0), the horizon where gamma^l <= 1e-3), with a 95% interval.
+* SAC's policy is a tanh-squashed Gaussian network: it is scored by ``lqc.score`` (Monte
+  Carlo in the true dynamics with the optimal policy on the same initial states and noise
+  as a control variate, so the 95% interval shrinks with the gap).
 
 SAC needs a bounded action space: the agent acts in [-1, 1]^k, scaled to
 [-bound, bound]^k with bound = 4 x the largest action the optimal policy takes on sampled
@@ -17,6 +18,9 @@ is SAC's minus k log(bound).
 
     pip install ./crates/lqc-py "stable-baselines3>=2" gymnasium matplotlib
     python examples/python/gymnasium_agents.py [--steps 30000] [--out results/agents]
+
+(``pip install "stable-baselines3>=2"`` pulls PyTorch from PyPI: about 3 GB with its CUDA
+libraries, which it runs without.)
 
 Not run in CI (torch is large). The table it prints is in BENCHMARKS.md.
 """
@@ -38,7 +42,7 @@ def parse():
     ap.add_argument("--seed", type=int, default=1, help="problem and agent seed")
     ap.add_argument("--steps", type=int, default=30_000, help="SAC's environment steps")
     ap.add_argument("--evals", type=int, default=10, help="evaluations of SAC's policy")
-    ap.add_argument("--mc", type=int, default=400, help="Monte Carlo rollouts an evaluation")
+    ap.add_argument("--mc", type=int, default=400, help="lqc.score rollouts an evaluation")
     ap.add_argument("--out", default="results/agents")
     return ap.parse_args()
 
@@ -67,24 +71,19 @@ def main():
             return bound * np.asarray(act, dtype=np.float64)
 
     env = Scaled(lqc.gym.LqcEnv(p, max_episode_steps=horizon))
-    sim = lqc.Simulator(p)
 
-    def sac_error(model):
-        """Monte Carlo (C - C*)/|C*| of SAC's stochastic policy, with its 95% half-width."""
-        X = sim.reset(a.mc, 10_000 + a.seed)
-        total, disc = np.zeros(a.mc), 1.0
+    def sac_score(model):
+        """lqc.score of SAC's stochastic policy: actions in u-space and their log-densities
+        (SAC's, minus k log(bound) for the scaling)."""
         actor = model.policy.actor
-        for _ in range(horizon):
+
+        def policy(X):
             with torch.no_grad():
-                obs = torch.as_tensor(X, dtype=torch.float32)
-                act, logp = actor.action_log_prob(obs)
+                act, logp = actor.action_log_prob(torch.as_tensor(X, dtype=torch.float32))
             U = bound * act.numpy().astype(np.float64)
-            log_pi = logp.numpy().astype(np.float64) - p.k * np.log(bound)
-            X, c = sim.step(X, U)
-            total += disc * (c + p.tau * log_pi)
-            disc *= p.gamma
-        C, half = total.mean(), 1.96 * total.std(ddof=1) / np.sqrt(a.mc)
-        return (C - opt.cost) / abs(opt.cost), half / abs(opt.cost)
+            return U, logp.numpy().astype(np.float64) - p.k * np.log(bound)
+
+        return lqc.score(policy, p, rollouts=a.mc, seed=10_000 + a.seed)
 
     rows = []
 
@@ -95,7 +94,8 @@ def main():
 
         def _on_step(self):
             if self.num_timesteps % self.every == 0:
-                e, h = sac_error(self.model)
+                sc = sac_score(self.model)
+                e, h = sc.normalized_error, sc.ci95
                 rows.append({"samples": self.num_timesteps, "error": e, "half_width": h})
                 print(f"SAC {self.num_timesteps:7d} steps: normalized error {e:.3e} ± {h:.1e}", flush=True)
             return True
@@ -106,11 +106,13 @@ def main():
     sac_seconds = time.time() - t0
 
     lqc_runs = {}
-    for alg, kw in (("ipo", {}), ("rpg", {"iterations": 300})):
+    learners = (("ce", "ce", {}), ("ipo", "ipo", {}), ("rpg-critic", "rpg", {"gradient": "critic"}),
+                ("rpg", "rpg", {"iterations": 300}))
+    for name, alg, kw in learners:
         t = time.time()
         r = p.model_free(alg, seed=a.seed, **kw)
-        lqc_runs[alg] = {"samples": r.samples.tolist(), "errors": r.normalized_errors.tolist(),
-                         "seconds": time.time() - t}
+        lqc_runs[name] = {"samples": r.samples.tolist(), "errors": r.normalized_errors.tolist(),
+                          "seconds": time.time() - t}
 
     os.makedirs(a.out, exist_ok=True)
     summary = {"problem": {"n": p.n, "k": p.k, "seed": a.seed, "gamma": p.gamma, "tau": p.tau},
@@ -123,15 +125,16 @@ def main():
         hit = [s for s, e in zip(samples, errors) if e <= level]
         return f"{hit[0]:.2e}" if hit else "not reached"
 
-    print("\n| method | samples | final normalized error | samples to 1e-1 | samples to 1e-2 | seconds |")
-    print("|---|---|---|---|---|---|")
+    print("\n| method | samples | final normalized error | samples to 1e-1 | to 1e-2 | to 1e-4 | seconds |")
+    print("|---|---|---|---|---|---|---|")
     s, e = [r["samples"] for r in rows], [r["error"] for r in rows]
-    print(f"| SAC (SB3, ent_coef = tau) | {s[-1]:.2e} | {e[-1]:.2e} ± {rows[-1]['half_width']:.0e} | "
-          f"{first_below(s, e, 0.1)} | {first_below(s, e, 0.01)} | {sac_seconds:.0f} |")
+    print(f"| SAC (SB3, ent_coef = tau; lqc.score) | {s[-1]:.2e} | {e[-1]:.2e} ± {rows[-1]['half_width']:.0e} | "
+          f"{first_below(s, e, 0.1)} | {first_below(s, e, 0.01)} | {first_below(s, e, 1e-4)} | {sac_seconds:.0f} |")
     for alg, r in lqc_runs.items():
         print(f"| lqc model-free {alg} | {r['samples'][-1]:.2e} | {r['errors'][-1]:.2e} | "
               f"{first_below(r['samples'][1:], r['errors'][1:], 0.1)} | "
-              f"{first_below(r['samples'][1:], r['errors'][1:], 0.01)} | {r['seconds']:.1f} |")
+              f"{first_below(r['samples'][1:], r['errors'][1:], 0.01)} | "
+              f"{first_below(r['samples'][1:], r['errors'][1:], 1e-4)} | {r['seconds']:.1f} |")
 
     try:
         import matplotlib
@@ -142,7 +145,7 @@ def main():
     fig, ax = plt.subplots(figsize=(6.5, 4))
     ax.errorbar(s, np.maximum(e, 1e-8), yerr=[r["half_width"] for r in rows], marker="o", label="SAC (Stable-Baselines3)")
     for alg, r in lqc_runs.items():
-        ax.plot(r["samples"][1:], np.maximum(r["errors"][1:], 1e-16), marker=".", label=f"lqc model-free {alg.upper()}")
+        ax.plot(r["samples"][1:], np.maximum(r["errors"][1:], 1e-16), label=f"lqc model-free {alg}")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("state-steps simulated")

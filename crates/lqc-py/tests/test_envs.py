@@ -2,6 +2,7 @@
 (lqc.gym), and what a bad environment raises."""
 import json
 import os
+import time
 import signal
 import warnings
 
@@ -65,7 +66,7 @@ def test_ipo_on_a_numpy_environment_reaches_the_optimum_and_agrees_with_problem_
     # On-policy LSTD-Q stays an option: 8 updates of 1000 rollouts.
     on = lqc.model_free(NumpyEnv(p), p.gamma, p.tau, "ipo", critic="on-policy", reference=p)
     assert on.samples[-1] == 8 * 1000 * 66 and 0 <= on.normalized_errors[-1] <= 1e-3
-    assert '"critic":"on-policy"' in on.settings.replace(" ", "")
+    assert on.settings["critic"] == "on-policy" and on.settings["rollouts"] == 1000
 
 
 def test_problem_model_free_is_lqc_model_free_on_its_simulator(p):
@@ -214,9 +215,10 @@ class Bad(NumpyEnv):
     ("raises", 1, ["step", "RuntimeError: my simulator broke"]),
 ])
 def test_a_bad_environment_raises_env_error_naming_what_is_wrong(mode, iteration, words):
+    # On-policy IPO: 1000 rollouts of 66 steps an update, so the steps above fall where named.
     p = lqc.generate(3, 2, seed=1)
     with pytest.raises(lqc.EnvError) as info:
-        lqc.model_free(Bad(p, mode), p.gamma, p.tau, "ipo", reference=p)
+        lqc.model_free(Bad(p, mode), p.gamma, p.tau, "ipo", critic="on-policy", reference=p)
     e = info.value
     for w in words:
         assert w in str(e), (w, str(e))
@@ -275,9 +277,13 @@ def test_ctrl_c_stops_a_run_on_a_user_environment_with_the_partial_run_attached(
     p = lqc.generate(3, 2, seed=1)
 
     class Interrupting(NumpyEnv):
+        # The signal reaches the call's token when the waiting main thread next polls (every
+        # 20 ms): a step of 1 ms, like a real simulator's, keeps that within one update of
+        # 66 steps (a numpy step of ~20 us would let several 2-rollout updates finish first).
         def step(self, X, U):
             if self.steps == 150:
                 os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.001)
             return super().step(X, U)
 
     with pytest.raises(KeyboardInterrupt) as info:
