@@ -139,22 +139,60 @@ fn a_system_that_is_not_stabilizable_ends_with_the_typed_error() {
     );
 }
 
+/// Every model-free learner anneals from `K0 = 0` on unstable systems (`rho(sqrt(gamma)
+/// A)` 1.5 and 2) with its defaults: IPO on the replayed critic and on-policy, certainty
+/// equivalence and critic RPG. The replayed learners hand their data from stage to stage
+/// (the sums do not depend on the discount; a fresh critic at each stage's short horizon
+/// chose a policy that was not stabilizing). Targets: about 3x the measured final errors
+/// (replayed IPO 1.4e-4 and 3.2e-2, on-policy 6.9e-5 and 9.3e-4, certainty equivalence
+/// 9.8e-7 and 4.1e-5, critic RPG 1.4e-4 and 0.16): on the second system the value scale
+/// `P` is large, and the TD noise of a critic grows with it (certainty equivalence's does
+/// not), so the critics' 26 400 state-steps leave a larger error than on-policy IPO's
+/// 528 000.
 #[test]
-fn model_free_ipo_with_annealing_learns_an_unstable_system() {
-    let p = unstable(3, 2, 7, 1.5);
-    let settings = Algorithm::ModelFreeIpo(ModelFreeIpoSettings::default());
-    let run = RunSettings {
-        seed: 2,
-        ..settings.default_run()
-    };
-    let out = go(&p, settings, zero_start(&p), run, true).unwrap();
-    let e = out.history.last().unwrap().normalized_error;
-    assert!(out.stages.len() >= 2, "{:?}", out.stages);
-    assert!(
-        (0.0..=1e-2).contains(&e),
-        "error {e:e}, stages {:?}",
-        out.stages
-    );
+fn model_free_learners_with_annealing_learn_unstable_systems() {
+    let critic_rpg = Algorithm::default_for("model-free-rpg")
+        .unwrap()
+        .with_settings(
+            serde_json::json!({"gradient": "critic"})
+                .as_object()
+                .unwrap(),
+            &[],
+        )
+        .unwrap();
+    let systems = [unstable(3, 2, 7, 1.5), unstable(4, 2, 2, 2.0)];
+    for (algorithm, targets) in [
+        (
+            Algorithm::ModelFreeIpo(ModelFreeIpoSettings::default()),
+            [5e-4, 0.1],
+        ),
+        (
+            Algorithm::ModelFreeIpo(ModelFreeIpoSettings::on_policy(1000)),
+            [3e-4, 3e-3],
+        ),
+        (
+            Algorithm::default_for("model-free-ce").unwrap(),
+            [1e-5, 2e-4],
+        ),
+        (critic_rpg, [5e-4, 0.5]),
+    ] {
+        for ((p, seed), target) in systems.iter().zip([2, 0]).zip(targets) {
+            let run = RunSettings {
+                seed,
+                ..algorithm.default_run()
+            };
+            let tag = format!("{} ({} rollouts)", algorithm.tag(), algorithm.rollouts());
+            let out = go(p, algorithm.clone(), zero_start(p), run, true)
+                .unwrap_or_else(|e| panic!("{tag}: {e}"));
+            let e = out.history.last().unwrap().normalized_error;
+            assert!(out.stages.len() >= 2, "{tag}: {:?}", out.stages);
+            assert!(
+                (0.0..=target).contains(&e),
+                "{tag}: error {e:e}, stages {:?}",
+                out.stages
+            );
+        }
+    }
 }
 
 /// Each stage records why it ended, as it happened: IPO's earlier stages at their

@@ -737,3 +737,37 @@ fn the_replayed_warm_up_collects_until_the_critic_has_enough_data() {
     }
     assert!(r.history[1].cost < r.history[0].cost);
 }
+
+/// Off-policy: 8000 transitions of another policy (the paper's `K0 = 0.01`,
+/// `Sigma0 = I`, rollouts of 3 steps) estimate the optimal policy's `H_K` and `E_K` (0
+/// there; its error relative to `||H_K||`) as well as 8000 of its own do (measured:
+/// 2.5e-3 against 8.0e-3 for `H_K`): the critic's estimate does not depend on who
+/// collected the data.
+#[test]
+fn the_critic_estimates_another_policys_q_function_from_its_transitions() {
+    use lqc::model_free::Critic;
+    let p = problem();
+    let target = solve_optimal(&p).unwrap().policy;
+    let ev = lqc::evaluate_value(&p, &target).unwrap();
+    let behaviour = GaussianPolicy::paper_initial(&p);
+    let errors = |pol: &GaussianPolicy, horizon: usize| {
+        let mut critic = Critic::new(p.n(), p.k());
+        critic.add(&transitions(&p, pol, 8000 / horizon, horizon, 3));
+        let q = critic
+            .q_function(target.K(), target.Sigma(), objective(&p))
+            .unwrap();
+        let H = q.H_uu();
+        let E = &H * target.K() - q.H_ux();
+        let scale = ev.H.norm_l2();
+        (
+            (&H - &ev.H).norm_l2() / scale,
+            (&E - &ev.E).norm_l2() / scale,
+        )
+    };
+    let (own, other) = (errors(&target, 40), errors(&behaviour, 3));
+    assert!(
+        other.0 <= 2.0 * own.0 && other.1 <= 2.0 * own.1,
+        "own {own:?}, another policy's {other:?}"
+    );
+    assert!(other.0 < 1e-2 && other.1 < 1e-2, "{other:?}");
+}

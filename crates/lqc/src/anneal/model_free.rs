@@ -1,7 +1,9 @@
 //! The model-free schedule: `rho` is unknown, so the discount rises to the largest of
 //! `gamma_i + (gamma - gamma_i) / 2^j`, `j = 0, 1, ...`, at which the current policy passes
 //! a rollout test of cost growth ([`passes_growth_test`]); a stage is a fixed number of
-//! iterations ([`AnnealSettings::model_free_stage_iterations`]).
+//! iterations ([`AnnealSettings::model_free_stage_iterations`]). A learner that keeps data
+//! (a replayed critic's sums, certainty equivalence's) hands them to the next stage's
+//! learner: they do not depend on the discount.
 
 use super::exact::radius;
 use super::{anneal, AnnealSettings, Schedule};
@@ -10,7 +12,7 @@ use crate::error::{AlgorithmError, EvalError};
 use crate::job::Algorithm;
 use crate::model_free::{
     default_horizon, iteration_seed, learn_on_env, CancelToken, EntropyMode, Environment,
-    Objective, PolicyBatch, RolloutRequest,
+    LearnerData, Objective, PolicyBatch, RolloutRequest,
 };
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
@@ -113,6 +115,9 @@ struct GrowthSchedule<'a> {
     cancel: CancelToken,
     /// The learner's settings in force in the last stage run.
     resolved: Option<Algorithm>,
+    /// What the last stage's learner kept (a replayed critic's or certainty
+    /// equivalence's data, which do not depend on the discount), for the next stage.
+    data: Option<LearnerData>,
 }
 
 impl GrowthSchedule<'_> {
@@ -162,6 +167,7 @@ impl Schedule for GrowthSchedule<'_> {
                 settings,
                 self.reference,
                 observer,
+                Some(&mut self.data),
             )?
         } else {
             let stage_reference = self
@@ -188,6 +194,7 @@ impl Schedule for GrowthSchedule<'_> {
                 &stage_settings,
                 stage_reference.as_ref(),
                 observer,
+                Some(&mut self.data),
             )?
         };
         self.resolved = Some(resolved);
@@ -256,6 +263,7 @@ pub(crate) fn on_env(
             run_settings,
             reference,
             observer,
+            None,
         );
     };
     anneal_settings.validate()?;
@@ -271,6 +279,7 @@ pub(crate) fn on_env(
         seed: run_settings.seed,
         cancel: run_settings.cancel.clone(),
         resolved: None,
+        data: None,
     };
     let run = anneal(&mut schedule, init, run_settings, anneal_settings, observer)?;
     let resolved = schedule.resolved.unwrap_or_else(|| algorithm.clone());

@@ -67,7 +67,7 @@ impl ModelFreeCeSettings {
 
 /// The running sums of the least-squares fits.
 #[derive(Clone, Debug)]
-struct Sums {
+pub(crate) struct Sums {
     /// `sum z z^T`, `z = [x; u]`.
     zz: Mat<f64>,
     /// `sum x' z^T`.
@@ -288,6 +288,19 @@ impl Update<dyn Environment + '_> for CertaintyEquivalence {
                 format!("kept the policy: the estimated problem has no optimum: {e}"),
                 Some(Box::new(model)),
             )),
+        }
+    }
+}
+
+impl super::Learner for CertaintyEquivalence {
+    fn take_data(&mut self) -> Option<super::LearnerData> {
+        self.sums
+            .take()
+            .map(|s| super::LearnerData::Fit(Box::new(s)))
+    }
+    fn give_data(&mut self, data: super::LearnerData) {
+        if let super::LearnerData::Fit(s) = data {
+            self.sums = Some(*s);
         }
     }
 }

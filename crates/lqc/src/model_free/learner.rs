@@ -456,3 +456,25 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
         }
     }
 }
+
+impl super::Learner for ModelFreeRpg {
+    fn take_data(&mut self) -> Option<super::LearnerData> {
+        self.critic.take().map(super::LearnerData::Critic)
+    }
+    fn give_data(&mut self, data: super::LearnerData) {
+        if let super::LearnerData::Critic(c) = data {
+            self.critic = Some(c);
+        }
+    }
+}
+
+impl super::Learner for ModelFreeIpo {
+    fn take_data(&mut self) -> Option<super::LearnerData> {
+        self.critic.take().map(super::LearnerData::Critic)
+    }
+    fn give_data(&mut self, data: super::LearnerData) {
+        if let super::LearnerData::Critic(c) = data {
+            self.critic = Some(c);
+        }
+    }
+}

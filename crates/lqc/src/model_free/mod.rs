@@ -35,6 +35,6 @@ pub use lqc_sim::{
     RolloutRequest, RolloutStats, Transition,
 };
 pub use lstdq::{lstdq, QFunction};
-pub(crate) use on_env::{learn_on_env, BoxedLearner};
+pub(crate) use on_env::{learn_on_env, BoxedLearner, Learner, LearnerData};
 pub use on_problem::lstdq_size;
 pub use seeds::iteration_seed;

@@ -12,7 +12,29 @@ use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
 /// A model-free update, as the driver takes it.
-pub(crate) type BoxedLearner = Box<dyn for<'e> Update<dyn Environment + 'e> + Send>;
+pub(crate) type BoxedLearner = Box<dyn Learner>;
+
+/// The data a learner keeps between its updates: a replayed critic's sums, certainty
+/// equivalence's. Neither depends on the discount, so an annealing stage hands them on to
+/// the learner of the next one ([`Learner::take_data`], [`Learner::give_data`]).
+pub(crate) enum LearnerData {
+    /// A replayed critic ([`super::Critic`]).
+    Critic(super::Critic),
+    /// Certainty equivalence's least-squares sums.
+    Fit(Box<super::certainty_equivalence::Sums>),
+}
+
+/// A model-free learner: an update on an environment, with the data it keeps.
+pub(crate) trait Learner: for<'e> Update<dyn Environment + 'e> + Send {
+    /// The data kept so far, taken out (`None`: the learner keeps none).
+    fn take_data(&mut self) -> Option<LearnerData> {
+        None
+    }
+    /// Start from `data` (taken from a learner of the same algorithm and sizes).
+    fn give_data(&mut self, data: LearnerData) {
+        let _ = data;
+    }
+}
 
 /// A model-free run of the learner of `algorithm` on `env` for `objective` (`gamma`, `tau`)
 /// from `init` (default: the paper's `K0 = 0.01`, `Sigma0 = I` of the environment's
@@ -21,8 +43,11 @@ pub(crate) type BoxedLearner = Box<dyn for<'e> Update<dyn Environment + 'e> + Se
 /// With a `reference` problem (the model behind `env`, when the user knows it), every
 /// iterate is reported with its exact cost and normalized error against `C*`; without
 /// one they are NaN and the record is the learner's own estimate
-/// ([`crate::driver::Record::estimated_cost`]). Returns the run and the settings in force
+/// ([`crate::driver::Record::estimated_cost`]). `data`, when given, is what an earlier
+/// learner of the same algorithm kept (an annealing stage's); the learner starts from it,
+/// and leaves its own there when the run ends. Returns the run and the settings in force
 /// (horizon resolved).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn learn_on_env(
     env: &mut dyn Environment,
     objective: Objective,
@@ -31,6 +56,7 @@ pub(crate) fn learn_on_env(
     run_settings: &RunSettings,
     reference: Option<&Lqc>,
     observer: &mut dyn Observer,
+    data: Option<&mut Option<LearnerData>>,
 ) -> Result<(Run, Algorithm), AlgorithmError> {
     run_settings.validate()?;
     let Objective { gamma, tau } = objective;
@@ -87,6 +113,10 @@ pub(crate) fn learn_on_env(
         }
         None => &mut none,
     };
+    let mut data = data;
+    if let Some(given) = data.as_mut().and_then(|d| d.take()) {
+        update.give_data(given);
+    }
     let run = execute(
         env,
         update.as_mut(),
@@ -95,5 +125,8 @@ pub(crate) fn learn_on_env(
         evaluator,
         observer,
     )?;
+    if let Some(d) = data {
+        *d = update.take_data();
+    }
     Ok((run, resolved))
 }
