@@ -21,17 +21,17 @@
 //! down-weights old data geometrically (0: keep all with equal weight).
 //!
 //! **Weights** (beyond plain LSTD-Q). The TD noise of a transition is
-//! `gamma (V(x') - E[V(x') | z])`, `V(x) = x^T P x + const`, `x' = A x + B u + w`: its variance
-//! is `4 gamma^2 (Az + ...)^T P W P (Az + ...) + O(W^2)`, growing as `|z|^2`, while the
-//! features grow as `|z|^2`. Plain least squares lets the noisiest equations (large states,
-//! the first steps from `D0`) dominate. Each TD equation is therefore weighted by
-//! `w = 1/(s + |z|^2)` (`s`: [`WEIGHT_SCALE`] times the mean `|z|^2` of the first batch, fixed
-//! afterwards), an
-//! approximation of generalized least squares. Any weight that is a function of `z` alone
-//! keeps the estimate consistent (the TD noise has mean zero given `z`, so
-//! `E[w(z) phi(z) noise] = 0`); on the benchmark problem (n = 4, k = 2, `W = 0.01 I`) this
-//! weight halves IPO's final error for the same data and cuts its state-steps to 1e-4 by
-//! ~2.5x (BENCHMARKS.md, "the sample-efficiency frontier"): see [`WEIGHT_SCALE`].
+//! `gamma (V(x') - E[V(x') | z])` with `V(x) = x^T P x + const` and `x' = [A B] z + w`:
+//! `2 gamma w^T P [A B] z + gamma (w^T P w - tr(P W))`, of variance
+//! `4 gamma^2 z^T [A B]^T P W P [A B] z + O(W^2)`, growing as `|z|^2`, while the features
+//! grow as `|z|^2`. Plain least squares lets the noisiest equations (large states, the
+//! first steps from `D0`) dominate. Each TD equation is therefore weighted by
+//! `w = 1/(s + |z|^2)` (`s`: [`WEIGHT_SCALE`] times the mean `|z|^2` of the first batch,
+//! fixed afterwards), an approximation of generalized least squares. Any weight that is a
+//! function of `z` alone keeps the estimate consistent (the TD noise has mean zero given
+//! `z`, so `E[w(z) phi(z) noise] = 0`); for the same data it cuts replayed IPO's final
+//! error 2.8x on the n = 4 benchmark problem and 1.8x at n = 10 (see [`WEIGHT_SCALE`];
+//! BENCHMARKS.md, "Session 10").
 
 use faer::linalg::solvers::Solve;
 use faer::{Accum, Mat, MatRef};
