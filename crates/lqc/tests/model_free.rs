@@ -472,6 +472,33 @@ fn settings_are_overridden_by_name_and_each_estimator_has_its_own() {
         critic.default_iterations(),
         lqc::settings::CRITIC_RPG_ITERATIONS
     );
+    // IPO's `critic` key picks its estimate the same way.
+    let ipo = Algorithm::default_for("model-free-ipo").unwrap();
+    let on = ipo
+        .with_settings(&map(json!({"critic": "on-policy", "rollouts": 300})), &[])
+        .unwrap();
+    assert_eq!(
+        on,
+        Algorithm::ModelFreeIpo(ModelFreeIpoSettings::on_policy(300))
+    );
+    assert_eq!(
+        on.default_iterations(),
+        lqc::settings::MODEL_FREE_IPO_ITERATIONS
+    );
+    assert_eq!(
+        ipo.default_iterations(),
+        lqc::settings::REPLAYED_IPO_ITERATIONS
+    );
+    let e = ipo
+        .with_settings(&map(json!({"critic": "on-policy", "warmup": 3})), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown setting `warmup`"), "{e}");
+    let e = ipo
+        .with_settings(&map(json!({"critic": "replay"})), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("\"replayed\" or \"on-policy\""), "{e}");
     let radius = rpg
         .with_settings(&map(json!({"radius": 0.02})), &[])
         .unwrap();
