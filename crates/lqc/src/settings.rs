@@ -413,7 +413,7 @@ impl ModelFreeRpgSettings {
 /// default) or `{"critic": "on-policy", "rollouts": 1000, "horizon": ..}`. (serde cannot
 /// reject unknown keys beside a flattened enum; front ends go through
 /// [`crate::Algorithm::with_settings`], which does.)
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct ModelFreeIpoSettings {
     /// Which transitions the Q-function is estimated from (default: every one so far).
@@ -477,15 +477,6 @@ pub struct OnPolicySettings {
 impl Default for OnPolicySettings {
     fn default() -> Self {
         Self { rollouts: 1000 }
-    }
-}
-
-impl Default for ModelFreeIpoSettings {
-    fn default() -> Self {
-        Self {
-            critic: IpoCritic::default(),
-            horizon: None,
-        }
     }
 }
 

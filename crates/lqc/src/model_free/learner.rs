@@ -130,7 +130,7 @@ fn replayed_q_function(
     let first = critic.is_none();
     let critic = critic.get_or_insert_with(|| Critic::new(env.state_dim(), env.action_dim()));
     let mut estimated_cost = None;
-    if first || (at.t - 1) % replay.every == 0 {
+    if first || (at.t - 1).is_multiple_of(replay.every) {
         let m = whole_batches(
             env,
             if first {
@@ -459,22 +459,22 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
 
 impl super::Learner for ModelFreeRpg {
     fn take_data(&mut self) -> Option<super::LearnerData> {
-        self.critic.take().map(super::LearnerData::Critic)
+        self.critic.take().map(|c| super::LearnerData::Critic(Box::new(c)))
     }
     fn give_data(&mut self, data: super::LearnerData) {
         if let super::LearnerData::Critic(c) = data {
-            self.critic = Some(c);
+            self.critic = Some(*c);
         }
     }
 }
 
 impl super::Learner for ModelFreeIpo {
     fn take_data(&mut self) -> Option<super::LearnerData> {
-        self.critic.take().map(super::LearnerData::Critic)
+        self.critic.take().map(|c| super::LearnerData::Critic(Box::new(c)))
     }
     fn give_data(&mut self, data: super::LearnerData) {
         if let super::LearnerData::Critic(c) = data {
-            self.critic = Some(c);
+            self.critic = Some(*c);
         }
     }
 }

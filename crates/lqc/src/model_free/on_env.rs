@@ -19,7 +19,7 @@ pub(crate) type BoxedLearner = Box<dyn Learner>;
 /// the learner of the next one ([`Learner::take_data`], [`Learner::give_data`]).
 pub(crate) enum LearnerData {
     /// A replayed critic ([`super::Critic`]).
-    Critic(super::Critic),
+    Critic(Box<super::Critic>),
     /// Certainty equivalence's least-squares sums.
     Fit(Box<super::certainty_equivalence::Sums>),
 }
