@@ -64,6 +64,16 @@ pub enum ProblemError {
         min_eigenvalue: f64,
         tolerance: f64,
     },
+    /// A matrix that must be positive definite is, but so ill-conditioned that double
+    /// precision cannot tell it from a singular one: its smallest eigenvalue is positive
+    /// and below the rounding tolerance `100 n eps max|entry|`.
+    #[error("{matrix} is too ill-conditioned to use (condition number {condition:.1e}: smallest eigenvalue {min_eigenvalue:e}, below the rounding tolerance {tolerance:e} = 100 n eps max|{matrix}_ij|); rescale the problem")]
+    IllConditioned {
+        matrix: &'static str,
+        condition: f64,
+        min_eigenvalue: f64,
+        tolerance: f64,
+    },
     /// The discount factor is outside `(0, 1)`.
     #[error("gamma = {} is outside the open interval (0, 1)", num(*.0))]
     Gamma(f64),

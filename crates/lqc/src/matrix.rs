@@ -60,13 +60,78 @@ pub fn eigenvalues_sym(a: MatRef<'_, f64>) -> Option<Vec<f64>> {
     a.self_adjoint_eigenvalues(Side::Lower).ok()
 }
 
+/// `D^{-1} A D` with `D` diagonal, its entries powers of 2 (so the similarity is exact in
+/// floating point), chosen so that each row and column have comparable norms: the
+/// balancing of Parlett & Reinsch (1969), LAPACK's `dgebal` without permutations. The
+/// eigenvalues are `A`'s; an eigenvalue algorithm's backward error `eps ||A||` becomes
+/// `eps ||D^{-1} A D||`, which for a badly scaled matrix (a closed loop `A - B K` with
+/// `B_11 = 1e-12`) is many orders of magnitude smaller. `None` when `A` is already balanced
+/// (no row or column was scaled).
+pub fn balanced(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
+    let n = a.nrows();
+    let mut m = a.to_owned();
+    let mut changed = false;
+    // LAPACK's rule: scale row/column i by f = 2^j when it shrinks c + r by 5% or more.
+    for _sweep in 0..100 {
+        let mut converged = true;
+        for i in 0..n {
+            let (mut c, mut r) = (0.0f64, 0.0f64);
+            for j in (0..n).filter(|&j| j != i) {
+                c += m[(j, i)] * m[(j, i)];
+                r += m[(i, j)] * m[(i, j)];
+            }
+            let (c, r) = (c.sqrt(), r.sqrt());
+            if c == 0.0 || r == 0.0 || !c.is_finite() || !r.is_finite() {
+                continue;
+            }
+            let (mut f, mut cc, mut rr) = (1.0f64, c, r);
+            let s = c + r;
+            while cc < rr / 2.0 && f < 2f64.powi(500) {
+                cc *= 2.0;
+                rr /= 2.0;
+                f *= 2.0;
+            }
+            while cc >= rr * 2.0 && f > 2f64.powi(-500) {
+                cc /= 2.0;
+                rr *= 2.0;
+                f /= 2.0;
+            }
+            if cc + rr < 0.95 * s {
+                converged = false;
+                changed = true;
+                for j in 0..n {
+                    m[(i, j)] /= f;
+                    m[(j, i)] *= f;
+                }
+            }
+        }
+        if converged {
+            break;
+        }
+    }
+    changed.then_some(m)
+}
+
 /// Spectral radius `rho(A) = max |lambda_i(A)|` of a square matrix.
 ///
-/// Eigenvalues only (Hessenberg + multishift QR), run sequentially (faster than faer's
-/// parallel path, BENCHMARKS.md "Parallelism"), which leaves the other cores to work done
-/// beside it (see `evaluate`).
+/// Eigenvalues only (Hessenberg + multishift QR) of the balanced matrix ([`balanced`]: a
+/// badly scaled `A`, e.g. a closed loop `A - B K` with a tiny entry of `B`, would
+/// otherwise give an eigenvalue error of `eps ||A||`, a radius of 79159 for a true 0.878),
+/// run sequentially (faster than faer's parallel path, BENCHMARKS.md "Parallelism"), which
+/// leaves the other cores to work done beside it (see `evaluate`).
 /// Returns `f64::INFINITY` if the eigenvalue iteration fails (only on non-finite input).
 pub fn spectral_radius(a: MatRef<'_, f64>) -> f64 {
+    if let Some(b) = (a.nrows() > 1 && a.is_all_finite())
+        .then(|| balanced(a))
+        .flatten()
+    {
+        return spectral_radius_unbalanced(b.as_ref());
+    }
+    spectral_radius_unbalanced(a)
+}
+
+/// [`spectral_radius`] without balancing.
+fn spectral_radius_unbalanced(a: MatRef<'_, f64>) -> f64 {
     use faer::diag::Diag;
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::linalg::evd::{self, ComputeEigenvectors, EvdParams};

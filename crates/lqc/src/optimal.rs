@@ -71,7 +71,13 @@ fn solve_riccati_balanced(
         },
         other => other,
     };
-    let level = (Q.norm_max() * R.norm_max()).sqrt();
+    // The scale of the problem's costs: sqrt(max|Q| max|R|), or max|R| for Q = 0 (allowed:
+    // Q is only positive semidefinite; 2^(-log2 0) would make every entry NaN).
+    let level = if Q.norm_max() > 0.0 {
+        (Q.norm_max() * R.norm_max()).sqrt()
+    } else {
+        R.norm_max()
+    };
     if (1e-50..=1e50).contains(&level) || !level.is_finite() {
         return solve_riccati(problem.A(), problem.B(), Q, R, problem.gamma())
             .map_err(|e| OptimalError::Riccati(verdict(e)));

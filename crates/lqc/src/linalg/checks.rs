@@ -136,9 +136,10 @@ pub(crate) fn check_psd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), Pr
 pub(crate) fn check_pd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), ProblemError> {
     let tol = definiteness_tol(a);
     if let Some(d) = diagonal(a) {
-        // The same test as the Cholesky pivots below: l_ii^2 = a_ii > tol.
+        // A diagonal matrix's eigenvalues are its entries, exactly: positive is definite,
+        // however ill-conditioned (R = diag(1e15, 1) is solved, as SciPy solves it).
         let min = d.iter().copied().fold(f64::INFINITY, f64::min);
-        if d.iter().all(|&v| v > tol) {
+        if d.iter().all(|&v| v > 0.0) {
             return Ok(());
         }
         return Err(ProblemError::NotPositiveDefinite {
@@ -154,9 +155,28 @@ pub(crate) fn check_pd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), Pro
         }
     }
     let min = min_eigenvalue(name, a)?;
+    if min > 0.0 {
+        // Positive, but within rounding of singular: say so, with the condition number.
+        let max = norm_2_sym(a);
+        return Err(ProblemError::IllConditioned {
+            matrix: name,
+            condition: max / min,
+            min_eigenvalue: min,
+            tolerance: tol,
+        });
+    }
     Err(ProblemError::NotPositiveDefinite {
         matrix: name,
         min_eigenvalue: min,
         tolerance: tol,
     })
+}
+
+/// The largest eigenvalue in absolute value of a symmetric matrix (its 2-norm).
+fn norm_2_sym(a: MatRef<'_, f64>) -> f64 {
+    let mut s = a.to_owned();
+    symmetrize(&mut s);
+    eigenvalues_sym(s.as_ref())
+        .map(|e| e.iter().fold(0.0f64, |m, v| m.max(v.abs())))
+        .unwrap_or(f64::NAN)
 }

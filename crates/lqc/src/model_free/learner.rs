@@ -459,7 +459,9 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
 
 impl super::Learner for ModelFreeRpg {
     fn take_data(&mut self) -> Option<super::LearnerData> {
-        self.critic.take().map(|c| super::LearnerData::Critic(Box::new(c)))
+        self.critic
+            .take()
+            .map(|c| super::LearnerData::Critic(Box::new(c)))
     }
     fn give_data(&mut self, data: super::LearnerData) {
         if let super::LearnerData::Critic(c) = data {
@@ -470,7 +472,9 @@ impl super::Learner for ModelFreeRpg {
 
 impl super::Learner for ModelFreeIpo {
     fn take_data(&mut self) -> Option<super::LearnerData> {
-        self.critic.take().map(|c| super::LearnerData::Critic(Box::new(c)))
+        self.critic
+            .take()
+            .map(|c| super::LearnerData::Critic(Box::new(c)))
     }
     fn give_data(&mut self, data: super::LearnerData) {
         if let super::LearnerData::Critic(c) = data {
