@@ -323,7 +323,49 @@ iterations = 5
 fn bad_specs_are_named() {
     let d = TempDir::new().unwrap();
     let out = d.path().join("out").display().to_string();
-    let cases: [(&str, &str, &[&str]); 6] = [
+    let axis = |n: usize| (0..n).map(|i| i.to_string()).collect::<Vec<_>>().join(",");
+    let cube = format!(
+        "[problem]\nn = 3\nk = 1\nseed = [{}]\nnoise = [{}]\n[[run]]\nalgorithm = \"rpg\"\niterations = [{}]\n",
+        axis(1000),
+        axis(1000),
+        axis(1000)
+    );
+    let huge_n = "[problem]\nn = [3, 100000]\nk = 1\n[[run]]\nalgorithm = \"rpg\"\n";
+    let cases: [(&str, &str, &[&str]); 14] = [
+        // The probe's cases ("Reliability III"): each is exit 2 with one line, before
+        // anything runs.
+        ("cube.toml", &cube, &["1000000000 jobs", "split the study"]),
+        ("bign.toml", huge_n, &["n = 100000", "of memory"]),
+        (
+            "dupk.json",
+            r#"{"problem": {"n": 3, "k": 1, "k": 2}, "run": [{"algorithm": "rpg"}]}"#,
+            &["duplicate key 'k'"],
+        ),
+        (
+            "dupk.toml",
+            "[problem]\nn = 3\nk = 1\nk = 2\n[[run]]\nalgorithm = \"rpg\"\n",
+            &["line 4 column 1", "duplicate key `k`"],
+        ),
+        (
+            "tolnan.toml",
+            "[problem]\nn = 3\nk = 1\n[[run]]\nalgorithm = \"rpg\"\ntolerance = nan\n",
+            &["tolerance = NaN: not a finite number"],
+        ),
+        (
+            "noise.toml",
+            "[problem]\nn = 3\nk = 1\nnoise = -1\n[[run]]\nalgorithm = \"rpg\"\n",
+            &["noise = -1", "non-negative"],
+        ),
+        (
+            "empty.toml",
+            "[problem]\nn = 3\nk = 1\n[[run]]\nalgorithm = []\n",
+            &["algorithm = []", "empty list"],
+        ),
+        (
+            "zero.toml",
+            "[problem]\nfiles = [\"/dev/zero\"]\n[[run]]\nalgorithm = \"rpg\"\n",
+            &["/dev/zero", "not a regular file"],
+        ),
         (
             "typo.toml",
             "[problem]\nn = 4\nk = 1\n[[run]]\nalgorithm = \"rpg\"\niteration = 5\n",
@@ -454,4 +496,61 @@ fn a_key_of_the_other_gradient_estimator_is_refused() {
         ],
         &["unknown setting `radius`", "critic_rollouts"],
     );
+}
+
+/// One sweep at a time in a folder: a second one while the first runs is refused with the
+/// first's pid; afterwards the folder is free again, and plots of an earlier spec are
+/// removed ("Reliability III", probe case 9).
+#[test]
+fn one_sweep_at_a_time_in_a_folder_and_no_stale_plots() {
+    let d = TempDir::new().unwrap();
+    let out = d.path().join("out");
+    let long = write(
+        d.path(),
+        "long.toml",
+        "[problem]\nn = [40, 60]\nk = 3\nseed = [1, 2, 3, 4, 5]\n[[run]]\nalgorithm = \"rpg\"\niterations = 3000\nrecord_gradients = false\n",
+    );
+    let mut first = std::process::Command::new(env!("CARGO_BIN_EXE_lqc"))
+        .args([
+            "sweep",
+            long.to_str().unwrap(),
+            "--quiet",
+            "--output",
+            out.to_str().unwrap(),
+        ])
+        .spawn()
+        .unwrap();
+    let lock = out.join(".lqc-sweep.lock");
+    for _ in 0..200 {
+        if lock.exists() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let short = write(
+        d.path(),
+        "short.toml",
+        "[problem]\nn = [3, 4]\nk = 1\n[[run]]\nalgorithm = \"ipo\"\niterations = 3\n[plot]\nline = \"algorithm\"\n",
+    );
+    let o = out.display().to_string();
+    fails(
+        &["sweep", short.to_str().unwrap(), "--output", &o],
+        &["another lqc sweep (pid"],
+    );
+    let _ = first.kill();
+    let _ = first.wait();
+    // The killed sweep's lock is stale: the next sweep takes it over.
+    sweep(&short, &out);
+    let one = write(
+        d.path(),
+        "one.toml",
+        "[problem]\nn = 3\nk = 1\n[[run]]\nalgorithm = \"ipo\"\niterations = 3\n",
+    );
+    sweep(&one, &out);
+    let plots: Vec<String> = std::fs::read_dir(out.join("plots"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(plots.iter().all(|p| p.starts_with("all.")), "{plots:?}");
+    assert!(!lock.exists());
 }

@@ -136,6 +136,174 @@ fn from_toml(v: toml::Value) -> Node {
     }
 }
 
+/// The one-line error of a TOML parse: where (line, column) and what, shortened.
+fn toml_error(label: &str, text: &str, e: &toml::de::Error) -> UserError {
+    let (line, col) = e
+        .span()
+        .map(|s| {
+            let before = &text[..s.start.min(text.len())];
+            (
+                before.matches('\n').count() + 1,
+                before.len() - before.rfind('\n').map_or(0, |p| p + 1) + 1,
+            )
+        })
+        .unwrap_or((0, 0));
+    UserError::input(format!(
+        "{label}: malformed TOML at line {line} column {col}: {}",
+        shorten(&e.message().trim().replace('\n', "; "), 200)
+    ))
+}
+
+/// `s` cut to at most `max` characters, with "..." when cut.
+pub fn shorten(s: &str, max: usize) -> String {
+    if s.chars().count() <= max {
+        s.to_string()
+    } else {
+        let cut: String = s.chars().take(max).collect();
+        format!("{cut}...")
+    }
+}
+
+/// A JSON value whose objects refuse duplicate keys (the last would silently win).
+struct Strict(serde_json::Value);
+
+impl<'de> serde::Deserialize<'de> for Strict {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde_json::Value;
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Strict;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a JSON value")
+            }
+            fn visit_bool<E>(self, v: bool) -> Result<Strict, E> {
+                Ok(Strict(Value::Bool(v)))
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<Strict, E> {
+                Ok(Strict(v.into()))
+            }
+            fn visit_u64<E>(self, v: u64) -> Result<Strict, E> {
+                Ok(Strict(v.into()))
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<Strict, E> {
+                Ok(Strict(
+                    serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number),
+                ))
+            }
+            fn visit_str<E>(self, v: &str) -> Result<Strict, E> {
+                Ok(Strict(Value::String(v.to_string())))
+            }
+            fn visit_string<E>(self, v: String) -> Result<Strict, E> {
+                Ok(Strict(Value::String(v)))
+            }
+            fn visit_unit<E>(self) -> Result<Strict, E> {
+                Ok(Strict(Value::Null))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<Strict, A::Error> {
+                let mut v = Vec::new();
+                while let Some(Strict(item)) = seq.next_element::<Strict>()? {
+                    v.push(item);
+                }
+                Ok(Strict(Value::Array(v)))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<Strict, A::Error> {
+                let mut m = serde_json::Map::new();
+                while let Some(key) = map.next_key::<String>()? {
+                    let Strict(value) = map.next_value::<Strict>()?;
+                    if m.contains_key(&key) {
+                        return Err(serde::de::Error::custom(format!("duplicate key '{key}'")));
+                    }
+                    m.insert(key, value);
+                }
+                Ok(Strict(Value::Object(m)))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A TOML value as JSON; a non-finite float (`nan`, `inf`) is refused, naming its key
+/// (JSON has none: it would silently become `null`, "not set").
+fn toml_to_json(v: toml::Value, at: &str) -> Result<serde_json::Value, String> {
+    use serde_json::Value;
+    Ok(match v {
+        toml::Value::Float(f) => match serde_json::Number::from_f64(f) {
+            Some(n) => Value::Number(n),
+            None => return Err(format!("{at} = {f}: not a finite number")),
+        },
+        toml::Value::Integer(i) => i.into(),
+        toml::Value::String(s) => Value::String(s),
+        toml::Value::Boolean(b) => Value::Bool(b),
+        toml::Value::Datetime(d) => Value::String(d.to_string()),
+        toml::Value::Array(a) => Value::Array(
+            a.into_iter()
+                .map(|x| toml_to_json(x, at))
+                .collect::<Result<_, _>>()?,
+        ),
+        toml::Value::Table(t) => {
+            let mut m = serde_json::Map::new();
+            for (k, x) in t {
+                let here = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
+                m.insert(k, toml_to_json(x, &here)?);
+            }
+            Value::Object(m)
+        }
+    })
+}
+
+/// Read a `.json` or `.toml` file (a sweep spec) as a JSON value, with the checks of
+/// every input: a regular file, its size against memory, UTF-8, a one-line parse error
+/// (line and column, shortened), duplicate keys refused in JSON as in TOML, and no
+/// non-finite number (TOML's `nan`, `inf`).
+pub fn read_value(path: &Path) -> UserResult<serde_json::Value> {
+    let label = path.display().to_string();
+    let size = crate::npy::regular_file(path, &label)?;
+    crate::memory::require(8.0 * size as f64, &format!("reading {label}"))?;
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    let bytes = std::fs::read(path)
+        .map_err(|e| UserError::input(format!("{label}: cannot read: {}", io_reason(&e))))?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| UserError::input(format!("{label}: is not UTF-8 text")))?;
+    match ext.as_deref() {
+        Some("json") => {
+            let mut de = serde_json::Deserializer::from_str(&text);
+            let v = <Strict as serde::Deserialize>::deserialize(&mut de)
+                .and_then(|v| de.end().map(|_| v))
+                .map_err(|e| {
+                    let what = if e.is_eof() {
+                        "truncated JSON"
+                    } else {
+                        "malformed JSON"
+                    };
+                    UserError::input(format!("{label}: {what}: {}", shorten(&e.to_string(), 200)))
+                })?;
+            Ok(v.0)
+        }
+        Some("toml") => {
+            let t: toml::Table =
+                toml::from_str(&text).map_err(|e| toml_error(&label, &text, &e))?;
+            toml_to_json(toml::Value::Table(t), "")
+                .map_err(|e| UserError::input(format!("{label}: {e}")))
+        }
+        _ => Err(UserError::input(format!(
+            "{label}: unknown file type, expected a .json or .toml extension"
+        ))),
+    }
+}
+
 /// Read and parse a `.json` or `.toml` file into a top-level table.
 pub fn read_table(path: &Path) -> UserResult<BTreeMap<String, Node>> {
     let label = path.display().to_string();
@@ -172,22 +340,8 @@ pub fn read_table(path: &Path) -> UserResult<BTreeMap<String, Node>> {
             v
         }
         Some("toml") => {
-            let t: toml::Table = toml::from_str(&text).map_err(|e| {
-                let (line, col) = e
-                    .span()
-                    .map(|s| {
-                        let before = &text[..s.start.min(text.len())];
-                        (
-                            before.matches('\n').count() + 1,
-                            before.len() - before.rfind('\n').map_or(0, |p| p + 1) + 1,
-                        )
-                    })
-                    .unwrap_or((0, 0));
-                UserError::input(format!(
-                    "{label}: malformed TOML at line {line} column {col}: {}",
-                    e.message().trim().replace('\n', "; ")
-                ))
-            })?;
+            let t: toml::Table =
+                toml::from_str(&text).map_err(|e| toml_error(&label, &text, &e))?;
             from_toml(toml::Value::Table(t))
         }
         _ => {
@@ -309,7 +463,22 @@ enum Tau {
     SigmaMinR,
 }
 
-/// Load and validate a problem file (format in the README).
+/// The `.npy` files a problem file names (its matrix fields given as paths), resolved
+/// against the file's folder.
+pub fn problem_matrix_files(path: &Path) -> UserResult<Vec<PathBuf>> {
+    let table = read_table(path)?;
+    let base = base_dir(path);
+    Ok(["A", "B", "Q", "R", "W", "D0"]
+        .iter()
+        .filter_map(|k| match table.get(*k) {
+            Some(Node::Str(rel)) => Some(base.join(rel)),
+            _ => None,
+        })
+        .collect())
+}
+
+/// Load and validate a problem file (format in the README): `gamma`, `tau`, `A`, `B`,
+/// `Q`, `R` (and `W`, `D0`), each matrix a list of rows, a number or a `.npy` path.
 #[allow(non_snake_case)]
 pub fn load_problem(path: &Path) -> UserResult<Lqc> {
     let label = path.display().to_string();

@@ -42,3 +42,12 @@ pub fn require(bytes: f64, what: &str) -> UserResult<()> {
     }
     Ok(())
 }
+
+/// An upper estimate of the bytes an exact job on a problem with `n` states and `k`
+/// actions holds at once (in `f64`, so that no product of user sizes overflows): the
+/// generator's draws, the problem, and the Riccati and Stein solvers' dozen `n x n`
+/// matrices and their scratch.
+pub fn exact_job_bytes(n: usize, k: usize) -> f64 {
+    let (n, k) = (n as f64, k as f64);
+    8.0 * (24.0 * n * n + 8.0 * n * k + 4.0 * k * k)
+}

@@ -74,6 +74,13 @@ pub enum ProblemError {
         min_eigenvalue: f64,
         tolerance: f64,
     },
+    /// A parameter of the random problem generator is out of its range.
+    #[error("{key} = {value}: expected {expected}")]
+    Generator {
+        key: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
     /// The discount factor is outside `(0, 1)`.
     #[error("gamma = {} is outside the open interval (0, 1)", num(*.0))]
     Gamma(f64),

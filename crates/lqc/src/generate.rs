@@ -71,6 +71,20 @@ impl RandomSpec {
                 return Err(ProblemError::Tau(tau));
             }
         }
+        if !(self.noise >= 0.0 && self.noise.is_finite()) {
+            return Err(ProblemError::Generator {
+                key: "noise",
+                value: self.noise,
+                expected: "a non-negative number (W = noise I)",
+            });
+        }
+        if !(self.a_scale > 0.0 && self.a_scale.is_finite()) {
+            return Err(ProblemError::Generator {
+                key: "a_scale",
+                value: self.a_scale,
+                expected: "a positive number",
+            });
+        }
         Ok(())
     }
 }

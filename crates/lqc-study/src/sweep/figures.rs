@@ -176,6 +176,20 @@ pub fn write(dir: &Path, sweep: &Sweep, errors: &Errors) -> UserResult<Vec<Strin
         plot_bands_linear(&plots, &stem, &title, "iteration", &bands)?;
         stems.push(stem);
     }
+    // Plots of an earlier spec in the same folder are not this sweep's: remove them.
+    if let Ok(entries) = std::fs::read_dir(&plots) {
+        for e in entries.flatten() {
+            let p = e.path();
+            let ours = p
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .is_some_and(|s| stems.iter().any(|t| t == s));
+            let figure = matches!(p.extension().and_then(|x| x.to_str()), Some("png" | "svg"));
+            if figure && !ours {
+                let _ = std::fs::remove_file(&p);
+            }
+        }
+    }
     Ok(stems)
 }
 

@@ -9,6 +9,7 @@
 
 pub mod figures;
 pub mod job;
+pub mod lock;
 pub mod spec;
 pub mod tables;
 
@@ -39,6 +40,8 @@ pub struct Plan {
     /// `done[i]`: whether job `i` is done and, if so, whether it failed (its run file is
     /// `runs/<id>.json`; files are read again for the tables, never all held at once).
     pub done: Vec<Option<bool>>,
+    /// The folder's lock, held while the plan lives.
+    _lock: lock::FolderLock,
 }
 
 fn run_path(dir: &Path, id: &str) -> PathBuf {
@@ -62,6 +65,7 @@ impl Plan {
     pub fn new(spec: &Path, dir: &Path) -> UserResult<Self> {
         let sweep = Sweep::load(spec)?;
         lqc_io::atomic::check_folder(dir, "--output")?;
+        let lock = lock::FolderLock::take(dir)?;
         let runs_dir = dir.join("runs");
         std::fs::create_dir_all(&runs_dir).map_err(|e| {
             UserError::failure(format!("cannot create {}: {e}", runs_dir.display()))
@@ -90,6 +94,7 @@ impl Plan {
             sweep,
             dir: dir.to_path_buf(),
             done,
+            _lock: lock,
         })
     }
 

@@ -14,29 +14,29 @@ pub(super) fn bad(spec: &Path, what: impl std::fmt::Display) -> UserError {
     UserError::input(format!("{}: {what}", spec.display()))
 }
 
-/// Read a spec file (`.toml` or `.json`) into JSON.
+/// Read a spec file (`.toml` or `.json`) into JSON, with every input's checks
+/// ([`lqc_io::input::read_value`]: a regular file, duplicate keys and non-finite numbers
+/// refused, one-line parse errors).
 pub(super) fn read(path: &Path) -> UserResult<Value> {
-    // A regular file only, as every input of the command (a FIFO would block).
-    lqc_io::npy::regular_file(path, &path.display().to_string())?;
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| UserError::input(format!("{}: cannot read: {e}", path.display())))?;
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    match ext {
-        "toml" => {
-            let t: toml::Value = toml::from_str(&text).map_err(|e| bad(path, e))?;
-            serde_json::to_value(t).map_err(|e| bad(path, e))
-        }
-        "json" => serde_json::from_str(&text).map_err(|e| bad(path, e)),
-        _ => Err(bad(path, "a sweep spec is a .toml or .json file")),
+    lqc_io::input::read_value(path)
+}
+
+/// A key's values: a list is an axis, anything else one value; an empty list is an error.
+pub(super) fn axis(spec: &Path, key: &str, v: &Value) -> UserResult<Vec<Value>> {
+    match v {
+        Value::Array(a) if a.is_empty() => Err(bad(
+            spec,
+            format!("{key} = []: an empty list (a grid axis needs at least one value)"),
+        )),
+        Value::Array(a) => Ok(a.clone()),
+        other => Ok(vec![other.clone()]),
     }
 }
 
-/// A key's values: a list is an axis, anything else one value.
-pub(super) fn axis(v: &Value) -> Vec<Value> {
-    match v {
-        Value::Array(a) => a.clone(),
-        other => vec![other.clone()],
-    }
+/// The number of combinations of axes of these lengths (saturating, so that a product
+/// of user sizes never overflows).
+pub(super) fn count(lengths: impl IntoIterator<Item = usize>) -> usize {
+    lengths.into_iter().fold(1usize, |a, b| a.saturating_mul(b))
 }
 
 /// Every combination of the axes, in key order, each as key → value.

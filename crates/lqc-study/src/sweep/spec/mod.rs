@@ -16,9 +16,9 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 pub use grid::job_id;
-use grid::{axis, bad, product, read};
+use grid::{axis, bad, count, product, read};
 use lqc_io::error::UserResult;
-use problems::problems;
+use problems::{problem_count, problems};
 use runs::{resolve_run, run_column};
 pub use runs::{tagged, TransferSettings};
 
@@ -35,6 +35,10 @@ pub const ALGORITHMS: [&str; 7] = [
     "model-free-ce",
     "transfer",
 ];
+
+/// The most jobs one sweep holds (every job is resolved in memory when the spec is
+/// loaded, a few kB each).
+pub const MAX_JOBS: usize = 100_000;
 
 /// Bumped when the meaning of a resolved job changes (old run files are then re-run).
 const FORMAT: &str = "lqc-sweep-1";
@@ -201,6 +205,24 @@ impl Sweep {
             }
             None => PlotSpec::default(),
         };
+        // The number of jobs, from the axes' lengths, before any job is built: a spec
+        // of 1e9 jobs is one line, not an allocation that fails.
+        let per_problem = runs.iter().fold(0usize, |total, run| {
+            let lengths = run.values().map(|v| match v {
+                Value::Array(a) => a.len(),
+                _ => 1,
+            });
+            total.saturating_add(count(lengths))
+        });
+        let jobs_total = problem_count(problem_table).saturating_mul(per_problem);
+        if jobs_total > MAX_JOBS {
+            return Err(bad(
+                path,
+                format!(
+                    "{jobs_total} jobs (the product of the grid's axes), more than the {MAX_JOBS} one sweep holds: split the study into several specs"
+                ),
+            ));
+        }
         let problems = problems(path, problem_table)?;
 
         let mut columns: Vec<String> = ["file"]
@@ -223,8 +245,10 @@ impl Sweep {
 
         let mut jobs = Vec::new();
         for (r, run) in runs.iter().enumerate() {
-            let axes: Vec<(String, Vec<Value>)> =
-                run.iter().map(|(k, v)| (k.clone(), axis(v))).collect();
+            let axes: Vec<(String, Vec<Value>)> = run
+                .iter()
+                .map(|(k, v)| Ok((k.clone(), axis(path, &format!("[[run]] {} {k}", r + 1), v)?)))
+                .collect::<UserResult<_>>()?;
             for given in product(&axes) {
                 for p in &problems {
                     let spec = resolve_run(&given, p.gamma).map_err(|e| {
@@ -287,9 +311,15 @@ impl Sweep {
     }
 }
 
-/// Refuse, before anything runs, a model-free job whose rollouts cannot fit in memory
-/// (the library's estimate, as `lqc model-free` checks it).
+/// Refuse, before anything runs, a job that cannot fit in memory: the problem and the
+/// exact solvers' matrices ([`lqc_io::memory::exact_job_bytes`]; every job solves its
+/// problem's optimum), and a model-free job's rollouts (the library's estimate, as
+/// `lqc model-free` checks it).
 fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> UserResult<()> {
+    lqc_io::memory::require(
+        lqc_io::memory::exact_job_bytes(n, k),
+        &format!("{} on a problem with n = {n}, k = {k}", spec.algorithm),
+    )?;
     if !spec.algorithm.starts_with("model-free") {
         return Ok(());
     }

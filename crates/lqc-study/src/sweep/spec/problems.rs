@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{Map, Value};
 
-use super::grid::{axis, bad, product, sha256_hex};
+use super::grid::{axis, bad, count as combinations, product, sha256_hex};
 use super::{ProblemSpec, GENERATOR_KEYS};
 use lqc_io::error::{UserError, UserResult};
 
@@ -94,9 +94,20 @@ pub(super) fn from_file(
         )
     })?;
     if !loaded.contains_key(&path) {
-        let bytes = std::fs::read(&path)
+        // A regular file only (a FIFO would block, /dev/zero never end), as every input.
+        let in_spec = |e: UserError| bad(spec_path, format!("[problem] files: {e}"));
+        lqc_io::npy::regular_file(&path, &path.display().to_string()).map_err(in_spec)?;
+        let problem = lqc_io::input::load_problem(&path).map_err(in_spec)?;
+        // The hash covers the file and every .npy it names: editing a matrix file makes a
+        // new job, not a stale "done" one.
+        let mut bytes = std::fs::read(&path)
             .map_err(|e| UserError::input(format!("{}: cannot read: {e}", path.display())))?;
-        let problem = lqc_io::input::load_problem(&path)?;
+        for npy in lqc_io::input::problem_matrix_files(&path)? {
+            let content = std::fs::read(&npy)
+                .map_err(|e| UserError::input(format!("{}: cannot read: {e}", npy.display())))?;
+            bytes.extend_from_slice(npy.to_string_lossy().as_bytes());
+            bytes.extend_from_slice(&content);
+        }
         loaded.insert(path.clone(), (sha256_hex(&bytes), problem));
     }
     let (sha256, problem) = &loaded[&path];
@@ -128,6 +139,27 @@ pub(super) fn from_file(
     })
 }
 
+/// The number of problems `[problem]` describes, from its axes' lengths, before any is
+/// built.
+pub(super) fn problem_count(table: &Map<String, Value>) -> usize {
+    let len = |k: &str| match table.get(k) {
+        Some(Value::Array(a)) => a.len(),
+        Some(_) => 1,
+        None => 1,
+    };
+    let generated = if table.contains_key("n") {
+        combinations(GENERATOR_KEYS.iter().map(|k| len(k)))
+    } else {
+        0
+    };
+    let files = if table.contains_key("files") {
+        combinations([len("files"), len("gamma"), len("tau")])
+    } else {
+        0
+    };
+    generated.saturating_add(files)
+}
+
 /// The problems of `[problem]`: the generator grid (if `n` is given) and the files.
 pub(super) fn problems(spec_path: &Path, table: &Map<String, Value>) -> UserResult<Vec<Problem>> {
     for key in table.keys() {
@@ -141,14 +173,20 @@ pub(super) fn problems(spec_path: &Path, table: &Map<String, Value>) -> UserResu
             ));
         }
     }
-    let axes = |keys: &[&str]| -> Vec<(String, Vec<Value>)> {
+    let axes = |keys: &[&str]| -> UserResult<Vec<(String, Vec<Value>)>> {
         keys.iter()
-            .filter_map(|k| table.get(*k).map(|v| (k.to_string(), axis(v))))
+            .filter_map(|k| table.get(*k).map(|v| (k, v)))
+            .map(|(k, v)| {
+                Ok((
+                    k.to_string(),
+                    axis(spec_path, &format!("[problem] {k}"), v)?,
+                ))
+            })
             .collect()
     };
     let mut out = Vec::new();
     if table.contains_key("n") {
-        for keys in product(&axes(&GENERATOR_KEYS)) {
+        for keys in product(&axes(&GENERATOR_KEYS)?) {
             out.push(generated(spec_path, &keys)?);
         }
     } else if let Some(key) = ["k", "seed", "noise", "a_scale"]
@@ -162,14 +200,14 @@ pub(super) fn problems(spec_path: &Path, table: &Map<String, Value>) -> UserResu
     }
     if let Some(files) = table.get("files") {
         let mut loaded = BTreeMap::new();
-        for f in axis(files) {
+        for f in axis(spec_path, "[problem] files", files)? {
             let Value::String(file) = f else {
                 return Err(bad(
                     spec_path,
                     format!("[problem] files: {f} is not a path"),
                 ));
             };
-            for keys in product(&axes(&["gamma", "tau"])) {
+            for keys in product(&axes(&["gamma", "tau"])?) {
                 out.push(from_file(spec_path, &file, &keys, &mut loaded)?);
             }
         }
