@@ -18,9 +18,10 @@ pub fn available_bytes() -> f64 {
         .map_or(1024f64.powi(4), |kb| kb * 1024.0)
 }
 
-/// `bytes` in words: `1.2 GB`, `340 MB`, `12 kB`.
+/// `bytes` in words: `1.2 GB`, `340 MB`, `12 kB`; `8.0e24 bytes` beyond an exabyte.
 pub fn human(bytes: f64) -> String {
     match bytes {
+        b if b >= 1e18 => format!("{b:.1e} bytes"),
         b if b >= 1e12 => format!("{:.1} TB", b / 1e12),
         b if b >= 1e9 => format!("{:.1} GB", b / 1e9),
         b if b >= 1e6 => format!("{:.0} MB", b / 1e6),
@@ -50,4 +51,11 @@ pub fn require(bytes: f64, what: &str) -> UserResult<()> {
 pub fn exact_job_bytes(n: usize, k: usize) -> f64 {
     let (n, k) = (n as f64, k as f64);
     8.0 * (24.0 * n * n + 8.0 * n * k + 4.0 * k * k)
+}
+
+/// An upper estimate of the bytes the random problem generator holds (`lqc generate`): a
+/// handful of `n x n` and `n x k` matrices and their Gaussian draws.
+pub fn generator_bytes(n: usize, k: usize) -> f64 {
+    let (n, k) = (n as f64, k as f64);
+    8.0 * (10.0 * n * n + 4.0 * n * k + 4.0 * k * k)
 }

@@ -123,6 +123,28 @@ pub(crate) fn model_free<'py>(
     };
     job.init = init.map_or(Init::Paper, Init::Policy);
     let reference = reference.map(|p| p.inner.clone());
+    // Sizes are checked before anything is allocated, with the library's estimate (as
+    // `lqc model-free` checks them): the environment's dimensions and the learner's batch.
+    let dims = (
+        env.getattr("state_dim").and_then(|v| v.extract::<usize>()),
+        env.getattr("action_dim").and_then(|v| v.extract::<usize>()),
+    );
+    if let (Ok(n), Ok(k)) = dims {
+        let l = job
+            .algorithm
+            .horizon()
+            .unwrap_or_else(|| lqc::model_free::default_horizon(gamma.clamp(1e-9, 1.0 - 1e-9)));
+        let (nf, kf) = (n as f64, k as f64);
+        let bytes = job.algorithm.memory_bytes(n, k, l) + 8.0 * (4.0 * nf * kf + 2.0 * kf * kf);
+        lqc_io::memory::require(
+            bytes,
+            &format!(
+                "model_free({algorithm:?}) with {} rollouts of {l} steps (state_dim {n}, action_dim {k})",
+                job.algorithm.rollouts()
+            ),
+        )
+        .map_err(|e| fail(Failure::Input(e.message)))?;
+    }
     // The native simulator runs on the fast engine (a fresh one: samples count from 0);
     // any other object is called through the protocol.
     let mut chosen = match env.cast::<PySimulator>() {

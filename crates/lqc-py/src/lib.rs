@@ -45,6 +45,12 @@ fn generate(
     tau: Option<f64>,
     py: Python<'_>,
 ) -> PyResult<Problem> {
+    // Sizes are checked before anything is allocated, as `lqc generate` checks them.
+    lqc_io::memory::require(
+        lqc_io::memory::generator_bytes(n, k),
+        &format!("lqc.generate({n}, {k})"),
+    )
+    .map_err(|e| Failure::Input(e.message).into_py(py))?;
     let inner = compute(py, move || {
         random_problem(&RandomSpec {
             gamma,

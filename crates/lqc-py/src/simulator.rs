@@ -70,6 +70,13 @@ impl PySimulator {
 
     /// `m` initial states `x_0 ~ N(0, D0)` (an m×n array); `seed` seeds this batch's noise.
     fn reset<'py>(&self, m: usize, seed: u64, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        // The states, their draws and the returned array: checked before allocating.
+        let n = self.problem.n();
+        lqc_io::memory::require(
+            24.0 * m as f64 * n as f64,
+            &format!("Simulator.reset({m}, ...) with n = {n}"),
+        )
+        .map_err(|e| Failure::Input(e.message).into_py(py))?;
         let mut guard = self.sim.lock().map_err(|_| crate::internal(py))?;
         let sim: &mut Simulator = &mut guard;
         let X = py

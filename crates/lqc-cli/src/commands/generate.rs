@@ -70,10 +70,8 @@ pub fn run(args: &GenerateArgs) -> UserResult<()> {
         )));
     }
     lqc_io::atomic::check_writable(&args.output, "--output")?;
-    // The generator holds a handful of n×n and n×k matrices (and their Gaussian draws).
-    let (n, k) = (args.n as f64, args.k as f64);
     lqc_io::memory::require(
-        8.0 * (10.0 * n * n + 4.0 * n * k + 4.0 * k * k),
+        lqc_io::memory::generator_bytes(args.n, args.k),
         &format!("lqc generate --n {} --k {}", args.n, args.k),
     )?;
     let spec = RandomSpec {

@@ -45,12 +45,33 @@ __all__ = [
 def _matrix(x, name):
     """Any array-like -> C-contiguous float64 2-D array (scalars and 1-D are refused)."""
     try:
-        a = np.asarray(x, dtype=np.float64)
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"{name} cannot be converted to a float64 array: {e}") from None
+    if np.iscomplexobj(raw):
+        raise InvalidInputError(f"{name} is complex ({raw.dtype}); lqc takes real matrices")
+    try:
+        a = raw.astype(np.float64)
     except (TypeError, ValueError) as e:
         raise InvalidInputError(f"{name} cannot be converted to a float64 array: {e}") from None
     if a.ndim != 2:
         raise InvalidInputError(f"{name} must be a 2-D array, got {a.ndim} dimension(s) with shape {a.shape}")
     return np.ascontiguousarray(a)
+
+
+def _integer(v, name, minimum=0):
+    """``v`` as an int of at least ``minimum`` and below 2^64: integers (Python's or
+    numpy's) only; ``3.5``, ``True`` or ``-1`` are refused."""
+    import operator
+    if isinstance(v, bool):
+        raise InvalidInputError(f"{name} must be an integer, got {v!r}")
+    try:
+        i = operator.index(v)
+    except TypeError:
+        raise InvalidInputError(f"{name} must be an integer, got {v!r}") from None
+    if i < minimum or i >= 2**64:
+        raise InvalidInputError(f"{name} = {i}: must be an integer in [{minimum}, 2^64)")
+    return i
 
 
 def _stop(d) -> Stop:
@@ -453,7 +474,7 @@ class Simulator:
         numpy.ndarray
             The initial states, m x n.
         """
-        return self._s.reset(int(m), int(seed))
+        return self._s.reset(_integer(m, "m"), _integer(seed, "seed"))
 
     def step(self, X, U):
         """One step of every rollout.
@@ -560,7 +581,7 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
     K0 = None if K0 is None else _matrix(K0, "K0")
     Sigma0 = None if Sigma0 is None else _matrix(Sigma0, "Sigma0")
     return _with_partial(lambda: _lqc.model_free(env, float(gamma), float(tau), algorithm, iterations, rollouts, horizon,
-                                                 int(seed), ref, threads, bool(anneal), K0, Sigma0, **settings))
+                                                 _integer(seed, "seed"), ref, threads, bool(anneal), K0, Sigma0, **settings))
 
 
 def _batched(env, gamma, horizon):
@@ -609,4 +630,4 @@ def generate(n, k, *, seed=0, gamma=0.9, tau=None) -> Problem:
     >>> lqc.generate(4, 2, seed=1)
     lqc.Problem(n=4, k=2, gamma=0.9, tau=...)
     """
-    return Problem._wrap(_lqc.generate(int(n), int(k), int(seed), float(gamma), tau))
+    return Problem._wrap(_lqc.generate(_integer(n, "n"), _integer(k, "k"), _integer(seed, "seed"), float(gamma), tau))

@@ -44,6 +44,26 @@ def _sqrt_psd(W):
     return (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
 
 
+def _actions(a, shape, name):
+    """``a`` as a float64 array of ``shape``: ``None``, complex, non-numeric, non-finite or
+    wrongly sized actions are refused (a NaN would silently poison every later state)."""
+    if a is None:
+        raise InvalidInputError(f"{name} is None; expected a real array of shape {shape}")
+    raw = np.asarray(a)
+    if np.iscomplexobj(raw):
+        raise InvalidInputError(f"{name} is complex ({raw.dtype}); expected real numbers")
+    try:
+        u = raw.astype(np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"{name} cannot be converted to float64: {e}") from None
+    if u.size != int(np.prod(shape)):
+        raise InvalidInputError(f"{name} has shape {raw.shape}; expected {shape}")
+    u = u.reshape(shape)
+    if not np.all(np.isfinite(u)):
+        raise InvalidInputError(f"{name} has a non-finite entry ({u[~np.isfinite(u)][0]}); expected finite numbers")
+    return u
+
+
 class LqcEnv(gymnasium.Env):
     """One rollout of a problem's system as a ``gymnasium.Env``.
 
@@ -84,7 +104,7 @@ class LqcEnv(gymnasium.Env):
         self._A, self._B, self._Q, self._R = problem.A, problem.B, problem.Q, problem.R
         self._W_sqrt = _sqrt_psd(problem.W)
         self._D0_chol = np.linalg.cholesky(problem.D0)
-        self._x = np.zeros(problem.n)
+        self._x = None
         self._t = 0
 
     def reset(self, *, seed=None, options=None):
@@ -130,7 +150,9 @@ class LqcEnv(gymnasium.Env):
         info : dict
             Empty.
         """
-        u = np.asarray(action, dtype=np.float64).reshape(self.problem.k)
+        if self._x is None:
+            raise InvalidInputError("LqcEnv.step before reset(): call reset() first")
+        u = _actions(action, (self.problem.k,), "action")
         x = self._x
         cost = float(x @ self._Q @ x + u @ self._R @ u)
         self._x = self._A @ x + self._B @ u + self._W_sqrt @ self.np_random.standard_normal(self.problem.n)
@@ -184,7 +206,7 @@ class LqcVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._sim = Simulator(problem)
-        self._X = np.zeros((self.num_envs, problem.n))
+        self._X = None
         self._t = 0
         self._pending_reset = False
 
@@ -236,10 +258,12 @@ class LqcVectorEnv(VectorEnv):
             Empty.
         """
         m = self.num_envs
+        if self._X is None:
+            raise InvalidInputError("LqcVectorEnv.step before reset(): call reset() first")
         if self._pending_reset:
             obs, info = self.reset()
             return obs, np.zeros(m), np.zeros(m, dtype=bool), np.zeros(m, dtype=bool), info
-        U = np.asarray(actions, dtype=np.float64).reshape(m, self.problem.k)
+        U = _actions(actions, (m, self.problem.k), "actions")
         X_next, costs = self._sim.step(self._X, U)
         self._X = X_next
         self._t += 1

@@ -57,6 +57,8 @@ pub struct Simulator {
     dynamics: Dynamics,
     d0_chol: Mat<f64>,
     rngs: Vec<StreamRng>,
+    /// The number of rollouts the last reset started (`None` before any).
+    batch: Option<usize>,
     samples: AtomicU64,
     scratch: Scratch,
 }
@@ -292,6 +294,7 @@ impl Simulator {
             },
             d0_chol: system.D0_chol,
             rngs: Vec::new(),
+            batch: None,
             samples: AtomicU64::new(0),
             scratch: Scratch::empty(),
         })
@@ -329,6 +332,7 @@ impl Simulator {
     /// Initial states of `m` rollouts (`chol(D0) z`), and the noise streams of the chunks
     /// of this batch (odd streams of `seed`: environment; even ones are the learner's).
     pub(crate) fn initial_states(&mut self, m: usize, seed: u64) -> Mat<f64> {
+        self.batch = Some(m);
         let chunks = m.div_ceil(CHUNK);
         self.rngs = (0..chunks)
             .map(|c| stream_rng(seed, 2 * c as u64 + 1))
@@ -370,7 +374,41 @@ impl Simulator {
     }
 }
 
-/// The built-in linear system never fails: every method returns `Ok`.
+impl Simulator {
+    /// A step's batch must be the one the last reset started: its random streams are that
+    /// batch's. A step before any reset, or of another number of rollouts, or with `X`
+    /// or `U` of the wrong shape, is an error that says what to do (not a panic).
+    #[allow(non_snake_case)]
+    fn check_step(&self, X: MatRef<'_, f64>, U: MatRef<'_, f64>) -> Result<(), EnvError> {
+        let (n, k, m) = (self.dynamics.n, self.dynamics.k, X.ncols());
+        let fail = |message: String| {
+            Err(EnvError::Failed {
+                method: "step",
+                message,
+            })
+        };
+        if X.nrows() != n || U.nrows() != k || U.ncols() != m {
+            return fail(format!(
+                "X is {}×{} and U {}×{}; expected n×m = {n}×{m} and k×m = {k}×{m}",
+                X.nrows(),
+                X.ncols(),
+                U.nrows(),
+                U.ncols()
+            ));
+        }
+        let started = self.batch;
+        match started {
+            None => fail("step before reset: call reset(m, seed) first".into()),
+            Some(b) if b != m => fail(format!(
+                "stepping {m} rollouts, but the last reset started {b}: reset(m, seed) with the batch you step"
+            )),
+            Some(_) => Ok(()),
+        }
+    }
+}
+
+/// The built-in linear system never fails on a batch it started: a step before `reset`,
+/// or of another batch, is an [`EnvError`].
 impl Environment for Simulator {
     fn state_dim(&self) -> usize {
         self.dynamics.n
@@ -390,6 +428,7 @@ impl Environment for Simulator {
         X: MatRef<'_, f64>,
         U: MatRef<'_, f64>,
     ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
+        self.check_step(X, U)?;
         let mut Xn = Mat::<f64>::zeros(X.nrows(), X.ncols());
         let mut costs = vec![0.0; X.ncols()];
         self.advance(X, U, Xn.as_mut(), &mut costs);
@@ -404,6 +443,7 @@ impl Environment for Simulator {
         X_next: MatMut<'_, f64>,
         costs: &mut [f64],
     ) -> Result<(), EnvError> {
+        self.check_step(X, U)?;
         self.advance(X, U, X_next, costs);
         Ok(())
     }
