@@ -86,6 +86,7 @@ fn run(cli: Cli) -> Result<(), UserError> {
 }
 
 fn main() {
+    lqc_io::output::guard_stdout();
     progress::install_signal_handler();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,

@@ -671,3 +671,35 @@ fn devices_and_links_as_outputs_are_written_through() {
         serde_json::from_str(&std::fs::read_to_string(&real).unwrap()).unwrap();
     assert!(v["cost"].is_number());
 }
+
+/// A result meant for a closed stdout is an error (exit 1, one line), not lost with exit
+/// 0; `> /dev/null` is the user's choice and stays exit 0 ("Reliability III", case 18).
+#[test]
+fn a_closed_stdout_is_an_error_and_dev_null_is_not() {
+    let d = tempfile::TempDir::new().unwrap();
+    let p = d.path().join("p.json");
+    let bin = env!("CARGO_BIN_EXE_lqc");
+    let gen = std::process::Command::new(bin)
+        .args(["generate", "--n", "3", "--k", "1", "--output"])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert!(gen.status.success());
+    let run = |redirect: &str| {
+        std::process::Command::new("bash")
+            .arg("-c")
+            .arg(format!("\"$0\" solve --problem \"$1\" {redirect}"))
+            .arg(bin)
+            .arg(&p)
+            .output()
+            .unwrap()
+    };
+    let closed = run(">&-");
+    let stderr = String::from_utf8_lossy(&closed.stderr);
+    assert_eq!(closed.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("stdout is closed") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
+    assert!(run("> /dev/null").status.success());
+}

@@ -24,7 +24,10 @@ impl JsonStream {
     pub fn create(path: Option<&Path>) -> UserResult<Self> {
         let sink = match path {
             Some(p) => Sink::File(AtomicFile::create(p)?),
-            None => Sink::Stdout(Vec::new()),
+            None => {
+                crate::output::stdout_open()?;
+                Sink::Stdout(Vec::new())
+            }
         };
         let mut s = Self {
             out: BufWriter::with_capacity(1 << 20, sink),

@@ -137,10 +137,47 @@ pub fn write_json(path: Option<&Path>, v: &Value) -> UserResult<()> {
     write_text(path, render(v))
 }
 
+/// Whether the process started with its stdout (file descriptor 1) closed.
+static STDOUT_CLOSED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Call first in `main`: whether the process started with its stdout closed
+/// (`lqc solve >&-`). Rust's runtime reopens a closed standard descriptor on `/dev/null`
+/// (read-write) before `main`, so every write would succeed and the result be lost with
+/// exit 0; a result meant for stdout is then an error instead. Told apart from a user's
+/// `> /dev/null` (opened write-only) by the descriptor's flags. Linux only
+/// (`/proc/self/fd`, `/proc/self/fdinfo`).
+pub fn guard_stdout() {
+    if !cfg!(target_os = "linux") {
+        return;
+    }
+    let null = std::fs::read_link("/proc/self/fd/1").is_ok_and(|t| t == Path::new("/dev/null"));
+    let read_write = std::fs::read_to_string("/proc/self/fdinfo/1").is_ok_and(|info| {
+        info.lines()
+            .find_map(|l| l.strip_prefix("flags:"))
+            .and_then(|f| u32::from_str_radix(f.trim(), 8).ok())
+            .is_some_and(|flags| flags & 0o3 == 0o2)
+    });
+    if null && read_write {
+        STDOUT_CLOSED.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+/// An error if the process started with stdout closed ([`guard_stdout`]): a result meant
+/// for stdout has nowhere to go.
+pub fn stdout_open() -> UserResult<()> {
+    if STDOUT_CLOSED.load(std::sync::atomic::Ordering::Relaxed) {
+        return Err(UserError::failure(
+            "stdout is closed: the result has nowhere to go (give --output FILE)",
+        ));
+    }
+    Ok(())
+}
+
 fn write_text(path: Option<&Path>, text: String) -> UserResult<()> {
     match path {
         Some(p) => crate::atomic::write_atomic(p, text.as_bytes()),
         None => {
+            stdout_open()?;
             let stdout = std::io::stdout();
             let mut lock = stdout.lock();
             lock.write_all(text.as_bytes())

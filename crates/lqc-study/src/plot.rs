@@ -227,8 +227,10 @@ where
     }
 }
 
-/// Write `<stem>.svg` and `<stem>.png` in `dir`, each drawn into a temporary file beside
-/// its path, then renamed into place.
+/// Write `<stem>.svg` and `<stem>.png` in `dir`: each drawn in memory (SVG text, an RGB
+/// bitmap encoded as PNG), then written atomically ([`lqc_io::atomic::write_atomic`]), so
+/// a full disk or a missing folder is the writer's one-line error naming the file, not the
+/// drawing backend's.
 fn write_figure(
     dir: &Path,
     stem: &str,
@@ -236,27 +238,37 @@ fn write_figure(
     xlabel: &str,
     figure: Figure<'_>,
 ) -> UserResult<()> {
+    const SIZE: (u32, u32) = (800, 560);
     register_font();
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    lqc_io::atomic::write_via_path(&svg, |tmp| {
-        draw_figure(
-            SVGBackend::new(tmp, (800, 560)).into_drawing_area(),
-            title,
-            xlabel,
-            &figure,
-        )
-        .map_err(|e| UserError::failure(format!("cannot draw {}: {e}", svg.display())))
-    })?;
-    lqc_io::atomic::write_via_path(&png, |tmp| {
-        draw_figure(
-            BitMapBackend::new(tmp, (800, 560)).into_drawing_area(),
-            title,
-            xlabel,
-            &figure,
-        )
-        .map_err(|e| UserError::failure(format!("cannot draw {}: {e}", png.display())))
-    })
+    let mut text = String::new();
+    draw_figure(
+        SVGBackend::with_string(&mut text, SIZE).into_drawing_area(),
+        title,
+        xlabel,
+        &figure,
+    )
+    .map_err(|e| UserError::failure(format!("cannot draw {}: {e}", svg.display())))?;
+    lqc_io::atomic::write_atomic(&svg, text.as_bytes())?;
+    let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    draw_figure(
+        BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(),
+        title,
+        xlabel,
+        &figure,
+    )
+    .map_err(|e| UserError::failure(format!("cannot draw {}: {e}", png.display())))?;
+    let mut encoded = Vec::new();
+    image::ImageEncoder::write_image(
+        image::codecs::png::PngEncoder::new(&mut encoded),
+        &rgb,
+        SIZE.0,
+        SIZE.1,
+        image::ColorType::Rgb8,
+    )
+    .map_err(|e| UserError::failure(format!("cannot encode {}: {e}", png.display())))?;
+    lqc_io::atomic::write_atomic(&png, &encoded)
 }
 
 /// Write `<stem>.svg` and `<stem>.png` in `dir`: lines, normalized error on a log axis.
