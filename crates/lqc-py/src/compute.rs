@@ -2,8 +2,12 @@
 //! number of threads, with this call's own cancellation token (Ctrl-C cancels it, and
 //! only it), panics caught.
 
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+
 use lqc::CancelToken;
 use pyo3::prelude::*;
+
+use crate::environment::Call;
 
 use crate::errors::{internal, Failure};
 
@@ -16,12 +20,25 @@ pub(crate) fn compute_raw<T: Send>(
     threads: Option<usize>,
     f: impl FnOnce(CancelToken) -> Result<T, Failure> + Send,
 ) -> (PyResult<T>, Option<PyErr>) {
+    compute_with_calls(py, threads, None, f)
+}
+
+/// [`compute_raw`] that also runs, on this thread and with the GIL, the calls into Python
+/// the computation sends to `calls` (a user environment's `reset` and `step`): this is the
+/// thread Python delivers signals to, so Ctrl-C interrupts a call that sleeps or spins.
+/// A call that raises `KeyboardInterrupt` or `SystemExit` cancels the computation.
+pub(crate) fn compute_with_calls<T: Send>(
+    py: Python<'_>,
+    threads: Option<usize>,
+    mut calls: Option<Receiver<Call>>,
+    f: impl FnOnce(CancelToken) -> Result<T, Failure> + Send,
+) -> (PyResult<T>, Option<PyErr>) {
     // The computation runs on a worker thread without the GIL; this thread takes the GIL
-    // back every 20 ms to let Python's signal handlers run. A KeyboardInterrupt (Ctrl-C)
-    // cancels this call's token (the computation stops at its next iteration or rollout
-    // step; other calls, in other threads, carry their own tokens and go on); it is
-    // returned beside the result once the computation has stopped. A worker that calls
-    // back into Python (a user environment) takes the GIL while this thread sleeps.
+    // back every 20 ms to let Python's signal handlers run, and whenever a call arrives. A
+    // KeyboardInterrupt (Ctrl-C) cancels this call's token (the computation stops at its
+    // next iteration or rollout step; other calls, in other threads, carry their own
+    // tokens and go on); it is returned beside the result once the computation has
+    // stopped.
     let cancel = CancelToken::new();
     let token = cancel.clone();
     let mut signal: Option<PyErr> = None;
@@ -31,9 +48,33 @@ pub(crate) fn compute_raw<T: Send>(
                 std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(token)))
             })
         });
+        let wait = std::time::Duration::from_millis(20);
         loop {
             if worker.is_finished() {
                 break worker.join();
+            }
+            let call = match calls.take() {
+                Some(rx) => {
+                    let (got, rx) = py.detach(move || (rx.recv_timeout(wait), rx));
+                    calls = Some(rx);
+                    match got {
+                        Ok(call) => Some(call),
+                        Err(RecvTimeoutError::Timeout) => None,
+                        Err(RecvTimeoutError::Disconnected) => {
+                            py.detach(|| std::thread::sleep(wait));
+                            None
+                        }
+                    }
+                }
+                None => {
+                    py.detach(|| std::thread::sleep(wait));
+                    None
+                }
+            };
+            if let Some(call) = call {
+                if call(py) {
+                    cancel.cancel();
+                }
             }
             if signal.is_none() {
                 if let Err(e) = py.check_signals() {
@@ -41,7 +82,6 @@ pub(crate) fn compute_raw<T: Send>(
                     signal = Some(e);
                 }
             }
-            py.detach(|| std::thread::sleep(std::time::Duration::from_millis(20)));
         }
     });
     let out = match out {

@@ -4,10 +4,17 @@
 //! or `(X_next, costs, terminated)`. Rows are rollouts (numpy's convention), so an m×n
 //! C-ordered array is the core's n×m column-major matrix.
 //!
-//! The core calls Python once per batched step, taking the GIL for the call only. Bad
-//! answers (a wrong shape or dtype, an exception) become [`EnvError::Failed`] naming the
-//! method, the shape returned and the one expected; the exception itself is kept in
-//! [`PyEnvironment::raised`] so that the error raised to the user has it as its cause.
+//! The core calls Python once per batched step. The call runs on the thread that called
+//! `lqc.model_free` (the main thread, in a script), not on the core's worker: that is
+//! where Python delivers signals, so Ctrl-C interrupts a `step` that sleeps or spins
+//! ([`crate::compute::compute_with_calls`] runs the calls while it waits). Bad answers
+//! (a wrong shape or dtype, an exception) become [`EnvError::Failed`] naming the method,
+//! the shape returned and the one expected; the exception itself is kept in
+//! [`PyEnvironment::raised`] so that the error raised to the user has it as its cause, and
+//! a `KeyboardInterrupt` or `SystemExit` raised in the environment is raised as itself.
+
+use std::sync::mpsc::{sync_channel, Sender};
+use std::sync::Arc;
 
 use faer::{Mat, MatRef};
 use lqc::model_free::{EnvError, Environment};
@@ -15,9 +22,22 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
+/// A call into Python for the waiting thread to run (with the GIL); it returns whether
+/// it raised a `KeyboardInterrupt` or `SystemExit` (the run is then stopped).
+pub(crate) type Call = Box<dyn FnOnce(Python<'_>) -> bool + Send>;
+
+/// Whether `e` is a `KeyboardInterrupt` or `SystemExit` (a `BaseException` that is not an
+/// `Exception`): raised as itself, never as an `EnvError`.
+pub(crate) fn is_exit(py: Python<'_>, e: &PyErr) -> bool {
+    e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py)
+        || e.is_instance_of::<pyo3::exceptions::PySystemExit>(py)
+}
+
 /// A user's Python environment (see the module documentation).
 pub(crate) struct PyEnvironment {
-    env: Py<PyAny>,
+    env: Arc<Py<PyAny>>,
+    /// Where calls go to be run by the waiting thread (`None`: run here, with the GIL).
+    calls: Option<Sender<Call>>,
     n: usize,
     k: usize,
     batch: Option<usize>,
@@ -147,7 +167,8 @@ impl PyEnvironment {
             _ => None,
         };
         Ok(Self {
-            env: env.clone().unbind(),
+            env: Arc::new(env.clone().unbind()),
+            calls: None,
             n,
             k,
             batch,
@@ -157,20 +178,51 @@ impl PyEnvironment {
         })
     }
 
-    /// `f` with the GIL; an exception it raises is kept and becomes [`EnvError::Failed`].
-    fn with_python<T>(
+    /// Send every call into Python to `calls`, to be run by the thread that waits for
+    /// the computation (see the module documentation).
+    pub(crate) fn run_calls_on(&mut self, calls: Sender<Call>) {
+        self.calls = Some(calls);
+    }
+
+    /// `f` with the GIL, on the waiting thread if there is one; an exception it raises is
+    /// kept and becomes [`EnvError::Failed`].
+    fn with_python<T: Send + 'static>(
         &mut self,
         method: &'static str,
-        f: impl FnOnce(Python<'_>, &Bound<'_, PyAny>) -> PyResult<Result<T, EnvError>>,
+        f: impl FnOnce(Python<'_>, &Bound<'_, PyAny>) -> PyResult<Result<T, EnvError>> + Send + 'static,
     ) -> Result<T, EnvError> {
-        let env = &self.env;
-        let out = Python::attach(|py| match f(py, env.bind(py)) {
+        let env = Arc::clone(&self.env);
+        let run = move |py: Python<'_>| match f(py, env.bind(py)) {
             Ok(r) => Ok(r),
             Err(e) => {
                 let message = format!("raised {e}");
                 Err((e, message))
             }
-        });
+        };
+        let out = match &self.calls {
+            None => Python::attach(run),
+            Some(calls) => {
+                let (reply, answer) = sync_channel(1);
+                let call: Call = Box::new(move |py| {
+                    let out = run(py);
+                    let exit = matches!(&out, Err((e, _)) if is_exit(py, e));
+                    let _ = reply.send(out);
+                    exit
+                });
+                if calls.send(call).is_err() {
+                    return Err(EnvError::Failed {
+                        method,
+                        message: "the calling thread stopped waiting".into(),
+                    });
+                }
+                answer.recv().unwrap_or_else(|_| {
+                    Err((
+                        pyo3::exceptions::PyRuntimeError::new_err("not run"),
+                        "the call was not run (the calling thread stopped waiting)".into(),
+                    ))
+                })
+            }
+        };
         match out {
             Ok(r) => r,
             Err((e, message)) => {
@@ -197,7 +249,7 @@ impl Environment for PyEnvironment {
     fn reset(&mut self, m: usize, seed: u64) -> Result<Mat<f64>, EnvError> {
         let n = self.n;
         self.terminated = None;
-        self.with_python("reset", |_, env| {
+        self.with_python("reset", move |_, env| {
             let X = env.call_method1("reset", (m, seed))?;
             Ok(read_rows(&X, "reset", "the initial states", m, n))
         })
@@ -209,8 +261,12 @@ impl Environment for PyEnvironment {
         U: MatRef<'_, f64>,
     ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
         let (n, m) = (self.n, X.ncols());
-        let out = self.with_python("step", |py, env| {
-            let out = env.call_method1("step", (rows_to_np(py, X)?, rows_to_np(py, U)?))?;
+        let (X, U) = (X.to_owned(), U.to_owned());
+        let out = self.with_python("step", move |py, env| {
+            let out = env.call_method1(
+                "step",
+                (rows_to_np(py, X.as_ref())?, rows_to_np(py, U.as_ref())?),
+            )?;
             let Ok(items) = out.cast::<PyTuple>() else {
                 return Ok(Err(EnvError::Failed {
                     method: "step",

@@ -7,9 +7,10 @@ use lqc::{Algorithm, AlgorithmError, Init, Job, Run, Source, Stop};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::compute::compute_with_calls;
 use crate::environment::PyEnvironment;
 use crate::simulator::PySimulator;
-use crate::{add_stages, compute_raw, json_of, raise, run_dict, Failure, Problem};
+use crate::{add_stages, json_of, raise, run_dict, Failure, Problem};
 
 /// The learner's settings: the library's defaults for `algorithm`, with `rollouts`,
 /// `horizon` and the named `settings` replaced.
@@ -151,12 +152,21 @@ pub(crate) fn model_free<'py>(
         Ok(sim) => Chosen::Native(Box::new(Simulator::new(&sim.borrow().problem))),
         Err(_) => Chosen::User(PyEnvironment::new(env).map_err(|m| fail(Failure::Input(m)))?),
     };
+    // A user environment's calls run on this thread (where Ctrl-C reaches them).
+    let calls = match &mut chosen {
+        Chosen::User(u) => {
+            let (tx, rx) = std::sync::mpsc::channel();
+            u.run_calls_on(tx);
+            Some(rx)
+        }
+        Chosen::Native(_) => None,
+    };
     let (out, signal) = {
         let env: &mut dyn Environment = match &mut chosen {
             Chosen::Native(s) => s.as_mut(),
             Chosen::User(u) => u,
         };
-        compute_raw(py, threads, move |cancel| {
+        compute_with_calls(py, threads, calls, move |cancel| {
             job.run.cancel = cancel;
             let source = Source::Environment {
                 env,
@@ -170,6 +180,27 @@ pub(crate) fn model_free<'py>(
         Chosen::User(u) => u.raised.take(),
         Chosen::Native(_) => None,
     };
+    // A KeyboardInterrupt or SystemExit raised inside the environment is raised as
+    // itself (with the run so far), not as an EnvError.
+    let (raised, signal, exit_in_env) = match raised {
+        Some(e) if crate::environment::is_exit(py, &e) => (None, Some(e), true),
+        other => (other, signal, false),
+    };
+    // The run then ended at that step: as interrupted, not as an environment failure.
+    let out = out.map(|mut o| {
+        if exit_in_env
+            && matches!(
+                o.run.stop,
+                Stop::Failed {
+                    cause: AlgorithmError::Environment(_),
+                    ..
+                }
+            )
+        {
+            o.run.stop = Stop::Interrupted;
+        }
+        o
+    });
     let (run, resolved) = match (out, signal) {
         (Ok(o), Some(interrupt)) => {
             let partial = learn_dict(py, &o.run, &o.algorithm)?;

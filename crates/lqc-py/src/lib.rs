@@ -26,7 +26,6 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use lqc::{random_problem, RandomSpec};
 use pyo3::prelude::*;
 
-pub(crate) use compute::compute_raw;
 pub(crate) use convert::{json_of, to_mat};
 pub(crate) use errors::internal;
 pub(crate) use errors::{raise, Failure};

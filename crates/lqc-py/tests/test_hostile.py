@@ -85,3 +85,62 @@ def test_complex_matrices_and_non_integer_sizes_are_refused(p):
     with pytest.raises(lqc.InvalidInputError, match="must be an integer"):
         lqc.Simulator(p).reset(2.5, 0)
     assert lqc.generate(np.int64(3), 1).n == 3
+
+
+BLOCKING = r'''
+import sys, time
+import numpy as np
+import lqc
+class E:
+    state_dim, action_dim = 2, 1
+    def reset(self, m, seed):
+        return np.random.default_rng(seed).standard_normal((m, 2))
+    def step(self, X, U):
+        if sys.argv[1] == "sleep":
+            time.sleep(10**6)
+        else:
+            while True:
+                pass
+        return X, (X**2).sum(1)
+print("ready", flush=True)
+try:
+    lqc.model_free(E(), 0.9, 1.0, "ipo", iterations=10, rollouts=50, horizon=20)
+except KeyboardInterrupt as e:
+    print("raised KeyboardInterrupt", type(e.partial).__name__, e.partial.stop.reason, flush=True)
+'''
+
+
+@pytest.mark.parametrize("mode", ["sleep", "spin"])
+def test_ctrl_c_stops_an_environment_whose_step_blocks(tmp_path, mode):
+    import signal
+    import subprocess
+    import sys
+    import time
+    script = tmp_path / "blocking.py"
+    script.write_text(BLOCKING)
+    child = subprocess.Popen([sys.executable, str(script), mode], stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline().strip() == "ready"
+        time.sleep(1.0)
+        child.send_signal(signal.SIGINT)
+        out, _ = child.communicate(timeout=20)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert "raised KeyboardInterrupt TrainResult interrupted" in out, out
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, SystemExit])
+def test_keyboard_interrupt_and_system_exit_in_an_environment_propagate_as_themselves(exc):
+    class E:
+        state_dim, action_dim = 2, 1
+
+        def reset(self, m, seed):
+            return np.ones((m, 2))
+
+        def step(self, X, U):
+            raise exc()
+
+    with pytest.raises(exc) as info:
+        lqc.model_free(E(), 0.9, 1.0, "ipo", iterations=2, rollouts=50, horizon=20)
+    assert info.value.partial.stop.reason == "interrupted"

@@ -96,10 +96,11 @@ def _run(d: Dict[str, Any]) -> TrainResult:
 
 
 def _with_partial(call):
-    """call(), with the dict a KeyboardInterrupt or EnvError carries as .partial made a TrainResult."""
+    """call(), with the dict a KeyboardInterrupt, SystemExit or EnvError carries as .partial made a
+    TrainResult."""
     try:
         return _run(call())
-    except (KeyboardInterrupt, EnvError) as e:
+    except (KeyboardInterrupt, SystemExit, EnvError) as e:
         if isinstance(getattr(e, "partial", None), dict):
             e.partial = _run(e.partial)
         raise
