@@ -74,6 +74,25 @@ def _integer(v, name, minimum=0):
     return i
 
 
+def _opt_integer(v, name, minimum=0):
+    """``None``, or ``v`` as an int (see :func:`_integer`)."""
+    return None if v is None else _integer(v, name, minimum)
+
+
+def _real(v, name):
+    """``v`` as a float: a real number (Python's or numpy's); strings, booleans and complex
+    numbers are refused (range checks are the library's)."""
+    import numbers
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise InvalidInputError(f"{name} must be a real number, got {v!r}")
+    return float(v)
+
+
+def _opt_real(v, name):
+    """``None``, or ``v`` as a float (see :func:`_real`)."""
+    return None if v is None else _real(v, name)
+
+
 def _stop(d) -> Stop:
     return Stop(d["reason"], d.get("message"), d.get("iteration"))
 
@@ -148,7 +167,7 @@ class Problem:
         args = [_matrix(A, "A"), _matrix(B, "B"), _matrix(Q, "Q"), _matrix(R, "R")]
         W = None if W is None else _matrix(W, "W")
         D0 = None if D0 is None else _matrix(D0, "D0")
-        self._p = _lqc.Problem(*args, float(gamma), float(tau), W, D0)
+        self._p = _lqc.Problem(*args, _real(gamma, "gamma"), _real(tau, "tau"), W, D0)
 
     @classmethod
     def _wrap(cls, inner):
@@ -315,6 +334,9 @@ class Problem:
         """
         K0 = None if K0 is None else _matrix(K0, "K0")
         Sigma0 = None if Sigma0 is None else _matrix(Sigma0, "Sigma0")
+        iterations, threads = _opt_integer(iterations, "iterations"), _opt_integer(threads, "threads", 1)
+        tolerance, eta1, eta2 = _opt_real(tolerance, "tolerance"), _opt_real(eta1, "eta1"), _opt_real(eta2, "eta2")
+        sigma = _opt_real(sigma, "sigma")
         return _with_partial(lambda: self._p.train(algorithm, iterations, tolerance, eta1, eta2, step, sigma, K0, Sigma0,
                                                    threads, bool(anneal)))
 
@@ -350,6 +372,9 @@ class Problem:
         >>> bool(abs(run.normalized_errors[-1]) < 1e-10), run.transfer.distance > 0
         (True, True)
         """
+        if not isinstance(target, Problem):
+            raise InvalidInputError(f"target must be an lqc.Problem, got {type(target).__name__}")
+        iterations, threads = _opt_integer(iterations, "iterations"), _opt_integer(threads, "threads", 1)
         return _with_partial(lambda: self._p.transfer(target._p, iterations, threads))
 
     def bounds(self) -> Bounds:
@@ -574,6 +599,11 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
     >>> bool(abs(run.normalized_errors[-1]) < 1e-2)
     True
     """
+    gamma, tau = _real(gamma, "gamma"), _real(tau, "tau")
+    iterations, rollouts = _opt_integer(iterations, "iterations"), _opt_integer(rollouts, "rollouts")
+    horizon, threads = _opt_integer(horizon, "horizon"), _opt_integer(threads, "threads", 1)
+    if reference is not None and not isinstance(reference, Problem):
+        raise InvalidInputError(f"reference must be an lqc.Problem, got {type(reference).__name__}")
     if not isinstance(env, Simulator):
         env = _batched(env, gamma, horizon)
     else:
@@ -581,7 +611,7 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
     ref = None if reference is None else reference._p
     K0 = None if K0 is None else _matrix(K0, "K0")
     Sigma0 = None if Sigma0 is None else _matrix(Sigma0, "Sigma0")
-    return _with_partial(lambda: _lqc.model_free(env, float(gamma), float(tau), algorithm, iterations, rollouts, horizon,
+    return _with_partial(lambda: _lqc.model_free(env, gamma, tau, algorithm, iterations, rollouts, horizon,
                                                  _integer(seed, "seed"), ref, threads, bool(anneal), K0, Sigma0, **settings))
 
 
