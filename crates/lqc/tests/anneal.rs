@@ -140,15 +140,16 @@ fn a_system_that_is_not_stabilizable_ends_with_the_typed_error() {
 }
 
 /// Every model-free learner anneals from `K0 = 0` on unstable systems (`rho(sqrt(gamma)
-/// A)` 1.5 and 2) with its defaults: IPO on the replayed critic and on-policy, certainty
-/// equivalence and critic RPG. The replayed learners hand their data from stage to stage
-/// (the sums do not depend on the discount; a fresh critic at each stage's short horizon
-/// chose a policy that was not stabilizing). Targets: about 3x the measured final errors
-/// (replayed IPO 1.4e-4 and 3.2e-2, on-policy 6.9e-5 and 9.3e-4, certainty equivalence
-/// 9.8e-7 and 4.1e-5, critic RPG 1.4e-4 and 0.16): on the second system the value scale
-/// `P` is large, and the TD noise of a critic grows with it (certainty equivalence's does
-/// not), so the critics' 26 400 state-steps leave a larger error than on-policy IPO's
-/// 528 000.
+/// A)` 1.5, 2 and 3) with its defaults: IPO on the replayed critic and on-policy,
+/// certainty equivalence and critic RPG (at 3 the schedule stalled at gamma = 0.075 for
+/// every learner before the growth test's `MIN_TEST_HORIZON`). The replayed learners
+/// hand their data from stage to stage (the sums do not depend on the discount; a fresh
+/// critic at each stage's short horizon chose a policy that was not stabilizing).
+/// Targets: about 3x the measured final errors (replayed IPO 1.4e-4, 3.6e-2, 9.3e-2;
+/// on-policy 6.9e-5, 9.3e-4, 5.2e-3; certainty equivalence 9.8e-7, 4.5e-5, 4.8e-5;
+/// critic RPG 1.4e-4, 0.17, 1.1): on the unstable systems the value scale `P` is large,
+/// and the TD noise of a critic grows with it (certainty equivalence's does not), so the
+/// critics' 26 400 state-steps leave a larger error than on-policy IPO's 528 000.
 #[test]
 fn model_free_learners_with_annealing_learn_unstable_systems() {
     let critic_rpg = Algorithm::default_for("model-free-rpg")
@@ -160,23 +161,27 @@ fn model_free_learners_with_annealing_learn_unstable_systems() {
             &[],
         )
         .unwrap();
-    let systems = [unstable(3, 2, 7, 1.5), unstable(4, 2, 2, 2.0)];
+    let systems = [
+        unstable(3, 2, 7, 1.5),
+        unstable(4, 2, 2, 2.0),
+        unstable(4, 2, 2, 3.0),
+    ];
     for (algorithm, targets) in [
         (
             Algorithm::ModelFreeIpo(ModelFreeIpoSettings::default()),
-            [5e-4, 0.1],
+            [5e-4, 0.1, 0.3],
         ),
         (
             Algorithm::ModelFreeIpo(ModelFreeIpoSettings::on_policy(1000)),
-            [3e-4, 3e-3],
+            [3e-4, 3e-3, 2e-2],
         ),
         (
             Algorithm::default_for("model-free-ce").unwrap(),
-            [1e-5, 2e-4],
+            [1e-5, 2e-4, 2e-4],
         ),
-        (critic_rpg, [5e-4, 0.5]),
+        (critic_rpg, [5e-4, 0.5, 3.0]),
     ] {
-        for ((p, seed), target) in systems.iter().zip([2, 0]).zip(targets) {
+        for ((p, seed), target) in systems.iter().zip([2, 0, 0]).zip(targets) {
             let run = RunSettings {
                 seed,
                 ..algorithm.default_run()

@@ -17,9 +17,19 @@ use crate::model_free::{
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
+/// The shortest half-length `h` of the growth test. The test passes a policy when
+/// `q^h <= 1/4`, `q = rho(sqrt(gamma)(A - B K))^2`, i.e. when `sqrt(gamma) rho <= 4^(-1/(2h))`:
+/// at the small discounts of the first stages `default_horizon(gamma)` is 3 or 4 steps,
+/// which demands `sqrt(gamma) rho <= 0.79`, more margin than a stage's own optimum has, so
+/// the schedule stalled (a system with `rho(sqrt(gamma) A) = 3` stopped at gamma = 0.075
+/// for every learner). At `h >= 10` the margin is `0.933` (exact annealing raises a
+/// fraction 0.9 of the way to the boundary); at 20 (0.966) raised policies were too close
+/// to it and the next stage diverged.
+pub const MIN_TEST_HORIZON: usize = 10;
+
 /// The model-free growth test: does `policy` keep the discounted stage cost from growing
-/// at discount `gamma`? `m` rollouts of `2h` steps, `h = default_horizon(gamma)` (where
-/// `gamma^h <= 1e-3`), with the stage cost only (`tau = 0`): it passes when the discounted
+/// at discount `gamma`? `m` rollouts of `2h` steps, `h = max(default_horizon(gamma),`
+/// [`MIN_TEST_HORIZON`]`)` (`gamma^h <= 1e-3` at least), with the stage cost only (`tau = 0`): it passes when the discounted
 /// cost of steps `h..2h` is at most a quarter of that of steps `0..h`. A cost growing like
 /// `q^t` under the discount (`q = rho(sqrt(gamma)(A - B K))^2` for a linear system) gives
 /// the ratio `q^h`: a stabilizing policy with margin passes (`q^h <= 1/4`), a
@@ -36,7 +46,7 @@ pub fn passes_growth_test(
 ) -> Result<bool, AlgorithmError> {
     let L = crate::linalg::cholesky_lower(policy.Sigma())
         .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
-    let h = default_horizon(gamma);
+    let h = default_horizon(gamma).max(MIN_TEST_HORIZON);
     let mean_cost =
         |env: &mut dyn Environment, horizon: usize| -> Result<Option<f64>, AlgorithmError> {
             let stats = env.rollout(&RolloutRequest {
