@@ -221,24 +221,22 @@ impl Algorithm {
     pub fn memory_bytes(&self, n: usize, k: usize, horizon: usize) -> f64 {
         let (n, k, l) = (n as f64, k as f64, horizon as f64);
         let d = (n + k) * (n + k + 1.0) / 2.0 + 1.0;
+        // A replayed critic: its sums (D^2, D D_x and a D^2 system) and a batch of `m`
+        // rollouts' transitions.
+        let replayed = |m: usize| {
+            let dx = n * (n + 1.0) / 2.0 + 1.0;
+            8.0 * (3.0 * d * d + d * dx + m as f64 * l * (2.0 * n + k + 1.0))
+        };
         match self {
             Self::ModelFreeRpg(s) => match &s.gradient {
-                Gradient::Critic(c) => {
-                    let m = c.critic_rollouts.max(c.critic_warmup) as f64;
-                    let dx = n * (n + 1.0) / 2.0 + 1.0;
-                    8.0 * (3.0 * d * d + d * dx + m * l * (2.0 * n + k + 1.0))
-                }
+                Gradient::Critic(c) => replayed(c.critic_rollouts.max(c.critic_warmup)),
                 Gradient::ZerothOrder(z) => {
                     let m = z.rollouts as f64;
                     8.0 * m * (4.0 * (k * n + k * k) + 12.0 * (n + k))
                 }
             },
             Self::ModelFreeIpo(s) => match &s.critic {
-                IpoCritic::Replayed(r) => {
-                    let m = r.rollouts.max(r.warmup) as f64;
-                    let dx = n * (n + 1.0) / 2.0 + 1.0;
-                    8.0 * (3.0 * d * d + d * dx + m * l * (2.0 * n + k + 1.0))
-                }
+                IpoCritic::Replayed(r) => replayed(r.rollouts.max(r.warmup)),
                 IpoCritic::OnPolicy(o) => {
                     let m = o.rollouts as f64;
                     8.0 * (m * l * (2.0 * n + k + 1.0)

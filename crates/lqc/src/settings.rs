@@ -524,7 +524,8 @@ fn forget_fraction(setting: &'static str, value: f64) -> Result<(), SettingsErro
     }
 }
 
-fn resolve_horizon(horizon: Option<usize>, gamma: f64) -> Result<usize, SettingsError> {
+/// The rollout length in force: `horizon`, or [`default_horizon`]`(gamma)`; at least 1.
+pub(crate) fn resolve_horizon(horizon: Option<usize>, gamma: f64) -> Result<usize, SettingsError> {
     let l = horizon.unwrap_or_else(|| default_horizon(gamma));
     at_least_one("horizon", l)?;
     Ok(l)

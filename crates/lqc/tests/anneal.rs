@@ -7,7 +7,7 @@
 use faer::Mat;
 use lqc::anneal::stage_bound;
 use lqc::matrix::spectral_radius;
-use lqc::settings::ModelFreeIpoSettings;
+use lqc::settings::{ModelFreeIpoSettings, ModelFreeRpgSettings};
 use lqc::{
     learn, random_problem, solve_optimal, Algorithm, AlgorithmError, AnnealSettings,
     GaussianPolicy, Init, IpoSettings, Job, Lqc, OptimalError, RandomSpec, RiccatiError, Run,
@@ -152,15 +152,7 @@ fn a_system_that_is_not_stabilizable_ends_with_the_typed_error() {
 /// critics' 26 400 state-steps leave a larger error than on-policy IPO's 528 000.
 #[test]
 fn model_free_learners_with_annealing_learn_unstable_systems() {
-    let critic_rpg = Algorithm::default_for("model-free-rpg")
-        .unwrap()
-        .with_settings(
-            serde_json::json!({"gradient": "critic"})
-                .as_object()
-                .unwrap(),
-            &[],
-        )
-        .unwrap();
+    let critic_rpg = Algorithm::ModelFreeRpg(ModelFreeRpgSettings::critic());
     let systems = [
         unstable(3, 2, 7, 1.5),
         unstable(4, 2, 2, 2.0),

@@ -680,8 +680,7 @@ fn median_reach(runs: &[lqc::Run], target: f64) -> f64 {
 #[test]
 fn replayed_ipo_and_critic_rpg_stand_within_10x_of_certainty_equivalence() {
     let p = benchmark_problem(4, 2);
-    let runs = |name: &str| -> Vec<lqc::Run> {
-        let algorithm = Algorithm::default_for(name).unwrap();
+    let runs = |algorithm: Algorithm| -> Vec<lqc::Run> {
         (1..=5)
             .map(|seed| {
                 let run = RunSettings {
@@ -698,30 +697,9 @@ fn replayed_ipo_and_critic_rpg_stand_within_10x_of_certainty_equivalence() {
             })
             .collect()
     };
-    let ce = runs("model-free-ce");
-    let ipo = runs("model-free-ipo");
-    let critic = {
-        let a = Algorithm::default_for("model-free-rpg")
-            .unwrap()
-            .with_settings(
-                serde_json::json!({"gradient": "critic"})
-                    .as_object()
-                    .unwrap(),
-                &[],
-            )
-            .unwrap();
-        (1..=5)
-            .map(|seed| {
-                let run = RunSettings {
-                    seed,
-                    ..a.default_run()
-                };
-                learn(Source::Problem(&p), &job(a.clone(), run), &mut lqc::Silent)
-                    .unwrap()
-                    .run
-            })
-            .collect::<Vec<_>>()
-    };
+    let ce = runs(Algorithm::default_for("model-free-ce").unwrap());
+    let ipo = runs(Algorithm::default_for("model-free-ipo").unwrap());
+    let critic = runs(Algorithm::ModelFreeRpg(ModelFreeRpgSettings::critic()));
     for target in [1e-2, 1e-4] {
         let base = median_reach(&ce, target);
         for (name, r) in [("ipo", &ipo), ("critic rpg", &critic)] {

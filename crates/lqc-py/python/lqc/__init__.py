@@ -42,18 +42,23 @@ __all__ = [
 ]
 
 
-def _matrix(x, name):
-    """Any array-like -> C-contiguous float64 2-D array (scalars and 1-D are refused)."""
+def _real_array(x, name):
+    """Any array-like as a float64 array; complex or non-numeric values are refused."""
     try:
         raw = np.asarray(x)
     except (TypeError, ValueError) as e:
         raise InvalidInputError(f"{name} cannot be converted to a float64 array: {e}") from None
     if np.iscomplexobj(raw):
-        raise InvalidInputError(f"{name} is complex ({raw.dtype}); lqc takes real matrices")
+        raise InvalidInputError(f"{name} is complex ({raw.dtype}); lqc takes real numbers")
     try:
-        a = raw.astype(np.float64)
+        return raw.astype(np.float64)
     except (TypeError, ValueError) as e:
         raise InvalidInputError(f"{name} cannot be converted to a float64 array: {e}") from None
+
+
+def _matrix(x, name):
+    """Any array-like -> C-contiguous float64 2-D array (scalars and 1-D are refused)."""
+    a = _real_array(x, name)
     if a.ndim != 2:
         raise InvalidInputError(f"{name} must be a 2-D array, got {a.ndim} dimension(s) with shape {a.shape}")
     return np.ascontiguousarray(a)

@@ -22,7 +22,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import InvalidInputError, Problem, Simulator
+from . import InvalidInputError, Problem, Simulator, _real_array
 
 __all__ = ["LqcEnv", "LqcVectorEnv"]
 
@@ -49,15 +49,9 @@ def _actions(a, shape, name):
     wrongly sized actions are refused (a NaN would silently poison every later state)."""
     if a is None:
         raise InvalidInputError(f"{name} is None; expected a real array of shape {shape}")
-    raw = np.asarray(a)
-    if np.iscomplexobj(raw):
-        raise InvalidInputError(f"{name} is complex ({raw.dtype}); expected real numbers")
-    try:
-        u = raw.astype(np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidInputError(f"{name} cannot be converted to float64: {e}") from None
+    u = _real_array(a, name)
     if u.size != int(np.prod(shape)):
-        raise InvalidInputError(f"{name} has shape {raw.shape}; expected {shape}")
+        raise InvalidInputError(f"{name} has shape {u.shape}; expected {shape}")
     u = u.reshape(shape)
     if not np.all(np.isfinite(u)):
         raise InvalidInputError(f"{name} has a non-finite entry ({u[~np.isfinite(u)][0]}); expected finite numbers")

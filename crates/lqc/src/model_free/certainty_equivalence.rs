@@ -56,11 +56,7 @@ impl ModelFreeCeSettings {
     /// Check every field, and resolve the horizon for discount `gamma`.
     pub fn validated(mut self, gamma: f64) -> Result<Self, SettingsError> {
         at_least_one("rollouts", self.rollouts)?;
-        let l = self
-            .horizon
-            .unwrap_or_else(|| super::default_horizon(gamma));
-        at_least_one("horizon", l)?;
-        self.horizon = Some(l);
+        self.horizon = Some(crate::settings::resolve_horizon(self.horizon, gamma)?);
         Ok(self)
     }
 }

@@ -457,28 +457,34 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
     }
 }
 
+/// A replayed critic as a learner's data ([`super::Learner::take_data`]).
+fn take_critic(critic: &mut Option<Critic>) -> Option<super::LearnerData> {
+    critic
+        .take()
+        .map(|c| super::LearnerData::Critic(Box::new(c)))
+}
+
+/// Start from a replayed critic handed on ([`super::Learner::give_data`]).
+fn give_critic(critic: &mut Option<Critic>, data: super::LearnerData) {
+    if let super::LearnerData::Critic(c) = data {
+        *critic = Some(*c);
+    }
+}
+
 impl super::Learner for ModelFreeRpg {
     fn take_data(&mut self) -> Option<super::LearnerData> {
-        self.critic
-            .take()
-            .map(|c| super::LearnerData::Critic(Box::new(c)))
+        take_critic(&mut self.critic)
     }
     fn give_data(&mut self, data: super::LearnerData) {
-        if let super::LearnerData::Critic(c) = data {
-            self.critic = Some(*c);
-        }
+        give_critic(&mut self.critic, data)
     }
 }
 
 impl super::Learner for ModelFreeIpo {
     fn take_data(&mut self) -> Option<super::LearnerData> {
-        self.critic
-            .take()
-            .map(|c| super::LearnerData::Critic(Box::new(c)))
+        take_critic(&mut self.critic)
     }
     fn give_data(&mut self, data: super::LearnerData) {
-        if let super::LearnerData::Critic(c) = data {
-            self.critic = Some(*c);
-        }
+        give_critic(&mut self.critic, data)
     }
 }
