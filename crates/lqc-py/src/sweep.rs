@@ -174,7 +174,7 @@ pub fn sweep_tables<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let plan = Plan::new(Path::new(spec), Path::new(output)).map_err(|e| input(py, e))?;
     let plots = py
-        .detach(|| plan.write_tables())
+        .detach(|| plan.write_tables(None))
         .map_err(|e| input(py, e))?;
     let (done, failed) = plan.counts();
     let r = Report {

@@ -15,6 +15,7 @@
 pub mod experiments;
 pub mod plot;
 pub mod pool;
+pub mod report;
 pub mod sweep;
 mod watch;
 

@@ -246,5 +246,12 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
             "\n**Interrupted** (a stop signal): the table holds the systems that ran."
         );
     }
-    super::finish("anneal", dir, &summary, start, interrupted)
+    super::finish(
+        "anneal",
+        dir,
+        &summary,
+        &["anneal".to_string()],
+        start,
+        interrupted,
+    )
 }

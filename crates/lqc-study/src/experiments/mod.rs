@@ -20,17 +20,32 @@ pub struct Options {
     pub output: PathBuf,
 }
 
-/// The end of an experiment: `summary.md` written, where everything is said on stderr,
-/// and, if a stop signal cut it short, exit 1 (the files are complete for what ran; the
-/// experiment is not).
+/// The end of an experiment: `summary.md` and `report.html` (the summary, the `figures`
+/// inline, `spec.json`, versions and wall time: [`crate::report`]) written, where
+/// everything is said on stderr, and, if a stop signal cut it short, exit 1 (the files
+/// are complete for what ran; the experiment is not).
 pub(crate) fn finish(
     name: &str,
     dir: &std::path::Path,
     summary: &str,
+    figures: &[String],
     start: std::time::Instant,
     interrupted: bool,
 ) -> UserResult<()> {
     lqc_io::atomic::write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
+    crate::report::write(
+        dir,
+        &crate::report::Page {
+            title: crate::report::first_heading(summary)
+                .unwrap_or_else(|| format!("lqc experiment {name}")),
+            markdown: summary,
+            table: None,
+            figures: figures.iter().map(|f| format!("{f}.png")).collect(),
+            spec: crate::report::read_spec(dir),
+            wall_seconds: Some(start.elapsed().as_secs_f64()),
+            facts: vec![("interrupted".into(), interrupted.to_string())],
+        },
+    )?;
     eprintln!(
         "lqc experiment {name}: wrote {} ({:.1} s)",
         dir.display(),

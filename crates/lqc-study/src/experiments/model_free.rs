@@ -243,6 +243,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
     lqc_io::atomic::write_atomic(&dir.join("model_free.csv"), csv.as_bytes())?;
 
     let mut summary = String::new();
+    let mut figures: Vec<String> = Vec::new();
     let _ = writeln!(
         summary,
         "# The sample-efficiency frontier: `lqc experiment model-free{}`\n",
@@ -359,6 +360,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
                 "state-steps simulated",
                 &bands,
             )?;
+            figures.push(stem.clone());
         }
     }
     if interrupted {
@@ -369,5 +371,5 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
             sizes.len() * learners.len() * seeds.len()
         );
     }
-    super::finish("model-free", dir, &summary, start, interrupted)
+    super::finish("model-free", dir, &summary, &figures, start, interrupted)
 }

@@ -383,6 +383,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
         )
     };
     let mut fig1 = Vec::new();
+    let mut figures: Vec<String> = Vec::new();
     for (task, stem, name) in [
         (Task::Fig1Rpg, "fig1a_rpg", "Fig. 1a: RPG"),
         (Task::Fig1Ipo, "fig1b_ipo", "Fig. 1b: IPO"),
@@ -403,6 +404,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
             "iteration",
             &series(std::slice::from_ref(&l)),
         )?;
+        figures.push(stem.to_string());
         fig1.push(l);
     }
     write_csv(dir, "fig1", &fig1)?;
@@ -430,6 +432,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
             &series(&runs),
         )?;
         write_csv(dir, &stem, &runs)?;
+        figures.push(stem);
         claims.fig2.push((k2, runs));
     }
 
@@ -449,11 +452,12 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
             &series(&runs),
         )?;
         write_csv(dir, &stem, &runs)?;
+        figures.push(stem);
         claims.fig3.push((tau, runs, plateau));
     }
     let stopped = watch.cancelled()
         || interrupted(&claims.fig1)
         || claims.fig2.iter().any(|(_, r)| interrupted(r))
         || claims.fig3.iter().any(|(_, r, _)| interrupted(r));
-    summary::finish(dir, &spec, &claims, start, stopped)
+    summary::finish(dir, &spec, &claims, &figures, start, stopped)
 }

@@ -7,7 +7,7 @@ use std::time::Instant;
 use lqc::theory::Theorem61;
 
 use super::paper::{Labelled, Spec};
-use lqc_io::error::{UserError, UserResult};
+use lqc_io::error::UserResult;
 
 /// What the figures produced, for the summary.
 #[derive(Default)]
@@ -76,11 +76,12 @@ fn verdict(ok: bool) -> &'static str {
     }
 }
 
-/// Write `summary.md` and report where everything is.
+/// Write `summary.md` and `report.html` (with `figures`) and report where everything is.
 pub fn finish(
     dir: &Path,
     spec: &Spec,
     c: &Claims,
+    figures: &[String],
     start: Instant,
     interrupted: bool,
 ) -> UserResult<()> {
@@ -132,11 +133,11 @@ pub fn finish(
         if let Some(b) = &c.transfer_bound {
             let _ = writeln!(
                 s,
-                "| Theorem 6.1 guarantees the transfer | ||A-A'|| + ||B-B'|| = {:.2e}, threshold {} (rho = {:.3}, {}) | {} |",
+                "| Theorem 6.1 guarantees the transfer | \\|\\|A-A'\\|\\| + \\|\\|B-B'\\|\\| = {:.2e}, threshold {} (rho = {:.3}, {}) | {} |",
                 b.distance,
                 b.threshold.map(|t| format!("{t:.2e}")).unwrap_or("n/a".into()),
                 b.rho,
-                b.rho_source,
+                b.rho_source.replace('|', "\\|"),
                 if b.satisfied { "holds" } else { "not satisfied: the sufficient bound is far too conservative here (the transfer still converges as measured)" }
             );
         }
@@ -197,23 +198,11 @@ pub fn finish(
         let gn_final = gn[gn.len() - 1];
         let _ = writeln!(
             s,
-            "| Fig. 3 (tau = {tau}): IPO reaches 1e-14, Gauss–Newton with fixed Sigma plateaus | IPO first <= 1e-14 at iteration {}; Gauss–Newton final {gn_final:.4e}, predicted plateau (C(K*, sigma I) - C*)/|C*| = {plateau:.4e} | {} |",
+            "| Fig. 3 (tau = {tau}): IPO reaches 1e-14, Gauss–Newton with fixed Sigma plateaus | IPO first <= 1e-14 at iteration {}; Gauss–Newton final {gn_final:.4e}, predicted plateau (C(K*, sigma I) - C*)/\\|C*\\| = {plateau:.4e} | {} |",
             fb.map(|t| t.to_string()).unwrap_or("never".into()),
             verdict(fb.is_some() && (gn_final - plateau).abs() <= 1e-8 * plateau.abs().max(1e-300))
         );
     }
     let _ = writeln!(s, "\nFiles: `fig1a_rpg`, `fig1b_ipo`, `fig1c_transfer`, `fig2_k*`, `fig3_tau*` as `.png` and `.svg`; data as `fig1.csv`, `fig2_k*.csv`, `fig3_tau*.csv` (`series,iter,cost,normalized_error,seconds`).");
-    let path = dir.join("summary.md");
-    lqc_io::atomic::write_atomic(&path, s.as_bytes())?;
-    eprintln!(
-        "lqc experiment paper: wrote {} ({secs:.1} s)",
-        dir.display()
-    );
-    if interrupted {
-        return Err(UserError::failure(format!(
-            "interrupted; partial results are in {}",
-            dir.display()
-        )));
-    }
-    Ok(())
+    super::finish("paper", dir, &s, figures, start, interrupted)
 }

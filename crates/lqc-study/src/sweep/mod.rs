@@ -3,8 +3,8 @@
 //! jobs on a Dask cluster instead of this machine).
 //!
 //! The folder: `sweep.json` (the spec and its job list), `runs/<id>.json` (each job's run
-//! file, written as it finishes), `iterations.csv`, `jobs.csv` and `plots/` (rebuilt from
-//! the run files at the end). A job whose run file exists with its id is done and is not
+//! file, written as it finishes), `iterations.csv`, `jobs.csv`, `plots/` and `report.html`
+//! (rebuilt from the run files at the end). A job whose run file exists with its id is done and is not
 //! run again; a stop signal loses only the jobs in flight.
 
 pub mod figures;
@@ -125,15 +125,84 @@ impl Plan {
         (done.clone().count(), done.filter(|f| **f).count())
     }
 
-    /// Write `iterations.csv`, `jobs.csv` and the plots from the run files (read one at a
-    /// time).
-    pub fn write_tables(&self) -> UserResult<Vec<String>> {
+    /// Write `iterations.csv`, `jobs.csv`, the plots (from the run files, read one at a
+    /// time) and `report.html` (the jobs table, the plots inline, the spec;
+    /// `wall_seconds`: the wall time of the run that wrote them, when known).
+    pub fn write_tables(&self, wall_seconds: Option<f64>) -> UserResult<Vec<String>> {
         let load = |i: usize| {
             self.done[i]?;
             read_run(&self.dir, &self.sweep.jobs[i].id)
         };
-        let errors = tables::write(&self.dir, &self.sweep, &load)?;
-        figures::write(&self.dir, &self.sweep, &errors)
+        let (errors, jobs) = tables::write(&self.dir, &self.sweep, &load)?;
+        let plots = figures::write(&self.dir, &self.sweep, &errors)?;
+        self.write_report(&jobs, &plots, wall_seconds)?;
+        Ok(plots)
+    }
+
+    /// `report.html`: what ran, the jobs table (`jobs.csv`), the plots, the spec.
+    fn write_report(
+        &self,
+        jobs_csv: &str,
+        plots: &[String],
+        wall_seconds: Option<f64>,
+    ) -> UserResult<()> {
+        let (done, failed) = self.counts();
+        let (header, rows) = crate::report::parse_csv(jobs_csv)?;
+        // Numbers to 4 significant digits on the page (jobs.csv keeps every digit); ids
+        // are hex strings and stay as they are.
+        let rows: Vec<Vec<String>> = rows
+            .into_iter()
+            .map(|r| {
+                r.into_iter()
+                    .enumerate()
+                    .map(|(j, c)| match c.parse::<f64>() {
+                        Ok(x)
+                            if header.get(j).map(String::as_str) != Some("id")
+                                && c.contains(['.', 'e']) =>
+                        {
+                            format!("{x:.3e}")
+                        }
+                        _ => c,
+                    })
+                    .collect()
+            })
+            .collect();
+        let table = (header, rows);
+        let seconds_column = table.0.iter().position(|c| c == "seconds");
+        let compute: f64 = seconds_column
+            .map(|c| {
+                table
+                    .1
+                    .iter()
+                    .filter_map(|r| r.get(c)?.parse::<f64>().ok())
+                    .sum()
+            })
+            .unwrap_or(0.0);
+        let markdown = format!(
+            "# Sweep `{}`: `lqc sweep`\n\n{done} of {} jobs done, {failed} failed{}. Files: `sweep.json` (the spec and its job list), `runs/<id>.json` (each job's run file), `jobs.csv` (the table below), `iterations.csv`, `plots/`. Errors are exact normalized errors `(C - C*)/|C*|` of each job's last stage.\n",
+            self.sweep.name,
+            self.done.len(),
+            if done < self.done.len() {
+                "; the others did not run (resume with the same command)"
+            } else {
+                ""
+            }
+        );
+        crate::report::write(
+            &self.dir,
+            &crate::report::Page {
+                title: format!("Sweep {}: lqc sweep", self.sweep.name),
+                markdown: &markdown,
+                table: Some(table),
+                figures: plots.iter().map(|p| format!("plots/{p}.png")).collect(),
+                spec: Some(lqc_io::output::render(&self.sweep.source)),
+                wall_seconds,
+                facts: vec![(
+                    "compute time".into(),
+                    format!("{compute:.1} s (the jobs' seconds, summed)"),
+                )],
+            },
+        )
     }
 }
 
@@ -180,6 +249,7 @@ pub fn run_local(
     watch: Watch<'_>,
     mut poll: impl FnMut() -> bool,
 ) -> UserResult<Report> {
+    let started = std::time::Instant::now();
     let cancel = watch.cancel;
     let (small, large) = layouts(threads, jobs);
     let pending = plan.pending();
@@ -248,7 +318,7 @@ pub fn run_local(
     }
     bar.finish();
     stored?;
-    let plots = plan.write_tables()?;
+    let plots = plan.write_tables(Some(started.elapsed().as_secs_f64()))?;
     let (done, failed) = plan.counts();
     Ok(Report {
         total: plan.done.len(),

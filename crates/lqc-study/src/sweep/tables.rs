@@ -106,12 +106,13 @@ fn summary(run: &Value) -> Vec<String> {
 pub type Errors = Vec<Option<Vec<(usize, f64)>>>;
 
 /// Write `iterations.csv` and `jobs.csv` in `dir` for the jobs of `sweep`, whose run files
-/// `load(i)` reads (`None`: not done); returns each job's errors.
+/// `load(i)` reads (`None`: not done); returns each job's errors and the text of
+/// `jobs.csv` (for the report).
 pub fn write(
     dir: &Path,
     sweep: &Sweep,
     load: &dyn Fn(usize) -> Option<Value>,
-) -> UserResult<Errors> {
+) -> UserResult<(Errors, String)> {
     let keys = |i: usize| -> Vec<String> {
         sweep
             .columns
@@ -156,7 +157,7 @@ pub fn write(
     }
     lqc_io::atomic::write_atomic(&dir.join("iterations.csv"), its.as_bytes())?;
     lqc_io::atomic::write_atomic(&dir.join("jobs.csv"), jobs.as_bytes())?;
-    Ok(errors)
+    Ok((errors, jobs))
 }
 
 #[cfg(test)]
