@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Builds the documentation site into OUTDIR: static HTML that works offline.
+#   bash docs/build.sh OUTDIR
+# - the user guide and the Python API reference (Sphinx, warnings are errors; MathJax
+#   shipped inside the site), with the figures and tables of `lqc experiment paper`,
+#   `experiment model-free --quick` and `experiment anneal` run now by the `lqc` binary
+#   and their report.html pages under OUTDIR/reports/;
+# - the Rust API (`cargo doc --workspace --no-deps`, warnings are errors) in OUTDIR/rust/.
+# Environment:
+#   LQC     the lqc binary (default target/release/lqc; built with cargo if missing)
+#   PYTHON  a Python with lqc and docs/requirements.txt installed (default: a venv in
+#           target/docs-venv with both, lqc built from crates/lqc-py)
+set -euo pipefail
+if [ $# -ne 1 ]; then
+  echo "usage: bash docs/build.sh OUTDIR" >&2
+  exit 2
+fi
+root="$(cd "$(dirname "$0")/.." && pwd)"
+mkdir -p "$1"
+out="$(cd "$1" && pwd)"
+docs="$root/docs"
+
+lqc="${LQC:-$root/target/release/lqc}"
+if [ ! -x "$lqc" ]; then
+  (cd "$root" && cargo build --release -p lqc-cli)
+fi
+if [ -z "${PYTHON:-}" ]; then
+  venv="$root/target/docs-venv"
+  if [ ! -x "$venv/bin/python" ]; then
+    python3 -m venv "$venv"
+    "$venv/bin/pip" install --quiet --upgrade pip
+    "$venv/bin/pip" install --quiet -r "$docs/requirements.txt" "$root/crates/lqc-py"
+  fi
+  PYTHON="$venv/bin/python"
+fi
+
+echo "== the experiments whose figures and tables the guide shows"
+gen="$docs/_generated"
+rm -rf "$gen"
+mkdir -p "$gen/extra/reports"
+"$lqc" experiment paper --output "$gen/paper" --quiet
+"$lqc" experiment model-free --quick --output "$gen/model-free" --quiet
+"$lqc" experiment anneal --output "$gen/anneal" --quiet
+for e in paper model-free anneal; do
+  cp "$gen/$e/report.html" "$gen/extra/reports/$e.html"
+done
+
+echo "== Sphinx (warnings are errors)"
+rm -rf "$out/.doctrees"
+"$PYTHON" -m sphinx -W --keep-going -b html -d "$out/.doctrees" "$docs" "$out"
+rm -rf "$out/.doctrees"
+
+echo "== the Rust API (cargo doc, warnings are errors)"
+(cd "$root" && RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps)
+rm -rf "$out/rust"
+cp -r "${CARGO_TARGET_DIR:-$root/target}/doc" "$out/rust"
+echo "docs: wrote $out (open $out/index.html)"
