@@ -4,11 +4,45 @@
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
-/// The parallelism of dense kernels in the current call: the number of threads of the
-/// rayon pool it runs in (faer's default, `Par::rayon(0)`, made explicit). `lqc` sets that
-/// pool from one place (`--threads`, `LQC_THREADS`, Python's `threads=`).
+thread_local! {
+    /// Set inside [`sequential`]: this thread's kernels run on it alone.
+    static SEQUENTIAL: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Run `f` with every kernel it calls on this thread sequential: [`threads`] is 1, so
+/// [`par`] is `Par::Seq` and the rollout engines split no work across threads. For work
+/// too small to repay a thread's wake-up (the size thresholds of `lqc::parallel`); the
+/// results are the same bits either way (kernels split outputs, not sums).
+pub fn sequential<T>(f: impl FnOnce() -> T) -> T {
+    struct Restore(bool);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            SEQUENTIAL.with(|s| s.set(self.0));
+        }
+    }
+    let _restore = Restore(SEQUENTIAL.with(|s| s.replace(true)));
+    f()
+}
+
+/// The threads the current call's kernels may use: 1 inside [`sequential`], else the
+/// threads of the rayon pool it runs in. `lqc` sets that pool from one place
+/// (`--threads`, `LQC_THREADS`, Python's `threads=`).
+pub fn threads() -> usize {
+    if SEQUENTIAL.with(|s| s.get()) {
+        1
+    } else {
+        rayon::current_num_threads().max(1)
+    }
+}
+
+/// The parallelism of dense kernels in the current call: `Par::Seq` for one
+/// [`threads`], else `Par::rayon(threads())` (faer's default, `Par::rayon(0)`, made
+/// explicit).
 pub fn par() -> Par {
-    Par::rayon(rayon::current_num_threads().max(1))
+    match threads() {
+        1 => Par::Seq,
+        t => Par::rayon(t),
+    }
 }
 
 /// Clear the upper halves of the vector registers (`vzeroupper`) where the CPU has AVX.

@@ -123,8 +123,25 @@ fn fast_rollouts_are_bitwise_identical_for_one_two_and_three_threads() {
             })
     };
     let (a, b, c) = (go(1), go(2), go(3));
+    // Inside `kernels::sequential` (a small problem's run, `lqc::for_size`) a two-thread
+    // pool runs the same groups on the calling thread.
+    let d = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap()
+        .install(|| {
+            lqc_sim::kernels::sequential(|| {
+                assert_eq!(lqc_sim::kernels::threads(), 1);
+                Simulator::new(system(true))
+                    .unwrap()
+                    .rollout(&request(&K, &L, 20_000, EntropyMode::Sampled))
+                    .unwrap()
+            })
+        });
     assert_eq!(a.costs, b.costs);
     assert_eq!(a.costs, c.costs);
+    assert_eq!(a.costs, d.costs);
+    assert_eq!(a.S.as_ref().unwrap(), d.S.as_ref().unwrap());
     assert_eq!(a.S.unwrap(), b.S.unwrap());
 }
 

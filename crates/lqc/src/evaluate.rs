@@ -111,9 +111,17 @@ pub fn q_constant(
 /// would cost a tenth of the solve.
 ///
 /// Errors: [`EvalError::NotStabilizing`] with `rho(sqrt(gamma)(A - BK))` when the cost is
-/// infinite; [`EvalError::Policy`] for a policy of the wrong shape.
-#[allow(non_snake_case)]
+/// infinite; [`EvalError::Policy`] for a policy of the wrong shape. On one thread below
+/// [`crate::PARALLEL_MIN_N`] states.
 pub fn evaluate_value(
+    problem: &Lqc,
+    policy: &GaussianPolicy,
+) -> Result<ValueEvaluation, EvalError> {
+    crate::parallel::for_size(problem.n(), || evaluate_value_sized(problem, policy))
+}
+
+#[allow(non_snake_case)]
+fn evaluate_value_sized(
     problem: &Lqc,
     policy: &GaussianPolicy,
 ) -> Result<ValueEvaluation, EvalError> {
@@ -195,8 +203,13 @@ fn value_from_P(
 
 /// Full exact evaluation: value, `S_{K,Sigma}`, both gradients (Lemma 3.1) and the
 /// discounted spectral radius (a pair of Stein solves and one eigenvalue computation).
-#[allow(non_snake_case)]
+/// On one thread below [`crate::PARALLEL_MIN_N`] states.
 pub fn evaluate(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
+    crate::parallel::for_size(problem.n(), || evaluate_sized(problem, policy))
+}
+
+#[allow(non_snake_case)]
+fn evaluate_sized(problem: &Lqc, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
     // The eigenvalue computation is sequential: it takes one core while the Stein pair
     // runs on the others, which get that core back once it is done (BENCHMARKS.md,

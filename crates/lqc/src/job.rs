@@ -467,7 +467,7 @@ pub fn learn(
     }
     match source {
         Source::Problem(problem) if !job.algorithm.is_model_free() => {
-            learn_exact(problem, job, observer)
+            crate::parallel::for_size(problem.n(), || learn_exact(problem, job, observer))
         }
         Source::Problem(problem) => {
             let mut env = Simulator::new(problem);
@@ -537,6 +537,19 @@ fn learn_exact(
 }
 
 fn learn_model_free(
+    env: &mut dyn Environment,
+    objective: Objective,
+    reference: Option<&Lqc>,
+    job: &Job,
+    observer: &mut dyn Observer,
+) -> Result<Outcome, AlgorithmError> {
+    let n = env.state_dim();
+    crate::parallel::for_model_free_size(n, || {
+        learn_model_free_sized(env, objective, reference, job, observer)
+    })
+}
+
+fn learn_model_free_sized(
     env: &mut dyn Environment,
     objective: Objective,
     reference: Option<&Lqc>,

@@ -167,13 +167,67 @@ fn spectral_radius_unbalanced(a: MatRef<'_, f64>) -> f64 {
     }
 }
 
+/// The lower Cholesky factor of `a` (its lower triangle read; strict upper zero), with
+/// the parallelism of the current call (`lqc_sim::kernels::par`: one thread inside a
+/// small problem's computation, see [`crate::for_size`]). faer's `Llt::new` with that
+/// parallelism instead of faer's global one; `None` if not positive definite.
+fn llt_lower(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::cholesky::llt::factor;
+    let n = a.nrows();
+    let par = lqc_sim::kernels::par();
+    let mut l = Mat::zeros(n, n);
+    l.copy_from_triangular_lower(a);
+    let mut buf = MemBuffer::new(factor::cholesky_in_place_scratch::<f64>(
+        n,
+        par,
+        Default::default(),
+    ));
+    factor::cholesky_in_place(
+        l.as_mut(),
+        Default::default(),
+        par,
+        MemStack::new(&mut buf),
+        Default::default(),
+    )
+    .ok()?;
+    for j in 1..n {
+        for i in 0..j {
+            l[(i, j)] = 0.0;
+        }
+    }
+    Some(l)
+}
+
 /// Inverse of a symmetric positive definite matrix via Cholesky; `None` if not PD.
 pub fn inverse_spd(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
-    use faer::linalg::solvers::DenseSolveCore;
-    let llt = a.llt(Side::Lower).ok()?;
-    let mut inv = llt.inverse();
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::cholesky::llt::inverse;
+    let l = llt_lower(a)?;
+    let n = a.nrows();
+    let par = lqc_sim::kernels::par();
+    let mut inv = Mat::zeros(n, n);
+    let mut buf = MemBuffer::new(inverse::inverse_scratch::<f64>(n, par));
+    inverse::inverse(inv.as_mut(), l.as_ref(), par, MemStack::new(&mut buf));
+    crate::linalg::mirror_lower(&mut inv);
     symmetrize(&mut inv);
     Some(inv)
+}
+
+/// `X = A^{-1} B` for a symmetric positive definite `A` (Cholesky); `None` if not PD.
+pub fn solve_spd(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Option<Mat<f64>> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::cholesky::llt::solve;
+    let l = llt_lower(a)?;
+    let par = lqc_sim::kernels::par();
+    let mut x = b.to_owned();
+    let mut buf = MemBuffer::new(solve::solve_in_place_scratch::<f64>(
+        a.nrows(),
+        b.ncols(),
+        par,
+    ));
+    solve::solve_in_place(l.as_ref(), x.as_mut(), par, MemStack::new(&mut buf));
+    Some(x)
 }
 
 /// `log det A` of a symmetric positive definite matrix via Cholesky (a diagonal `A` read off
@@ -186,13 +240,11 @@ pub fn logdet_spd(a: MatRef<'_, f64>) -> Option<f64> {
             .all(|&v| v > 0.0)
             .then(|| d.iter().map(|v| v.ln()).sum());
     }
-    let llt = a.llt(Side::Lower).ok()?;
-    let l = llt.L();
+    let l = llt_lower(a)?;
     Some((0..a.nrows()).map(|i| 2.0 * l[(i, i)].ln()).sum())
 }
 
 /// Lower Cholesky factor `L` with `A = L L^T`; `None` if not PD.
 pub fn cholesky_lower(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
-    let llt = a.llt(Side::Lower).ok()?;
-    Some(llt.L().to_owned())
+    llt_lower(a)
 }

@@ -212,3 +212,32 @@ fn diagonal_w_and_d0_are_validated_from_their_diagonal() {
         Err(ProblemError::NotPositiveSemidefinite { matrix: "W", .. })
     ));
 }
+
+/// At `PARALLEL_MIN_N` states the evaluation and the optimum run on the pool's threads;
+/// inside `lqc_sim::kernels::sequential` (what `lqc::for_size` does below it) on the
+/// calling thread alone: the same bits either way.
+#[test]
+fn sequential_and_parallel_kernels_give_the_same_bits() {
+    let n = lqc::PARALLEL_MIN_N;
+    let p = problem(n, n / 4, 5);
+    let policy = GaussianPolicy::paper_initial_of(n, n / 4);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let (par_ev, par_opt) = pool.install(|| {
+        assert_eq!(lqc_sim::kernels::threads(), 2);
+        (evaluate(&p, &policy).unwrap(), solve_optimal(&p).unwrap())
+    });
+    let (seq_ev, seq_opt) = pool.install(|| {
+        lqc_sim::kernels::sequential(|| {
+            (evaluate(&p, &policy).unwrap(), solve_optimal(&p).unwrap())
+        })
+    });
+    assert_eq!(par_ev.value.cost.to_bits(), seq_ev.value.cost.to_bits());
+    assert_eq!(par_ev.value.P, seq_ev.value.P);
+    assert_eq!(par_ev.S, seq_ev.S);
+    assert_eq!(par_ev.grad_K, seq_ev.grad_K);
+    assert_eq!(par_opt.cost.to_bits(), seq_opt.cost.to_bits());
+    assert_eq!(par_opt.policy.K(), seq_opt.policy.K());
+}

@@ -357,17 +357,20 @@ pub(crate) fn rollout(sim: &mut Simulator, req: &RolloutRequest<'_>) -> RolloutS
                 groups.push((part, X.subcols(first, w).to_owned(), mine, first, w));
                 first += w;
             }
-            let stats: Vec<RolloutStats> = groups
-                .into_par_iter()
-                .map(|(mut part, X0, streams, first, w)| {
-                    let policies = policies.block(first, w);
-                    rollout_loop(&spec, &mut part, &policies, X0, streams, 1, Par::Seq)
-                })
-                .collect();
+            let run = |(mut part, X0, streams, first, w): (_, Mat<f64>, _, usize, usize)| {
+                let policies = policies.block(first, w);
+                rollout_loop(&spec, &mut part, &policies, X0, streams, 1, Par::Seq)
+            };
+            // The same groups and merge on one thread (inside `kernels::sequential`).
+            let stats: Vec<RolloutStats> = if crate::kernels::threads() > 1 {
+                groups.into_par_iter().map(run).collect()
+            } else {
+                groups.into_iter().map(run).collect()
+            };
             return merge(stats);
         }
     }
-    let threads = rayon::current_num_threads();
+    let threads = crate::kernels::threads();
     rollout_loop(
         &spec,
         &mut Whole(sim),

@@ -368,7 +368,7 @@ impl Simulator {
             costs,
             &mut self.scratch,
             &mut self.rngs,
-            rayon::current_num_threads(),
+            crate::kernels::threads(),
         );
         self.samples.fetch_add(m as u64, Ordering::Relaxed);
     }

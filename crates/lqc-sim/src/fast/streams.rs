@@ -75,7 +75,7 @@ pub fn stream_rng(seed: u64, stream: u64) -> StreamRng {
 /// Fill `Z` (r×m) with standard normals, column chunk `c` from `rngs[c]`, the chunks in
 /// parallel when the batch is large enough to pay for it (the same draws either way).
 pub(crate) fn fill_normals(Z: &mut Mat<f64>, rngs: &mut [StreamRng]) {
-    if Z.nrows() * Z.ncols() < 1 << 14 {
+    if Z.nrows() * Z.ncols() < 1 << 14 || crate::kernels::threads() == 1 {
         fill_normals_block(Z.as_mut(), rngs);
         return;
     }

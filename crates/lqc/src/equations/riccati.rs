@@ -197,9 +197,9 @@ fn residual_parts(
     let mut H = mul_sym(B.transpose(), PB.as_ref(), gamma);
     H += R;
     let BtPA = mul(PB.transpose(), A) * faer::Scale(gamma);
-    let K = match H.llt(faer::Side::Lower) {
-        Ok(llt) => llt.solve(BtPA.as_ref()),
-        Err(_) => H.partial_piv_lu().solve(BtPA.as_ref()),
+    let K = match crate::matrix::solve_spd(H.as_ref(), BtPA.as_ref()) {
+        Some(K) => K,
+        None => H.partial_piv_lu().solve(BtPA.as_ref()),
     };
     let AtPA = mul_sym(A.transpose(), mul(P, A).as_ref(), gamma);
     let KtHK = mul_sym(K.transpose(), BtPA.as_ref(), 1.0);

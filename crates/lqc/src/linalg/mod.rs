@@ -35,7 +35,7 @@ impl Kernels<'_> {
     /// Every thread of the current pool.
     pub(crate) fn all() -> Kernels<'static> {
         Kernels {
-            threads: rayon::current_num_threads(),
+            threads: lqc_sim::kernels::threads(),
             companion_busy: None,
         }
     }
@@ -56,7 +56,7 @@ pub(crate) fn beside<A: Send, B: Send>(
     companion: impl FnOnce() -> A + Send,
     main: impl FnOnce(Kernels<'_>) -> B + Send,
 ) -> (A, B) {
-    let threads = rayon::current_num_threads();
+    let threads = lqc_sim::kernels::threads();
     if threads < 2 {
         return (companion(), main(Kernels::all()));
     }
