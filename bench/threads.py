@@ -25,11 +25,11 @@ SIZES = [2, 10, 20, 50, 100, 200, 400, 800, 2000]
 
 
 def rpg_iterations(n):
-    return max(5, min(5000, int(3e8 / max(n, 10) ** 3)))
+    return max(5, min(5000, int(7e8 / max(n, 10) ** 3)))
 
 
 def ipo_iterations(n):
-    return max(3, min(200, int(2e9 / max(n, 10) ** 3)))
+    return max(3, min(200, int(1e9 / max(n, 10) ** 3)))
 
 
 def commands(n):
@@ -39,9 +39,9 @@ def commands(n):
         "train-rpg": (f"train rpg {rpg} it", ["train", "--problem", "P.json", "--algorithm", "rpg", "--iterations",
                                              str(rpg), "--no-gradients", "--quiet", "--output", "out.json"]),
         "train-ipo": (f"train ipo {ipo} it", ["train", "--problem", "P.json", "--algorithm", "ipo", "--iterations",
-                                             str(ipo), "--tolerance", "0", "--quiet", "--output", "out.json"]),
+                                             str(ipo), "--tolerance", "1e-300", "--quiet", "--output", "out.json"]),
         "train-gn": (f"train gauss-newton {ipo} it", ["train", "--problem", "P.json", "--algorithm", "gauss-newton",
-                                                     "--iterations", str(ipo), "--tolerance", "0", "--quiet",
+                                                     "--iterations", str(ipo), "--tolerance", "1e-300", "--quiet",
                                                      "--output", "out.json"]),
         "evaluate": ("evaluate", ["evaluate", "--problem", "P.json", "--policy", "K.json", "--output", "out.json"]),
         "solve": ("solve", ["solve", "--problem", "P.json", "--output", "out.json"]),

@@ -467,7 +467,7 @@ pub fn learn(
     }
     match source {
         Source::Problem(problem) if !job.algorithm.is_model_free() => {
-            crate::parallel::for_size(problem.n(), || learn_exact(problem, job, observer))
+            crate::parallel::for_run_size(problem.n(), || learn_exact(problem, job, observer))
         }
         Source::Problem(problem) => {
             let mut env = Simulator::new(problem);

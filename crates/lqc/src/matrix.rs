@@ -3,7 +3,7 @@
 //! factor of an SPD matrix. Public because a user checking a policy (`rho(A - B K)`) or a
 //! result needs the same definitions the library uses.
 
-use faer::{Mat, MatRef, Par, Side};
+use faer::{Mat, MatRef, Par};
 
 use crate::linalg::{diagonal, symmetrize, TILE};
 
@@ -57,7 +57,45 @@ pub fn sigma_min(a: MatRef<'_, f64>) -> f64 {
 
 /// Eigenvalues of a symmetric matrix (from its lower triangle), ascending.
 pub fn eigenvalues_sym(a: MatRef<'_, f64>) -> Option<Vec<f64>> {
-    a.self_adjoint_eigenvalues(Side::Lower).ok()
+    self_adjoint_evd(a, false).map(|(s, _)| s)
+}
+
+/// Eigenvalues (ascending) and eigenvectors (the columns of `U`, `A = U diag(s) U^T`) of
+/// a symmetric matrix, from its lower triangle.
+pub fn eigen_sym(a: MatRef<'_, f64>) -> Option<(Vec<f64>, Mat<f64>)> {
+    self_adjoint_evd(a, true).map(|(s, u)| (s, u.expect("eigenvectors were asked for")))
+}
+
+/// faer's self-adjoint eigendecomposition with the parallelism of the current call
+/// (`lqc_sim::kernels::par`) instead of faer's global one.
+fn self_adjoint_evd(a: MatRef<'_, f64>, vectors: bool) -> Option<(Vec<f64>, Option<Mat<f64>>)> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::evd;
+    let n = a.nrows();
+    let par = lqc_sim::kernels::par();
+    let mut s = faer::diag::Diag::<f64>::zeros(n);
+    let mut u = vectors.then(|| Mat::<f64>::zeros(n, n));
+    let compute = if vectors {
+        evd::ComputeEigenvectors::Yes
+    } else {
+        evd::ComputeEigenvectors::No
+    };
+    let mut buf = MemBuffer::new(evd::self_adjoint_evd_scratch::<f64>(
+        n,
+        compute,
+        par,
+        Default::default(),
+    ));
+    evd::self_adjoint_evd(
+        a,
+        s.as_mut(),
+        u.as_mut().map(|u| u.as_mut()),
+        par,
+        MemStack::new(&mut buf),
+        Default::default(),
+    )
+    .ok()?;
+    Some(((0..n).map(|i| s[i]).collect(), u))
 }
 
 /// `D^{-1} A D` with `D` diagonal, its entries powers of 2 (so the similarity is exact in

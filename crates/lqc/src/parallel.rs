@@ -7,11 +7,12 @@
 //! Results do not depend on the thread count (rollout streams are per chunk of
 //! rollouts; dense kernels split their outputs, not their sums).
 //!
-//! The pool's threads are a ceiling, not a command: the exact core runs a problem with
-//! fewer than [`PARALLEL_MIN_N`] states on the calling thread alone ([`for_size`]), where
-//! waking a second thread costs more than the work it would take (BENCHMARKS.md,
-//! "Parallelism by size"); the rollout engines split batches by their own thresholds
-//! (`lqc_sim`'s `MIN_SPLIT_ENTRIES`).
+//! The pool's threads are a ceiling, not a command: a computation too small to repay a
+//! second thread runs on the calling thread alone — an evaluation or solve below
+//! [`PARALLEL_MIN_N`] states ([`for_size`]), an exact run below [`PARALLEL_RUN_MIN_N`]
+//! ([`for_run_size`]), a model-free run below [`MODEL_FREE_PARALLEL_MIN_N`]
+//! ([`for_model_free_size`]); above them the rollout engines still split batches by their
+//! own threshold (`lqc_sim`'s `MIN_SPLIT_ENTRIES`). BENCHMARKS.md, "Parallelism by size".
 
 use crate::error::SettingsError;
 
@@ -32,40 +33,54 @@ pub fn default_threads() -> Result<usize, SettingsError> {
     }
 }
 
-/// Problems with fewer states than this run their exact kernels (the Stein and Riccati
-/// solvers, the evaluation, products, an exact run's every iteration) on one thread
-/// whatever the thread count: below it a second thread's wake-ups and barriers cost more
-/// than it computes. Measured with `python3 bench/threads.py` (BENCHMARKS.md,
-/// "Parallelism by size").
+/// A single exact computation (an evaluation, the optimum of Theorem 2.1) of a problem
+/// with fewer states than this runs on the calling thread alone whatever the thread
+/// count: below it a second thread's wake-ups and barriers cost more than it computes.
+/// `lqc evaluate` on 2 cores, default against one thread: 0.83 at n = 200, 0.68 at 400
+/// (`python3 bench/threads.py`, BENCHMARKS.md "Parallelism by size").
 pub const PARALLEL_MIN_N: usize = 200;
 
-/// Run `f`, the exact computation of a problem with `n` states, on the calling thread
-/// alone when `n <` [`PARALLEL_MIN_N`] (`lqc_sim::kernels::sequential`), else with the
-/// pool's threads. The results are the same bits either way.
-pub fn for_size<T>(n: usize, f: impl FnOnce() -> T) -> T {
-    if n < PARALLEL_MIN_N {
+/// An exact run (`train`, `transfer`: every iteration's evaluation and update) of a
+/// problem with fewer states than this runs on the calling thread alone. Its iterations
+/// are value-only Stein solves and small updates, which parallelize worse than a full
+/// evaluation: default against one thread 1.13–1.22 at n = 200, 1.04–1.13 at 300, and
+/// 0.84–0.91 at 400 (BENCHMARKS.md "Parallelism by size").
+pub const PARALLEL_RUN_MIN_N: usize = 400;
+
+/// Model-free runs on systems with fewer states than this run on the calling thread alone
+/// (rollouts, critic and fit updates alike): the rollout batches of the default learners
+/// (2 rollouts an update; 1000 of a small system) are too small to repay a second
+/// thread's fork-joins at every step. Zeroth-order RPG at n = 50: default 0.45 s against
+/// 0.62 s on one thread (BENCHMARKS.md "Parallelism by size").
+pub const MODEL_FREE_PARALLEL_MIN_N: usize = 50;
+
+/// Run `f` on the calling thread alone (`lqc_sim::kernels::sequential`) when
+/// `n < threshold`, else with the pool's threads. The results are the same bits either
+/// way (kernels split outputs, not sums; rollout streams are per chunk of rollouts).
+fn sequential_below<T>(threshold: usize, n: usize, f: impl FnOnce() -> T) -> T {
+    if n < threshold {
         lqc_sim::kernels::sequential(f)
     } else {
         f()
     }
 }
 
-/// Model-free runs on systems with fewer states than this run on the calling thread alone
-/// (rollouts, critic and fit updates alike): the rollout batches of the default learners
-/// (2 rollouts an update; 1000 of a 4-state system) are too small to repay a second
-/// thread's fork-joins at every step. Measured with `python3 bench/threads.py`
-/// (BENCHMARKS.md, "Parallelism by size").
-pub const MODEL_FREE_PARALLEL_MIN_N: usize = 50;
+/// Run `f`, one exact computation of a problem with `n` states, on one thread below
+/// [`PARALLEL_MIN_N`].
+pub fn for_size<T>(n: usize, f: impl FnOnce() -> T) -> T {
+    sequential_below(PARALLEL_MIN_N, n, f)
+}
 
-/// Run `f`, a model-free run on a system with `n` states, on the calling thread alone
-/// when `n <` [`MODEL_FREE_PARALLEL_MIN_N`]. The results are the same bits either way
-/// (rollout streams are per chunk of rollouts).
+/// Run `f`, an exact run on a problem with `n` states, on one thread below
+/// [`PARALLEL_RUN_MIN_N`].
+pub fn for_run_size<T>(n: usize, f: impl FnOnce() -> T) -> T {
+    sequential_below(PARALLEL_RUN_MIN_N, n, f)
+}
+
+/// Run `f`, a model-free run on a system with `n` states, on one thread below
+/// [`MODEL_FREE_PARALLEL_MIN_N`].
 pub fn for_model_free_size<T>(n: usize, f: impl FnOnce() -> T) -> T {
-    if n < MODEL_FREE_PARALLEL_MIN_N {
-        lqc_sim::kernels::sequential(f)
-    } else {
-        f()
-    }
+    sequential_below(MODEL_FREE_PARALLEL_MIN_N, n, f)
 }
 
 /// Run `f` with `threads` threads (`None`: [`default_threads`]).

@@ -25,7 +25,6 @@
 //! Every iteration is bounded ([`MAX_SDA_STEPS`], [`MAX_NEWTON_STEPS`]); the result
 //! carries its relative residual, at most [`RICCATI_TOLERANCE`].
 
-use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef};
 
 use faer::Accum;
@@ -199,7 +198,7 @@ fn residual_parts(
     let BtPA = mul(PB.transpose(), A) * faer::Scale(gamma);
     let K = match crate::matrix::solve_spd(H.as_ref(), BtPA.as_ref()) {
         Some(K) => K,
-        None => H.partial_piv_lu().solve(BtPA.as_ref()),
+        None => crate::linalg::Lu::new(H.as_ref()).solve(BtPA.as_ref()),
     };
     let AtPA = mul_sym(A.transpose(), mul(P, A).as_ref(), gamma);
     let KtHK = mul_sym(K.transpose(), BtPA.as_ref(), 1.0);
@@ -271,7 +270,7 @@ fn sda(
         for i in 0..n {
             W[(i, i)] += 1.0;
         }
-        let lu = W.partial_piv_lu();
+        let lu = crate::linalg::Lu::new(W.as_ref());
         // H first: if it has converged, the updates of A and G are not needed.
         let mut WA = Ak.clone();
         lu.solve_in_place(WA.as_mut());

@@ -5,9 +5,11 @@
 //! the spectral radius, SPD inverse, log-determinant, Cholesky) are [`crate::matrix`].
 
 mod checks;
+mod lu;
 
 pub(crate) use crate::matrix::*;
 pub(crate) use checks::*;
+pub(crate) use lu::Lu;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 

@@ -18,7 +18,9 @@
 //! record's `note`; the next update has more data. The estimates are the step's
 //! [`ModelEstimate`]: a run with a known reference records their errors.
 
-use faer::{Mat, MatRef, Side};
+use faer::{Mat, MatRef};
+
+use crate::linalg::mul;
 use serde::{Deserialize, Serialize};
 
 use super::learner::{on_policy_transitions, whole_batches};
@@ -109,8 +111,7 @@ fn unpack(theta: &[f64], d: usize) -> Mat<f64> {
 
 /// `M` with its eigenvalues clipped below at `floor`.
 fn clip(m: &Mat<f64>, floor: f64) -> Option<Mat<f64>> {
-    let e = m.self_adjoint_eigen(Side::Lower).ok()?;
-    let (U, s) = (e.U(), e.S());
+    let (s, U) = crate::matrix::eigen_sym(m.as_ref())?;
     let d = m.nrows();
     let mut out = Mat::<f64>::zeros(d, d);
     for i in 0..d {
@@ -127,8 +128,7 @@ fn clip(m: &Mat<f64>, floor: f64) -> Option<Mat<f64>> {
 /// `a^{-1} b` for a symmetric positive definite `a` that is well enough conditioned to be
 /// determined by the data (`None` otherwise).
 fn solve_spd(a: &Mat<f64>, b: MatRef<'_, f64>) -> Option<Mat<f64>> {
-    let e = a.self_adjoint_eigen(Side::Lower).ok()?;
-    let s = e.S();
+    let (s, _) = crate::matrix::eigen_sym(a.as_ref())?;
     let (lo, hi) = (0..a.nrows()).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
         (lo.min(s[i]), hi.max(s[i]))
     });
@@ -137,9 +137,7 @@ fn solve_spd(a: &Mat<f64>, b: MatRef<'_, f64>) -> Option<Mat<f64>> {
     if !determined {
         return None;
     }
-    use faer::linalg::solvers::Solve;
-    let llt = a.llt(Side::Lower).ok()?;
-    Some(llt.solve(b))
+    crate::matrix::solve_spd(a.as_ref(), b)
 }
 
 /// Certainty-equivalent control from an environment's transitions.
@@ -177,7 +175,7 @@ impl CertaintyEquivalence {
             .to_owned();
         let A = theta.subcols(0, n).to_owned();
         let B = theta.subcols(n, k).to_owned();
-        let mut W = (&s.xx - &theta * s.xz.transpose()) * faer::Scale(1.0 / s.count);
+        let mut W = (&s.xx - mul(theta.as_ref(), s.xz.transpose())) * faer::Scale(1.0 / s.count);
         W = (&W + W.transpose()) * faer::Scale(0.5);
         let W = clip(&W, 0.0).ok_or("the noise estimate has no eigen-decomposition")?;
         let q = solve_spd(&s.ff, s.fc.as_ref())
@@ -230,9 +228,9 @@ impl Update<dyn Environment + '_> for CertaintyEquivalence {
             let mut Z = Mat::<f64>::zeros(d, m);
             Z.as_mut().subrows_mut(0, n).copy_from(X);
             Z.as_mut().subrows_mut(n, k).copy_from(U);
-            sums.zz += &Z * Z.transpose();
-            sums.xz += Xn * Z.transpose();
-            sums.xx += Xn * Xn.transpose();
+            sums.zz += mul(Z.as_ref(), Z.transpose());
+            sums.xz += mul(Xn.as_ref(), Z.transpose());
+            sums.xx += mul(Xn.as_ref(), Xn.transpose());
             let mut F = Mat::<f64>::zeros(p, m);
             for j in 0..m {
                 features(X.as_ref(), U.as_ref(), j, &mut phi);
@@ -240,7 +238,7 @@ impl Update<dyn Environment + '_> for CertaintyEquivalence {
                     F[(i, j)] = *v;
                 }
             }
-            sums.ff += &F * F.transpose();
+            sums.ff += mul(F.as_ref(), F.transpose());
             for j in 0..m {
                 for i in 0..p {
                     sums.fc[(i, 0)] += F[(i, j)] * c[j];

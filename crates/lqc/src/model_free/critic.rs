@@ -33,7 +33,6 @@
 //! error 2.8x on the n = 4 benchmark problem and 1.8x at n = 10 (see [`WEIGHT_SCALE`];
 //! BENCHMARKS.md, "Session 10").
 
-use faer::linalg::solvers::Solve;
 use faer::{Accum, Mat, MatRef};
 
 use super::{Objective, QFunction, Transition};
@@ -308,8 +307,7 @@ impl Critic {
         let mut A = self.G.clone();
         gemm(A.as_mut(), Accum::Add, self.C.as_ref(), T.transpose(), -g);
         let b = &self.h + &self.f * faer::Scale(g * objective.tau * ell);
-        let lu = A.partial_piv_lu();
-        let theta = lu.solve(&b);
+        let theta = crate::linalg::Lu::new(A.as_ref()).solve(b.as_ref());
         if !theta.is_all_finite() {
             return Err(AlgorithmError::SingularLstdq {
                 features: D,

@@ -43,7 +43,6 @@ pub enum Smoothing {
 /// Least-squares `g` with `<g, U_i> ≈ y_i` over directions given as matrices (entries
 /// selected by `mask`), returned in the directions' shape.
 fn regress(dirs: &[Mat<f64>], y: &[f64], mask: impl Fn(usize, usize) -> bool) -> Mat<f64> {
-    use faer::linalg::solvers::Solve;
     let (r, c) = (dirs[0].nrows(), dirs[0].ncols());
     let idx: Vec<(usize, usize)> = (0..c)
         .flat_map(|j| (0..r).map(move |i| (i, j)))
@@ -54,7 +53,7 @@ fn regress(dirs: &[Mat<f64>], y: &[f64], mask: impl Fn(usize, usize) -> bool) ->
     let yv = Mat::from_fn(dirs.len(), 1, |i, _| y[i]);
     let XtX = X.transpose() * &X;
     let Xty = X.transpose() * &yv;
-    let g = XtX.partial_piv_lu().solve(&Xty);
+    let g = crate::linalg::Lu::new(XtX.as_ref()).solve(Xty.as_ref());
     let mut out = Mat::<f64>::zeros(r, c);
     for (p, &(i, j)) in idx.iter().enumerate() {
         out[(i, j)] = g[(p, 0)];
@@ -96,7 +95,6 @@ fn sphere(rng: &mut impl Rng, rows: usize, cols: usize, r: f64, lower_only: bool
 /// `grad_L C = tril(2 grad_Sigma C L)`), for lower-triangular `L` with nonzero diagonal.
 #[allow(non_snake_case)]
 pub fn cholesky_chain_rule(L: MatRef<'_, f64>, g_L: MatRef<'_, f64>) -> Mat<f64> {
-    use faer::linalg::solvers::Solve;
     let k = L.nrows();
     let idx: Vec<(usize, usize)> = (0..k).flat_map(|j| (j..k).map(move |i| (i, j))).collect();
     let d = idx.len();
@@ -116,7 +114,7 @@ pub fn cholesky_chain_rule(L: MatRef<'_, f64>, g_L: MatRef<'_, f64>) -> Mat<f64>
         }
     }
     let rhs = Mat::from_fn(d, 1, |r, _| g_L[idx[r]]);
-    let x = J.partial_piv_lu().solve(&rhs);
+    let x = crate::linalg::Lu::new(J.as_ref()).solve(rhs.as_ref());
     let mut G = Mat::<f64>::zeros(k, k);
     for (c, &(a, b)) in idx.iter().enumerate() {
         G[(a, b)] = x[(c, 0)];

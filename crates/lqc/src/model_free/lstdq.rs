@@ -121,7 +121,6 @@ pub fn lstdq(
     objective: Objective,
     cancel: &CancelToken,
 ) -> Result<QFunction, AlgorithmError> {
-    use faer::linalg::solvers::Solve;
     let (k, n) = (K.nrows(), K.ncols());
     let d = n + k;
     let D = d * (d + 1) / 2 + 1;
@@ -188,12 +187,11 @@ pub fn lstdq(
     if filled > 0 {
         accumulate(&mut A, &mut b, &Phi, &Delta, &y, filled);
     }
-    let lu = A.partial_piv_lu();
-    let theta = lu.solve(&b);
+    let lu = crate::linalg::Lu::new(A.as_ref());
+    let theta = lu.solve(b.as_ref());
     if !theta.is_all_finite() {
         // |u_11| / |u_DD| of the LU factor: a lower bound of the condition number.
-        let U = lu.U();
-        let diag: Vec<f64> = (0..D).map(|i| U[(i, i)].abs()).collect();
+        let diag = lu.u_diagonal_abs();
         let (max, min) = diag
             .iter()
             .fold((0.0f64, f64::INFINITY), |(a, b), &v| (a.max(v), b.min(v)));
