@@ -41,18 +41,47 @@ pub fn norm_2(a: MatRef<'_, f64>) -> f64 {
     if a.nrows() == 0 || a.ncols() == 0 {
         return 0.0;
     }
-    match a.singular_values() {
-        Ok(s) => s.first().copied().unwrap_or(0.0),
-        Err(_) => f64::NAN,
+    match singular_values(a) {
+        Some(s) => s.first().copied().unwrap_or(0.0),
+        None => f64::NAN,
     }
 }
 
 /// Smallest singular value `sigma_min(A)` of a square matrix.
 pub fn sigma_min(a: MatRef<'_, f64>) -> f64 {
-    match a.singular_values() {
-        Ok(s) => s.last().copied().unwrap_or(0.0),
-        Err(_) => f64::NAN,
+    match singular_values(a) {
+        Some(s) => s.last().copied().unwrap_or(0.0),
+        None => f64::NAN,
     }
+}
+
+/// Singular values, descending: faer's `singular_values` with the parallelism of the
+/// current call (`lqc_sim::kernels::par`) instead of faer's global one.
+fn singular_values(a: MatRef<'_, f64>) -> Option<Vec<f64>> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::svd;
+    let (m, n) = a.shape();
+    let par = lqc_sim::kernels::par();
+    let mut s = faer::diag::Diag::<f64>::zeros(m.min(n));
+    let mut buf = MemBuffer::new(svd::svd_scratch::<f64>(
+        m,
+        n,
+        svd::ComputeSvdVectors::No,
+        svd::ComputeSvdVectors::No,
+        par,
+        Default::default(),
+    ));
+    svd::svd(
+        a,
+        s.as_mut(),
+        None,
+        None,
+        par,
+        MemStack::new(&mut buf),
+        Default::default(),
+    )
+    .ok()?;
+    Some((0..m.min(n)).map(|i| s[i]).collect())
 }
 
 /// Eigenvalues of a symmetric matrix (from its lower triangle), ascending.
