@@ -543,8 +543,7 @@ fn learn_model_free(
     job: &Job,
     observer: &mut dyn Observer,
 ) -> Result<Outcome, AlgorithmError> {
-    let n = env.state_dim();
-    crate::parallel::for_model_free_size(n, || {
+    crate::parallel::for_model_free_batch(job.algorithm.rollouts(), || {
         learn_model_free_sized(env, objective, reference, job, observer)
     })
 }

@@ -10,8 +10,8 @@
 //! The pool's threads are a ceiling, not a command: a computation too small to repay a
 //! second thread runs on the calling thread alone — an evaluation or solve below
 //! [`PARALLEL_MIN_N`] states ([`for_size`]), an exact run below [`PARALLEL_RUN_MIN_N`]
-//! ([`for_run_size`]), a model-free run below [`MODEL_FREE_PARALLEL_MIN_N`]
-//! ([`for_model_free_size`]); above them the rollout engines still split batches by their
+//! ([`for_run_size`]), a model-free run of fewer than [`MODEL_FREE_PARALLEL_MIN_ROLLOUTS`]
+//! rollouts an update ([`for_model_free_batch`]); above them the rollout engines still split batches by their
 //! own threshold (`lqc_sim`'s `MIN_SPLIT_ENTRIES`). BENCHMARKS.md, "Parallelism by size".
 
 use crate::error::SettingsError;
@@ -47,18 +47,22 @@ pub const PARALLEL_MIN_N: usize = 200;
 /// 0.84–0.91 at 400 (BENCHMARKS.md "Parallelism by size").
 pub const PARALLEL_RUN_MIN_N: usize = 400;
 
-/// Model-free runs on systems with fewer states than this run on the calling thread alone
-/// (rollouts, critic and fit updates alike): the rollout batches of the default learners
-/// (2 rollouts an update; 1000 of a small system) are too small to repay a second
-/// thread's fork-joins at every step. Zeroth-order RPG at n = 50: default 0.45 s against
-/// 0.62 s on one thread (BENCHMARKS.md "Parallelism by size").
-pub const MODEL_FREE_PARALLEL_MIN_N: usize = 50;
+/// A model-free run whose updates roll out fewer than this many rollouts each runs on
+/// the calling thread alone (rollouts, critic and fit updates alike): a batch of fewer
+/// than two chunks of 32 rollouts cannot be split across threads, and the learner's
+/// algebra between batches (a critic's or a fit's solve) repays no fork-join. Replayed
+/// IPO at n = 10 (2 rollouts an update): default/one 2.38 before, 0.98 after; certainty
+/// equivalence at n = 30 and 50 (2 rollouts): 1.45 and 1.08 before, equal after.
+/// Zeroth-order RPG (1000 perturbations) keeps its parallel rollouts: 0.30 s default
+/// against 0.38 s one thread at n = 4, 0.45 s against 0.62 s at n = 50 (BENCHMARKS.md
+/// "Parallelism by size").
+pub const MODEL_FREE_PARALLEL_MIN_ROLLOUTS: usize = 64;
 
 /// Run `f` on the calling thread alone (`lqc_sim::kernels::sequential`) when
-/// `n < threshold`, else with the pool's threads. The results are the same bits either
+/// `size < threshold`, else with the pool's threads. The results are the same bits either
 /// way (kernels split outputs, not sums; rollout streams are per chunk of rollouts).
-fn sequential_below<T>(threshold: usize, n: usize, f: impl FnOnce() -> T) -> T {
-    if n < threshold {
+fn sequential_below<T>(threshold: usize, size: usize, f: impl FnOnce() -> T) -> T {
+    if size < threshold {
         lqc_sim::kernels::sequential(f)
     } else {
         f()
@@ -77,10 +81,10 @@ pub fn for_run_size<T>(n: usize, f: impl FnOnce() -> T) -> T {
     sequential_below(PARALLEL_RUN_MIN_N, n, f)
 }
 
-/// Run `f`, a model-free run on a system with `n` states, on one thread below
-/// [`MODEL_FREE_PARALLEL_MIN_N`].
-pub fn for_model_free_size<T>(n: usize, f: impl FnOnce() -> T) -> T {
-    sequential_below(MODEL_FREE_PARALLEL_MIN_N, n, f)
+/// Run `f`, a model-free run of `rollouts` rollouts an update, on one thread below
+/// [`MODEL_FREE_PARALLEL_MIN_ROLLOUTS`].
+pub fn for_model_free_batch<T>(rollouts: usize, f: impl FnOnce() -> T) -> T {
+    sequential_below(MODEL_FREE_PARALLEL_MIN_ROLLOUTS, rollouts, f)
 }
 
 /// Run `f` with `threads` threads (`None`: [`default_threads`]).
