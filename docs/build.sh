@@ -11,13 +11,8 @@
 #   PYTHON  a Python with lqc and docs/requirements.txt installed (default: a venv in
 #           target/docs-venv with both, lqc built from crates/lqc-py)
 set -euo pipefail
-if [ $# -ne 1 ]; then
-  echo "usage: bash docs/build.sh OUTDIR" >&2
-  exit 2
-fi
-root="$(cd "$(dirname "$0")/.." && pwd)"
-mkdir -p "$1"
-out="$(cd "$1" && pwd)"
+# shellcheck source=packaging/outdir.sh
+source "$(dirname "$0")/../packaging/outdir.sh" "bash docs/build.sh OUTDIR" "$@"
 docs="$root/docs"
 
 lqc="${LQC:-$root/target/release/lqc}"

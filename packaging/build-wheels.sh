@@ -12,13 +12,8 @@
 # build venv (OUTDIR/.build-venv, reused) from PyPI. CARGO_TARGET_DIR defaults to
 # target/wheels so the zig-linked build does not invalidate the ordinary one.
 set -euo pipefail
-if [ $# -ne 1 ]; then
-  echo "usage: bash packaging/build-wheels.sh OUTDIR" >&2
-  exit 2
-fi
-root="$(cd "$(dirname "$0")/.." && pwd)"
-mkdir -p "$1"
-out="$(cd "$1" && pwd)"
+# shellcheck source=packaging/outdir.sh
+source "$(dirname "$0")/outdir.sh" "bash packaging/build-wheels.sh OUTDIR" "$@"
 compat="manylinux_2_28"
 
 venv="$out/.build-venv"
