@@ -11,6 +11,12 @@
 /// without `mallopt` tuning it served n = 400 temporaries by `mmap`, a page fault per 4 KiB.
 /// With mimalloc every job of a sweep takes the same time and `solve`, `evaluate` and IPO
 /// keep their speed (BENCHMARKS.md, "Sweeps").
+///
+/// Built with mimalloc's `no_thp` feature: it does not `madvise` its arenas for transparent
+/// huge pages. With them, on a host whose THP `defrag` setting is `madvise` (Debian's
+/// default), every first touch of a 2 MiB region stalled in the kernel's compaction:
+/// `lqc solve` at n = 2000 spent 5.2 s of its 15 s in the kernel (0.6 s without), and the
+/// problem's load took 2.6 s instead of 0.6 s (BENCHMARKS.md, "Session 12").
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
