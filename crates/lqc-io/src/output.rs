@@ -80,14 +80,14 @@ fn is_flat(v: &Value) -> bool {
 }
 
 fn render_into(v: &Value, indent: usize, out: &mut String) {
-    let pad = |n: usize| " ".repeat(n);
+    let pad = |out: &mut String, n: usize| out.extend(std::iter::repeat_n(' ', n));
     match v {
         Value::Object(map) if !map.is_empty() => {
             out.push_str("{\n");
             let last = map.len() - 1;
             for (i, (k, val)) in map.iter().enumerate() {
-                out.push_str(&pad(indent + 2));
-                out.push_str(&Value::String(k.clone()).to_string());
+                pad(out, indent + 2);
+                push_string(k, out);
                 out.push_str(": ");
                 render_into(val, indent + 2, out);
                 if i != last {
@@ -95,21 +95,21 @@ fn render_into(v: &Value, indent: usize, out: &mut String) {
                 }
                 out.push('\n');
             }
-            out.push_str(&pad(indent));
+            pad(out, indent);
             out.push('}');
         }
         Value::Array(a) if !is_flat(v) && !a.is_empty() => {
             out.push_str("[\n");
             let last = a.len() - 1;
             for (i, val) in a.iter().enumerate() {
-                out.push_str(&pad(indent + 2));
+                pad(out, indent + 2);
                 render_into(val, indent + 2, out);
                 if i != last {
                     out.push(',');
                 }
                 out.push('\n');
             }
-            out.push_str(&pad(indent));
+            pad(out, indent);
             out.push(']');
         }
         Value::Array(a) => {
@@ -119,16 +119,37 @@ fn render_into(v: &Value, indent: usize, out: &mut String) {
                 if i > 0 {
                     out.push_str(", ");
                 }
-                match val.as_f64() {
-                    // Shortest round-trip representation (what serde_json prints, without
-                    // an allocation per number).
-                    Some(x) if val.is_f64() => out.push_str(buf.format_finite(x)),
-                    _ => out.push_str(&val.to_string()),
-                }
+                push_scalar(val, &mut buf, out);
             }
             out.push(']');
         }
+        other => push_scalar(other, &mut ryu::Buffer::new(), out),
+    }
+}
+
+/// A number, string, boolean or null as serde_json prints it, without an allocation for
+/// a number (a run's history is thousands of records of numbers).
+fn push_scalar(v: &Value, buf: &mut ryu::Buffer, out: &mut String) {
+    match v {
+        // Shortest round-trip representation (serde_json's own, through ryu).
+        Value::Number(x) if x.is_f64() => match x.as_f64() {
+            Some(f) if f.is_finite() => out.push_str(buf.format_finite(f)),
+            _ => out.push_str(&v.to_string()),
+        },
+        Value::String(s) => push_string(s, out),
         other => out.push_str(&other.to_string()),
+    }
+}
+
+/// A JSON string literal: `s` quoted as is when it needs no escape (serde_json escapes
+/// only `"`, `\\` and control characters), else serde_json's escaping.
+fn push_string(s: &str, out: &mut String) {
+    if s.bytes().all(|b| b >= 0x20 && b != b'"' && b != b'\\') {
+        out.push('"');
+        out.push_str(s);
+        out.push('"');
+    } else {
+        out.push_str(&Value::String(s.to_string()).to_string());
     }
 }
 
@@ -195,4 +216,37 @@ pub fn stdout_error(e: &std::io::Error) -> UserError {
         std::process::exit(0);
     }
     UserError::failure(format!("cannot write to stdout: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::render;
+    use serde_json::{json, Value};
+
+    /// The rendering is JSON that reads back as the value, with serde_json's own text for
+    /// every scalar (numbers shortest round-trip, strings escaped where serde_json does).
+    #[test]
+    fn rendering_reads_back_and_prints_scalars_as_serde_json_does() {
+        let v = json!({
+            "plain": "rpg",
+            "quote \" and \\ and \n": "tab\there, control \u{1}, unicode é",
+            "numbers": [1.0, -0.1, 1e-300, 6.02e23, 3, -7, 0.30000000000000004],
+            "nested": [{"iter": 0, "cost": 12.5, "note": null, "ok": true}, {"x": [[1.5, 2.0], [3.0, 4.25]]}],
+            "empty": {}, "none": [],
+        });
+        let text = render(&v);
+        let back: Value = serde_json::from_str(&text).expect("valid JSON");
+        assert_eq!(back, v);
+        for scalar in [
+            json!(0.1),
+            json!(-2.5e-7),
+            json!(42),
+            json!("a\"b"),
+            json!("é\u{7f}"),
+        ] {
+            assert_eq!(render(&scalar).trim_end(), scalar.to_string());
+        }
+        assert!(text.contains("\"plain\": \"rpg\""));
+        assert!(text.contains("[1.0, -0.1, 1e-300, 6.02e23, 3, -7, 0.30000000000000004]"));
+    }
 }

@@ -29,7 +29,7 @@ use faer::{Mat, MatRef};
 
 use faer::Accum;
 
-use super::stein::{doubling, solve_stein, MAX_DOUBLING_STEPS};
+use super::stein::{doubling_from, solve_stein, MAX_DOUBLING_STEPS};
 use crate::error::{RiccatiError, SteinError};
 use crate::linalg::{fro, gemm, gemm_sym, inverse_spd, mul, mul_sym, symmetrize};
 
@@ -71,22 +71,28 @@ pub fn solve_riccati(
     gamma: f64,
 ) -> Result<RiccatiSolution, RiccatiError> {
     let n = A.nrows();
-    let s = gamma.sqrt();
-    let At = Mat::from_fn(n, n, |i, j| s * A[(i, j)]);
-    let Bt = Mat::from_fn(n, B.ncols(), |i, j| s * B[(i, j)]);
-    let Rinv = inverse_spd(R).ok_or(RiccatiError::Inaccurate {
-        residual: f64::INFINITY,
-        tolerance: RICCATI_TOLERANCE,
-    })?;
-    let G0 = mul_sym(
-        mul(Bt.as_ref(), Rinv.as_ref()).as_ref(),
-        Bt.transpose(),
-        1.0,
-    );
+    // SDA's start `A_0 = sqrt(gamma) A`, `G_0 = gamma B R^{-1} B^T`; built again for the
+    // robust path (SDA takes them over as its iterates' storage).
+    let start = || -> Result<(Mat<f64>, Mat<f64>), RiccatiError> {
+        let s = gamma.sqrt();
+        let At = Mat::from_fn(n, n, |i, j| s * A[(i, j)]);
+        let Bt = Mat::from_fn(n, B.ncols(), |i, j| s * B[(i, j)]);
+        let Rinv = inverse_spd(R).ok_or(RiccatiError::Inaccurate {
+            residual: f64::INFINITY,
+            tolerance: RICCATI_TOLERANCE,
+        })?;
+        let G0 = mul_sym(
+            mul(Bt.as_ref(), Rinv.as_ref()).as_ref(),
+            Bt.transpose(),
+            1.0,
+        );
+        Ok((At, G0))
+    };
 
     // Fast path: SDA on the true Q, then one Newton step (more only if needed).
     let mut sda_steps = 0;
-    if let Ok((P0, steps)) = sda(At.as_ref(), G0.as_ref(), Q, MAX_SDA_STEPS) {
+    let (At, G0) = start()?;
+    if let Ok((P0, steps)) = sda(At, G0, Q.to_owned(), MAX_SDA_STEPS) {
         sda_steps = steps;
         if let Ok((P, newton_steps, parts)) = newton(A, B, Q, R, gamma, P0, 3, true) {
             if let Some(sol) = finish(A, B, Q, R, gamma, P, parts, sda_steps, newton_steps) {
@@ -98,7 +104,8 @@ pub fn solve_riccati(
     // pair detectable), then Hewer's Newton iteration on the true Q.
     let eps = 1e-3 * Q.norm_max().max(R.norm_max()).max(1.0);
     let Qeps = Mat::from_fn(n, n, |i, j| Q[(i, j)] + if i == j { eps } else { 0.0 });
-    let (Peps, steps) = match sda(At.as_ref(), G0.as_ref(), Qeps.as_ref(), MAX_SDA_STEPS) {
+    let (At, G0) = start()?;
+    let (Peps, steps) = match sda(At, G0, Qeps, MAX_SDA_STEPS) {
         Ok(ok) => ok,
         Err(SdaFailure::Diverged(step)) => {
             // Doubling can fail on badly scaled problems (max|Q|/max|R| = 1e200: I + G H
@@ -248,71 +255,74 @@ enum SdaFailure {
     MaxSteps(f64),
 }
 
-/// SDA iteration (see the module docs).
+/// SDA iteration (see the module docs), from `A0`, `G0`, `H0` (taken over as the
+/// iterates' storage).
+///
+/// Seven n×n buffers in all, reused from step to step (the iterates `A_j, G_j, H_j`, `W_j`
+/// factored in place, `W_j^{-1} A_j`, a product and an increment): at n = 5000 a step that
+/// allocated its temporaries held 11 (2.2 GB) and touched ~1.6 GB of fresh pages. The
+/// products and solves are those of the allocating version, in the same order, so the
+/// iterates are the same bits.
 #[allow(non_snake_case)]
 fn sda(
-    A0: MatRef<'_, f64>,
-    G0: MatRef<'_, f64>,
-    H0: MatRef<'_, f64>,
+    A0: Mat<f64>,
+    G0: Mat<f64>,
+    H0: Mat<f64>,
     max_steps: usize,
 ) -> Result<(Mat<f64>, usize), SdaFailure> {
     let n = A0.nrows();
-    let mut Ak = A0.to_owned();
-    let mut Gk = G0.to_owned();
-    let mut Hk = H0.to_owned();
-    let scale = fro(H0).max(fro(G0)).max(1.0);
+    let scale = fro(H0.as_ref()).max(fro(G0.as_ref())).max(1.0);
+    let (mut Ak, mut Gk, mut Hk) = (A0, G0, H0);
     let mut W = Mat::<f64>::zeros(n, n);
-    let mut G_inc = Mat::<f64>::zeros(n, n);
-    let mut H_inc = Mat::<f64>::zeros(n, n);
+    let mut WA = Mat::<f64>::zeros(n, n);
+    // `T` holds one product at a time, `inc` an increment (then W^{-1} G_j's product).
+    let mut T = Mat::<f64>::zeros(n, n);
+    let mut inc = Mat::<f64>::zeros(n, n);
     let mut last = f64::INFINITY;
     for step in 0..max_steps {
         gemm(W.as_mut(), Accum::Replace, Gk.as_ref(), Hk.as_ref(), 1.0);
         for i in 0..n {
             W[(i, i)] += 1.0;
         }
-        let lu = crate::linalg::Lu::new(W.as_ref());
+        let lu = crate::linalg::Lu::in_place(W);
         // H first: if it has converged, the updates of A and G are not needed.
-        let mut WA = Ak.clone();
+        WA.copy_from(&Ak);
         lu.solve_in_place(WA.as_mut());
         if !WA.is_all_finite() {
             return Err(SdaFailure::Diverged(step));
         }
         // H_{j+1} = H_j + A_j^T (H_j W^{-1} A_j).
-        gemm_sym(
-            &mut H_inc,
-            Ak.transpose(),
-            mul(Hk.as_ref(), WA.as_ref()).as_ref(),
-            1.0,
-        );
-        let inc = fro(H_inc.as_ref());
-        Hk += &H_inc;
+        gemm(T.as_mut(), Accum::Replace, Hk.as_ref(), WA.as_ref(), 1.0);
+        gemm_sym(&mut inc, Ak.transpose(), T.as_ref(), 1.0);
+        let inc_norm = fro(inc.as_ref());
+        Hk += &inc;
         let hn = fro(Hk.as_ref());
         if !hn.is_finite() || hn > 1e100 * scale {
             return Err(SdaFailure::Diverged(step + 1));
         }
         let prev = last;
-        last = if hn > 0.0 { inc / hn } else { 0.0 };
+        last = if hn > 0.0 { inc_norm / hn } else { 0.0 };
         // Converged, or in the quadratic regime: the increment fell by 100x to below
         // 1e-5, so the next one (the remaining error) is about its square, ~1e-10
         // relative, which the Newton step that follows squares away (a Newton step costs
         // about what an SDA step does, and one is taken anyway to certify the gain).
         // Measured at n = 400 and 500: 4 SDA steps instead of 5, errors 2.5e-13 before
         // the Newton step and residual ~1e-16 after it.
-        if inc <= 1e-15 * hn || (hn == 0.0 && inc == 0.0) || (last <= 1e-5 && last <= 1e-2 * prev) {
+        if inc_norm <= 1e-15 * hn
+            || (hn == 0.0 && inc_norm == 0.0)
+            || (last <= 1e-5 && last <= 1e-2 * prev)
+        {
             return Ok((Hk, step + 1));
         }
         // G_{j+1} = G_j + A_j (W^{-1} G_j) A_j^T,  A_{j+1} = A_j W^{-1} A_j.
-        let mut WG = Gk.clone();
-        lu.solve_in_place(WG.as_mut());
-        gemm_sym(
-            &mut G_inc,
-            mul(Ak.as_ref(), WG.as_ref()).as_ref(),
-            Ak.transpose(),
-            1.0,
-        );
-        Gk += &G_inc;
-        let A_next = mul(Ak.as_ref(), WA.as_ref());
-        Ak = A_next;
+        T.copy_from(&Gk);
+        lu.solve_in_place(T.as_mut());
+        gemm(inc.as_mut(), Accum::Replace, Ak.as_ref(), T.as_ref(), 1.0);
+        gemm_sym(&mut T, inc.as_ref(), Ak.transpose(), 1.0);
+        Gk += &T;
+        gemm(T.as_mut(), Accum::Replace, Ak.as_ref(), WA.as_ref(), 1.0);
+        std::mem::swap(&mut Ak, &mut T);
+        W = lu.into_storage();
         if !fro(Ak.as_ref()).is_finite() || !fro(Gk.as_ref()).is_finite() {
             return Err(SdaFailure::Diverged(step + 1));
         }
@@ -366,12 +376,16 @@ fn newton(
         if polish && step > 0 && parts.residual <= 0.1 * RICCATI_TOLERANCE {
             return Ok((P, step, Some(parts)));
         }
-        let L = A - mul(B, parts.K.as_ref());
         let D = if polish {
-            let F = L * faer::Scale(gamma.sqrt());
-            match doubling(F.as_ref(), parts.Res.as_ref(), MAX_DOUBLING_STEPS, 1e-6) {
+            // F = sqrt(gamma) L in L's storage, and the doubling starts from Res itself
+            // (at n = 5000 each n×n copy is 200 MB).
+            let mut F = A - mul(B, parts.K.as_ref());
+            F *= faer::Scale(gamma.sqrt());
+            match doubling_from(F.as_ref(), parts.Res, MAX_DOUBLING_STEPS, 1e-6) {
                 Some((D, _)) => D,
                 None => {
+                    drop(F);
+                    let parts = residual_parts(A, B, Q, R, gamma, P.as_ref());
                     solve_stein(
                         (A - mul(B, parts.K.as_ref())).as_ref(),
                         parts.Res.as_ref(),
@@ -381,6 +395,7 @@ fn newton(
                 }
             }
         } else {
+            let L = A - mul(B, parts.K.as_ref());
             solve_stein(L.as_ref(), parts.Res.as_ref(), gamma)?.X
         };
         let dn = fro(D.as_ref());

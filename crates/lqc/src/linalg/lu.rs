@@ -17,9 +17,14 @@ pub(crate) struct Lu {
 impl Lu {
     /// Factor `a` (square).
     pub(crate) fn new(a: MatRef<'_, f64>) -> Self {
+        Self::in_place(a.to_owned())
+    }
+
+    /// Factor `a` (square) in its own storage (no copy: SDA's `W_j` at large n).
+    pub(crate) fn in_place(a: Mat<f64>) -> Self {
         let par = lqc_sim::kernels::par();
         let (m, n) = a.shape();
-        let mut lu = a.to_owned();
+        let mut lu = a;
         let mut fwd = vec![0usize; m];
         let mut bwd = vec![0usize; m];
         let mut buf = MemBuffer::new(factor::lu_in_place_scratch::<usize, f64>(
@@ -66,6 +71,11 @@ impl Lu {
         let mut x = b.to_owned();
         self.solve_in_place(x.as_mut());
         x
+    }
+
+    /// The storage of the factors, for reuse.
+    pub(crate) fn into_storage(self) -> Mat<f64> {
+        self.lu
     }
 
     /// `|U_ii|`, the absolute diagonal of the upper factor.

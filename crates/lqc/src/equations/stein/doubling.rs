@@ -36,9 +36,20 @@ pub(crate) fn doubling(
     max_steps: usize,
     rel_tol: f64,
 ) -> Option<(Mat<f64>, usize)> {
+    doubling_from(F, M.to_owned(), max_steps, rel_tol)
+}
+
+/// [`doubling`] with `X_0 = M` taken over as the storage of the iterates.
+#[allow(non_snake_case)]
+pub(crate) fn doubling_from(
+    F: MatRef<'_, f64>,
+    M: Mat<f64>,
+    max_steps: usize,
+    rel_tol: f64,
+) -> Option<(Mat<f64>, usize)> {
     let n = F.nrows();
-    let mut X = M.to_owned();
-    if fro(M) == 0.0 {
+    let mut X = M;
+    if fro(X.as_ref()) == 0.0 {
         // X = 0, but only if rho(F) < 1: certify by squaring until ||F^(2^j)||_F <= 1/2.
         let mut Fk = F.to_owned();
         for step in 0..max_steps {

@@ -32,8 +32,8 @@ use super::stein_residual::{verify, Verification};
 use crate::error::SteinError;
 use crate::linalg::{add_symmetric_lower, fro, gemm_in, gemm_lower_in, symmetrize, Kernels};
 use bartels_stewart::bartels_stewart_checked;
-pub(crate) use doubling::doubling;
 use doubling::tail_bound;
+pub(crate) use doubling::{doubling, doubling_from};
 
 /// Relative residual every returned Stein solution meets.
 pub const STEIN_TOLERANCE: f64 = 1e-12;
