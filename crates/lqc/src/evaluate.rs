@@ -103,12 +103,19 @@ pub fn q_constant(
     (trace_of_product(Sigma, H) - entropy_term + g * trace_of_product(problem.W(), P)) / (1.0 - g)
 }
 
+/// States from which [`evaluate_value`] checks its Stein solution by probes; below, the
+/// exact residual (1.5 products of n×n matrices) costs less than drawing and applying the
+/// probes (callgrind, 200 RPG iterations: n = 10 -3.6%, n = 16 -1.5%, n = 20 -0.7%,
+/// n = 24 +0.1%, n = 30 +2%).
+pub const PROBED_CHECK_MIN_N: usize = 24;
+
 /// Evaluate `P_K`, `H_K`, `E_K`, `q` and `C(K, Sigma)` (one Stein solve).
 ///
-/// This is the evaluation of every iteration of the learning algorithms, so the Stein
-/// solution is verified by the `O(n^2)` probe check ([`Verification::Probed`], the same
-/// `1e-12` tolerance with probability `1 - 1e-8`) rather than the exact residual, which
-/// would cost a tenth of the solve.
+/// This is the evaluation of every iteration of the learning algorithms, so from
+/// [`PROBED_CHECK_MIN_N`] states on the Stein solution is verified by the `O(n^2)` probe
+/// check ([`Verification::Probed`], the same `1e-12` tolerance with probability
+/// `1 - 1e-8`) rather than the exact residual, which would cost a tenth of the solve
+/// (below, the exact residual is the cheaper).
 ///
 /// Errors: [`EvalError::NotStabilizing`] with `rho(sqrt(gamma)(A - BK))` when the cost is
 /// infinite; [`EvalError::Policy`] for a policy of the wrong shape. On one thread below
@@ -131,7 +138,12 @@ fn evaluate_value_sized(
     let mut F = problem.A() * faer::Scale(s);
     gemm(F.as_mut(), Accum::Add, problem.B(), policy.K(), -s);
     let (M, RK) = value_rhs(problem, policy);
-    let sol = solve_scaled(F.as_ref(), M.as_ref(), Verification::Probed)?;
+    let how = if problem.n() < PROBED_CHECK_MIN_N {
+        Verification::Exact
+    } else {
+        Verification::Probed
+    };
+    let sol = solve_scaled(F.as_ref(), M.as_ref(), how)?;
     // gamma L = sqrt(gamma) F.
     value_from_P(problem, policy, sol.X, sol.residual, &RK, (F.as_ref(), s))
 }

@@ -179,9 +179,16 @@ pub(crate) fn fro(a: MatRef<'_, f64>) -> f64 {
     a.norm_l2()
 }
 
+/// Rows from which [`gemm_lower`] uses faer's triangular product; below, the whole small
+/// product is cheaper than the triangular recursion's bookkeeping (callgrind, 200 RPG
+/// iterations: n = 10 -4%, n = 16 -3.5%, n = 20 +0.4%, n = 30 +3%). The lower triangle is
+/// the same bits either way (the same dot products; compared on RPG runs at n = 10, 30, 60).
+pub(crate) const TRIANGULAR_MIN_N: usize = 20;
+
 /// `dst = alpha * lhs * rhs` (or `dst += ...` with `Accum::Add`) into the lower triangle of
-/// `dst` only (the upper triangle is left as it was): half the flops of the product, for a
-/// product known to be symmetric.
+/// `dst`: half the flops of the product, for a product known to be symmetric. Callers read
+/// only the lower triangle afterwards (or mirror it): the upper one is left as it was, or,
+/// below [`TRIANGULAR_MIN_N`] rows, holds the product's upper part.
 pub(crate) fn gemm_lower(
     dst: &mut Mat<f64>,
     accum: Accum,
@@ -202,6 +209,10 @@ pub(crate) fn gemm_lower_in(
     alpha: f64,
 ) {
     use faer::linalg::matmul::triangular::{self, BlockStructure};
+    if dst.nrows() < TRIANGULAR_MIN_N {
+        gemm_with(dst.as_mut(), accum, lhs, rhs, alpha, kernels.par());
+        return;
+    }
     triangular::matmul(
         dst.as_mut(),
         BlockStructure::TriangularLower,
