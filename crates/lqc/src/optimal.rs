@@ -122,9 +122,9 @@ pub fn solve_optimal(problem: &Lqc) -> Result<Optimum, OptimalError> {
 /// Theorem 2.1 with `params`: `K* = gamma H^{-1} B^T P A`, `Sigma* = tau/2 H^{-1}`,
 /// `H = R + gamma B^T P B`, `P` the stabilizing solution of the discounted Riccati equation.
 #[allow(non_snake_case)]
-/// (On one thread below [`crate::PARALLEL_MIN_N`] states.)
+/// (On one thread below [`crate::PARALLEL_SOLVE_MIN_N`] states.)
 pub fn solve_optimal_with(problem: &Lqc, params: OptimalParams) -> Result<Optimum, OptimalError> {
-    crate::parallel::for_size(problem.n(), || {
+    crate::parallel::for_solve_size(problem.n(), || {
         let mut opt = optimum(problem)?;
         if params.spectral_radius {
             opt.spectral_radius = discounted_spectral_radius(problem, opt.policy.K());

@@ -8,8 +8,9 @@
 //! rollouts; dense kernels split their outputs, not their sums).
 //!
 //! The pool's threads are a ceiling, not a command: a computation too small to repay a
-//! second thread runs on the calling thread alone — an evaluation or solve below
-//! [`PARALLEL_MIN_N`] states ([`for_size`]), an exact run below [`PARALLEL_RUN_MIN_N`]
+//! second thread runs on the calling thread alone — an evaluation below
+//! [`PARALLEL_MIN_N`] states ([`for_size`]), the optimum below [`PARALLEL_SOLVE_MIN_N`]
+//! ([`for_solve_size`]), an exact run below [`PARALLEL_RUN_MIN_N`]
 //! ([`for_run_size`]), a model-free run of fewer than [`MODEL_FREE_PARALLEL_MIN_ROLLOUTS`]
 //! rollouts an update ([`for_model_free_batch`]); above them the rollout engines still split batches by their
 //! own threshold (`lqc_sim`'s `MIN_SPLIT_ENTRIES`). BENCHMARKS.md, "Parallelism by size".
@@ -33,12 +34,19 @@ pub fn default_threads() -> Result<usize, SettingsError> {
     }
 }
 
-/// A single exact computation (an evaluation, the optimum of Theorem 2.1) of a problem
+/// An evaluation of a policy (`evaluate`, `evaluate_value`) of a problem
 /// with fewer states than this runs on the calling thread alone whatever the thread
 /// count: below it a second thread's wake-ups and barriers cost more than it computes.
 /// `lqc evaluate` on 2 cores, default against one thread: 0.83 at n = 200, 0.68 at 400
 /// (`python3 bench/threads.py`, BENCHMARKS.md "Parallelism by size").
 pub const PARALLEL_MIN_N: usize = 200;
+
+/// The optimum of Theorem 2.1 (`solve_optimal`: SDA and the Newton polish, LU solves and
+/// products) of a problem with fewer states than this runs on the calling thread alone:
+/// its steps parallelize worse than an evaluation's. In-process pairs (the
+/// `thread_pairs` example, 7 and 9 rounds), default against one thread: 1.34 and 1.54
+/// at n = 200, 1.18 at 300, 0.95 at 400 (BENCHMARKS.md "Session 12").
+pub const PARALLEL_SOLVE_MIN_N: usize = 400;
 
 /// An exact run (`train`, `transfer`: every iteration's evaluation and update) of a
 /// problem with fewer states than this runs on the calling thread alone. Its iterations
@@ -73,6 +81,12 @@ fn sequential_below<T>(threshold: usize, size: usize, f: impl FnOnce() -> T) -> 
 /// [`PARALLEL_MIN_N`].
 pub fn for_size<T>(n: usize, f: impl FnOnce() -> T) -> T {
     sequential_below(PARALLEL_MIN_N, n, f)
+}
+
+/// Run `f`, the optimum of a problem with `n` states, on one thread below
+/// [`PARALLEL_SOLVE_MIN_N`].
+pub fn for_solve_size<T>(n: usize, f: impl FnOnce() -> T) -> T {
+    sequential_below(PARALLEL_SOLVE_MIN_N, n, f)
 }
 
 /// Run `f`, an exact run on a problem with `n` states, on one thread below

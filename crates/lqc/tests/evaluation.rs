@@ -213,25 +213,27 @@ fn diagonal_w_and_d0_are_validated_from_their_diagonal() {
     ));
 }
 
-/// At `PARALLEL_MIN_N` states the evaluation and the optimum run on the pool's threads;
-/// inside `lqc_sim::kernels::sequential` (what `lqc::for_size` does below it) on the
-/// calling thread alone: the same bits either way.
+/// At `PARALLEL_MIN_N` states the evaluation, at `PARALLEL_SOLVE_MIN_N` the optimum, run
+/// on the pool's threads; inside `lqc_sim::kernels::sequential` (what `lqc::for_size` and
+/// `lqc::for_solve_size` do below them) on the calling thread alone: the same bits either way.
 #[test]
 fn sequential_and_parallel_kernels_give_the_same_bits() {
     let n = lqc::PARALLEL_MIN_N;
     let p = problem(n, n / 4, 5);
     let policy = GaussianPolicy::paper_initial_of(n, n / 4);
+    let m = lqc::PARALLEL_SOLVE_MIN_N;
+    let q = problem(m, m / 4, 6);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
     let (par_ev, par_opt) = pool.install(|| {
         assert_eq!(lqc_sim::kernels::threads(), 2);
-        (evaluate(&p, &policy).unwrap(), solve_optimal(&p).unwrap())
+        (evaluate(&p, &policy).unwrap(), solve_optimal(&q).unwrap())
     });
     let (seq_ev, seq_opt) = pool.install(|| {
         lqc_sim::kernels::sequential(|| {
-            (evaluate(&p, &policy).unwrap(), solve_optimal(&p).unwrap())
+            (evaluate(&p, &policy).unwrap(), solve_optimal(&q).unwrap())
         })
     });
     assert_eq!(par_ev.value.cost.to_bits(), seq_ev.value.cost.to_bits());
