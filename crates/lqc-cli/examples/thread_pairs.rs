@@ -101,7 +101,7 @@ fn main() {
             ));
         }
         for (name, job) in &jobs {
-            let (d0, o0) = (job(), one.install(|| job()));
+            let (d0, o0) = (job(), one.install(job));
             let (mut d, mut o, mut paired) = (Vec::new(), Vec::new(), Vec::new());
             for round in 0..rounds {
                 let time = |f: &dyn Fn() -> f64| {
@@ -114,9 +114,9 @@ fn main() {
                 };
                 let (td, to) = if round % 2 == 0 {
                     let td = time(&|| job());
-                    (td, time(&|| one.install(|| job())))
+                    (td, time(&|| one.install(job)))
                 } else {
-                    let to = time(&|| one.install(|| job()));
+                    let to = time(&|| one.install(job));
                     (time(&|| job()), to)
                 };
                 d.push(td);
