@@ -17,7 +17,7 @@ use crate::model_free::{
     CertaintyEquivalence, Environment, ModelFreeCeSettings, ModelFreeIpo, ModelFreeRpg, Objective,
     Simulator, CE_ITERATIONS,
 };
-use crate::optimal::solve_optimal;
+use crate::optimal::solve_optimal_without_radius;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 use crate::settings::{
@@ -385,7 +385,7 @@ impl Init {
             Init::Paper => GaussianPolicy::paper_initial_of(n, k),
             Init::Policy(p) => p.clone(),
             Init::OptimumOf(source) => {
-                solve_optimal(source)
+                solve_optimal_without_radius(source)
                     .map_err(AlgorithmError::Optimal)?
                     .policy
             }
@@ -518,7 +518,7 @@ fn learn_exact(
     let run = match &job.anneal {
         Some(a) => anneal::exact(problem, update.as_mut(), init, &job.run, a, observer)?,
         None => {
-            let optimum = solve_optimal(problem).map_err(AlgorithmError::Optimal)?;
+            let optimum = solve_optimal_without_radius(problem).map_err(AlgorithmError::Optimal)?;
             driver::run(
                 problem,
                 update.as_mut(),

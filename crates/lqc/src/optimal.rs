@@ -119,6 +119,20 @@ pub fn solve_optimal(problem: &Lqc) -> Result<Optimum, OptimalError> {
     solve_optimal_with(problem, OptimalParams::default())
 }
 
+/// Theorem 2.1 without the closed loop's spectral radius ([`Optimum::spectral_radius`] is
+/// NaN), for the callers that use only `C*` or the policy: a run's normalized errors, an
+/// annealing stage's, a transfer's source, certainty equivalence's next policy. The
+/// eigenvalues it skips are sequential and were most of the one-thread part of an exact
+/// run at large n (0.3 s at n = 800, 2.7 s at n = 2000); the rest is the same bits.
+pub(crate) fn solve_optimal_without_radius(problem: &Lqc) -> Result<Optimum, OptimalError> {
+    solve_optimal_with(
+        problem,
+        OptimalParams {
+            spectral_radius: false,
+        },
+    )
+}
+
 /// Theorem 2.1 with `params`: `K* = gamma H^{-1} B^T P A`, `Sigma* = tau/2 H^{-1}`,
 /// `H = R + gamma B^T P B`, `P` the stabilizing solution of the discounted Riccati equation.
 #[allow(non_snake_case)]

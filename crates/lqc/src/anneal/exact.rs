@@ -10,7 +10,7 @@ use crate::driver::{run, Observer, Run, RunSettings};
 use crate::error::{AlgorithmError, EvalError};
 use crate::evaluate::closed_loop;
 use crate::linalg::spectral_radius;
-use crate::optimal::solve_optimal;
+use crate::optimal::solve_optimal_without_radius;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
@@ -53,7 +53,7 @@ impl Schedule for ExactSchedule<'_> {
     fn first(&mut self, init: &GaussianPolicy) -> Result<f64, AlgorithmError> {
         init.check_for(self.problem).map_err(policy_error)?;
         // No stabilizing K at all: the original problem has no optimum (NotStabilizable).
-        self.optimal_cost = solve_optimal(self.problem)
+        self.optimal_cost = solve_optimal_without_radius(self.problem)
             .map_err(AlgorithmError::Optimal)?
             .cost;
         let gamma = self.problem.gamma();
@@ -83,7 +83,8 @@ impl Schedule for ExactSchedule<'_> {
             );
         }
         let stage_problem = self.problem.with_gamma(gamma_i).map_err(policy_error)?;
-        let optimum = solve_optimal(&stage_problem).map_err(AlgorithmError::Optimal)?;
+        let optimum =
+            solve_optimal_without_radius(&stage_problem).map_err(AlgorithmError::Optimal)?;
         let stage_settings = RunSettings {
             max_iterations: self.anneal.stage_iterations,
             target_error: Some(self.anneal.stage_tolerance),

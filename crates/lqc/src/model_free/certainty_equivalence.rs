@@ -27,7 +27,7 @@ use super::learner::{on_policy_transitions, whole_batches};
 use super::{Environment, Objective};
 use crate::algorithms::{Iterate, ModelEstimate, Step, Update};
 use crate::error::{AlgorithmError, SettingsError};
-use crate::optimal::solve_optimal;
+use crate::optimal::solve_optimal_without_radius;
 use crate::problem::Lqc;
 use crate::settings::at_least_one;
 
@@ -272,7 +272,7 @@ impl Update<dyn Environment + '_> for CertaintyEquivalence {
                 return Ok(keep(note, Some(Box::new(model))));
             }
         };
-        match solve_optimal(&estimated) {
+        match solve_optimal_without_radius(&estimated) {
             Ok(opt) => Ok(Step {
                 estimated_cost: Some(estimated_cost),
                 estimate: Some(Box::new(model)),

@@ -7,7 +7,7 @@ use crate::algorithms::Update;
 use crate::driver::{execute, Evaluator, ExactEvaluator, Observer, Run, RunSettings, Unreferenced};
 use crate::error::{AlgorithmError, SettingsError};
 use crate::job::Algorithm;
-use crate::optimal::solve_optimal;
+use crate::optimal::solve_optimal_without_radius;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
@@ -107,7 +107,7 @@ pub(crate) fn learn_on_env(
     let mut none = Unreferenced;
     let evaluator: &mut dyn Evaluator = match reference {
         Some(p) => {
-            let optimum = solve_optimal(p).map_err(AlgorithmError::Optimal)?;
+            let optimum = solve_optimal_without_radius(p).map_err(AlgorithmError::Optimal)?;
             exact = ExactEvaluator::new(p, optimum.cost, run_settings.record_gradients);
             &mut exact
         }
