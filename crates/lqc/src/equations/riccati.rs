@@ -259,10 +259,11 @@ enum SdaFailure {
 /// iterates' storage).
 ///
 /// Seven n×n buffers in all, reused from step to step (the iterates `A_j, G_j, H_j`, `W_j`
-/// factored in place, `W_j^{-1} A_j`, a product and an increment): at n = 5000 a step that
-/// allocated its temporaries held 11 (2.2 GB) and touched ~1.6 GB of fresh pages. The
-/// products and solves are those of the allocating version, in the same order, so the
-/// iterates are the same bits.
+/// factored in place, `W_j^{-1} A_j`, a product and an increment) where a step that
+/// allocated its temporaries held up to 11 (200 MB each at n = 5000): `lqc solve` at
+/// n = 5000 peaks at 2.44 GB instead of 3.29 GB (BENCHMARKS.md "Session 12"). The products
+/// and solves are those of the allocating version, in the same order, so the iterates are
+/// the same bits.
 #[allow(non_snake_case)]
 fn sda(
     A0: Mat<f64>,
