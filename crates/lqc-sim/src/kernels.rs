@@ -12,7 +12,8 @@ thread_local! {
 /// Run `f` with every kernel it calls on this thread sequential: [`threads`] is 1, so
 /// [`par`] is `Par::Seq` and the rollout engines split no work across threads. For work
 /// too small to repay a thread's wake-up (the size thresholds of `lqc::parallel`); the
-/// results are the same bits either way (kernels split outputs, not sums).
+/// results are the same bits either way (kernels split outputs, not sums; see [`gemm_with`]
+/// for the one faer kernel that splits a sum, kept sequential).
 pub fn sequential<T>(f: impl FnOnce() -> T) -> T {
     struct Restore(bool);
     impl Drop for Restore {
@@ -68,6 +69,10 @@ unsafe fn vzeroupper() {
 
 /// `dst = alpha a b` (or `dst += alpha a b` with `Accum::Add`) with the given parallelism,
 /// leaving the vector registers clean ([`clear_simd_upper`]) for the scalar code after it.
+///
+/// A product into one column or one row runs sequentially whatever `par` says
+/// ([`vector_par`]): faer's parallel matrix–vector product splits the inner dimension
+/// and adds the threads' partial sums, so its bits would depend on the thread count.
 pub fn gemm_with(
     dst: MatMut<'_, f64>,
     accum: Accum,
@@ -76,8 +81,25 @@ pub fn gemm_with(
     alpha: f64,
     par: Par,
 ) {
+    let par = vector_par(dst.nrows(), dst.ncols(), par);
     matmul(dst, accum, a, b, alpha, par);
     clear_simd_upper();
+}
+
+/// The parallelism of a product into a `rows`×`cols` matrix: `Par::Seq` for a vector
+/// (one row or column), else `par`. faer 0.24's column-major matrix–vector product
+/// (`matvec_colmajor`, taken from 256×256 entries up) gives each thread a block of the
+/// inner dimension and sums the blocks, which changes the rounding with the thread count
+/// (model-free IPO's LSTD-Q right-hand side `h += Phi_w c` at n = 20, k = 10 differed in the
+/// 13th digit between one and two threads); the row-major one splits rows and would be
+/// safe, but a matrix–vector product reads each entry once and is bound by memory, so
+/// sequential costs little either way.
+pub fn vector_par(rows: usize, cols: usize, par: Par) -> Par {
+    if rows == 1 || cols == 1 {
+        Par::Seq
+    } else {
+        par
+    }
 }
 
 /// Column `j` of a column-major matrix as a slice.

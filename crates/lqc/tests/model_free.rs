@@ -247,6 +247,47 @@ fn same_seed_same_run_with_one_or_two_threads() {
     assert_eq!(a.policy.K().to_owned(), b.policy.K().to_owned());
 }
 
+/// LSTD-Q's sums over many transitions run on the pool's threads (a model-free run of 64
+/// rollouts or more, `MODEL_FREE_PARALLEL_MIN_ROLLOUTS`; here 1000 of 2 steps): the same bits with one thread and
+/// with two. Its right-hand side `h += Phi_w c` is a matrix–vector product of 466 features
+/// (n = 20, k = 10), which faer's parallel kernel summed in per-thread blocks (the 13th
+/// digit of the policy differed) until `lqc_sim::kernels::gemm_with` ran vectors
+/// sequentially.
+#[test]
+fn ipo_sums_give_the_same_bits_with_one_or_two_threads() {
+    let p = benchmark_problem(20, 10);
+    let go = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut env = Simulator::new(&p);
+            let settings = ModelFreeIpoSettings {
+                critic: lqc::settings::IpoCritic::OnPolicy(lqc::settings::OnPolicySettings {
+                    rollouts: 1000,
+                }),
+                horizon: Some(2),
+            };
+            let run = RunSettings {
+                seed: 3,
+                record_gradients: false,
+                ..RunSettings::with_iterations(1)
+            };
+            on_env(
+                &mut env,
+                &p,
+                Some(&p),
+                &job(Algorithm::ModelFreeIpo(settings), run),
+            )
+        })
+    };
+    let (a, b) = (go(1), go(2));
+    assert_eq!(a.history.len(), b.history.len());
+    assert_eq!(a.policy.K().to_owned(), b.policy.K().to_owned());
+    assert_eq!(a.policy.Sigma().to_owned(), b.policy.Sigma().to_owned());
+}
+
 /// An environment wrapper that only forwards (the learner works through the trait alone)
 /// and counts steps; with `fail_at`, its `fail_at`-th step fails with a message.
 struct Counting {
