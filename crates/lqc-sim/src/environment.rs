@@ -36,13 +36,71 @@ pub enum PolicyBatch<'a> {
         /// Lower Cholesky factor of Sigma (k×k).
         L: MatRef<'a, f64>,
     },
-    /// Rollout `j` uses `(Ks[j], Ls[j])`.
+    /// Rollout `j` uses `(Ks.get(j), Ls.get(j))`.
     PerRollout {
         /// Gains.
-        Ks: &'a [Mat<f64>],
+        Ks: Factors<'a>,
         /// Cholesky factors.
-        Ls: &'a [Mat<f64>],
+        Ls: Factors<'a>,
     },
+}
+
+/// One factor of a [`PolicyBatch::PerRollout`]: the same matrix for every rollout (the
+/// half of Algorithm 1's rollouts that perturb only the other factor), or one each. A
+/// shared factor is one matrix the engines read from cache, not `m` copies streamed from
+/// memory; the actions are the same numbers either way.
+#[derive(Clone, Copy)]
+pub enum Factors<'a> {
+    /// Every rollout uses this matrix.
+    Same(MatRef<'a, f64>),
+    /// Rollout `j` uses the `j`-th.
+    Each(&'a [Mat<f64>]),
+}
+
+impl<'a> Factors<'a> {
+    /// Rollout `j`'s matrix.
+    #[inline]
+    pub fn get(&self, j: usize) -> MatRef<'a, f64> {
+        match *self {
+            Factors::Same(M) => M,
+            Factors::Each(Ms) => Ms[j].as_ref(),
+        }
+    }
+
+    /// The number of rows of the matrices (0 for an empty list).
+    pub fn nrows(&self) -> usize {
+        match *self {
+            Factors::Same(M) => M.nrows(),
+            Factors::Each(Ms) => Ms.first().map_or(0, |M| M.nrows()),
+        }
+    }
+
+    /// The number of distinct matrices: 1 if shared, else one a rollout.
+    pub fn len(&self) -> usize {
+        match *self {
+            Factors::Same(_) => 1,
+            Factors::Each(Ms) => Ms.len(),
+        }
+    }
+
+    /// Whether there is no matrix (an empty list).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The factors of rollouts `first..first + width` (a shared factor is itself).
+    pub fn block(&self, first: usize, width: usize) -> Factors<'a> {
+        match *self {
+            Factors::Same(M) => Factors::Same(M),
+            Factors::Each(Ms) => Factors::Each(&Ms[first..first + width]),
+        }
+    }
+
+    /// Each distinct matrix in turn (one if shared).
+    pub fn each(&self) -> impl Iterator<Item = MatRef<'a, f64>> + 'a {
+        let this = *self;
+        (0..this.len()).map(move |j| this.get(j))
+    }
 }
 
 impl<'a> PolicyBatch<'a> {
@@ -50,7 +108,7 @@ impl<'a> PolicyBatch<'a> {
     pub fn action_dim(&self) -> usize {
         match self {
             PolicyBatch::Shared { K, .. } => K.nrows(),
-            PolicyBatch::PerRollout { Ks, .. } => Ks.first().map_or(0, |K| K.nrows()),
+            PolicyBatch::PerRollout { Ks, .. } => Ks.nrows(),
         }
     }
 
@@ -59,18 +117,19 @@ impl<'a> PolicyBatch<'a> {
         match *self {
             PolicyBatch::Shared { .. } => *self,
             PolicyBatch::PerRollout { Ks, Ls } => PolicyBatch::PerRollout {
-                Ks: &Ks[first..first + width],
-                Ls: &Ls[first..first + width],
+                Ks: Ks.block(first, width),
+                Ls: Ls.block(first, width),
             },
         }
     }
 
-    /// `log det Sigma_j = 2 sum_i log |L_j[i, i]|` of every policy (one for a shared batch).
+    /// `log det Sigma_j = 2 sum_i log |L_j[i, i]|` of every policy (one for a shared
+    /// batch or a shared `L`).
     pub fn log_dets(&self) -> Vec<f64> {
         let log_det = |L: MatRef<'_, f64>| (0..L.nrows()).map(|i| 2.0 * L[(i, i)].abs().ln()).sum();
         match self {
             PolicyBatch::Shared { L, .. } => vec![log_det(*L)],
-            PolicyBatch::PerRollout { Ls, .. } => Ls.iter().map(|L| log_det(L.as_ref())).collect(),
+            PolicyBatch::PerRollout { Ls, .. } => Ls.each().map(log_det).collect(),
         }
     }
 }

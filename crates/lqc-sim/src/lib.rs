@@ -37,8 +37,8 @@ mod system;
 
 pub use cancel::CancelToken;
 pub use environment::{
-    EntropyMode, EnvError, Environment, Objective, PolicyBatch, RolloutRequest, RolloutStats,
-    Transition,
+    EntropyMode, EnvError, Environment, Factors, Objective, PolicyBatch, RolloutRequest,
+    RolloutStats, Transition,
 };
 pub use fast::streams::{stream_rng, StreamRng, CHUNK, STREAMS};
 pub use fast::Simulator;

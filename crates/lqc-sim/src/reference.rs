@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::environment::{
-    EntropyMode, EnvError, Environment, PolicyBatch, RolloutRequest, RolloutStats,
+    EntropyMode, EnvError, Environment, Factors, PolicyBatch, RolloutRequest, RolloutStats,
 };
 use crate::kernels::{column, column_mut};
 use crate::system::{LinearSystem, SystemError};
@@ -47,29 +47,140 @@ fn non_finite_state(X: MatRef<'_, f64>, alive: &[bool]) -> Option<(usize, f64)> 
 }
 
 /// `u_j = L_p z_j - K_p x_j` with `p = min(j, rollouts - 1)` (columns past the last policy,
-/// the padding of a fixed batch, reuse it), as axpys over the columns of `K_p` and `L_p`.
-/// The loop streams every rollout's own matrices, so it is compiled for AVX-512 and AVX2
-/// too and dispatched at run time (the same operations in the same order in every copy).
+/// the padding of a fixed batch, reuse it). Each entry is the sum, from `0` and in this
+/// order, of `z_l L_p[i, l]` over the columns `l` of `L_p` and then of `(-x_c) K_p[i, c]`
+/// over the columns `c` of `K_p`, one product and one addition at a time (no fused
+/// multiply–add). That order makes each entry one chain of dependent additions, so the
+/// kernel runs [`ROLLOUT_GROUP`] rollouts' chains side by side, [`ROW_BLOCK`] rows at a
+/// time in registers ([`group_rows`]): the same numbers as one entry at a time, several
+/// times as fast. The loop streams every rollout's own matrices, so it is compiled for
+/// AVX-512 and AVX2 too and dispatched at run time (the same operations in the same order
+/// in every copy).
 #[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
 fn per_rollout_actions(
-    Ks: &[Mat<f64>],
-    Ls: &[Mat<f64>],
+    Ks: Factors<'_>,
+    Ls: Factors<'_>,
     X: MatRef<'_, f64>,
     Z: MatRef<'_, f64>,
     mut U: MatMut<'_, f64>,
 ) {
-    let last = Ks.len() - 1;
-    for j in 0..U.ncols() {
+    let last = Ks.len().max(Ls.len()) - 1;
+    let (k, m) = (U.nrows(), U.ncols());
+    let policy = |j: usize| {
         let p = j.min(last);
-        let u = column_mut(U.rb_mut(), j);
-        u.iter_mut().for_each(|v| *v = 0.0);
-        for (M, v, sign) in [(&Ls[p], column(Z, j), 1.0), (&Ks[p], column(X, j), -1.0)] {
-            for (l, &vl) in v.iter().enumerate() {
-                let a = sign * vl;
-                for (ui, mi) in u.iter_mut().zip(M.col_as_slice(l)) {
-                    *ui += a * mi;
-                }
+        (Ks.get(p.min(Ks.len() - 1)), Ls.get(p.min(Ls.len() - 1)))
+    };
+    let mut j = 0;
+    while j < m {
+        let g = ROLLOUT_GROUP.min(m - j);
+        let group: [Rollout<'_>; ROLLOUT_GROUP] = std::array::from_fn(|r| {
+            let jr = j + r.min(g - 1);
+            let (K, L) = policy(jr);
+            Rollout {
+                K: Columns::of(K),
+                L: Columns::of(L),
+                x: column(X, jr),
+                z: column(Z, jr),
             }
+        });
+        let mut first = 0;
+        while first < k {
+            let rows = ROW_BLOCK.min(k - first);
+            let acc = group_rows(&group, first, rows);
+            for (r, acc) in acc.iter().enumerate().take(g) {
+                column_mut(U.rb_mut(), j + r)[first..first + rows].copy_from_slice(&acc[..rows]);
+            }
+            first += rows;
+        }
+        j += g;
+    }
+}
+
+/// Rollouts whose action sums [`per_rollout_actions`] runs side by side.
+const ROLLOUT_GROUP: usize = 4;
+
+/// Rows per register block of [`per_rollout_actions`]: one AVX-512 vector of `f64`.
+const ROW_BLOCK: usize = 8;
+
+/// One rollout's policy factors (as their column-major storage and column stride) and its
+/// state and draw.
+struct Rollout<'a> {
+    K: Columns<'a>,
+    L: Columns<'a>,
+    x: &'a [f64],
+    z: &'a [f64],
+}
+
+/// A column-major matrix as one slice of its storage: column `c` starts at `c * stride`.
+/// One bounds check a column instead of a view built for each (the kernel reads a column
+/// per product).
+#[derive(Clone, Copy)]
+struct Columns<'a> {
+    data: &'a [f64],
+    stride: usize,
+}
+
+impl<'a> Columns<'a> {
+    fn of(M: MatRef<'a, f64>) -> Self {
+        let (rows, cols) = (M.nrows(), M.ncols());
+        if cols == 0 || rows == 0 {
+            return Self {
+                data: &[],
+                stride: 0,
+            };
+        }
+        let stride = M.col_stride().unsigned_abs();
+        assert!(M.row_stride() == 1 && M.col_stride() >= rows as isize);
+        // SAFETY: a view with unit row stride and column stride `stride >= rows` covers
+        // `(cols - 1) * stride + rows` elements from its first one, all inside the matrix's
+        // allocation (faer's layout of a column-major view); they are only read, while the
+        // view's borrow `'a` lasts.
+        let data = unsafe { std::slice::from_raw_parts(M.as_ptr(), (cols - 1) * stride + rows) };
+        Self { data, stride }
+    }
+
+    /// Rows `first..` of column `c` (at least `rows` of them).
+    #[inline(always)]
+    fn col(&self, c: usize, first: usize, rows: usize) -> &'a [f64] {
+        let start = c * self.stride + first;
+        &self.data[start..start + rows]
+    }
+}
+
+/// Rows `first..first + rows` (`rows <= ROW_BLOCK`) of `L z - K x` for each rollout of
+/// `group`, each entry summed as [`per_rollout_actions`] says; entries past `rows` are 0.
+#[inline(always)]
+fn group_rows(
+    group: &[Rollout<'_>; ROLLOUT_GROUP],
+    first: usize,
+    rows: usize,
+) -> [[f64; ROW_BLOCK]; ROLLOUT_GROUP] {
+    let mut acc = [[0.0f64; ROW_BLOCK]; ROLLOUT_GROUP];
+    let k = group[0].z.len();
+    for l in 0..k {
+        for (acc, g) in acc.iter_mut().zip(group) {
+            add_column(acc, g.L.col(l, first, rows), g.z[l]);
+        }
+    }
+    for c in 0..group[0].x.len() {
+        for (acc, g) in acc.iter_mut().zip(group) {
+            add_column(acc, g.K.col(c, first, rows), -g.x[c]);
+        }
+    }
+    acc
+}
+
+/// `acc[i] += a * col[i]` for the accumulators of `col`'s rows (a product, then an
+/// addition).
+#[inline(always)]
+fn add_column(acc: &mut [f64; ROW_BLOCK], col: &[f64], a: f64) {
+    if let Ok(col) = <&[f64; ROW_BLOCK]>::try_from(col) {
+        for i in 0..ROW_BLOCK {
+            acc[i] += a * col[i];
+        }
+    } else {
+        for (acc, &v) in acc.iter_mut().zip(col) {
+            *acc += a * v;
         }
     }
 }
@@ -335,5 +446,72 @@ impl Environment for ReferenceSimulator {
 
     fn samples(&self) -> u64 {
         self.samples
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The actions as the plain loop writes them: each entry from 0, `z_l L[i, l]` over `l`,
+    /// then `(-x_c) K[i, c]` over `c`, a product and an addition at a time.
+    fn plain(K: MatRef<'_, f64>, L: MatRef<'_, f64>, x: &[f64], z: &[f64]) -> Vec<f64> {
+        let mut u = vec![0.0; K.nrows()];
+        for (M, v, sign) in [(L, z, 1.0), (K, x, -1.0)] {
+            for (l, &vl) in v.iter().enumerate() {
+                let a = sign * vl;
+                for (i, ui) in u.iter_mut().enumerate() {
+                    *ui += a * M[(i, l)];
+                }
+            }
+        }
+        u
+    }
+
+    /// The grouped, blocked kernel gives the plain loop's bits for every shape of block
+    /// and group (rows below, at and past a block; rollouts below and past a group; a
+    /// shared factor and one each), and reuses the last policy for padding columns.
+    #[test]
+    fn per_rollout_actions_are_the_plain_loops_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for (n, k) in [(1, 1), (3, 2), (5, 8), (20, 10), (4, 17)] {
+            for (m, policies) in [(1, 1), (5, 5), (9, 9), (7, 3)] {
+                let Ks: Vec<Mat<f64>> = (0..policies).map(|_| normals(&mut rng, k, n)).collect();
+                let Ls: Vec<Mat<f64>> = (0..policies)
+                    .map(|_| {
+                        let M = normals(&mut rng, k, k);
+                        Mat::from_fn(k, k, |i, j| if j <= i { M[(i, j)] } else { 0.0 })
+                    })
+                    .collect();
+                let (X, Z) = (normals(&mut rng, n, m), normals(&mut rng, k, m));
+                for (shared_K, shared_L) in [(false, false), (true, false), (false, true)] {
+                    let Kf = if shared_K {
+                        Factors::Same(Ks[0].as_ref())
+                    } else {
+                        Factors::Each(&Ks)
+                    };
+                    let Lf = if shared_L {
+                        Factors::Same(Ls[0].as_ref())
+                    } else {
+                        Factors::Each(&Ls)
+                    };
+                    let mut U = Mat::<f64>::zeros(k, m);
+                    per_rollout_actions(Kf, Lf, X.as_ref(), Z.as_ref(), U.as_mut());
+                    for j in 0..m {
+                        let p = j.min(policies - 1);
+                        let K = Ks[if shared_K { 0 } else { p }].as_ref();
+                        let L = Ls[if shared_L { 0 } else { p }].as_ref();
+                        let want = plain(K, L, column(X.as_ref(), j), column(Z.as_ref(), j));
+                        for i in 0..k {
+                            assert_eq!(
+                                U[(i, j)].to_bits(),
+                                want[i].to_bits(),
+                                "n {n} k {k} m {m} entry ({i}, {j})"
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
 }

@@ -178,12 +178,12 @@ fn rollout_loop(
     let (n, m) = (X.nrows(), X.ncols());
     let k = match policies {
         PolicyBatch::Shared { K, .. } => K.nrows(),
-        PolicyBatch::PerRollout { Ks, .. } => Ks.first().map_or(0, |K| K.nrows()),
+        PolicyBatch::PerRollout { Ks, .. } => Ks.nrows(),
     };
     let log2pi = (2.0 * std::f64::consts::PI).ln();
     let logdets: Vec<f64> = match policies {
         PolicyBatch::Shared { L, .. } => vec![log_det_chol(*L)],
-        PolicyBatch::PerRollout { Ls, .. } => Ls.iter().map(|L| log_det_chol(L.as_ref())).collect(),
+        PolicyBatch::PerRollout { Ls, .. } => Ls.each().map(log_det_chol).collect(),
     };
     let logdet = |j: usize| {
         if logdets.len() == 1 {
@@ -227,8 +227,8 @@ fn rollout_loop(
                 }
                 for j in 0..m {
                     per_rollout_action(
-                        Ks[j].as_ref(),
-                        Ls[j].as_ref(),
+                        Ks.get(j.min(Ks.len() - 1)),
+                        Ls.get(j.min(Ls.len() - 1)),
                         column(X.as_ref(), j),
                         column(Z.as_ref(), j),
                         column_mut(U.as_mut(), j),

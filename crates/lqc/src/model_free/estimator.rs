@@ -21,7 +21,9 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::seeds;
-use super::{CancelToken, EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest};
+use super::{
+    CancelToken, EntropyMode, Environment, Factors, Objective, PolicyBatch, RolloutRequest,
+};
 use crate::error::{AlgorithmError, SettingsError};
 use crate::linalg::cholesky_lower;
 
@@ -174,10 +176,8 @@ pub fn estimate_gradients(
             .map(|x| base.to_owned() + x * faer::Scale(sign))
             .collect()
     };
-    let Ls_base = vec![L.clone(); m];
-    let Ks_base = vec![K.to_owned(); m];
     let run =
-        |env: &mut dyn Environment, Ks: &[Mat<f64>], Ls: &[Mat<f64>], seed: u64, want_S: bool| {
+        |env: &mut dyn Environment, Ks: Factors<'_>, Ls: Factors<'_>, seed: u64, want_S: bool| {
             env.rollout(&RolloutRequest {
                 policies: PolicyBatch::PerRollout { Ks, Ls },
                 rollouts: m,
@@ -196,9 +196,21 @@ pub fn estimate_gradients(
             .then_some(AlgorithmError::Interrupted)
             .map_or(Ok(()), Err)
     };
-    let plus_K = run(env, &shift(K, &V, 1.0), &Ls_base, seed_k, true)?;
+    let plus_K = run(
+        env,
+        Factors::Each(&shift(K, &V, 1.0)),
+        Factors::Same(L.as_ref()),
+        seed_k,
+        true,
+    )?;
     stopped()?;
-    let plus_S = run(env, &Ks_base, &shift(L.as_ref(), &U, 1.0), seed_s, false)?;
+    let plus_S = run(
+        env,
+        Factors::Same(K),
+        Factors::Each(&shift(L.as_ref(), &U, 1.0)),
+        seed_s,
+        false,
+    )?;
     stopped()?;
     let (wK, wS, S, cost): (Vec<f64>, Vec<f64>, Mat<f64>, f64) = match smoothing {
         Smoothing::OnePoint => {
@@ -211,9 +223,21 @@ pub fn estimate_gradients(
             )
         }
         Smoothing::Antithetic | Smoothing::Regression => {
-            let minus_K = run(env, &shift(K, &V, -1.0), &Ls_base, seed_k, true)?;
+            let minus_K = run(
+                env,
+                Factors::Each(&shift(K, &V, -1.0)),
+                Factors::Same(L.as_ref()),
+                seed_k,
+                true,
+            )?;
             stopped()?;
-            let minus_S = run(env, &Ks_base, &shift(L.as_ref(), &U, -1.0), seed_s, false)?;
+            let minus_S = run(
+                env,
+                Factors::Same(K),
+                Factors::Each(&shift(L.as_ref(), &U, -1.0)),
+                seed_s,
+                false,
+            )?;
             stopped()?;
             let wK = plus_K
                 .costs

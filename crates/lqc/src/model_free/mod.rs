@@ -31,8 +31,8 @@ pub use env::{default_horizon, Simulator};
 pub use estimator::{cholesky_chain_rule, estimate_gradients, GradientEstimate, Smoothing};
 pub use learner::{ModelFreeIpo, ModelFreeRpg};
 pub use lqc_sim::{
-    CancelToken, EntropyMode, EnvError, Environment, Objective, PolicyBatch, ReferenceSimulator,
-    RolloutRequest, RolloutStats, Transition,
+    CancelToken, EntropyMode, EnvError, Environment, Factors, Objective, PolicyBatch,
+    ReferenceSimulator, RolloutRequest, RolloutStats, Transition,
 };
 pub use lstdq::{lstdq, QFunction};
 pub(crate) use on_env::{learn_on_env, BoxedLearner, Learner, LearnerData};
