@@ -16,7 +16,7 @@
 use std::sync::mpsc::{sync_channel, Sender};
 use std::sync::Arc;
 
-use faer::{Mat, MatRef};
+use faer::{Mat, MatMut, MatRef};
 use lqc::model_free::{EnvError, Environment};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -119,14 +119,22 @@ fn read_vector<T: numpy::Element + Copy>(
     Ok(view.as_array().iter().copied().collect())
 }
 
-/// The n×m matrix `X` as an m×n numpy array (its rows are the rollouts).
-pub(crate) fn rows_to_np<'py>(py: Python<'py>, X: MatRef<'_, f64>) -> PyResult<Bound<'py, PyAny>> {
+/// The n×m matrix `X` as the data of an m×n C-ordered array (its rows are the rollouts).
+fn rows_vec(X: MatRef<'_, f64>) -> Vec<f64> {
     let (n, m) = (X.nrows(), X.ncols());
     let mut data = Vec::with_capacity(n * m);
     for j in 0..m {
         data.extend(X.col(j).iter().copied());
     }
-    Ok(PyArray1::from_vec(py, data).reshape([m, n])?.into_any())
+    data
+}
+
+/// The n×m matrix `X` as an m×n numpy array (its rows are the rollouts).
+pub(crate) fn rows_to_np<'py>(py: Python<'py>, X: MatRef<'_, f64>) -> PyResult<Bound<'py, PyAny>> {
+    let (n, m) = (X.nrows(), X.ncols());
+    Ok(PyArray1::from_vec(py, rows_vec(X))
+        .reshape([m, n])?
+        .into_any())
 }
 
 impl PyEnvironment {
@@ -191,6 +199,17 @@ impl PyEnvironment {
         method: &'static str,
         f: impl FnOnce(Python<'_>, &Bound<'_, PyAny>) -> PyResult<Result<T, EnvError>> + Send + 'static,
     ) -> Result<T, EnvError> {
+        self.with_python_while(method, f, &mut || {})
+    }
+
+    /// [`PyEnvironment::with_python`], running `meanwhile` on this thread while the
+    /// waiting thread runs `f` (after `f` when there is no waiting thread).
+    fn with_python_while<T: Send + 'static>(
+        &mut self,
+        method: &'static str,
+        f: impl FnOnce(Python<'_>, &Bound<'_, PyAny>) -> PyResult<Result<T, EnvError>> + Send + 'static,
+        meanwhile: &mut dyn FnMut(),
+    ) -> Result<T, EnvError> {
         let env = Arc::clone(&self.env);
         let run = move |py: Python<'_>| match f(py, env.bind(py)) {
             Ok(r) => Ok(r),
@@ -200,7 +219,11 @@ impl PyEnvironment {
             }
         };
         let out = match &self.calls {
-            None => Python::attach(run),
+            None => {
+                let out = Python::attach(run);
+                meanwhile();
+                out
+            }
             Some(calls) => {
                 let (reply, answer) = sync_channel(1);
                 let call: Call = Box::new(move |py| {
@@ -215,6 +238,7 @@ impl PyEnvironment {
                         message: "the calling thread stopped waiting".into(),
                     });
                 }
+                meanwhile();
                 answer.recv().unwrap_or_else(|_| {
                     Err((
                         pyo3::exceptions::PyRuntimeError::new_err("not run"),
@@ -231,6 +255,79 @@ impl PyEnvironment {
             }
         }
     }
+
+    /// The call of `step(X, U)` and the reading of its answer, with `meanwhile` run
+    /// while Python computes it (see [`Environment::step_into_while`]).
+    fn step_while(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        meanwhile: &mut dyn FnMut(),
+    ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
+        let (n, m) = (self.n, X.ncols());
+        // The arrays' rows, copied here (without the GIL) and handed to numpy as they are.
+        let (X_rows, U_rows) = ((rows_vec(X), X.nrows()), (rows_vec(U), U.nrows()));
+        let out = self.with_python_while(
+            "step",
+            move |py, env| {
+                let as_np = |(data, width): (Vec<f64>, usize)| -> PyResult<Bound<'_, PyAny>> {
+                    Ok(PyArray1::from_vec(py, data).reshape([m, width])?.into_any())
+                };
+                let out = env.call_method1("step", (as_np(X_rows)?, as_np(U_rows)?))?;
+                read_step(&out, m, n)
+            },
+            meanwhile,
+        );
+        let (Xn, c, done) = out?;
+        self.terminated = done;
+        self.samples += m as u64;
+        Ok((Xn, c))
+    }
+}
+
+/// The answer of `step`: `(X_next, costs)` or `(X_next, costs, terminated)`, checked.
+#[allow(clippy::type_complexity)]
+fn read_step(
+    out: &Bound<'_, PyAny>,
+    m: usize,
+    n: usize,
+) -> PyResult<Result<(Mat<f64>, Vec<f64>, Option<Vec<bool>>), EnvError>> {
+    let Ok(items) = out.cast::<PyTuple>() else {
+        return Ok(Err(EnvError::Failed {
+            method: "step",
+            message: format!(
+                "returned {}; expected a tuple (X_next, costs) or (X_next, costs, terminated)",
+                describe(out)
+            ),
+        }));
+    };
+    if !(2..=3).contains(&items.len()) {
+        return Ok(Err(EnvError::Failed {
+            method: "step",
+            message: format!(
+                "returned a tuple of {} items; expected (X_next, costs) or (X_next, costs, terminated)",
+                items.len()
+            ),
+        }));
+    }
+    let (Xn, c) = (items.get_item(0)?, items.get_item(1)?);
+    let done = (items.len() == 3).then(|| items.get_item(2)).transpose()?;
+    let read = || -> Result<_, EnvError> {
+        let Xn = read_rows(&Xn, "step", "the next states", m, n)?;
+        let c = read_vector::<f64>(&c, "step", "the costs", "float64", m)?;
+        let done = match &done {
+            Some(done) => Some(read_vector::<bool>(
+                done,
+                "step",
+                "the terminated flags",
+                "bool",
+                m,
+            )?),
+            None => None,
+        };
+        Ok((Xn, c, done))
+    };
+    Ok(read())
 }
 
 impl Environment for PyEnvironment {
@@ -260,54 +357,21 @@ impl Environment for PyEnvironment {
         X: MatRef<'_, f64>,
         U: MatRef<'_, f64>,
     ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
-        let (n, m) = (self.n, X.ncols());
-        let (X, U) = (X.to_owned(), U.to_owned());
-        let out = self.with_python("step", move |py, env| {
-            let out = env.call_method1(
-                "step",
-                (rows_to_np(py, X.as_ref())?, rows_to_np(py, U.as_ref())?),
-            )?;
-            let Ok(items) = out.cast::<PyTuple>() else {
-                return Ok(Err(EnvError::Failed {
-                    method: "step",
-                    message: format!(
-                        "returned {}; expected a tuple (X_next, costs) or (X_next, costs, terminated)",
-                        describe(&out)
-                    ),
-                }));
-            };
-            if !(2..=3).contains(&items.len()) {
-                return Ok(Err(EnvError::Failed {
-                    method: "step",
-                    message: format!(
-                        "returned a tuple of {} items; expected (X_next, costs) or (X_next, costs, terminated)",
-                        items.len()
-                    ),
-                }));
-            }
-            let (Xn, c) = (items.get_item(0)?, items.get_item(1)?);
-            let done = (items.len() == 3).then(|| items.get_item(2)).transpose()?;
-            let read = || -> Result<_, EnvError> {
-                let Xn = read_rows(&Xn, "step", "the next states", m, n)?;
-                let c = read_vector::<f64>(&c, "step", "the costs", "float64", m)?;
-                let done = match &done {
-                    Some(done) => Some(read_vector::<bool>(
-                        done,
-                        "step",
-                        "the terminated flags",
-                        "bool",
-                        m,
-                    )?),
-                    None => None,
-                };
-                Ok((Xn, c, done))
-            };
-            Ok(read())
-        });
-        let (Xn, c, done) = out?;
-        self.terminated = done;
-        self.samples += m as u64;
-        Ok((Xn, c))
+        self.step_while(X, U, &mut || {})
+    }
+
+    fn step_into_while(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        mut X_next: MatMut<'_, f64>,
+        costs: &mut [f64],
+        meanwhile: &mut dyn FnMut(),
+    ) -> Result<(), EnvError> {
+        let (Xn, c) = self.step_while(X, U, meanwhile)?;
+        X_next.copy_from(&Xn);
+        costs.copy_from_slice(&c);
+        Ok(())
     }
 
     fn terminated(&self) -> Option<&[bool]> {

@@ -267,6 +267,23 @@ pub trait Environment: Send {
         costs.copy_from_slice(&c);
         Ok(())
     }
+    /// [`Environment::step_into`], running `meanwhile` (the learner's work that does not
+    /// need the step's answer: the next draws, the state statistics) while the environment
+    /// computes the step, when it can. A user's Python environment runs its `step` on
+    /// another thread (the one that called `lqc`), so the two overlap there. The default
+    /// runs the step, then `meanwhile`.
+    fn step_into_while(
+        &mut self,
+        X: MatRef<'_, f64>,
+        U: MatRef<'_, f64>,
+        X_next: MatMut<'_, f64>,
+        costs: &mut [f64],
+        meanwhile: &mut dyn FnMut(),
+    ) -> Result<(), EnvError> {
+        let out = self.step_into(X, U, X_next, costs);
+        meanwhile();
+        out
+    }
     /// After a step: which rollouts reached a terminal state at it (an episodic
     /// environment's `terminated`). A terminated rollout's cost stops accruing after that
     /// step, and its later states are ignored. `None` (the default): none ever terminates.

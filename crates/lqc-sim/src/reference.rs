@@ -278,11 +278,13 @@ fn rollout_batch<E: Environment + ?Sized>(
     let mut costs = vec![0.0; kept];
     let (mut Xn, mut c, mut disc) = (Mat::<f64>::zeros(n, width), vec![0.0; width], 1.0);
     let m_total = req.rollouts as f64;
+    // The draws of step t + 1 and the statistics of step t's states are made while the
+    // environment computes step t (`step_into_while`): the same draws in the same order.
+    let mut Z = normals(&mut rng, k, width);
     for t in 0..req.horizon {
         if req.cancel.is_cancelled() || !alive.iter().any(|&a| a) {
             break;
         }
-        let Z = normals(&mut rng, k, width);
         let U = match policies {
             PolicyBatch::Shared { K, L } => L * &Z - K * &X,
             PolicyBatch::PerRollout { Ks, Ls } => {
@@ -292,16 +294,22 @@ fn rollout_batch<E: Environment + ?Sized>(
             }
         };
         let everyone = kept == width && alive.iter().all(|&a| a);
-        if let Some(S) = out.S.as_mut() {
-            let scale = faer::Scale(disc / m_total);
-            if everyone {
-                *S += &X * X.transpose() * scale;
-            } else {
-                let Xa = columns(X.as_ref(), &alive);
-                *S += &Xa * Xa.transpose() * scale;
+        let mut Z_next = None;
+        let mut meanwhile = || {
+            if let Some(S) = out.S.as_mut() {
+                let scale = faer::Scale(disc / m_total);
+                if everyone {
+                    *S += &X * X.transpose() * scale;
+                } else {
+                    let Xa = columns(X.as_ref(), &alive);
+                    *S += &Xa * Xa.transpose() * scale;
+                }
             }
-        }
-        env.step_into(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c)?;
+            if t + 1 < req.horizon {
+                Z_next = Some(normals(&mut rng, k, width));
+            }
+        };
+        env.step_into_while(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c, &mut meanwhile)?;
         let ended: Vec<bool> = match env.terminated() {
             None => vec![false; kept],
             Some(flags) if flags.len() == width => flags[..kept].to_vec(),
@@ -360,6 +368,9 @@ fn rollout_batch<E: Environment + ?Sized>(
         alive = going;
         std::mem::swap(&mut X, &mut Xn);
         disc *= req.objective.gamma;
+        if let Some(next) = Z_next {
+            Z = next;
+        }
     }
     out.costs.extend_from_slice(&costs);
     Ok(())
