@@ -58,8 +58,8 @@ fn non_finite_state(X: MatRef<'_, f64>, alive: &[bool]) -> Option<(usize, f64)> 
 /// in every copy).
 #[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
 fn per_rollout_actions(
-    Ks: Factors<'_>,
-    Ls: Factors<'_>,
+    Ks: &Packed,
+    Ls: &Packed,
     X: MatRef<'_, f64>,
     Z: MatRef<'_, f64>,
     mut U: MatMut<'_, f64>,
@@ -68,7 +68,7 @@ fn per_rollout_actions(
     let (k, m) = (U.nrows(), U.ncols());
     let policy = |j: usize| {
         let p = j.min(last);
-        (Ks.get(p.min(Ks.len() - 1)), Ls.get(p.min(Ls.len() - 1)))
+        (Ks.get(p), Ls.get(p))
     };
     let mut j = 0;
     while j < m {
@@ -77,8 +77,8 @@ fn per_rollout_actions(
             let jr = j + r.min(g - 1);
             let (K, L) = policy(jr);
             Rollout {
-                K: Columns::of(K),
-                L: Columns::of(L),
+                K,
+                L,
                 x: column(X, jr),
                 z: column(Z, jr),
             }
@@ -86,7 +86,7 @@ fn per_rollout_actions(
         let mut first = 0;
         while first < k {
             let rows = ROW_BLOCK.min(k - first);
-            let acc = group_rows(&group, first, rows);
+            let acc = group_rows(&group, first);
             for (r, acc) in acc.iter().enumerate().take(g) {
                 column_mut(U.rb_mut(), j + r)[first..first + rows].copy_from_slice(&acc[..rows]);
             }
@@ -111,9 +111,60 @@ struct Rollout<'a> {
     z: &'a [f64],
 }
 
-/// A column-major matrix as one slice of its storage: column `c` starts at `c * stride`.
-/// One bounds check a column instead of a view built for each (the kernel reads a column
-/// per product).
+/// Every rollout's matrix of one factor of a [`PolicyBatch::PerRollout`], packed one after
+/// the other, column-major without padding (a shared factor once). The actions read each
+/// rollout's gain at every step, and at n = 20, k = 10, m = 1000 the gains are 2.6 MB as
+/// faer matrices (columns padded to 16 rows, each its own allocation) but 1.6 MB packed:
+/// one sequential stream that fits the 2 MB L2 cache of the machine measured. The data
+/// end with [`ROW_BLOCK`] zeros, so that a block of rows can always be read whole: a
+/// block past a matrix's last row reads the next column's (or matrix's, or the zeros)
+/// into accumulators that are dropped.
+pub(crate) struct Packed {
+    data: Vec<f64>,
+    rows: usize,
+    cols: usize,
+    count: usize,
+}
+
+impl Packed {
+    /// Pack `factors`.
+    pub(crate) fn of(factors: Factors<'_>) -> Self {
+        let (rows, count) = (factors.nrows(), factors.len());
+        let cols = factors.each().next().map_or(0, |M| M.ncols());
+        let mut data = Vec::with_capacity(rows * cols * count + ROW_BLOCK);
+        for M in factors.each() {
+            for c in 0..cols {
+                data.extend(M.col(c).iter().copied());
+            }
+        }
+        data.extend([0.0; ROW_BLOCK]);
+        Self {
+            data,
+            rows,
+            cols,
+            count,
+        }
+    }
+
+    /// The number of distinct matrices (1 for a shared factor).
+    fn len(&self) -> usize {
+        self.count
+    }
+
+    /// Rollout `j`'s matrix (the last one past the end, the only one if shared).
+    #[inline(always)]
+    fn get(&self, j: usize) -> Columns<'_> {
+        let size = self.rows * self.cols;
+        let start = j.min(self.count - 1) * size;
+        Columns {
+            data: &self.data[start..start + size + ROW_BLOCK],
+            stride: self.rows,
+        }
+    }
+}
+
+/// A packed column-major matrix: column `c` starts at `c * stride`. One bounds check a
+/// column instead of a view built for each (the kernel reads a column per product).
 #[derive(Clone, Copy)]
 struct Columns<'a> {
     data: &'a [f64],
@@ -121,67 +172,45 @@ struct Columns<'a> {
 }
 
 impl<'a> Columns<'a> {
-    fn of(M: MatRef<'a, f64>) -> Self {
-        let (rows, cols) = (M.nrows(), M.ncols());
-        if cols == 0 || rows == 0 {
-            return Self {
-                data: &[],
-                stride: 0,
-            };
-        }
-        let stride = M.col_stride().unsigned_abs();
-        assert!(M.row_stride() == 1 && M.col_stride() >= rows as isize);
-        // SAFETY: a view with unit row stride and column stride `stride >= rows` covers
-        // `(cols - 1) * stride + rows` elements from its first one, all inside the matrix's
-        // allocation (faer's layout of a column-major view); they are only read, while the
-        // view's borrow `'a` lasts.
-        let data = unsafe { std::slice::from_raw_parts(M.as_ptr(), (cols - 1) * stride + rows) };
-        Self { data, stride }
-    }
-
-    /// Rows `first..` of column `c` (at least `rows` of them).
+    /// [`ROW_BLOCK`] entries from row `first` of column `c` (past the column's end: the
+    /// next column's, or the padding).
     #[inline(always)]
-    fn col(&self, c: usize, first: usize, rows: usize) -> &'a [f64] {
+    fn col(&self, c: usize, first: usize) -> &'a [f64; ROW_BLOCK] {
         let start = c * self.stride + first;
-        &self.data[start..start + rows]
+        self.data[start..start + ROW_BLOCK]
+            .try_into()
+            .expect("ROW_BLOCK entries")
     }
 }
 
-/// Rows `first..first + rows` (`rows <= ROW_BLOCK`) of `L z - K x` for each rollout of
-/// `group`, each entry summed as [`per_rollout_actions`] says; entries past `rows` are 0.
+/// Rows `first..first + ROW_BLOCK` of `L z - K x` for each rollout of `group`, each entry
+/// summed as [`per_rollout_actions`] says (rows past the matrices' last are sums of other
+/// entries, for the caller to drop).
 #[inline(always)]
 fn group_rows(
     group: &[Rollout<'_>; ROLLOUT_GROUP],
     first: usize,
-    rows: usize,
 ) -> [[f64; ROW_BLOCK]; ROLLOUT_GROUP] {
     let mut acc = [[0.0f64; ROW_BLOCK]; ROLLOUT_GROUP];
     let k = group[0].z.len();
     for l in 0..k {
         for (acc, g) in acc.iter_mut().zip(group) {
-            add_column(acc, g.L.col(l, first, rows), g.z[l]);
+            add_column(acc, g.L.col(l, first), g.z[l]);
         }
     }
     for c in 0..group[0].x.len() {
         for (acc, g) in acc.iter_mut().zip(group) {
-            add_column(acc, g.K.col(c, first, rows), -g.x[c]);
+            add_column(acc, g.K.col(c, first), -g.x[c]);
         }
     }
     acc
 }
 
-/// `acc[i] += a * col[i]` for the accumulators of `col`'s rows (a product, then an
-/// addition).
+/// `acc[i] += a * col[i]` (a product, then an addition).
 #[inline(always)]
-fn add_column(acc: &mut [f64; ROW_BLOCK], col: &[f64], a: f64) {
-    if let Ok(col) = <&[f64; ROW_BLOCK]>::try_from(col) {
-        for i in 0..ROW_BLOCK {
-            acc[i] += a * col[i];
-        }
-    } else {
-        for (acc, &v) in acc.iter_mut().zip(col) {
-            *acc += a * v;
-        }
+fn add_column(acc: &mut [f64; ROW_BLOCK], col: &[f64; ROW_BLOCK], a: f64) {
+    for i in 0..ROW_BLOCK {
+        acc[i] += a * col[i];
     }
 }
 
@@ -266,6 +295,10 @@ fn rollout_batch<E: Environment + ?Sized>(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(0);
     let policies = req.policies.block(first, kept);
+    let packed = match policies {
+        PolicyBatch::PerRollout { Ks, Ls } => Some((Packed::of(Ks), Packed::of(Ls))),
+        PolicyBatch::Shared { .. } => None,
+    };
     let log_dets = policies.log_dets();
     let log_det = |j: usize| {
         log_dets[if log_dets.len() == 1 {
@@ -287,7 +320,8 @@ fn rollout_batch<E: Environment + ?Sized>(
         }
         let U = match policies {
             PolicyBatch::Shared { K, L } => L * &Z - K * &X,
-            PolicyBatch::PerRollout { Ks, Ls } => {
+            PolicyBatch::PerRollout { .. } => {
+                let (Ks, Ls) = packed.as_ref().expect("packed for per-rollout policies");
                 let mut U = Mat::<f64>::zeros(k, width);
                 per_rollout_actions(Ks, Ls, X.as_ref(), Z.as_ref(), U.as_mut());
                 U
@@ -507,7 +541,8 @@ mod tests {
                         Factors::Each(&Ls)
                     };
                     let mut U = Mat::<f64>::zeros(k, m);
-                    per_rollout_actions(Kf, Lf, X.as_ref(), Z.as_ref(), U.as_mut());
+                    let (Kp, Lp) = (Packed::of(Kf), Packed::of(Lf));
+                    per_rollout_actions(&Kp, &Lp, X.as_ref(), Z.as_ref(), U.as_mut());
                     for j in 0..m {
                         let p = j.min(policies - 1);
                         let K = Ks[if shared_K { 0 } else { p }].as_ref();
