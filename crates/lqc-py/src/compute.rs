@@ -93,6 +93,36 @@ pub(crate) fn compute_with_calls<T: Send>(
     (out, signal)
 }
 
+/// [`compute_raw`] for a computation that calls a user's Python environment, run on this
+/// thread (`lqc::with_threads_here`) without the GIL; the environment takes the GIL for
+/// each of its calls (`Python::attach`), so they run here too, where Python delivers
+/// signals: Ctrl-C raises `KeyboardInterrupt` inside the next (or the current) call, which
+/// stops the run. No thread hand-off at each call: at n = 20, k = 10, m = 1000 the two
+/// hand-offs of each `step` cost zeroth-order RPG about a fifth of the plain loop's time
+/// (`bench/protocol.py`, BENCHMARKS.md "Session 13"). Only for thread counts
+/// `lqc::runs_here` accepts; others use [`compute_with_calls`].
+pub(crate) fn compute_here<T: Send>(
+    py: Python<'_>,
+    threads: Option<usize>,
+    f: impl FnOnce(CancelToken) -> Result<T, Failure> + Send,
+) -> (PyResult<T>, Option<PyErr>) {
+    let token = CancelToken::new();
+    let out = py.detach(move || {
+        lqc::with_threads_here(threads, || {
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(token)))
+        })
+    });
+    // A signal that came after the last call into Python.
+    let signal = py.check_signals().err();
+    let out = match out {
+        Ok(Ok(Ok(v))) => Ok(v),
+        Ok(Ok(Err(e))) => Err(e.into_py(py)),
+        Err(e) => Err(Failure::Settings(e).into_py(py)),
+        Ok(Err(_)) => Err(internal(py)),
+    };
+    (out, signal)
+}
+
 /// [`compute_raw`], raising the KeyboardInterrupt if there was one.
 fn compute_on<T: Send>(
     py: Python<'_>,

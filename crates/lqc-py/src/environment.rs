@@ -5,9 +5,13 @@
 //! C-ordered array is the core's n×m column-major matrix.
 //!
 //! The core calls Python once per batched step. The call runs on the thread that called
-//! `lqc.model_free` (the main thread, in a script), not on the core's worker: that is
-//! where Python delivers signals, so Ctrl-C interrupts a `step` that sleeps or spins
-//! ([`crate::compute::compute_with_calls`] runs the calls while it waits). Bad answers
+//! `lqc.model_free` (the main thread, in a script): that is where Python delivers
+//! signals, so Ctrl-C interrupts a `step` that sleeps or spins. With the default thread
+//! count or one thread the whole core runs there ([`crate::compute::compute_here`]) and
+//! each call takes the GIL in turn, the learner's next draws running beside it on the
+//! pool ([`Environment::step_into_while`]); with another count the core runs in a pool
+//! of its own and sends each call back ([`crate::compute::compute_with_calls`] runs them
+//! while it waits). Bad answers
 //! (a wrong shape or dtype, an exception) become [`EnvError::Failed`] naming the method,
 //! the shape returned and the one expected; the exception itself is kept in
 //! [`PyEnvironment::raised`] so that the error raised to the user has it as its cause, and
@@ -208,7 +212,7 @@ impl PyEnvironment {
         &mut self,
         method: &'static str,
         f: impl FnOnce(Python<'_>, &Bound<'_, PyAny>) -> PyResult<Result<T, EnvError>> + Send + 'static,
-        meanwhile: &mut dyn FnMut(),
+        meanwhile: &mut (dyn FnMut() + Send),
     ) -> Result<T, EnvError> {
         let env = Arc::clone(&self.env);
         let run = move |py: Python<'_>| match f(py, env.bind(py)) {
@@ -220,9 +224,18 @@ impl PyEnvironment {
         };
         let out = match &self.calls {
             None => {
-                let out = Python::attach(run);
-                meanwhile();
-                out
+                // A signal that came while the core computed is raised here, as if by the
+                // call (Python checks for them only while it runs code).
+                let call = || {
+                    Python::attach(|py| match py.check_signals() {
+                        Ok(()) => run(py),
+                        Err(e) => {
+                            let message = format!("raised {e}");
+                            Err((e, message))
+                        }
+                    })
+                };
+                lqc::model_free::beside_this_thread(call, meanwhile)
             }
             Some(calls) => {
                 let (reply, answer) = sync_channel(1);
@@ -262,7 +275,7 @@ impl PyEnvironment {
         &mut self,
         X: MatRef<'_, f64>,
         U: MatRef<'_, f64>,
-        meanwhile: &mut dyn FnMut(),
+        meanwhile: &mut (dyn FnMut() + Send),
     ) -> Result<(Mat<f64>, Vec<f64>), EnvError> {
         let (n, m) = (self.n, X.ncols());
         // The arrays' rows, copied here (without the GIL) and handed to numpy as they are.
@@ -366,7 +379,7 @@ impl Environment for PyEnvironment {
         U: MatRef<'_, f64>,
         mut X_next: MatMut<'_, f64>,
         costs: &mut [f64],
-        meanwhile: &mut dyn FnMut(),
+        meanwhile: &mut (dyn FnMut() + Send),
     ) -> Result<(), EnvError> {
         let (Xn, c) = self.step_while(X, U, meanwhile)?;
         X_next.copy_from(&Xn);

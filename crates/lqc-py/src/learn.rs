@@ -7,7 +7,7 @@ use lqc::{Algorithm, AlgorithmError, Init, Job, Run, Source, Stop};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::compute::compute_with_calls;
+use crate::compute::{compute_here, compute_with_calls};
 use crate::environment::PyEnvironment;
 use crate::simulator::PySimulator;
 use crate::{add_stages, json_of, raise, run_dict, Failure, Problem};
@@ -152,21 +152,25 @@ pub(crate) fn model_free<'py>(
         Ok(sim) => Chosen::Native(Box::new(Simulator::new(&sim.borrow().problem))),
         Err(_) => Chosen::User(PyEnvironment::new(env).map_err(|m| fail(Failure::Input(m)))?),
     };
-    // A user environment's calls run on this thread (where Ctrl-C reaches them).
+    // A user environment's calls run on this thread (where Ctrl-C reaches them): the whole
+    // computation runs here when the thread count allows it (`compute_here`), else on a
+    // pool's thread that sends each call here (`compute_with_calls`).
+    let here = matches!(chosen, Chosen::User(_))
+        && lqc::runs_here(threads).map_err(|e| Failure::Settings(e).into_py(py))?;
     let calls = match &mut chosen {
-        Chosen::User(u) => {
+        Chosen::User(u) if !here => {
             let (tx, rx) = std::sync::mpsc::channel();
             u.run_calls_on(tx);
             Some(rx)
         }
-        Chosen::Native(_) => None,
+        _ => None,
     };
     let (out, signal) = {
         let env: &mut dyn Environment = match &mut chosen {
             Chosen::Native(s) => s.as_mut(),
             Chosen::User(u) => u,
         };
-        compute_with_calls(py, threads, calls, move |cancel| {
+        let run = move |cancel| {
             job.run.cancel = cancel;
             let source = Source::Environment {
                 env,
@@ -174,7 +178,12 @@ pub(crate) fn model_free<'py>(
                 reference: reference.as_ref(),
             };
             lqc::learn(source, &job, &mut lqc::Silent).map_err(Failure::Algorithm)
-        })
+        };
+        if here {
+            compute_here(py, threads, run)
+        } else {
+            compute_with_calls(py, threads, calls, run)
+        }
     };
     let raised = match &mut chosen {
         Chosen::User(u) => u.raised.take(),

@@ -329,3 +329,22 @@ def test_certainty_equivalence_on_a_numpy_environment_matches_the_simulator():
     assert max(np.mean(mine), np.mean(ours)) <= 10 * min(np.mean(mine), np.mean(ours)), (mine, ours)
     r = q.model_free("ce", iterations=3)
     assert r.settings["algorithm"] == "model-free-ce" and r.stop.reason == "max_iterations"
+
+
+@pytest.mark.parametrize("algorithm, settings", [
+    ("rpg", {"rollouts": 200}),
+    ("ipo", {"rollouts": 1000, "horizon": 2, "critic": "on-policy"}),
+    ("ce", {}),
+])
+def test_a_numpy_environment_gives_the_same_bits_with_any_thread_count(algorithm, settings):
+    # One thread and the default (every core) run the core on the calling thread; three
+    # threads on two cores need a pool of their own, whose thread sends every call back.
+    # Zeroth-order RPG rolls out per-rollout policies (the reference engine's blocked
+    # kernel), on-policy IPO at 1000 rollouts sums LSTD-Q's products in parallel.
+    q = lqc.generate(20, 10, seed=1)
+    runs = [lqc.model_free(NumpyEnv(q), q.gamma, q.tau, algorithm, iterations=2, seed=3, threads=t, **settings)
+            for t in (1, None, 3)]
+    for r in runs[1:]:
+        assert np.array_equal(np.asarray(r.policy.K), np.asarray(runs[0].policy.K))
+        assert np.array_equal(np.asarray(r.policy.Sigma), np.asarray(runs[0].policy.Sigma))
+        assert np.array_equal(np.asarray(r.estimated_costs), np.asarray(runs[0].estimated_costs), equal_nan=True)

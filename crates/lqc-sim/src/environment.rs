@@ -278,7 +278,7 @@ pub trait Environment: Send {
         U: MatRef<'_, f64>,
         X_next: MatMut<'_, f64>,
         costs: &mut [f64],
-        meanwhile: &mut dyn FnMut(),
+        meanwhile: &mut (dyn FnMut() + Send),
     ) -> Result<(), EnvError> {
         let out = self.step_into(X, U, X_next, costs);
         meanwhile();

@@ -46,6 +46,23 @@ pub fn par() -> Par {
     }
 }
 
+/// `f` on this thread with `meanwhile` beside it on another of the pool's threads when the
+/// current call has more than one ([`threads`]), else `f` then `meanwhile`; returns once
+/// both are done. For a call into a user's environment (which must stay on this thread)
+/// and the learner's work that does not wait for its answer.
+pub fn beside_this_thread<T>(f: impl FnOnce() -> T, meanwhile: &mut (dyn FnMut() + Send)) -> T {
+    if threads() > 1 {
+        rayon::in_place_scope(|scope| {
+            scope.spawn(|_| meanwhile());
+            f()
+        })
+    } else {
+        let out = f();
+        meanwhile();
+        out
+    }
+}
+
 /// Clear the upper halves of the vector registers (`vzeroupper`) where the CPU has AVX.
 ///
 /// faer's AVX-512 product kernels return with those halves in use. Until they are

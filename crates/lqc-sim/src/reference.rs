@@ -12,7 +12,7 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::environment::{
     EntropyMode, EnvError, Environment, Factors, PolicyBatch, RolloutRequest, RolloutStats,
 };
-use crate::kernels::{column, column_mut};
+use crate::kernels::{column, column_mut, gemm_with, par};
 use crate::system::{LinearSystem, SystemError};
 
 /// An n×m matrix of standard normals from `rng`, column after column.
@@ -34,6 +34,14 @@ fn batch_seed(seed: u64, b: usize, batches: usize) -> u64 {
     } else {
         seed ^ (b as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
     }
+}
+
+/// `a b` with the current call's parallelism ([`par`]; faer's `*` would take its global
+/// one, every core, whatever the call's thread count). The same bits as `a * b`.
+fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    let mut c = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    gemm_with(c.as_mut(), Accum::Replace, a, b, 1.0, par());
+    c
 }
 
 /// The first non-finite entry of the columns `..kept` of `X` that `alive` marks.
@@ -319,7 +327,7 @@ fn rollout_batch<E: Environment + ?Sized>(
             break;
         }
         let U = match policies {
-            PolicyBatch::Shared { K, L } => L * &Z - K * &X,
+            PolicyBatch::Shared { K, L } => &product(L, Z.as_ref()) - &product(K, X.as_ref()),
             PolicyBatch::PerRollout { .. } => {
                 let (Ks, Ls) = packed.as_ref().expect("packed for per-rollout policies");
                 let mut U = Mat::<f64>::zeros(k, width);
@@ -333,10 +341,10 @@ fn rollout_batch<E: Environment + ?Sized>(
             if let Some(S) = out.S.as_mut() {
                 let scale = faer::Scale(disc / m_total);
                 if everyone {
-                    *S += &X * X.transpose() * scale;
+                    *S += product(X.as_ref(), X.transpose()) * scale;
                 } else {
                     let Xa = columns(X.as_ref(), &alive);
-                    *S += &Xa * Xa.transpose() * scale;
+                    *S += product(Xa.as_ref(), Xa.transpose()) * scale;
                 }
             }
             if t + 1 < req.horizon {

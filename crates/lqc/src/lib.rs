@@ -73,8 +73,9 @@ pub use matrix::spectral_radius;
 pub use model_free::CancelToken;
 pub use optimal::{solve_optimal, Optimum};
 pub use parallel::{
-    default_threads, for_model_free_batch, for_run_size, for_size, for_solve_size, with_threads,
-    MODEL_FREE_PARALLEL_MIN_ROLLOUTS, PARALLEL_MIN_N, PARALLEL_RUN_MIN_N, PARALLEL_SOLVE_MIN_N,
+    default_threads, for_model_free_batch, for_run_size, for_size, for_solve_size, runs_here,
+    with_threads, with_threads_here, MODEL_FREE_PARALLEL_MIN_ROLLOUTS, PARALLEL_MIN_N,
+    PARALLEL_RUN_MIN_N, PARALLEL_SOLVE_MIN_N,
 };
 pub use policy::GaussianPolicy;
 pub use problem::Lqc;

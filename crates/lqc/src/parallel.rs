@@ -101,16 +101,48 @@ pub fn for_model_free_batch<T>(rollouts: usize, f: impl FnOnce() -> T) -> T {
     sequential_below(MODEL_FREE_PARALLEL_MIN_ROLLOUTS, rollouts, f)
 }
 
+/// `threads`, or [`default_threads`] for `None`; 0 is an error.
+fn resolve(threads: Option<usize>) -> Result<usize, SettingsError> {
+    match threads {
+        Some(0) => Err(SettingsError::Zero { setting: "threads" }),
+        Some(t) => Ok(t),
+        None => default_threads(),
+    }
+}
+
+/// Whether [`with_threads_here`] runs `f` on the calling thread: for one thread, or for
+/// as many as the pool the caller is in (outside any pool, rayon's global one).
+pub fn runs_here(threads: Option<usize>) -> Result<bool, SettingsError> {
+    let threads = resolve(threads)?;
+    Ok(threads == 1 || threads == rayon::current_num_threads())
+}
+
+/// [`with_threads`], on the calling thread wherever [`runs_here`] says so: one thread is
+/// `lqc_sim::kernels::sequential` there (the same bits as a pool of one: kernels split
+/// outputs, not sums), the pool's own count is that pool. For a computation that calls
+/// back into code that must run on this thread (a user's Python environment: Python
+/// delivers signals to the main thread, so a `step` that sleeps or spins is interrupted
+/// there), without a hand-off to a pool thread and back at every call.
+pub fn with_threads_here<T: Send>(
+    threads: Option<usize>,
+    f: impl FnOnce() -> T + Send,
+) -> Result<T, SettingsError> {
+    let t = resolve(threads)?;
+    if t == rayon::current_num_threads() {
+        Ok(f())
+    } else if t == 1 {
+        Ok(lqc_sim::kernels::sequential(f))
+    } else {
+        with_threads(Some(t), f)
+    }
+}
+
 /// Run `f` with `threads` threads (`None`: [`default_threads`]).
 pub fn with_threads<T: Send>(
     threads: Option<usize>,
     f: impl FnOnce() -> T + Send,
 ) -> Result<T, SettingsError> {
-    let threads = match threads {
-        Some(0) => return Err(SettingsError::Zero { setting: "threads" }),
-        Some(t) => t,
-        None => default_threads()?,
-    };
+    let threads = resolve(threads)?;
     if threads == rayon::current_num_threads() {
         return Ok(f());
     }

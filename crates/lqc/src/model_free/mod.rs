@@ -30,6 +30,7 @@ pub use critic::{Critic, MIN_TRANSITIONS_PER_FEATURE, WEIGHT_SCALE};
 pub use env::{default_horizon, Simulator};
 pub use estimator::{cholesky_chain_rule, estimate_gradients, GradientEstimate, Smoothing};
 pub use learner::{ModelFreeIpo, ModelFreeRpg};
+pub use lqc_sim::kernels::beside_this_thread;
 pub use lqc_sim::{
     CancelToken, EntropyMode, EnvError, Environment, Factors, Objective, PolicyBatch,
     ReferenceSimulator, RolloutRequest, RolloutStats, Transition,
