@@ -2,7 +2,7 @@
 //! products, `rand_distr` normals from ChaCha8 streams). It defines what the fast engine
 //! computes; `tests/contract.rs` checks that the two agree.
 
-use faer::reborrow::ReborrowMut;
+use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef};
 use multiversion::multiversion;
 use rand::SeedableRng;
@@ -58,13 +58,10 @@ fn non_finite_state(X: MatRef<'_, f64>, alive: &[bool]) -> Option<(usize, f64)> 
 /// the padding of a fixed batch, reuse it). Each entry is the sum, from `0` and in this
 /// order, of `z_l L_p[i, l]` over the columns `l` of `L_p` and then of `(-x_c) K_p[i, c]`
 /// over the columns `c` of `K_p`, one product and one addition at a time (no fused
-/// multiply–add). That order makes each entry one chain of dependent additions, so the
-/// kernel runs [`ROLLOUT_GROUP`] rollouts' chains side by side, [`ROW_BLOCK`] rows at a
-/// time in registers ([`group_rows`]): the same numbers as one entry at a time, several
-/// times as fast. The loop streams every rollout's own matrices, so it is compiled for
-/// AVX-512 and AVX2 too and dispatched at run time (the same operations in the same order
-/// in every copy).
-#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+/// multiply–add): the draws' part ([`action_sums`] from zero), then the states' part
+/// added to it (the draws' part can be summed before the states are known, while the
+/// environment computes them).
+#[cfg(test)]
 fn per_rollout_actions(
     Ks: &Packed,
     Ls: &Packed,
@@ -72,29 +69,41 @@ fn per_rollout_actions(
     Z: MatRef<'_, f64>,
     mut U: MatMut<'_, f64>,
 ) {
-    let last = Ks.len().max(Ls.len()) - 1;
+    action_sums(Ls, Z, 1.0, U.rb_mut(), false);
+    action_sums(Ks, X, -1.0, U, true);
+}
+
+/// `U[:, j] (+)= sum_c (sign V[c, j]) M_j[:, c]` for each rollout `j` with its factor
+/// `M_j` of `factors` (the last past the end), from zero or (`add`) from `U`, each entry's
+/// terms in the order of `c`, a product and an addition at a time. Each entry is one
+/// chain of dependent additions, so the kernel runs [`ROLLOUT_GROUP`] rollouts' chains
+/// side by side, [`ROW_BLOCK`] rows at a time in registers ([`group_rows`]): the same
+/// numbers as one entry at a time, several times as fast. It streams every rollout's
+/// own matrix, so it is compiled for AVX-512 and AVX2 too and dispatched at run time (the
+/// same operations in the same order in every copy).
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn action_sums(factors: &Packed, V: MatRef<'_, f64>, sign: f64, mut U: MatMut<'_, f64>, add: bool) {
     let (k, m) = (U.nrows(), U.ncols());
-    let policy = |j: usize| {
-        let p = j.min(last);
-        (Ks.get(p), Ls.get(p))
-    };
     let mut j = 0;
     while j < m {
         let g = ROLLOUT_GROUP.min(m - j);
         let group: [Rollout<'_>; ROLLOUT_GROUP] = std::array::from_fn(|r| {
             let jr = j + r.min(g - 1);
-            let (K, L) = policy(jr);
             Rollout {
-                K,
-                L,
-                x: column(X, jr),
-                z: column(Z, jr),
+                M: factors.get(jr),
+                v: column(V, jr),
             }
         });
         let mut first = 0;
         while first < k {
             let rows = ROW_BLOCK.min(k - first);
-            let acc = group_rows(&group, first);
+            let mut acc = [[0.0f64; ROW_BLOCK]; ROLLOUT_GROUP];
+            if add {
+                for (r, acc) in acc.iter_mut().enumerate().take(g) {
+                    acc[..rows].copy_from_slice(&column(U.rb(), j + r)[first..first + rows]);
+                }
+            }
+            group_rows(&mut acc, &group, sign, first);
             for (r, acc) in acc.iter().enumerate().take(g) {
                 column_mut(U.rb_mut(), j + r)[first..first + rows].copy_from_slice(&acc[..rows]);
             }
@@ -104,19 +113,16 @@ fn per_rollout_actions(
     }
 }
 
-/// Rollouts whose action sums [`per_rollout_actions`] runs side by side.
+/// Rollouts whose sums [`action_sums`] runs side by side.
 const ROLLOUT_GROUP: usize = 4;
 
-/// Rows per register block of [`per_rollout_actions`]: one AVX-512 vector of `f64`.
+/// Rows per register block of [`action_sums`]: one AVX-512 vector of `f64`.
 const ROW_BLOCK: usize = 8;
 
-/// One rollout's policy factors (as their column-major storage and column stride) and its
-/// state and draw.
+/// One rollout's factor (packed) and the vector it multiplies.
 struct Rollout<'a> {
-    K: Columns<'a>,
-    L: Columns<'a>,
-    x: &'a [f64],
-    z: &'a [f64],
+    M: Columns<'a>,
+    v: &'a [f64],
 }
 
 /// Every rollout's matrix of one factor of a [`PolicyBatch::PerRollout`], packed one after
@@ -154,11 +160,6 @@ impl Packed {
         }
     }
 
-    /// The number of distinct matrices (1 for a shared factor).
-    fn len(&self) -> usize {
-        self.count
-    }
-
     /// Rollout `j`'s matrix (the last one past the end, the only one if shared).
     #[inline(always)]
     fn get(&self, j: usize) -> Columns<'_> {
@@ -191,27 +192,21 @@ impl<'a> Columns<'a> {
     }
 }
 
-/// Rows `first..first + ROW_BLOCK` of `L z - K x` for each rollout of `group`, each entry
-/// summed as [`per_rollout_actions`] says (rows past the matrices' last are sums of other
-/// entries, for the caller to drop).
+/// Adds rows `first..first + ROW_BLOCK` of `sum_c (sign v_c) M[:, c]` to `acc` for each
+/// rollout of `group`, as [`action_sums`] says (rows past the matrices' last are sums of
+/// other entries, for the caller to drop).
 #[inline(always)]
 fn group_rows(
+    acc: &mut [[f64; ROW_BLOCK]; ROLLOUT_GROUP],
     group: &[Rollout<'_>; ROLLOUT_GROUP],
+    sign: f64,
     first: usize,
-) -> [[f64; ROW_BLOCK]; ROLLOUT_GROUP] {
-    let mut acc = [[0.0f64; ROW_BLOCK]; ROLLOUT_GROUP];
-    let k = group[0].z.len();
-    for l in 0..k {
+) {
+    for c in 0..group[0].v.len() {
         for (acc, g) in acc.iter_mut().zip(group) {
-            add_column(acc, g.L.col(l, first), g.z[l]);
+            add_column(acc, g.M.col(c, first), sign * g.v[c]);
         }
     }
-    for c in 0..group[0].x.len() {
-        for (acc, g) in acc.iter_mut().zip(group) {
-            add_column(acc, g.K.col(c, first), -g.x[c]);
-        }
-    }
-    acc
 }
 
 /// `acc[i] += a * col[i]` (a product, then an addition).
@@ -319,22 +314,34 @@ fn rollout_batch<E: Environment + ?Sized>(
     let mut costs = vec![0.0; kept];
     let (mut Xn, mut c, mut disc) = (Mat::<f64>::zeros(n, width), vec![0.0; width], 1.0);
     let m_total = req.rollouts as f64;
-    // The draws of step t + 1 and the statistics of step t's states are made while the
-    // environment computes step t (`step_into_while`): the same draws in the same order.
+    // The draws of step t + 1, their part of the actions and the statistics of step t's
+    // states are made while the environment computes step t (`step_into_while`): the same
+    // draws in the same order, and the same sums.
+    let draws_part = |Z: &Mat<f64>| -> Mat<f64> {
+        match policies {
+            PolicyBatch::Shared { L, .. } => product(L, Z.as_ref()),
+            PolicyBatch::PerRollout { .. } => {
+                let (_, Ls) = packed.as_ref().expect("packed for per-rollout policies");
+                let mut U = Mat::<f64>::zeros(k, width);
+                action_sums(Ls, Z.as_ref(), 1.0, U.as_mut(), false);
+                U
+            }
+        }
+    };
     let mut Z = normals(&mut rng, k, width);
+    let mut U_draws = Some(draws_part(&Z));
     for t in 0..req.horizon {
         if req.cancel.is_cancelled() || !alive.iter().any(|&a| a) {
             break;
         }
-        let U = match policies {
-            PolicyBatch::Shared { K, L } => &product(L, Z.as_ref()) - &product(K, X.as_ref()),
+        let mut U = U_draws.take().expect("the draws' part of this step");
+        match policies {
+            PolicyBatch::Shared { K, .. } => U = &U - &product(K, X.as_ref()),
             PolicyBatch::PerRollout { .. } => {
-                let (Ks, Ls) = packed.as_ref().expect("packed for per-rollout policies");
-                let mut U = Mat::<f64>::zeros(k, width);
-                per_rollout_actions(Ks, Ls, X.as_ref(), Z.as_ref(), U.as_mut());
-                U
+                let (Ks, _) = packed.as_ref().expect("packed for per-rollout policies");
+                action_sums(Ks, X.as_ref(), -1.0, U.as_mut(), true);
             }
-        };
+        }
         let everyone = kept == width && alive.iter().all(|&a| a);
         let mut Z_next = None;
         let mut meanwhile = || {
@@ -348,7 +355,8 @@ fn rollout_batch<E: Environment + ?Sized>(
                 }
             }
             if t + 1 < req.horizon {
-                Z_next = Some(normals(&mut rng, k, width));
+                let Z = normals(&mut rng, k, width);
+                Z_next = Some((draws_part(&Z), Z));
             }
         };
         env.step_into_while(X.as_ref(), U.as_ref(), Xn.as_mut(), &mut c, &mut meanwhile)?;
@@ -410,8 +418,8 @@ fn rollout_batch<E: Environment + ?Sized>(
         alive = going;
         std::mem::swap(&mut X, &mut Xn);
         disc *= req.objective.gamma;
-        if let Some(next) = Z_next {
-            Z = next;
+        if let Some((U_next, Z_next)) = Z_next {
+            (U_draws, Z) = (Some(U_next), Z_next);
         }
     }
     out.costs.extend_from_slice(&costs);
