@@ -20,6 +20,7 @@
 use std::sync::mpsc::{sync_channel, Sender};
 use std::sync::Arc;
 
+use faer::reborrow::ReborrowMut;
 use faer::{Mat, MatMut, MatRef};
 use lqc::model_free::{EnvError, Environment};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
@@ -73,6 +74,19 @@ fn read_rows(
     m: usize,
     n: usize,
 ) -> Result<Mat<f64>, EnvError> {
+    let mut X = Mat::<f64>::zeros(n, m);
+    read_rows_into(obj, method, what, X.as_mut())?;
+    Ok(X)
+}
+
+/// [`read_rows`] into `X` (n×m).
+fn read_rows_into(
+    obj: &Bound<'_, PyAny>,
+    method: &'static str,
+    what: &str,
+    mut X: MatMut<'_, f64>,
+) -> Result<(), EnvError> {
+    let (n, m) = (X.nrows(), X.ncols());
     let wrong = || {
         EnvError::Failed {
         method,
@@ -89,15 +103,23 @@ fn read_rows(
     let view = array.readonly();
     // A C-ordered m×n array is the n×m column-major matrix: copy its rows as columns.
     if let Ok(data) = view.as_slice() {
-        let mut X = Mat::<f64>::zeros(n, m);
         for j in 0..m {
-            X.col_as_slice_mut(j)
+            X.rb_mut()
+                .col_mut(j)
+                .try_as_col_major_mut()
+                .expect("faer columns are contiguous")
+                .as_slice_mut()
                 .copy_from_slice(&data[j * n..(j + 1) * n]);
         }
-        return Ok(X);
+        return Ok(());
     }
     let v = view.as_array();
-    Ok(Mat::from_fn(n, m, |i, j| v[[j, i]]))
+    for j in 0..m {
+        for i in 0..n {
+            X[(i, j)] = v[[j, i]];
+        }
+    }
+    Ok(())
 }
 
 /// A length-m float64 (or bool) numpy vector.
@@ -305,6 +327,17 @@ fn read_step(
     m: usize,
     n: usize,
 ) -> PyResult<Result<(Mat<f64>, Vec<f64>, Option<Vec<bool>>), EnvError>> {
+    let (mut Xn, mut c) = (Mat::<f64>::zeros(n, m), vec![0.0; m]);
+    Ok(read_step_into(out, Xn.as_mut(), &mut c)?.map(|done| (Xn, c, done)))
+}
+
+/// [`read_step`] into `X_next` (n×m) and `costs` (m); returns the terminated flags, if any.
+fn read_step_into(
+    out: &Bound<'_, PyAny>,
+    X_next: MatMut<'_, f64>,
+    costs: &mut [f64],
+) -> PyResult<Result<Option<Vec<bool>>, EnvError>> {
+    let m = X_next.ncols();
     let Ok(items) = out.cast::<PyTuple>() else {
         return Ok(Err(EnvError::Failed {
             method: "step",
@@ -326,19 +359,18 @@ fn read_step(
     let (Xn, c) = (items.get_item(0)?, items.get_item(1)?);
     let done = (items.len() == 3).then(|| items.get_item(2)).transpose()?;
     let read = || -> Result<_, EnvError> {
-        let Xn = read_rows(&Xn, "step", "the next states", m, n)?;
-        let c = read_vector::<f64>(&c, "step", "the costs", "float64", m)?;
-        let done = match &done {
-            Some(done) => Some(read_vector::<bool>(
+        read_rows_into(&Xn, "step", "the next states", X_next)?;
+        costs.copy_from_slice(&read_vector::<f64>(&c, "step", "the costs", "float64", m)?);
+        match &done {
+            Some(done) => Ok(Some(read_vector::<bool>(
                 done,
                 "step",
                 "the terminated flags",
                 "bool",
                 m,
-            )?),
-            None => None,
-        };
-        Ok((Xn, c, done))
+            )?)),
+            None => Ok(None),
+        }
     };
     Ok(read())
 }
@@ -381,10 +413,44 @@ impl Environment for PyEnvironment {
         costs: &mut [f64],
         meanwhile: &mut (dyn FnMut() + Send),
     ) -> Result<(), EnvError> {
-        let (Xn, c) = self.step_while(X, U, meanwhile)?;
-        X_next.copy_from(&Xn);
-        costs.copy_from_slice(&c);
-        Ok(())
+        if self.calls.is_some() {
+            let (Xn, c) = self.step_while(X, U, meanwhile)?;
+            X_next.copy_from(&Xn);
+            costs.copy_from_slice(&c);
+            return Ok(());
+        }
+        // On this thread: the answer is read straight into the caller's buffers.
+        let (n, m) = (self.n, X.ncols());
+        let (X_rows, U_rows) = ((rows_vec(X), n), (rows_vec(U), U.nrows()));
+        let env = Arc::clone(&self.env);
+        let call = || {
+            Python::attach(|py| -> Result<Result<Option<Vec<bool>>, EnvError>, PyErr> {
+                py.check_signals()?;
+                let as_np = |(data, width): (Vec<f64>, usize)| -> PyResult<Bound<'_, PyAny>> {
+                    Ok(PyArray1::from_vec(py, data).reshape([m, width])?.into_any())
+                };
+                let out = env
+                    .bind(py)
+                    .call_method1("step", (as_np(X_rows)?, as_np(U_rows)?))?;
+                read_step_into(&out, X_next.rb_mut(), costs)
+            })
+        };
+        match lqc::model_free::beside_this_thread(call, meanwhile) {
+            Ok(Ok(done)) => {
+                self.terminated = done;
+                self.samples += m as u64;
+                Ok(())
+            }
+            Ok(Err(e)) => Err(e),
+            Err(e) => {
+                let message = format!("raised {e}");
+                self.raised = Some(e);
+                Err(EnvError::Failed {
+                    method: "step",
+                    message,
+                })
+            }
+        }
     }
 
     fn terminated(&self) -> Option<&[bool]> {
