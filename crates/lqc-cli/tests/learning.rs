@@ -513,7 +513,11 @@ fn model_free_rpg_from_the_critic_is_selected_by_a_flag_and_recorded() {
     let v = json(&out);
     assert_eq!(v["settings"]["gradient"], "critic");
     assert_eq!(v["settings"]["critic_rollouts"], 1);
-    assert_eq!(v["settings"]["critic_every"], 25);
+    assert_eq!(v["settings"]["critic_every"], 35);
+    assert_eq!(
+        v["settings"]["critic_explore"],
+        lqc::settings::DEFAULT_EXPLORE
+    );
     assert_eq!(v["settings"]["critic_warmup"], 3);
     let e = v["iterations"].as_array().unwrap().last().unwrap()["normalized_error"]
         .as_f64()

@@ -158,6 +158,27 @@ impl Algorithm {
         })
     }
 
+    /// The settings of an annealed run's stages: a replayed critic's unset behaviour
+    /// covariance is the policy's own ([`crate::settings::ANNEALED_EXPLORE`]); a set one
+    /// stays.
+    pub(crate) fn annealed(mut self) -> Self {
+        use crate::settings::ANNEALED_EXPLORE;
+        match &mut self {
+            Self::ModelFreeIpo(s) => {
+                if let IpoCritic::Replayed(r) = &mut s.critic {
+                    r.explore.get_or_insert(ANNEALED_EXPLORE);
+                }
+            }
+            Self::ModelFreeRpg(s) => {
+                if let Gradient::Critic(c) = &mut s.gradient {
+                    c.critic_explore.get_or_insert(ANNEALED_EXPLORE);
+                }
+            }
+            _ => {}
+        }
+        self
+    }
+
     /// Rollouts of one model-free update (0 for exact algorithms).
     pub fn rollouts(&self) -> usize {
         match self {

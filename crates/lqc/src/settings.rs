@@ -338,11 +338,15 @@ pub struct CriticSettings {
     /// kept with equal weight; off-policy LSTD-Q with exact features adds no bias from
     /// them).
     pub critic_forget: f64,
-    /// Fresh rollouts are collected every `critic_every` updates (default 25); the updates
+    /// Fresh rollouts are collected every `critic_every` updates (default 35); the updates
     /// between re-evaluate the moved policy on the data so far (off-policy, at no sample
     /// cost). RPG's Lemma 4.3 steps need hundreds of updates, so this, not the number of
-    /// rollouts, sets its sample cost.
+    /// rollouts, sets its sample cost (with `critic_explore` 8: 1e-2 after a median 1188
+    /// state-steps at n = 10 with 30, 1056 with 35; 1e-4 after 31 284 and 45 078).
     pub critic_every: usize,
+    /// The rollouts explore with `N(-K x, critic_explore Sigma)`, as IPO's replayed
+    /// critic's `explore` (`None`: [`DEFAULT_EXPLORE`], or 1 in an annealed run).
+    pub critic_explore: Option<f64>,
 }
 
 impl Default for CriticSettings {
@@ -351,7 +355,8 @@ impl Default for CriticSettings {
             critic_rollouts: 1,
             critic_warmup: 2,
             critic_forget: 0.0,
-            critic_every: 25,
+            critic_every: 35,
+            critic_explore: None,
         }
     }
 }
@@ -387,7 +392,7 @@ impl ModelFreeRpgSettings {
                 positive(setting, value)?;
             }
         }
-        match &self.gradient {
+        match &mut self.gradient {
             Gradient::ZerothOrder(z) => {
                 at_least_one("rollouts", z.rollouts)?;
                 positive("radius", z.radius)?;
@@ -400,6 +405,8 @@ impl ModelFreeRpgSettings {
                 at_least_one("critic_warmup", c.critic_warmup)?;
                 at_least_one("critic_every", c.critic_every)?;
                 forget_fraction("critic_forget", c.critic_forget)?;
+                explore_factor("critic_explore", c.critic_explore)?;
+                c.critic_explore.get_or_insert(DEFAULT_EXPLORE);
             }
         }
         Ok(self)
@@ -454,7 +461,29 @@ pub struct ReplaySettings {
     pub warmup: usize,
     /// Old transitions lose this fraction of their weight an update (default 0).
     pub forget: f64,
+    /// The rollouts explore with `N(-K x, explore Sigma)` (1: the policy itself). The
+    /// critic is off-policy, so it still estimates the current policy's Q-function, from
+    /// better-excited data. `None`: [`DEFAULT_EXPLORE`], or 1 in an annealed run (see
+    /// [`ModelFreeIpoSettings::validated`]).
+    pub explore: Option<f64>,
 }
+
+/// The default behaviour covariance of a replayed critic's rollouts, as a multiple of the
+/// policy's `Sigma` (settings `explore`, `critic_explore`). LSTD-Q's error falls with the
+/// spread of the actions it sees: on the benchmark problems (`lqc generate --seed 1
+/// --noise 0.01`, 5 seeds, medians) replayed IPO reaches 1e-2 and 1e-4 after 1848 and
+/// more than 79 332 state-steps at n = 10, k = 5 with 1 (14x and more than 5x certainty
+/// equivalence's), after 396 and 34 980 with 8 (3.0x and 2.2x); at n = 4, k = 2 after
+/// 264 and 9240 with 1, 264 and 3036 with 8 (2.0x and 1.0x). BENCHMARKS.md, "Session 13".
+///
+/// Discount annealing runs its stages with the policy's own covariance (1) unless a run
+/// sets one: on the unstable systems of `tests/anneal.rs` wider exploration (2 already)
+/// stalled the schedule or ended in a policy that was not stabilizing, as the early
+/// stages' states grow with the noise.
+pub const DEFAULT_EXPLORE: f64 = 8.0;
+
+/// The behaviour covariance factor of an annealed run's critics when none is set.
+pub const ANNEALED_EXPLORE: f64 = 1.0;
 
 impl Default for ReplaySettings {
     fn default() -> Self {
@@ -462,6 +491,7 @@ impl Default for ReplaySettings {
             rollouts: 2,
             warmup: 2,
             forget: 0.0,
+            explore: None,
         }
     }
 }
@@ -498,18 +528,34 @@ impl ModelFreeIpoSettings {
         }
     }
 
-    /// Check every field, and resolve the horizon for discount `gamma`.
+    /// Check every field, and resolve the horizon for discount `gamma` and the replayed
+    /// critic's `explore` ([`DEFAULT_EXPLORE`] when unset).
     pub fn validated(mut self, gamma: f64) -> Result<Self, SettingsError> {
-        match &self.critic {
+        match &mut self.critic {
             IpoCritic::Replayed(r) => {
                 at_least_one("rollouts", r.rollouts)?;
                 at_least_one("warmup", r.warmup)?;
                 forget_fraction("forget", r.forget)?;
+                explore_factor("explore", r.explore)?;
+                r.explore.get_or_insert(DEFAULT_EXPLORE);
             }
             IpoCritic::OnPolicy(o) => at_least_one("rollouts", o.rollouts)?,
         }
         self.horizon = Some(resolve_horizon(self.horizon, gamma)?);
         Ok(self)
+    }
+}
+
+/// `value` must be finite and at least 1 (a behaviour covariance narrower than the
+/// policy's would excite the critic's features less than the policy itself).
+fn explore_factor(setting: &'static str, value: Option<f64>) -> Result<(), SettingsError> {
+    let Some(value) = value else { return Ok(()) };
+    if value.is_finite() && value >= 1.0 {
+        Ok(())
+    } else {
+        Err(SettingsError::Malformed(format!(
+            "{setting} must be a finite number of at least 1 (the rollouts' covariance as a multiple of Sigma), got {value}"
+        )))
     }
 }
 

@@ -714,44 +714,104 @@ fn median_reach(runs: &[lqc::Run], target: f64) -> f64 {
     v[v.len() / 2]
 }
 
-/// The frontier at n = 4, k = 2 with every learner's defaults, 5 seeds: IPO on the
-/// replayed critic and critic RPG reach 1e-2 and 1e-4 within 10x certainty equivalence's
-/// median state-steps (measured: CE 132 and 3036; IPO 264 and ~9000; critic RPG ~1100
-/// and ~9200), and IPO reaches 1e-4.
+/// The frontier with every learner's defaults, 5 seeds, at n = 4, k = 2 and at n = 10,
+/// k = 5 (there three times the default updates for every learner, as `lqc experiment
+/// model-free` runs them): IPO on the replayed critic and critic RPG reach 1e-2 and 1e-4
+/// within 10x certainty equivalence's median state-steps (measured at n = 4: CE 132 and
+/// 3036, IPO 264 and 3036, critic RPG 792 and 2376; at n = 10: CE 132 and 15 576, IPO 396
+/// and 34 980, critic RPG 1056 and 45 078), and both reach 1e-4.
 #[test]
 fn replayed_ipo_and_critic_rpg_stand_within_10x_of_certainty_equivalence() {
-    let p = benchmark_problem(4, 2);
-    let runs = |algorithm: Algorithm| -> Vec<lqc::Run> {
-        (1..=5)
-            .map(|seed| {
-                let run = RunSettings {
-                    seed,
-                    ..algorithm.default_run()
-                };
-                learn(
-                    Source::Problem(&p),
-                    &job(algorithm.clone(), run),
-                    &mut lqc::Silent,
-                )
-                .unwrap()
-                .run
-            })
-            .collect()
-    };
-    let ce = runs(Algorithm::default_for("model-free-ce").unwrap());
-    let ipo = runs(Algorithm::default_for("model-free-ipo").unwrap());
-    let critic = runs(Algorithm::ModelFreeRpg(ModelFreeRpgSettings::critic()));
-    for target in [1e-2, 1e-4] {
-        let base = median_reach(&ce, target);
-        for (name, r) in [("ipo", &ipo), ("critic rpg", &critic)] {
-            let m = median_reach(r, target);
-            assert!(
-                m <= 10.0 * base,
-                "{name} to {target:e}: {m} state-steps against certainty equivalence's {base}"
-            );
+    for (n, k, scale) in [(4, 2, 1), (10, 5, 3)] {
+        let p = benchmark_problem(n, k);
+        let runs = |algorithm: Algorithm| -> Vec<lqc::Run> {
+            (1..=5)
+                .map(|seed| {
+                    let run = RunSettings {
+                        seed,
+                        max_iterations: algorithm.default_iterations() * scale,
+                        ..algorithm.default_run()
+                    };
+                    learn(
+                        Source::Problem(&p),
+                        &job(algorithm.clone(), run),
+                        &mut lqc::Silent,
+                    )
+                    .unwrap()
+                    .run
+                })
+                .collect()
+        };
+        let ce = runs(Algorithm::default_for("model-free-ce").unwrap());
+        let ipo = runs(Algorithm::default_for("model-free-ipo").unwrap());
+        let critic = runs(Algorithm::ModelFreeRpg(ModelFreeRpgSettings::critic()));
+        for target in [1e-2, 1e-4] {
+            let base = median_reach(&ce, target);
+            for (name, r) in [("ipo", &ipo), ("critic rpg", &critic)] {
+                let m = median_reach(r, target);
+                assert!(
+                    m <= 10.0 * base,
+                    "n = {n}: {name} to {target:e}: {m} state-steps against certainty equivalence's {base}"
+                );
+            }
         }
     }
-    assert!(median_reach(&ipo, 1e-4).is_finite());
+}
+
+/// Exploration is the replayed critics' default outside annealing and the policy's own
+/// covariance inside it; the record's estimate of an exploring run's cost is the critic's
+/// value of the policy (not the wider behaviour policy's cost): its mean over the run
+/// stays within 25% of the exact cost, where the behaviour policy costs more.
+#[test]
+fn replayed_critics_explore_and_estimate_the_policys_own_cost() {
+    let p = benchmark_problem(4, 2);
+    let run = RunSettings {
+        seed: 2,
+        record_gradients: false,
+        ..RunSettings::with_iterations(200)
+    };
+    let out = learn(
+        Source::Problem(&p),
+        &job(
+            Algorithm::default_for("model-free-ipo").unwrap(),
+            run.clone(),
+        ),
+        &mut lqc::Silent,
+    )
+    .unwrap();
+    match &out.algorithm {
+        Algorithm::ModelFreeIpo(s) => match &s.critic {
+            lqc::settings::IpoCritic::Replayed(r) => {
+                assert_eq!(r.explore, Some(lqc::settings::DEFAULT_EXPLORE))
+            }
+            other => panic!("{other:?}"),
+        },
+        other => panic!("{other:?}"),
+    }
+    let later: Vec<&lqc::Record> = out.run.history.iter().skip(20).collect();
+    let est: Vec<f64> = later.iter().filter_map(|r| r.estimated_cost).collect();
+    let exact = later.iter().map(|r| r.cost).sum::<f64>() / later.len() as f64;
+    let mean = est.iter().sum::<f64>() / est.len() as f64;
+    assert!(est.len() > 100);
+    assert!(
+        (mean - exact).abs() <= 0.25 * exact,
+        "estimate {mean} against {exact}"
+    );
+    // Annealed: the policy's own covariance unless set.
+    let annealed = Job {
+        anneal: Some(lqc::anneal::AnnealSettings::default()),
+        ..job(Algorithm::default_for("model-free-ipo").unwrap(), run)
+    };
+    let out = learn(Source::Problem(&p), &annealed, &mut lqc::Silent).unwrap();
+    match &out.algorithm {
+        Algorithm::ModelFreeIpo(s) => match &s.critic {
+            lqc::settings::IpoCritic::Replayed(r) => {
+                assert_eq!(r.explore, Some(lqc::settings::ANNEALED_EXPLORE))
+            }
+            other => panic!("{other:?}"),
+        },
+        other => panic!("{other:?}"),
+    }
 }
 
 /// A replayed critic's warm-up goes on until it holds 2 transitions a feature: with

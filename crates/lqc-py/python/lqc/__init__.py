@@ -575,10 +575,11 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
     **settings
         The learner's other settings by name: IPO's ``critic`` (``"replayed"``, the
         default: LSTD-Q over every transition so far, or ``"on-policy"``), ``warmup``,
-        ``forget``; RPG's ``radius``, ``eta1``, ``eta2``, ``smoothing``, ``entropy``,
+        ``forget``, ``explore`` (the rollouts' covariance as a multiple of ``Sigma``,
+        default 8; 1 in an annealed run); RPG's ``radius``, ``eta1``, ``eta2``, ``smoothing``, ``entropy``,
         ``decay_after``, ``step_scale``, ``sigma_halvings``, ``gradient``
         (``"zeroth-order"`` or ``"critic"``), ``critic_rollouts``, ``critic_warmup``,
-        ``critic_forget``, ``critic_every``. An unknown key, or one of another
+        ``critic_forget``, ``critic_every``, ``critic_explore``. An unknown key, or one of another
         estimator, is an ``InvalidInputError`` that lists the known ones.
 
     Returns

@@ -20,13 +20,21 @@ use lqc_io::error::{UserError, UserResult};
 /// The error levels of the table.
 const LEVELS: [f64; 4] = [1e-1, 1e-2, 1e-3, 1e-4];
 
-/// A learner of the comparison: its key (CSV), its label, its settings and updates.
+/// A learner of the comparison: its key (CSV), its label, its settings and updates (at
+/// the larger size, times [`LARGER_SIZE_UPDATES`] if it `scales`).
 struct Learner {
     key: &'static str,
     label: &'static str,
     algorithm: Algorithm,
     iterations: usize,
+    scales: bool,
 }
+
+/// At n = 10, k = 5 the learners that keep every transition (certainty equivalence, the
+/// replayed critics) run three times their default updates (79 200 state-steps instead
+/// of 26 400), all alike: replayed IPO's median error reaches 1e-4 after ~35 000
+/// state-steps there. Zeroth-order RPG keeps its updates (1.3e8 state-steps already).
+const LARGER_SIZE_UPDATES: usize = 3;
 
 /// The learners, with the library's defaults; `--quick` shortens zeroth-order RPG to 60
 /// updates of 60 perturbations (the decay after 2/5 of them, as the defaults do).
@@ -54,24 +62,28 @@ fn learners(quick: bool) -> Vec<Learner> {
             label: "certainty equivalence",
             iterations: ce.default_iterations(),
             algorithm: ce,
+            scales: true,
         },
         Learner {
             key: "ipo",
             label: "IPO (replayed critic)",
             iterations: ipo.default_iterations(),
             algorithm: ipo,
+            scales: true,
         },
         Learner {
             key: "rpg-critic",
             label: "RPG (critic)",
             iterations: critic.default_iterations(),
             algorithm: critic,
+            scales: true,
         },
         Learner {
             key: "rpg",
             label: "RPG (Algorithm 1, zeroth-order)",
             iterations: rpg_iters,
             algorithm: rpg,
+            scales: false,
         },
     ]
 }
@@ -187,6 +199,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
         "seeds": seeds,
         "learners": learners.iter().map(|l| json!({
             "key": l.key, "label": l.label, "settings": l.algorithm, "iterations": l.iterations,
+            "iterations_at_the_larger_size": if l.scales { l.iterations * LARGER_SIZE_UPDATES } else { l.iterations },
         })).collect::<Vec<_>>(),
         "initial_policy": lqc_io::runfile::PAPER_INITIAL,
         "rng": format!("run seed s: {}", lqc::model_free::seeds::description()),
@@ -208,10 +221,15 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
                 if watch.reporter.notes() {
                     eprintln!("model-free n = {n}, k = {k}: {}, seed {seed} ...", l.key);
                 }
+                let iterations = if pi > 0 && l.scales {
+                    l.iterations * LARGER_SIZE_UPDATES
+                } else {
+                    l.iterations
+                };
                 let job = Job {
                     run: RunSettings {
                         seed,
-                        max_iterations: l.iterations,
+                        max_iterations: iterations,
                         cancel: watch.cancel.clone(),
                         ..l.algorithm.default_run()
                     },

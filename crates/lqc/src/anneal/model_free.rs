@@ -278,6 +278,7 @@ pub(crate) fn on_env(
     };
     anneal_settings.validate()?;
     run_settings.validate()?;
+    let algorithm = &algorithm.clone().annealed();
     let init =
         init.unwrap_or_else(|| GaussianPolicy::paper_initial_of(env.state_dim(), env.action_dim()));
     let mut schedule = GrowthSchedule {

@@ -25,6 +25,7 @@ use crate::linalg::{cholesky_lower, eigenvalues_sym, inverse_spd, mul, norm_2};
 use crate::policy::GaussianPolicy;
 use crate::settings::{Gradient, IpoCritic, ModelFreeIpoSettings, ModelFreeRpgSettings};
 use crate::theory::lemma_4_3;
+use faer::{Mat, MatRef};
 
 /// `m` rollouts of the current policy with their transitions (the data of LSTD-Q), and
 /// the mean of their discounted soft costs (exact entropy mean): the learner's estimate
@@ -38,8 +39,27 @@ pub(super) fn on_policy_transitions(
     objective: Objective,
     cancel: &CancelToken,
 ) -> Result<(RolloutStats, f64), AlgorithmError> {
-    let L = cholesky_lower(policy.Sigma())
+    behaviour_transitions(env, policy, 1.0, m, horizon, seed, objective, cancel)
+}
+
+/// [`on_policy_transitions`] of the behaviour policy `N(-K x, explore Sigma)` (the mean
+/// cost is then the behaviour policy's).
+#[allow(clippy::too_many_arguments)]
+fn behaviour_transitions(
+    env: &mut (dyn Environment + '_),
+    policy: &GaussianPolicy,
+    explore: f64,
+    m: usize,
+    horizon: usize,
+    seed: u64,
+    objective: Objective,
+    cancel: &CancelToken,
+) -> Result<(RolloutStats, f64), AlgorithmError> {
+    let mut L = cholesky_lower(policy.Sigma())
         .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
+    if explore != 1.0 {
+        L *= faer::Scale(explore.sqrt());
+    }
     let stats = env.rollout(&RolloutRequest {
         policies: PolicyBatch::Shared {
             K: policy.K(),
@@ -101,13 +121,15 @@ fn lemma_steps(
 const MAX_WARMUP_BATCHES: usize = 1000;
 
 /// How a replayed critic collects its data: `warmup` rollouts at the first update,
-/// `rollouts` at every `every`-th later one, old data down-weighted by `forget` each time.
+/// `rollouts` at every `every`-th later one, of the behaviour policy
+/// `N(-K x, explore Sigma)`, old data down-weighted by `forget` each time.
 #[derive(Clone, Copy, Debug)]
 struct Replay {
     warmup: usize,
     rollouts: usize,
     forget: f64,
     every: usize,
+    explore: f64,
 }
 
 /// Fresh rollouts of the current policy into `critic` (created at the first call, with
@@ -115,7 +137,9 @@ struct Replay {
 /// [`MIN_TRANSITIONS_PER_FEATURE`] transitions a feature; later at update `t` when `t - 1`
 /// is a multiple of `replay.every`), and the critic's LSTD-Q
 /// estimate of the current policy's Q-function from every transition so far, with the
-/// rollouts' mean cost (`None` when none ran). The estimate's own failure (a singular system:
+/// estimate of the policy's cost when rollouts ran (`None` otherwise): their mean cost
+/// when they were the policy's own, else the critic's value of the policy at their
+/// initial states ([`critic_cost`]). The estimate's own failure (a singular system:
 /// too few or too little varied transitions) is the inner `Err`, for the caller to
 /// decide; a failure of the rollouts is the outer one.
 #[allow(clippy::type_complexity)]
@@ -130,6 +154,7 @@ fn replayed_q_function(
     let first = critic.is_none();
     let critic = critic.get_or_insert_with(|| Critic::new(env.state_dim(), env.action_dim()));
     let mut estimated_cost = None;
+    let mut initial = None;
     if first || (at.t - 1).is_multiple_of(replay.every) {
         let m = whole_batches(
             env,
@@ -139,21 +164,40 @@ fn replayed_q_function(
                 replay.rollouts
             },
         );
-        let (stats, cost) =
-            on_policy_transitions(env, at.policy, m, horizon, at.seed, objective, at.cancel)?;
+        let (stats, cost) = behaviour_transitions(
+            env,
+            at.policy,
+            replay.explore,
+            m,
+            horizon,
+            at.seed,
+            objective,
+            at.cancel,
+        )?;
         if replay.forget > 0.0 {
             critic.forget(replay.forget);
         }
         critic.add(&stats.transitions);
         estimated_cost = Some(cost);
+        if replay.explore != 1.0 {
+            initial = stats.transitions.first().map(|t| t.0.clone());
+        }
         // The warm-up goes on until the critic can be used (short rollouts, as in the early
         // stages of annealing, or many features), a batch of `warmup` rollouts at a time.
         let mut batch = 0;
         while first && !critic.has_enough_data() && batch < MAX_WARMUP_BATCHES {
             batch += 1;
             let seed = super::iteration_seed(at.seed, batch);
-            let (stats, _) =
-                on_policy_transitions(env, at.policy, m, horizon, seed, objective, at.cancel)?;
+            let (stats, _) = behaviour_transitions(
+                env,
+                at.policy,
+                replay.explore,
+                m,
+                horizon,
+                seed,
+                objective,
+                at.cancel,
+            )?;
             critic.add(&stats.transitions);
         }
     }
@@ -166,7 +210,64 @@ fn replayed_q_function(
             features: critic.features(),
         })
     };
+    // Exploring rollouts cost what the behaviour policy costs: the estimate of the
+    // policy's own cost is the critic's, at the initial states just seen.
+    if let Some(X0) = initial {
+        estimated_cost = q
+            .as_ref()
+            .ok()
+            .map(|q| critic_cost(q, at.policy, X0.as_ref(), objective));
+    }
     Ok((q, estimated_cost))
+}
+
+/// The cost of `N(-K x, Sigma)` from the initial states `X0` (columns) by its Q-function
+/// `Q(x, u) = z^T Theta z + c` (`z = (x, u)`): the mean over `X0` of
+/// `J(x) = E_u Q(x, u) + tau l = x^T M^T Theta M x + tr(Theta_uu Sigma) + c + tau l`
+/// with `M = [I; -K]` and `l = -(k + k log 2 pi + log det Sigma) / 2` (the TD equation's
+/// soft value, [`Critic`]).
+fn critic_cost(
+    q: &QFunction,
+    policy: &GaussianPolicy,
+    X0: MatRef<'_, f64>,
+    objective: Objective,
+) -> f64 {
+    let (K, Sigma) = (policy.K(), policy.Sigma());
+    let (n, k) = (K.ncols(), K.nrows());
+    let M = Mat::from_fn(n + k, n, |i, j| {
+        if i < n {
+            if i == j {
+                1.0
+            } else {
+                0.0
+            }
+        } else {
+            -K[(i - n, j)]
+        }
+    });
+    let P = mul(mul(M.transpose(), q.Theta.as_ref()).as_ref(), M.as_ref());
+    let Theta_uu = q.Theta.as_ref().submatrix(n, n, k, k);
+    let trace: f64 = (0..k)
+        .flat_map(|i| (0..k).map(move |j| (i, j)))
+        .map(|(i, j)| Theta_uu[(i, j)] * Sigma[(j, i)])
+        .sum();
+    let logdet: f64 = match crate::linalg::logdet_spd(Sigma) {
+        Some(v) => v,
+        None => return f64::NAN,
+    };
+    let ell = -0.5 * (k as f64 * (1.0 + (2.0 * std::f64::consts::PI).ln()) + logdet);
+    let m = X0.ncols().max(1) as f64;
+    let quad: f64 = (0..X0.ncols())
+        .map(|j| {
+            let x = X0.col(j);
+            (0..n)
+                .flat_map(|a| (0..n).map(move |b| (a, b)))
+                .map(|(a, b)| x[a] * P[(a, b)] * x[b])
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        / m;
+    quad + trace + q.c + objective.tau * ell
 }
 
 /// Model-free RPG (Algorithm 1 estimates in eq. (RPG)).
@@ -225,6 +326,7 @@ impl ModelFreeRpg {
                 rollouts: c.critic_rollouts,
                 forget: c.critic_forget,
                 every: c.critic_every,
+                explore: c.critic_explore.unwrap_or(crate::settings::DEFAULT_EXPLORE),
             },
             self.horizon,
             self.objective,
@@ -426,6 +528,7 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
                     rollouts: r.rollouts,
                     forget: r.forget,
                     every: 1,
+                    explore: r.explore.unwrap_or(crate::settings::DEFAULT_EXPLORE),
                 };
                 let (q, estimated_cost) = replayed_q_function(
                     &mut self.critic,
