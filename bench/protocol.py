@@ -31,7 +31,7 @@ class NumpyEnv:
         w, V = np.linalg.eigh(p.W)
         self.W_sqrt = (V * np.sqrt(np.clip(w, 0, None))) @ V.T
         self.D0_chol = np.linalg.cholesky(p.D0)
-        self.calls, self.seconds = 0, 0.0
+        self.calls, self.seconds, self.widths = 0, 0.0, []
 
     def reset(self, m, seed):
         self.rng = np.random.default_rng(seed)
@@ -42,6 +42,7 @@ class NumpyEnv:
         costs = np.einsum("ij,jk,ik->i", X, self.Q, X) + np.einsum("ij,jk,ik->i", U, self.R, U)
         X_next = X @ self.A.T + U @ self.B.T + self.rng.standard_normal(X.shape) @ self.W_sqrt.T
         self.calls += 1
+        self.widths.append(X.shape[0])
         self.seconds += time.perf_counter() - t
         return X_next, costs
 
@@ -54,17 +55,21 @@ def protocol(p, m, reps, algorithm, iterations):
         lqc.model_free(env, p.gamma, p.tau, algorithm, iterations=iterations, rollouts=m, seed=r, threads=THREADS)
         total = time.perf_counter() - t
         calls, inside = env.calls, env.seconds
+        # The plain loop makes the same calls on the same shapes (a replayed critic's
+        # updates roll out 2 rollouts, not m).
         loop_env = NumpyEnv(p)
-        X = loop_env.reset(m, r)
-        U = 0.1 * np.random.default_rng(r).standard_normal((m, p.k))
+        rng = np.random.default_rng(r)
+        inputs = {w: (loop_env.reset(w, r), 0.1 * rng.standard_normal((w, p.k))) for w in set(env.widths)}
         t = time.perf_counter()
-        for _ in range(calls):
+        for w in env.widths:
+            X, U = inputs[w]
             X, _ = loop_env.step(X, U)
-            X *= 0.5  # keep the states bounded
+            inputs[w] = (0.5 * X, U)  # keep the states bounded
         loop = time.perf_counter() - t
-        rows.append({"total": total, "loop": loop, "inside": inside, "calls": calls})
+        rows.append({"total": total, "loop": loop, "inside": inside, "calls": calls,
+                     "widths": sorted(set(env.widths))})
     med = {k: statistics.median(r[k] for r in rows) for k in ("total", "loop", "inside")}
-    return {"algorithm": algorithm, "iterations": iterations, "m": m, "calls": rows[0]["calls"],
+    return {"algorithm": algorithm, "iterations": iterations, "m": rows[0]["widths"], "calls": rows[0]["calls"],
             "lqc_seconds": med["total"], "loop_seconds": med["loop"], "env_seconds_inside": med["inside"],
             "overhead_vs_loop": med["total"] / med["loop"] - 1,
             "core_and_protocol_share": 1 - med["inside"] / med["total"], "runs": rows}
