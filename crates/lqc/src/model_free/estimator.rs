@@ -25,7 +25,7 @@ use super::{
     CancelToken, EntropyMode, Environment, Factors, Objective, PolicyBatch, RolloutRequest,
 };
 use crate::error::{AlgorithmError, SettingsError};
-use crate::linalg::cholesky_lower;
+use crate::linalg::{cholesky_lower, mul};
 
 /// One-point (the paper), antithetic two-point smoothing, or regression.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -53,8 +53,8 @@ fn regress(dirs: &[Mat<f64>], y: &[f64], mask: impl Fn(usize, usize) -> bool) ->
     let d = idx.len();
     let X = Mat::from_fn(dirs.len(), d, |i, p| dirs[i][idx[p]]);
     let yv = Mat::from_fn(dirs.len(), 1, |i, _| y[i]);
-    let XtX = X.transpose() * &X;
-    let Xty = X.transpose() * &yv;
+    let XtX = mul(X.transpose(), X.as_ref());
+    let Xty = mul(X.transpose(), yv.as_ref());
     let g = crate::linalg::Lu::new(XtX.as_ref()).solve(Xty.as_ref());
     let mut out = Mat::<f64>::zeros(r, c);
     for (p, &(i, j)) in idx.iter().enumerate() {
