@@ -1,6 +1,7 @@
-//! Running a computation from Python: on a worker thread without the GIL, on the asked
-//! number of threads, with this call's own cancellation token (Ctrl-C cancels it, and
-//! only it), panics caught.
+//! Running a computation from Python: on a worker thread without the GIL (or, for a
+//! computation that calls a user's Python environment, on this thread: [`compute_here`]),
+//! on the asked number of threads, with this call's own cancellation token (Ctrl-C
+//! cancels it, and only it), panics caught.
 
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
 
