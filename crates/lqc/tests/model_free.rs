@@ -204,42 +204,42 @@ fn lstdq_recovers_the_exact_q_function_with_error_shrinking_in_samples() {
     assert!(a2 < 0.01 && b2 < 0.03, "{a2} {b2}");
 }
 
+/// The model-free run of `algorithm` with `run` on `p`'s simulator, in a pool of `threads`.
+fn in_pool(p: &Lqc, threads: usize, algorithm: Algorithm, run: RunSettings) -> lqc::Run {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| on_env(&mut Simulator::new(p), p, Some(p), &job(algorithm, run)))
+}
+
+/// `algorithm` with `run` on `p` in pools of one and two threads.
+fn one_and_two_threads(p: &Lqc, algorithm: Algorithm, run: RunSettings) -> (lqc::Run, lqc::Run) {
+    (
+        in_pool(p, 1, algorithm.clone(), run.clone()),
+        in_pool(p, 2, algorithm, run),
+    )
+}
+
 #[test]
 fn same_seed_same_run_with_one_or_two_threads() {
     let p = problem();
-    let go = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut env = Simulator::new(&p);
-            let settings = ModelFreeRpgSettings {
-                gradient: lqc::settings::Gradient::ZerothOrder(
-                    lqc::settings::ZerothOrderSettings {
-                        rollouts: 40,
-                        entropy: EntropyMode::Sampled,
-                        decay_after: None,
-                        ..Default::default()
-                    },
-                ),
-                horizon: Some(30),
-                ..ModelFreeRpgSettings::default()
-            };
-            let run = RunSettings {
-                seed: 9,
-                record_gradients: false,
-                ..RunSettings::with_iterations(5)
-            };
-            on_env(
-                &mut env,
-                &p,
-                Some(&p),
-                &job(Algorithm::ModelFreeRpg(settings), run),
-            )
-        })
+    let settings = ModelFreeRpgSettings {
+        gradient: lqc::settings::Gradient::ZerothOrder(lqc::settings::ZerothOrderSettings {
+            rollouts: 40,
+            entropy: EntropyMode::Sampled,
+            decay_after: None,
+            ..Default::default()
+        }),
+        horizon: Some(30),
+        ..ModelFreeRpgSettings::default()
     };
-    let (a, b) = (go(1), go(2));
+    let run = RunSettings {
+        seed: 9,
+        record_gradients: false,
+        ..RunSettings::with_iterations(5)
+    };
+    let (a, b) = one_and_two_threads(&p, Algorithm::ModelFreeRpg(settings), run);
     assert_eq!(a.history.len(), b.history.len());
     for (x, y) in a.history.iter().zip(&b.history) {
         assert_eq!(x.cost.to_bits(), y.cost.to_bits(), "iteration {}", x.iter);
@@ -248,41 +248,26 @@ fn same_seed_same_run_with_one_or_two_threads() {
 }
 
 /// LSTD-Q's sums over many transitions run on the pool's threads (a model-free run of 64
-/// rollouts or more, `MODEL_FREE_PARALLEL_MIN_ROLLOUTS`; here 1000 of 2 steps): the same bits with one thread and
-/// with two. Its right-hand side `h += Phi_w c` is a matrix–vector product of 466 features
-/// (n = 20, k = 10), which faer's parallel kernel summed in per-thread blocks (the 13th
-/// digit of the policy differed) until `lqc_sim::kernels::gemm_with` ran vectors
-/// sequentially.
+/// rollouts or more, `MODEL_FREE_PARALLEL_MIN_ROLLOUTS`; here 1000 of 2 steps): the same
+/// bits with one thread and with two. Its right-hand side `h += Phi_w c` is a
+/// matrix–vector product of 466 features (n = 20, k = 10), which faer's parallel kernel
+/// summed in per-thread blocks (the 13th digit of the policy differed) until
+/// `lqc_sim::kernels::gemm_with` ran vectors sequentially.
 #[test]
 fn ipo_sums_give_the_same_bits_with_one_or_two_threads() {
     let p = benchmark_problem(20, 10);
-    let go = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut env = Simulator::new(&p);
-            let settings = ModelFreeIpoSettings {
-                critic: lqc::settings::IpoCritic::OnPolicy(lqc::settings::OnPolicySettings {
-                    rollouts: 1000,
-                }),
-                horizon: Some(2),
-            };
-            let run = RunSettings {
-                seed: 3,
-                record_gradients: false,
-                ..RunSettings::with_iterations(1)
-            };
-            on_env(
-                &mut env,
-                &p,
-                Some(&p),
-                &job(Algorithm::ModelFreeIpo(settings), run),
-            )
-        })
+    let settings = ModelFreeIpoSettings {
+        critic: lqc::settings::IpoCritic::OnPolicy(lqc::settings::OnPolicySettings {
+            rollouts: 1000,
+        }),
+        horizon: Some(2),
     };
-    let (a, b) = (go(1), go(2));
+    let run = RunSettings {
+        seed: 3,
+        record_gradients: false,
+        ..RunSettings::with_iterations(1)
+    };
+    let (a, b) = one_and_two_threads(&p, Algorithm::ModelFreeIpo(settings), run);
     assert_eq!(a.history.len(), b.history.len());
     assert_eq!(a.policy.K().to_owned(), b.policy.K().to_owned());
     assert_eq!(a.policy.Sigma().to_owned(), b.policy.Sigma().to_owned());

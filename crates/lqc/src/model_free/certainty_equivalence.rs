@@ -23,7 +23,7 @@ use faer::{Mat, MatRef};
 use crate::linalg::mul;
 use serde::{Deserialize, Serialize};
 
-use super::learner::{on_policy_transitions, whole_batches};
+use super::learner::{behaviour_transitions, whole_batches};
 use super::{Environment, Objective};
 use crate::algorithms::{Iterate, ModelEstimate, Step, Update};
 use crate::error::{AlgorithmError, SettingsError};
@@ -203,9 +203,10 @@ impl Update<dyn Environment + '_> for CertaintyEquivalence {
     ) -> Result<Step, AlgorithmError> {
         let (n, k) = (env.state_dim(), env.action_dim());
         let m = whole_batches(env, self.settings.rollouts);
-        let (stats, estimated_cost) = on_policy_transitions(
+        let (stats, estimated_cost) = behaviour_transitions(
             env,
             at.policy,
+            1.0,
             m,
             self.horizon,
             at.seed,

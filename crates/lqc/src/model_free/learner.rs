@@ -27,25 +27,12 @@ use crate::settings::{Gradient, IpoCritic, ModelFreeIpoSettings, ModelFreeRpgSet
 use crate::theory::lemma_4_3;
 use faer::{Mat, MatRef};
 
-/// `m` rollouts of the current policy with their transitions (the data of LSTD-Q), and
-/// the mean of their discounted soft costs (exact entropy mean): the learner's estimate
-/// of the policy's cost.
-pub(super) fn on_policy_transitions(
-    env: &mut (dyn Environment + '_),
-    policy: &GaussianPolicy,
-    m: usize,
-    horizon: usize,
-    seed: u64,
-    objective: Objective,
-    cancel: &CancelToken,
-) -> Result<(RolloutStats, f64), AlgorithmError> {
-    behaviour_transitions(env, policy, 1.0, m, horizon, seed, objective, cancel)
-}
-
-/// [`on_policy_transitions`] of the behaviour policy `N(-K x, explore Sigma)` (the mean
-/// cost is then the behaviour policy's).
+/// `m` rollouts of the behaviour policy `N(-K x, explore Sigma)` of the current policy
+/// with their transitions (the data of LSTD-Q), and the mean of their discounted soft
+/// costs (exact entropy mean): with `explore = 1` the learner's estimate of the policy's
+/// cost, else the behaviour policy's.
 #[allow(clippy::too_many_arguments)]
-fn behaviour_transitions(
+pub(super) fn behaviour_transitions(
     env: &mut (dyn Environment + '_),
     policy: &GaussianPolicy,
     explore: f64,
@@ -497,9 +484,10 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
         let tau = self.objective.tau;
         match &self.settings.critic {
             IpoCritic::OnPolicy(o) => {
-                let (stats, estimated_cost) = on_policy_transitions(
+                let (stats, estimated_cost) = behaviour_transitions(
                     env,
                     policy,
+                    1.0,
                     o.rollouts,
                     self.horizon,
                     at.seed,
