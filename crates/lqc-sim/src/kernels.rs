@@ -86,6 +86,8 @@ unsafe fn vzeroupper() {
 
 /// `dst = alpha a b` (or `dst += alpha a b` with `Accum::Add`) with the given parallelism,
 /// leaving the vector registers clean ([`clear_simd_upper`]) for the scalar code after it.
+/// A small product (at most [`crate::SMALL_PRODUCT_MAX_MNK`] multiply–adds) goes straight to
+/// faer's own small kernels ([`crate::small_product`], the same bits).
 ///
 /// A product into one column or one row runs sequentially whatever `par` says
 /// ([`vector_par`]): faer's parallel matrix–vector product splits the inner dimension
@@ -98,8 +100,11 @@ pub fn gemm_with(
     alpha: f64,
     par: Par,
 ) {
-    let par = vector_par(dst.nrows(), dst.ncols(), par);
-    matmul(dst, accum, a, b, alpha, par);
+    let mut dst = dst;
+    if !crate::small_product(dst.as_mut(), accum, a, b, alpha) {
+        let par = vector_par(dst.nrows(), dst.ncols(), par);
+        matmul(dst, accum, a, b, alpha, par);
+    }
     clear_simd_upper();
 }
 

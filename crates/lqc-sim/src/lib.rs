@@ -33,6 +33,7 @@ mod environment;
 mod fast;
 pub mod kernels;
 pub mod reference;
+mod small_product;
 mod system;
 
 pub use cancel::CancelToken;
@@ -43,6 +44,7 @@ pub use environment::{
 pub use fast::streams::{stream_rng, StreamRng, CHUNK, STREAMS};
 pub use fast::Simulator;
 pub use reference::ReferenceSimulator;
+pub use small_product::{small_product, SMALL_PRODUCT_MAX_MNK};
 pub use system::{LinearSystem, SystemError};
 
 /// A deterministic r×c test matrix with entries in [-0.5, 0.5), varied by `seed`.
