@@ -43,6 +43,8 @@ pub struct Progress {
     shown: bool,
     quiet: bool,
     staged: bool,
+    /// When the bar's message was last set.
+    last_message: Option<Instant>,
 }
 
 impl Progress {
@@ -61,6 +63,7 @@ impl Progress {
             shown: false,
             quiet,
             staged: false,
+            last_message: None,
         }
     }
 
@@ -70,23 +73,39 @@ impl Progress {
     }
 }
 
+/// The shortest interval between two updates of a shown bar's message (the error): the bar
+/// redraws at most 20 times a second, and formatting the message at every iteration cost an
+/// exact RPG run at n = 10 about 3% of its instructions (callgrind).
+const MESSAGE_INTERVAL: Duration = Duration::from_millis(50);
+
 impl Observer for Progress {
     fn observe(&mut self, r: &Record) -> bool {
-        if !self.quiet && !self.shown && self.start.elapsed() > Duration::from_secs(1) {
+        self.staged |= r.stage > 0;
+        if !self.shown {
+            // Hidden: nothing to draw until the run has taken a second (never with quiet).
+            if self.quiet || self.start.elapsed() <= Duration::from_secs(1) {
+                return !interrupted();
+            }
             self.bar.set_draw_target(ProgressDrawTarget::stderr());
             self.shown = true;
         }
         self.bar.set_position(r.iter as u64 + 1);
-        if r.stage > 0 || self.staged {
-            // A discount-annealed run: the stage, and the error against its own optimum.
-            self.staged = true;
-            self.bar.set_message(format!(
-                "stage {} error {:.3e}",
-                r.stage, r.normalized_error
-            ));
-        } else {
-            self.bar
-                .set_message(format!("error {:.3e}", r.normalized_error));
+        let now = Instant::now();
+        if self
+            .last_message
+            .is_none_or(|t| now - t >= MESSAGE_INTERVAL)
+        {
+            self.last_message = Some(now);
+            if self.staged {
+                // A discount-annealed run: the stage, and the error against its own optimum.
+                self.bar.set_message(format!(
+                    "stage {} error {:.3e}",
+                    r.stage, r.normalized_error
+                ));
+            } else {
+                self.bar
+                    .set_message(format!("error {:.3e}", r.normalized_error));
+            }
         }
         !interrupted()
     }
