@@ -3,6 +3,7 @@
 
     python3 bench/threads.py [--lqc target/release/lqc] [--sizes 2,10,...] [--runs 5]
                              [--commands train-rpg,evaluate,...] [--python PY] [--json out.json]
+                             [--rpg-iterations 800:15]
 
 For each size n (k = max(1, n // 4), `lqc generate --seed 1`) and each command, runs the
 default (no `--threads`), `--threads 1` and `--threads 2` in rotating order (a warm-up
@@ -24,7 +25,14 @@ import time
 SIZES = [2, 10, 20, 50, 100, 200, 400, 800, 2000]
 
 
+# The RPG iterations of a size, unless `--rpg-iterations` gives them (the issue's own table
+# ran 15 at n = 800).
+RPG_ITERATIONS = {}
+
+
 def rpg_iterations(n):
+    if n in RPG_ITERATIONS:
+        return RPG_ITERATIONS[n]
     return max(5, min(5000, int(7e8 / max(n, 10) ** 3)))
 
 
@@ -103,7 +111,13 @@ def main():
     ap.add_argument("--commands", default="train-rpg,train-ipo,train-gn,evaluate,solve,model-free")
     ap.add_argument("--python", default=None, help="a Python with lqc installed: also time Problem.train/model_free")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--rpg-iterations", default=None,
+                    help="RPG iterations by size, e.g. 800:15,2000:5 (default: about a second a run)")
     a = ap.parse_args()
+    for item in (a.rpg_iterations or "").split(","):
+        if item:
+            size, count = item.split(":")
+            RPG_ITERATIONS[int(size)] = int(count)
     lqc = os.path.abspath(a.lqc)
     rows = []
     print(f"| n, k | command | default | --threads 1 | --threads 2 | default / one | default / two |")
