@@ -183,9 +183,11 @@ pub fn balanced(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
 ///
 /// Eigenvalues only (Hessenberg + multishift QR) of the balanced matrix ([`balanced`]: a
 /// badly scaled `A`, e.g. a closed loop `A - B K` with a tiny entry of `B`, would
-/// otherwise give an eigenvalue error of `eps ||A||`, a radius of 79159 for a true 0.878),
-/// run sequentially (faster than faer's parallel path, BENCHMARKS.md "Parallelism"), which
-/// leaves the other cores to work done beside it (see `evaluate`).
+/// otherwise give an eigenvalue error of `eps ||A||`, a radius of 79159 for a true 0.878).
+/// Below [`crate::PARALLEL_EIGENVALUES_MIN_N`] they run sequentially (faster there than
+/// faer's parallel path), which leaves the other cores to work done beside it (see
+/// `evaluate`); from it on, faer's kernels split in [`crate::EIGENVALUE_SPLIT`] parts,
+/// whatever the thread count (the same bits with one thread or many).
 /// Returns `f64::INFINITY` if the eigenvalue iteration fails (only on non-finite input).
 pub fn spectral_radius(a: MatRef<'_, f64>) -> f64 {
     if let Some(b) = (a.nrows() > 1 && a.is_all_finite())
@@ -195,6 +197,19 @@ pub fn spectral_radius(a: MatRef<'_, f64>) -> f64 {
         return spectral_radius_unbalanced(b.as_ref());
     }
     spectral_radius_unbalanced(a)
+}
+
+/// The parallelism of an `n`×`n` eigenvalue computation, and whether it needs a pool of its
+/// own: `Par::Seq` below [`crate::PARALLEL_EIGENVALUES_MIN_N`], else a split of
+/// [`crate::EIGENVALUE_SPLIT`] parts. A split run on the calling thread alone
+/// (`lqc_sim::kernels::sequential` outside any pool) gets a one-thread pool, where rayon
+/// runs the parts in turn: rayon would otherwise hand them to its global pool.
+fn eigenvalue_par(n: usize) -> (Par, bool) {
+    if n < crate::PARALLEL_EIGENVALUES_MIN_N {
+        return (Par::Seq, false);
+    }
+    let own_pool = lqc_sim::kernels::threads() == 1 && rayon::current_thread_index().is_none();
+    (Par::rayon(crate::EIGENVALUE_SPLIT), own_pool)
 }
 
 /// [`spectral_radius`] without balancing.
@@ -209,28 +224,38 @@ fn spectral_radius_unbalanced(a: MatRef<'_, f64>) -> f64 {
     if !a.is_all_finite() {
         return f64::INFINITY;
     }
-    let params: EvdParams = faer::auto!(f64);
-    let (mut re, mut im) = (Diag::<f64>::zeros(n), Diag::<f64>::zeros(n));
-    let req = evd::evd_scratch::<f64>(
-        n,
-        ComputeEigenvectors::No,
-        ComputeEigenvectors::No,
-        Par::Seq,
-        params.into(),
-    );
-    let mut buf = MemBuffer::new(req);
-    match evd::evd_real(
-        a,
-        re.as_mut(),
-        im.as_mut(),
-        None,
-        None,
-        Par::Seq,
-        MemStack::new(&mut buf),
-        params.into(),
-    ) {
-        Ok(()) => (0..n).map(|i| re[i].hypot(im[i])).fold(0.0, f64::max),
-        Err(_) => f64::INFINITY,
+    let (par, own_pool) = eigenvalue_par(n);
+    let eigenvalues = || {
+        let params: EvdParams = faer::auto!(f64);
+        let (mut re, mut im) = (Diag::<f64>::zeros(n), Diag::<f64>::zeros(n));
+        let req = evd::evd_scratch::<f64>(
+            n,
+            ComputeEigenvectors::No,
+            ComputeEigenvectors::No,
+            par,
+            params.into(),
+        );
+        let mut buf = MemBuffer::new(req);
+        match evd::evd_real(
+            a,
+            re.as_mut(),
+            im.as_mut(),
+            None,
+            None,
+            par,
+            MemStack::new(&mut buf),
+            params.into(),
+        ) {
+            Ok(()) => (0..n).map(|i| re[i].hypot(im[i])).fold(0.0, f64::max),
+            Err(_) => f64::INFINITY,
+        }
+    };
+    match own_pool
+        .then(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().ok())
+        .flatten()
+    {
+        Some(pool) => pool.install(eigenvalues),
+        None => eigenvalues(),
     }
 }
 

@@ -55,6 +55,22 @@ pub const PARALLEL_SOLVE_MIN_N: usize = 400;
 /// 0.84–0.91 at 400 (BENCHMARKS.md "Parallelism by size").
 pub const PARALLEL_RUN_MIN_N: usize = 400;
 
+/// The eigenvalues of a matrix of at least this size (every spectral radius: the optimum's
+/// closed loop, an evaluation's, a run's stability check) are computed with faer's
+/// parallel Hessenberg reduction and QR sweeps split in [`EIGENVALUE_SPLIT`] parts, below
+/// it sequentially. faer splits that work by the degree it is given, not by the pool's
+/// threads, so the bits are the same with one thread or many (one thread runs both parts
+/// in turn); they differ in the last bits from the sequential path. Eigenvalues alone, 2
+/// cores (the `eig_probe` measurement of BENCHMARKS.md "Session 16"), sequential against
+/// split: 0.54 against 0.65 s at n = 1000, 1.37–1.46 against 1.30–1.52 s at 1500,
+/// 3.14–3.56 against 2.42–2.97 s at 2000, 11.3 against 9.3 s at 3000.
+pub const PARALLEL_EIGENVALUES_MIN_N: usize = 2000;
+
+/// The degree faer's eigenvalue kernels split their work in at
+/// [`PARALLEL_EIGENVALUES_MIN_N`] states and above: fixed, so that the result does not
+/// depend on the thread count.
+pub const EIGENVALUE_SPLIT: usize = 2;
+
 /// A model-free run whose updates roll out fewer than this many rollouts each runs on
 /// the calling thread alone (rollouts, critic and fit updates alike): a batch of fewer
 /// than two chunks of 32 rollouts cannot be split across threads, and the learner's

@@ -34,9 +34,9 @@ pub fn run(args: &SolveArgs) -> UserResult<()> {
         },
     )
     .map_err(|e| super::problem_error(&args.problem, e))?;
-    // The spectral radius of the optimal closed loop (an eigenvalue computation, mostly
-    // sequential) runs on one core while the other renders and writes the matrices; it
-    // comes last in the file.
+    // The spectral radius of the optimal closed loop (an eigenvalue computation,
+    // sequential below lqc::PARALLEL_EIGENVALUES_MIN_N states) runs beside the rendering
+    // and writing of the matrices; it comes last in the file.
     let (spectral_radius, written) = rayon::join(
         || discounted_spectral_radius(&problem, opt.policy.K()),
         || -> UserResult<JsonStream> {
