@@ -201,14 +201,16 @@ pub fn spectral_radius(a: MatRef<'_, f64>) -> f64 {
 
 /// The parallelism of an `n`×`n` eigenvalue computation, and whether it needs a pool of its
 /// own: `Par::Seq` below [`crate::PARALLEL_EIGENVALUES_MIN_N`], else a split of
-/// [`crate::EIGENVALUE_SPLIT`] parts. A split run on the calling thread alone
-/// (`lqc_sim::kernels::sequential` outside any pool) gets a one-thread pool, where rayon
-/// runs the parts in turn: rayon would otherwise hand them to its global pool.
+/// [`crate::EIGENVALUE_SPLIT`] parts. A split in a call with one thread
+/// ([`lqc_sim::kernels::threads`]: `--threads 1`, or `lqc_sim::kernels::sequential`, as
+/// for a sweep's job beside others) gets a one-thread pool of its own, where rayon runs
+/// the parts in turn: rayon would otherwise hand them to the other threads of the pool the
+/// call is in, or to its global pool outside any.
 fn eigenvalue_par(n: usize) -> (Par, bool) {
     if n < crate::PARALLEL_EIGENVALUES_MIN_N {
         return (Par::Seq, false);
     }
-    let own_pool = lqc_sim::kernels::threads() == 1 && rayon::current_thread_index().is_none();
+    let own_pool = lqc_sim::kernels::threads() == 1;
     (Par::rayon(crate::EIGENVALUE_SPLIT), own_pool)
 }
 

@@ -246,28 +246,31 @@ fn sequential_and_parallel_kernels_give_the_same_bits() {
 
 /// From `PARALLEL_EIGENVALUES_MIN_N` states on, the spectral radius splits faer's
 /// eigenvalue work in `EIGENVALUE_SPLIT` parts whatever the thread count: in a pool of
-/// two, a pool of one and on a thread outside any pool inside
-/// `lqc_sim::kernels::sequential` (its own one-thread pool) it is the same bits.
+/// two, a pool of one, and inside `lqc_sim::kernels::sequential` in a pool of two (a
+/// sweep's job beside others) and on a thread outside any pool (each its own one-thread
+/// pool), it is the same bits.
 #[test]
 fn a_large_spectral_radius_is_the_same_bits_on_one_thread_or_two() {
     let n = lqc::PARALLEL_EIGENVALUES_MIN_N;
     let mut r = rng(41);
     let a = gaussian(&mut r, n, n) * faer::Scale(0.9 / (n as f64).sqrt());
-    let in_pool = |threads: usize| {
+    let pool = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| lqc::spectral_radius(a.as_ref()))
     };
-    let two = in_pool(2);
-    let one = in_pool(1);
+    let two = pool(2).install(|| lqc::spectral_radius(a.as_ref()));
+    let one = pool(1).install(|| lqc::spectral_radius(a.as_ref()));
+    let sequential_in_two =
+        pool(2).install(|| lqc_sim::kernels::sequential(|| lqc::spectral_radius(a.as_ref())));
     let here = std::thread::scope(|s| {
         s.spawn(|| lqc_sim::kernels::sequential(|| lqc::spectral_radius(a.as_ref())))
             .join()
             .unwrap()
     });
     assert_eq!(two.to_bits(), one.to_bits());
+    assert_eq!(two.to_bits(), sequential_in_two.to_bits());
     assert_eq!(two.to_bits(), here.to_bits());
     // A Gaussian n×n matrix scaled by 0.9/sqrt(n) has radius near 0.9 (the circular law).
     assert!((two - 0.9).abs() < 0.05, "{two}");
