@@ -5,14 +5,13 @@
 //!
 //! For each size: a Gaussian matrix scaled to spectral radius ~0.9 (seeded; a closed loop's
 //! shape), faer's Hessenberg reduction alone and the whole eigenvalue computation
-//! (Hessenberg + multishift QR, eigenvalues only, as `lqc::spectral_radius` runs it),
-//! sequential, split in a pool of two and split in a pool of one. The "QR" column is
-//! the whole minus the Hessenberg part. The last column checks that the split gives the
+//! (Hessenberg + multishift QR, eigenvalues only: `lqc::spectral_radius_with`, the kernel of
+//! `lqc::spectral_radius`), sequential, split in a pool of two and split in a pool of one.
+//! The "QR" column is the whole minus the Hessenberg part. The last column checks that the split gives the
 //! same bits in both pools (it is what keeps results independent of the thread count).
 
-use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::evd::{self, hessenberg, ComputeEigenvectors, EvdParams};
+use faer::linalg::evd::{hessenberg, EvdParams};
 use faer::{Mat, Par};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -42,28 +41,9 @@ fn timed(a: &Mat<f64>, par: Par) -> (f64, f64, f64) {
     );
     let hessenberg_seconds = start.elapsed().as_secs_f64();
     drop(h);
-    let (mut re, mut im) = (Diag::<f64>::zeros(n), Diag::<f64>::zeros(n));
-    let mut buf = MemBuffer::new(evd::evd_scratch::<f64>(
-        n,
-        ComputeEigenvectors::No,
-        ComputeEigenvectors::No,
-        par,
-        params.into(),
-    ));
     let start = Instant::now();
-    evd::evd_real(
-        a.as_ref(),
-        re.as_mut(),
-        im.as_mut(),
-        None,
-        None,
-        par,
-        MemStack::new(&mut buf),
-        params.into(),
-    )
-    .expect("a finite matrix");
+    let radius = lqc::spectral_radius_with(a.as_ref(), par);
     let whole_seconds = start.elapsed().as_secs_f64();
-    let radius = (0..n).map(|i| re[i].hypot(im[i])).fold(0.0, f64::max);
     (hessenberg_seconds, whole_seconds, radius)
 }
 

@@ -69,7 +69,7 @@ pub use error::{
 pub use evaluate::{evaluate, evaluate_value, Evaluation, ValueEvaluation};
 pub use generate::{random_problem, RandomSpec};
 pub use job::{learn, Algorithm, Init, Job, Outcome, Source, TransferSettings};
-pub use matrix::spectral_radius;
+pub use matrix::{spectral_radius, spectral_radius_with};
 pub use model_free::CancelToken;
 pub use optimal::{solve_optimal, Optimum};
 pub use parallel::{

@@ -216,6 +216,22 @@ fn eigenvalue_par(n: usize) -> (Par, bool) {
 
 /// [`spectral_radius`] without balancing.
 fn spectral_radius_unbalanced(a: MatRef<'_, f64>) -> f64 {
+    let (par, own_pool) = eigenvalue_par(a.nrows());
+    match own_pool
+        .then(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().ok())
+        .flatten()
+    {
+        Some(pool) => pool.install(|| spectral_radius_with(a, par)),
+        None => spectral_radius_with(a, par),
+    }
+}
+
+/// `rho(A) = max |lambda_i(A)|` from faer's eigenvalues alone (Hessenberg + multishift QR)
+/// of `A` as given (not balanced), with the parallelism `par` (the bits depend on its
+/// degree, not on the pool's threads). The kernel of [`spectral_radius`], public for the
+/// `eigenvalue_split` measurement. `f64::INFINITY` if the iteration fails or `A` is not
+/// finite; 0 for an empty `A`.
+pub fn spectral_radius_with(a: MatRef<'_, f64>, par: Par) -> f64 {
     use faer::diag::Diag;
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::linalg::evd::{self, ComputeEigenvectors, EvdParams};
@@ -226,38 +242,28 @@ fn spectral_radius_unbalanced(a: MatRef<'_, f64>) -> f64 {
     if !a.is_all_finite() {
         return f64::INFINITY;
     }
-    let (par, own_pool) = eigenvalue_par(n);
-    let eigenvalues = || {
-        let params: EvdParams = faer::auto!(f64);
-        let (mut re, mut im) = (Diag::<f64>::zeros(n), Diag::<f64>::zeros(n));
-        let req = evd::evd_scratch::<f64>(
-            n,
-            ComputeEigenvectors::No,
-            ComputeEigenvectors::No,
-            par,
-            params.into(),
-        );
-        let mut buf = MemBuffer::new(req);
-        match evd::evd_real(
-            a,
-            re.as_mut(),
-            im.as_mut(),
-            None,
-            None,
-            par,
-            MemStack::new(&mut buf),
-            params.into(),
-        ) {
-            Ok(()) => (0..n).map(|i| re[i].hypot(im[i])).fold(0.0, f64::max),
-            Err(_) => f64::INFINITY,
-        }
-    };
-    match own_pool
-        .then(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().ok())
-        .flatten()
-    {
-        Some(pool) => pool.install(eigenvalues),
-        None => eigenvalues(),
+    let params: EvdParams = faer::auto!(f64);
+    let (mut re, mut im) = (Diag::<f64>::zeros(n), Diag::<f64>::zeros(n));
+    let req = evd::evd_scratch::<f64>(
+        n,
+        ComputeEigenvectors::No,
+        ComputeEigenvectors::No,
+        par,
+        params.into(),
+    );
+    let mut buf = MemBuffer::new(req);
+    match evd::evd_real(
+        a,
+        re.as_mut(),
+        im.as_mut(),
+        None,
+        None,
+        par,
+        MemStack::new(&mut buf),
+        params.into(),
+    ) {
+        Ok(()) => (0..n).map(|i| re[i].hypot(im[i])).fold(0.0, f64::max),
+        Err(_) => f64::INFINITY,
     }
 }
 
