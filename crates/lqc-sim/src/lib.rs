@@ -28,6 +28,7 @@
 #![allow(non_snake_case)]
 #![warn(missing_docs)]
 
+mod actions;
 mod cancel;
 mod environment;
 mod fast;

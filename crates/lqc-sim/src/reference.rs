@@ -2,17 +2,16 @@
 //! products, `rand_distr` normals from ChaCha8 streams). It defines what the fast engine
 //! computes; `tests/contract.rs` checks that the two agree.
 
-use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::{Accum, Mat, MatMut, MatRef};
-use multiversion::multiversion;
+use faer::{Accum, Mat, MatRef};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::actions::{action_sums, Packed};
 use crate::environment::{
-    EntropyMode, EnvError, Environment, Factors, PolicyBatch, RolloutRequest, RolloutStats,
+    EntropyMode, EnvError, Environment, PolicyBatch, RolloutRequest, RolloutStats,
 };
-use crate::kernels::{column, column_mut, gemm_with, par};
+use crate::kernels::{gemm_with, par};
 use crate::system::{LinearSystem, SystemError};
 
 /// An n×m matrix of standard normals from `rng`, column after column.
@@ -52,169 +51,6 @@ fn non_finite_state(X: MatRef<'_, f64>, alive: &[bool]) -> Option<(usize, f64)> 
             .find(|v| !v.is_finite())
             .map(|v| (j, v))
     })
-}
-
-/// `u_j = L_p z_j - K_p x_j` with `p = min(j, rollouts - 1)` (columns past the last policy,
-/// the padding of a fixed batch, reuse it). Each entry is the sum, from `0` and in this
-/// order, of `z_l L_p[i, l]` over the columns `l` of `L_p` and then of `(-x_c) K_p[i, c]`
-/// over the columns `c` of `K_p`, one product and one addition at a time (no fused
-/// multiply–add): the draws' part ([`action_sums`] from zero), then the states' part
-/// added to it (the draws' part can be summed before the states are known, while the
-/// environment computes them).
-#[cfg(test)]
-fn per_rollout_actions(
-    Ks: &Packed,
-    Ls: &Packed,
-    X: MatRef<'_, f64>,
-    Z: MatRef<'_, f64>,
-    mut U: MatMut<'_, f64>,
-) {
-    action_sums(Ls, Z, 1.0, U.rb_mut(), false);
-    action_sums(Ks, X, -1.0, U, true);
-}
-
-/// `U[:, j] (+)= sum_c (sign V[c, j]) M_j[:, c]` for each rollout `j` with its factor
-/// `M_j` of `factors` (the last past the end), from zero or (`add`) from `U`, each entry's
-/// terms in the order of `c`, a product and an addition at a time. Each entry is one
-/// chain of dependent additions, so the kernel runs [`ROLLOUT_GROUP`] rollouts' chains
-/// side by side, [`ROW_BLOCK`] rows at a time in registers ([`group_rows`]): the same
-/// numbers as one entry at a time, several times as fast. It streams every rollout's
-/// own matrix, so it is compiled for AVX-512 and AVX2 too and dispatched at run time (the
-/// same operations in the same order in every copy).
-#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
-fn action_sums(factors: &Packed, V: MatRef<'_, f64>, sign: f64, mut U: MatMut<'_, f64>, add: bool) {
-    let (k, m) = (U.nrows(), U.ncols());
-    let mut j = 0;
-    while j < m {
-        let g = ROLLOUT_GROUP.min(m - j);
-        let group: [Rollout<'_>; ROLLOUT_GROUP] = std::array::from_fn(|r| {
-            let jr = j + r.min(g - 1);
-            Rollout {
-                M: factors.get(jr),
-                v: column(V, jr),
-            }
-        });
-        let mut first = 0;
-        while first < k {
-            let rows = ROW_BLOCK.min(k - first);
-            let mut acc = [[0.0f64; ROW_BLOCK]; ROLLOUT_GROUP];
-            if add {
-                for (r, acc) in acc.iter_mut().enumerate().take(g) {
-                    acc[..rows].copy_from_slice(&column(U.rb(), j + r)[first..first + rows]);
-                }
-            }
-            group_rows(&mut acc, &group, sign, first);
-            for (r, acc) in acc.iter().enumerate().take(g) {
-                column_mut(U.rb_mut(), j + r)[first..first + rows].copy_from_slice(&acc[..rows]);
-            }
-            first += rows;
-        }
-        j += g;
-    }
-}
-
-/// Rollouts whose sums [`action_sums`] runs side by side.
-const ROLLOUT_GROUP: usize = 4;
-
-/// Rows per register block of [`action_sums`]: one AVX-512 vector of `f64`.
-const ROW_BLOCK: usize = 8;
-
-/// One rollout's factor (packed) and the vector it multiplies.
-struct Rollout<'a> {
-    M: Columns<'a>,
-    v: &'a [f64],
-}
-
-/// Every rollout's matrix of one factor of a [`PolicyBatch::PerRollout`], packed one after
-/// the other, column-major without padding (a shared factor once). The actions read each
-/// rollout's gain at every step, and at n = 20, k = 10, m = 1000 the gains are 2.6 MB as
-/// faer matrices (columns padded to 16 rows, each its own allocation) but 1.6 MB packed:
-/// one sequential stream that fits the 2 MB L2 cache of the machine measured. The data
-/// end with [`ROW_BLOCK`] zeros, so that a block of rows can always be read whole: a
-/// block past a matrix's last row reads the next column's (or matrix's, or the zeros)
-/// into accumulators that are dropped.
-pub(crate) struct Packed {
-    data: Vec<f64>,
-    rows: usize,
-    cols: usize,
-    count: usize,
-}
-
-impl Packed {
-    /// Pack `factors`.
-    pub(crate) fn of(factors: Factors<'_>) -> Self {
-        let (rows, count) = (factors.nrows(), factors.len());
-        let cols = factors.each().next().map_or(0, |M| M.ncols());
-        let mut data = Vec::with_capacity(rows * cols * count + ROW_BLOCK);
-        for M in factors.each() {
-            for c in 0..cols {
-                data.extend(M.col(c).iter().copied());
-            }
-        }
-        data.extend([0.0; ROW_BLOCK]);
-        Self {
-            data,
-            rows,
-            cols,
-            count,
-        }
-    }
-
-    /// Rollout `j`'s matrix (the last one past the end, the only one if shared).
-    #[inline(always)]
-    fn get(&self, j: usize) -> Columns<'_> {
-        let size = self.rows * self.cols;
-        let start = j.min(self.count - 1) * size;
-        Columns {
-            data: &self.data[start..start + size + ROW_BLOCK],
-            stride: self.rows,
-        }
-    }
-}
-
-/// A packed column-major matrix: column `c` starts at `c * stride`. One bounds check a
-/// column instead of a view built for each (the kernel reads a column per product).
-#[derive(Clone, Copy)]
-struct Columns<'a> {
-    data: &'a [f64],
-    stride: usize,
-}
-
-impl<'a> Columns<'a> {
-    /// [`ROW_BLOCK`] entries from row `first` of column `c` (past the column's end: the
-    /// next column's, or the padding).
-    #[inline(always)]
-    fn col(&self, c: usize, first: usize) -> &'a [f64; ROW_BLOCK] {
-        let start = c * self.stride + first;
-        self.data[start..start + ROW_BLOCK]
-            .try_into()
-            .expect("ROW_BLOCK entries")
-    }
-}
-
-/// Adds rows `first..first + ROW_BLOCK` of `sum_c (sign v_c) M[:, c]` to `acc` for each
-/// rollout of `group`, as [`action_sums`] says (rows past the matrices' last are sums of
-/// other entries, for the caller to drop).
-#[inline(always)]
-fn group_rows(
-    acc: &mut [[f64; ROW_BLOCK]; ROLLOUT_GROUP],
-    group: &[Rollout<'_>; ROLLOUT_GROUP],
-    sign: f64,
-    first: usize,
-) {
-    for c in 0..group[0].v.len() {
-        for (acc, g) in acc.iter_mut().zip(group) {
-            add_column(acc, g.M.col(c, first), sign * g.v[c]);
-        }
-    }
-}
-
-/// `acc[i] += a * col[i]` (a product, then an addition).
-#[inline(always)]
-fn add_column(acc: &mut [f64; ROW_BLOCK], col: &[f64; ROW_BLOCK], a: f64) {
-    for i in 0..ROW_BLOCK {
-        acc[i] += a * col[i];
-    }
 }
 
 /// The columns of `M` that `keep` marks.
@@ -513,6 +349,28 @@ impl Environment for ReferenceSimulator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::environment::Factors;
+    use crate::kernels::column;
+    use faer::reborrow::ReborrowMut;
+    use faer::MatMut;
+
+    /// `u_j = L_p z_j - K_p x_j` with `p = min(j, rollouts - 1)` (columns past the last policy,
+    /// the padding of a fixed batch, reuse it). Each entry is the sum, from `0` and in this
+    /// order, of `z_l L_p[i, l]` over the columns `l` of `L_p` and then of `(-x_c) K_p[i, c]`
+    /// over the columns `c` of `K_p`, one product and one addition at a time (no fused
+    /// multiply–add): the draws' part ([`action_sums`] from zero), then the states' part
+    /// added to it (the draws' part can be summed before the states are known, while the
+    /// environment computes them).
+    fn per_rollout_actions(
+        Ks: &Packed,
+        Ls: &Packed,
+        X: MatRef<'_, f64>,
+        Z: MatRef<'_, f64>,
+        mut U: MatMut<'_, f64>,
+    ) {
+        action_sums(Ls, Z, 1.0, U.rb_mut(), false);
+        action_sums(Ks, X, -1.0, U, true);
+    }
 
     /// The actions as the plain loop writes them: each entry from 0, `z_l L[i, l]` over `l`,
     /// then `(-x_c) K[i, c]` over `c`, a product and an addition at a time.
