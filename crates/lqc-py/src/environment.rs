@@ -48,6 +48,14 @@ pub(crate) struct PyEnvironment {
     batch: Option<usize>,
     samples: u64,
     terminated: Option<Vec<bool>>,
+    /// The last answer of `step`, released only after the next call has returned. glibc's
+    /// `malloc` gives the top of its heap back to the kernel once the free space there
+    /// passes its trim threshold: a numpy `step` that allocates its temporaries and returns
+    /// a fresh array, read and freed at once, had them released at the end of every step
+    /// and faulted in again by the next (about 75 page faults a step at n = 20, m = 1000).
+    /// With the previous answer still alive while the next step allocates, the top stays in
+    /// use and the pages are reused (BENCHMARKS.md, "Session 17").
+    held: Option<Py<PyAny>>,
     /// The Python exception behind the last [`EnvError::Failed`], if one was raised.
     pub(crate) raised: Option<PyErr>,
 }
@@ -208,6 +216,7 @@ impl PyEnvironment {
             batch,
             samples: 0,
             terminated: None,
+            held: None,
             raised: None,
         })
     }
@@ -423,6 +432,7 @@ impl Environment for PyEnvironment {
         let (n, m) = (self.n, X.ncols());
         let (X_rows, U_rows) = ((rows_vec(X), n), (rows_vec(U), U.nrows()));
         let env = Arc::clone(&self.env);
+        let held = &mut self.held;
         let call = || {
             Python::attach(|py| -> Result<Result<Option<Vec<bool>>, EnvError>, PyErr> {
                 py.check_signals()?;
@@ -432,7 +442,10 @@ impl Environment for PyEnvironment {
                 let out = env
                     .bind(py)
                     .call_method1("step", (as_np(X_rows)?, as_np(U_rows)?))?;
-                read_step_into(&out, X_next.rb_mut(), costs)
+                let read = read_step_into(&out, X_next.rb_mut(), costs);
+                // The previous answer is released here, with the GIL, after this call.
+                *held = Some(out.unbind());
+                read
             })
         };
         match lqc::model_free::beside_this_thread(call, meanwhile) {
