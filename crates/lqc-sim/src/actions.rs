@@ -207,6 +207,8 @@ fn add_column(acc: &mut [f64; ROW_BLOCK], col: &[f64; ROW_BLOCK], a: f64) {
 /// The CPU must have AVX2, and the sizes must be those [`check_sizes`] checks.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
+// Column `c` indexes the four rollouts' vectors and factors at once.
+#[allow(clippy::needless_range_loop)]
 unsafe fn action_sums_avx2(
     factors: &Packed,
     V: MatRef<'_, f64>,
@@ -297,11 +299,11 @@ mod tests {
     fn entries(r: usize, c: usize, seed: usize) -> Mat<f64> {
         Mat::from_fn(r, c, |i, j| {
             let h = (i * 7919 + j * 104_729 + seed * 1_299_709) % 1_000_003;
-            if h % 17 == 0 {
+            if h.is_multiple_of(17) {
                 return 0.0;
             }
             let x = (h as f64 / 1_000_003.0 - 0.5) * 10f64.powi((h % 9) as i32 - 4);
-            if h % 5 == 0 {
+            if h.is_multiple_of(5) {
                 -x
             } else {
                 x
