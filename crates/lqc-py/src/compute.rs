@@ -43,8 +43,21 @@ pub(crate) fn compute_with_calls<T: Send>(
     let cancel = CancelToken::new();
     let token = cancel.clone();
     let mut signal: Option<PyErr> = None;
+    // The worker says when it is done, so that this thread wakes at once instead of at its
+    // next 20 ms tick: every call from Python (`Problem.solve()` of a 4-state problem
+    // among them) used to take at least 20 ms (BENCHMARKS.md, "Session 17").
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+    let mut done_rx = Some(done_rx);
     let out = std::thread::scope(|scope| {
         let worker = scope.spawn(move || {
+            /// Sends on drop: after the computation, whether it returned or panicked.
+            struct Done(std::sync::mpsc::Sender<()>);
+            impl Drop for Done {
+                fn drop(&mut self) {
+                    let _ = self.0.send(());
+                }
+            }
+            let _done = Done(done_tx);
             lqc::with_threads(threads, || {
                 std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(token)))
             })
@@ -57,19 +70,28 @@ pub(crate) fn compute_with_calls<T: Send>(
             let call = match calls.take() {
                 Some(rx) => {
                     let (got, rx) = py.detach(move || (rx.recv_timeout(wait), rx));
-                    calls = Some(rx);
                     match got {
-                        Ok(call) => Some(call),
-                        Err(RecvTimeoutError::Timeout) => None,
-                        Err(RecvTimeoutError::Disconnected) => {
-                            py.detach(|| std::thread::sleep(wait));
+                        Ok(call) => {
+                            calls = Some(rx);
+                            Some(call)
+                        }
+                        Err(RecvTimeoutError::Timeout) => {
+                            calls = Some(rx);
                             None
                         }
+                        // No more calls: from now on, wait for the worker's end.
+                        Err(RecvTimeoutError::Disconnected) => None,
                     }
                 }
                 None => {
-                    py.detach(|| std::thread::sleep(wait));
-                    None
+                    let rx = done_rx.take().expect("kept between waits");
+                    let (got, rx) = py.detach(move || (rx.recv_timeout(wait), rx));
+                    done_rx = Some(rx);
+                    match got {
+                        Err(RecvTimeoutError::Timeout) => None,
+                        // Done (or its sender gone with the thread): the thread is ending.
+                        _ => break worker.join(),
+                    }
                 }
             };
             if let Some(call) = call {
