@@ -9,19 +9,15 @@ The CLI form appends `--threads 1` for the one-thread runs. The Python form runs
 on `lqc.generate(n, k, seed=1)` with `threads=None` or `1` and times the call alone.
 """
 import argparse
+import os
 import statistics
 import subprocess
 import sys
 import time
 
-PY = """
-import sys, time, lqc
-p = lqc.generate({n}, {k}, seed=1)
-threads = None if sys.argv[1] == "default" else int(sys.argv[1])
-t = time.perf_counter()
-{call}
-print(time.perf_counter() - t)
-"""
+# The script of a Python row, as `threads.py` times it (the same template, so the same measurement).
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from threads import PY_TRAIN  # noqa: E402
 
 
 def main():
@@ -37,7 +33,7 @@ def main():
 
     def run(variant):
         if a.python:
-            script = PY.format(n=a.n, k=a.k, call=a.call)
+            script = PY_TRAIN.format(n=a.n, k=a.k, call=a.call)
             out = subprocess.run([a.python, "-c", script, variant], capture_output=True, text=True, check=True)
             return float(out.stdout.split()[-1])
         extra = [] if variant == "default" else ["--threads", variant]
