@@ -3,10 +3,12 @@
 
 pub mod riccati;
 pub mod schur;
+mod sda;
 pub mod stein;
 pub mod stein_residual;
 
 pub use riccati::{solve_riccati, RiccatiSolution};
+pub use sda::LOW_RANK_SDA_MIN_N;
 pub use stein::{
     solve_stein, solve_stein_transposed, solve_stein_with, SteinMethod, SteinParams, SteinSolution,
     SteinSolver,

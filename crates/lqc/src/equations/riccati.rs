@@ -8,10 +8,11 @@
 //! `K = (R + B̃^T P B̃)^{-1} B̃^T P Ã = gamma (R + gamma B^T P B)^{-1} B^T P A`.
 //!
 //! Method:
-//! 1. **Structure-preserving doubling** (SDA, Chu–Fan–Lin 2005): with
+//! 1. **Structure-preserving doubling** (SDA, Chu–Fan–Lin 2005, [`super::sda`]): with
 //!    `A_0 = Ã`, `G_0 = B̃ R^{-1} B̃^T`, `H_0 = Q` and `W_j = I + G_j H_j`,
 //!    `A_{j+1} = A_j W_j^{-1} A_j`, `G_{j+1} = G_j + A_j W_j^{-1} G_j A_j^T`,
-//!    `H_{j+1} = H_j + A_j^T H_j W_j^{-1} A_j`; `H_j -> P` quadratically.
+//!    `H_{j+1} = H_j + A_j^T H_j W_j^{-1} A_j`; `H_j -> P` quadratically. Its first
+//!    steps, while `G_j` has low rank, go through Woodbury's identity.
 //! 2. **Newton (Hewer) refinement** in correction form: with the gain `K` of the
 //!    current `P`, `L̃ = Ã - B̃ K` and the residual `E = Q + K^T R K + L̃^T P L̃ - P`,
 //!    solve the Stein equation `D = E + L̃^T D L̃` and set `P <- P + D`. The Stein
@@ -27,11 +28,10 @@
 
 use faer::{Mat, MatRef};
 
-use faer::Accum;
-
+use super::sda::{sda, LowRank, SdaFailure};
 use super::stein::{doubling_from, solve_stein, MAX_DOUBLING_STEPS};
 use crate::error::{RiccatiError, SteinError};
-use crate::linalg::{fro, gemm, gemm_sym, inverse_spd, mul, mul_sym, symmetrize};
+use crate::linalg::{fro, inverse_spd, mul, mul_sym, symmetrize};
 
 /// Relative residual every returned Riccati solution meets.
 pub const RICCATI_TOLERANCE: f64 = 1e-12;
@@ -71,9 +71,10 @@ pub fn solve_riccati(
     gamma: f64,
 ) -> Result<RiccatiSolution, RiccatiError> {
     let n = A.nrows();
-    // SDA's start `A_0 = sqrt(gamma) A`, `G_0 = gamma B R^{-1} B^T`; built again for the
-    // robust path (SDA takes them over as its iterates' storage).
-    let start = || -> Result<(Mat<f64>, Mat<f64>), RiccatiError> {
+    // SDA's start `A_0 = sqrt(gamma) A`, `G_0 = gamma B R^{-1} B^T` and `G_0`'s factor
+    // `(sqrt(gamma) B, R)`; built again for the robust path (SDA takes them over as its
+    // iterates' storage).
+    let start = || -> Result<(Mat<f64>, Mat<f64>, LowRank), RiccatiError> {
         let s = gamma.sqrt();
         let At = Mat::from_fn(n, n, |i, j| s * A[(i, j)]);
         let Bt = Mat::from_fn(n, B.ncols(), |i, j| s * B[(i, j)]);
@@ -86,13 +87,17 @@ pub fn solve_riccati(
             Bt.transpose(),
             1.0,
         );
-        Ok((At, G0))
+        let low_rank = LowRank {
+            U: Bt,
+            Sinv: R.to_owned(),
+        };
+        Ok((At, G0, low_rank))
     };
 
     // Fast path: SDA on the true Q, then one Newton step (more only if needed).
     let mut sda_steps = 0;
-    let (At, G0) = start()?;
-    if let Ok((P0, steps)) = sda(At, G0, Q.to_owned(), MAX_SDA_STEPS) {
+    let (At, G0, low_rank) = start()?;
+    if let Ok((P0, steps)) = sda(At, G0, Q.to_owned(), Some(low_rank), MAX_SDA_STEPS) {
         sda_steps = steps;
         if let Ok((P, newton_steps, parts)) = newton(A, B, Q, R, gamma, P0, 3, true) {
             if let Some(sol) = finish(A, B, Q, R, gamma, P, parts, sda_steps, newton_steps) {
@@ -104,8 +109,8 @@ pub fn solve_riccati(
     // pair detectable), then Hewer's Newton iteration on the true Q.
     let eps = 1e-3 * Q.norm_max().max(R.norm_max()).max(1.0);
     let Qeps = Mat::from_fn(n, n, |i, j| Q[(i, j)] + if i == j { eps } else { 0.0 });
-    let (At, G0) = start()?;
-    let (Peps, steps) = match sda(At, G0, Qeps, MAX_SDA_STEPS) {
+    let (At, G0, low_rank) = start()?;
+    let (Peps, steps) = match sda(At, G0, Qeps, Some(low_rank), MAX_SDA_STEPS) {
         Ok(ok) => ok,
         Err(SdaFailure::Diverged(step)) => {
             // Doubling can fail on badly scaled problems (max|Q|/max|R| = 1e200: I + G H
@@ -245,90 +250,6 @@ pub fn riccati_residual(
     P: MatRef<'_, f64>,
 ) -> f64 {
     residual_parts(A, B, Q, R, gamma, P).residual
-}
-
-/// Why SDA stopped without a solution.
-enum SdaFailure {
-    /// Iterates blew up or `W_j` was singular, at this step: no stabilizing solution.
-    Diverged(usize),
-    /// Not converged within the step bound; carries the last relative increment.
-    MaxSteps(f64),
-}
-
-/// SDA iteration (see the module docs), from `A0`, `G0`, `H0` (taken over as the
-/// iterates' storage).
-///
-/// Seven n×n buffers in all, reused from step to step (the iterates `A_j, G_j, H_j`, `W_j`
-/// factored in place, `W_j^{-1} A_j`, a product and an increment) where a step that
-/// allocated its temporaries held up to 11 (200 MB each at n = 5000): `lqc solve` at
-/// n = 5000 peaks at 2.44 GB instead of 3.29 GB (BENCHMARKS.md "Session 12"). The products
-/// and solves are those of the allocating version, in the same order, so the iterates are
-/// the same bits.
-#[allow(non_snake_case)]
-fn sda(
-    A0: Mat<f64>,
-    G0: Mat<f64>,
-    H0: Mat<f64>,
-    max_steps: usize,
-) -> Result<(Mat<f64>, usize), SdaFailure> {
-    let n = A0.nrows();
-    let scale = fro(H0.as_ref()).max(fro(G0.as_ref())).max(1.0);
-    let (mut Ak, mut Gk, mut Hk) = (A0, G0, H0);
-    let mut W = Mat::<f64>::zeros(n, n);
-    let mut WA = Mat::<f64>::zeros(n, n);
-    // `T` holds one product at a time, `inc` an increment (then W^{-1} G_j's product).
-    let mut T = Mat::<f64>::zeros(n, n);
-    let mut inc = Mat::<f64>::zeros(n, n);
-    let mut last = f64::INFINITY;
-    for step in 0..max_steps {
-        gemm(W.as_mut(), Accum::Replace, Gk.as_ref(), Hk.as_ref(), 1.0);
-        for i in 0..n {
-            W[(i, i)] += 1.0;
-        }
-        let lu = crate::linalg::Lu::in_place(W);
-        // H first: if it has converged, the updates of A and G are not needed.
-        WA.copy_from(&Ak);
-        lu.solve_in_place(WA.as_mut());
-        if !WA.is_all_finite() {
-            return Err(SdaFailure::Diverged(step));
-        }
-        // H_{j+1} = H_j + A_j^T (H_j W^{-1} A_j).
-        gemm(T.as_mut(), Accum::Replace, Hk.as_ref(), WA.as_ref(), 1.0);
-        gemm_sym(&mut inc, Ak.transpose(), T.as_ref(), 1.0);
-        let inc_norm = fro(inc.as_ref());
-        Hk += &inc;
-        let hn = fro(Hk.as_ref());
-        if !hn.is_finite() || hn > 1e100 * scale {
-            return Err(SdaFailure::Diverged(step + 1));
-        }
-        let prev = last;
-        last = if hn > 0.0 { inc_norm / hn } else { 0.0 };
-        // Converged, or in the quadratic regime: the increment fell by 100x to below
-        // 1e-5, so the next one (the remaining error) is about its square, ~1e-10
-        // relative, which the Newton step that follows squares away (a Newton step costs
-        // about what an SDA step does, and one is taken anyway to certify the gain).
-        // Measured at n = 400 and 500: 4 SDA steps instead of 5, errors 2.5e-13 before
-        // the Newton step and residual ~1e-16 after it.
-        if inc_norm <= 1e-15 * hn
-            || (hn == 0.0 && inc_norm == 0.0)
-            || (last <= 1e-5 && last <= 1e-2 * prev)
-        {
-            return Ok((Hk, step + 1));
-        }
-        // G_{j+1} = G_j + A_j (W^{-1} G_j) A_j^T,  A_{j+1} = A_j W^{-1} A_j.
-        T.copy_from(&Gk);
-        lu.solve_in_place(T.as_mut());
-        gemm(inc.as_mut(), Accum::Replace, Ak.as_ref(), T.as_ref(), 1.0);
-        gemm_sym(&mut T, inc.as_ref(), Ak.transpose(), 1.0);
-        Gk += &T;
-        gemm(T.as_mut(), Accum::Replace, Ak.as_ref(), WA.as_ref(), 1.0);
-        std::mem::swap(&mut Ak, &mut T);
-        W = lu.into_storage();
-        if !fro(Ak.as_ref()).is_finite() || !fro(Gk.as_ref()).is_finite() {
-            return Err(SdaFailure::Diverged(step + 1));
-        }
-    }
-    Err(SdaFailure::MaxSteps(last))
 }
 
 /// Newton (Hewer) iteration in correction form from `P`, at most `max_steps` steps:
