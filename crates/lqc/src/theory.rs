@@ -361,15 +361,13 @@ fn theorem_5_3_at(
     }
 }
 
-/// Smallest singular value of a rectangular matrix (the paper's `|sigma_min(B)|`).
+/// Smallest singular value of a rectangular matrix (the paper's `|sigma_min(B)|`), with the
+/// current call's parallelism ([`sigma_min`]).
 fn sigma_min_rect(B: faer::MatRef<'_, f64>) -> f64 {
-    if B.nrows() == B.ncols() {
-        return sigma_min(B);
+    if B.nrows().min(B.ncols()) == 0 {
+        return f64::NAN;
     }
-    B.singular_values()
-        .ok()
-        .and_then(|s| s.last().copied())
-        .unwrap_or(f64::NAN)
+    sigma_min(B)
 }
 
 /// Theorem 6.1 (transfer): is the source optimum in the target's super-linear region?

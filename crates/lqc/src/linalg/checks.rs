@@ -1,10 +1,10 @@
 //! Validation of user matrices: finite entries, shapes, symmetry, semi-definiteness and
 //! definiteness with a scale-aware tolerance; each error names the matrix and the entry.
 
-use faer::{Mat, MatRef, Side};
+use faer::{Mat, MatRef};
 
 use super::symmetrize;
-use crate::matrix::eigenvalues_sym;
+use crate::matrix::{cholesky_lower, eigenvalues_sym};
 
 use crate::error::ProblemError;
 
@@ -101,7 +101,10 @@ pub(crate) fn diagonal(a: MatRef<'_, f64>) -> Option<Vec<f64>> {
 ///
 /// Fast paths: a diagonal matrix is read off its diagonal; otherwise a Cholesky
 /// factorization of `A + tol I` succeeds (`n^3/3` flops). Only when it fails is the
-/// smallest eigenvalue computed, to decide and to report it.
+/// smallest eigenvalue computed, to decide and to report it. The factorizations here run
+/// with the current call's parallelism ([`cholesky_lower`]), not faer's global one, which
+/// started rayon's global pool even inside `lqc_sim::kernels::sequential` (a sweep's job,
+/// Python's `threads=1`).
 pub(crate) fn check_psd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), ProblemError> {
     let tol = definiteness_tol(a).max(f64::MIN_POSITIVE);
     if let Some(d) = diagonal(a) {
@@ -117,7 +120,7 @@ pub(crate) fn check_psd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), Pr
     let shifted = Mat::from_fn(a.nrows(), a.ncols(), |i, j| {
         a[(i, j)] + if i == j { tol } else { 0.0 }
     });
-    if shifted.llt(Side::Lower).is_ok() {
+    if cholesky_lower(shifted.as_ref()).is_some() {
         return Ok(());
     }
     let min = min_eigenvalue(name, a)?;
@@ -148,8 +151,7 @@ pub(crate) fn check_pd(name: &'static str, a: MatRef<'_, f64>) -> Result<(), Pro
             tolerance: tol,
         });
     }
-    if let Ok(llt) = a.llt(Side::Lower) {
-        let l = llt.L();
+    if let Some(l) = cholesky_lower(a) {
         if (0..a.nrows()).all(|i| l[(i, i)] * l[(i, i)] > tol) {
             return Ok(());
         }
