@@ -61,7 +61,7 @@ pub use anneal::{AnnealSettings, Stage};
 pub use driver::{
     normalized_error, run, EstimateErrors, Observer, Record, Run, RunSettings, Silent, Stop,
 };
-pub use equations::{solve_riccati, solve_stein, solve_stein_transposed};
+pub use equations::{solve_riccati, solve_stein, solve_stein_transposed, LOW_RANK_SDA_MIN_N};
 pub use error::{
     AlgorithmError, EvalError, OptimalError, ProblemError, RiccatiError, SettingsError, SteinError,
     TransferError,

@@ -3,7 +3,7 @@
 
 pub mod riccati;
 pub mod schur;
-mod sda;
+pub mod sda;
 pub mod stein;
 pub mod stein_residual;
 
