@@ -300,6 +300,23 @@ mod tests {
         }
     }
 
+    /// At [`LOW_RANK_SDA_MIN_N`] states and `k = n/4`, the solver's own path takes two
+    /// low-rank steps (rank n/4, then n/2) and agrees with the dense steps.
+    #[test]
+    fn at_the_threshold_two_steps_are_low_rank() {
+        let n = LOW_RANK_SDA_MIN_N;
+        let (A0, G0, H0, f) = start(n, n / 4, 3);
+        let (Pd, sd, _) = sda_from_size(A0.clone(), G0.clone(), H0.clone(), None, 64, 0)
+            .ok()
+            .unwrap();
+        let (Pl, sl, ll) = sda_from_size(A0, G0, H0, Some(f), 64, LOW_RANK_SDA_MIN_N)
+            .ok()
+            .unwrap();
+        assert_eq!((ll, sl), (2, sd));
+        let diff = fro((&Pd - &Pl).as_ref()) / fro(Pd.as_ref());
+        assert!(diff <= 1e-12, "relative difference {diff:.2e}");
+    }
+
     #[test]
     fn below_the_threshold_the_steps_are_dense() {
         let (A0, G0, H0, f) = start(12, 3, 5);
