@@ -2,6 +2,7 @@
 
     python3 bench/compare.py            # full: n in {100, 400, 1000}, process runs at n=500
     python3 bench/compare.py --quick    # n in {100, 400}, fewer repeats
+    python3 bench/compare.py --processes-only  # only the whole-process runs at n=500 (part 3 of "Fast by default")
 
 Problems are written once by `lqc generate --npy` and read by both sides. Kernels are
 timed in-process (Rust: crates/lqc-cli/examples/kernel_timings.rs, a process that runs
@@ -176,11 +177,13 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--processes-only", action="store_true",
+                    help="only the whole-process part (solve and evaluate at n = 500, k = 250)")
     args = ap.parse_args()
     reps = args.repeats or (3 if args.quick else 5)
     subprocess.run(["cargo", "build", "--release", "-p", "lqc-cli", "--bin", "lqc", "--example", "kernel_timings"],
                    check=True, cwd=ROOT)
-    sizes = [(100, 50), (400, 200)] + ([] if args.quick else [(1000, 500)])
+    sizes = [] if args.processes_only else [(100, 50), (400, 200)] + ([] if args.quick else [(1000, 500)])
     out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
            "versions": {"scipy": scipy.__version__, "numpy": np.__version__, "python": platform.python_version()},
            "repeats": reps, "kernels": [], "processes": None}
