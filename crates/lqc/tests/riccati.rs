@@ -99,3 +99,49 @@ fn scalar_riccati_matches_the_quadratic_formula() {
         opt.P[(0, 0)]
     );
 }
+
+/// `Q = 0` with an open-loop-unstable `A` at `LOW_RANK_SDA_MIN_N` states and `k = n/4`:
+/// SDA's low-rank steps on `Q + eps I`, then Hewer's iteration on `Q = 0` (the robust path).
+/// With `Q = 0`, the stabilizing solution is the minimum-energy gain. Its closed loop keeps
+/// the stable eigenvalues of `sqrt(gamma) A` and mirrors each unstable one, `|lambda| -> 1/|lambda|`:
+/// an independent check of the whole solution.
+#[test]
+fn zero_q_mirrors_the_unstable_modes_at_the_low_rank_threshold() {
+    let n = lqc::LOW_RANK_SDA_MIN_N;
+    let mut spec = RandomSpec::new(n, n / 4, 9);
+    spec.a_scale = 3.0;
+    let p = random_problem(&spec).unwrap();
+    let g = p.gamma();
+    let Q = Mat::<f64>::zeros(n, n);
+    let sol = solve_riccati(p.A(), p.B(), Q.as_ref(), p.R(), g).unwrap();
+    assert!(
+        sol.residual <= RICCATI_TOLERANCE,
+        "residual {}",
+        sol.residual
+    );
+    let moduli = |M: &Mat<f64>| {
+        let mut m: Vec<f64> = M
+            .eigenvalues()
+            .unwrap()
+            .iter()
+            .map(|z| g.sqrt() * z.norm())
+            .collect();
+        m.sort_by(f64::total_cmp);
+        m
+    };
+    let open = moduli(&p.A().to_owned());
+    let unstable = open.iter().filter(|&&m| m > 1.0).count();
+    assert!(
+        unstable >= 3,
+        "only {unstable} unstable modes: the test needs some"
+    );
+    let mut expected: Vec<f64> = open
+        .iter()
+        .map(|&m| if m > 1.0 { 1.0 / m } else { m })
+        .collect();
+    expected.sort_by(f64::total_cmp);
+    let closed = moduli(&(p.A().to_owned() - p.B() * &sol.K));
+    for (i, (c, e)) in closed.iter().zip(&expected).enumerate() {
+        assert!((c - e).abs() <= 1e-8, "mode {i}: |lambda| {c} against {e}");
+    }
+}

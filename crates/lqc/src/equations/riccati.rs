@@ -39,6 +39,14 @@ pub const RICCATI_TOLERANCE: f64 = 1e-12;
 pub const MAX_SDA_STEPS: usize = 64;
 /// Bound on Newton (Hewer) steps.
 pub const MAX_NEWTON_STEPS: usize = 60;
+/// A Newton (Hewer) iteration that runs out of steps with its last relative increment
+/// `||D||_F / ||P||_F` at most this is at rounding level, amplified by the Stein operator's
+/// conditioning (about `1 / (1 - rho^2)` near `rho(sqrt(gamma)(A - B K)) = 1`): its `P` is
+/// returned if its Riccati residual meets [`RICCATI_TOLERANCE`], which is the contract.
+/// (It was `1e-12`: `Q = 0` with an unstable `A` at n = 200, k = 50 (`lqc generate --seed 9
+/// --a-scale 3`, then `Q = 0`, closed-loop rho 0.99) stalled at increments of 2.6e-12 to
+/// 6e-12. That was an error, although its residual was at rounding level.)
+pub const NEWTON_STALL_INCREMENT: f64 = 1e-8;
 
 /// The stabilizing solution of the discounted Riccati equation.
 #[allow(non_snake_case)]
@@ -329,7 +337,7 @@ fn newton(
             return Ok((P, step + 1, None));
         }
     }
-    if last <= 1e-12 {
+    if last <= NEWTON_STALL_INCREMENT {
         // Ran out of steps at rounding level: accept (the caller checks the residual).
         return Ok((P, max_steps, None));
     }
