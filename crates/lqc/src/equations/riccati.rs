@@ -44,7 +44,7 @@ pub const MAX_NEWTON_STEPS: usize = 60;
 /// conditioning (about `1 / (1 - rho^2)` near `rho(sqrt(gamma)(A - B K)) = 1`): its `P` is
 /// returned if its Riccati residual meets [`RICCATI_TOLERANCE`], which is the contract.
 /// (It was `1e-12`: `Q = 0` with an unstable `A` at n = 200, k = 50 (`lqc generate --seed 9
-/// --a-scale 3`, then `Q = 0`, closed-loop rho 0.99) stalled at increments of 2.6e-12 to
+/// --a-scale 3`, then `Q = 0`, closed-loop rho 0.998) stalled at increments of 2.6e-12 to
 /// 6e-12. That was an error, although its residual was at rounding level.)
 pub const NEWTON_STALL_INCREMENT: f64 = 1e-8;
 
