@@ -300,10 +300,20 @@ fn newton(
     max_steps: usize,
     polish: bool,
 ) -> Result<(Mat<f64>, usize, Option<ResidualParts>), RiccatiError> {
-    let mut last = f64::INFINITY;
+    let (mut last, mut before_last) = (f64::INFINITY, f64::INFINITY);
     for step in 0..max_steps {
         let parts = residual_parts(A, B, Q, R, gamma, P.as_ref());
         if polish && step > 0 && parts.residual <= 0.1 * RICCATI_TOLERANCE {
+            return Ok((P, step, Some(parts)));
+        }
+        // Stalled at rounding level: the increments no longer halve, they are at most
+        // NEWTON_STALL_INCREMENT, and the residual already meets the tolerance. More steps only
+        // move P by its rounding (near rho = 1 such a run used to take all MAX_NEWTON_STEPS).
+        if step > 1
+            && last <= NEWTON_STALL_INCREMENT
+            && last > 0.5 * before_last
+            && parts.residual <= 0.1 * RICCATI_TOLERANCE
+        {
             return Ok((P, step, Some(parts)));
         }
         let D = if polish {
@@ -332,6 +342,7 @@ fn newton(
         P += &D;
         symmetrize(&mut P);
         let pn = fro(P.as_ref());
+        before_last = last;
         last = dn / pn.max(f64::MIN_POSITIVE);
         if dn <= 1e-15 * pn || dn == 0.0 || (polish && step + 1 == max_steps) {
             return Ok((P, step + 1, None));
