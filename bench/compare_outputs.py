@@ -11,6 +11,10 @@ value by value (keys only the new output has count as additions, not differences
 change); CSV outputs ignoring the `seconds` column; `summary.md` line by line ignoring wall
 times. Prints one line per output (`same` or the first difference) and exits 1 if any
 output differs.
+
+With `--rel-tol R --abs-tol T`, two numbers count as the same when `|a - b| <= T + R max(|a|, |b|)`
+(for a change of rounding, e.g. a step size computed by another algorithm); each output
+that is not bit for bit the same then also reports its largest relative difference.
 """
 from __future__ import annotations
 
@@ -106,7 +110,25 @@ def strip(v):
     return v
 
 
+TOL = {"rel": 0.0, "abs": 0.0}
+LARGEST = {"rel": 0.0, "where": ""}
+
+
+def numbers_close(a, b, path) -> bool:
+    if a == b:
+        return True
+    if isinstance(a, bool) or isinstance(b, bool) or not all(isinstance(x, (int, float)) for x in (a, b)):
+        return False
+    scale = max(abs(a), abs(b))
+    rel = abs(a - b) / scale if scale else 0.0
+    if rel > LARGEST["rel"]:
+        LARGEST["rel"], LARGEST["where"] = rel, f"{path}: {a!r} vs {b!r}"
+    return abs(a - b) <= TOL["abs"] + TOL["rel"] * scale
+
+
 def first_difference(a, b, path="") -> str | None:
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool) and not isinstance(b, bool):
+        return None if numbers_close(a, b, path) else f"{path}: {a!r} vs {b!r}"
     if type(a) is not type(b):
         return f"{path}: {a!r} vs {b!r}"
     if isinstance(a, dict):
@@ -127,6 +149,11 @@ def first_difference(a, b, path="") -> str | None:
             if d:
                 return d
         return None
+    if isinstance(a, str) and isinstance(b, str) and a != b:
+        try:
+            return None if numbers_close(float(a), float(b), path) else f"{path}: {a!r} vs {b!r}"
+        except ValueError:
+            pass
     return None if a == b else f"{path}: {a!r} vs {b!r}"
 
 
@@ -164,7 +191,10 @@ def main() -> int:
     ap.add_argument("--new", required=True)
     ap.add_argument("--full", action="store_true")
     ap.add_argument("--keep", help="keep the outputs in this folder")
+    ap.add_argument("--rel-tol", type=float, default=0.0, help="relative tolerance of numbers (default 0: bit for bit)")
+    ap.add_argument("--abs-tol", type=float, default=0.0, help="absolute tolerance of numbers (default 0)")
     a = ap.parse_args()
+    TOL["rel"], TOL["abs"] = a.rel_tol, a.abs_tol
     root = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="lqc-compare-"))
     sides = {"old": (Path(a.old).resolve(), root / "old"), "new": (Path(a.new).resolve(), root / "new")}
     env = dict(os.environ, LQC_THREADS="1")
@@ -183,11 +213,13 @@ def main() -> int:
         if path.is_dir() or path.suffix not in {".json", ".csv", ".md", ".exit"}:
             continue
         rel = path.relative_to(old_root)
+        LARGEST["rel"], LARGEST["where"] = 0.0, ""
         if path.suffix == ".exit":
             d = None if (new_root / rel).read_text() == path.read_text() else "exit code differs"
         else:
             d = compare_file(path, new_root / rel)
-        print(f"{'same' if d is None else 'DIFFERS'}  {rel}" + ("" if d is None else f"  {d}"))
+        close = f"  (within tolerance; largest relative difference {LARGEST['rel']:.2e} at {LARGEST['where']})" if d is None and LARGEST["rel"] > 0 else ""
+        print(f"{'same' if d is None else 'DIFFERS'}  {rel}" + ("" if d is None else f"  {d}") + close)
         failed += d is not None
     print(f"{failed} outputs differ; outputs in {root}")
     return 1 if failed else 0

@@ -33,6 +33,7 @@ mod cancel;
 mod environment;
 mod fast;
 pub mod kernels;
+pub mod one_tile;
 pub mod reference;
 mod small_product;
 mod system;

@@ -59,12 +59,16 @@ pub fn small_product(
     let (lhs_ptr, lhs_cs) = if lhs_rs == 1 {
         (lhs.as_ptr(), lhs_cs)
     } else {
-        let src = lhs.as_ptr();
-        for i in 0..m {
-            for d in 0..k {
-                // SAFETY: i < m, d < k: an entry of lhs.
-                let x = unsafe { *src.offset(i as isize * lhs_rs + d as isize * lhs_cs) };
-                packed[i + d * m].write(x);
+        let (src, dst) = (lhs.as_ptr(), packed.as_mut_ptr() as *mut f64);
+        // SAFETY: i < m, d < k address an entry of lhs with its strides, and entry
+        // i + d m < m k <= PACKED of the packed copy (m k <= SMALL_PRODUCT_MAX_MNK / n with
+        // n >= 2); every one of the m k entries is written before nano-gemm reads them.
+        unsafe {
+            for i in 0..m as isize {
+                let row = src.offset(i * lhs_rs);
+                for d in 0..k as isize {
+                    *dst.offset(i + d * m as isize) = *row.offset(d * lhs_cs);
+                }
             }
         }
         (packed.as_ptr() as *const f64, m as isize)

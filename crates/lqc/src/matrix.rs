@@ -13,6 +13,10 @@ pub fn trace_of_product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> f64 {
     assert_eq!(a.ncols(), b.nrows());
     assert_eq!(a.nrows(), b.ncols());
     let (rows, cols) = (a.nrows(), a.ncols());
+    if rows <= TILE && cols <= TILE && a.row_stride() == 1 {
+        // One tile: the same walk on raw columns.
+        return lqc_sim::one_tile::trace_of_product(a, b);
+    }
     let mut s = 0.0;
     for jb in (0..cols).step_by(TILE) {
         for ib in (0..rows).step_by(TILE) {

@@ -12,7 +12,7 @@ use faer::Mat;
 
 use crate::error::AlgorithmError;
 use crate::evaluate::{state_correlation, ValueEvaluation};
-use crate::linalg::{eigenvalues_sym, mul, norm_2, sigma_min};
+use crate::linalg::{eigenvalues_sym, mul, norm_2, sigma_min, tiny};
 use crate::optimal::{solve_optimal_with, OptimalParams, Optimum};
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
@@ -168,10 +168,17 @@ impl Lemma43 {
     }
 }
 
-/// Lemma 4.3's step sizes for the current policy (its `H_K` from `eval`).
+/// Lemma 4.3's step sizes for the current policy (its `H_K` from `eval`): `||H_K||_2` and
+/// `sigma_min(Sigma)` by cyclic Jacobi for `k <= 8`, by faer's
+/// SVD and EVD above.
 pub fn lemma_4_3_steps(problem: &Lqc, policy: &GaussianPolicy, eval: &ValueEvaluation) -> Lemma43 {
-    let h = norm_2(eval.H.as_ref());
-    let smin = eigenvalues_sym(policy.Sigma())
+    let (H, Sigma) = (eval.H.as_ref(), policy.Sigma());
+    let (h, eigenvalues) = if problem.k() <= tiny::TINY_MAX_N {
+        (tiny::norm_2_sym(H), tiny::eigenvalues_sym(Sigma))
+    } else {
+        (norm_2(H), eigenvalues_sym(Sigma))
+    };
+    let smin = eigenvalues
         .and_then(|e| e.first().copied())
         .unwrap_or(f64::NAN);
     lemma_4_3(h, smin, problem.gamma(), problem.tau())

@@ -9,7 +9,7 @@ use faer::Mat;
 use super::{Iterate, Step, Update};
 use crate::error::{AlgorithmError, SettingsError};
 use crate::evaluate::{evaluate_value, ValueEvaluation};
-use crate::linalg::{cholesky_lower, eigenvalues_sym, mul, norm_2, symmetrize};
+use crate::linalg::{cholesky_lower, eigenvalues_sym, mul, norm_2, symmetrize, tiny};
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 use crate::settings::{RpgSettings, StepRule, SIGMA_PIVOT_FLOOR};
@@ -33,9 +33,15 @@ impl RpgDirection {
     pub fn exact(problem: &Lqc, policy: &GaussianPolicy, eval: &ValueEvaluation) -> Self {
         let S = policy.Sigma();
         let mut D = mul(mul(S, eval.H.as_ref()).as_ref(), S);
-        D -= S.to_owned() * faer::Scale(0.5 * problem.tau());
+        let half_tau = 0.5 * problem.tau();
+        for j in 0..D.ncols() {
+            for i in 0..D.nrows() {
+                D[(i, j)] -= S[(i, j)] * half_tau;
+            }
+        }
+        let E = eval.E.as_ref();
         Self {
-            G_K: eval.E.as_ref() * faer::Scale(2.0),
+            G_K: Mat::from_fn(E.nrows(), E.ncols(), |i, j| E[(i, j)] * 2.0),
             D_Sigma: D,
             sigma_divisor: 1.0 - problem.gamma(),
         }
@@ -58,16 +64,21 @@ pub fn rpg_update(
     eta2: f64,
     max_halvings: usize,
 ) -> Result<(GaussianPolicy, usize), AlgorithmError> {
-    let K = policy.K().to_owned() - &direction.G_K * faer::Scale(eta1);
-    let S = policy.Sigma();
+    let (K0, G) = (policy.K(), &direction.G_K);
+    let K = Mat::from_fn(K0.nrows(), K0.ncols(), |i, j| K0[(i, j)] - G[(i, j)] * eta1);
+    let (S, D) = (policy.Sigma(), &direction.D_Sigma);
     let mut eta2 = eta2;
     for halvings in 0..=max_halvings {
-        let mut Sigma =
-            S.to_owned() - &direction.D_Sigma * faer::Scale(eta2 / direction.sigma_divisor);
+        let c = eta2 / direction.sigma_divisor;
+        let mut Sigma = Mat::from_fn(S.nrows(), S.ncols(), |i, j| S[(i, j)] - D[(i, j)] * c);
         symmetrize(&mut Sigma);
         let pd = Sigma.is_all_finite()
-            && cholesky_lower(Sigma.as_ref())
-                .is_some_and(|L| (0..L.nrows()).all(|i| L[(i, i)] > SIGMA_PIVOT_FLOOR));
+            && if Sigma.nrows() <= tiny::TINY_MAX_N {
+                tiny::cholesky_min_pivot(Sigma.as_ref()).is_some_and(|p| p > SIGMA_PIVOT_FLOOR)
+            } else {
+                cholesky_lower(Sigma.as_ref())
+                    .is_some_and(|L| (0..L.nrows()).all(|i| L[(i, i)] > SIGMA_PIVOT_FLOOR))
+            };
         if pd {
             return Ok((GaussianPolicy::from_parts_unchecked(K, Sigma), halvings));
         }

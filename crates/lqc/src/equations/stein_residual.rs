@@ -21,7 +21,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::linalg::{fro, gemm, mul, mul_sym};
+use crate::linalg::{fro, gemm, gemm_sym, mul};
 
 /// Number of Gaussian probe vectors of [`probe_residual`] (failure probability `1e-8`).
 pub const PROBES: usize = 8;
@@ -50,12 +50,35 @@ pub struct Residual {
 /// for symmetric `X` and `M` (0 when the denominator is 0; `inf` when not finite).
 #[allow(non_snake_case)]
 pub fn stein_residual(F: MatRef<'_, f64>, M: MatRef<'_, f64>, X: MatRef<'_, f64>) -> f64 {
-    let XF = mul(X, F);
-    let FtXF = mul_sym(F.transpose(), XF.as_ref(), 1.0);
-    let mut R = X.to_owned();
-    R -= M;
-    R -= &FtXF;
-    relative(fro(R.as_ref()), fro(X) + fro(M) + fro(FtXF.as_ref()))
+    stein_residual_in(F, M, X, &mut Mat::zeros(0, 0), &mut Mat::zeros(0, 0))
+}
+
+/// [`stein_residual`] with `X F` in `XF` and `F^T X F`, then the residual matrix, in `FtXF`
+/// (made n×n if they are not; what they held is overwritten).
+#[allow(non_snake_case)]
+pub(crate) fn stein_residual_in(
+    F: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    X: MatRef<'_, f64>,
+    XF: &mut Mat<f64>,
+    FtXF: &mut Mat<f64>,
+) -> f64 {
+    let n = F.nrows();
+    for m in [&mut *XF, &mut *FtXF] {
+        if m.nrows() != n || m.ncols() != n {
+            *m = Mat::zeros(n, n);
+        }
+    }
+    gemm(XF.as_mut(), Accum::Replace, X, F, 1.0);
+    gemm_sym(FtXF, F.transpose(), XF.as_ref(), 1.0);
+    let f_norm = fro(FtXF.as_ref());
+    // R = (X - M) - F^T X F, in place of F^T X F.
+    for j in 0..n {
+        for i in 0..n {
+            FtXF[(i, j)] = (X[(i, j)] - M[(i, j)]) - FtXF[(i, j)];
+        }
+    }
+    relative(fro(FtXF.as_ref()), fro(X) + fro(M) + f_norm)
 }
 
 /// Probe estimate of the relative residual and its bound, holding with probability at
@@ -94,9 +117,22 @@ pub fn verify(
     X: MatRef<'_, f64>,
     how: Verification,
 ) -> Residual {
+    verify_in(F, M, X, how, &mut Mat::zeros(0, 0), &mut Mat::zeros(0, 0))
+}
+
+/// [`verify`], the exact residual on the work matrices of [`stein_residual_in`].
+#[allow(non_snake_case)]
+pub(crate) fn verify_in(
+    F: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    X: MatRef<'_, f64>,
+    how: Verification,
+    XF: &mut Mat<f64>,
+    FtXF: &mut Mat<f64>,
+) -> Residual {
     match how {
         Verification::Exact => {
-            let r = stein_residual(F, M, X);
+            let r = stein_residual_in(F, M, X, XF, FtXF);
             Residual { value: r, bound: r }
         }
         Verification::Probed => probe_residual(F, M, X),

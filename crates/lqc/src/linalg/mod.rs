@@ -6,6 +6,7 @@
 
 mod checks;
 mod lu;
+pub(crate) mod tiny;
 
 pub(crate) use crate::matrix::*;
 pub(crate) use checks::*;
@@ -110,6 +111,7 @@ pub(crate) fn mul(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
 /// Side of the square tiles in which [`symmetrize`] and [`mirror_lower`] walk a matrix,
 /// so that both the column-major reads and the transposed writes stay in cache.
 pub(crate) const TILE: usize = 32;
+const _: () = assert!(TILE == lqc_sim::one_tile::ONE_TILE);
 
 /// Visit every strictly-lower index `(i, j)`, `i > j`, of an n×n matrix tile by tile.
 fn for_each_lower(n: usize, mut f: impl FnMut(usize, usize)) {
@@ -136,6 +138,9 @@ fn for_each_pair(m: &mut Mat<f64>, f: impl Fn(&mut f64, &mut f64)) {
 
 /// `(M + M^T) / 2`, in place.
 pub(crate) fn symmetrize(m: &mut Mat<f64>) {
+    if m.nrows() <= TILE && m.nrows() == m.ncols() {
+        return lqc_sim::one_tile::symmetrize(m.as_mut());
+    }
     for_each_pair(m, |lo, up| {
         let v = 0.5 * (*lo + *up);
         *lo = v;
@@ -145,6 +150,9 @@ pub(crate) fn symmetrize(m: &mut Mat<f64>) {
 
 /// Copy the lower triangle onto the upper triangle, in place.
 pub(crate) fn mirror_lower(m: &mut Mat<f64>) {
+    if m.nrows() <= TILE && m.nrows() == m.ncols() {
+        return lqc_sim::one_tile::mirror_lower(m.as_mut());
+    }
     for_each_pair(m, |lo, up| *up = *lo);
 }
 
@@ -240,6 +248,10 @@ pub(crate) fn gemm_sym(dst: &mut Mat<f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_,
 /// doubling step.)
 pub(crate) fn add_symmetric_lower(X: &mut Mat<f64>, D: &Mat<f64>) -> (f64, f64) {
     let n = X.nrows();
+    if n <= TILE {
+        // One tile: the same walk on raw columns.
+        return lqc_sim::one_tile::add_symmetric_lower(X.as_mut(), D.as_ref());
+    }
     let (mut d2, mut x2) = (0.0, 0.0);
     for i in 0..n {
         let v = X[(i, i)] + D[(i, i)];

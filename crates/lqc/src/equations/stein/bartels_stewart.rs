@@ -199,7 +199,7 @@ fn solve_small_stein(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::equations::stein::doubling::doubling;
+    use crate::equations::stein::doubling::doubling_from;
     use crate::equations::stein::stein_residual;
 
     #[test]
@@ -207,7 +207,7 @@ mod tests {
         let L = faer::mat![[0.5, 0.3, 0.0], [-0.4, 0.5, 0.1], [0.0, 0.2, 0.3]];
         let M = faer::mat![[1.0, 0.1, 0.0], [0.1, 2.0, 0.3], [0.0, 0.3, 1.5]];
         let F = L.clone() * faer::Scale(0.9f64.sqrt());
-        let (Xd, _) = doubling(F.as_ref(), M.as_ref(), 40, 1e-17).unwrap();
+        let (Xd, _) = doubling_from(F.as_ref(), M.to_owned(), 40, 1e-17).unwrap();
         let Xb = bartels_stewart(F.as_ref(), M.as_ref()).unwrap();
         let diff = (&Xd - &Xb).norm_l2() / Xd.norm_l2();
         assert!(diff < 1e-13, "diff {diff}");

@@ -4,6 +4,7 @@
 
 use faer::{Accum, Mat, MatRef};
 
+use super::work::{fit, SteinWork};
 use crate::linalg::{add_symmetric_lower, fro, gemm, gemm_lower, mul};
 
 /// A rigorous bound on the Frobenius norm of the tail neglected after a doubling step.
@@ -24,28 +25,31 @@ pub(super) fn tail_bound(f_norm: f64, inc_norm: f64) -> f64 {
     }
 }
 
-/// Smith doubling for `X = M + F^T X F`, stopping when the neglected tail is at most
+/// Smith doubling for `X = M + F^T X F` from `X_0 = M` (taken over as the storage of the
+/// iterates), stopping when the neglected tail is at most
 /// `rel_tol * ||X||_F` by the rigorous bound [`tail_bound`], or when the last increment
 /// is below `rel_tol * ||X||_F` with `||F^(2^j)||_F <= 1/2`; either certifies
 /// `rho(F) < 1`. `None` if that does not happen within `max_steps` steps or the iterates
 /// blow up.
-#[allow(non_snake_case)]
-pub(crate) fn doubling(
-    F: MatRef<'_, f64>,
-    M: MatRef<'_, f64>,
-    max_steps: usize,
-    rel_tol: f64,
-) -> Option<(Mat<f64>, usize)> {
-    doubling_from(F, M.to_owned(), max_steps, rel_tol)
-}
-
-/// [`doubling`] with `X_0 = M` taken over as the storage of the iterates.
 #[allow(non_snake_case)]
 pub(crate) fn doubling_from(
     F: MatRef<'_, f64>,
     M: Mat<f64>,
     max_steps: usize,
     rel_tol: f64,
+) -> Option<(Mat<f64>, usize)> {
+    doubling_in(F, M, max_steps, rel_tol, &mut SteinWork::new())
+}
+
+/// [`doubling_from`] on the work matrices `work` (the same bits: every product into them
+/// replaces what they held).
+#[allow(non_snake_case)]
+pub(crate) fn doubling_in(
+    F: MatRef<'_, f64>,
+    M: Mat<f64>,
+    max_steps: usize,
+    rel_tol: f64,
+    work: &mut SteinWork,
 ) -> Option<(Mat<f64>, usize)> {
     let n = F.nrows();
     let mut X = M;
@@ -64,16 +68,21 @@ pub(crate) fn doubling_from(
         }
         return None;
     }
-    let mut XF = Mat::<f64>::zeros(n, n);
-    let mut inc = Mat::<f64>::zeros(n, n);
+    let SteinWork {
+        XF,
+        inc,
+        power,
+        spare,
+    } = work;
+    fit(XF, n);
+    fit(inc, n);
     // F^(2^j) lives in `power` from the first squaring on (step 0 reads F itself), the
     // next square goes to `spare`.
-    let (mut power, mut spare) = (Mat::<f64>::zeros(0, 0), Mat::<f64>::zeros(0, 0));
     for step in 0..max_steps {
         let Fk = if step == 0 { F } else { power.as_ref() };
         gemm(XF.as_mut(), Accum::Replace, X.as_ref(), Fk, 1.0);
-        gemm_lower(&mut inc, Accum::Replace, Fk.transpose(), XF.as_ref(), 1.0);
-        let (inc_norm, x_norm) = add_symmetric_lower(&mut X, &inc);
+        gemm_lower(inc, Accum::Replace, Fk.transpose(), XF.as_ref(), 1.0);
+        let (inc_norm, x_norm) = add_symmetric_lower(&mut X, inc);
         if !x_norm.is_finite() {
             return None;
         }
@@ -86,11 +95,9 @@ pub(crate) fn doubling_from(
         if !f_norm.is_finite() || f_norm > 1e150 {
             return None;
         }
-        if spare.nrows() != n {
-            spare = Mat::zeros(n, n);
-        }
+        fit(spare, n);
         gemm(spare.as_mut(), Accum::Replace, Fk, Fk, 1.0);
-        std::mem::swap(&mut power, &mut spare);
+        std::mem::swap(power, spare);
     }
     None
 }

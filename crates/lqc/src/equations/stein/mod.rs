@@ -24,16 +24,18 @@
 
 mod bartels_stewart;
 mod doubling;
+mod work;
 
 use faer::{Accum, Mat, MatRef};
 
 pub use super::stein_residual::stein_residual;
-use super::stein_residual::{verify, Verification};
+use super::stein_residual::{verify_in, Verification};
 use crate::error::SteinError;
 use crate::linalg::{add_symmetric_lower, fro, gemm_in, gemm_lower_in, symmetrize, Kernels};
 use bartels_stewart::bartels_stewart_checked;
 use doubling::tail_bound;
-pub(crate) use doubling::{doubling, doubling_from};
+pub(crate) use doubling::{doubling_from, doubling_in};
+pub(crate) use work::SteinWork;
 
 /// Relative residual every returned Stein solution meets.
 pub const STEIN_TOLERANCE: f64 = 1e-12;
@@ -281,14 +283,27 @@ pub(crate) fn solve_scaled(
     M: MatRef<'_, f64>,
     verification: Verification,
 ) -> Result<SteinSolution, SteinError> {
+    solve_scaled_in(F, M, verification, &mut SteinWork::new())
+}
+
+/// [`solve_scaled`] with the doubling and the exact residual check on `work` (the same
+/// bits; only the solution is a new matrix).
+#[allow(non_snake_case)]
+pub(crate) fn solve_scaled_in(
+    F: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    verification: Verification,
+    work: &mut SteinWork,
+) -> Result<SteinSolution, SteinError> {
     let mut steps = 0;
-    if let Some((X, s)) = doubling(F, M, MAX_DOUBLING_STEPS, DOUBLING_TOL) {
+    if let Some((X, s)) = doubling_in(F, M.to_owned(), MAX_DOUBLING_STEPS, DOUBLING_TOL, work) {
         steps = s;
         let mut how = verification;
-        let mut r = verify(F, M, X.as_ref(), how);
+        let mut check = |how| verify_in(F, M, X.as_ref(), how, &mut work.XF, &mut work.inc);
+        let mut r = check(how);
         if r.bound > STEIN_TOLERANCE && how == Verification::Probed {
             how = Verification::Exact;
-            r = verify(F, M, X.as_ref(), how);
+            r = check(how);
         }
         if r.bound <= STEIN_TOLERANCE {
             return Ok(SteinSolution {

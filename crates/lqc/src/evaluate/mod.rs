@@ -11,11 +11,16 @@
 
 use faer::{Accum, Mat, MatRef};
 
-use crate::equations::stein::{solve_scaled, solve_stein_pair_in, solve_stein_transposed};
+mod work;
+
+pub use work::KEPT_WORK_MAX_N;
+use work::{fit, with_value_work, ValueWork};
+
+use crate::equations::stein::{solve_scaled_in, solve_stein_pair_in, solve_stein_transposed};
 use crate::equations::Verification;
 use crate::error::EvalError;
 use crate::linalg::{
-    gemm, gemm_sym_add, inverse_spd, logdet_spd, mul, mul_sym, spectral_radius, symmetrize,
+    gemm, gemm_sym_add, inverse_spd, logdet_spd, mul, mul_sym, spectral_radius, symmetrize, tiny,
     trace_of_product, Kernels,
 };
 use crate::policy::GaussianPolicy;
@@ -133,28 +138,60 @@ fn evaluate_value_sized(
     policy: &GaussianPolicy,
 ) -> Result<ValueEvaluation, EvalError> {
     policy.check_for(problem).map_err(EvalError::Policy)?;
-    // F = sqrt(gamma) (A - B K) in one pass, handed to the solver already scaled.
-    let s = problem.gamma().sqrt();
-    let mut F = problem.A() * faer::Scale(s);
-    gemm(F.as_mut(), Accum::Add, problem.B(), policy.K(), -s);
-    let (M, RK) = value_rhs(problem, policy);
-    let how = if problem.n() < PROBED_CHECK_MIN_N {
-        Verification::Exact
-    } else {
-        Verification::Probed
-    };
-    let sol = solve_scaled(F.as_ref(), M.as_ref(), how)?;
-    // gamma L = sqrt(gamma) F.
-    value_from_P(problem, policy, sol.X, sol.residual, &RK, (F.as_ref(), s))
+    with_value_work(problem.n(), |work| {
+        let ValueWork {
+            F,
+            M,
+            RK,
+            PB,
+            stein,
+        } = work;
+        // F = sqrt(gamma) (A - B K) in one pass, handed to the solver already scaled.
+        let (n, s) = (problem.n(), problem.gamma().sqrt());
+        fit(F, n, n);
+        let A = problem.A();
+        for j in 0..n {
+            for i in 0..n {
+                F[(i, j)] = A[(i, j)] * s;
+            }
+        }
+        gemm(F.as_mut(), Accum::Add, problem.B(), policy.K(), -s);
+        value_rhs_in(problem, policy, M, RK);
+        let how = if n < PROBED_CHECK_MIN_N {
+            Verification::Exact
+        } else {
+            Verification::Probed
+        };
+        let sol = solve_scaled_in(F.as_ref(), M.as_ref(), how, stein)?;
+        // gamma L = sqrt(gamma) F.
+        value_from_P(
+            problem,
+            policy,
+            sol.X,
+            sol.residual,
+            RK,
+            (F.as_ref(), s),
+            PB,
+        )
+    })
 }
 
 /// `Q + K^T R K`, the right-hand side of the equation of `P_K`, and `R K` (reused by `E_K`).
 fn value_rhs(problem: &Lqc, policy: &GaussianPolicy) -> (Mat<f64>, Mat<f64>) {
-    let K = policy.K();
-    let RK = mul(problem.R(), K);
-    let mut M = problem.Q().to_owned();
-    gemm_sym_add(&mut M, K.transpose(), RK.as_ref(), 1.0);
+    let (mut M, mut RK) = (Mat::zeros(0, 0), Mat::zeros(0, 0));
+    value_rhs_in(problem, policy, &mut M, &mut RK);
     (M, RK)
+}
+
+/// [`value_rhs`] into `M` and `RK`.
+#[allow(non_snake_case)]
+fn value_rhs_in(problem: &Lqc, policy: &GaussianPolicy, M: &mut Mat<f64>, RK: &mut Mat<f64>) {
+    let K = policy.K();
+    fit(RK, problem.k(), problem.n());
+    gemm(RK.as_mut(), Accum::Replace, problem.R(), K, 1.0);
+    fit(M, problem.n(), problem.n());
+    M.copy_from(problem.Q());
+    gemm_sym_add(M, K.transpose(), RK.as_ref(), 1.0);
 }
 
 /// `D0 + gamma/(1-gamma) (B Sigma B^T + W)`, the right-hand side of the equation of `S`.
@@ -181,9 +218,11 @@ fn value_from_P(
     stein_residual: f64,
     RK: &Mat<f64>,
     closed: (MatRef<'_, f64>, f64),
+    PB: &mut Mat<f64>,
 ) -> Result<ValueEvaluation, EvalError> {
     let (B, R, g) = (problem.B(), problem.R(), problem.gamma());
-    let PB = mul(P.as_ref(), B);
+    fit(PB, problem.n(), problem.k());
+    gemm(PB.as_mut(), Accum::Replace, P.as_ref(), B, 1.0);
     let mut H = mul_sym(B.transpose(), PB.as_ref(), g);
     H += R;
     symmetrize(&mut H);
@@ -259,7 +298,15 @@ fn evaluate_at(
         problem.gamma(),
     )?;
     let g = problem.gamma();
-    let value = value_from_P(problem, policy, P_sol.X, P_sol.residual, &RK, (L, g))?;
+    let value = value_from_P(
+        problem,
+        policy,
+        P_sol.X,
+        P_sol.residual,
+        &RK,
+        (L, g),
+        &mut Mat::zeros(0, 0),
+    )?;
     let mut grad_K = Mat::<f64>::zeros(problem.k(), problem.n());
     gemm(
         grad_K.as_mut(),
@@ -298,7 +345,13 @@ pub fn state_correlation(
 /// `grad_Sigma C = (H_K - tau/2 Sigma^{-1}) / (1 - gamma)` (Lemma 3.1).
 #[allow(non_snake_case)]
 pub fn covariance_gradient(problem: &Lqc, policy: &GaussianPolicy, H: MatRef<'_, f64>) -> Mat<f64> {
-    let Sinv = inverse_spd(policy.Sigma()).expect("Sigma is PD by construction");
+    let Sigma = policy.Sigma();
+    let Sinv = if problem.k() <= tiny::TINY_MAX_N {
+        tiny::inverse_spd(Sigma)
+    } else {
+        inverse_spd(Sigma)
+    }
+    .expect("Sigma is PD by construction");
     let mut G = H.to_owned() - Sinv * faer::Scale(0.5 * problem.tau());
     G *= faer::Scale(1.0 / (1.0 - problem.gamma()));
     symmetrize(&mut G);
