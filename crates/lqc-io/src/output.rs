@@ -43,6 +43,10 @@ impl Object {
     pub fn new() -> Self {
         Self(Map::new())
     }
+    /// Empty object with room for `n` keys (a run's records: no regrowth of the map).
+    pub fn with_capacity(n: usize) -> Self {
+        Self(Map::with_capacity(n))
+    }
     /// Add a finite number.
     pub fn num(&mut self, key: &str, v: f64) -> UserResult<&mut Self> {
         self.0.insert(key.to_string(), number(v)?);
@@ -80,7 +84,15 @@ fn is_flat(v: &Value) -> bool {
 }
 
 fn render_into(v: &Value, indent: usize, out: &mut String) {
-    let pad = |out: &mut String, n: usize| out.extend(std::iter::repeat_n(' ', n));
+    let pad = |out: &mut String, n: usize| {
+        const SPACES: &str = "                                ";
+        let mut left = n;
+        while left > 0 {
+            let take = left.min(SPACES.len());
+            out.push_str(&SPACES[..take]);
+            left -= take;
+        }
+    };
     match v {
         Value::Object(map) if !map.is_empty() => {
             out.push_str("{\n");

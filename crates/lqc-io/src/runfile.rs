@@ -20,7 +20,8 @@ fn opt(v: Option<f64>) -> UserResult<Value> {
 pub fn run_json(run: &Run, settings: Value) -> UserResult<Value> {
     let mut iters = Vec::with_capacity(run.history.len());
     for r in &run.history {
-        let mut o = Object::new();
+        // The keys below, and room for annealing's `stage` and a sweep's additions.
+        let mut o = Object::with_capacity(16);
         o.int("iter", r.iter)
             .num("cost", r.cost)?
             .num("normalized_error", r.normalized_error)?
