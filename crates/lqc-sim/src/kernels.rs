@@ -124,6 +124,20 @@ pub fn vector_par(rows: usize, cols: usize, par: Par) -> Par {
     }
 }
 
+/// Call `f` on each column of `a` (unit row stride) as a slice, in order, without faer's
+/// per-column view and checks (a Frobenius norm of a 10×10 matrix spent a third of its
+/// instructions on them).
+pub fn for_each_column(a: MatRef<'_, f64>, mut f: impl FnMut(&[f64])) {
+    assert_eq!(a.row_stride(), 1, "for_each_column: a column-major matrix");
+    let (m, cs, p) = (a.nrows(), a.col_stride(), a.as_ptr());
+    for j in 0..a.ncols() as isize {
+        // SAFETY: column j of `a`: m entries from p + j cs with unit stride, borrowed for
+        // the call like `a`.
+        let col = unsafe { std::slice::from_raw_parts(p.offset(j * cs), m) };
+        f(col);
+    }
+}
+
 /// Column `j` of a column-major matrix as a slice.
 pub fn column<'a>(X: MatRef<'a, f64>, j: usize) -> &'a [f64] {
     X.col(j)

@@ -344,6 +344,9 @@ pub fn logdet_spd(a: MatRef<'_, f64>) -> Option<f64> {
             .all(|&v| v > 0.0)
             .then(|| d.iter().map(|v| v.ln()).sum());
     }
+    if a.nrows() <= crate::linalg::tiny::TINY_MAX_N {
+        return crate::linalg::tiny::logdet_spd(a);
+    }
     let l = llt_lower(a)?;
     Some((0..a.nrows()).map(|i| 2.0 * l[(i, i)].ln()).sum())
 }

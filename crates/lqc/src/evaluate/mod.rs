@@ -25,6 +25,7 @@ use crate::linalg::{
 };
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
+use lqc_sim::kernels::{column, column_mut};
 
 /// The value part of an evaluation: everything that needs only `P_K` (one Stein solve).
 #[allow(non_snake_case)]
@@ -151,8 +152,8 @@ fn evaluate_value_sized(
         fit(F, n, n);
         let A = problem.A();
         for j in 0..n {
-            for i in 0..n {
-                F[(i, j)] = A[(i, j)] * s;
+            for (f, a) in column_mut(F.as_mut(), j).iter_mut().zip(column(A, j)) {
+                *f = a * s;
             }
         }
         gemm(F.as_mut(), Accum::Add, problem.B(), policy.K(), -s);

@@ -160,21 +160,24 @@ pub(crate) fn mirror_lower(m: &mut Mat<f64>) {
 /// against overflow with scaling and is ~5x slower; our matrices are far from
 /// overflow, and a non-finite result is handled by the callers.
 pub(crate) fn fro(a: MatRef<'_, f64>) -> f64 {
-    let mut s = 0.0;
-    for j in 0..a.ncols() {
-        let c = a.col(j);
-        if let Some(c) = c.try_as_col_major() {
-            let sl = c.as_slice();
-            let mut acc = [0.0f64; 4];
-            let chunks = sl.chunks_exact(4);
-            let rem = chunks.remainder();
-            for ch in chunks {
-                for t in 0..4 {
-                    acc[t] += ch[t] * ch[t];
-                }
+    // Each column's squares in four running sums, then the remainder.
+    let column_sum = |sl: &[f64]| {
+        let mut acc = [0.0f64; 4];
+        let chunks = sl.chunks_exact(4);
+        let rem = chunks.remainder();
+        for ch in chunks {
+            for t in 0..4 {
+                acc[t] += ch[t] * ch[t];
             }
-            s += acc.iter().sum::<f64>() + rem.iter().map(|v| v * v).sum::<f64>();
-        } else {
+        }
+        acc.iter().sum::<f64>() + rem.iter().map(|v| v * v).sum::<f64>()
+    };
+    let mut s = 0.0;
+    if a.row_stride() == 1 {
+        lqc_sim::kernels::for_each_column(a, |c| s += column_sum(c));
+    } else {
+        for j in 0..a.ncols() {
+            let c = a.col(j);
             for i in 0..a.nrows() {
                 s += c[i] * c[i];
             }

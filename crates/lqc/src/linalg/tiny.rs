@@ -154,6 +154,13 @@ pub(crate) fn cholesky_min_pivot(a: MatRef<'_, f64>) -> Option<f64> {
     )
 }
 
+/// `log det a = 2 sum log L_ii` of a symmetric positive definite `a` (k×k,
+/// `k <= TINY_MAX_N`) from its Cholesky factor; `None` if `a` is not positive definite.
+pub(crate) fn logdet_spd(a: MatRef<'_, f64>) -> Option<f64> {
+    let l = cholesky(a)?;
+    Some((0..a.nrows()).map(|i| 2.0 * l[i][i].ln()).sum())
+}
+
 /// `a^{-1}` for a symmetric positive definite `a` (k×k, `k <= TINY_MAX_N`, read from its
 /// lower triangle) by Cholesky, `a = L L^T`, then `a^{-1} = L^{-T} L^{-1}`; symmetric by
 /// construction. `None` if a pivot is not positive (or not finite).
@@ -293,6 +300,9 @@ mod tests {
         // diag(4, 9) + 0: pivots 2 and 3.
         let d = faer::mat![[4.0, 0.0], [0.0, 9.0]];
         assert_eq!(cholesky_min_pivot(d.as_ref()), Some(2.0));
+        assert!(logdet_spd(indefinite.as_ref()).is_none());
+        let a = faer::mat![[2.0, 0.5], [0.5, 3.0]];
+        assert!((logdet_spd(a.as_ref()).unwrap() - 5.75f64.ln()).abs() < 1e-15);
         assert!(inverse_spd(faer::mat![[f64::NAN]].as_ref()).is_none());
     }
 }
