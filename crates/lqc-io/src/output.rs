@@ -83,16 +83,126 @@ fn is_flat(v: &Value) -> bool {
     }
 }
 
-fn render_into(v: &Value, indent: usize, out: &mut String) {
-    let pad = |out: &mut String, n: usize| {
-        const SPACES: &str = "                                ";
-        let mut left = n;
-        while left > 0 {
-            let take = left.min(SPACES.len());
-            out.push_str(&SPACES[..take]);
-            left -= take;
+/// `n` spaces.
+fn pad(out: &mut String, n: usize) {
+    const SPACES: &str = "                                ";
+    let mut left = n;
+    while left > 0 {
+        let take = left.min(SPACES.len());
+        out.push_str(&SPACES[..take]);
+        left -= take;
+    }
+}
+
+/// [`render`] of the object `v`, except that the value of its member `key` is written by
+/// `member(indent, out)` (which must write what [`render`] would for it): a run's history
+/// goes straight from its records to text, without a `Value` per record.
+pub fn render_object_with(
+    v: &Value,
+    key: &str,
+    mut member: impl FnMut(usize, &mut String) -> UserResult<()>,
+) -> UserResult<String> {
+    let mut out = String::new();
+    match v {
+        Value::Object(map) if !map.is_empty() => {
+            out.push_str("{\n");
+            let last = map.len() - 1;
+            for (i, (k, val)) in map.iter().enumerate() {
+                pad(&mut out, 2);
+                push_string(k, &mut out);
+                out.push_str(": ");
+                if k == key {
+                    member(2, &mut out)?;
+                } else {
+                    render_into(val, 2, &mut out);
+                }
+                if i != last {
+                    out.push(',');
+                }
+                out.push('\n');
+            }
+            out.push('}');
         }
-    };
+        other => render_into(other, 0, &mut out),
+    }
+    out.push('\n');
+    Ok(out)
+}
+
+/// Writes the members of one object as [`render`] does at `indent` (an object's own
+/// indentation): `{`, then each `"key": value` on its own line, then `}`.
+pub struct ObjectWriter<'a> {
+    out: &'a mut String,
+    indent: usize,
+    first: bool,
+}
+
+impl<'a> ObjectWriter<'a> {
+    /// Open an object at `indent`.
+    pub fn open(out: &'a mut String, indent: usize) -> Self {
+        Self {
+            out,
+            indent,
+            first: true,
+        }
+    }
+
+    fn key(&mut self, key: &str) {
+        self.out.push_str(if self.first { "{\n" } else { ",\n" });
+        self.first = false;
+        pad(self.out, self.indent + 2);
+        push_string(key, self.out);
+        self.out.push_str(": ");
+    }
+
+    /// A finite number (ryu's shortest round trip, as serde_json prints it); the
+    /// [`number`] error otherwise.
+    pub fn num(&mut self, key: &str, v: f64) -> UserResult<&mut Self> {
+        number(v)?;
+        self.key(key);
+        self.out.push_str(ryu::Buffer::new().format_finite(v));
+        Ok(self)
+    }
+
+    /// A count.
+    pub fn int(&mut self, key: &str, v: u64) -> &mut Self {
+        self.key(key);
+        // Decimal digits, as serde_json (itoa) prints an integer.
+        let mut digits = [0u8; 20];
+        let (mut i, mut v) = (digits.len(), v);
+        loop {
+            i -= 1;
+            digits[i] = b'0' + (v % 10) as u8;
+            v /= 10;
+            if v == 0 {
+                break;
+            }
+        }
+        self.out
+            .push_str(std::str::from_utf8(&digits[i..]).expect("ASCII digits"));
+        self
+    }
+
+    /// Any JSON value, rendered as [`render`] does inside this object.
+    pub fn val(&mut self, key: &str, v: &Value) -> &mut Self {
+        self.key(key);
+        render_into(v, self.indent + 2, self.out);
+        self
+    }
+
+    /// Close the object (`{}` if it has no members).
+    pub fn close(self) {
+        if self.first {
+            self.out.push_str("{}");
+        } else {
+            self.out.push('\n');
+            pad(self.out, self.indent);
+            self.out.push('}');
+        }
+    }
+}
+
+fn render_into(v: &Value, indent: usize, out: &mut String) {
     match v {
         Value::Object(map) if !map.is_empty() => {
             out.push_str("{\n");
@@ -204,6 +314,12 @@ pub fn stdout_open() -> UserResult<()> {
         ));
     }
     Ok(())
+}
+
+/// Write rendered text (a run file from [`render_object_with`]) to `path`, or to stdout
+/// when `path` is `None`, as [`write_json`] does.
+pub fn write_rendered(path: Option<&Path>, text: String) -> UserResult<()> {
+    write_text(path, text)
 }
 
 fn write_text(path: Option<&Path>, text: String) -> UserResult<()> {

@@ -7,7 +7,7 @@ use lqc::{Run, Stop};
 use serde_json::{json, Value};
 
 use crate::error::UserResult;
-use crate::output::{matrix, number, Object};
+use crate::output::{matrix, number, render_object_with, Object, ObjectWriter};
 
 fn opt(v: Option<f64>) -> UserResult<Value> {
     match v {
@@ -16,44 +16,92 @@ fn opt(v: Option<f64>) -> UserResult<Value> {
     }
 }
 
+/// What a record holds, in the order of its members in a run file.
+enum Field<'a> {
+    /// A count.
+    Count(u64),
+    /// A number that must be finite.
+    Number(f64),
+    /// A number, or `null` when absent or not finite.
+    Optional(Option<f64>),
+    /// Any other value.
+    Value(Value),
+    /// The estimate's errors (an object of five numbers).
+    Errors(&'a lqc::EstimateErrors),
+}
+
+/// Visit the members of record `r` in order: the one description of a record that
+/// [`run_json`] (a `Value` per record) and [`render_outcome`] (text) both follow.
+fn visit_record<'a>(
+    r: &'a lqc::Record,
+    stage: bool,
+    mut f: impl FnMut(&'static str, Field<'a>) -> UserResult<()>,
+) -> UserResult<()> {
+    f("iter", Field::Count(r.iter as u64))?;
+    f("cost", Field::Number(r.cost))?;
+    f("normalized_error", Field::Number(r.normalized_error))?;
+    f("grad_norm_K", Field::Optional(r.grad_norm_K))?;
+    f("grad_norm_Sigma", Field::Number(r.grad_norm_Sigma))?;
+    f("seconds", Field::Number(r.seconds))?;
+    f("eta1", Field::Optional(r.eta1))?;
+    f("eta2", Field::Optional(r.eta2))?;
+    f("sigma_halvings", Field::Count(r.sigma_halvings as u64))?;
+    if let Some(samples) = r.samples {
+        // A model-free run: the samples so far, the learner's own cost estimate, and
+        // `sigma_shortened`, the earlier name of `sigma_halvings`.
+        f("samples", Field::Count(samples))?;
+        f("estimated_cost", Field::Optional(r.estimated_cost))?;
+        f("sigma_shortened", Field::Count(r.sigma_halvings as u64))?;
+    }
+    if let Some(e) = &r.estimate_errors {
+        // A model-based learner's estimates against the true problem.
+        f("estimate_errors", Field::Errors(e))?;
+    }
+    if let Some(note) = &r.note {
+        f("note", Field::Value(Value::String(note.clone())))?;
+    }
+    if stage {
+        // An annealed run's stage of the iterate (`add_stages`).
+        f("stage", Field::Count(r.stage as u64))?;
+    }
+    Ok(())
+}
+
+/// The estimate errors' object.
+fn errors_json(e: &lqc::EstimateErrors) -> UserResult<Value> {
+    let mut errors = Object::new();
+    errors
+        .num("A", e.A)?
+        .num("B", e.B)?
+        .num("Q", e.Q)?
+        .num("R", e.R)?
+        .num("W", e.W)?;
+    Ok(errors.into_value())
+}
+
 /// The JSON of a run, with `settings` as given.
 pub fn run_json(run: &Run, settings: Value) -> UserResult<Value> {
     let mut iters = Vec::with_capacity(run.history.len());
     for r in &run.history {
         // The keys below, and room for annealing's `stage` and a sweep's additions.
         let mut o = Object::with_capacity(16);
-        o.int("iter", r.iter)
-            .num("cost", r.cost)?
-            .num("normalized_error", r.normalized_error)?
-            .val("grad_norm_K", opt(r.grad_norm_K)?)
-            .num("grad_norm_Sigma", r.grad_norm_Sigma)?
-            .num("seconds", r.seconds)?
-            .val("eta1", opt(r.eta1)?)
-            .val("eta2", opt(r.eta2)?)
-            .int("sigma_halvings", r.sigma_halvings);
-        if let Some(samples) = r.samples {
-            // A model-free run: the samples so far, the learner's own cost estimate, and
-            // `sigma_shortened`, the earlier name of `sigma_halvings`.
-            o.val("samples", json!(samples))
-                .val("estimated_cost", opt(r.estimated_cost)?)
-                .int("sigma_shortened", r.sigma_halvings);
-        }
-        if let Some(e) = &r.estimate_errors {
-            // A model-based learner's estimates against the true problem.
-            let mut errors = Object::new();
-            errors
-                .num("A", e.A)?
-                .num("B", e.B)?
-                .num("Q", e.Q)?
-                .num("R", e.R)?
-                .num("W", e.W)?;
-            o.val("estimate_errors", errors.into_value());
-        }
-        if let Some(note) = &r.note {
-            o.val("note", Value::String(note.clone()));
-        }
+        visit_record(r, false, |key, field| {
+            match field {
+                Field::Count(c) => o.val(key, Value::from(c)),
+                Field::Number(v) => o.num(key, v)?,
+                Field::Optional(v) => o.val(key, opt(v)?),
+                Field::Value(v) => o.val(key, v),
+                Field::Errors(e) => o.val(key, errors_json(e)?),
+            };
+            Ok(())
+        })?;
         iters.push(o.into_value());
     }
+    run_json_with(run, settings, iters)
+}
+
+/// [`run_json`] with the records' values given.
+fn run_json_with(run: &Run, settings: Value, iters: Vec<Value>) -> UserResult<Value> {
     let stop = stop_json(&run.stop);
     let mut o = Object::new();
     o.val("algorithm", Value::String(run.algorithm.to_string()))
@@ -141,7 +189,16 @@ pub fn outcome_json(
     anneal: Option<&lqc::AnnealSettings>,
     settings: Value,
 ) -> UserResult<Value> {
-    let mut value = run_json(&out.run, settings)?;
+    let value = run_json(&out.run, settings)?;
+    outcome_additions(value, out, anneal)
+}
+
+/// The stages and the transfer's report of an outcome, added to its run's JSON.
+fn outcome_additions(
+    mut value: Value,
+    out: &lqc::Outcome,
+    anneal: Option<&lqc::AnnealSettings>,
+) -> UserResult<Value> {
     if let Some(a) = anneal {
         add_stages(&mut value, &out.run, a)?;
     }
@@ -149,6 +206,50 @@ pub fn outcome_json(
         value["transfer"] = transfer_json(t)?;
     }
     Ok(value)
+}
+
+/// The text of [`outcome_json`] as [`crate::output::render`] would write it, with the
+/// history written straight from the records instead of through a `Value` each (a run
+/// of 5000 iterations spent ~11 000 instructions a record on those, BENCHMARKS.md
+/// "Session 19"). The same bytes (tested).
+pub fn render_outcome(
+    out: &lqc::Outcome,
+    anneal: Option<&lqc::AnnealSettings>,
+    settings: Value,
+) -> UserResult<String> {
+    let run = &out.run;
+    let value = outcome_additions(run_json_with(run, settings, Vec::new())?, out, anneal)?;
+    let stage = anneal.is_some();
+    render_object_with(&value, "iterations", |indent, text| {
+        if run.history.is_empty() {
+            text.push_str("[]");
+            return Ok(());
+        }
+        // About 300 bytes a record: one allocation instead of a doubling series.
+        text.reserve(run.history.len() * 320);
+        text.push('[');
+        for (i, r) in run.history.iter().enumerate() {
+            text.push_str(if i == 0 { "\n" } else { ",\n" });
+            text.extend(std::iter::repeat_n(' ', indent + 2));
+            let mut o = ObjectWriter::open(text, indent + 2);
+            visit_record(r, stage, |key, field| {
+                match field {
+                    Field::Count(c) => o.int(key, c),
+                    Field::Number(v) => o.num(key, v)?,
+                    Field::Optional(Some(v)) if v.is_finite() => o.num(key, v)?,
+                    Field::Optional(_) => o.val(key, &Value::Null),
+                    Field::Value(v) => o.val(key, &v),
+                    Field::Errors(e) => o.val(key, &errors_json(e)?),
+                };
+                Ok(())
+            })?;
+            o.close();
+        }
+        text.push('\n');
+        text.extend(std::iter::repeat_n(' ', indent));
+        text.push(']');
+        Ok(())
+    })
 }
 
 fn opt_null(v: Option<f64>) -> UserResult<Value> {
@@ -204,4 +305,108 @@ pub fn write_csv(path: &Path, run: &Run) -> UserResult<()> {
         });
     }
     crate::atomic::write_atomic(path, s.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::render;
+    use lqc::{EstimateErrors, GaussianPolicy, Record};
+
+    fn record(iter: usize) -> Record {
+        Record {
+            iter,
+            cost: 5.0 + 1.0 / (iter as f64 + 3.0),
+            normalized_error: 1e-3 / (iter as f64 + 1.0),
+            grad_norm_K: None,
+            grad_norm_Sigma: 0.1 * iter as f64,
+            seconds: 1.5e-5 * iter as f64,
+            eta1: None,
+            eta2: None,
+            sigma_halvings: 0,
+            samples: None,
+            estimated_cost: None,
+            stage: 0,
+            estimate_errors: None,
+            note: None,
+        }
+    }
+
+    /// Every kind of record member (counts, numbers, absent and non-finite optional numbers,
+    /// a model-free run's samples, estimate errors, a note with characters to escape, an
+    /// annealed run's stage), with and without annealing and for an empty history: the
+    /// direct rendering is byte for byte the rendering of the `Value`.
+    #[test]
+    fn direct_rendering_gives_the_values_bytes() {
+        let mut history: Vec<Record> = (0..6).map(record).collect();
+        history[1].grad_norm_K = Some(2.5);
+        history[1].eta1 = Some(0.125);
+        history[1].eta2 = Some(f64::NAN);
+        history[2].samples = Some(123_456_789_012);
+        history[2].estimated_cost = Some(-0.0);
+        history[2].sigma_halvings = 3;
+        history[3].estimate_errors = Some(EstimateErrors {
+            A: 1e-3,
+            B: 2e-3,
+            Q: 0.0,
+            R: 1e300,
+            W: 5e-324,
+        });
+        history[4].note = Some("kept \"the\" policy\\n\tline".to_string());
+        history[5].stage = 2;
+        history[5].cost = 1e-300;
+        for (anneal, history) in [
+            (None, history.clone()),
+            (Some(lqc::AnnealSettings::default()), history.clone()),
+            (None, Vec::new()),
+        ] {
+            let run = Run {
+                algorithm: "rpg",
+                history,
+                policy: GaussianPolicy::paper_initial_of(3, 2),
+                stop: Stop::MaxIterations,
+                optimal_cost: 4.75,
+                stages: vec![lqc::Stage {
+                    gamma: 0.5,
+                    iterations: 6,
+                    spectral_radius_at_end: 0.25,
+                    stop: Stop::MaxIterations,
+                }],
+            };
+            let out = lqc::Outcome {
+                run,
+                algorithm: lqc::Algorithm::Rpg(Default::default()),
+                transfer: None,
+            };
+            let settings = json!({"algorithm": "rpg", "seed": 7});
+            let value = outcome_json(&out, anneal.as_ref(), settings.clone()).unwrap();
+            let direct = render_outcome(&out, anneal.as_ref(), settings).unwrap();
+            assert_eq!(direct, render(&value), "anneal {}", anneal.is_some());
+        }
+    }
+
+    /// A record whose cost is not finite is the same error either way.
+    #[test]
+    fn a_non_finite_number_is_the_same_error() {
+        let mut r = record(0);
+        r.cost = f64::INFINITY;
+        let run = Run {
+            algorithm: "rpg",
+            history: vec![r],
+            policy: GaussianPolicy::paper_initial_of(2, 1),
+            stop: Stop::MaxIterations,
+            optimal_cost: 1.0,
+            stages: Vec::new(),
+        };
+        let out = lqc::Outcome {
+            run,
+            algorithm: lqc::Algorithm::Rpg(Default::default()),
+            transfer: None,
+        };
+        let a = outcome_json(&out, None, json!({})).unwrap_err().to_string();
+        let b = render_outcome(&out, None, json!({}))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(a, b);
+    }
 }

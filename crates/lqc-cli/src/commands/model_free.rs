@@ -13,8 +13,8 @@ use super::finish;
 use crate::progress::Progress;
 use lqc_io::error::{UserError, UserResult};
 use lqc_io::input::{load_policy, load_problem};
-use lqc_io::output::write_json;
-use lqc_io::runfile::{outcome_json, settings_json, write_csv, PAPER_INITIAL};
+use lqc_io::output::write_rendered;
+use lqc_io::runfile::{render_outcome, settings_json, write_csv, PAPER_INITIAL};
 
 /// Model-free algorithms.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -403,9 +403,9 @@ pub fn run_cmd(a: &ModelFreeArgs) -> UserResult<()> {
         &a.problem.display().to_string(),
         init_json,
     );
-    let value = outcome_json(&learned, job.anneal.as_ref(), s)?;
+    let text = render_outcome(&learned, job.anneal.as_ref(), s)?;
     let run = &learned.run;
-    write_json(a.out.output.as_deref(), &value)?;
+    write_rendered(a.out.output.as_deref(), text)?;
     if let Some(csv) = &a.out.csv {
         write_csv(csv, run)?;
     }

@@ -9,8 +9,8 @@ use super::finish;
 use crate::progress::Progress;
 use lqc_io::error::{UserError, UserResult};
 use lqc_io::input::{load_policy, load_problem};
-use lqc_io::output::write_json;
-use lqc_io::runfile::{outcome_json, settings_json, write_csv, PAPER_INITIAL};
+use lqc_io::output::write_rendered;
+use lqc_io::runfile::{render_outcome, settings_json, write_csv, PAPER_INITIAL};
 
 /// Algorithms of `lqc train`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -224,8 +224,8 @@ pub fn run_cmd(args: &TrainArgs) -> UserResult<()> {
         &args.problem.display().to_string(),
         init_json,
     );
-    let value = outcome_json(&out, job.anneal.as_ref(), settings)?;
-    write_json(args.run.out.output.as_deref(), &value)?;
+    let text = render_outcome(&out, job.anneal.as_ref(), settings)?;
+    write_rendered(args.run.out.output.as_deref(), text)?;
     if let Some(csv) = &args.run.out.csv {
         write_csv(csv, &out.run)?;
     }
