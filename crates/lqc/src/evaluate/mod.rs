@@ -353,8 +353,11 @@ pub fn covariance_gradient(problem: &Lqc, policy: &GaussianPolicy, H: MatRef<'_,
         inverse_spd(Sigma)
     }
     .expect("Sigma is PD by construction");
-    let mut G = H.to_owned() - Sinv * faer::Scale(0.5 * problem.tau());
-    G *= faer::Scale(1.0 / (1.0 - problem.gamma()));
+    // (H - Sinv (tau/2)) (1/(1-gamma)) entry by entry, in one pass.
+    let (c, d) = (0.5 * problem.tau(), 1.0 / (1.0 - problem.gamma()));
+    let mut G = Mat::from_fn(H.nrows(), H.ncols(), |i, j| {
+        (H[(i, j)] - Sinv[(i, j)] * c) * d
+    });
     symmetrize(&mut G);
     G
 }
