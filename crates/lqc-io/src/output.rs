@@ -135,24 +135,44 @@ pub struct ObjectWriter<'a> {
     out: &'a mut String,
     indent: usize,
     first: bool,
+    keys: &'a mut KeyLines,
 }
 
+/// The text before each member's value, `{` or `,`, the line break, the indentation and the
+/// quoted key, kept by key and indentation for objects written many times with the same
+/// keys (a run's records: ~200 instructions a member saved).
+#[derive(Default)]
+pub struct KeyLines(Vec<(bool, usize, String, String)>);
+
 impl<'a> ObjectWriter<'a> {
-    /// Open an object at `indent`.
-    pub fn open(out: &'a mut String, indent: usize) -> Self {
+    /// Open an object at `indent`, its key lines kept in `keys`.
+    pub fn open(out: &'a mut String, indent: usize, keys: &'a mut KeyLines) -> Self {
         Self {
             out,
             indent,
             first: true,
+            keys,
         }
     }
 
     fn key(&mut self, key: &str) {
-        self.out.push_str(if self.first { "{\n" } else { ",\n" });
+        let (first, indent) = (self.first, self.indent);
         self.first = false;
-        pad(self.out, self.indent + 2);
-        push_string(key, self.out);
-        self.out.push_str(": ");
+        let found = self
+            .keys
+            .0
+            .iter()
+            .find(|(f, i, k, _)| *f == first && *i == indent && k == key);
+        if let Some((_, _, _, line)) = found {
+            self.out.push_str(line);
+            return;
+        }
+        let mut line = String::from(if first { "{\n" } else { ",\n" });
+        pad(&mut line, indent + 2);
+        push_string(key, &mut line);
+        line.push_str(": ");
+        self.out.push_str(&line);
+        self.keys.0.push((first, indent, key.to_string(), line));
     }
 
     /// A finite number (ryu's shortest round trip, as serde_json prints it); the

@@ -7,7 +7,7 @@ use lqc::{Run, Stop};
 use serde_json::{json, Value};
 
 use crate::error::UserResult;
-use crate::output::{matrix, number, render_object_with, Object, ObjectWriter};
+use crate::output::{matrix, number, render_object_with, KeyLines, Object, ObjectWriter};
 
 fn opt(v: Option<f64>) -> UserResult<Value> {
     match v {
@@ -227,11 +227,12 @@ pub fn render_outcome(
         }
         // About 300 bytes a record: one allocation instead of a doubling series.
         text.reserve(run.history.len() * 320);
+        let mut keys = KeyLines::default();
         text.push('[');
         for (i, r) in run.history.iter().enumerate() {
             text.push_str(if i == 0 { "\n" } else { ",\n" });
             text.extend(std::iter::repeat_n(' ', indent + 2));
-            let mut o = ObjectWriter::open(text, indent + 2);
+            let mut o = ObjectWriter::open(text, indent + 2, &mut keys);
             visit_record(r, stage, |key, field| {
                 match field {
                     Field::Count(c) => o.int(key, c),
