@@ -225,7 +225,9 @@ def test_ctrl_c_cancels_only_the_call_it_interrupted():
     import time
 
     p = lqc.generate(20, 5, seed=2)
-    iterations = 15000
+    # ~2 s on one core (session 19): well past the interrupt at 0.5 s, so that a faster
+    # machine or kernel still has the other run going when it comes.
+    iterations = 40000
     other = {}
 
     def background():
