@@ -130,9 +130,11 @@ pub enum RiccatiError {
     /// No stabilizing solution: `(sqrt(gamma) A, sqrt(gamma) B)` is not stabilizable.
     #[error("the system is not stabilizable under the discount: no K makes rho(sqrt(gamma)(A - B K)) < 1 ({detail})")]
     NotStabilizable { detail: String },
-    /// The doubling or Newton iteration did not converge within its bound.
-    #[error("Riccati solver did not converge in {iterations} iterations (relative residual {residual:e})")]
-    NoConvergence { iterations: usize, residual: f64 },
+    /// The doubling or Newton iteration did not converge within its bound; `increment` is
+    /// its last step's relative change of the iterate, `||X_{j+1} - X_j||_F / ||X_{j+1}||_F`
+    /// (not a residual of the equation).
+    #[error("Riccati solver did not converge in {iterations} iterations (its last step still changed the solution by {increment:e} of its norm)")]
+    NoConvergence { iterations: usize, increment: f64 },
     /// The refined solution does not reach the residual tolerance.
     #[error("Riccati equation: relative residual {residual:e} above tolerance {tolerance:e}")]
     Inaccurate { residual: f64, tolerance: f64 },

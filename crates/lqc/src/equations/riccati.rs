@@ -133,10 +133,10 @@ pub fn solve_riccati(
                 ),
             });
         }
-        Err(SdaFailure::MaxSteps(residual)) => {
+        Err(SdaFailure::MaxSteps(increment)) => {
             return Err(RiccatiError::NoConvergence {
                 iterations: MAX_SDA_STEPS,
-                residual,
+                increment,
             })
         }
     };
@@ -354,6 +354,6 @@ fn newton(
     }
     Err(RiccatiError::NoConvergence {
         iterations: max_steps,
-        residual: last,
+        increment: last,
     })
 }
