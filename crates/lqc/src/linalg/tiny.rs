@@ -20,6 +20,16 @@ pub(crate) const TINY_MAX_N: usize = 8;
 /// Sweeps after which Jacobi gives up (it converges quadratically: 5–6 sweeps at k = 8).
 const MAX_SWEEPS: usize = 40;
 
+/// The size k of the square `a`, which must be at most [`TINY_MAX_N`].
+fn tiny_size(a: MatRef<'_, f64>) -> usize {
+    let k = a.nrows();
+    assert!(
+        k == a.ncols() && k <= TINY_MAX_N,
+        "a k×k matrix, k <= {TINY_MAX_N}"
+    );
+    k
+}
+
 /// The eigenvalues of the symmetric matrix `a` (k×k, `k <= TINY_MAX_N`, read from its
 /// lower triangle), ascending, by cyclic Jacobi with Rutishauser's rotations: each
 /// rotation annihilates `a[p][q]`, and a sweep over all pairs repeats until every
@@ -27,11 +37,7 @@ const MAX_SWEEPS: usize = 40;
 /// diagonal holds the eigenvalues to high relative accuracy (Demmel & Veselić, SIAM J.
 /// Matrix Anal. Appl. 13, 1992). `None` for a non-finite entry or no convergence.
 pub(crate) fn eigenvalues_sym(a: MatRef<'_, f64>) -> Option<Vec<f64>> {
-    let k = a.nrows();
-    assert!(
-        k == a.ncols() && k <= TINY_MAX_N,
-        "a k×k matrix, k <= {TINY_MAX_N}"
-    );
+    let k = tiny_size(a);
     let mut m = [[0.0f64; TINY_MAX_N]; TINY_MAX_N];
     for j in 0..k {
         for i in j..k {
@@ -116,11 +122,7 @@ pub(crate) fn norm_2_sym(a: MatRef<'_, f64>) -> f64 {
 /// The lower Cholesky factor `L` of a symmetric `a = L L^T` (k×k, `k <= TINY_MAX_N`, read
 /// from its lower triangle), by columns; `None` if a pivot is not positive (or not finite).
 fn cholesky(a: MatRef<'_, f64>) -> Option<[[f64; TINY_MAX_N]; TINY_MAX_N]> {
-    let k = a.nrows();
-    assert!(
-        k == a.ncols() && k <= TINY_MAX_N,
-        "a k×k matrix, k <= {TINY_MAX_N}"
-    );
+    let k = tiny_size(a);
     let mut l = [[0.0f64; TINY_MAX_N]; TINY_MAX_N];
     for j in 0..k {
         let mut d = a[(j, j)];
