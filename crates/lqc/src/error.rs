@@ -146,10 +146,12 @@ pub enum RiccatiError {
         scale_ratio: f64,
         detail: String,
     },
-    /// The refinement of the solution met a singular or inaccurate Stein equation: the
+    /// The solver could not reach its tolerance on a problem that may well have a
+    /// solution: its refinement met a singular or inaccurate Stein equation, or no path
+    /// found a stabilizing gain although every unstable mode is reachable from `B`. The
     /// problem is too ill-conditioned for double precision (typically `A` or the ratio of
     /// `Q` to `R` far from unit scale). Not a verdict on stabilizability.
-    #[error("the Riccati solver cannot reach double precision on this problem (||A||_max = {:e}, max|Q| / max|R| = {:e}): its refinement met an ill-conditioned equation ({detail}); not a verdict on stabilizability", .norm_A, .scale_ratio)]
+    #[error("the Riccati solver cannot reach double precision on this problem (||A||_max = {}, max|Q| / max|R| = {}): {detail}; not a verdict on stabilizability", num(*.norm_A), num(*.scale_ratio))]
     IllConditioned {
         norm_A: f64,
         scale_ratio: f64,

@@ -11,7 +11,6 @@ use faer::Mat;
 use crate::equations::riccati::solve_riccati;
 use crate::error::{OptimalError, RiccatiError};
 use crate::evaluate::{discounted_spectral_radius, q_constant};
-use crate::linalg::spectral_radius;
 use crate::linalg::{inverse_spd, logdet_spd, trace_of_product};
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
@@ -49,25 +48,13 @@ fn solve_riccati_balanced(
     problem: &Lqc,
 ) -> Result<crate::equations::riccati::RiccatiSolution, OptimalError> {
     let (Q, R) = (problem.Q(), problem.R());
-    // "Not stabilizable" is a verdict about (A, B): before giving it, check whether K = 0
-    // already stabilizes the system, in which case the failure is the solver's precision.
+    // "Not stabilizable" and "badly scaled" are the solver's verdicts (the Hautus test of
+    // `equations::stabilizability`); a Stein failure inside it is a matter of precision.
     let verdict = |e: RiccatiError| match e {
-        RiccatiError::NotStabilizable { detail } => {
-            let rho = problem.gamma().sqrt() * spectral_radius(problem.A());
-            if rho < 1.0 {
-                RiccatiError::BadlyScaled {
-                    spectral_radius: rho,
-                    scale_ratio: Q.norm_max() / R.norm_max(),
-                    detail,
-                }
-            } else {
-                RiccatiError::NotStabilizable { detail }
-            }
-        }
         RiccatiError::Stein(e) => RiccatiError::IllConditioned {
             norm_A: problem.A().norm_max(),
             scale_ratio: Q.norm_max() / R.norm_max(),
-            detail: e.to_string(),
+            detail: format!("its refinement met an ill-conditioned equation ({e})"),
         },
         other => other,
     };

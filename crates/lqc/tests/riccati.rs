@@ -76,6 +76,49 @@ fn not_stabilizable_is_a_typed_error() {
     assert!(solve_riccati(A.as_ref(), B.as_ref(), Q.as_ref(), R.as_ref(), 0.2).is_ok());
 }
 
+/// A strongly unstable but stabilizable system (`lqc generate --n 10 --k 2 --seed 1
+/// --a-scale 30`: `rho(sqrt(gamma) A) = 15.07`, `||P|| ~ 1e10`) with `Q = 0` beats double
+/// precision: the solver once called it "not stabilizable" although SciPy finds a
+/// stabilizing gain (with relative residual 1.3e-6). The Hautus test now shows every
+/// unstable mode reachable, and the error says so instead.
+#[test]
+fn a_stabilizable_system_beyond_double_precision_is_not_called_unstabilizable() {
+    let spec = RandomSpec {
+        a_scale: 30.0,
+        ..RandomSpec::new(10, 2, 1)
+    };
+    let p = random_problem(&spec).unwrap();
+    let Q0 = Mat::<f64>::zeros(10, 10);
+    match solve_riccati(p.A(), p.B(), Q0.as_ref(), p.R(), p.gamma()) {
+        Err(e @ RiccatiError::IllConditioned { .. }) => {
+            let m = e.to_string();
+            assert!(
+                m.contains("reachable from B") && m.contains("a stabilizing gain exists"),
+                "{m}"
+            );
+            assert!(!m.contains("not stabilizable"), "{m}");
+        }
+        Ok(sol) => assert!(sol.residual <= RICCATI_TOLERANCE),
+        Err(other) => panic!("expected IllConditioned, got {other}"),
+    }
+    // The not-stabilizable verdict names the unreachable mode.
+    let A = faer::mat![[2.0, 0.0], [0.0, 0.5]];
+    let B = faer::mat![[0.0], [1.0]];
+    let e = solve_riccati(
+        A.as_ref(),
+        B.as_ref(),
+        Mat::identity(2, 2).as_ref(),
+        faer::mat![[1.0]].as_ref(),
+        0.9,
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("the mode lambda = 1.897367 of sqrt(gamma) A is not reachable from B"),
+        "{e}"
+    );
+}
+
 #[test]
 fn scalar_riccati_matches_the_quadratic_formula() {
     // p = q + g a^2 p - g^2 a^2 b^2 p^2 / (r + g b^2 p)  =>  a quadratic in p.

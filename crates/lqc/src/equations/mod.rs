@@ -4,6 +4,7 @@
 pub mod riccati;
 pub mod schur;
 pub mod sda;
+pub mod stabilizability;
 pub mod stein;
 pub mod stein_residual;
 

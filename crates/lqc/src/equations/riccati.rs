@@ -20,8 +20,10 @@
 //! 3. If SDA fails (it needs `(Ã, Q^{1/2})` detectable, e.g. not `Q = 0` with an
 //!    unstable `Ã`), SDA on `Q + eps I` gives a stabilizing gain, from which Hewer's
 //!    Newton iteration on the true `Q` converges to the stabilizing solution
-//!    (Hewer 1971). If that fails too, the system is not stabilizable under the
-//!    discount: [`RiccatiError::NotStabilizable`].
+//!    (Hewer 1971). If that fails too, the Hautus test ([`super::stabilizability`])
+//!    decides what to say: [`RiccatiError::NotStabilizable`] with an unstable mode that
+//!    `B` does not reach, else [`RiccatiError::IllConditioned`] or
+//!    [`RiccatiError::BadlyScaled`].
 //!
 //! Every iteration is bounded ([`MAX_SDA_STEPS`], [`MAX_NEWTON_STEPS`]); the result
 //! carries its relative residual, at most [`RICCATI_TOLERANCE`].
@@ -29,6 +31,7 @@
 use faer::{Mat, MatRef};
 
 use super::sda::{sda, LowRank, SdaFailure};
+use super::stabilizability::{unstable_modes, UnstableModes};
 use super::stein::{doubling_from, solve_stein, MAX_DOUBLING_STEPS};
 use crate::error::{RiccatiError, SteinError};
 use crate::linalg::{fro, inverse_spd, mul, mul_sym, symmetrize};
@@ -127,11 +130,14 @@ pub fn solve_riccati(
             if let Some(sol) = newton_from_zero_gain(A, B, Q, R, gamma, sda_steps) {
                 return Ok(sol);
             }
-            return Err(RiccatiError::NotStabilizable {
-                detail: format!(
-                    "the doubling iteration on Q + {eps:.0e} I diverged at step {step}"
-                ),
-            });
+            return Err(no_solution_found(
+                A,
+                B,
+                Q,
+                R,
+                gamma,
+                format!("the doubling iteration on Q + {eps:.0e} I diverged at step {step}"),
+            ));
         }
         Err(SdaFailure::MaxSteps(increment)) => {
             return Err(RiccatiError::NoConvergence {
@@ -151,13 +157,97 @@ pub fn solve_riccati(
             })
         }
         Err(RiccatiError::Stein(SteinError::NotStable { spectral_radius })) => {
-            Err(RiccatiError::NotStabilizable {
-                detail: format!(
+            Err(no_solution_found(
+                A,
+                B,
+                Q,
+                R,
+                gamma,
+                format!(
                     "the best gain found leaves rho(sqrt(gamma)(A - B K)) = {spectral_radius:.6}"
                 ),
-            })
+            ))
         }
+        Err(RiccatiError::NoConvergence {
+            iterations,
+            increment,
+        }) => Err(no_solution_found(
+            A,
+            B,
+            Q,
+            R,
+            gamma,
+            format!(
+                "Hewer's iteration from a stabilizing gain did not converge in {iterations} \
+                 steps (its last step still changed P by {increment:.1e} of its norm)"
+            ),
+        )),
         Err(e) => Err(e),
+    }
+}
+
+/// The error for a problem on which every path failed to find the stabilizing solution
+/// (`detail` says how the last one failed), by the Hautus test of
+/// `(sqrt(gamma) A, B)` ([`unstable_modes`]): "not stabilizable" only with an unreachable
+/// mode `|lambda| >= 1` in hand; when `K = 0` stabilizes, the scales of `Q` and `R`
+/// ([`RiccatiError::BadlyScaled`]); when every unstable mode is reachable, a stabilizing
+/// gain exists and double precision was not enough ([`RiccatiError::IllConditioned`]:
+/// `lqc generate --n 10 --k 2 --a-scale 30` has `rho(sqrt(gamma) A) = 15` and `||P|| ~ 1e10`,
+/// and SciPy's `solve_discrete_are` returns relative residuals of 3e-7 to 1e-5 there).
+#[allow(non_snake_case)]
+fn no_solution_found(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    gamma: f64,
+    detail: String,
+) -> RiccatiError {
+    let scale_ratio = Q.norm_max() / R.norm_max();
+    let ill_conditioned = |detail| RiccatiError::IllConditioned {
+        norm_A: A.norm_max(),
+        scale_ratio,
+        detail,
+    };
+    match unstable_modes(A, B, gamma) {
+        UnstableModes::Unreachable { eigenvalue, reach } => RiccatiError::NotStabilizable {
+            detail: format!(
+                "the mode lambda = {} of sqrt(gamma) A is not reachable from B: its left \
+                 eigenvector w has |w^T B| = {reach:.1e} |w| |B|_F; {detail}",
+                complex(eigenvalue)
+            ),
+        },
+        UnstableModes::None { spectral_radius } => RiccatiError::BadlyScaled {
+            spectral_radius,
+            scale_ratio,
+            detail,
+        },
+        UnstableModes::Reachable {
+            spectral_radius,
+            least_reach,
+        } => ill_conditioned(format!(
+            "{detail}, yet every mode of sqrt(gamma) A with |lambda| >= 1 is reachable from B \
+             (the largest |lambda| is {spectral_radius:.4}; the least reach |w^T B| / (|w| |B|_F) \
+             is {least_reach:.1e}), so a stabilizing gain exists"
+        )),
+        UnstableModes::Unknown => ill_conditioned(format!(
+            "{detail}; the eigenvectors of A, which would tell whether a stabilizing gain \
+             exists, could not be computed"
+        )),
+    }
+}
+
+/// `a`, `a + bi` or `a - bi` with 6 significant digits.
+fn complex(z: faer::c64) -> String {
+    if z.im == 0.0 {
+        format!("{:.6}", z.re)
+    } else {
+        format!(
+            "{:.6} {} {:.6}i",
+            z.re,
+            if z.im < 0.0 { "-" } else { "+" },
+            z.im.abs()
+        )
     }
 }
 
