@@ -206,13 +206,29 @@ def test_ctrl_c_stops_a_long_call():
     import time
 
     p = lqc.generate(4, 2, seed=3)
-    timer = threading.Timer(0.5, _thread.interrupt_main)
-    timer.start()
+    returned = threading.Event()
+
+    def interrupt():
+        # At 0.5 s, and again every 3 s until the call has returned: a lost interrupt must
+        # make the test fail, not wait for the whole run (the retries come long after a
+        # working interrupt has ended the call, so none reaches the code after it).
+        while not returned.wait(0.5 if not interrupt.sent else 3.0):
+            interrupt.sent += 1
+            _thread.interrupt_main()
+
+    interrupt.sent = 0
+    timer = threading.Thread(target=interrupt, daemon=True)
     start = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
-        p.model_free("rpg", iterations=100000, rollouts=200, horizon=1000)
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            # ~30 ms an iteration here (session 20): ~60 s if no interrupt took.
+            p.model_free("rpg", iterations=2000, rollouts=200, horizon=1000)
+    finally:
+        returned.set()
+    timer.join()
     assert time.monotonic() - start < 10
-    timer.cancel()
+    assert interrupt.sent == 1, f"{interrupt.sent} interrupts were needed"
     # The next call runs normally (the stop request was withdrawn).
     assert p.model_free("ipo", iterations=1).normalized_errors.shape == (2,)
 
