@@ -64,23 +64,88 @@ pub fn read_matrix(path: &Path, what: &str) -> UserResult<Mat<f64>> {
     }
     let (rows, cols) = (rows as usize, cols as usize);
     crate::memory::require(16.0 * values as f64, &format!("reading {label}"))?;
-    let data: Vec<f64> = npy.into_vec::<f64>().map_err(|e| {
+    drop(npy);
+    read_values(path, &label, header_end, rows, cols, &descr, order)
+}
+
+/// The `rows x cols` f64 values after the header (at byte `header_end`), read in blocks of
+/// 1 MiB and decoded into one `Vec` (16 bytes a value at the peak, with the matrix), then
+/// laid out in tiles ([`from_row_major`]). `npyz`'s
+/// element-by-element reader took ~11 ns a value: `lqc evaluate` at n = 500 spent 16 ms
+/// reading its six files (BENCHMARKS.md "Session 20").
+fn read_values(
+    path: &Path,
+    label: &str,
+    header_end: u64,
+    rows: usize,
+    cols: usize,
+    descr: &str,
+    order: npyz::Order,
+) -> UserResult<Mat<f64>> {
+    use std::io::{Read, Seek, SeekFrom};
+    let cannot = |e: std::io::Error| {
         UserError::input(format!(
             "{label}: cannot read its values: {}",
-            one_line(&e.to_string())
+            io_reason(&e)
         ))
-    })?;
-    if data.len() != rows * cols {
-        return Err(UserError::input(format!(
-            "{label} is truncated: {} values for shape {rows}x{cols}",
-            data.len()
-        )));
+    };
+    let decode: fn([u8; 8]) -> f64 = match descr {
+        ">f8" => f64::from_be_bytes,
+        "=f8" => f64::from_ne_bytes,
+        _ => f64::from_le_bytes,
+    };
+    let mut file = File::open(path).map_err(cannot)?;
+    file.seek(SeekFrom::Start(header_end)).map_err(cannot)?;
+    let total = rows * cols;
+    let mut data = Vec::with_capacity(total);
+    let mut block = vec![0u8; (1 << 20).min(8 * total)];
+    while data.len() < total {
+        let want = (8 * (total - data.len())).min(block.len());
+        file.read_exact(&mut block[..want]).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::UnexpectedEof {
+                UserError::input(format!(
+                    "{label} is truncated: fewer than {total} values for shape {rows}x{cols}"
+                ))
+            } else {
+                cannot(e)
+            }
+        })?;
+        data.extend(
+            block[..want]
+                .chunks_exact(8)
+                .map(|b| decode(b.try_into().expect("8 bytes"))),
+        );
     }
     Ok(match order {
-        // faer copies the row-major view in cache-sized blocks.
-        npyz::Order::C => faer::MatRef::from_row_major_slice(&data, rows, cols).to_owned(),
+        npyz::Order::C => from_row_major(&data, rows, cols),
         npyz::Order::Fortran => faer::MatRef::from_column_major_slice(&data, rows, cols).to_owned(),
     })
+}
+
+/// The matrix whose rows are stored one after the other in `data`, copied in 32×32 tiles
+/// (both a tile's rows in `data` and its columns in the matrix stay in the first-level
+/// cache). faer's `to_owned` of the row-major view went entry by entry through `from_fn`:
+/// 0.17 s of `lqc evaluate`'s 0.5 s of loading at n = 2000.
+fn from_row_major(data: &[f64], rows: usize, cols: usize) -> Mat<f64> {
+    const TILE: usize = 32;
+    let mut m = Mat::<f64>::zeros(rows, cols);
+    for j0 in (0..cols).step_by(TILE) {
+        for i0 in (0..rows).step_by(TILE) {
+            let i1 = (i0 + TILE).min(rows);
+            for j in j0..(j0 + TILE).min(cols) {
+                let column = m
+                    .as_mut()
+                    .col_mut(j)
+                    .try_as_col_major_mut()
+                    .expect("faer columns are contiguous")
+                    .as_slice_mut();
+                for (i, x) in (i0..i1).zip(&mut column[i0..i1]) {
+                    *x = data[i * cols + j];
+                }
+            }
+        }
+    }
+    m
 }
 
 /// Write a matrix as a C-order f64 `.npy` file.
@@ -211,5 +276,82 @@ pub fn io_reason(e: &std::io::Error) -> String {
         std::io::ErrorKind::NotFound => "no such file".to_string(),
         std::io::ErrorKind::PermissionDenied => "permission denied".to_string(),
         _ => e.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A version-1 `.npy` file with the given dtype and order and raw value bytes.
+    fn npy_file(
+        dir: &Path,
+        name: &str,
+        descr: &str,
+        fortran: bool,
+        shape: &str,
+        values: &[u8],
+    ) -> std::path::PathBuf {
+        let mut header = format!(
+            "{{'descr': '{descr}', 'fortran_order': {}, 'shape': ({shape}), }}",
+            if fortran { "True" } else { "False" }
+        );
+        while (10 + header.len() + 1) % 64 != 0 {
+            header.push(' ');
+        }
+        header.push('\n');
+        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+        bytes.extend((header.len() as u16).to_le_bytes());
+        bytes.extend(header.as_bytes());
+        bytes.extend(values);
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        path
+    }
+
+    #[test]
+    fn every_byte_order_and_layout_reads_the_same_matrix() {
+        let dir = tempfile::tempdir().unwrap();
+        // M = [[1, 2, 3], [4, 5, 6]] + 0.1 (not exact in binary: every bit is read).
+        let m = |i: usize, j: usize| (3 * i + j + 1) as f64 + 0.1;
+        let c_order: Vec<f64> = (0..2).flat_map(|i| (0..3).map(move |j| m(i, j))).collect();
+        let f_order: Vec<f64> = (0..3).flat_map(|j| (0..2).map(move |i| m(i, j))).collect();
+        let le = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let be = |v: &[f64]| v.iter().flat_map(|x| x.to_be_bytes()).collect::<Vec<u8>>();
+        for (name, descr, fortran, bytes) in [
+            ("c_le.npy", "<f8", false, le(&c_order)),
+            ("c_be.npy", ">f8", false, be(&c_order)),
+            ("f_le.npy", "<f8", true, le(&f_order)),
+            ("f_be.npy", ">f8", true, be(&f_order)),
+        ] {
+            let path = npy_file(dir.path(), name, descr, fortran, "2, 3", &bytes);
+            let got = read_matrix(&path, "M").unwrap();
+            assert_eq!(got.shape(), (2, 3), "{name}");
+            for i in 0..2 {
+                for j in 0..3 {
+                    assert_eq!(
+                        got[(i, j)].to_bits(),
+                        m(i, j).to_bits(),
+                        "{name} ({i}, {j})"
+                    );
+                }
+            }
+        }
+        // A file shorter than its shape is refused by name.
+        let path = npy_file(
+            dir.path(),
+            "short.npy",
+            "<f8",
+            false,
+            "2, 3",
+            &le(&c_order[..5]),
+        );
+        let e = read_matrix(&path, "M").unwrap_err().to_string();
+        assert!(e.contains("short.npy") && e.contains("6 values"), "{e}");
+        // What this module writes, it reads back bit for bit (1000 values: one block).
+        let big = Mat::from_fn(40, 25, |i, j| ((i * 25 + j) as f64).sqrt() - 3.3);
+        let path = dir.path().join("w.npy");
+        write_matrix(&path, &big).unwrap();
+        assert!(read_matrix(&path, "W").unwrap() == big);
     }
 }
