@@ -28,6 +28,7 @@ pub fn sequential<T>(f: impl FnOnce() -> T) -> T {
 /// The threads the current call's kernels may use: 1 inside [`sequential`], else the
 /// threads of the rayon pool it runs in. `lqc` sets that pool from one place
 /// (`--threads`, `LQC_THREADS`, Python's `threads=`).
+#[inline]
 pub fn threads() -> usize {
     if SEQUENTIAL.with(|s| s.get()) {
         1
@@ -39,6 +40,7 @@ pub fn threads() -> usize {
 /// The parallelism of dense kernels in the current call: `Par::Seq` for one
 /// [`threads`], else `Par::rayon(threads())` (faer's default, `Par::rayon(0)`, made
 /// explicit).
+#[inline]
 pub fn par() -> Par {
     match threads() {
         1 => Par::Seq,
@@ -92,6 +94,7 @@ unsafe fn vzeroupper() {
 /// A product into one column or one row runs sequentially whatever `par` says
 /// ([`vector_par`]): faer's parallel matrix–vector product splits the inner dimension
 /// and adds the threads' partial sums, so its bits would depend on the thread count.
+#[inline]
 pub fn gemm_with(
     dst: MatMut<'_, f64>,
     accum: Accum,
@@ -116,6 +119,7 @@ pub fn gemm_with(
 /// 13th digit between one and two threads); the row-major one splits rows and would be
 /// safe, but a matrix–vector product reads each entry once and is bound by memory, so
 /// sequential costs little either way.
+#[inline]
 pub fn vector_par(rows: usize, cols: usize, par: Par) -> Par {
     if rows == 1 || cols == 1 {
         Par::Seq
@@ -139,6 +143,7 @@ pub fn for_each_column(a: MatRef<'_, f64>, mut f: impl FnMut(&[f64])) {
 }
 
 /// Column `j` of a column-major matrix as a slice.
+#[inline]
 pub fn column<'a>(X: MatRef<'a, f64>, j: usize) -> &'a [f64] {
     X.col(j)
         .try_as_col_major()
@@ -147,6 +152,7 @@ pub fn column<'a>(X: MatRef<'a, f64>, j: usize) -> &'a [f64] {
 }
 
 /// Column `j` of a column-major matrix as a mutable slice.
+#[inline]
 pub fn column_mut<'a>(X: MatMut<'a, f64>, j: usize) -> &'a mut [f64] {
     X.col_mut(j)
         .try_as_col_major_mut()

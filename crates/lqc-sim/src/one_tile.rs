@@ -23,6 +23,7 @@ fn check_square(rows: usize, cols: usize, row_stride: isize, what: &str) {
 /// summed over the diagonal, then over the strictly lower triangle column by column
 /// (counted twice).
 #[allow(non_snake_case)]
+#[inline]
 pub fn add_symmetric_lower(X: MatMut<'_, f64>, D: MatRef<'_, f64>) -> (f64, f64) {
     let n = X.nrows();
     check_square(n, X.ncols(), X.row_stride(), "X");
@@ -75,11 +76,13 @@ fn for_each_pair(m: MatMut<'_, f64>, f: impl Fn(f64, f64) -> (f64, f64)) {
 }
 
 /// Copy the lower triangle onto the upper one.
+#[inline]
 pub fn mirror_lower(m: MatMut<'_, f64>) {
     for_each_pair(m, |lo, _| (lo, lo));
 }
 
 /// `(M + M^T) / 2` in place: each pair becomes `0.5 (lower + upper)`.
+#[inline]
 pub fn symmetrize(m: MatMut<'_, f64>) {
     for_each_pair(m, |lo, up| {
         let v = 0.5 * (lo + up);
@@ -89,6 +92,7 @@ pub fn symmetrize(m: MatMut<'_, f64>) {
 
 /// `Tr(a b)` of an r×c `a` (unit row stride) and a c×r `b` (any strides), both at most one
 /// tile: `sum a[i,j] b[j,i]` over the columns j of `a`, then its rows i.
+#[inline]
 pub fn trace_of_product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> f64 {
     let (rows, cols) = (a.nrows(), a.ncols());
     assert!(
@@ -113,6 +117,7 @@ pub fn trace_of_product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> f64 {
 }
 
 /// `dst = src^T` for square matrices of one size (`dst` column-major).
+#[inline]
 pub fn transpose_into(dst: MatMut<'_, f64>, src: MatRef<'_, f64>) {
     let n = dst.nrows();
     check_square(n, dst.ncols(), dst.row_stride(), "dst");

@@ -50,14 +50,16 @@ pub struct Residual {
 /// for symmetric `X` and `M` (0 when the denominator is 0; `inf` when not finite).
 #[allow(non_snake_case)]
 pub fn stein_residual(F: MatRef<'_, f64>, M: MatRef<'_, f64>, X: MatRef<'_, f64>) -> f64 {
-    stein_residual_in(F, M, X, &mut Mat::zeros(0, 0), &mut Mat::zeros(0, 0))
+    stein_residual_in(F, None, M, X, &mut Mat::zeros(0, 0), &mut Mat::zeros(0, 0))
 }
 
 /// [`stein_residual`] with `X F` in `XF` and `F^T X F`, then the residual matrix, in `FtXF`
-/// (made n×n if they are not; what they held is overwritten).
+/// (made n×n if they are not; what they held is overwritten); `Ft`, when given, is `F^T`
+/// stored column-major (the same bits as `F.transpose()`, without packing it).
 #[allow(non_snake_case)]
 pub(crate) fn stein_residual_in(
     F: MatRef<'_, f64>,
+    Ft: Option<MatRef<'_, f64>>,
     M: MatRef<'_, f64>,
     X: MatRef<'_, f64>,
     XF: &mut Mat<f64>,
@@ -70,7 +72,7 @@ pub(crate) fn stein_residual_in(
         }
     }
     gemm(XF.as_mut(), Accum::Replace, X, F, 1.0);
-    gemm_sym(FtXF, F.transpose(), XF.as_ref(), 1.0);
+    gemm_sym(FtXF, Ft.unwrap_or(F.transpose()), XF.as_ref(), 1.0);
     let f_norm = fro(FtXF.as_ref());
     // R = (X - M) - F^T X F, in place of F^T X F.
     for j in 0..n {
@@ -117,13 +119,23 @@ pub fn verify(
     X: MatRef<'_, f64>,
     how: Verification,
 ) -> Residual {
-    verify_in(F, M, X, how, &mut Mat::zeros(0, 0), &mut Mat::zeros(0, 0))
+    verify_in(
+        F,
+        None,
+        M,
+        X,
+        how,
+        &mut Mat::zeros(0, 0),
+        &mut Mat::zeros(0, 0),
+    )
 }
 
-/// [`verify`], the exact residual on the work matrices of [`stein_residual_in`].
+/// [`verify`], the exact residual on the work matrices of [`stein_residual_in`] (with `F^T`
+/// from `Ft` when given).
 #[allow(non_snake_case)]
 pub(crate) fn verify_in(
     F: MatRef<'_, f64>,
+    Ft: Option<MatRef<'_, f64>>,
     M: MatRef<'_, f64>,
     X: MatRef<'_, f64>,
     how: Verification,
@@ -132,7 +144,7 @@ pub(crate) fn verify_in(
 ) -> Residual {
     match how {
         Verification::Exact => {
-            let r = stein_residual_in(F, M, X, XF, FtXF);
+            let r = stein_residual_in(F, Ft, M, X, XF, FtXF);
             Residual { value: r, bound: r }
         }
         Verification::Probed => probe_residual(F, M, X),

@@ -25,6 +25,18 @@ pub(super) fn tail_bound(f_norm: f64, inc_norm: f64) -> f64 {
     }
 }
 
+/// Whether a doubling on n×n matrices carries `G_j = (F^(2^j))^T` instead of `F^(2^j)`:
+/// when its products go to nano-gemm (`n^3 <= lqc_sim::SMALL_PRODUCT_MAX_MNK`, n <= 16).
+/// `G_{j+1} = G_j G_j` is `(F_j F_j)^T` bit for bit (the same multiply–adds in the same
+/// order, with commuted factors), and then no product has a transposed left factor to
+/// pack: `X_j F_j = X_j G_j^T` reads `G_j` with swapped strides, the increment is
+/// `G_j (X_j F_j)`, and the residual check's `F^T (X F)` reads `F^T` from the work. One
+/// transpose of `F` replaces a packing every step (callgrind, RPG at n = 10: -3.4% of the
+/// loop, BENCHMARKS.md "Session 20").
+pub(crate) fn carries_transpose(n: usize) -> bool {
+    n * n * n <= lqc_sim::SMALL_PRODUCT_MAX_MNK
+}
+
 /// Smith doubling for `X = M + F^T X F` from `X_0 = M` (taken over as the storage of the
 /// iterates), stopping when the neglected tail is at most
 /// `rel_tol * ||X||_F` by the rigorous bound [`tail_bound`], or when the last increment
@@ -52,6 +64,11 @@ pub(crate) fn doubling_in(
     work: &mut SteinWork,
 ) -> Option<(Mat<f64>, usize)> {
     let n = F.nrows();
+    let carry_transpose = carries_transpose(n);
+    if carry_transpose {
+        fit(&mut work.Ft, n);
+        lqc_sim::one_tile::transpose_into(work.Ft.as_mut(), F);
+    }
     let mut X = M;
     if fro(X.as_ref()) == 0.0 {
         // X = 0, but only if rho(F) < 1: certify by squaring until ||F^(2^j)||_F <= 1/2.
@@ -73,20 +90,29 @@ pub(crate) fn doubling_in(
         inc,
         power,
         spare,
+        Ft,
     } = work;
     fit(XF, n);
     fit(inc, n);
-    // F^(2^j) lives in `power` from the first squaring on (step 0 reads F itself), the
-    // next square goes to `spare`.
+    // F^(2^j) (or its transpose, [`carries_transpose`]) lives in `power` from the first
+    // squaring on (step 0 reads F, or F^T from `Ft`), the next square goes to `spare`.
     for step in 0..max_steps {
-        let Fk = if step == 0 { F } else { power.as_ref() };
+        // F_j, and F_j^T (column-major when carried).
+        let (Fk, Fkt) = match (step, carry_transpose) {
+            (0, false) => (F, F.transpose()),
+            (0, true) => (F, Ft.as_ref()),
+            (_, false) => (power.as_ref(), power.as_ref().transpose()),
+            (_, true) => (power.as_ref().transpose(), power.as_ref()),
+        };
         gemm(XF.as_mut(), Accum::Replace, X.as_ref(), Fk, 1.0);
-        gemm_lower(inc, Accum::Replace, Fk.transpose(), XF.as_ref(), 1.0);
+        gemm_lower(inc, Accum::Replace, Fkt, XF.as_ref(), 1.0);
         let (inc_norm, x_norm) = add_symmetric_lower(&mut X, inc);
         if !x_norm.is_finite() {
             return None;
         }
-        let f_norm = fro(Fk);
+        // ||F_j||_F = ||F_j^T||_F, summed over the columns of whichever is stored (only
+        // compared, never reported).
+        let f_norm = fro(if carry_transpose { Fkt } else { Fk });
         if tail_bound(f_norm, inc_norm) <= rel_tol * x_norm
             || (inc_norm <= rel_tol * x_norm && f_norm <= 0.5)
         {
@@ -96,7 +122,11 @@ pub(crate) fn doubling_in(
             return None;
         }
         fit(spare, n);
-        gemm(spare.as_mut(), Accum::Replace, Fk, Fk, 1.0);
+        if carry_transpose {
+            gemm(spare.as_mut(), Accum::Replace, Fkt, Fkt, 1.0);
+        } else {
+            gemm(spare.as_mut(), Accum::Replace, Fk, Fk, 1.0);
+        }
         std::mem::swap(power, spare);
     }
     None

@@ -299,7 +299,9 @@ pub(crate) fn solve_scaled_in(
     if let Some((X, s)) = doubling_in(F, M.to_owned(), MAX_DOUBLING_STEPS, DOUBLING_TOL, work) {
         steps = s;
         let mut how = verification;
-        let mut check = |how| verify_in(F, M, X.as_ref(), how, &mut work.XF, &mut work.inc);
+        // F^T as the doubling left it, for small problems.
+        let Ft = doubling::carries_transpose(F.nrows()).then_some(work.Ft.as_ref());
+        let mut check = |how| verify_in(F, Ft, M, X.as_ref(), how, &mut work.XF, &mut work.inc);
         let mut r = check(how);
         if r.bound > STEIN_TOLERANCE && how == Verification::Probed {
             how = Verification::Exact;

@@ -17,6 +17,9 @@ pub(crate) struct SteinWork {
     pub(super) power: Mat<f64>,
     /// Where the next square goes.
     pub(super) spare: Mat<f64>,
+    /// `F^T` for small problems ([`super::doubling::carries_transpose`]): written by
+    /// [`super::doubling_in`] at its start, read by it and by the residual check after it.
+    pub(super) Ft: Mat<f64>,
 }
 
 impl SteinWork {
@@ -27,6 +30,7 @@ impl SteinWork {
             inc: Mat::new(),
             power: Mat::new(),
             spare: Mat::new(),
+            Ft: Mat::new(),
         }
     }
 }
