@@ -193,7 +193,8 @@ pub fn solve_riccati(
 /// ([`RiccatiError::BadlyScaled`]); when every unstable mode is reachable, a stabilizing
 /// gain exists and double precision was not enough ([`RiccatiError::IllConditioned`]:
 /// `lqc generate --n 10 --k 2 --a-scale 30` has `rho(sqrt(gamma) A) = 15` and `||P|| ~ 1e10`,
-/// and SciPy's `solve_discrete_are` returns relative residuals of 3e-7 to 1e-5 there).
+/// and SciPy's `solve_discrete_are` returns stabilizing gains at relative residuals of 3e-7
+/// to 1e-6 there).
 #[allow(non_snake_case)]
 fn no_solution_found(
     A: MatRef<'_, f64>,
