@@ -192,9 +192,9 @@ pub fn solve_riccati(
 /// mode `|lambda| >= 1` in hand; when `K = 0` stabilizes, the scales of `Q` and `R`
 /// ([`RiccatiError::BadlyScaled`]); when every unstable mode is reachable, a stabilizing
 /// gain exists and double precision was not enough ([`RiccatiError::IllConditioned`]:
-/// `lqc generate --n 10 --k 2 --a-scale 30` has `rho(sqrt(gamma) A) = 15` and `||P|| ~ 1e10`,
-/// and SciPy's `solve_discrete_are` returns stabilizing gains at relative residuals of 3e-7
-/// to 1e-6 there).
+/// `lqc generate --n 10 --k 2 --seed 1 --a-scale 30` has `rho(sqrt(gamma) A) = 15` and `||P|| ~ 1e10`,
+/// and SciPy's `solve_discrete_are` returns stabilizing gains at relative residuals of 3.2e-7
+/// (`Q` as generated) and 1.3e-6 (`Q = 0`) there).
 #[allow(non_snake_case)]
 fn no_solution_found(
     A: MatRef<'_, f64>,
