@@ -3,7 +3,8 @@
 
     python3 bench/compare_outputs.py --old /path/to/old/lqc --new target/release/lqc [--full]
 
-Runs the same commands with both binaries in two scratch folders: generate, solve, evaluate,
+Runs the same commands with both binaries in two scratch folders (a learner's settings as
+`--set KEY=VALUE`, given to a binary from before the learner registry as its flags): generate, solve, evaluate,
 bounds, train (every step rule, IPO, Gauss-Newton, annealed), transfer, model-free (IPO,
 zeroth-order RPG, critic RPG, annealed), a sweep, and the quick experiments (paper,
 model-free, anneal; `--full` adds the full paper experiment). JSON outputs are compared
@@ -42,19 +43,19 @@ def commands(full: bool) -> list[tuple[str, list[str]]]:
         ("bounds", ["bounds", "--problem", "P.json", "--output", "bounds.json"]),
         ("bounds_policy", ["bounds", "--problem", "P.json", "--policy", "K0.json", "--output", "bounds_policy.json"]),
         ("train_rpg", ["train", "--problem", "P.json", "--algorithm", "rpg", "--iterations", "200", "--output", "train_rpg.json", "--csv", "train_rpg.csv"]),
-        ("train_rpg_theorem", ["train", "--problem", "P.json", "--algorithm", "rpg", "--step", "theorem", "--iterations", "50", "--output", "train_rpg_theorem.json"]),
-        ("train_rpg_backtracking", ["train", "--problem", "P.json", "--algorithm", "rpg", "--step", "backtracking", "--iterations", "100", "--output", "train_rpg_backtracking.json"]),
-        ("train_rpg_constant", ["train", "--problem", "P.json", "--algorithm", "rpg", "--eta1", "0.01", "--eta2", "0.01", "--iterations", "50", "--no-gradients", "--output", "train_rpg_constant.json"]),
+        ("train_rpg_theorem", ["train", "--problem", "P.json", "--algorithm", "rpg", "--set", "step=theorem", "--iterations", "50", "--output", "train_rpg_theorem.json"]),
+        ("train_rpg_backtracking", ["train", "--problem", "P.json", "--algorithm", "rpg", "--set", "step=backtracking", "--iterations", "100", "--output", "train_rpg_backtracking.json"]),
+        ("train_rpg_constant", ["train", "--problem", "P.json", "--algorithm", "rpg", "--set", "eta1=0.01", "--set", "eta2=0.01", "--iterations", "50", "--no-gradients", "--output", "train_rpg_constant.json"]),
         ("train_ipo", ["train", "--problem", "P.json", "--algorithm", "ipo", "--tolerance", "1e-12", "--output", "train_ipo.json"]),
-        ("train_gn", ["train", "--problem", "P.json", "--algorithm", "gauss-newton", "--sigma", "0.5", "--iterations", "20", "--output", "train_gn.json"]),
+        ("train_gn", ["train", "--problem", "P.json", "--algorithm", "gauss-newton", "--set", "sigma=0.5", "--iterations", "20", "--output", "train_gn.json"]),
         ("train_anneal_ipo", ["train", "--problem", "U.json", "--algorithm", "ipo", "--policy", "Kzero.json", "--anneal", "--output", "train_anneal_ipo.json"]),
         ("train_anneal_rpg", ["train", "--problem", "U.json", "--algorithm", "rpg", "--policy", "Kzero.json", "--anneal", "--iterations", "300", "--output", "train_anneal_rpg.json"]),
         ("train_anneal_gn", ["train", "--problem", "U.json", "--algorithm", "gauss-newton", "--policy", "Kzero.json", "--anneal", "--iterations", "20", "--output", "train_anneal_gn.json"]),
         ("transfer", ["transfer", "--problem", "P.json", "--perturb", "uniform:0:1e-3", "--seed", "3", "--output", "transfer.json"]),
         ("mf_ipo", ["model-free", "--problem", "M.json", "--algorithm", "ipo", "--iterations", "4", "--rollouts", "200", "--seed", "5", "--output", "mf_ipo.json", "--csv", "mf_ipo.csv"]),
         ("mf_rpg", ["model-free", "--problem", "M.json", "--algorithm", "rpg", "--iterations", "15", "--rollouts", "100", "--seed", "6", "--output", "mf_rpg.json"]),
-        ("mf_rpg_onepoint", ["model-free", "--problem", "M.json", "--algorithm", "rpg", "--iterations", "10", "--rollouts", "100", "--smoothing", "one-point", "--entropy", "sampled", "--output", "mf_rpg_onepoint.json"]),
-        ("mf_critic", ["model-free", "--problem", "M.json", "--algorithm", "rpg", "--gradient", "critic", "--iterations", "60", "--seed", "7", "--output", "mf_critic.json"]),
+        ("mf_rpg_onepoint", ["model-free", "--problem", "M.json", "--algorithm", "rpg", "--iterations", "10", "--rollouts", "100", "--set", "smoothing=one-point", "--set", "entropy=sampled", "--output", "mf_rpg_onepoint.json"]),
+        ("mf_critic", ["model-free", "--problem", "M.json", "--algorithm", "rpg", "--set", "gradient=critic", "--iterations", "60", "--seed", "7", "--output", "mf_critic.json"]),
         ("mf_anneal", ["model-free", "--problem", "U.json", "--algorithm", "ipo", "--policy", "Kzero.json", "--anneal", "--iterations", "3", "--rollouts", "200", "--output", "mf_anneal.json"]),
         ("sweep", ["sweep", "spec.toml", "--output", "sweep", "--quiet"]),
         ("experiment_paper_quick", ["experiment", "paper", "--quick", "--output", "paper_quick"]),
@@ -83,6 +84,25 @@ rollouts = 100
 algorithm = "transfer"
 iterations = 3
 """
+
+
+def legacy(args: list[str]) -> list[str]:
+    """The arguments for a binary from before the learner registry (no `lqc algorithms`):
+    each `--set key=value` as the flag `--key value` it had then."""
+    out, i = [], 0
+    while i < len(args):
+        if args[i] == "--set" and i + 1 < len(args):
+            key, value = args[i + 1].split("=", 1)
+            out += [f"--{key.replace('_', '-')}", "0" if value == "null" else value]
+            i += 2
+        else:
+            out.append(args[i])
+            i += 1
+    return out
+
+
+def has_registry(binary: Path) -> bool:
+    return subprocess.run([str(binary), "algorithms"], capture_output=True).returncode == 0
 
 
 def setup(folder: Path) -> None:
@@ -201,8 +221,9 @@ def main() -> int:
     failed = 0
     for side, (binary, folder) in sides.items():
         setup(folder)
+        translate = (lambda x: x) if has_registry(binary) else legacy
         for name, args in commands(a.full):
-            r = subprocess.run([str(binary), *args], cwd=folder, env=env, capture_output=True, text=True)
+            r = subprocess.run([str(binary), *translate(args)], cwd=folder, env=env, capture_output=True, text=True)
             (folder / f"{name}.exit").write_text(f"{r.returncode}\n")
             if name == "generate_mf":
                 after_generate(folder)

@@ -59,6 +59,8 @@ enum Command {
     Experiment(commands::experiment::ExperimentArgs),
     /// Run a grid of problems × algorithms × seeds, resumable, with tables and plots.
     Sweep(commands::sweep::SweepArgs),
+    /// The learners of the registry with each setting's default and doc.
+    Algorithms(commands::algorithms::AlgorithmsArgs),
 }
 
 /// Size the process's thread pool from `--threads` or `LQC_THREADS` (the library's rule);
@@ -88,6 +90,7 @@ fn run(cli: Cli) -> Result<(), UserError> {
         Command::ModelFree(a) => commands::model_free::run_cmd(a),
         Command::Experiment(a) => commands::experiment::run_cmd(a),
         Command::Sweep(a) => commands::sweep::run_cmd(a),
+        Command::Algorithms(a) => commands::algorithms::run_cmd(a),
     }
 }
 

@@ -237,10 +237,10 @@ fn mutated_inputs_are_accepted_or_rejected_in_one_line() {
                 "1",
                 "--rollouts",
                 "--horizon",
-                "--radius",
-                "--eta1",
-                "--step-scale",
-                "--decay-after",
+                "set:radius",
+                "set:eta1",
+                "set:step_scale",
+                "set:decay_after",
             ],
         ),
         (
@@ -261,8 +261,8 @@ fn mutated_inputs_are_accepted_or_rejected_in_one_line() {
                 "rpg",
                 "--iterations",
                 "2",
-                "--eta1",
-                "--eta2",
+                "set:eta1",
+                "set:eta2",
                 "--tolerance",
                 "--max-seconds",
             ],
@@ -336,7 +336,7 @@ fn mutated_inputs_are_accepted_or_rejected_in_one_line() {
                 let split = fixed
                     .iter()
                     .position(|f| {
-                        f.starts_with("--")
+                        (f.starts_with("--") || f.starts_with("set:"))
                             && fixed.iter().filter(|g| g.starts_with("--")).count() > 0
                             && !["--algorithm", "--iterations", "--k"].contains(f)
                     })
@@ -357,8 +357,11 @@ fn mutated_inputs_are_accepted_or_rejected_in_one_line() {
                 }
                 args.extend(head.iter().map(|s| s.to_string()));
                 if let Some(flag) = tunable.get(rng.random_range(0..tunable.len().max(1))) {
-                    args.push(flag.to_string());
-                    args.push(values[rng.random_range(0..values.len())].to_string());
+                    let value = values[rng.random_range(0..values.len())];
+                    match flag.strip_prefix("set:") {
+                        Some(key) => args.extend(["--set".into(), format!("{key}={value}")]),
+                        None => args.extend([flag.to_string(), value.to_string()]),
+                    }
                 }
                 let refs: Vec<&str> = args.iter().map(String::as_str).collect();
                 check(&refs, "command line", &mut out);

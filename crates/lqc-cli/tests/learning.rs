@@ -42,9 +42,9 @@ fn train_writes_the_documented_run_format() {
     let p = generate(&dir, 8, 3);
     for (alg, extra) in [
         ("ipo", vec![]),
-        ("gauss-newton", vec!["--sigma", "0.5"]),
-        ("rpg", vec!["--step", "backtracking"]),
-        ("rpg", vec!["--eta1", "0.01", "--eta2", "0.01"]),
+        ("gauss-newton", vec!["--set", "sigma=0.5"]),
+        ("rpg", vec!["--set", "step=backtracking"]),
+        ("rpg", vec!["--set", "eta1=0.01", "--set", "eta2=0.01"]),
     ] {
         let out = dir.path().join("run.json");
         let csv = dir.path().join("run.csv");
@@ -119,10 +119,10 @@ fn train_tolerance_stops_early_and_bad_steps_fail_with_the_step_to_lower() {
             &p,
             "--algorithm",
             "rpg",
-            "--eta1",
-            "1e-4",
-            "--eta2",
-            "100",
+            "--set",
+            "eta1=1e-4",
+            "--set",
+            "eta2=100",
             "--output",
             out.to_str().unwrap(),
         ])
@@ -145,8 +145,8 @@ fn train_tolerance_stops_early_and_bad_steps_fail_with_the_step_to_lower() {
             &p,
             "--algorithm",
             "ipo",
-            "--step",
-            "lemma",
+            "--set",
+            "step=lemma",
         ])
         .output()
         .unwrap();
@@ -174,8 +174,8 @@ fn train_tolerance_stops_early_and_bad_steps_fail_with_the_step_to_lower() {
             hot.to_str().unwrap(),
             "--algorithm",
             "rpg",
-            "--step",
-            "theorem",
+            "--set",
+            "step=theorem",
             "--output",
             out.to_str().unwrap(),
         ])
@@ -358,8 +358,8 @@ fn model_free_ipo_meets_its_target_and_is_reproducible() {
             "ipo",
         ])
         .args([
-            "--critic",
-            "on-policy",
+            "--set",
+            "critic=on-policy",
             "--seed",
             "3",
             "--quiet",
@@ -380,7 +380,7 @@ fn model_free_ipo_meets_its_target_and_is_reproducible() {
             "--algorithm",
             "ipo",
         ])
-        .args(["--critic", "on-policy", "--set", "warmup=3", "--quiet"])
+        .args(["--set", "critic=on-policy", "--set", "warmup=3", "--quiet"])
         .assert()
         .code(2)
         .stderr(predicates::str::contains("unknown setting `warmup`"));
@@ -413,8 +413,8 @@ fn model_free_ipo_meets_its_target_and_is_reproducible() {
             p.to_str().unwrap(),
             "--algorithm",
             "rpg",
-            "--radius",
-            "5",
+            "--set",
+            "radius=5",
             "--iterations",
             "2",
         ])
@@ -501,8 +501,8 @@ fn model_free_rpg_from_the_critic_is_selected_by_a_flag_and_recorded() {
             &p,
             "--algorithm",
             "rpg",
-            "--gradient",
-            "critic",
+            "--set",
+            "gradient=critic",
             "--set",
             "critic_warmup=3",
         ])
@@ -530,14 +530,15 @@ fn model_free_rpg_from_the_critic_is_selected_by_a_flag_and_recorded() {
             &p,
             "--algorithm",
             "rpg",
-            "--gradient",
-            "critic",
+            "--set",
+            "gradient=critic",
         ])
-        .args(["--radius", "0.1", "--quiet"])
+        .args(["--set", "radius=0.1", "--quiet"])
         .output()
         .unwrap();
     assert_eq!(refused.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&refused.stderr).contains("--gradient zeroth-order only"));
+    assert!(String::from_utf8_lossy(&refused.stderr)
+        .contains("unknown setting `radius` for algorithm model-free-rpg"));
 }
 
 /// `lqc model-free --algorithm ce`: certainty equivalence reaches 1e-3 in a few thousand
@@ -583,14 +584,15 @@ fn certainty_equivalence_from_the_command_line_and_a_sweep() {
             &p,
             "--algorithm",
             "ce",
-            "--radius",
-            "0.1",
+            "--set",
+            "radius=0.1",
         ])
         .output()
         .unwrap();
     assert_eq!(refused.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&refused.stderr)
-        .contains("--radius applies to --algorithm rpg only"));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains(
+        "unknown setting `radius` for algorithm model-free-ce (known: horizon, rollouts)"
+    ));
     let spec = d.path().join("ce.toml");
     std::fs::write(
         &spec,

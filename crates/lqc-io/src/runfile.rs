@@ -376,7 +376,7 @@ mod tests {
             };
             let out = lqc::Outcome {
                 run,
-                algorithm: lqc::Algorithm::Rpg(Default::default()),
+                algorithm: lqc::Algorithm::new(lqc::RpgSettings::default()),
                 transfer: None,
             };
             let settings = json!({"algorithm": "rpg", "seed": 7});
@@ -401,7 +401,7 @@ mod tests {
         };
         let out = lqc::Outcome {
             run,
-            algorithm: lqc::Algorithm::Rpg(Default::default()),
+            algorithm: lqc::Algorithm::new(lqc::RpgSettings::default()),
             transfer: None,
         };
         let a = outcome_json(&out, None, json!({})).unwrap_err().to_string();

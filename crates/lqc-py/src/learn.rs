@@ -20,18 +20,6 @@ fn resolve(
     horizon: Option<usize>,
     settings: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Result<Algorithm, Failure>> {
-    let defaults = match algorithm {
-        "rpg" => Algorithm::ModelFreeRpg(Default::default()),
-        "ipo" => Algorithm::ModelFreeIpo(Default::default()),
-        "ce" => Algorithm::ModelFreeCe(Default::default()),
-        other => {
-            return Ok(Err(Failure::Settings(lqc::SettingsError::Unknown {
-                setting: "algorithm",
-                value: other.to_string(),
-                expected: "rpg, ipo or ce",
-            })))
-        }
-    };
     let mut overrides = serde_json::Map::new();
     if let Some(m) = rollouts {
         overrides.insert("rollouts".into(), m.into());
@@ -49,9 +37,11 @@ fn resolve(
         }
     }
     // The library's one rule for settings by name (the sweep's `[[run]]` keys use it too).
-    Ok(defaults
-        .with_settings(&overrides, &[])
-        .map_err(Failure::Settings))
+    Ok(
+        Algorithm::from_settings(algorithm, Some(lqc::Kind::ModelFree), &overrides, &[])
+            .and_then(|a| a.clone().validated(0.5).map(|_| a))
+            .map_err(Failure::Settings),
+    )
 }
 
 /// The run as the dict of `TrainResult`, with the model-free columns and the settings.
@@ -131,17 +121,12 @@ pub(crate) fn model_free<'py>(
         env.getattr("action_dim").and_then(|v| v.extract::<usize>()),
     );
     if let (Ok(n), Ok(k)) = dims {
-        let l = job
-            .algorithm
-            .horizon()
-            .unwrap_or_else(|| lqc::model_free::default_horizon(gamma.clamp(1e-9, 1.0 - 1e-9)));
-        let (nf, kf) = (n as f64, k as f64);
-        let bytes = job.algorithm.memory_bytes(n, k, l) + 8.0 * (4.0 * nf * kf + 2.0 * kf * kf);
+        let pre = job.algorithm.preflight(n, k, gamma, job.run.max_iterations);
         lqc_io::memory::require(
-            bytes,
+            pre.bytes,
             &format!(
-                "model_free({algorithm:?}) with {} rollouts of {l} steps (state_dim {n}, action_dim {k})",
-                job.algorithm.rollouts()
+                "model_free({algorithm:?}) with {} rollouts of {} steps (state_dim {n}, action_dim {k})",
+                pre.rollouts, pre.horizon
             ),
         )
         .map_err(|e| fail(Failure::Input(e.message)))?;

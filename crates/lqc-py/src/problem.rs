@@ -3,8 +3,7 @@
 
 use lqc::theory::{bounds, RhoChoice};
 use lqc::{
-    evaluate, solve_optimal, Algorithm, GaussNewtonSettings, GaussianPolicy, Init, Job, Lqc,
-    RpgSettings, SettingsError, Source, StepRule,
+    evaluate, solve_optimal, Algorithm, GaussianPolicy, Init, Job, Lqc, SettingsError, Source,
 };
 use numpy::PyReadonlyArray2;
 use pyo3::prelude::*;
@@ -163,39 +162,26 @@ impl Problem {
         let p = self.inner.clone();
         let init = policy_from(&p, K0, Sigma0).map_err(|e| e.into_py(py))?;
         let fail = |e: SettingsError| Failure::Settings(e).into_py(py);
-        let inapplicable = |setting: &str| {
-            fail(SettingsError::NotApplicable {
-                setting: setting.to_string(),
-                algorithm: "this algorithm",
-            })
-        };
-        if algorithm != "rpg" && (eta1.is_some() || eta2.is_some() || step.is_some()) {
-            return Err(inapplicable("eta1/eta2/step (rpg only)"));
-        }
-        if algorithm != "gauss-newton" && sigma.is_some() {
-            return Err(inapplicable("sigma (gauss-newton only)"));
-        }
-        let algorithm = match algorithm {
-            "ipo" => Algorithm::Ipo(lqc::IpoSettings::default()),
-            "gauss-newton" => {
-                let mut s = GaussNewtonSettings::default();
-                if let Some(sigma) = sigma {
-                    s.sigma = sigma;
-                }
-                Algorithm::GaussNewton(s)
+        // The keyword settings by their names, through the library's one rule (an
+        // unknown algorithm or a setting another learner takes is an error naming it).
+        let mut given = serde_json::Map::new();
+        for (key, value) in [("eta1", eta1), ("eta2", eta2), ("sigma", sigma)] {
+            if let Some(v) = value {
+                given.insert(key.into(), v.into());
             }
-            "rpg" => Algorithm::Rpg(RpgSettings {
-                step: StepRule::from_options(eta1, eta2, step).map_err(fail)?,
-                ..RpgSettings::default()
-            }),
-            other => {
-                return Err(raise(
-                    py,
-                    "InvalidInputError",
-                    format!("algorithm '{other}': expected 'rpg', 'ipo' or 'gauss-newton'"),
-                ))
-            }
-        };
+        }
+        if let Some(step) = step {
+            given.insert("step".into(), step.into());
+        }
+        if algorithm == "transfer" {
+            return Err(raise(
+                py,
+                "InvalidInputError",
+                "algorithm 'transfer': use Problem.transfer(target)".to_string(),
+            ));
+        }
+        let algorithm = Algorithm::from_settings(algorithm, Some(lqc::Kind::Exact), &given, &[])
+            .map_err(|e| raise(py, "InvalidInputError", e.to_string()))?;
         let algorithm = algorithm.validated(p.gamma()).map_err(fail)?;
         let mut job = Job::new(algorithm);
         job.run.max_iterations = iterations.unwrap_or(job.run.max_iterations);
@@ -224,7 +210,7 @@ impl Problem {
         let (s, t) = (self.inner.clone(), target.inner.clone());
         let mut job = Job {
             init: Init::OptimumOf(std::sync::Arc::new(s)),
-            ..Job::new(Algorithm::Transfer(lqc::TransferSettings::default()))
+            ..Job::new(Algorithm::new(lqc::TransferSettings::default()))
         };
         if let Some(n) = iterations {
             job.run.max_iterations = n;

@@ -168,7 +168,7 @@ fn main() {
         rng: ChaCha8Rng::seed_from_u64(0),
         samples: 0,
     };
-    let mut job = Job::new(Algorithm::ModelFreeIpo(ModelFreeIpoSettings::default()));
+    let mut job = Job::new(Algorithm::new(ModelFreeIpoSettings::default()));
     job.run.seed = 1;
     let objective = Objective {
         gamma: GAMMA,

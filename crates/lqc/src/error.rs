@@ -15,6 +15,23 @@ pub fn num(x: f64) -> String {
     }
 }
 
+/// A user's string for a one-line message: at most [`ECHO_MAX_CHARS`] characters, the
+/// rest counted (`"abc… (1234 more characters)"`), so a huge value never makes a huge
+/// message.
+pub fn cut(s: &str) -> String {
+    match s.char_indices().nth(ECHO_MAX_CHARS) {
+        None => s.to_string(),
+        Some((end, _)) => format!(
+            "{}… ({} more characters)",
+            &s[..end],
+            s[end..].chars().count()
+        ),
+    }
+}
+
+/// The most characters of a user's string echoed in a message ([`cut`]).
+pub const ECHO_MAX_CHARS: usize = 200;
+
 /// Why a problem `(A, B, Q, R, W, D0, gamma, tau)` was rejected by [`crate::Lqc::new`].
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ProblemError {

@@ -45,6 +45,7 @@ pub mod error;
 pub mod evaluate;
 pub mod generate;
 pub mod job;
+pub mod learner;
 pub(crate) mod linalg;
 pub mod matrix;
 pub mod model_free;
@@ -68,7 +69,8 @@ pub use error::{
 };
 pub use evaluate::{evaluate, evaluate_value, Evaluation, ValueEvaluation};
 pub use generate::{random_problem, RandomSpec};
-pub use job::{learn, Algorithm, Init, Job, Outcome, Source, TransferSettings};
+pub use job::{learn, Init, Job, Outcome, Source};
+pub use learner::{learners, Algorithm, Kind, Learner};
 pub use matrix::{spectral_radius, spectral_radius_with};
 pub use model_free::CancelToken;
 pub use optimal::{solve_optimal, Optimum};
@@ -82,4 +84,5 @@ pub use problem::Lqc;
 pub use settings::{
     GaussNewtonSettings, IpoSettings, ModelFreeIpoSettings, ModelFreeRpgSettings, RpgSettings,
 };
+pub use transfer::TransferSettings;
 pub use transfer::{check_transfer, perturb, Perturbation, TransferReport};

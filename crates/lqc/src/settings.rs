@@ -32,7 +32,7 @@ pub const REPLAYED_IPO_ITERATIONS: usize = 200;
 pub const CRITIC_RPG_ITERATIONS: usize = 8000;
 
 /// The driver's settings: stopping rules, what to record, the seed.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunSettings {
     /// Largest number of updates.
@@ -122,7 +122,7 @@ pub(crate) fn at_least_one(setting: &'static str, value: usize) -> Result<(), Se
 }
 
 /// How RPG chooses `(eta1, eta2)`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "step", rename_all = "lowercase")]
 pub enum StepRule {
     /// Fixed step sizes.
@@ -198,7 +198,7 @@ pub const SIGMA_PIVOT_FLOOR: f64 = 1e-8;
 /// Serialized flat: `{"step": "lemma", "sigma_halvings": 0}` or `{"step": "constant",
 /// "eta1": .., "eta2": .., ...}`. (serde cannot reject unknown keys beside a flattened
 /// enum, so this struct does not; front ends check the keys they pass.)
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default)]
 pub struct RpgSettings {
     /// The step-size rule (default: Lemma 4.3).
@@ -222,12 +222,12 @@ impl RpgSettings {
 }
 
 /// Settings of exact IPO, eq. (IPO): none.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct IpoSettings {}
 
 /// Settings of Gauss–Newton with a fixed covariance, eq. (7.1).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct GaussNewtonSettings {
     /// The fixed covariance `Sigma = sigma I` (default 1, the paper's `Sigma0 = I`).
@@ -254,7 +254,7 @@ impl GaussNewtonSettings {
 /// `{"gradient": "critic", "critic_rollouts": 1, "critic_every": 25, ...}`: each estimator has exactly its
 /// own settings. (serde cannot reject unknown keys beside a flattened enum; front ends
 /// go through [`crate::Algorithm::with_settings`], which does.)
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default)]
 pub struct ModelFreeRpgSettings {
     /// How `E_K` and `H_K` are estimated (default: Algorithm 1's zeroth-order estimates).
@@ -275,7 +275,7 @@ pub struct ModelFreeRpgSettings {
 }
 
 /// How model-free RPG estimates `E_K` and `H_K`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "gradient", rename_all = "kebab-case")]
 pub enum Gradient {
     /// Algorithm 1's zeroth-order estimates from perturbed rollouts (the paper), with
@@ -293,7 +293,7 @@ impl Default for Gradient {
 }
 
 /// Algorithm 1's settings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct ZerothOrderSettings {
     /// Perturbations per estimate `m`. Default 1000: with 200, 2 of 4 systems with n = 5,
@@ -305,6 +305,7 @@ pub struct ZerothOrderSettings {
     /// One-point (the paper), antithetic (default) or regression estimates.
     pub smoothing: Smoothing,
     /// Sampled or exact (default) entropy term.
+    #[schemars(with = "String")]
     pub entropy: EntropyMode,
     /// Step sizes decay as `min(1, T/t)` after `T` updates (default 200; `None`: constant).
     /// Noisy gradients make a constant step stall at a noise floor; the `1/t` tail
@@ -325,7 +326,7 @@ impl Default for ZerothOrderSettings {
 }
 
 /// The critic's settings (its error shrinks as its data grow, so its steps need no decay).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct CriticSettings {
     /// Fresh rollouts of the current policy each time data are collected (default 1).
@@ -420,7 +421,7 @@ impl ModelFreeRpgSettings {
 /// default) or `{"critic": "on-policy", "rollouts": 1000, "horizon": ..}`. (serde cannot
 /// reject unknown keys beside a flattened enum; front ends go through
 /// [`crate::Algorithm::with_settings`], which does.)
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default)]
 pub struct ModelFreeIpoSettings {
     /// Which transitions the Q-function is estimated from (default: every one so far).
@@ -431,7 +432,7 @@ pub struct ModelFreeIpoSettings {
 }
 
 /// How model-free IPO estimates the Q-function of its current policy.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "critic", rename_all = "kebab-case")]
 pub enum IpoCritic {
     /// Off-policy LSTD-Q over every transition collected so far
@@ -449,7 +450,7 @@ impl Default for IpoCritic {
 }
 
 /// A replayed critic's data collection.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReplaySettings {
     /// Fresh rollouts of the current policy an update (default 2: the estimate uses every
@@ -497,7 +498,7 @@ impl Default for ReplaySettings {
 }
 
 /// On-policy LSTD-Q's data.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct OnPolicySettings {
     /// Rollouts an update (default 1000).

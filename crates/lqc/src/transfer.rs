@@ -5,8 +5,11 @@ use faer::Mat;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use serde::{Deserialize, Serialize};
+
 use crate::algorithms::Ipo;
 use crate::driver::{run, Observer, Run, RunSettings};
+use crate::error::SettingsError;
 use crate::error::{AlgorithmError, ProblemError, TransferError};
 use crate::problem::Lqc;
 use crate::theory::{optimum_summary, theorem_6_1, OptimumSummary, RhoChoice, Theorem61};
@@ -116,7 +119,7 @@ pub fn check_transfer(source: &Lqc, target: &Lqc) -> Result<(), TransferError> {
 
 /// Transfer from `source` to `target`: IPO on the target from the source's optimum, with
 /// Theorem 6.1's bound at `rho` (`None`: the best). The problems must differ in `A, B`
-/// only ([`check_transfer`]). Run by [`crate::learn`] for [`crate::Algorithm::Transfer`].
+/// only ([`check_transfer`]). Run by [`crate::learn`] for [`TransferSettings`].
 pub(crate) fn transfer_run(
     source: &Lqc,
     target: &Lqc,
@@ -145,4 +148,30 @@ pub(crate) fn transfer_run(
         },
         run,
     ))
+}
+
+/// Settings of a transfer (Section 6): IPO on the target from the source's optimum, and
+/// Theorem 6.1's closeness bound at `rho`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransferSettings {
+    /// `rho` of Theorem 6.1; `None`: the one maximizing the threshold.
+    pub rho: Option<f64>,
+}
+
+impl crate::Learner for TransferSettings {
+    const NAME: &'static str = "transfer";
+    const KIND: crate::Kind = crate::Kind::Exact;
+    const SUMMARY: &'static str = "Transfer (Section 6): IPO on the target from the optimum of a nearby source, with Theorem 6.1's bound.";
+
+    fn validated(self, _gamma: f64) -> Result<Self, SettingsError> {
+        if let Some(r) = self.rho {
+            crate::settings::positive("rho", r)?;
+        }
+        Ok(self)
+    }
+
+    fn default_iterations(&self) -> usize {
+        crate::settings::TRANSFER_ITERATIONS
+    }
 }

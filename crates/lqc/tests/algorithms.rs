@@ -453,14 +453,14 @@ fn transfer_from_a_nearby_system_converges_and_perturbations_are_seeded() {
     let job = Job {
         run: settings(4),
         init: Init::OptimumOf(std::sync::Arc::new(p.clone())),
-        ..Job::new(Algorithm::Transfer(lqc::TransferSettings::default()))
+        ..Job::new(Algorithm::new(lqc::TransferSettings::default()))
     };
     let out = lqc::learn(lqc::Source::Problem(&t1), &job, &mut Silent).unwrap();
     let e = out.run.history.last().unwrap().normalized_error;
     assert!(e.abs() < 1e-12, "transfer error {e}");
     assert!(out.transfer.unwrap().bound.distance > 0.0);
     // A transfer needs its source: from the paper's start it is refused.
-    let no_source = Job::new(Algorithm::Transfer(lqc::TransferSettings::default()));
+    let no_source = Job::new(Algorithm::new(lqc::TransferSettings::default()));
     assert!(lqc::learn(lqc::Source::Problem(&t1), &no_source, &mut Silent).is_err());
     assert!("uniform:0:1e-3".parse::<Perturbation>().is_ok());
     assert!("gauss:0:1".parse::<Perturbation>().is_err());
@@ -513,10 +513,7 @@ fn algorithms_are_tagged_and_refuse_unknown_settings() {
     let a: Algorithm =
         serde_json::from_value(serde_json::json!({"algorithm": "gauss-newton", "sigma": 0.5}))
             .unwrap();
-    assert_eq!(
-        a,
-        Algorithm::GaussNewton(GaussNewtonSettings { sigma: 0.5 })
-    );
+    assert_eq!(a, Algorithm::new(GaussNewtonSettings { sigma: 0.5 }));
     for bad in [
         serde_json::json!({"algorithm": "gauss-newton", "sigmaa": 0.5}),
         serde_json::json!({"algorithm": "model-free-ipo", "radius": 0.1}),

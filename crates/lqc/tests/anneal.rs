@@ -33,7 +33,7 @@ fn go(
 }
 
 fn ipo() -> Algorithm {
-    Algorithm::Ipo(IpoSettings::default())
+    Algorithm::new(IpoSettings::default())
 }
 
 /// A random problem with `A` rescaled so that `rho(sqrt(gamma) A) = target`.
@@ -152,7 +152,7 @@ fn a_system_that_is_not_stabilizable_ends_with_the_typed_error() {
 /// critics' 26 400 state-steps leave a larger error than on-policy IPO's 528 000.
 #[test]
 fn model_free_learners_with_annealing_learn_unstable_systems() {
-    let critic_rpg = Algorithm::ModelFreeRpg(ModelFreeRpgSettings::critic());
+    let critic_rpg = Algorithm::new(ModelFreeRpgSettings::critic());
     let systems = [
         unstable(3, 2, 7, 1.5),
         unstable(4, 2, 2, 2.0),
@@ -160,11 +160,11 @@ fn model_free_learners_with_annealing_learn_unstable_systems() {
     ];
     for (algorithm, targets) in [
         (
-            Algorithm::ModelFreeIpo(ModelFreeIpoSettings::default()),
+            Algorithm::new(ModelFreeIpoSettings::default()),
             [5e-4, 0.1, 0.3],
         ),
         (
-            Algorithm::ModelFreeIpo(ModelFreeIpoSettings::on_policy(1000)),
+            Algorithm::new(ModelFreeIpoSettings::on_policy(1000)),
             [3e-4, 3e-3, 2e-2],
         ),
         (
@@ -206,7 +206,7 @@ fn each_stage_records_its_own_stop() {
         true,
     )
     .unwrap();
-    let gn = Algorithm::GaussNewton(lqc::GaussNewtonSettings { sigma: 0.5 });
+    let gn = Algorithm::new(lqc::GaussNewtonSettings { sigma: 0.5 });
     let gn_run = go(
         &p,
         gn,

@@ -239,7 +239,7 @@ fn same_seed_same_run_with_one_or_two_threads() {
         record_gradients: false,
         ..RunSettings::with_iterations(5)
     };
-    let (a, b) = one_and_two_threads(&p, Algorithm::ModelFreeRpg(settings), run);
+    let (a, b) = one_and_two_threads(&p, Algorithm::new(settings), run);
     assert_eq!(a.history.len(), b.history.len());
     for (x, y) in a.history.iter().zip(&b.history) {
         assert_eq!(x.cost.to_bits(), y.cost.to_bits(), "iteration {}", x.iter);
@@ -267,7 +267,7 @@ fn ipo_sums_give_the_same_bits_with_one_or_two_threads() {
         record_gradients: false,
         ..RunSettings::with_iterations(1)
     };
-    let (a, b) = one_and_two_threads(&p, Algorithm::ModelFreeIpo(settings), run);
+    let (a, b) = one_and_two_threads(&p, Algorithm::new(settings), run);
     assert_eq!(a.history.len(), b.history.len());
     assert_eq!(a.policy.K().to_owned(), b.policy.K().to_owned());
     assert_eq!(a.policy.Sigma().to_owned(), b.policy.Sigma().to_owned());
@@ -318,7 +318,7 @@ fn model_free_ipo_learns_through_the_interface_only() {
         steps: 0,
         fail_at: None,
     };
-    let algorithm = Algorithm::ModelFreeIpo(ModelFreeIpoSettings {
+    let algorithm = Algorithm::new(ModelFreeIpoSettings {
         horizon: Some(60),
         ..ModelFreeIpoSettings::on_policy(500)
     });
@@ -342,7 +342,7 @@ fn model_free_ipo_learns_through_the_interface_only() {
 #[test]
 fn learning_on_an_environment_without_a_model_records_the_learners_estimates() {
     let p = problem();
-    let settings = Algorithm::ModelFreeIpo(ModelFreeIpoSettings {
+    let settings = Algorithm::new(ModelFreeIpoSettings {
         horizon: Some(60),
         ..ModelFreeIpoSettings::on_policy(500)
     });
@@ -385,7 +385,7 @@ fn an_environment_that_fails_stops_the_run_with_its_error() {
         steps: 0,
         fail_at: Some(2 * 60 + 5),
     };
-    let algorithm = Algorithm::ModelFreeIpo(ModelFreeIpoSettings {
+    let algorithm = Algorithm::new(ModelFreeIpoSettings {
         horizon: Some(60),
         ..ModelFreeIpoSettings::on_policy(300)
     });
@@ -487,12 +487,12 @@ fn settings_are_overridden_by_name_and_each_estimator_has_its_own() {
             &[],
         )
         .unwrap();
-    match &critic {
-        Algorithm::ModelFreeRpg(s) => match &s.gradient {
+    match critic.settings::<ModelFreeRpgSettings>() {
+        Some(s) => match &s.gradient {
             Gradient::Critic(c) => assert_eq!((c.critic_rollouts, c.critic_warmup), (20, 2)),
             other => panic!("{other:?}"),
         },
-        other => panic!("{other:?}"),
+        None => panic!("{:?}", critic),
     }
     assert_eq!(
         critic.default_iterations(),
@@ -503,10 +503,7 @@ fn settings_are_overridden_by_name_and_each_estimator_has_its_own() {
     let on = ipo
         .with_settings(&map(json!({"critic": "on-policy", "rollouts": 300})), &[])
         .unwrap();
-    assert_eq!(
-        on,
-        Algorithm::ModelFreeIpo(ModelFreeIpoSettings::on_policy(300))
-    );
+    assert_eq!(on, Algorithm::new(ModelFreeIpoSettings::on_policy(300)));
     assert_eq!(
         on.default_iterations(),
         lqc::settings::MODEL_FREE_IPO_ITERATIONS
@@ -576,7 +573,7 @@ fn ce(
     };
     learn(
         Source::Problem(p),
-        &job(Algorithm::ModelFreeCe(settings), run),
+        &job(Algorithm::new(settings), run),
         &mut lqc::Silent,
     )
     .unwrap()
@@ -729,7 +726,7 @@ fn replayed_ipo_and_critic_rpg_stand_within_10x_of_certainty_equivalence() {
         };
         let ce = runs(Algorithm::default_for("model-free-ce").unwrap());
         let ipo = runs(Algorithm::default_for("model-free-ipo").unwrap());
-        let critic = runs(Algorithm::ModelFreeRpg(ModelFreeRpgSettings::critic()));
+        let critic = runs(Algorithm::new(ModelFreeRpgSettings::critic()));
         for target in [1e-2, 1e-4] {
             let base = median_reach(&ce, target);
             for (name, r) in [("ipo", &ipo), ("critic rpg", &critic)] {
@@ -764,14 +761,14 @@ fn replayed_critics_explore_and_estimate_the_policys_own_cost() {
         &mut lqc::Silent,
     )
     .unwrap();
-    match &out.algorithm {
-        Algorithm::ModelFreeIpo(s) => match &s.critic {
+    match out.algorithm.settings::<ModelFreeIpoSettings>() {
+        Some(s) => match &s.critic {
             lqc::settings::IpoCritic::Replayed(r) => {
                 assert_eq!(r.explore, Some(lqc::settings::DEFAULT_EXPLORE))
             }
             other => panic!("{other:?}"),
         },
-        other => panic!("{other:?}"),
+        None => panic!("{:?}", out.algorithm),
     }
     let later: Vec<&lqc::Record> = out.run.history.iter().skip(20).collect();
     let est: Vec<f64> = later.iter().filter_map(|r| r.estimated_cost).collect();
@@ -788,14 +785,14 @@ fn replayed_critics_explore_and_estimate_the_policys_own_cost() {
         ..job(Algorithm::default_for("model-free-ipo").unwrap(), run)
     };
     let out = learn(Source::Problem(&p), &annealed, &mut lqc::Silent).unwrap();
-    match &out.algorithm {
-        Algorithm::ModelFreeIpo(s) => match &s.critic {
+    match out.algorithm.settings::<ModelFreeIpoSettings>() {
+        Some(s) => match &s.critic {
             lqc::settings::IpoCritic::Replayed(r) => {
                 assert_eq!(r.explore, Some(lqc::settings::ANNEALED_EXPLORE))
             }
             other => panic!("{other:?}"),
         },
-        other => panic!("{other:?}"),
+        None => panic!("{:?}", out.algorithm),
     }
 }
 

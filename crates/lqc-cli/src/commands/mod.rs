@@ -1,5 +1,6 @@
 //! One module per subcommand: parse raw flags (in `main.rs`), call the library, write results.
 
+pub mod algorithms;
 pub mod bounds;
 pub mod evaluate;
 pub mod experiment;

@@ -4,9 +4,7 @@
 
 use std::path::PathBuf;
 
-use lqc::model_free::{lstdq_size, EntropyMode, Smoothing};
-use lqc::settings::{CriticSettings, Gradient, IpoCritic, ZerothOrderSettings};
-use lqc::{Algorithm, Init, Job, Lqc, RunSettings, Source};
+use lqc::{Algorithm, Init, Job, Kind, Lqc, RunSettings, Source};
 use serde_json::Value;
 
 use super::finish;
@@ -16,123 +14,32 @@ use lqc_io::input::{load_policy, load_problem};
 use lqc_io::output::write_rendered;
 use lqc_io::runfile::{render_outcome, settings_json, write_csv, PAPER_INITIAL};
 
-/// Model-free algorithms.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum MfAlgorithm {
-    /// RPG with Algorithm 1's zeroth-order estimates.
-    Rpg,
-    /// IPO with an LSTD-Q estimate of the Q-function.
-    Ipo,
-    /// Certainty equivalence: least squares for A, B, Q, R, W, then Theorem 2.1.
-    Ce,
-}
-
-impl MfAlgorithm {
-    /// The library's name.
-    pub fn name(self) -> &'static str {
-        match self {
-            MfAlgorithm::Rpg => "rpg",
-            MfAlgorithm::Ipo => "ipo",
-            MfAlgorithm::Ce => "ce",
-        }
-    }
-}
-
-/// Entropy handling in sampled costs.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum EntropyArg {
-    /// The sampled tau log pi(u|x) (Algorithm 1).
-    Sampled,
-    /// Its exact mean (less variance; the default).
-    Exact,
-}
-
-/// How model-free RPG estimates its gradient.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum GradientArg {
-    /// Algorithm 1's zeroth-order estimates (the paper; the default).
-    ZerothOrder,
-    /// The blocks of an LSTD-Q critic over every transition so far.
-    Critic,
-}
-
-/// Which transitions model-free IPO estimates its Q-function from.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum CriticArg {
-    /// Every transition so far (off-policy LSTD-Q; the default).
-    Replayed,
-    /// The update's own fresh rollouts only.
-    OnPolicy,
-}
-
-/// Gradient smoothing.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SmoothingArg {
-    /// One-point estimate of Algorithm 1.
-    OnePoint,
-    /// Antithetic two-point estimate with common random numbers (the default).
-    Antithetic,
-    /// Antithetic differences fitted by least squares over the directions (needs m >= k n).
-    Regression,
-}
-
-/// Flags of `lqc model-free`; every one left out takes the library's default.
+/// Flags of `lqc model-free`: those every learner takes; a learner's own settings go
+/// through `--set KEY=VALUE` (listed below the flags, and by `lqc algorithms`).
 #[derive(clap::Args, Debug, Clone)]
+#[command(after_long_help = super::algorithms::help(Kind::ModelFree))]
 pub struct ModelFreeArgs {
     /// Problem file: drives the simulator only.
     #[arg(long)]
     pub problem: PathBuf,
-    /// The learner.
-    #[arg(long, value_enum)]
-    pub algorithm: MfAlgorithm,
-    /// Updates (default: rpg 500, critic rpg 1000, ipo 200 (on-policy 8), ce 200).
+    /// The learner: a model-free learner of the registry by its short name (rpg, ipo,
+    /// ce, reinforce; `lqc model-free --help` lists them with their settings).
+    #[arg(long)]
+    pub algorithm: String,
+    /// Updates (default: the learner's, listed by `lqc algorithms`).
     #[arg(long)]
     pub iterations: Option<usize>,
-    /// Rollouts per update (rpg: perturbations m, default 1000; ipo: fresh rollouts,
-    /// default 2, on-policy 1000; ce: default 2).
+    /// Rollouts per update: the learner's `rollouts` setting (as --set rollouts=M).
     #[arg(long)]
     pub rollouts: Option<usize>,
-    /// IPO's Q-function estimate: replayed (every transition so far, the default) or
-    /// on-policy (the update's own rollouts).
-    #[arg(long, value_enum)]
-    pub critic: Option<CriticArg>,
-    /// Rollout length l (default: gamma^l <= 1e-3, at most 200).
+    /// Rollout length l: the learner's `horizon` setting (default: gamma^l <= 1e-3, at
+    /// most 200).
     #[arg(long)]
     pub horizon: Option<usize>,
-    /// RPG smoothing radius r (default 0.05).
-    #[arg(long)]
-    pub radius: Option<f64>,
-    /// RPG K step size (default: Lemma 4.3's 1/(2||H_K||) with H_K estimated from the Sigma gradient).
-    #[arg(long)]
-    pub eta1: Option<f64>,
-    /// RPG Sigma step size (default: Lemma 4.3's rule with the estimated H_K).
-    #[arg(long)]
-    pub eta2: Option<f64>,
-    /// RPG: step sizes decay as min(1, T/t) after T updates (0: constant steps; default 200).
-    #[arg(long)]
-    pub decay_after: Option<usize>,
-    /// RPG: multiplier of the automatic Lemma 4.3 step sizes (default 1).
-    #[arg(long)]
-    pub step_scale: Option<f64>,
-    /// RPG: halvings of a Sigma step that leaves the PD cone before the run fails (default 40).
-    #[arg(long)]
-    pub sigma_halvings: Option<usize>,
-    /// Entropy term in sampled costs (RPG; default exact).
-    #[arg(long, value_enum)]
-    pub entropy: Option<EntropyArg>,
-    /// Gradient smoothing (RPG; default antithetic).
-    #[arg(long, value_enum)]
-    pub smoothing: Option<SmoothingArg>,
-    /// RPG's gradient: zeroth-order (Algorithm 1, default) or critic (LSTD-Q blocks, at
-    /// IPO's sample cost; 1000 iterations by default).
-    #[arg(long, value_enum)]
-    pub gradient: Option<GradientArg>,
-    /// RPG with --gradient critic: fresh rollouts an iteration.
-    #[arg(long)]
-    pub critic_rollouts: Option<usize>,
     /// Any setting of the learner by its run-file name, KEY=VALUE (repeatable; VALUE is
-    /// JSON, or a string): e.g. --set warmup=4, --set critic_warmup=10. Applied after
-    /// the flags, checked as a sweep's [[run]] keys are.
+    /// JSON, or a string): e.g. --set gradient=critic, --set smoothing=one-point,
+    /// --set decay_after=null. Checked as a sweep's [[run]] keys are: an unknown key is an
+    /// error that lists the known ones.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Master seed (default 0).
@@ -150,71 +57,24 @@ pub struct ModelFreeArgs {
     pub out: super::train::OutputFlags,
 }
 
-/// The library's defaults for the algorithm with the given flags applied: the learner's
-/// settings and the driver's. A flag that does not apply to the algorithm is an error.
+/// The learner of the flags, the library's defaults for what they leave out (`--rollouts`
+/// and `--horizon` are its `rollouts` and `horizon` settings, applied before `--set`), and
+/// the driver's settings.
 pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> {
-    let mut s = match a.algorithm {
-        MfAlgorithm::Rpg => Algorithm::ModelFreeRpg(Default::default()),
-        MfAlgorithm::Ipo => Algorithm::ModelFreeIpo(Default::default()),
-        MfAlgorithm::Ce => Algorithm::ModelFreeCe(Default::default()),
-    };
-    match &mut s {
-        Algorithm::ModelFreeRpg(r) => {
-            if a.horizon.is_some() {
-                r.horizon = a.horizon;
-            }
-            if a.eta1.is_some() {
-                r.eta1 = a.eta1;
-            }
-            if a.eta2.is_some() {
-                r.eta2 = a.eta2;
-            }
-            if let Some(v) = a.step_scale {
-                r.step_scale = v;
-            }
-            if let Some(v) = a.sigma_halvings {
-                r.sigma_halvings = v;
-            }
-            r.gradient = gradient_from(a)?;
-        }
-        Algorithm::ModelFreeIpo(i) => {
-            refuse_rpg_flags(a)?;
-            match a.critic {
-                Some(CriticArg::OnPolicy) => i.critic = IpoCritic::OnPolicy(Default::default()),
-                Some(CriticArg::Replayed) | None => {}
-            }
-            if let Some(v) = a.rollouts {
-                match &mut i.critic {
-                    IpoCritic::Replayed(r) => r.rollouts = v,
-                    IpoCritic::OnPolicy(o) => o.rollouts = v,
-                }
-            }
-            if a.horizon.is_some() {
-                i.horizon = a.horizon;
-            }
-        }
-        Algorithm::ModelFreeCe(c) => {
-            refuse_rpg_flags(a)?;
-            if a.critic.is_some() {
-                return Err(UserError::input(
-                    "lqc model-free: --critic applies to --algorithm ipo only",
-                ));
-            }
-            if let Some(v) = a.rollouts {
-                c.rollouts = v;
-            }
-            if a.horizon.is_some() {
-                c.horizon = a.horizon;
-            }
-        }
-        _ => unreachable!("a model-free algorithm"),
+    let bad = |e: lqc::SettingsError| UserError::input(format!("lqc model-free: {e}"));
+    let mut given = serde_json::Map::new();
+    if let Some(m) = a.rollouts {
+        given.insert("rollouts".into(), m.into());
     }
-    if matches!(s, Algorithm::ModelFreeRpg(_)) && a.critic.is_some() {
-        return Err(UserError::input(
-            "lqc model-free: --critic applies to --algorithm ipo only (RPG's is --gradient critic)",
-        ));
+    if let Some(l) = a.horizon {
+        given.insert("horizon".into(), l.into());
     }
-    let s = with_set(s, &a.set)?;
+    given.extend(super::algorithms::parse_set("lqc model-free", &a.set)?);
+    let s =
+        Algorithm::from_settings(&a.algorithm, Some(Kind::ModelFree), &given, &[]).map_err(bad)?;
+    // Settings are checked before any work (the horizon is resolved with the problem's
+    // discount when the run starts).
+    s.clone().validated(0.5).map_err(bad)?;
     let mut run = s.default_run();
     run.cancel = crate::progress::token().clone();
     if let Some(n) = a.iterations {
@@ -224,120 +84,6 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
         run.seed = seed;
     }
     Ok((s, run))
-}
-
-/// The settings with every `--set KEY=VALUE` applied, by the library's one rule for
-/// settings by name ([`Algorithm::with_settings`]).
-fn with_set(s: Algorithm, set: &[String]) -> UserResult<Algorithm> {
-    if set.is_empty() {
-        return Ok(s);
-    }
-    let mut given = serde_json::Map::new();
-    for item in set {
-        let Some((key, value)) = item.split_once('=') else {
-            return Err(UserError::input(format!(
-                "lqc model-free: --set {item}: expected KEY=VALUE"
-            )));
-        };
-        let value = serde_json::from_str(value.trim())
-            .unwrap_or_else(|_| Value::String(value.trim().to_string()));
-        given.insert(key.trim().to_string(), value);
-    }
-    s.with_settings(&given, &[])
-        .map_err(|e| UserError::input(format!("lqc model-free: --set: {e}")))
-}
-
-/// IPO and certainty equivalence take `--rollouts` and `--horizon` only: a flag of RPG's is
-/// an error that says so.
-fn refuse_rpg_flags(a: &ModelFreeArgs) -> UserResult<()> {
-    for (flag, given) in [
-        ("--radius", a.radius.is_some()),
-        ("--eta1", a.eta1.is_some()),
-        ("--eta2", a.eta2.is_some()),
-        ("--decay-after", a.decay_after.is_some()),
-        ("--step-scale", a.step_scale.is_some()),
-        ("--sigma-halvings", a.sigma_halvings.is_some()),
-        ("--entropy", a.entropy.is_some()),
-        ("--smoothing", a.smoothing.is_some()),
-        ("--gradient", a.gradient.is_some()),
-        ("--critic-rollouts", a.critic_rollouts.is_some()),
-    ] {
-        if given {
-            return Err(UserError::input(format!(
-                "lqc model-free: {flag} applies to --algorithm rpg only"
-            )));
-        }
-    }
-    Ok(())
-}
-
-/// The gradient estimator of the flags: zeroth-order (`--rollouts`, `--radius`,
-/// `--decay-after`, `--entropy`, `--smoothing`) or the critic (`--critic-rollouts`); a
-/// flag of the other estimator is an error.
-fn gradient_from(a: &ModelFreeArgs) -> UserResult<Gradient> {
-    let zeroth_order_flags = [
-        ("--rollouts", a.rollouts.is_some()),
-        ("--radius", a.radius.is_some()),
-        ("--decay-after", a.decay_after.is_some()),
-        ("--entropy", a.entropy.is_some()),
-        ("--smoothing", a.smoothing.is_some()),
-    ];
-    if a.gradient == Some(GradientArg::Critic) {
-        if let Some((flag, _)) = zeroth_order_flags.iter().find(|(_, given)| *given) {
-            return Err(UserError::input(format!(
-                "lqc model-free: {flag} applies to --gradient zeroth-order only (the critic uses --critic-rollouts)"
-            )));
-        }
-        let mut c = CriticSettings::default();
-        if let Some(m) = a.critic_rollouts {
-            c.critic_rollouts = m;
-        }
-        return Ok(Gradient::Critic(c));
-    }
-    if a.critic_rollouts.is_some() {
-        return Err(UserError::input(
-            "lqc model-free: --critic-rollouts applies to --gradient critic only",
-        ));
-    }
-    let mut z = ZerothOrderSettings::default();
-    if let Some(v) = a.rollouts {
-        z.rollouts = v;
-    }
-    if let Some(v) = a.radius {
-        z.radius = v;
-    }
-    if let Some(t) = a.decay_after {
-        z.decay_after = (t > 0).then_some(t);
-    }
-    if let Some(e) = a.entropy {
-        z.entropy = match e {
-            EntropyArg::Sampled => EntropyMode::Sampled,
-            EntropyArg::Exact => EntropyMode::Exact,
-        };
-    }
-    if let Some(m) = a.smoothing {
-        z.smoothing = match m {
-            SmoothingArg::OnePoint => Smoothing::OnePoint,
-            SmoothingArg::Antithetic => Smoothing::Antithetic,
-            SmoothingArg::Regression => Smoothing::Regression,
-        };
-    }
-    Ok(Gradient::ZerothOrder(z))
-}
-
-/// A note before a model-free IPO run whose LSTD-Q system is large (`None` below ~1e11
-/// multiply-adds an iteration, seconds here).
-fn lstdq_cost_note(n: usize, k: usize, rollouts: usize, horizon: usize) -> Option<String> {
-    let (features, bytes, work) = lstdq_size(n, k, rollouts as f64 * horizon as f64);
-    (work >= 1e11).then(|| {
-        format!(
-            "note: model-free IPO estimates {features} Q-function features by LSTD-Q (n + k = {}): \
-             a {:.2} GB system and ~{work:.1e} multiply-adds an iteration, growing as (n + k)^4 \
-             (--algorithm rpg: as (n + k)^2 a sample)",
-            n + k,
-            bytes / 1e9
-        )
-    })
 }
 
 /// Run `lqc model-free`.
@@ -350,31 +96,21 @@ pub fn run_cmd(a: &ModelFreeArgs) -> UserResult<()> {
     };
     let (settings, run_settings) = settings_from(a)?;
     let (n, k) = (problem.n(), problem.k());
-    let horizon = settings
-        .horizon()
-        .unwrap_or_else(|| lqc::model_free::default_horizon(problem.gamma()));
+    let pre = settings.preflight(n, k, problem.gamma(), run_settings.max_iterations);
     lqc_io::memory::require(
-        settings.memory_bytes(n, k, horizon),
+        pre.bytes,
         &format!(
-            "lqc model-free --algorithm {} with {} rollouts of {horizon} steps (n = {n}, k = {k})",
-            a.algorithm.name(),
-            settings.rollouts()
+            "lqc model-free --algorithm {} with {} rollouts of {} steps (n = {n}, k = {k})",
+            a.algorithm, pre.rollouts, pre.horizon
         ),
     )?;
-    let steps = settings.state_steps_per_iteration(horizon) * run_settings.max_iterations as f64;
-    if steps > 1e10 && !a.out.quiet {
-        eprintln!(
-            "note: this run simulates ~{steps:.1e} state-steps (n = {n}, k = {k}); at ~1e6-1e7 a second that is {:.1e} to {:.1e} hours. Ctrl-C stops it and writes the iterations done.",
-            steps / 1e7 / 3600.0,
-            steps / 1e6 / 3600.0
-        );
-    }
-    if let (Algorithm::ModelFreeIpo(i), false) = (&settings, a.out.quiet) {
-        if let Some(note) = lstdq_cost_note(n, k, i.rollouts(), horizon) {
+    if !a.out.quiet {
+        for note in &pre.notes {
             eprintln!("{note}");
         }
     }
-    let mut progress = Progress::new(a.algorithm.name(), run_settings.max_iterations, a.out.quiet);
+    let label = settings.tag().trim_start_matches("model-free-");
+    let mut progress = Progress::new(label, run_settings.max_iterations, a.out.quiet);
     let job = Job {
         algorithm: settings,
         run: run_settings,
@@ -410,23 +146,4 @@ pub fn run_cmd(a: &ModelFreeArgs) -> UserResult<()> {
         write_csv(csv, run)?;
     }
     finish(run, &format!("lqc model-free {}", run.algorithm))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The LSTD-Q note names the features and the system's size for a large system, and
-    /// stays silent for the small systems of the defaults.
-    #[test]
-    fn lstdq_cost_note_warns_for_large_systems_only() {
-        let note = lstdq_cost_note(50, 10, 1000, 66).expect("n + k = 60 is large");
-        assert!(
-            note.contains("1831 Q-function features") && note.contains("n + k = 60"),
-            "{note}"
-        );
-        assert!(note.contains("0.03 GB"), "{note}");
-        assert_eq!(lstdq_cost_note(5, 3, 1000, 66), None);
-        assert_eq!(lstdq_cost_note(50, 10, 10, 66), None);
-    }
 }

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use lqc::{Algorithm, Init, Job, RunSettings, Source, StepRule};
+use lqc::{Algorithm, Init, Job, Kind, RunSettings, Source};
 use serde_json::Value;
 
 use super::finish;
@@ -11,28 +11,6 @@ use lqc_io::error::{UserError, UserResult};
 use lqc_io::input::{load_policy, load_problem};
 use lqc_io::output::write_rendered;
 use lqc_io::runfile::{render_outcome, settings_json, write_csv, PAPER_INITIAL};
-
-/// Algorithms of `lqc train`.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum AlgorithmArg {
-    /// Regularized policy gradient, eq. (RPG).
-    Rpg,
-    /// Iterative policy optimization, eq. (IPO).
-    Ipo,
-    /// Gauss–Newton on K with Sigma = sigma I fixed, eq. (7.1).
-    GaussNewton,
-}
-
-/// RPG step-size rules.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum StepArg {
-    /// Theorem 4.1 (conservative, preconditions checked).
-    Theorem,
-    /// Lemma 4.3, recomputed every iteration.
-    Lemma,
-    /// Backtracking on the exact cost.
-    Backtracking,
-}
 
 /// Flags shared by runs: stopping rules, output, progress.
 #[derive(clap::Args, Debug, Clone)]
@@ -102,27 +80,22 @@ impl OutputFlags {
     }
 }
 
-/// Flags of `lqc train`.
+/// Flags of `lqc train`: those every exact learner takes; a learner's own settings go
+/// through `--set KEY=VALUE` (listed below the flags, and by `lqc algorithms`).
 #[derive(clap::Args, Debug)]
+#[command(after_long_help = super::algorithms::help(Kind::Exact))]
 pub struct TrainArgs {
     /// Problem file (.json or .toml).
     #[arg(long)]
     pub problem: PathBuf,
-    /// The algorithm.
-    #[arg(long, value_enum)]
-    pub algorithm: AlgorithmArg,
-    /// RPG: constant K step size (with --eta2).
-    #[arg(long, requires = "eta2", conflicts_with = "step")]
-    pub eta1: Option<f64>,
-    /// RPG: constant Sigma step size (with --eta1).
-    #[arg(long, requires = "eta1", conflicts_with = "step")]
-    pub eta2: Option<f64>,
-    /// RPG: step-size rule (default: lemma).
-    #[arg(long, value_enum)]
-    pub step: Option<StepArg>,
-    /// Gauss–Newton: the fixed covariance Sigma = sigma I (default 1).
+    /// The learner: rpg, ipo or gauss-newton (`lqc train --help` lists their settings).
     #[arg(long)]
-    pub sigma: Option<f64>,
+    pub algorithm: String,
+    /// Any setting of the learner, KEY=VALUE (repeatable; VALUE is JSON, or a string):
+    /// e.g. --set step=backtracking, --set eta1=0.01 --set eta2=0.01 (constant steps),
+    /// --set sigma=0.5 (Gauss-Newton).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Initial policy file; default K0 = 0.01 in every entry, Sigma0 = I (Section 7).
     #[arg(long)]
     pub policy: Option<PathBuf>,
@@ -144,40 +117,17 @@ pub fn anneal_hint(e: &lqc::AlgorithmError) -> &'static str {
     }
 }
 
-/// The algorithm of the flags, with the library's defaults for what they leave out.
+/// The learner of the flags, with the library's defaults for what they leave out.
 pub fn algorithm_from(args: &TrainArgs) -> UserResult<Algorithm> {
     let bad = |e: lqc::SettingsError| UserError::input(format!("lqc train: {e}"));
-    if args.algorithm != AlgorithmArg::Rpg && (args.eta1.is_some() || args.step.is_some()) {
+    if args.algorithm == "transfer" {
         return Err(UserError::input(
-            "lqc train: --eta1/--eta2/--step apply to --algorithm rpg only",
+            "lqc train: a transfer runs with `lqc transfer` (it starts from a source problem's optimum)",
         ));
     }
-    if args.algorithm != AlgorithmArg::GaussNewton && args.sigma.is_some() {
-        return Err(UserError::input(
-            "lqc train: --sigma applies to --algorithm gauss-newton only",
-        ));
-    }
-    let algorithm = match args.algorithm {
-        AlgorithmArg::Ipo => Algorithm::Ipo(lqc::IpoSettings::default()),
-        AlgorithmArg::GaussNewton => {
-            let mut settings = lqc::GaussNewtonSettings::default();
-            if let Some(sigma) = args.sigma {
-                settings.sigma = sigma;
-            }
-            Algorithm::GaussNewton(settings)
-        }
-        AlgorithmArg::Rpg => {
-            let step = args.step.map(|s| match s {
-                StepArg::Theorem => "theorem",
-                StepArg::Lemma => "lemma",
-                StepArg::Backtracking => "backtracking",
-            });
-            Algorithm::Rpg(lqc::RpgSettings {
-                step: StepRule::from_options(args.eta1, args.eta2, step).map_err(bad)?,
-                ..lqc::RpgSettings::default()
-            })
-        }
-    };
+    let given = super::algorithms::parse_set("lqc train", &args.set)?;
+    let algorithm =
+        Algorithm::from_settings(&args.algorithm, Some(Kind::Exact), &given, &[]).map_err(bad)?;
     // Settings are checked before any work (the problem's gamma matters to model-free
     // learners only).
     algorithm.clone().validated(0.5).map_err(bad)?;

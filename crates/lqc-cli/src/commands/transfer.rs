@@ -69,7 +69,7 @@ pub fn run_cmd(args: &TransferArgs) -> UserResult<()> {
     let job = Job {
         run: settings,
         init: Init::OptimumOf(std::sync::Arc::new(source)),
-        ..Job::new(Algorithm::Transfer(lqc::TransferSettings { rho: args.rho }))
+        ..Job::new(Algorithm::new(lqc::TransferSettings { rho: args.rho }))
     };
     let mut progress = Progress::new("transfer", job.run.max_iterations, args.run.out.quiet);
     let out = lqc::learn(Source::Problem(&target), &job, &mut progress);

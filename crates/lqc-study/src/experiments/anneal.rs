@@ -70,7 +70,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
         ..RunSettings::default()
     };
     let ipo = |init: GaussianPolicy, anneal: Option<AnnealSettings>| Job {
-        algorithm: Algorithm::Ipo(lqc::IpoSettings::default()),
+        algorithm: Algorithm::new(lqc::IpoSettings::default()),
         run: settings.clone(),
         anneal,
         init: Init::Policy(init),
@@ -185,7 +185,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
         let p = unstable_problem(4, 2, 1, 2.0).map_err(|e| fail("model-free", e))?;
         let zero = GaussianPolicy::new(Mat::zeros(2, 4), Mat::identity(2, 2))
             .map_err(|e| fail("model-free", e.to_string()))?;
-        let algorithm = Algorithm::ModelFreeIpo(Default::default());
+        let algorithm = Algorithm::new(lqc::settings::ModelFreeIpoSettings::default());
         let job = Job {
             run: RunSettings {
                 seed: 1,

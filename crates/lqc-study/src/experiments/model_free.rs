@@ -41,14 +41,14 @@ const LARGER_SIZE_UPDATES: usize = 3;
 fn learners(quick: bool) -> Vec<Learner> {
     let ce = Algorithm::default_for("model-free-ce").expect("a learner");
     let ipo = Algorithm::default_for("model-free-ipo").expect("a learner");
-    let critic = Algorithm::ModelFreeRpg(ModelFreeRpgSettings::critic());
+    let critic = Algorithm::new(ModelFreeRpgSettings::critic());
     let defaults = ZerothOrderSettings::default();
     let (rpg_iters, rpg_m) = if quick {
         (60, 60)
     } else {
         (lqc::settings::MODEL_FREE_RPG_ITERATIONS, defaults.rollouts)
     };
-    let rpg = Algorithm::ModelFreeRpg(ModelFreeRpgSettings {
+    let rpg = Algorithm::new(ModelFreeRpgSettings {
         gradient: Gradient::ZerothOrder(ZerothOrderSettings {
             rollouts: rpg_m,
             decay_after: Some(rpg_iters * 2 / 5),

@@ -149,7 +149,7 @@ fn train(
 }
 
 fn ipo() -> Algorithm {
-    Algorithm::Ipo(lqc::IpoSettings::default())
+    Algorithm::new(lqc::IpoSettings::default())
 }
 
 /// The experiment's independent series (run side by side, largest first).
@@ -181,7 +181,7 @@ fn gauss_newton(spec: &Spec, p: &Lqc, cancel: &CancelToken) -> UserResult<Done> 
     let k3 = spec.fig3.1;
     let gn = train(
         p,
-        Algorithm::GaussNewton(lqc::GaussNewtonSettings {
+        Algorithm::new(lqc::GaussNewtonSettings {
             sigma: spec.gn_sigma,
         }),
         spec.ipo_iterations,
@@ -231,7 +231,7 @@ fn execute(
             )
             .map_err(|e| UserError::failure(format!("experiment: perturbation: {e}")))?;
             let transfer = job(
-                Algorithm::Transfer(lqc::TransferSettings::default()),
+                Algorithm::new(lqc::TransferSettings::default()),
                 spec.transfer_iterations,
                 Init::OptimumOf(std::sync::Arc::new(p1.clone())),
                 cancel,
@@ -301,7 +301,7 @@ fn interrupted(runs: &[Labelled]) -> bool {
 
 /// RPG with Lemma 4.3's steps (the library's default rule).
 fn lemma() -> Algorithm {
-    Algorithm::Rpg(lqc::RpgSettings {
+    Algorithm::new(lqc::RpgSettings {
         step: StepRule::Lemma,
         ..Default::default()
     })

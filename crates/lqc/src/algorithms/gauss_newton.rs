@@ -44,3 +44,23 @@ impl Update for GaussNewton {
         Ok(Step::to(GaussianPolicy::from_parts_unchecked(K, Sigma)))
     }
 }
+
+impl crate::Learner for GaussNewtonSettings {
+    const NAME: &'static str = "gauss-newton";
+    const KIND: crate::Kind = crate::Kind::Exact;
+    const SUMMARY: &'static str =
+        "Gauss-Newton with Sigma = sigma I fixed, eq. (7.1): IPO's K step, K' = K - H_K^-1 E_K.";
+
+    fn validated(self, _gamma: f64) -> Result<Self, SettingsError> {
+        self.validate()?;
+        Ok(self)
+    }
+
+    fn default_iterations(&self) -> usize {
+        crate::settings::EXACT_ITERATIONS
+    }
+
+    fn exact_update(&self) -> Option<Result<crate::learner::ExactUpdate, SettingsError>> {
+        Some(GaussNewton::new(self.clone()).map(|u| Box::new(u) as crate::learner::ExactUpdate))
+    }
+}

@@ -45,3 +45,20 @@ impl Update for Ipo {
         Ok(Step::to(GaussianPolicy::from_parts_unchecked(K, Sigma)))
     }
 }
+
+impl crate::Learner for crate::settings::IpoSettings {
+    const NAME: &'static str = "ipo";
+    const KIND: crate::Kind = crate::Kind::Exact;
+    const SUMMARY: &'static str =
+        "Iterative policy optimization, eq. (IPO): K' = K - H_K^-1 E_K, Sigma' = tau/2 H_K^-1.";
+
+    fn default_iterations(&self) -> usize {
+        crate::settings::EXACT_ITERATIONS
+    }
+
+    fn exact_update(
+        &self,
+    ) -> Option<Result<crate::learner::ExactUpdate, crate::error::SettingsError>> {
+        Some(Ok(Box::new(Ipo)))
+    }
+}

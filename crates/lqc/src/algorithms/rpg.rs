@@ -215,3 +215,40 @@ impl Rpg {
         })
     }
 }
+
+impl crate::Learner for RpgSettings {
+    const NAME: &'static str = "rpg";
+    const KIND: crate::Kind = crate::Kind::Exact;
+    const SUMMARY: &'static str = "Regularized policy gradient, eq. (RPG): K' = K - 2 eta1 E_K, Sigma' = Sigma - eta2/(1-gamma) Sigma (H_K - tau/2 Sigma^-1) Sigma.";
+
+    /// `eta1` and `eta2` (both or neither) are constant steps, as
+    /// [`StepRule::from_options`] takes them: they pick `step = "constant"`.
+    fn select(
+        &mut self,
+        given: &serde_json::Map<String, serde_json::Value>,
+    ) -> Result<(), SettingsError> {
+        let eta = |k: &str| given.get(k).map(|v| v.as_f64().unwrap_or(f64::NAN));
+        let step = given.get("step").map(|v| v.as_str().unwrap_or("?"));
+        match (eta("eta1"), eta("eta2"), step) {
+            (None, None, _) | (Some(_), Some(_), Some("constant")) => {}
+            (Some(eta1), Some(eta2), None) => self.step = StepRule::Constant { eta1, eta2 },
+            (e1, e2, step) => {
+                StepRule::from_options(e1, e2, step)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn validated(self, _gamma: f64) -> Result<Self, SettingsError> {
+        self.validate()?;
+        Ok(self)
+    }
+
+    fn default_iterations(&self) -> usize {
+        crate::settings::EXACT_ITERATIONS
+    }
+
+    fn exact_update(&self) -> Option<Result<crate::learner::ExactUpdate, SettingsError>> {
+        Some(Rpg::new(self.clone()).map(|u| Box::new(u) as crate::learner::ExactUpdate))
+    }
+}

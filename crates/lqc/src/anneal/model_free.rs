@@ -9,7 +9,7 @@ use super::exact::radius;
 use super::{anneal, AnnealSettings, Schedule};
 use crate::driver::{Observer, Run, RunSettings};
 use crate::error::{AlgorithmError, EvalError};
-use crate::job::Algorithm;
+use crate::learner::Algorithm;
 use crate::model_free::{
     default_horizon, iteration_seed, learn_on_env, CancelToken, EntropyMode, Environment,
     LearnerData, Objective, PolicyBatch, RolloutRequest,

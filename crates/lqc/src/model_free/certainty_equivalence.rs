@@ -35,7 +35,7 @@ use crate::settings::at_least_one;
 pub const CE_ITERATIONS: usize = 200;
 
 /// Settings of certainty equivalence.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelFreeCeSettings {
     /// Rollouts of the current policy an update (default 2: the fit uses every transition
@@ -287,15 +287,64 @@ impl Update<dyn Environment + '_> for CertaintyEquivalence {
     }
 }
 
-impl super::Learner for CertaintyEquivalence {
+impl super::EnvLearner for CertaintyEquivalence {
     fn take_data(&mut self) -> Option<super::LearnerData> {
         self.sums
             .take()
-            .map(|s| super::LearnerData::Fit(Box::new(s)))
+            .map(|s| super::LearnerData(super::KeptData::Fit(Box::new(s))))
     }
     fn give_data(&mut self, data: super::LearnerData) {
-        if let super::LearnerData::Fit(s) = data {
+        if let super::LearnerData(super::KeptData::Fit(s)) = data {
             self.sums = Some(*s);
         }
+    }
+}
+
+impl crate::Learner for ModelFreeCeSettings {
+    const NAME: &'static str = "model-free-ce";
+    const KIND: crate::Kind = crate::Kind::ModelFree;
+    const SUMMARY: &'static str = "Certainty equivalence: least squares for A, B, Q, R, W from every transition so far, then Theorem 2.1 on the estimated problem.";
+
+    fn validated(self, gamma: f64) -> Result<Self, SettingsError> {
+        ModelFreeCeSettings::validated(self, gamma)
+    }
+
+    fn default_iterations(&self) -> usize {
+        CE_ITERATIONS
+    }
+
+    fn rollouts(&self) -> usize {
+        self.rollouts
+    }
+
+    fn horizon(&self) -> Option<usize> {
+        self.horizon
+    }
+
+    fn state_steps_per_iteration(&self, horizon: usize) -> f64 {
+        self.rollouts as f64 * horizon as f64
+    }
+
+    /// The rollouts' transitions and the fits' sums (`(n+k)^2 + n(n+k) + n^2`, and `D^2`
+    /// with `D ~ (n^2 + k^2)/2` cost features).
+    fn memory_bytes(&self, n: usize, k: usize, horizon: usize) -> f64 {
+        let (n, k, l) = (n as f64, k as f64, horizon as f64);
+        let m = self.rollouts as f64;
+        let p = n * (n + 1.0) / 2.0 + k * (k + 1.0) / 2.0;
+        8.0 * (m * l * (2.0 * n + k + 1.0) + 3.0 * (n + k) * (n + k) + 2.0 * p * p)
+    }
+
+    fn model_free_update(
+        &self,
+        objective: Objective,
+    ) -> Option<Result<(crate::learner::ModelFreeUpdate, Self), crate::error::AlgorithmError>> {
+        Some(
+            CertaintyEquivalence::new(self.clone(), objective)
+                .map(|l| {
+                    let resolved = l.settings().clone();
+                    (Box::new(l) as crate::learner::ModelFreeUpdate, resolved)
+                })
+                .map_err(crate::error::AlgorithmError::from),
+        )
     }
 }

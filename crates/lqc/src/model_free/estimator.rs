@@ -28,7 +28,7 @@ use crate::error::{AlgorithmError, SettingsError};
 use crate::linalg::{cholesky_lower, mul};
 
 /// One-point (the paper), antithetic two-point smoothing, or regression.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Smoothing {
     /// `(D/r^2) Ĉ(θ + U) U`.

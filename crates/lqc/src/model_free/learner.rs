@@ -548,21 +548,21 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
     }
 }
 
-/// A replayed critic as a learner's data ([`super::Learner::take_data`]).
+/// A replayed critic as a learner's data ([`super::EnvLearner::take_data`]).
 fn take_critic(critic: &mut Option<Critic>) -> Option<super::LearnerData> {
     critic
         .take()
-        .map(|c| super::LearnerData::Critic(Box::new(c)))
+        .map(|c| super::LearnerData(super::KeptData::Critic(Box::new(c))))
 }
 
-/// Start from a replayed critic handed on ([`super::Learner::give_data`]).
+/// Start from a replayed critic handed on ([`super::EnvLearner::give_data`]).
 fn give_critic(critic: &mut Option<Critic>, data: super::LearnerData) {
-    if let super::LearnerData::Critic(c) = data {
+    if let super::LearnerData(super::KeptData::Critic(c)) = data {
         *critic = Some(*c);
     }
 }
 
-impl super::Learner for ModelFreeRpg {
+impl super::EnvLearner for ModelFreeRpg {
     fn take_data(&mut self) -> Option<super::LearnerData> {
         take_critic(&mut self.critic)
     }
@@ -571,11 +571,238 @@ impl super::Learner for ModelFreeRpg {
     }
 }
 
-impl super::Learner for ModelFreeIpo {
+impl super::EnvLearner for ModelFreeIpo {
     fn take_data(&mut self) -> Option<super::LearnerData> {
         take_critic(&mut self.critic)
     }
     fn give_data(&mut self, data: super::LearnerData) {
         give_critic(&mut self.critic, data)
+    }
+}
+
+/// The bytes a replayed critic holds on a system with `n` states and `k` actions: its sums
+/// (`D^2`, `D D_x` and a `D^2` system, `D = (n+k)(n+k+1)/2 + 1` features) and a batch of
+/// `m` rollouts' transitions of `l` steps.
+fn replayed_bytes(m: usize, n: f64, k: f64, l: f64) -> f64 {
+    let d = (n + k) * (n + k + 1.0) / 2.0 + 1.0;
+    let dx = n * (n + 1.0) / 2.0 + 1.0;
+    8.0 * (3.0 * d * d + d * dx + m as f64 * l * (2.0 * n + k + 1.0))
+}
+
+/// A tagged variant's name from the keys given: `given[key]` must be one of `names`.
+fn variant<'a>(
+    given: &'a serde_json::Map<String, serde_json::Value>,
+    key: &str,
+    names: &[&str],
+) -> Result<Option<&'a str>, SettingsError> {
+    let Some(g) = given.get(key) else {
+        return Ok(None);
+    };
+    match g.as_str() {
+        Some(v) if names.contains(&v) => Ok(Some(v)),
+        _ => {
+            let quoted: Vec<String> = names.iter().map(|n| format!("\"{n}\"")).collect();
+            Err(SettingsError::Malformed(format!(
+                "{key} = {}: expected {}",
+                crate::error::cut(&g.to_string()),
+                quoted.join(" or ")
+            )))
+        }
+    }
+}
+
+impl crate::Learner for ModelFreeRpgSettings {
+    const NAME: &'static str = "model-free-rpg";
+    const KIND: crate::Kind = crate::Kind::ModelFree;
+    const SUMMARY: &'static str = "Model-free RPG: eq. (RPG) on Algorithm 1's zeroth-order estimates of E_K and H_K, or (gradient = critic) on an LSTD-Q critic's.";
+
+    /// `gradient` picks the estimator first, with its defaults: `{"gradient": "critic",
+    /// "critic_rollouts": 20}` is a critic with 20 rollouts, and a key of the other
+    /// estimator is refused.
+    fn select(
+        &mut self,
+        given: &serde_json::Map<String, serde_json::Value>,
+    ) -> Result<(), SettingsError> {
+        match variant(given, "gradient", &["zeroth-order", "critic"])? {
+            Some("zeroth-order") => self.gradient = Gradient::ZerothOrder(Default::default()),
+            Some(_) => self.gradient = Gradient::Critic(Default::default()),
+            None => {}
+        }
+        Ok(())
+    }
+
+    fn validated(self, gamma: f64) -> Result<Self, SettingsError> {
+        ModelFreeRpgSettings::validated(self, gamma)
+    }
+
+    fn default_iterations(&self) -> usize {
+        match self.gradient {
+            Gradient::Critic(_) => crate::settings::CRITIC_RPG_ITERATIONS,
+            Gradient::ZerothOrder(_) => crate::settings::MODEL_FREE_RPG_ITERATIONS,
+        }
+    }
+
+    fn rollouts(&self) -> usize {
+        match &self.gradient {
+            Gradient::ZerothOrder(z) => z.rollouts,
+            Gradient::Critic(c) => c.critic_rollouts,
+        }
+    }
+
+    fn horizon(&self) -> Option<usize> {
+        self.horizon
+    }
+
+    /// Four batches of `m` (`±` perturbations of K and of Sigma; two with one-point
+    /// smoothing), or the critic's fresh rollouts every `critic_every` updates.
+    fn state_steps_per_iteration(&self, horizon: usize) -> f64 {
+        match &self.gradient {
+            Gradient::Critic(c) => {
+                c.critic_rollouts as f64 / c.critic_every as f64 * horizon as f64
+            }
+            Gradient::ZerothOrder(z) => {
+                let batches = if z.smoothing == super::Smoothing::OnePoint {
+                    2.0
+                } else {
+                    4.0
+                };
+                batches * z.rollouts as f64 * horizon as f64
+            }
+        }
+    }
+
+    /// Four perturbed copies of every rollout's `(K, L)` and a dozen state and action
+    /// batches; the critic its sums and a batch of transitions.
+    fn memory_bytes(&self, n: usize, k: usize, horizon: usize) -> f64 {
+        let (n, k, l) = (n as f64, k as f64, horizon as f64);
+        match &self.gradient {
+            Gradient::Critic(c) => replayed_bytes(c.critic_rollouts.max(c.critic_warmup), n, k, l),
+            Gradient::ZerothOrder(z) => {
+                let m = z.rollouts as f64;
+                8.0 * m * (4.0 * (k * n + k * k) + 12.0 * (n + k))
+            }
+        }
+    }
+
+    /// An unset critic's behaviour covariance is the policy's own
+    /// ([`crate::settings::ANNEALED_EXPLORE`]); a set one stays.
+    fn annealed(mut self) -> Self {
+        if let Gradient::Critic(c) = &mut self.gradient {
+            c.critic_explore
+                .get_or_insert(crate::settings::ANNEALED_EXPLORE);
+        }
+        self
+    }
+
+    fn model_free_update(
+        &self,
+        objective: Objective,
+    ) -> Option<Result<(crate::learner::ModelFreeUpdate, Self), AlgorithmError>> {
+        Some(
+            ModelFreeRpg::new(self.clone(), objective)
+                .map(|l| {
+                    let resolved = l.settings().clone();
+                    (Box::new(l) as crate::learner::ModelFreeUpdate, resolved)
+                })
+                .map_err(AlgorithmError::from),
+        )
+    }
+}
+
+impl crate::Learner for ModelFreeIpoSettings {
+    const NAME: &'static str = "model-free-ipo";
+    const KIND: crate::Kind = crate::Kind::ModelFree;
+    const SUMMARY: &'static str = "Model-free IPO: eq. (IPO) on an LSTD-Q estimate of the Q-function, replayed over every transition so far or on-policy.";
+
+    /// `critic` picks the estimate first, with its defaults.
+    fn select(
+        &mut self,
+        given: &serde_json::Map<String, serde_json::Value>,
+    ) -> Result<(), SettingsError> {
+        match variant(given, "critic", &["replayed", "on-policy"])? {
+            Some("replayed") => self.critic = IpoCritic::Replayed(Default::default()),
+            Some(_) => self.critic = IpoCritic::OnPolicy(Default::default()),
+            None => {}
+        }
+        Ok(())
+    }
+
+    fn validated(self, gamma: f64) -> Result<Self, SettingsError> {
+        ModelFreeIpoSettings::validated(self, gamma)
+    }
+
+    fn default_iterations(&self) -> usize {
+        match self.critic {
+            IpoCritic::Replayed(_) => crate::settings::REPLAYED_IPO_ITERATIONS,
+            IpoCritic::OnPolicy(_) => crate::settings::MODEL_FREE_IPO_ITERATIONS,
+        }
+    }
+
+    fn rollouts(&self) -> usize {
+        ModelFreeIpoSettings::rollouts(self)
+    }
+
+    fn horizon(&self) -> Option<usize> {
+        self.horizon
+    }
+
+    fn state_steps_per_iteration(&self, horizon: usize) -> f64 {
+        ModelFreeIpoSettings::rollouts(self) as f64 * horizon as f64
+    }
+
+    /// Every transition of its rollouts and the LSTD-Q system (`D^2` twice, and `D` a
+    /// transition while accumulating); a replayed critic its sums and a batch.
+    fn memory_bytes(&self, n: usize, k: usize, horizon: usize) -> f64 {
+        let (n, k, l) = (n as f64, k as f64, horizon as f64);
+        match &self.critic {
+            IpoCritic::Replayed(r) => replayed_bytes(r.rollouts.max(r.warmup), n, k, l),
+            IpoCritic::OnPolicy(o) => {
+                let d = (n + k) * (n + k + 1.0) / 2.0 + 1.0;
+                let m = o.rollouts as f64;
+                8.0 * (m * l * (2.0 * n + k + 1.0)
+                    + 2.0 * d * d
+                    + 3.0 * 256.0 * d
+                    + 12.0 * m * (n + k))
+            }
+        }
+    }
+
+    /// LSTD-Q's system grows as `(n + k)^4`: a note from about 1e11 multiply-adds an
+    /// update on.
+    fn cost_note(&self, n: usize, k: usize, horizon: usize) -> Option<String> {
+        let m = ModelFreeIpoSettings::rollouts(self);
+        let (features, bytes, work) = super::lstdq_size(n, k, m as f64 * horizon as f64);
+        (work >= 1e11).then(|| {
+            format!(
+                "note: model-free IPO estimates {features} Q-function features by LSTD-Q (n + k = {}): \
+                 a {:.2} GB system and ~{work:.1e} multiply-adds an iteration, growing as (n + k)^4 \
+                 (--algorithm rpg: as (n + k)^2 a sample)",
+                n + k,
+                bytes / 1e9
+            )
+        })
+    }
+
+    /// An unset replayed critic's behaviour covariance is the policy's own
+    /// ([`crate::settings::ANNEALED_EXPLORE`]); a set one stays.
+    fn annealed(mut self) -> Self {
+        if let IpoCritic::Replayed(r) = &mut self.critic {
+            r.explore.get_or_insert(crate::settings::ANNEALED_EXPLORE);
+        }
+        self
+    }
+
+    fn model_free_update(
+        &self,
+        objective: Objective,
+    ) -> Option<Result<(crate::learner::ModelFreeUpdate, Self), AlgorithmError>> {
+        Some(
+            ModelFreeIpo::new(self.clone(), objective)
+                .map(|l| {
+                    let resolved = l.settings().clone();
+                    (Box::new(l) as crate::learner::ModelFreeUpdate, resolved)
+                })
+                .map_err(AlgorithmError::from),
+        )
     }
 }

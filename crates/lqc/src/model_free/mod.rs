@@ -13,6 +13,7 @@
 //!   estimates, run by the one driver [`crate::driver`];
 //! * [`CertaintyEquivalence`]: fit `A, B, Q, R, W` by least squares from every transition
 //!   so far and take the estimated problem's optimum (the model-based baseline);
+//! * [`Reinforce`]: the likelihood-ratio (REINFORCE) gradient with a baseline in eq. (RPG);
 //! * [`seeds`]: how every random draw derives from the run's seed.
 
 mod certainty_equivalence;
@@ -23,6 +24,7 @@ mod learner;
 mod lstdq;
 mod on_env;
 mod on_problem;
+mod reinforce;
 pub mod seeds;
 
 pub use certainty_equivalence::{CertaintyEquivalence, ModelFreeCeSettings, CE_ITERATIONS};
@@ -36,6 +38,8 @@ pub use lqc_sim::{
     ReferenceSimulator, RolloutRequest, RolloutStats, Transition,
 };
 pub use lstdq::{lstdq, QFunction};
-pub(crate) use on_env::{learn_on_env, BoxedLearner, Learner, LearnerData};
+pub(crate) use on_env::{learn_on_env, KeptData};
+pub use on_env::{EnvLearner, LearnerData};
 pub use on_problem::lstdq_size;
+pub use reinforce::{reinforce_gradients, Reinforce, ReinforceSettings, REINFORCE_ITERATIONS};
 pub use seeds::iteration_seed;

@@ -6,26 +6,30 @@ use super::{Environment, Objective};
 use crate::algorithms::Update;
 use crate::driver::{execute, Evaluator, ExactEvaluator, Observer, Run, RunSettings, Unreferenced};
 use crate::error::{AlgorithmError, SettingsError};
-use crate::job::Algorithm;
+use crate::learner::Algorithm;
 use crate::optimal::solve_optimal_without_radius;
 use crate::policy::GaussianPolicy;
 use crate::problem::Lqc;
 
-/// A model-free update, as the driver takes it.
-pub(crate) type BoxedLearner = Box<dyn Learner>;
-
 /// The data a learner keeps between its updates: a replayed critic's sums, certainty
 /// equivalence's. Neither depends on the discount, so an annealing stage hands them on to
-/// the learner of the next one ([`Learner::take_data`], [`Learner::give_data`]).
-pub(crate) enum LearnerData {
+/// the learner of the next one ([`EnvLearner::take_data`], [`EnvLearner::give_data`]).
+/// Opaque outside the library: a user's learner keeps its own data in itself.
+pub struct LearnerData(pub(crate) KeptData);
+
+/// What [`LearnerData`] holds.
+pub(crate) enum KeptData {
     /// A replayed critic ([`super::Critic`]).
     Critic(Box<super::Critic>),
     /// Certainty equivalence's least-squares sums.
     Fit(Box<super::certainty_equivalence::Sums>),
 }
 
-/// A model-free learner: an update on an environment, with the data it keeps.
-pub(crate) trait Learner: for<'e> Update<dyn Environment + 'e> + Send {
+/// A model-free update: from the current policy and rollouts of an environment to the
+/// next policy ([`Update`] on `dyn Environment`), with the data it keeps. A
+/// [`crate::Learner`]'s `model_free_update` builds one; a user's learner implements it
+/// (`examples/own_learner.rs`).
+pub trait EnvLearner: for<'e> Update<dyn Environment + 'e> + Send {
     /// The data kept so far, taken out (`None`: the learner keeps none).
     fn take_data(&mut self) -> Option<LearnerData> {
         None

@@ -19,22 +19,11 @@ pub use grid::job_id;
 use grid::{axis, bad, count, product, read};
 use lqc_io::error::UserResult;
 use problems::{problem_count, problems};
+pub use runs::{algorithms, tagged, TransferSettings};
 use runs::{resolve_run, run_column};
-pub use runs::{tagged, TransferSettings};
 
 /// Keys of the generator (`lqc generate`), in their column order.
 pub const GENERATOR_KEYS: [&str; 7] = ["n", "k", "seed", "gamma", "tau", "noise", "a_scale"];
-
-/// The algorithms of a `[[run]]`: `lqc train`'s, `lqc model-free`'s (prefixed), `transfer`.
-pub const ALGORITHMS: [&str; 7] = [
-    "rpg",
-    "ipo",
-    "gauss-newton",
-    "model-free-rpg",
-    "model-free-ipo",
-    "model-free-ce",
-    "transfer",
-];
 
 /// The most jobs one sweep holds (every job is resolved in memory when the spec is
 /// loaded, a few kB each).
@@ -105,7 +94,7 @@ impl ProblemSpec {
 /// What a job runs: the algorithm, the driver's settings and the algorithm's, resolved.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunSpec {
-    /// One of [`ALGORITHMS`].
+    /// A learner of the registry ([`runs::algorithms`]).
     pub algorithm: String,
     /// Start with discount annealing (`--anneal`).
     pub anneal: bool,
@@ -320,22 +309,22 @@ fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> UserResult<()
         lqc_io::memory::exact_job_bytes(n, k),
         &format!("{} on a problem with n = {n}, k = {k}", spec.algorithm),
     )?;
-    if !spec.algorithm.starts_with("model-free") {
+    if spec.algorithm == "transfer" {
         return Ok(());
     }
     let tagged = tagged(&spec.algorithm, &spec.algorithm_settings);
-    let Ok(settings) = serde_json::from_value::<Algorithm>(tagged) else {
+    let settings = serde_json::from_value::<Algorithm>(tagged).map_err(|e| {
+        lqc_io::error::UserError::input(format!("algorithm {}: {e}", spec.algorithm))
+    })?;
+    let pre = settings.preflight(n, k, gamma, spec.settings.max_iterations);
+    if pre.bytes == 0.0 || !settings.is_model_free() {
         return Ok(());
-    };
-    let horizon = settings
-        .horizon()
-        .unwrap_or_else(|| lqc::model_free::default_horizon(gamma));
+    }
     lqc_io::memory::require(
-        settings.memory_bytes(n, k, horizon),
+        pre.bytes,
         &format!(
-            "{} with {} rollouts of {horizon} steps (n = {n}, k = {k})",
-            spec.algorithm,
-            settings.rollouts()
+            "{} with {} rollouts of {} steps (n = {n}, k = {k})",
+            spec.algorithm, pre.rollouts, pre.horizon
         ),
     )
 }

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
-use super::{RunSpec, ALGORITHMS, GENERATOR_KEYS};
+use super::{RunSpec, GENERATOR_KEYS};
 use lqc::{Algorithm, RunSettings};
 
 /// The keys a settings struct serializes: what a spec may set on it.
@@ -47,11 +47,12 @@ pub(super) fn overlay<T: Serialize + for<'de> Deserialize<'de>>(
 /// Resolve one run's keys into the library's settings (validated with the problem's `gamma`).
 pub(super) fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunSpec, String> {
     let algorithm = match given.get("algorithm") {
-        Some(Value::String(a)) if ALGORITHMS.contains(&a.as_str()) => a.clone(),
+        Some(Value::String(a)) if algorithms().contains(&a.as_str()) => a.clone(),
         Some(other) => {
             return Err(format!(
-                "algorithm = {other}: expected one of {}",
-                ALGORITHMS.join(", ")
+                "algorithm = {}: expected one of {}",
+                lqc::error::cut(&other.to_string()),
+                algorithms().join(", ")
             ))
         }
         None => return Err("no algorithm".into()),
@@ -65,12 +66,10 @@ pub(super) fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunS
         return Err("anneal applies to train and model-free runs, not transfer".into());
     }
     let run_defaults = match algorithm.as_str() {
-        "rpg" | "ipo" | "gauss-newton" => {
-            RunSettings::with_iterations(lqc::settings::EXACT_ITERATIONS)
-        }
+        // The sweep's transfer: the library's with a perturbation of the problem.
         "transfer" => RunSettings::with_iterations(lqc::settings::TRANSFER_ITERATIONS),
-        mf => Algorithm::default_for(mf)
-            .expect("a model-free algorithm")
+        name => Algorithm::default_for(name)
+            .map_err(|e| e.to_string())?
             .default_run(),
     };
     let run_fields = fields(&run_defaults);
@@ -90,11 +89,11 @@ pub(super) fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunS
     elsewhere.extend(["algorithm", "anneal"].map(String::from));
     let algorithm_settings = resolve_algorithm(&algorithm, &for_algorithm, &elsewhere, gamma)?;
     let mut settings: RunSettings = overlay(&run_defaults, &for_run, &[], &what)?;
-    if algorithm.starts_with("model-free") && !for_run.contains_key("iterations") {
-        // The critic's default iteration count depends on its settings (the library's rule).
-        let mf: Algorithm = serde_json::from_value(tagged(&algorithm, &algorithm_settings))
+    if algorithm != "transfer" && !for_run.contains_key("iterations") {
+        // A learner's default iteration count may depend on its settings (the critic's).
+        let typed: Algorithm = serde_json::from_value(tagged(&algorithm, &algorithm_settings))
             .map_err(|e| e.to_string())?;
-        settings.max_iterations = mf.default_iterations();
+        settings.max_iterations = typed.default_iterations();
     }
     settings.validate().map_err(|e| e.to_string())?;
     Ok(RunSpec {
@@ -138,81 +137,22 @@ pub(super) fn resolve_algorithm(
     gamma: f64,
 ) -> Result<Value, String> {
     let what = format!("algorithm {algorithm}");
-    let to = |v: &dyn erased::Ser| v.json();
-    Ok(match algorithm {
-        "rpg" => {
-            // Like `lqc train`: eta1 and eta2 are constant steps; `step` names a rule.
-            let mut rest = given.clone();
-            let eta = |k: &str, rest: &mut Map<String, Value>| {
-                rest.remove(k)
-                    .map(|v| v.as_f64().ok_or(format!("{k} = {v}: expected a number")))
-                    .transpose()
-            };
-            let (eta1, eta2) = (eta("eta1", &mut rest)?, eta("eta2", &mut rest)?);
-            let step = match rest.remove("step") {
-                None => None,
-                Some(Value::String(s)) => Some(s),
-                Some(other) => return Err(format!("step = {other}: expected a rule name")),
-            };
-            let rule = lqc::StepRule::from_options(eta1, eta2, step.as_deref())
-                .map_err(|e| e.to_string())?;
-            let mut known: Vec<String> = elsewhere.to_vec();
-            known.extend(["eta1", "eta2", "step"].map(String::from));
-            let mut s: lqc::RpgSettings =
-                overlay(&lqc::RpgSettings::default(), &rest, &known, &what)?;
-            s.step = rule;
-            s.validate().map_err(|e| e.to_string())?;
-            to(&s)
-        }
-        "ipo" => to(&overlay(
-            &lqc::IpoSettings::default(),
-            given,
-            elsewhere,
-            &what,
-        )?),
-        "gauss-newton" => {
-            let s: lqc::GaussNewtonSettings = overlay(
-                &lqc::GaussNewtonSettings::default(),
-                given,
-                elsewhere,
-                &what,
-            )?;
-            s.validate().map_err(|e| e.to_string())?;
-            to(&s)
-        }
-        "transfer" => to(&overlay(
-            &TransferSettings::default(),
-            given,
-            elsewhere,
-            &what,
-        )?),
-        mf => {
-            // model-free-rpg | model-free-ipo: the library's tagged settings, without the tag.
-            let defaults = Algorithm::default_for(mf).expect("a model-free algorithm");
-            let elsewhere: Vec<&str> = elsewhere.iter().map(String::as_str).collect();
-            let s = defaults
-                .with_settings(given, &elsewhere)
-                .map_err(|e| e.to_string())?;
-            s.clone().validated(gamma).map_err(|e| e.to_string())?;
-            let mut v = to(&s);
-            if let Value::Object(m) = &mut v {
-                m.shift_remove("algorithm");
-            }
-            v
-        }
-    })
+    if algorithm == "transfer" {
+        let s: TransferSettings = overlay(&TransferSettings::default(), given, elsewhere, &what)?;
+        return Ok(serde_json::to_value(s).expect("settings serialize"));
+    }
+    // Every learner of the registry: the library's one rule for settings by name.
+    let elsewhere: Vec<&str> = elsewhere.iter().map(String::as_str).collect();
+    let s =
+        Algorithm::from_settings(algorithm, None, given, &elsewhere).map_err(|e| e.to_string())?;
+    s.clone().validated(gamma).map_err(|e| e.to_string())?;
+    Ok(Value::Object(s.settings_map()))
 }
 
-/// Serialization behind a trait object (the settings structs differ in type).
-pub(super) mod erased {
-    pub trait Ser {
-        fn json(&self) -> serde_json::Value;
-    }
-    impl<T: serde::Serialize> Ser for T {
-        fn json(&self) -> serde_json::Value {
-            serde_json::to_value(self).expect("settings serialize")
-        }
-    }
+/// The names a `[[run]]`'s `algorithm` takes: every learner of the library's registry
+/// (the library's transfer as the sweep's, with a perturbation of the problem).
+pub fn algorithms() -> Vec<&'static str> {
+    lqc::learners().iter().map(|r| r.name).collect()
 }
 
 /// The column of a run key: `run_<key>` when a problem key has the same name.
