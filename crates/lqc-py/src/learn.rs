@@ -9,6 +9,7 @@ use pyo3::types::PyDict;
 
 use crate::compute::{compute_here, compute_with_calls};
 use crate::environment::PyEnvironment;
+use crate::own_learner::PythonLearner;
 use crate::simulator::PySimulator;
 use crate::{add_stages, json_of, raise, run_dict, Failure, Problem};
 
@@ -62,13 +63,13 @@ enum Chosen {
 
 /// Learn with "rpg" or "ipo" on `env`; see `lqc.model_free`.
 #[pyfunction]
-#[pyo3(signature = (env, gamma, tau, algorithm="ipo", iterations=None, rollouts=None, horizon=None, seed=0, reference=None, threads=None, anneal=false, K0=None, Sigma0=None, **settings))]
+#[pyo3(signature = (env, gamma, tau, algorithm, iterations=None, rollouts=None, horizon=None, seed=0, reference=None, threads=None, anneal=false, K0=None, Sigma0=None, **settings))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn model_free<'py>(
     env: &Bound<'py, PyAny>,
     gamma: f64,
     tau: f64,
-    algorithm: &str,
+    algorithm: &Bound<'py, PyAny>,
     iterations: Option<usize>,
     rollouts: Option<usize>,
     horizon: Option<usize>,
@@ -82,7 +83,38 @@ pub(crate) fn model_free<'py>(
     py: Python<'py>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let fail = |e: Failure| e.into_py(py);
-    let learner = resolve(algorithm, rollouts, horizon, settings)?.map_err(fail)?;
+    // A learner of the registry by name, or the user's own object.
+    let (learner, own) = match algorithm.extract::<String>() {
+        Ok(name) => (
+            resolve(&name, rollouts, horizon, settings)?.map_err(fail)?,
+            None,
+        ),
+        Err(_) => {
+            let own = PythonLearner::of(algorithm)?;
+            let given: Vec<&str> = [
+                ("rollouts", rollouts.is_some()),
+                ("horizon", horizon.is_some()),
+            ]
+            .into_iter()
+            .filter_map(|(k, g)| g.then_some(k))
+            .chain(
+                settings
+                    .map(|d| d.keys().iter().map(|_| "settings"))
+                    .into_iter()
+                    .flatten(),
+            )
+            .collect();
+            if !given.is_empty() {
+                return Err(fail(Failure::Input(format!(
+                    "{} and keyword settings belong to the library's learners; a learner object chooses its own batches (sample(K, Sigma, rollouts, horizon))",
+                    given[0]
+                ))));
+            }
+            let raised = own.raised.clone();
+            (Algorithm::new(own), raised)
+        }
+    };
+    let algorithm = learner.tag().trim_start_matches("model-free-").to_string();
     let mut job = Job::new(learner);
     if let Some(n) = iterations {
         job.run.max_iterations = n;
@@ -210,6 +242,25 @@ pub(crate) fn model_free<'py>(
     add_stages(py, &d, &run)?;
     if let Stop::Failed {
         iteration,
+        cause: AlgorithmError::Learner { message },
+    } = &run.stop
+    {
+        let err = raise(
+            py,
+            "AlgorithmError",
+            format!("iteration {iteration}: {message}"),
+        );
+        let value = err.value(py);
+        value.setattr("iteration", *iteration)?;
+        value.setattr("partial", d)?;
+        let cause = own.and_then(|r| r.lock().ok().and_then(|mut s| s.take()));
+        if let Some(cause) = cause {
+            err.set_cause(py, Some(cause));
+        }
+        return Err(err);
+    }
+    if let Stop::Failed {
+        iteration,
         cause: AlgorithmError::Environment(e),
     } = &run.stop
     {
@@ -235,4 +286,10 @@ pub(crate) fn default_horizon(gamma: f64) -> PyResult<usize> {
         )));
     }
     Ok(lqc::model_free::default_horizon(gamma))
+}
+
+/// The library's registry of learners as JSON (`lqc.algorithms()`).
+#[pyfunction]
+pub(crate) fn algorithms_json() -> String {
+    lqc::learner::registry::to_json().to_string()
 }

@@ -11,6 +11,7 @@ mod convert;
 mod environment;
 mod errors;
 mod learn;
+mod own_learner;
 mod problem;
 mod results;
 mod simulator;
@@ -75,8 +76,10 @@ fn _lqc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(generate, m)?)?;
     m.add_function(wrap_pyfunction!(_invalid, m)?)?;
     m.add_class::<simulator::PySimulator>()?;
+    m.add_class::<own_learner::Sampler>()?;
     m.add_function(wrap_pyfunction!(learn::model_free, m)?)?;
     m.add_function(wrap_pyfunction!(learn::default_horizon, m)?)?;
+    m.add_function(wrap_pyfunction!(learn::algorithms_json, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_local, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_plan, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_job, m)?)?;

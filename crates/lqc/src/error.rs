@@ -317,6 +317,10 @@ pub enum AlgorithmError {
     /// A stop was requested (`lqc::interrupt`) while the update ran.
     #[error("interrupted")]
     Interrupted,
+    /// A user's learner failed in its update (a Python learner raised, or returned what is
+    /// not a policy of the right shape).
+    #[error("the learner's update failed: {message}")]
+    Learner { message: String },
     /// Discount annealing could not raise the discount to the target: the policy stays
     /// (close to) not stabilizing at a larger discount.
     #[error("discount annealing stalled at gamma = {gamma} after {stages} stages (target {target}; rho(A - B K) = {}): the system looks not stabilizable from here, or needs more stage iterations", num(*.spectral_radius))]

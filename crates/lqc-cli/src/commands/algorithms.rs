@@ -2,10 +2,10 @@
 //! and doc (generated from the settings types); and the `--set KEY=VALUE` settings every
 //! learning command takes.
 
-use lqc::learner::registry::{learners, Registered};
+use lqc::learner::registry::learners;
 use lqc::Kind;
 use lqc_io::error::{UserError, UserResult};
-use serde_json::{json, Map, Value};
+use serde_json::{Map, Value};
 
 /// Flags of `lqc algorithms`.
 #[derive(clap::Args, Debug)]
@@ -13,21 +13,6 @@ pub struct AlgorithmsArgs {
     /// Print JSON: [{"name", "kind", "summary", "settings": {KEY: {"default", "doc"}}}].
     #[arg(long)]
     pub json: bool,
-}
-
-/// One learner as `lqc algorithms --json` prints it.
-fn entry_json(r: &Registered) -> Value {
-    let settings: Map<String, Value> = r
-        .settings()
-        .into_iter()
-        .map(|d| (d.key, json!({"default": d.default, "doc": d.doc})))
-        .collect();
-    json!({
-        "name": r.name,
-        "kind": r.kind.as_str(),
-        "summary": r.summary,
-        "settings": settings,
-    })
 }
 
 /// The registry's learners of `kind` (every one: `None`) as text: name, summary, and each
@@ -76,8 +61,9 @@ pub fn parse_set(command: &str, items: &[String]) -> UserResult<Map<String, Valu
 /// Run `lqc algorithms`.
 pub fn run_cmd(a: &AlgorithmsArgs) -> UserResult<()> {
     let text = if a.json {
-        let all: Vec<Value> = learners().iter().map(entry_json).collect();
-        serde_json::to_string_pretty(&all).expect("JSON of the registry") + "\n"
+        serde_json::to_string_pretty(&lqc::learner::registry::to_json())
+            .expect("JSON of the registry")
+            + "\n"
     } else {
         listing(None, false)
     };

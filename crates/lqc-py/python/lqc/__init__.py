@@ -30,14 +30,14 @@ import numpy as np
 from . import _lqc
 from ._errors import AlgorithmError, EnvError, InvalidInputError, LqcError, NotStabilizableError, NotStabilizingError
 from ._results import (Bounds, Evaluation, Lemma43, Policy, Solution, Stage, Stop, SweepReport, Theorem41, Theorem53,
-                       TrainResult, TransferBound)
+                       TrainResult, TransferBound, Transitions)
 from ._score import Score, score
 from ._sweep import sweep
 
 __all__ = [
     "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Stop", "Stage", "TransferBound", "Bounds",
-    "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Score", "Simulator", "generate", "model_free", "score",
-    "sweep",
+    "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Score", "Simulator", "Transitions", "algorithms",
+    "generate", "model_free", "score", "sweep",
     "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError", "EnvError",
 ]
 
@@ -120,11 +120,11 @@ def _run(d: Dict[str, Any]) -> TrainResult:
 
 
 def _with_partial(call):
-    """call(), with the dict a KeyboardInterrupt, SystemExit or EnvError carries as .partial made a
-    TrainResult."""
+    """call(), with the dict a KeyboardInterrupt, SystemExit, EnvError or AlgorithmError carries as
+    .partial made a TrainResult."""
     try:
         return _run(call())
-    except (KeyboardInterrupt, SystemExit, EnvError) as e:
+    except (KeyboardInterrupt, SystemExit, EnvError, AlgorithmError) as e:
         if isinstance(getattr(e, "partial", None), dict):
             e.partial = _run(e.partial)
         raise
@@ -530,6 +530,29 @@ class Simulator:
         return repr(self._s)
 
 
+def algorithms() -> list:
+    """The library's learners, each setting with its default and doc (the registry every
+    front end reads: ``lqc algorithms --json`` prints the same).
+
+    Returns
+    -------
+    list of dict
+        ``[{"name", "kind": "exact" | "model-free", "summary", "settings": {KEY:
+        {"default", "doc"}}}]``; a model-free learner's short name (``lqc.model_free``'s
+        ``algorithm``) is its name without ``model-free-``.
+
+    Examples
+    --------
+    >>> import lqc
+    >>> [a["name"] for a in lqc.algorithms() if a["kind"] == "model-free"][:2]
+    ['model-free-rpg', 'model-free-ipo']
+    >>> lqc.algorithms()[0]["settings"]["step"]["default"]
+    'lemma'
+    """
+    import json
+    return json.loads(_lqc.algorithms_json())
+
+
 def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=None, horizon=None, seed=0,
                reference=None, threads=None, anneal=False, K0=None, Sigma0=None, **settings) -> TrainResult:
     """Learn a Gaussian policy ``N(-K x, Sigma)`` on any environment, without a model.
@@ -546,10 +569,18 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
         the GIL held only for the call.
     gamma, tau : float
         The objective ``E sum_t gamma^t (c(x_t, u_t) + tau log pi(u_t|x_t))``.
-    algorithm : {"ipo", "rpg", "ce"}
-        Model-free IPO (LSTD-Q, eq. IPO), RPG (eq. RPG with Algorithm 1's zeroth-order
-        gradients, or ``gradient="critic"``) or certainty equivalence (least squares for
-        ``A, B, Q, R, W`` from every transition so far, then Theorem 2.1 on the estimate).
+    algorithm : str or object
+        A model-free learner of the registry by its short name (:func:`lqc.algorithms`):
+        ``"ipo"`` (LSTD-Q, eq. IPO), ``"rpg"`` (eq. RPG with Algorithm 1's zeroth-order
+        gradients, or ``gradient="critic"``), ``"ce"`` (certainty equivalence: least
+        squares for ``A, B, Q, R, W`` from every transition so far, then Theorem 2.1 on the
+        estimate) or ``"reinforce"`` (likelihood-ratio gradients with a baseline). Or your
+        own learner: any object with ``update(self, policy, sample)`` returning the next
+        :class:`lqc.Policy` (or a pair ``(K, Sigma)``), where ``sample(K, Sigma, rollouts,
+        horizon)`` rolls ``env`` out and returns :class:`lqc.Transitions`; the driver
+        records it as it records the library's learners (state-steps, exact errors with a
+        ``reference``, stop reasons, Ctrl-C with ``.partial``). It takes no ``rollouts``,
+        ``horizon`` or keyword settings: it chooses its own batches.
     iterations : int, optional
         Updates (default: the learner's, as ``lqc model-free``).
     rollouts : int, optional
@@ -592,6 +623,10 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
     EnvError
         ``env`` failed (its exception is the ``__cause__``; ``.iteration``; ``.partial``
         is the run so far).
+    AlgorithmError
+        Your learner's ``update`` raised or returned what is not a policy of the
+        environment's sizes (its exception is the ``__cause__``; ``.iteration``;
+        ``.partial`` is the run so far).
     InvalidInputError
         A bad setting, or an environment that is not one of the above.
     KeyboardInterrupt

@@ -14,8 +14,8 @@ from ._errors import NotStabilizingError as NotStabilizingError
 
 __all__ = [
     "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Stop", "Stage", "TransferBound", "Bounds",
-    "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Score", "Simulator", "generate", "model_free", "score",
-    "sweep",
+    "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Score", "Simulator", "Transitions", "algorithms",
+    "generate", "model_free", "score", "sweep",
     "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError", "EnvError",
 ]
 
@@ -23,6 +23,15 @@ __all__ = [
 class Policy:
     K: np.ndarray
     Sigma: np.ndarray
+
+@dataclass(frozen=True)
+class Transitions:
+    X: np.ndarray
+    U: np.ndarray
+    cost: np.ndarray
+    X_next: np.ndarray
+    rollouts: int
+    horizon: int
 
 @dataclass(frozen=True)
 class Solution:
@@ -167,7 +176,7 @@ class Problem:
     def transfer(self, target: Problem, *, iterations: Optional[int] = None,
                  threads: Optional[int] = None) -> TrainResult: ...
     def bounds(self) -> Bounds: ...
-    def model_free(self, algorithm: str, *, iterations: Optional[int] = None, rollouts: Optional[int] = None,
+    def model_free(self, algorithm: Any, *, iterations: Optional[int] = None, rollouts: Optional[int] = None,
                    horizon: Optional[int] = None, seed: int = 0, threads: Optional[int] = None, anneal: bool = False,
                    K0: Optional[ArrayLike] = None, Sigma0: Optional[ArrayLike] = None,
                    **settings: Any) -> TrainResult: ...
@@ -183,7 +192,9 @@ class Simulator:
     def reset(self, m: int, seed: int) -> np.ndarray: ...
     def step(self, X: ArrayLike, U: ArrayLike) -> Tuple[np.ndarray, np.ndarray]: ...
 
-def model_free(env: Any, gamma: float, tau: float, algorithm: str = "ipo", *, iterations: Optional[int] = None,
+def algorithms() -> List[Dict[str, Any]]: ...
+
+def model_free(env: Any, gamma: float, tau: float, algorithm: Any = "ipo", *, iterations: Optional[int] = None,
                rollouts: Optional[int] = None, horizon: Optional[int] = None, seed: int = 0,
                reference: Optional[Problem] = None, threads: Optional[int] = None, anneal: bool = False,
                K0: Optional[ArrayLike] = None, Sigma0: Optional[ArrayLike] = None,

@@ -7,7 +7,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 __all__ = [
-    "Policy", "Solution", "Evaluation", "Stop", "Stage", "TransferBound", "TrainResult",
+    "Policy", "Transitions", "Solution", "Evaluation", "Stop", "Stage", "TransferBound", "TrainResult",
     "Theorem41", "Lemma43", "Theorem53", "Bounds", "SweepReport",
 ]
 
@@ -25,6 +25,33 @@ class Policy:
     """
     K: np.ndarray
     Sigma: np.ndarray
+
+
+@dataclass(frozen=True)
+class Transitions:
+    """A batch of rollouts, as a learner's ``sample(K, Sigma, rollouts, horizon)`` returns
+    it: ``rollouts * horizon`` rows, rollout-major (row ``i * horizon + t`` is step ``t`` of
+    rollout ``i``), every rollout from the environment's initial distribution.
+
+    Attributes
+    ----------
+    X : numpy.ndarray
+        The states ``x_t``, (rollouts * horizon) x n.
+    U : numpy.ndarray
+        The actions ``u_t ~ N(-K x_t, Sigma)``, (rollouts * horizon) x k.
+    cost : numpy.ndarray
+        The stage costs ``c(x_t, u_t)`` (without the entropy term), (rollouts * horizon,).
+    X_next : numpy.ndarray
+        The next states ``x_{t+1}``, (rollouts * horizon) x n.
+    rollouts, horizon : int
+        The batch's shape.
+    """
+    X: np.ndarray
+    U: np.ndarray
+    cost: np.ndarray
+    X_next: np.ndarray
+    rollouts: int
+    horizon: int
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,34 @@ pub fn learners() -> &'static [Registered] {
     LEARNERS
 }
 
+/// The registry as `lqc algorithms --json` and Python's `lqc.algorithms()` give it:
+/// `[{"name", "kind", "summary", "settings": {KEY: {"default", "doc"}}}]`.
+pub fn to_json() -> Value {
+    Value::Array(
+        LEARNERS
+            .iter()
+            .map(|r| {
+                let settings: Map<String, Value> = r
+                    .settings()
+                    .into_iter()
+                    .map(|d| {
+                        (
+                            d.key,
+                            serde_json::json!({"default": d.default, "doc": d.doc}),
+                        )
+                    })
+                    .collect();
+                serde_json::json!({
+                    "name": r.name,
+                    "kind": r.kind.as_str(),
+                    "summary": r.summary,
+                    "settings": settings,
+                })
+            })
+            .collect(),
+    )
+}
+
 /// One learner of the registry: its name, kind, summary, defaults and settings' docs.
 pub struct Registered {
     /// The learner's name.
@@ -173,9 +201,16 @@ fn collect(schema: &Value, root: &Value, out: &mut Map<String, Value>, depth: us
     }
 }
 
-/// The first sentence (or line) of a doc comment, joined to one line.
+/// The first sentence (or line) of a doc comment, joined to one line, its intra-doc links
+/// as plain code (`` [`X`] `` as `` `X` ``).
 fn first_sentence(doc: &str) -> String {
-    let para = doc.split("\n\n").next().unwrap_or(doc).replace('\n', " ");
+    let para = doc
+        .split("\n\n")
+        .next()
+        .unwrap_or(doc)
+        .replace('\n', " ")
+        .replace("[`", "`")
+        .replace("`]", "`");
     match para.find(". ") {
         Some(i) => para[..=i].to_string(),
         None => para.trim().to_string(),

@@ -1,0 +1,176 @@
+"""A user's own learner on the library's driver: `lqc.model_free(env, gamma, tau,
+algorithm=learner)` with any object that has `update(policy, sample)`, and the registry
+every front end reads (`lqc.algorithms()`)."""
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+import lqc
+
+
+class CertaintyEquivalence:
+    """Least squares for A, B and the quadratic stage cost from every transition so far,
+    then the estimated problem's optimum (Theorem 2.1)."""
+
+    def __init__(self, gamma, tau, rollouts=2, horizon=40):
+        self.gamma, self.tau, self.rollouts, self.horizon = gamma, tau, rollouts, horizon
+        self.Z, self.Xn, self.c = [], [], []
+
+    def update(self, policy, sample):
+        t = sample(policy.K, policy.Sigma, self.rollouts, self.horizon)
+        self.Z.append(np.hstack([t.X, t.U]))
+        self.Xn.append(t.X_next)
+        self.c.append(t.cost)
+        Z, Xn, c = np.vstack(self.Z), np.vstack(self.Xn), np.concatenate(self.c)
+        n, d = t.X.shape[1], Z.shape[1]
+        AB = np.linalg.lstsq(Z, Xn, rcond=None)[0].T
+        F = np.einsum("ri,rj->rij", Z, Z).reshape(len(Z), -1)
+        M = np.linalg.lstsq(F, c, rcond=None)[0].reshape(d, d)
+        M = (M + M.T) / 2
+        Q, R = M[:n, :n], M[n:, n:]
+        w, V = np.linalg.eigh(Q)
+        Q = (V * np.maximum(w, 0.0)) @ V.T
+        try:
+            return lqc.Problem(AB[:, :n], AB[:, n:], Q, R, self.gamma, self.tau).solve().policy
+        except lqc.LqcError:
+            return policy  # not enough data for a stabilizable estimate yet
+
+
+def test_a_numpy_learner_runs_on_the_driver_with_exact_errors_and_state_steps():
+    p = lqc.generate(4, 2, seed=1)
+    learner = CertaintyEquivalence(p.gamma, p.tau)
+    run = lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, algorithm=learner, iterations=3, reference=p)
+    assert len(run.normalized_errors) == 4
+    # The noise (W = 0.01 I) limits the fit: 2.1e-3, 4.9e-4, 4.5e-4 from 8.8.
+    assert run.normalized_errors[0] > 1
+    assert 0 <= run.normalized_errors[-1] < 1e-3, run.normalized_errors
+    # Every `sample` call is counted: 2 rollouts of 40 steps an update.
+    assert list(run.samples) == [0, 80, 160, 240]
+    assert run.stop.reason == "max_iterations"
+    assert run.settings["algorithm"] == "python"
+    assert run.settings["learner"].endswith("CertaintyEquivalence")
+    # The same seed draws the same rollouts: the same run.
+    again = lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, algorithm=CertaintyEquivalence(p.gamma, p.tau),
+                           iterations=3, reference=p)
+    np.testing.assert_array_equal(run.costs, again.costs)
+
+
+def test_a_learner_on_a_python_environment_and_a_pair_as_its_policy():
+    p = lqc.generate(3, 1, seed=2)
+    A, B, Q, R = p.A, p.B, p.Q, p.R
+
+    class Env:
+        state_dim, action_dim = 3, 1
+
+        def reset(self, m, seed):
+            return np.random.default_rng(seed).standard_normal((m, 3))
+
+        def step(self, X, U):
+            cost = np.einsum("ri,ij,rj->r", X, Q, X) + np.einsum("ri,ij,rj->r", U, R, U)
+            return X @ A.T + U @ B.T, cost
+
+    class Halve:
+        """K <- K/2 each update (a pair as the result); checks the batch's shape."""
+
+        def update(self, policy, sample):
+            t = sample(policy.K, policy.Sigma, 3, 5)
+            assert t.X.shape == (15, 3) and t.U.shape == (15, 1) and t.cost.shape == (15,)
+            assert (t.rollouts, t.horizon) == (3, 5)
+            np.testing.assert_allclose(t.X_next[:4], t.X[1:5])  # rollout-major rows
+            return policy.K / 2, policy.Sigma
+
+    run = lqc.model_free(Env(), p.gamma, p.tau, algorithm=Halve(), iterations=2, reference=p)
+    np.testing.assert_allclose(run.policy.K, np.full((1, 3), 0.01 / 4))
+    assert list(run.samples) == [0, 15, 30]
+
+
+def test_a_failing_learner_stops_the_run_with_its_exception_and_the_partial_run():
+    p = lqc.generate(3, 1, seed=1)
+
+    class Fails:
+        calls = 0
+
+        def update(self, policy, sample):
+            self.calls += 1
+            if self.calls == 2:
+                raise ValueError("boom")
+            return policy
+
+    with pytest.raises(lqc.AlgorithmError, match="iteration 2.*boom") as e:
+        lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, algorithm=Fails(), iterations=5, reference=p)
+    assert isinstance(e.value.__cause__, ValueError)
+    assert len(e.value.partial.costs) == 2
+
+    class WrongShape:
+        def update(self, policy, sample):
+            return np.zeros((3, 3)), policy.Sigma
+
+    with pytest.raises(lqc.AlgorithmError, match="K of shape 3x3, expected k x n = 1x3"):
+        lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, algorithm=WrongShape(), iterations=1)
+
+    class NotPd:
+        def update(self, policy, sample):
+            return policy.K, -np.eye(1)
+
+    with pytest.raises(lqc.AlgorithmError, match="Sigma"):
+        lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, algorithm=NotPd(), iterations=1)
+
+
+def test_the_sampler_checks_its_arguments_and_closes_after_its_update():
+    p = lqc.generate(3, 1, seed=1)
+    kept = []
+
+    class Keeps:
+        def update(self, policy, sample):
+            with pytest.raises(lqc.InvalidInputError, match="k x n = 1x3"):
+                sample(np.zeros((3, 3)), policy.Sigma, 2, 3)
+            with pytest.raises(lqc.InvalidInputError, match="at least 1"):
+                sample(policy.K, policy.Sigma, 0, 3)
+            kept.append(sample)
+            return policy
+
+    lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, algorithm=Keeps(), iterations=1)
+    with pytest.raises(lqc.InvalidInputError, match="update that has returned"):
+        kept[0](np.zeros((1, 3)), np.eye(1), 1, 1)
+
+
+def test_a_learner_object_takes_no_library_settings():
+    p = lqc.generate(3, 1, seed=1)
+
+    class Noop:
+        def update(self, policy, sample):
+            return policy
+
+    with pytest.raises(lqc.InvalidInputError, match="rollouts"):
+        lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, algorithm=Noop(), rollouts=3)
+    with pytest.raises(lqc.InvalidInputError, match="update\\(policy, sample\\)"):
+        lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, algorithm=object())
+
+
+def test_the_registry_lists_every_learner_with_generated_defaults_as_the_cli_does():
+    reg = lqc.algorithms()
+    names = [a["name"] for a in reg]
+    assert names == ["rpg", "ipo", "gauss-newton", "transfer", "model-free-rpg", "model-free-ipo",
+                     "model-free-ce", "model-free-reinforce"]
+    for a in reg:
+        assert a["kind"] in ("exact", "model-free") and a["summary"]
+        for key, s in a["settings"].items():
+            assert set(s) == {"default", "doc"} and s["doc"], (a["name"], key)
+    rpg = next(a for a in reg if a["name"] == "model-free-rpg")["settings"]
+    assert rpg["rollouts"]["default"] == 1000 and rpg["critic_every"]["default"] == 35
+    cli = os.environ.get("LQC_CLI")
+    if cli:
+        out = subprocess.run([cli, "algorithms", "--json"], capture_output=True, text=True, check=True)
+        assert json.loads(out.stdout) == reg
+
+
+def test_reinforce_by_name_with_keyword_settings_and_unknown_keys_named():
+    p = lqc.generate(4, 2, seed=1)
+    run = p.model_free("reinforce", iterations=5, rollouts=20, baseline=True)
+    assert run.settings["algorithm"] == "model-free-reinforce" and run.settings["rollouts"] == 20
+    assert len(run.costs) == 6
+    with pytest.raises(lqc.InvalidInputError, match="unknown setting `radius`.*known: .*baseline"):
+        p.model_free("reinforce", radius=0.1)
