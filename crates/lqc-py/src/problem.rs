@@ -210,7 +210,7 @@ impl Problem {
         let (s, t) = (self.inner.clone(), target.inner.clone());
         let mut job = Job {
             init: Init::OptimumOf(std::sync::Arc::new(s)),
-            ..Job::new(Algorithm::new(lqc::TransferSettings::default()))
+            ..Job::new(Algorithm::default_for("transfer").expect("a learner of the registry"))
         };
         if let Some(n) = iterations {
             job.run.max_iterations = n;

@@ -69,7 +69,15 @@ pub fn run_cmd(args: &TransferArgs) -> UserResult<()> {
     let job = Job {
         run: settings,
         init: Init::OptimumOf(std::sync::Arc::new(source)),
-        ..Job::new(Algorithm::new(lqc::TransferSettings { rho: args.rho }))
+        ..Job::new(
+            Algorithm::from_settings(
+                "transfer",
+                None,
+                &serde_json::Map::from_iter([("rho".to_string(), serde_json::json!(args.rho))]),
+                &[],
+            )
+            .map_err(|e| UserError::input(format!("lqc transfer: {e}")))?,
+        )
     };
     let mut progress = Progress::new("transfer", job.run.max_iterations, args.run.out.quiet);
     let out = lqc::learn(Source::Problem(&target), &job, &mut progress);

@@ -70,7 +70,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
         ..RunSettings::default()
     };
     let ipo = |init: GaussianPolicy, anneal: Option<AnnealSettings>| Job {
-        algorithm: Algorithm::new(lqc::IpoSettings::default()),
+        algorithm: Algorithm::default_for("ipo").expect("a learner of the registry"),
         run: settings.clone(),
         anneal,
         init: Init::Policy(init),
@@ -185,7 +185,8 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
         let p = unstable_problem(4, 2, 1, 2.0).map_err(|e| fail("model-free", e))?;
         let zero = GaussianPolicy::new(Mat::zeros(2, 4), Mat::identity(2, 2))
             .map_err(|e| fail("model-free", e.to_string()))?;
-        let algorithm = Algorithm::new(lqc::settings::ModelFreeIpoSettings::default());
+        let algorithm =
+            Algorithm::default_for("model-free-ipo").expect("a learner of the registry");
         let job = Job {
             run: RunSettings {
                 seed: 1,

@@ -1,14 +1,13 @@
 //! `lqc experiment model-free`: the sample-efficiency frontier. Normalized error against
 //! state-steps simulated for certainty equivalence (fit the model, then solve it), IPO on
-//! the replayed critic, RPG from the critic and RPG with Algorithm 1's zeroth-order
-//! gradients, each with the library's defaults, over several seeds: the median and the
+//! the replayed critic, RPG from the critic, RPG with Algorithm 1's zeroth-order
+//! gradients and REINFORCE, each with the library's defaults, over several seeds: the median and the
 //! min–max band on log–log axes, and the state-steps each needs to reach 1e-1 … 1e-4 with
 //! the ratio to certainty equivalence's.
 
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use lqc::settings::{Gradient, ModelFreeRpgSettings, ZerothOrderSettings};
 use lqc::{random_problem, Algorithm, Job, Lqc, RandomSpec, Run, RunSettings, Source};
 use serde_json::json;
 
@@ -36,26 +35,45 @@ struct Learner {
 /// state-steps there. Zeroth-order RPG keeps its updates (1.3e8 state-steps already).
 const LARGER_SIZE_UPDATES: usize = 3;
 
-/// The learners, with the library's defaults; `--quick` shortens zeroth-order RPG to 60
-/// updates of 60 perturbations (the decay after 2/5 of them, as the defaults do).
+/// The learner `name` of the registry with `given` settings over its defaults.
+fn named(name: &str, given: serde_json::Value) -> Algorithm {
+    let a = Algorithm::default_for(name).expect("a learner of the registry");
+    match given {
+        serde_json::Value::Object(m) => a.with_settings(&m, &[]).expect("valid settings"),
+        _ => a,
+    }
+}
+
+/// The learners, with the library's defaults; `--quick` shortens the gradient learners
+/// (zeroth-order RPG to 60 updates of 60 perturbations, REINFORCE to 60 updates of 50
+/// rollouts, the decay after 2/5 of them, as the defaults do).
 fn learners(quick: bool) -> Vec<Learner> {
-    let ce = Algorithm::default_for("model-free-ce").expect("a learner");
-    let ipo = Algorithm::default_for("model-free-ipo").expect("a learner");
-    let critic = Algorithm::new(ModelFreeRpgSettings::critic());
-    let defaults = ZerothOrderSettings::default();
+    let ce = named("model-free-ce", json!({}));
+    let ipo = named("model-free-ipo", json!({}));
+    let critic = named("model-free-rpg", json!({"gradient": "critic"}));
+    let zeroth_order = named("model-free-rpg", json!({}));
     let (rpg_iters, rpg_m) = if quick {
         (60, 60)
     } else {
-        (lqc::settings::MODEL_FREE_RPG_ITERATIONS, defaults.rollouts)
+        (zeroth_order.default_iterations(), zeroth_order.rollouts())
     };
-    let rpg = Algorithm::new(ModelFreeRpgSettings {
-        gradient: Gradient::ZerothOrder(ZerothOrderSettings {
-            rollouts: rpg_m,
-            decay_after: Some(rpg_iters * 2 / 5),
-            ..defaults
-        }),
-        ..ModelFreeRpgSettings::default()
-    });
+    let rpg = named(
+        "model-free-rpg",
+        json!({"rollouts": rpg_m, "decay_after": rpg_iters * 2 / 5}),
+    );
+    let reinforce = if quick {
+        named(
+            "model-free-reinforce",
+            json!({"rollouts": 50, "decay_after": 24}),
+        )
+    } else {
+        named("model-free-reinforce", json!({}))
+    };
+    let reinforce_iters = if quick {
+        60
+    } else {
+        reinforce.default_iterations()
+    };
     vec![
         Learner {
             key: "ce",
@@ -83,6 +101,13 @@ fn learners(quick: bool) -> Vec<Learner> {
             label: "RPG (Algorithm 1, zeroth-order)",
             iterations: rpg_iters,
             algorithm: rpg,
+            scales: false,
+        },
+        Learner {
+            key: "reinforce",
+            label: "REINFORCE (likelihood ratio, baseline)",
+            iterations: reinforce_iters,
+            algorithm: reinforce,
             scales: false,
         },
     ]

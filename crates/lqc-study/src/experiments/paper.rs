@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use lqc::{
     evaluate_value, perturb, random_problem, solve_optimal, Algorithm, CancelToken, GaussianPolicy,
-    Init, Job, Lqc, Perturbation, RandomSpec, Run, RunSettings, Source, StepRule, Stop,
+    Init, Job, Lqc, Perturbation, RandomSpec, Run, RunSettings, Source, Stop,
 };
 use serde_json::{json, Value};
 
@@ -149,7 +149,7 @@ fn train(
 }
 
 fn ipo() -> Algorithm {
-    Algorithm::new(lqc::IpoSettings::default())
+    Algorithm::default_for("ipo").expect("a learner of the registry")
 }
 
 /// The experiment's independent series (run side by side, largest first).
@@ -181,9 +181,16 @@ fn gauss_newton(spec: &Spec, p: &Lqc, cancel: &CancelToken) -> UserResult<Done> 
     let k3 = spec.fig3.1;
     let gn = train(
         p,
-        Algorithm::new(lqc::GaussNewtonSettings {
-            sigma: spec.gn_sigma,
-        }),
+        Algorithm::from_settings(
+            "gauss-newton",
+            None,
+            &serde_json::json!({"sigma": spec.gn_sigma})
+                .as_object()
+                .expect("an object")
+                .clone(),
+            &[],
+        )
+        .map_err(|e| UserError::input(format!("experiment paper: {e}")))?,
         spec.ipo_iterations,
         &format!("Gauss-Newton, Sigma = {} I", spec.gn_sigma),
         cancel,
@@ -231,7 +238,7 @@ fn execute(
             )
             .map_err(|e| UserError::failure(format!("experiment: perturbation: {e}")))?;
             let transfer = job(
-                Algorithm::new(lqc::TransferSettings::default()),
+                Algorithm::default_for("transfer").expect("a learner of the registry"),
                 spec.transfer_iterations,
                 Init::OptimumOf(std::sync::Arc::new(p1.clone())),
                 cancel,
@@ -301,10 +308,7 @@ fn interrupted(runs: &[Labelled]) -> bool {
 
 /// RPG with Lemma 4.3's steps (the library's default rule).
 fn lemma() -> Algorithm {
-    Algorithm::new(lqc::RpgSettings {
-        step: StepRule::Lemma,
-        ..Default::default()
-    })
+    Algorithm::default_for("rpg").expect("a learner of the registry")
 }
 
 /// Run every series side by side through the job pool (largest first), then draw the
