@@ -123,10 +123,27 @@ fn main() {
                 .filter(|l| l.starts_with("--") || l.starts_with('<'))
                 .collect::<Vec<_>>()
                 .join(", ");
+            // A learner's own setting given as a flag: it goes through --set.
+            let hint = match (e.kind(), e.get(clap::error::ContextKind::InvalidArg)) {
+                (ErrorKind::UnknownArgument, Some(arg)) => {
+                    let arg = arg.to_string();
+                    let key = arg.trim_start_matches("--").replace('-', "_");
+                    let learning = std::env::args().any(|a| a == "model-free" || a == "train");
+                    if learning && arg.starts_with("--") && !key.is_empty() {
+                        format!(
+                            "; a learner's own settings go through --set {}=VALUE (`lqc algorithms` lists them)",
+                            lqc::error::cut(&key)
+                        )
+                    } else {
+                        String::new()
+                    }
+                }
+                _ => String::new(),
+            };
             if detail.is_empty() {
-                eprintln!("lqc: error: {first} (see lqc --help)");
+                eprintln!("lqc: error: {first}{hint} (see lqc --help)");
             } else {
-                eprintln!("lqc: error: {first} {detail} (see lqc --help)");
+                eprintln!("lqc: error: {first} {detail}{hint} (see lqc --help)");
             }
             std::process::exit(error::EXIT_BAD_INPUT);
         }

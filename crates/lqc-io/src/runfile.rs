@@ -57,8 +57,21 @@ fn visit_record<'a>(
         // A model-based learner's estimates against the true problem.
         f("estimate_errors", Field::Errors(e))?;
     }
-    if let Some(note) = &r.note {
-        f("note", Field::Value(Value::String(note.clone())))?;
+    if let Some(kept) = &r.kept {
+        f("note", Field::Value(Value::String(kept.message.clone())))?;
+        f(
+            "kept",
+            Field::Value(Value::String(kept.cause.name().into())),
+        )?;
+    }
+    for (key, value) in r.diagnostics.iter() {
+        let v = match value {
+            lqc::KvValue::Float(x) => opt(Some(*x))?,
+            lqc::KvValue::Int(i) => Value::from(*i),
+            lqc::KvValue::Bool(b) => Value::Bool(*b),
+            lqc::KvValue::Text(t) => Value::String(t.clone()),
+        };
+        f(key, Field::Value(v))?;
     }
     if stage {
         // An annealed run's stage of the iterate (`add_stages`).
@@ -329,7 +342,8 @@ mod tests {
             estimated_cost: None,
             stage: 0,
             estimate_errors: None,
-            note: None,
+            kept: None,
+            diagnostics: lqc::Kv::new(),
         }
     }
 
@@ -353,7 +367,13 @@ mod tests {
             R: 1e300,
             W: 5e-324,
         });
-        history[4].note = Some("kept \"the\" policy\\n\tline".to_string());
+        history[4].kept = Some(lqc::KeptPolicy {
+            cause: lqc::Kept::NotEnoughData,
+            message: "kept \"the\" policy\\n\tline".to_string(),
+        });
+        history[4].diagnostics = lqc::Kv::new()
+            .with("grad_norm_estimate", 0.5)
+            .with("batches", 3usize);
         history[5].stage = 2;
         history[5].cost = 1e-300;
         for (anneal, history) in [

@@ -118,5 +118,35 @@ pub(crate) fn run_dict<'py>(py: Python<'py>, r: &lqc::Run) -> PyResult<Bound<'py
     )?;
     d.set_item("optimal_cost", r.optimal_cost)?;
     d.set_item("stop", stop_dict(py, &r.stop)?)?;
+    let kept: Vec<Option<&str>> = r
+        .history
+        .iter()
+        .map(|h| h.kept.as_ref().map(|k| k.cause.name()))
+        .collect();
+    d.set_item("kept", kept)?;
+    // Each numeric key of the learner's own record, NaN where an iterate lacks it.
+    let diagnostics = PyDict::new(py);
+    let mut keys: Vec<&'static str> = Vec::new();
+    for h in &r.history {
+        for (k, _) in h.diagnostics.iter() {
+            if !keys.contains(&k) {
+                keys.push(k);
+            }
+        }
+    }
+    for key in keys {
+        let values: Vec<f64> = r
+            .history
+            .iter()
+            .map(|h| match h.diagnostics.get(key) {
+                Some(lqc::KvValue::Float(x)) => *x,
+                Some(lqc::KvValue::Int(i)) => *i as f64,
+                Some(lqc::KvValue::Bool(b)) => f64::from(u8::from(*b)),
+                _ => f64::NAN,
+            })
+            .collect();
+        diagnostics.set_item(key, PyArray1::from_vec(py, values))?;
+    }
+    d.set_item("diagnostics", diagnostics)?;
     Ok(d)
 }

@@ -50,8 +50,10 @@ pub struct Record {
     pub stage: usize,
     /// A model-based learner's estimates against the true problem, when it is known.
     pub estimate_errors: Option<EstimateErrors>,
-    /// What the update said about this step (e.g. why it kept the policy).
-    pub note: Option<String>,
+    /// Why the update kept the policy, when it did (the run file's `kept` and `note`).
+    pub kept: Option<crate::KeptPolicy>,
+    /// The learner's own values ([`crate::Kv`]), each a key of the run file's iteration.
+    pub diagnostics: crate::Kv,
 }
 
 /// Relative Frobenius errors `||M_hat - M||_F / ||M||_F` of an estimated model (absolute
@@ -287,7 +289,8 @@ fn record(
         estimated_cost: step.and_then(|s| s.estimated_cost),
         stage: 0,
         estimate_errors: None,
-        note: step.and_then(|s| s.note.clone()),
+        kept: step.and_then(|s| s.kept.clone()),
+        diagnostics: step.map(|s| s.diagnostics.clone()).unwrap_or_default(),
     }
 }
 

@@ -39,6 +39,7 @@
 
 pub mod algorithms;
 pub mod anneal;
+pub mod diagnostics;
 pub mod driver;
 pub mod equations;
 pub mod error;
@@ -59,6 +60,7 @@ pub mod transfer;
 
 pub use algorithms::{GaussNewton, Ipo, Iterate, ModelEstimate, Rpg, Step, StepRule, Update};
 pub use anneal::{AnnealSettings, Stage};
+pub use diagnostics::{Kept, KeptPolicy, Kv, KvValue};
 pub use driver::{
     normalized_error, run, EstimateErrors, Observer, Record, Run, RunSettings, Silent, Stop,
 };

@@ -663,16 +663,17 @@ fn certainty_equivalence_keeps_the_policy_until_the_data_determine_the_model() {
     let first = &run.history[1];
     assert!(
         first
-            .note
-            .as_deref()
-            .is_some_and(|n| n.contains("do not determine [A B]")),
+            .kept
+            .as_ref()
+            .is_some_and(|k| k.cause == lqc::Kept::SingularEstimate
+                && k.message.contains("do not determine [A B]")),
         "{:?}",
-        first.note
+        first.kept
     );
     assert_eq!(first.cost, run.history[0].cost, "the policy was kept");
     let last = run.history.last().unwrap();
     assert!(
-        last.note.is_none() && last.estimate_errors.is_some(),
+        last.kept.is_none() && last.estimate_errors.is_some(),
         "{last:?}"
     );
     assert!(last.cost < run.history[0].cost);
@@ -821,7 +822,7 @@ fn the_replayed_warm_up_collects_until_the_critic_has_enough_data() {
     let samples: Vec<u64> = r.history.iter().map(|h| h.samples.unwrap()).collect();
     assert_eq!(samples, [0, 60, 80, 100, 120]);
     for h in &r.history[1..] {
-        assert!(h.note.is_none(), "{:?}", h.note);
+        assert!(h.kept.is_none(), "{:?}", h.kept);
     }
     assert!(r.history[1].cost < r.history[0].cost);
 }

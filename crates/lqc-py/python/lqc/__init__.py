@@ -116,7 +116,8 @@ def _run(d: Dict[str, Any]) -> TrainResult:
         optimal_cost=d.get("optimal_cost", float("nan")), stop=_stop(d["stop"]), samples=d.get("samples"),
         estimated_costs=d.get("estimated_costs"), grad_norms_K=d.get("grad_norms_K"),
         sigma_halvings=d.get("sigma_halvings"), stages=stages, stage=d.get("stage"), settings=settings,
-        transfer=transfer)
+        transfer=transfer, kept=tuple(d["kept"]) if "kept" in d else None,
+        diagnostics=dict(d["diagnostics"]) if "diagnostics" in d else None)
 
 
 def _with_partial(call):

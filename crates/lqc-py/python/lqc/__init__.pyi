@@ -89,6 +89,8 @@ class TrainResult:
     stage: Optional[np.ndarray] = None
     settings: Optional[Dict[str, Any]] = None
     transfer: Optional[TransferBound] = None
+    kept: Optional[Tuple[Optional[str], ...]] = None
+    diagnostics: Optional[Dict[str, np.ndarray]] = None
 
 @dataclass(frozen=True)
 class Theorem41:

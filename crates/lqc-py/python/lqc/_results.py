@@ -218,6 +218,13 @@ class TrainResult:
         The learner's settings in force (model-free runs: the horizon resolved).
     transfer : TransferBound or None
         A transfer's Theorem 6.1 condition.
+    kept : tuple of str or None, or None
+        For each iterate, why its update kept the policy it started from
+        (``"not_enough_data"``, ``"singular_estimate"``, ``"not_positive_definite"``,
+        ``"invalid_estimate"``, ``"no_optimum"``), or None where it moved it.
+    diagnostics : dict of numpy.ndarray or None
+        The learner's own per-iteration values by key (e.g. REINFORCE's
+        ``grad_norm_estimate``), NaN where an iterate has none.
     """
     costs: np.ndarray
     normalized_errors: np.ndarray
@@ -232,6 +239,8 @@ class TrainResult:
     stage: Optional[np.ndarray] = None
     settings: Optional[Dict[str, Any]] = None
     transfer: Optional[TransferBound] = None
+    kept: Optional[Tuple[Optional[str], ...]] = None
+    diagnostics: Optional[Dict[str, np.ndarray]] = None
 
 
 @dataclass(frozen=True)

@@ -100,7 +100,7 @@ fn library_job(
     cancel: &lqc::CancelToken,
 ) -> Result<(lqc::Job, Option<Lqc>), String> {
     let spec = &job.run;
-    let (mut tagged, target) = if spec.algorithm == "transfer" {
+    let (algorithm, target) = if spec.algorithm == "transfer" {
         let t: TransferSettings =
             serde_json::from_value(spec.algorithm_settings.clone()).map_err(|e| e.to_string())?;
         let perturbation: lqc::Perturbation = t
@@ -109,12 +109,11 @@ fn library_job(
             .map_err(|e| format!("perturb = {:?}: {e}", t.perturb))?;
         let target = lqc::perturb(problem, perturbation, t.perturb_seed)
             .map_err(|e| format!("perturb: {e}"))?;
-        (json!({}), Some(target))
+        let transfer = lqc::Algorithm::default_for("transfer").map_err(|e| e.to_string())?;
+        (transfer, Some(target))
     } else {
-        (spec.algorithm_settings.clone(), None)
+        (spec.learner()?, None)
     };
-    tagged["algorithm"] = Value::String(spec.algorithm.clone());
-    let algorithm: lqc::Algorithm = serde_json::from_value(tagged).map_err(|e| e.to_string())?;
     let init = match target {
         Some(_) => lqc::Init::OptimumOf(std::sync::Arc::new(problem.clone())),
         None => lqc::Init::Paper,

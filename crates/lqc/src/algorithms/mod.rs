@@ -46,8 +46,10 @@ pub struct Step {
     pub estimated_cost: Option<f64>,
     /// The model a model-based update estimated (certainty equivalence), for the record.
     pub estimate: Option<Box<ModelEstimate>>,
-    /// What the update has to say about this step (e.g. why it kept the policy).
-    pub note: Option<String>,
+    /// Why the update kept the current policy, when it did.
+    pub kept: Option<crate::KeptPolicy>,
+    /// The learner's own values for the record ([`crate::Kv`]).
+    pub diagnostics: crate::Kv,
 }
 
 /// A model estimated from data: `A, B, Q, R, W`.
@@ -99,7 +101,8 @@ impl Step {
             evaluation: None,
             estimated_cost: None,
             estimate: None,
-            note: None,
+            kept: None,
+            diagnostics: crate::Kv::new(),
         }
     }
 }

@@ -210,7 +210,10 @@ fn first_sentence(doc: &str) -> String {
         .unwrap_or(doc)
         .replace('\n', " ")
         .replace("[`", "`")
-        .replace("`]", "`");
+        .replace("`]", "`")
+        .replace("``", "")
+        .replace("`super::", "`")
+        .replace("`crate::", "`");
     match para.find(". ") {
         Some(i) => para[..=i].to_string(),
         None => para.trim().to_string(),

@@ -247,15 +247,22 @@ impl Update<dyn Environment + '_> for CertaintyEquivalence {
             }
             sums.count += m as f64;
         }
-        let keep = |note: String, estimate: Option<Box<ModelEstimate>>| Step {
+        let keep = |kept: crate::KeptPolicy, estimate: Option<Box<ModelEstimate>>| Step {
             estimated_cost: Some(estimated_cost),
-            note: Some(note),
+            kept: Some(kept),
             estimate,
             ..Step::to(at.policy.clone())
         };
         let model = match self.fit(n, k) {
             Ok(m) => m,
-            Err(why) => return Ok(keep(format!("kept the policy: {why}"), None)),
+            Err(why) => {
+                let cause = if self.sums.is_none() {
+                    crate::Kept::NotEnoughData
+                } else {
+                    crate::Kept::SingularEstimate
+                };
+                return Ok(keep(crate::KeptPolicy::because(cause, why), None));
+            }
         };
         let estimated = Lqc::new(
             model.A.clone(),
@@ -269,8 +276,11 @@ impl Update<dyn Environment + '_> for CertaintyEquivalence {
         let estimated = match estimated {
             Ok(p) => p,
             Err(e) => {
-                let note = format!("kept the policy: the estimated problem is invalid: {e}");
-                return Ok(keep(note, Some(Box::new(model))));
+                let kept = crate::KeptPolicy::because(
+                    crate::Kept::InvalidEstimate,
+                    format!("the estimated problem is invalid: {e}"),
+                );
+                return Ok(keep(kept, Some(Box::new(model))));
             }
         };
         match solve_optimal_without_radius(&estimated) {
@@ -280,7 +290,10 @@ impl Update<dyn Environment + '_> for CertaintyEquivalence {
                 ..Step::to(opt.policy)
             }),
             Err(e) => Ok(keep(
-                format!("kept the policy: the estimated problem has no optimum: {e}"),
+                crate::KeptPolicy::because(
+                    crate::Kept::NoOptimum,
+                    format!("the estimated problem has no optimum: {e}"),
+                ),
                 Some(Box::new(model)),
             )),
         }

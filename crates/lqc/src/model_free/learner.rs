@@ -319,14 +319,14 @@ impl ModelFreeRpg {
             self.objective,
         )?;
         // An estimate not usable yet keeps the policy; the next update has more data.
-        let keep = |note: String| Step {
+        let keep = |cause: crate::Kept, note: String| Step {
             estimated_cost,
-            note: Some(format!("kept the policy: {note}")),
+            kept: Some(crate::KeptPolicy::because(cause, note)),
             ..Step::to(policy.clone())
         };
         let q = match q {
             Ok(q) => q,
-            Err(e) => return Ok(keep(e.to_string())),
+            Err(e) => return Ok(keep(crate::Kept::of(&e), e.to_string())),
         };
         let H = q.H_uu();
         let E = mul(H.as_ref(), policy.K()) - q.H_ux();
@@ -334,7 +334,7 @@ impl ModelFreeRpg {
             .and_then(|e| e.first().copied())
             .is_none_or(|m| m <= 0.0)
         {
-            return Ok(keep(format!(
+            return Ok(keep(crate::Kept::NotPositiveDefinite, format!(
                 "the critic's estimate of H_K = R + gamma B^T P_K B from {} transitions is not positive definite",
                 self.critic.as_ref().map_or(0.0, Critic::transitions)
             )));
@@ -527,20 +527,26 @@ impl Update<dyn Environment + '_> for ModelFreeIpo {
                     self.objective,
                 )?;
                 // An estimate not usable yet keeps the policy; the next update has more data.
-                let (next, note) = match q.as_ref().map(|q| ipo_on(q, tau)) {
+                let (next, kept) = match q.as_ref().map(|q| ipo_on(q, tau)) {
                     Ok(Some(next)) => (next, None),
                     Ok(None) => (
                         policy.clone(),
-                        Some(format!(
-                            "kept the policy: the estimate of H_uu = R + gamma B^T P_K B from {} transitions is not positive definite",
-                            self.critic.as_ref().map_or(0.0, Critic::transitions)
+                        Some(crate::KeptPolicy::because(
+                            crate::Kept::NotPositiveDefinite,
+                            format!(
+                                "the estimate of H_uu = R + gamma B^T P_K B from {} transitions is not positive definite",
+                                self.critic.as_ref().map_or(0.0, Critic::transitions)
+                            ),
                         )),
                     ),
-                    Err(e) => (policy.clone(), Some(format!("kept the policy: {e}"))),
+                    Err(e) => (
+                        policy.clone(),
+                        Some(crate::KeptPolicy::because(crate::Kept::of(e), e)),
+                    ),
                 };
                 Ok(Step {
                     estimated_cost,
-                    note,
+                    kept,
                     ..Step::to(next)
                 })
             }

@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{CancelToken, EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest};
 use crate::algorithms::{rpg_update, Iterate, RpgDirection, Step, Update};
+use crate::diagnostics::Kv;
 use crate::error::{AlgorithmError, SettingsError};
 use crate::learner::{Kind, Learner, ModelFreeUpdate};
 use crate::linalg::{cholesky_lower, eigenvalues_sym, inverse_spd, mul, norm_2};
@@ -323,6 +324,9 @@ impl Update<dyn Environment + '_> for Reinforce {
             eta2: Some(eta2 * 0.5f64.powi(sigma_halvings as i32)),
             sigma_halvings,
             estimated_cost: Some(est.cost),
+            diagnostics: Kv::new()
+                .with("grad_norm_K_estimate", est.grad_K.norm_l2())
+                .with("grad_norm_Sigma_estimate", est.grad_Sigma.norm_l2()),
             ..Step::to(next)
         })
     }

@@ -105,6 +105,16 @@ pub struct RunSpec {
     pub algorithm_settings: Value,
 }
 
+impl RunSpec {
+    /// The library's learner of the run (not for a transfer, whose settings are the
+    /// sweep's perturbation): the settings under the learner's tag, through the registry.
+    /// Checked when the spec is resolved, so a resolved spec's learner always parses.
+    pub fn learner(&self) -> Result<Algorithm, String> {
+        serde_json::from_value(tagged(&self.algorithm, &self.algorithm_settings))
+            .map_err(|e| format!("algorithm {}: {e}", self.algorithm))
+    }
+}
+
 /// One job: its id, its keys (the spec's values, as table columns) and what it runs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Job {
@@ -312,10 +322,7 @@ fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> UserResult<()
     if spec.algorithm == "transfer" {
         return Ok(());
     }
-    let tagged = tagged(&spec.algorithm, &spec.algorithm_settings);
-    let settings = serde_json::from_value::<Algorithm>(tagged).map_err(|e| {
-        lqc_io::error::UserError::input(format!("algorithm {}: {e}", spec.algorithm))
-    })?;
+    let settings = spec.learner().map_err(lqc_io::error::UserError::input)?;
     let pre = settings.preflight(n, k, gamma, spec.settings.max_iterations);
     if pre.bytes == 0.0 || !settings.is_model_free() {
         return Ok(());

@@ -139,6 +139,10 @@ pub(super) fn resolve_algorithm(
     let what = format!("algorithm {algorithm}");
     if algorithm == "transfer" {
         let s: TransferSettings = overlay(&TransferSettings::default(), given, elsewhere, &what)?;
+        // Checked here, before any job runs.
+        s.perturb
+            .parse::<lqc::Perturbation>()
+            .map_err(|e| format!("perturb = {:?}: {e}", lqc::error::cut(&s.perturb)))?;
         return Ok(serde_json::to_value(s).expect("settings serialize"));
     }
     // Every learner of the registry: the library's one rule for settings by name.
