@@ -4,7 +4,8 @@
 # - the user guide and the Python API reference (Sphinx, warnings are errors; MathJax
 #   shipped inside the site), with the figures and tables of `lqc experiment paper`,
 #   `experiment model-free --quick` and `experiment anneal` run now by the `lqc` binary
-#   and their report.html pages under OUTDIR/reports/;
+#   and their report.html pages under OUTDIR/reports/, and the output of
+#   examples/python/own_learner.py (the guide's "Bring your own learner");
 # - the Rust API (`cargo doc --workspace --no-deps`, warnings are errors) in OUTDIR/rust/.
 # Environment:
 #   LQC     the lqc binary (default target/release/lqc; built with cargo if missing)
@@ -36,6 +37,7 @@ mkdir -p "$gen/extra/reports"
 "$lqc" experiment paper --output "$gen/paper" --quiet
 "$lqc" experiment model-free --quick --output "$gen/model-free" --quiet
 "$lqc" experiment anneal --output "$gen/anneal" --quiet
+"$PYTHON" "$root/examples/python/own_learner.py" > "$gen/own_learner.txt"
 for e in paper model-free anneal; do
   cp "$gen/$e/report.html" "$gen/extra/reports/$e.html"
 done

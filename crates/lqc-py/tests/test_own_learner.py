@@ -1,9 +1,11 @@
 """A user's own learner on the library's driver: `lqc.model_free(env, gamma, tau,
 algorithm=learner)` with any object that has `update(policy, sample)`, and the registry
 every front end reads (`lqc.algorithms()`)."""
+import importlib.util
 import json
 import os
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,32 +13,16 @@ import pytest
 import lqc
 
 
-class CertaintyEquivalence:
-    """Least squares for A, B and the quadratic stage cost from every transition so far,
-    then the estimated problem's optimum (Theorem 2.1)."""
+def _example():
+    """The guide's learner, `examples/python/own_learner.py`, as a module."""
+    path = Path(__file__).resolve().parents[3] / "examples" / "python" / "own_learner.py"
+    spec = importlib.util.spec_from_file_location("own_learner", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
-    def __init__(self, gamma, tau, rollouts=2, horizon=40):
-        self.gamma, self.tau, self.rollouts, self.horizon = gamma, tau, rollouts, horizon
-        self.Z, self.Xn, self.c = [], [], []
 
-    def update(self, policy, sample):
-        t = sample(policy.K, policy.Sigma, self.rollouts, self.horizon)
-        self.Z.append(np.hstack([t.X, t.U]))
-        self.Xn.append(t.X_next)
-        self.c.append(t.cost)
-        Z, Xn, c = np.vstack(self.Z), np.vstack(self.Xn), np.concatenate(self.c)
-        n, d = t.X.shape[1], Z.shape[1]
-        AB = np.linalg.lstsq(Z, Xn, rcond=None)[0].T
-        F = np.einsum("ri,rj->rij", Z, Z).reshape(len(Z), -1)
-        M = np.linalg.lstsq(F, c, rcond=None)[0].reshape(d, d)
-        M = (M + M.T) / 2
-        Q, R = M[:n, :n], M[n:, n:]
-        w, V = np.linalg.eigh(Q)
-        Q = (V * np.maximum(w, 0.0)) @ V.T
-        try:
-            return lqc.Problem(AB[:, :n], AB[:, n:], Q, R, self.gamma, self.tau).solve().policy
-        except lqc.LqcError:
-            return policy  # not enough data for a stabilizable estimate yet
+CertaintyEquivalence = _example().CertaintyEquivalence
 
 
 def test_a_numpy_learner_runs_on_the_driver_with_exact_errors_and_state_steps():
