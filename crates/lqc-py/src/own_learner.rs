@@ -36,7 +36,7 @@ pub(crate) struct PythonLearner {
     /// What the object raised in its last update, for the caller to raise again.
     #[serde(skip)]
     #[schemars(skip)]
-    pub raised: Option<Arc<Mutex<Option<PyErr>>>>,
+    pub(crate) raised: Option<Arc<Mutex<Option<PyErr>>>>,
 }
 
 impl PythonLearner {

@@ -187,3 +187,56 @@ pub fn sweep_tables<'py>(
     };
     report(py, &r, output)
 }
+
+/// Run one job of a user's learner (`algorithm = "python:NAME"`; its JSON from
+/// `sweep_plan`): `factory(problem, **settings)` makes the learner for the job's problem
+/// and the `[[run]]`'s other keys, which then runs on the library's driver as any job
+/// does; returns its run file as JSON text (None if it was interrupted).
+#[pyfunction]
+#[pyo3(signature = (job, factory, threads=1))]
+pub fn sweep_job_with(
+    py: Python<'_>,
+    job: &str,
+    factory: &Bound<'_, PyAny>,
+    threads: usize,
+) -> PyResult<Option<String>> {
+    let job: Job = serde_json::from_str(job)
+        .map_err(|e| crate::raise(py, "InvalidInputError", format!("not a sweep job: {e}")))?;
+    let problem =
+        sweep::job::problem(&job.problem).map_err(|e| crate::raise(py, "InvalidInputError", e))?;
+    let wrapped = py
+        .import("lqc")?
+        .getattr("Problem")?
+        .call_method1("_wrap", (Py::new(py, crate::Problem { inner: problem })?,))?;
+    let settings = PyDict::new(py);
+    if let serde_json::Value::Object(m) = &job.run.algorithm_settings {
+        let json = py.import("json")?;
+        for (k, v) in m {
+            settings.set_item(k, json.call_method1("loads", (v.to_string(),))?)?;
+        }
+    }
+    let learner = factory.call((wrapped,), Some(&settings))?;
+    let own = crate::own_learner::PythonLearner::of(&learner)?;
+    let raised = own.raised.clone();
+    let algorithm = lqc::Algorithm::new(own);
+    let out = py.detach(|| {
+        lqc::with_threads(Some(threads), || {
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                sweep::run_job_with(&job, algorithm, lqc::CancelToken::never())
+            }))
+        })
+    });
+    // The learner's own exception, when it raised, is the caller's to see.
+    if let Some(e) = raised.and_then(|r| r.lock().ok().and_then(|mut s| s.take())) {
+        return Err(e);
+    }
+    let computed = match out {
+        Err(e) => return Err(crate::raise(py, "InvalidInputError", e.to_string())),
+        Ok(Err(_)) => return Err(crate::internal(py)),
+        Ok(Ok(c)) => c,
+    };
+    match computed.into_json(&job) {
+        Err(e) => Err(input(py, e)),
+        Ok(run) => Ok(run.map(|v| lqc_io::output::render(&v))),
+    }
+}

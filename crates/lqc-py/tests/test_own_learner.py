@@ -160,3 +160,44 @@ def test_reinforce_by_name_with_keyword_settings_and_unknown_keys_named():
     assert len(run.costs) == 6
     with pytest.raises(lqc.InvalidInputError, match="unknown setting `radius`.*known: .*baseline"):
         p.model_free("reinforce", radius=0.1)
+
+
+def test_a_learners_policy_is_scored_by_lqc_score():
+    p = lqc.generate(4, 2, seed=1)
+    run = lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, algorithm=CertaintyEquivalence(p.gamma, p.tau),
+                         iterations=3, reference=p)
+    s = lqc.score(run.policy, p, rollouts=2000, seed=3)
+    # The score's interval holds the exact normalized error of the learned policy.
+    assert abs(s.normalized_error - run.normalized_errors[-1]) <= 4 * s.ci95 + 1e-12, (s, run.normalized_errors[-1])
+    assert s.ci95 < 1e-2
+
+
+def test_a_sweep_runs_a_users_learner_beside_the_librarys(tmp_path):
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[problem]\nn = 4\nk = 2\nseed = [1, 2]\n'
+                    '[[run]]\nalgorithm = "python:ce"\niterations = 3\nrollouts = 2\n'
+                    '[[run]]\nalgorithm = "model-free-ce"\niterations = 3\n')
+    made = []
+
+    def factory(problem, rollouts):
+        made.append(problem.n)
+        return CertaintyEquivalence(problem.gamma, problem.tau, rollouts=rollouts)
+
+    r = lqc.sweep(spec, tmp_path / "out", learners={"ce": factory})
+    assert (r.total, r.done, r.failed) == (4, 4, 0) and made == [4, 4]
+    rows = (tmp_path / "out" / "jobs.csv").read_text().splitlines()
+    assert sum("python:ce" in row for row in rows) == 2 and sum("model-free-ce" in row for row in rows) == 2
+    runs = [json.loads(f.read_text()) for f in (tmp_path / "out" / "runs").glob("*.json")]
+    own = [v for v in runs if v["settings"]["algorithm"] == "python"]
+    assert len(own) == 2 and all(abs(v["iterations"][-1]["normalized_error"]) < 1e-2 for v in own)
+    # Resumed: nothing runs again, the factory is not called.
+    again = lqc.sweep(spec, tmp_path / "out", learners={"ce": factory})
+    assert (again.before, again.done) == (4, 4) and made == [4, 4]
+    # Without the learner, or from the command line, the spec is refused before any job runs.
+    with pytest.raises(lqc.InvalidInputError, match="learners=.*'ce'"):
+        lqc.sweep(spec, tmp_path / "other")
+    cli = os.environ.get("LQC_CLI")
+    if cli:
+        out = subprocess.run([cli, "sweep", str(spec), "--output", str(tmp_path / "cli"), "--quiet"],
+                             capture_output=True, text=True)
+        assert out.returncode == 2 and "lqc.sweep(spec, output, learners=" in out.stderr, out.stderr

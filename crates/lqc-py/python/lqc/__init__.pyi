@@ -143,7 +143,7 @@ class Score:
     rollouts: int
     horizon: int
 
-def score(policy: Callable[[np.ndarray], Tuple[Any, Any]], problem: Problem, *, rollouts: int = 1000,
+def score(policy: Union[Callable[[np.ndarray], Tuple[Any, Any]], Policy], problem: Problem, *, rollouts: int = 1000,
           horizon: Optional[int] = None, seed: int = 0) -> Score: ...
 
 class Problem:
@@ -205,4 +205,5 @@ def model_free(env: Any, gamma: float, tau: float, algorithm: Any = "ipo", *, it
 def generate(n: int, k: int, *, seed: int = 0, gamma: float = 0.9, tau: Optional[float] = None) -> Problem: ...
 
 def sweep(spec: Union[str, PathLike[str]], output: Union[str, PathLike[str]], client: Any = None, *,
-          jobs: Optional[int] = None, threads: Optional[int] = None, quiet: bool = True) -> SweepReport: ...
+          jobs: Optional[int] = None, threads: Optional[int] = None, quiet: bool = True,
+          learners: Optional[Dict[str, Callable[..., Any]]] = None) -> SweepReport: ...

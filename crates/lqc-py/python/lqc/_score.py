@@ -49,6 +49,25 @@ def _sqrt_psd(W):
     return (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
 
 
+def _gaussian_agent(policy, seed):
+    """``N(-K x, Sigma)`` as an agent ``X -> (U, log_prob)``, drawing from its own stream."""
+    K = np.asarray(policy.K, dtype=np.float64)
+    Sigma = np.asarray(policy.Sigma, dtype=np.float64)
+    try:
+        L = np.linalg.cholesky(Sigma)
+    except np.linalg.LinAlgError:
+        raise InvalidInputError("the policy's Sigma is not positive definite") from None
+    k = K.shape[0]
+    logdet = float(np.linalg.slogdet(Sigma)[1])
+    rng = np.random.default_rng([int(seed), 1])
+
+    def agent(X):
+        Z = rng.standard_normal((X.shape[0], k))
+        return -X @ K.T + Z @ L.T, -0.5 * (k * math.log(2 * math.pi) + logdet + (Z * Z).sum(axis=1))
+
+    return agent
+
+
 def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
     """Score any agent on ``problem``'s true dynamics against the exact optimum.
 
@@ -61,10 +80,12 @@ def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
 
     Parameters
     ----------
-    policy : callable
+    policy : callable or lqc.Policy
         ``policy(X) -> (U, log_prob)``: a batch of states ``X`` (m x n) to actions ``U``
         (m x k) and their log-densities ``log pi(u|x)`` (m,). Anything: an SB3 model, a
-        torch network, a linear-Gaussian rule.
+        torch network, a linear-Gaussian rule. An :class:`lqc.Policy` (a learner's result,
+        ``run.policy``) is its own Gaussian ``N(-K x, Sigma)``, its actions drawn from a
+        stream of ``seed`` apart from the optimal policy's.
     problem : lqc.Problem
         The true system and cost.
     rollouts : int
@@ -99,7 +120,9 @@ def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
     >>> bool(abs(s.normalized_error) <= 3 * s.ci95)
     True
     """
-    from . import Problem
+    from . import Policy, Problem
+    if isinstance(policy, Policy):
+        policy = _gaussian_agent(policy, seed)
     if not isinstance(problem, Problem):
         raise InvalidInputError(f"problem must be an lqc.Problem, got {type(problem).__name__}")
     if int(rollouts) != rollouts or rollouts < 2:

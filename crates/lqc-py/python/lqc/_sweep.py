@@ -36,8 +36,31 @@ def _report(d, **changes) -> SweepReport:
                        interrupted=bool(fields["interrupted"]), lost=list(fields.get("lost", [])))
 
 
+def _own_learners(spec, output, learners, threads):
+    """Run the pending jobs of a user's learner (``algorithm = "python:NAME"``) here, each
+    with the learner ``learners[NAME](problem, **settings)`` makes; returns how many ran.
+    A name the spec uses but ``learners`` lacks is refused before any job runs."""
+    import json
+    pending = [(i, j, json.loads(j)["run"]["algorithm"]) for i, j in _lqc.sweep_plan(spec, output)]
+    own = [(i, j, a[len("python:"):]) for i, j, a in pending if a.startswith("python:")]
+    missing = sorted({name for _, _, name in own if name not in (learners or {})})
+    if missing:
+        raise InvalidInputError(f"{spec}: the spec runs the Python learner(s) {', '.join(missing)}: give "
+                                f"lqc.sweep(..., learners={{{missing[0]!r}: factory}}) with factory(problem, "
+                                f"**settings) -> an object with update(policy, sample)")
+    for name, factory in (learners or {}).items():
+        if not callable(factory):
+            raise InvalidInputError(f"learners[{name!r}] must be a callable factory(problem, **settings), "
+                                    f"got {type(factory).__name__}")
+    for job_id, job, name in own:
+        run = _lqc.sweep_job_with(job, learners[name], threads or 1)
+        if run is not None:
+            _lqc.sweep_store(output, job_id, run)
+    return len(own)
+
+
 def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Optional[int] = None,
-          quiet: bool = True) -> SweepReport:
+          quiet: bool = True, learners: Optional[dict] = None) -> SweepReport:
     """Run the sweep ``spec`` into the folder ``output``, here or on a Dask cluster.
 
     Parameters
@@ -54,6 +77,12 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
         Local: threads in all (default every core); Dask: threads of each task (default 1).
     quiet : bool
         Local sweeps: no plan line on stderr.
+    learners : dict, optional
+        Your own learners by name: a ``[[run]]`` with ``algorithm = "python:NAME"`` runs
+        ``learners[NAME](problem, **settings)`` (the job's :class:`lqc.Problem` and the
+        run's other keys; driver keys such as ``iterations`` and ``seed`` go to the driver)
+        on the library's driver (see :func:`lqc.model_free`), here, before the other jobs;
+        its rows join the same tables.
 
     Returns
     -------
@@ -79,9 +108,11 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
     (2, 2, 0)
     """
     spec, output = os.fspath(spec), os.fspath(output)
+    own = _own_learners(spec, output, learners, threads)
     if client is None:
         try:
-            return _report(_lqc.sweep_local(spec, output, jobs, threads, quiet))
+            r = _lqc.sweep_local(spec, output, jobs, threads, quiet)
+            return _report(r, before=int(r["before"]) - own)
         except KeyboardInterrupt as e:
             if isinstance(getattr(e, "partial", None), dict):
                 setattr(e, "partial", _report(getattr(e, "partial")))
@@ -111,4 +142,4 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
             setattr(e, "partial", _report(_lqc.sweep_tables(spec, output)))
             raise
     report = _lqc.sweep_tables(spec, output)
-    return _report(report, before=report["total"] - len(pending), lost=lost)
+    return _report(report, before=report["total"] - len(pending) - own, lost=lost)

@@ -98,9 +98,18 @@ fn library_job(
     job: &Job,
     problem: &Lqc,
     cancel: &lqc::CancelToken,
+    learner: Option<lqc::Algorithm>,
 ) -> Result<(lqc::Job, Option<Lqc>), String> {
     let spec = &job.run;
-    let (algorithm, target) = if spec.algorithm == "transfer" {
+    let (algorithm, target) = if let Some(name) = super::spec::external_learner(&spec.algorithm) {
+        let learner = learner.ok_or_else(|| {
+            format!(
+                "algorithm {:?} is a Python learner: run the sweep from lqc.sweep(spec, output, learners={{{name:?}: factory}})",
+                spec.algorithm
+            )
+        })?;
+        (learner, None)
+    } else if spec.algorithm == "transfer" {
         let t: TransferSettings =
             serde_json::from_value(spec.algorithm_settings.clone()).map_err(|e| e.to_string())?;
         let perturbation: lqc::Perturbation = t
@@ -153,12 +162,23 @@ fn settings_object(job: &Job, out: &lqc::Outcome, name: String) -> Value {
 
 /// Run `job`, reporting each iterate to `observer`; `cancel` stops it.
 pub fn compute(job: &Job, cancel: &lqc::CancelToken, observer: &mut dyn Observer) -> Computed {
+    compute_with(job, None, cancel, observer)
+}
+
+/// [`compute`] with `learner` as the job's learner: a user's learner (`algorithm =
+/// "python:NAME"`), built by the caller for this job.
+pub fn compute_with(
+    job: &Job,
+    learner: Option<lqc::Algorithm>,
+    cancel: &lqc::CancelToken,
+    observer: &mut dyn Observer,
+) -> Computed {
     let p = match problem(&job.problem) {
         Ok(p) => p,
         Err(e) => return Computed::Error(e),
     };
     let name = describe(&job.problem);
-    let (library, target) = match library_job(job, &p, cancel) {
+    let (library, target) = match library_job(job, &p, cancel, learner) {
         Ok(j) => j,
         Err(e) => return Computed::Error(e),
     };

@@ -221,6 +221,16 @@ pub fn run_job(job: &Job, cancel: &lqc::CancelToken) -> job::Computed {
     job::compute(job, cancel, &mut lqc::Silent)
 }
 
+/// [`run_job`] with the caller's `learner` for a job of a user's learner
+/// (`algorithm = "python:NAME"`).
+pub fn run_job_with(
+    job: &Job,
+    learner: lqc::Algorithm,
+    cancel: &lqc::CancelToken,
+) -> job::Computed {
+    job::compute_with(job, Some(learner), cancel, &mut lqc::Silent)
+}
+
 /// What a local sweep did.
 pub struct Report {
     /// Jobs in the spec.
@@ -253,6 +263,16 @@ pub fn run_local(
     let cancel = watch.cancel;
     let (small, large) = layouts(threads, jobs);
     let pending = plan.pending();
+    // A user's learner is an object of the Python caller: refused here, before any job.
+    if let Some(name) = pending
+        .iter()
+        .find_map(|&i| spec::external_learner(&plan.sweep.jobs[i].run.algorithm))
+    {
+        return Err(lqc_io::error::UserError::input(format!(
+            "the spec runs the Python learner {name:?} (algorithm = \"{}{name}\"): run it with lqc.sweep(spec, output, learners={{{name:?}: factory}})",
+            spec::EXTERNAL_PREFIX
+        )));
+    }
     let before = plan.done.len() - pending.len();
     let (big, little): (Vec<usize>, Vec<usize>) = pending
         .iter()

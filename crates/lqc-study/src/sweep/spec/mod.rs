@@ -19,7 +19,7 @@ pub use grid::job_id;
 use grid::{axis, bad, count, product, read};
 use lqc_io::error::UserResult;
 use problems::{problem_count, problems};
-pub use runs::{algorithms, tagged, TransferSettings};
+pub use runs::{algorithms, external_learner, tagged, TransferSettings, EXTERNAL_PREFIX};
 use runs::{resolve_run, run_column};
 
 /// Keys of the generator (`lqc generate`), in their column order.
@@ -319,7 +319,7 @@ fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> UserResult<()
         lqc_io::memory::exact_job_bytes(n, k),
         &format!("{} on a problem with n = {n}, k = {k}", spec.algorithm),
     )?;
-    if spec.algorithm == "transfer" {
+    if spec.algorithm == "transfer" || runs::external_learner(&spec.algorithm).is_some() {
         return Ok(());
     }
     let settings = spec.learner().map_err(lqc_io::error::UserError::input)?;

@@ -48,9 +48,10 @@ pub(super) fn overlay<T: Serialize + for<'de> Deserialize<'de>>(
 pub(super) fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunSpec, String> {
     let algorithm = match given.get("algorithm") {
         Some(Value::String(a)) if algorithms().contains(&a.as_str()) => a.clone(),
+        Some(Value::String(a)) if external_learner(a).is_some() => a.clone(),
         Some(other) => {
             return Err(format!(
-                "algorithm = {}: expected one of {}",
+                "algorithm = {}: expected one of {} (or \"{EXTERNAL_PREFIX}NAME\", a learner given to lqc.sweep)",
                 lqc::error::cut(&other.to_string()),
                 algorithms().join(", ")
             ))
@@ -62,12 +63,20 @@ pub(super) fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunS
         Some(Value::Bool(b)) => *b,
         Some(other) => return Err(format!("anneal = {other}: expected true or false")),
     };
+    if anneal && external_learner(&algorithm).is_some() {
+        return Err("anneal applies to the library's learners, not to a user's".into());
+    }
     if anneal && algorithm == "transfer" {
         return Err("anneal applies to train and model-free runs, not transfer".into());
     }
     let run_defaults = match algorithm.as_str() {
         // The sweep's transfer: the library's with a perturbation of the problem.
         "transfer" => RunSettings::with_iterations(lqc::settings::TRANSFER_ITERATIONS),
+        // A user's learner: its driver settings as the model-free learners' defaults.
+        name if external_learner(name).is_some() => RunSettings {
+            record_gradients: false,
+            ..RunSettings::with_iterations(EXTERNAL_ITERATIONS)
+        },
         name => Algorithm::default_for(name)
             .map_err(|e| e.to_string())?
             .default_run(),
@@ -89,7 +98,10 @@ pub(super) fn resolve_run(given: &Map<String, Value>, gamma: f64) -> Result<RunS
     elsewhere.extend(["algorithm", "anneal"].map(String::from));
     let algorithm_settings = resolve_algorithm(&algorithm, &for_algorithm, &elsewhere, gamma)?;
     let mut settings: RunSettings = overlay(&run_defaults, &for_run, &[], &what)?;
-    if algorithm != "transfer" && !for_run.contains_key("iterations") {
+    if algorithm != "transfer"
+        && external_learner(&algorithm).is_none()
+        && !for_run.contains_key("iterations")
+    {
         // A learner's default iteration count may depend on its settings (the critic's).
         let typed: Algorithm = serde_json::from_value(tagged(&algorithm, &algorithm_settings))
             .map_err(|e| e.to_string())?;
@@ -145,12 +157,30 @@ pub(super) fn resolve_algorithm(
             .map_err(|e| format!("perturb = {:?}: {e}", lqc::error::cut(&s.perturb)))?;
         return Ok(serde_json::to_value(s).expect("settings serialize"));
     }
+    if external_learner(algorithm).is_some() {
+        // A user's learner: its keys go to its factory as they are (it checks them).
+        return Ok(Value::Object(given.clone()));
+    }
     // Every learner of the registry: the library's one rule for settings by name.
     let elsewhere: Vec<&str> = elsewhere.iter().map(String::as_str).collect();
     let s =
         Algorithm::from_settings(algorithm, None, given, &elsewhere).map_err(|e| e.to_string())?;
     s.clone().validated(gamma).map_err(|e| e.to_string())?;
     Ok(Value::Object(s.settings_map()))
+}
+
+/// The prefix of a user's learner in a spec: `algorithm = "python:NAME"` runs the learner
+/// that `lqc.sweep(spec, output, learners={"NAME": factory})` makes for each job.
+pub const EXTERNAL_PREFIX: &str = "python:";
+
+/// Updates of a user's learner unless the `[[run]]` sets `iterations`.
+pub const EXTERNAL_ITERATIONS: usize = 100;
+
+/// The user's name of an external learner's `algorithm` (`"python:NAME"` -> `NAME`).
+pub fn external_learner(algorithm: &str) -> Option<&str> {
+    algorithm
+        .strip_prefix(EXTERNAL_PREFIX)
+        .filter(|name| !name.is_empty())
 }
 
 /// The names a `[[run]]`'s `algorithm` takes: every learner of the library's registry
