@@ -201,3 +201,47 @@ def test_a_sweep_runs_a_users_learner_beside_the_librarys(tmp_path):
         out = subprocess.run([cli, "sweep", str(spec), "--output", str(tmp_path / "cli"), "--quiet"],
                              capture_output=True, text=True)
         assert out.returncode == 2 and "lqc.sweep(spec, output, learners=" in out.stderr, out.stderr
+
+
+def test_ctrl_c_stops_a_run_of_a_users_learner_with_the_partial_run():
+    import _thread
+    import signal
+    import threading
+    import time
+
+    p = lqc.generate(3, 1, seed=1)
+
+    class Slow:
+        def update(self, policy, sample):
+            sample(policy.K, policy.Sigma, 2, 10)
+            time.sleep(0.02)
+            return policy
+
+    returned = threading.Event()
+
+    def interrupt():
+        # At 0.5 s, and again every 3 s until the call has returned (a lost interrupt fails
+        # the test instead of waiting for the run's ~60 s).
+        while not returned.wait(0.5 if not interrupt.sent else 3.0):
+            interrupt.sent += 1
+            _thread.interrupt_main()
+
+    interrupt.sent = 0
+    # Python's own SIGINT handler, which a test run started from a background job lacks
+    # (its SIGINT is ignored, and interrupt_main then does nothing).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    timer = threading.Thread(target=interrupt, daemon=True)
+    start = time.monotonic()
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt) as info:
+            lqc.model_free(lqc.Simulator(p), p.gamma, p.tau, algorithm=Slow(), iterations=3000, reference=p)
+    finally:
+        returned.set()
+        signal.signal(signal.SIGINT, previous)
+    timer.join()
+    assert time.monotonic() - start < 10
+    assert interrupt.sent == 1, f"{interrupt.sent} interrupts were needed"
+    partial = info.value.partial
+    assert partial.stop.reason == "interrupted" and 2 <= len(partial.costs) < 3001
+    assert partial.samples[-1] == 20 * (len(partial.costs) - 1)
