@@ -27,8 +27,8 @@ pub const REPLAYED_IPO_ITERATIONS: usize = 200;
 /// Default updates of model-free RPG from a learned critic (`gradient = critic`): RPG's
 /// Lemma 4.3 steps contract slowly (exact RPG on the n = 4 benchmark problem needs ~360
 /// iterations to 1e-2), and the critic makes an iteration cheap (microseconds at n = 4);
-/// with a rollout every [`CriticSettings::critic_every`] = 25 updates, 8000 updates are 320
-/// rollouts.
+/// with a rollout every [`CriticSettings::critic_every`] = 35 updates, 8000 updates are
+/// about 230 rollouts.
 pub const CRITIC_RPG_ITERATIONS: usize = 8000;
 
 /// The driver's settings: stopping rules, what to record, the seed.
