@@ -25,7 +25,7 @@ if [ -z "${PYTHON:-}" ]; then
   if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"
     "$venv/bin/pip" install --quiet --upgrade pip
-    "$venv/bin/pip" install --quiet -r "$docs/requirements.txt" "$root/crates/lqc-py"
+    "$venv/bin/pip" install --quiet -r "$docs/requirements.txt" "$root/crates/lqc-py[gym]"
   fi
   PYTHON="$venv/bin/python"
 fi

@@ -89,3 +89,44 @@ def test_a_sweep_report_has_every_job_and_plot(browser, tmp_path):
     assert sorted(shown) == sorted(jobs)
     text = browser.execute_script("return document.body.innerText")
     assert "4 of 4 jobs done" in text and '"name": "browser"' in text
+
+
+HOSTILE = ('x` [click me](javascript:alert(document.cookie)) <javascript:alert(2)> '
+           '![t](http://127.0.0.1:9/t.png) <script>alert(3)</script> <img src=x onerror=alert(4)> `y')
+
+
+def test_a_report_made_from_hostile_names_runs_no_script_and_fetches_nothing(browser, tmp_path):
+    # A sweep name and a problem file name carrying Markdown links, autolinks, a remote
+    # image, raw HTML and a quoted line break: the page shows them as text.
+    spec = tmp_path / "spec.toml"
+    name = HOSTILE.replace("\\", "\\\\").replace('"', '\\"')
+    problem = tmp_path / 'p [x](javascript:alert(5)) "q"\nz.json'
+    subprocess.run([LQC, "generate", "--n", "2", "--k", "1", "--seed", "1", "--output", str(problem)], check=True,
+                   capture_output=True)
+    files = str(problem).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
+    spec.write_text(f'name = "{name}"\n[problem]\nfiles = ["{files}"]\n[[run]]\nalgorithm = "ipo"\n'
+                    'iterations = 3\n')
+    out = tmp_path / "hostile"
+    run("sweep", str(spec), "--output", str(out))
+    report = out / "report.html"
+    html = report.read_text()
+    for bad in ('href="javascript', "href='javascript", 'src="http', "<script"):
+        assert bad not in html.lower(), bad
+    assert not re.search(r"<[a-z]+[^<>]*\son[a-z]+=", html, re.I), "an element with an event handler"
+    assert not check_page(browser, report, out)
+    alerts = browser.execute_script(
+        "let n = 0; window.alert = () => { n += 1 }; "
+        "document.querySelectorAll('a').forEach(a => { if (a.protocol === 'javascript:') n += 100 }); return n")
+    assert alerts == 0
+    refs = browser.execute_script(
+        "return Array.from(document.querySelectorAll('a[href], img[src]')).map(e => e.getAttribute('href') || "
+        "e.getAttribute('src'))")
+    assert all(r.startswith(("#", "data:")) for r in refs), refs
+    assert browser.execute_script("return document.scripts.length") == 0
+    text = browser.execute_script("return document.body.innerText")
+    assert "click me" in text and "javascript:alert(document.cookie)" in text
+    # Every job keeps its cells (the file name's quote and line break stay in its cell).
+    rows = browser.execute_script(
+        "return Array.from(document.querySelectorAll('table.jobs tbody tr')).map(r => r.cells.length)")
+    header = browser.execute_script("return document.querySelectorAll('table.jobs thead th').length")
+    assert rows == [header], (rows, header)

@@ -48,11 +48,32 @@ pub fn escape(s: &str) -> String {
     out
 }
 
-/// `markdown` as HTML; raw HTML in it becomes text.
+/// Whether a link or image target stays inside the page: a fragment (`#...`) or a
+/// `data:` URI. Anything else (`javascript:`, `http:`, a file) would run or fetch.
+fn inside_the_page(url: &str) -> bool {
+    let u = url.trim_start().to_ascii_lowercase();
+    u.starts_with('#') || u.starts_with("data:")
+}
+
+/// `markdown` as HTML: raw HTML in it becomes text, and a link or image whose target is
+/// not inside the page (see [`inside_the_page`]) becomes its text, so the page runs no
+/// script and fetches nothing whatever the Markdown says.
 pub fn markdown_to_html(markdown: &str) -> String {
-    let events = Parser::new_ext(markdown, Options::ENABLE_TABLES).map(|e| match e {
-        Event::Html(h) | Event::InlineHtml(h) => Event::Text(h),
-        e => e,
+    use pulldown_cmark::{Tag, TagEnd};
+    // For each open link or image: whether it was kept (its end is kept with it).
+    let mut open: Vec<bool> = Vec::new();
+    let events = Parser::new_ext(markdown, Options::ENABLE_TABLES).filter_map(|e| match e {
+        Event::Html(h) | Event::InlineHtml(h) => Some(Event::Text(h)),
+        Event::Start(Tag::Link { ref dest_url, .. })
+        | Event::Start(Tag::Image { ref dest_url, .. }) => {
+            let keep = inside_the_page(dest_url);
+            open.push(keep);
+            keep.then_some(e)
+        }
+        Event::End(TagEnd::Link) | Event::End(TagEnd::Image) => {
+            open.pop().unwrap_or(false).then_some(e)
+        }
+        e => Some(e),
     });
     let mut html = String::new();
     pulldown_cmark::html::push_html(&mut html, events);
@@ -171,20 +192,22 @@ pub fn read_spec(dir: &Path) -> Option<String> {
 }
 
 /// A CSV table (`header`, `rows`) from the text of a CSV file written by
-/// [`crate::sweep::tables`] (fields quoted with `"` when they hold a comma).
+/// [`crate::sweep::tables`] (RFC 4180: fields quoted with `"` when they hold a comma, a
+/// quote or a line break, which a quoted field keeps).
 pub fn parse_csv(text: &str) -> UserResult<(Vec<String>, Vec<Vec<String>>)> {
-    let mut lines = text.lines().map(split_csv_line);
-    let header = lines
+    let mut records = csv_records(text).into_iter();
+    let header = records
         .next()
         .ok_or_else(|| UserError::failure("an empty table has no header".to_string()))?;
-    Ok((header, lines.collect()))
+    Ok((header, records.collect()))
 }
 
-fn split_csv_line(line: &str) -> Vec<String> {
-    let mut fields = Vec::new();
-    let mut field = String::new();
+/// The records of CSV `text`; a line break inside quotes belongs to its field, and a
+/// record ends at a line break (`\n` or `\r\n`) outside them.
+fn csv_records(text: &str) -> Vec<Vec<String>> {
+    let (mut records, mut fields, mut field) = (Vec::new(), Vec::new(), String::new());
     let mut quoted = false;
-    let mut chars = line.chars().peekable();
+    let mut chars = text.chars().peekable();
     while let Some(c) = chars.next() {
         match (c, quoted) {
             ('"', true) if chars.peek() == Some(&'"') => {
@@ -193,16 +216,50 @@ fn split_csv_line(line: &str) -> Vec<String> {
             }
             ('"', _) => quoted = !quoted,
             (',', false) => fields.push(std::mem::take(&mut field)),
+            ('\r', false) if chars.peek() == Some(&'\n') => {}
+            ('\n', false) => {
+                fields.push(std::mem::take(&mut field));
+                records.push(std::mem::take(&mut fields));
+            }
             (c, _) => field.push(c),
         }
     }
-    fields.push(field);
-    fields
+    if !field.is_empty() || !fields.is_empty() {
+        fields.push(field);
+        records.push(fields);
+    }
+    records
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Links and images can only point inside the page: a `javascript:` link, an
+    /// autolink and a remote image become text; a fragment and a `data:` image stay.
+    #[test]
+    fn links_and_images_outside_the_page_become_text() {
+        let html = markdown_to_html(
+            "x [click](javascript:alert(1)) <javascript:alert(2)> ![t](http://evil.example/t.png) \
+             [JS](JaVaScRiPt:alert(3)) [ok](#figures) ![d](data:image/png;base64,AAAA)",
+        );
+        for bad in ["href=\"javascript", "href=\"JaVaScRiPt", "src=\"http", "<img src=\"http"] {
+            assert!(!html.contains(bad), "{bad} in {html}");
+        }
+        assert!(html.contains("click") && html.contains("JS"), "{html}");
+        assert!(html.contains("href=\"#figures\""), "{html}");
+        assert!(html.contains("src=\"data:image/png;base64,AAAA\""), "{html}");
+    }
+
+    /// A quoted field keeps its line break and quote: every row keeps its cells.
+    #[test]
+    fn quoted_line_breaks_stay_in_their_field() {
+        let (header, rows) = parse_csv("a,b,c\n\"x\ny,\"\"z\",2,3\r\nplain,5,6\n").unwrap();
+        assert_eq!(header, ["a", "b", "c"]);
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0], ["x\ny,\"z", "2", "3"]);
+        assert_eq!(rows[1], ["plain", "5", "6"]);
+    }
 
     #[test]
     fn markdown_tables_render_and_raw_html_is_text() {

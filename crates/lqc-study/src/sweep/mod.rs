@@ -178,9 +178,9 @@ impl Plan {
                     .sum()
             })
             .unwrap_or(0.0);
+        // The name is the user's: it is the page's (escaped) title, never Markdown.
         let markdown = format!(
-            "# Sweep `{}`: `lqc sweep`\n\n{done} of {} jobs done, {failed} failed{}. Files: `sweep.json` (the spec and its job list), `runs/<id>.json` (each job's run file), `jobs.csv` (the table below), `iterations.csv`, `plots/`. Errors are exact normalized errors `(C - C*)/|C*|` of each job's last stage.\n",
-            self.sweep.name,
+            "{done} of {} jobs done, {failed} failed{}. Files: `sweep.json` (the spec and its job list), `runs/<id>.json` (each job's run file), `jobs.csv` (the table below), `iterations.csv`, `plots/`. Errors are exact normalized errors `(C - C*)/|C*|` of each job's last stage.\n",
             self.done.len(),
             if done < self.done.len() {
                 "; the others did not run (resume with the same command)"
