@@ -703,3 +703,152 @@ fn a_closed_stdout_is_an_error_and_dev_null_is_not() {
     );
     assert!(run("> /dev/null").status.success());
 }
+
+/// An output never aliases an input: `--output` that is the problem file (by its own
+/// name, through a symbolic link, or a hard link) is exit 2 before any work, and the
+/// problem is unchanged ("Reliability IV", case 10).
+#[test]
+fn an_output_that_is_an_input_is_refused_and_the_input_survives() {
+    let d = TempDir::new().unwrap();
+    let p = write(d.path(), "p.json", GOOD);
+    let link = d.path().join("link.json");
+    std::os::unix::fs::symlink(&p, &link).unwrap();
+    let hard = d.path().join("hard.json");
+    std::fs::hard_link(&p, &hard).unwrap();
+    let spelled = d.path().join(".").join("p.json");
+    for out in [&p, &link, &hard, &spelled] {
+        fails(
+            &[
+                "solve",
+                "--problem",
+                p.to_str().unwrap(),
+                "--output",
+                out.to_str().unwrap(),
+            ],
+            &["is the --problem file", "would destroy the input"],
+        );
+    }
+    let pol = write(
+        d.path(),
+        "pol.json",
+        r#"{"K": [[0.1, 0.1]], "Sigma": [[1.0]]}"#,
+    );
+    fails(
+        &[
+            "evaluate",
+            "--problem",
+            p.to_str().unwrap(),
+            "--policy",
+            pol.to_str().unwrap(),
+            "--output",
+            pol.to_str().unwrap(),
+        ],
+        &["is the --policy file"],
+    );
+    fails(
+        &[
+            "train",
+            "--problem",
+            p.to_str().unwrap(),
+            "--algorithm",
+            "ipo",
+            "--csv",
+            p.to_str().unwrap(),
+        ],
+        &["--csv", "is the --problem file"],
+    );
+    assert_eq!(std::fs::read_to_string(&p).unwrap(), GOOD);
+}
+
+/// Files a sweep names in its folder replace what is there, a planted symbolic link
+/// included: the link's target is untouched (case 18). The folder's own sweep.json is
+/// never the user's spec (case 9).
+#[test]
+fn a_sweep_writes_its_own_entries_never_through_a_planted_link() {
+    let d = TempDir::new().unwrap();
+    let victim = write(d.path(), "victim.txt", "precious");
+    let out = d.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    std::os::unix::fs::symlink(&victim, out.join("report.html")).unwrap();
+    let spec = write(
+        d.path(),
+        "s.toml",
+        "[problem]\nn = 2\nk = 1\nseed = 1\n[[run]]\nalgorithm = \"ipo\"\niterations = 3\n",
+    );
+    succeeds(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--output",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+    let report = std::fs::symlink_metadata(out.join("report.html")).unwrap();
+    assert!(report.is_file(), "report.html is a file of the folder");
+    // A spec kept as the folder's sweep.json is refused, and stays as it was.
+    let own = out.join("sweep.json");
+    let text = r#"{"problem": {"n": 2, "k": 1, "seed": 1}, "run": [{"algorithm": "ipo", "iterations": 3}]}"#;
+    std::fs::write(&own, text).unwrap();
+    fails(
+        &[
+            "sweep",
+            own.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+            "--quiet",
+        ],
+        &["the spec is the output folder's sweep.json"],
+    );
+    assert_eq!(std::fs::read_to_string(&own).unwrap(), text);
+}
+
+/// Two plot groups whose names map to one file name get two files (case 4); a `[plot]`
+/// key that names no key of the sweep is exit 2 before any job runs (case 5).
+#[test]
+fn plot_groups_keep_their_files_and_plot_settings_are_checked_first() {
+    let d = TempDir::new().unwrap();
+    let a = write(d.path(), "a+b.json", GOOD);
+    let b = variant(d.path(), "a-b.json", "0.5, 0.1", "0.6, 0.1");
+    assert!(a.exists() && b.exists());
+    let spec = write(
+        d.path(),
+        "slug.toml",
+        "[problem]\nfiles = [\"a+b.json\", \"a-b.json\"]\n[[run]]\nalgorithm = [\"rpg\", \"ipo\"]\niterations = 5\n",
+    );
+    let out = d.path().join("o");
+    succeeds(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--output",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let pngs = std::fs::read_dir(out.join("plots"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "png")
+        })
+        .count();
+    assert_eq!(pngs, 2);
+    let bad = write(
+        d.path(),
+        "line.toml",
+        "[problem]\nn = 2\nk = 1\nseed = [1, 2]\n[[run]]\nalgorithm = \"ipo\"\niterations = 3\n[plot]\nline = \"nosuchkey\"\n",
+    );
+    let o5 = d.path().join("o5");
+    fails(
+        &[
+            "sweep",
+            bad.to_str().unwrap(),
+            "--output",
+            o5.to_str().unwrap(),
+            "--quiet",
+        ],
+        &["[plot] line = \"nosuchkey\": not a key of the sweep"],
+    );
+    assert!(!o5.join("runs").exists() || std::fs::read_dir(o5.join("runs")).unwrap().count() == 0);
+}

@@ -73,9 +73,22 @@ fn write_error(path: &Path, e: &std::io::Error) -> UserError {
 }
 
 impl AtomicFile {
-    /// Start writing `path`.
+    /// Start writing `path` (a symbolic link there is written through: the user's
+    /// `--output` names the file it wants).
     pub fn create(path: &Path) -> UserResult<Self> {
-        if is_special(path) {
+        Self::open(path, true)
+    }
+
+    /// Start writing the entry `path` of an output folder, a file the program names
+    /// (`report.html`, `runs/<id>.json`): whatever is at the entry is replaced, a
+    /// symbolic link planted there included, never written through.
+    pub fn create_entry(path: &Path) -> UserResult<Self> {
+        Self::open(path, false)
+    }
+
+    fn open(path: &Path, follow_links: bool) -> UserResult<Self> {
+        let link = std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink());
+        if is_special(path) && (follow_links || !link) {
             let file = OpenOptions::new()
                 .write(true)
                 .open(path)
@@ -87,7 +100,11 @@ impl AtomicFile {
                 direct: true,
             });
         }
-        let path = target(path);
+        let path = if follow_links {
+            target(path)
+        } else {
+            path.to_path_buf()
+        };
         let tmp = temporary(&path);
         let file = OpenOptions::new()
             .write(true)
@@ -153,6 +170,54 @@ pub fn write_via_path(path: &Path, draw: impl FnOnce(&Path) -> UserResult<()>) -
     let f = AtomicFile::create(path)?;
     draw(f.temporary_path())?;
     f.commit()
+}
+
+/// Write `bytes` to the entry `path` of an output folder atomically, replacing what is
+/// there (see [`AtomicFile::create_entry`]).
+pub fn write_entry(path: &Path, bytes: &[u8]) -> UserResult<()> {
+    let mut f = AtomicFile::create_entry(path)?;
+    f.write_all(bytes).map_err(|e| write_error(path, &e))?;
+    f.commit()
+}
+
+/// [`write_via_path`] for the entry `path` of an output folder ([`write_entry`]).
+pub fn write_entry_via_path(
+    path: &Path,
+    draw: impl FnOnce(&Path) -> UserResult<()>,
+) -> UserResult<()> {
+    let f = AtomicFile::create_entry(path)?;
+    draw(f.temporary_path())?;
+    f.commit()
+}
+
+/// Whether `a` and `b` are one file: the same device and inode (a hard link, a symbolic
+/// link to it, another spelling of the path), or, for a path that does not exist yet, the
+/// same canonical path.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+        _ => match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+            (Ok(x), Ok(y)) => x == y,
+            _ => false,
+        },
+    }
+}
+
+/// Refuse, before any work, an output (`flag` `output`) that is one of the `inputs`
+/// (`(flag, path)`): writing it would destroy what the command reads.
+pub fn refuse_alias(output: &Path, flag: &str, inputs: &[(&str, &Path)]) -> UserResult<()> {
+    if is_special(output) {
+        return Ok(());
+    }
+    match inputs.iter().find(|(_, input)| same_file(output, input)) {
+        Some((input_flag, input)) => Err(UserError::input(format!(
+            "{flag} {} is the {input_flag} file {}: writing it would destroy the input; choose another output",
+            output.display(),
+            input.display()
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// Check, before any work, that `path` can be written: its folder exists and takes a

@@ -161,7 +161,7 @@ pub fn sweep_store(py: Python<'_>, output: &str, id: &str, run: &str) -> PyResul
         ));
     }
     let path = Path::new(output).join("runs").join(format!("{id}.json"));
-    lqc_io::atomic::write_atomic(&path, run.as_bytes()).map_err(|e| input(py, e))
+    lqc_io::atomic::write_entry(&path, run.as_bytes()).map_err(|e| input(py, e))
 }
 
 /// Rebuild `iterations.csv`, `jobs.csv` and the plots of `spec` in `output` from its run

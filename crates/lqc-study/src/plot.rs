@@ -228,7 +228,7 @@ where
 }
 
 /// Write `<stem>.svg` and `<stem>.png` in `dir`: each drawn in memory (SVG text, an RGB
-/// bitmap encoded as PNG), then written atomically ([`lqc_io::atomic::write_atomic`]), so
+/// bitmap encoded as PNG), then written atomically ([`lqc_io::atomic::write_entry`]), so
 /// a full disk or a missing folder is the writer's one-line error naming the file, not the
 /// drawing backend's.
 fn write_figure(
@@ -250,7 +250,7 @@ fn write_figure(
         &figure,
     )
     .map_err(|e| UserError::failure(format!("cannot draw {}: {e}", svg.display())))?;
-    lqc_io::atomic::write_atomic(&svg, text.as_bytes())?;
+    lqc_io::atomic::write_entry(&svg, text.as_bytes())?;
     let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
     draw_figure(
         BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(),
@@ -268,7 +268,7 @@ fn write_figure(
         image::ColorType::Rgb8,
     )
     .map_err(|e| UserError::failure(format!("cannot encode {}: {e}", png.display())))?;
-    lqc_io::atomic::write_atomic(&png, &encoded)
+    lqc_io::atomic::write_entry(&png, &encoded)
 }
 
 /// Write `<stem>.svg` and `<stem>.png` in `dir`: lines, normalized error on a log axis.

@@ -183,7 +183,7 @@ pub fn write(dir: &Path, page: &Page<'_>) -> UserResult<()> {
         );
     }
     let _ = writeln!(h, "</main>\n</body>\n</html>");
-    lqc_io::atomic::write_atomic(&dir.join("report.html"), h.as_bytes())
+    lqc_io::atomic::write_entry(&dir.join("report.html"), h.as_bytes())
 }
 
 /// The pretty text of `dir/spec.json`, if there is a readable one.
@@ -243,12 +243,20 @@ mod tests {
             "x [click](javascript:alert(1)) <javascript:alert(2)> ![t](http://evil.example/t.png) \
              [JS](JaVaScRiPt:alert(3)) [ok](#figures) ![d](data:image/png;base64,AAAA)",
         );
-        for bad in ["href=\"javascript", "href=\"JaVaScRiPt", "src=\"http", "<img src=\"http"] {
+        for bad in [
+            "href=\"javascript",
+            "href=\"JaVaScRiPt",
+            "src=\"http",
+            "<img src=\"http",
+        ] {
             assert!(!html.contains(bad), "{bad} in {html}");
         }
         assert!(html.contains("click") && html.contains("JS"), "{html}");
         assert!(html.contains("href=\"#figures\""), "{html}");
-        assert!(html.contains("src=\"data:image/png;base64,AAAA\""), "{html}");
+        assert!(
+            html.contains("src=\"data:image/png;base64,AAAA\""),
+            "{html}"
+        );
     }
 
     /// A quoted field keeps its line break and quote: every row keeps its cells.

@@ -41,6 +41,9 @@ fn opt(v: Option<f64>) -> UserResult<Value> {
 pub fn run_cmd(args: &BoundsArgs) -> UserResult<()> {
     if let Some(p) = &args.output {
         lqc_io::atomic::check_writable(p, "--output")?;
+        let mut inputs = vec![("--problem", args.problem.as_path())];
+        inputs.extend(args.policy.as_deref().map(|q| ("--policy", q)));
+        lqc_io::atomic::refuse_alias(p, "--output", &inputs)?;
     }
     let problem = load_problem(&args.problem)?;
     let init = match &args.policy {

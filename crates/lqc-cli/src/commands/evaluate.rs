@@ -27,6 +27,11 @@ pub struct EvaluateArgs {
 pub fn run(args: &EvaluateArgs) -> UserResult<()> {
     if let Some(p) = &args.output {
         lqc_io::atomic::check_writable(p, "--output")?;
+        lqc_io::atomic::refuse_alias(
+            p,
+            "--output",
+            &[("--problem", &args.problem), ("--policy", &args.policy)],
+        )?;
     }
     let problem = load_problem(&args.problem)?;
     let policy = load_policy(&args.policy, &problem)?;

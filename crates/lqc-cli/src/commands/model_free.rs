@@ -88,7 +88,9 @@ pub fn settings_from(a: &ModelFreeArgs) -> UserResult<(Algorithm, RunSettings)> 
 
 /// Run `lqc model-free`.
 pub fn run_cmd(a: &ModelFreeArgs) -> UserResult<()> {
-    a.out.check_writable()?;
+    let mut inputs = vec![("--problem", a.problem.as_path())];
+    inputs.extend(a.policy.as_deref().map(|q| ("--policy", q)));
+    a.out.check_writable(&inputs)?;
     let problem: Lqc = load_problem(&a.problem)?;
     let init = match &a.policy {
         Some(p) => Init::Policy(load_policy(p, &problem)?),

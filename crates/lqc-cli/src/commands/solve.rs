@@ -25,6 +25,7 @@ pub struct SolveArgs {
 pub fn run(args: &SolveArgs) -> UserResult<()> {
     if let Some(p) = &args.output {
         lqc_io::atomic::check_writable(p, "--output")?;
+        lqc_io::atomic::refuse_alias(p, "--output", &[("--problem", &args.problem)])?;
     }
     let problem = load_problem(&args.problem)?;
     let opt = solve_optimal_with(

@@ -68,13 +68,14 @@ impl RunFlags {
 }
 
 impl OutputFlags {
-    /// Check, before any work, that `--output` and `--csv` can be written.
-    pub fn check_writable(&self) -> UserResult<()> {
-        if let Some(p) = &self.output {
-            lqc_io::atomic::check_writable(p, "--output")?;
-        }
-        if let Some(p) = &self.csv {
-            lqc_io::atomic::check_writable(p, "--csv")?;
+    /// Check, before any work, that `--output` and `--csv` can be written and are none of
+    /// the command's `inputs` (`(flag, path)`).
+    pub fn check_writable(&self, inputs: &[(&str, &std::path::Path)]) -> UserResult<()> {
+        for (flag, path) in [("--output", &self.output), ("--csv", &self.csv)] {
+            if let Some(p) = path {
+                lqc_io::atomic::check_writable(p, flag)?;
+                lqc_io::atomic::refuse_alias(p, flag, inputs)?;
+            }
         }
         Ok(())
     }
@@ -136,7 +137,9 @@ pub fn algorithm_from(args: &TrainArgs) -> UserResult<Algorithm> {
 
 /// Run and write the history.
 pub fn run_cmd(args: &TrainArgs) -> UserResult<()> {
-    args.run.out.check_writable()?;
+    let mut inputs = vec![("--problem", args.problem.as_path())];
+    inputs.extend(args.policy.as_deref().map(|q| ("--policy", q)));
+    args.run.out.check_writable(&inputs)?;
     let problem = load_problem(&args.problem)?;
     let algorithm = algorithm_from(args)?;
     let mut job = Job::new(algorithm);

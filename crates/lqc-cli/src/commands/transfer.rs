@@ -37,7 +37,9 @@ pub struct TransferArgs {
 
 /// Run the transfer and write the run with the bound.
 pub fn run_cmd(args: &TransferArgs) -> UserResult<()> {
-    args.run.out.check_writable()?;
+    let mut inputs = vec![("--problem", args.problem.as_path())];
+    inputs.extend(args.target.as_deref().map(|q| ("--target", q)));
+    args.run.out.check_writable(&inputs)?;
     let source = load_problem(&args.problem)?;
     let (target, target_json) = match (&args.target, &args.perturb) {
         (Some(t), _) => {

@@ -83,7 +83,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
         "stabilizing_start": "K = the optimal gain of the same system with 100 R, Sigma0 = I",
         "model_free": {"n": 4, "k": 2, "target": 2.0, "algorithm": "ipo (library defaults)", "seed": 1},
     });
-    lqc_io::atomic::write_atomic(
+    lqc_io::atomic::write_entry(
         &dir.join("spec.json"),
         lqc_io::output::render(&spec).as_bytes(),
     )?;
@@ -215,7 +215,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
             last.normalized_error
         );
     }
-    lqc_io::atomic::write_atomic(&dir.join("anneal.csv"), csv.as_bytes())?;
+    lqc_io::atomic::write_entry(&dir.join("anneal.csv"), csv.as_bytes())?;
     plot(
         dir,
         "anneal",

@@ -32,7 +32,7 @@ pub(crate) fn finish(
     start: std::time::Instant,
     interrupted: bool,
 ) -> UserResult<()> {
-    lqc_io::atomic::write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
+    lqc_io::atomic::write_entry(&dir.join("summary.md"), summary.as_bytes())?;
     crate::report::write(
         dir,
         &crate::report::Page {

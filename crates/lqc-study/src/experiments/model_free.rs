@@ -230,7 +230,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
         "rng": format!("run seed s: {}", lqc::model_free::seeds::description()),
         "reporting": "exact normalized error (C - C*)/|C*| of each iterate against state-steps simulated; the learners see only the simulator",
     });
-    lqc_io::atomic::write_atomic(
+    lqc_io::atomic::write_entry(
         &dir.join("spec.json"),
         lqc_io::output::render(&spec).as_bytes(),
     )?;
@@ -283,7 +283,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
         }
     }
     let interrupted = watch.cancelled();
-    lqc_io::atomic::write_atomic(&dir.join("model_free.csv"), csv.as_bytes())?;
+    lqc_io::atomic::write_entry(&dir.join("model_free.csv"), csv.as_bytes())?;
 
     let mut summary = String::new();
     let mut figures: Vec<String> = Vec::new();

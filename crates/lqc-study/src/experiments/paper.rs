@@ -299,7 +299,7 @@ fn write_csv(dir: &Path, stem: &str, runs: &[Labelled]) -> UserResult<()> {
         }
     }
     let path = dir.join(format!("{stem}.csv"));
-    lqc_io::atomic::write_atomic(&path, s.as_bytes())
+    lqc_io::atomic::write_entry(&path, s.as_bytes())
 }
 
 fn interrupted(runs: &[Labelled]) -> bool {
@@ -319,7 +319,7 @@ pub fn run(args: &Options, watch: Watch<'_>) -> UserResult<()> {
     let dir = &args.output;
     lqc_io::atomic::check_folder(dir, "--output")?;
     let spec_path = dir.join("spec.json");
-    lqc_io::atomic::write_atomic(&spec_path, lqc_io::output::render(&spec.json()).as_bytes())?;
+    lqc_io::atomic::write_entry(&spec_path, lqc_io::output::render(&spec.json()).as_bytes())?;
     let start = Instant::now();
 
     let (n, k, seed) = spec.fig1;

@@ -172,7 +172,14 @@ pub fn write(dir: &Path, sweep: &Sweep, errors: &Errors) -> UserResult<Vec<Strin
         } else {
             format!("{} ({}): median, 10-90%", sweep.name, what.join(", "))
         };
-        let stem = slug(g);
+        // Two groups whose names map to one file name (`a+b`, `a-b`) get distinct files.
+        let base = slug(g);
+        let mut stem = base.clone();
+        let mut n = 1;
+        while stems.contains(&stem) {
+            n += 1;
+            stem = format!("{base}-{n}");
+        }
         plot_bands_linear(&plots, &stem, &title, "iteration", &bands)?;
         stems.push(stem);
     }

@@ -65,6 +65,15 @@ impl Plan {
     pub fn new(spec: &Path, dir: &Path) -> UserResult<Self> {
         let sweep = Sweep::load(spec)?;
         lqc_io::atomic::check_folder(dir, "--output")?;
+        // The folder's own sweep.json is the sweep's record: never the user's spec.
+        lqc_io::atomic::refuse_alias(&dir.join("sweep.json"), "--output", &[("spec", spec)])
+            .map_err(|_| {
+                UserError::input(format!(
+                    "{}: the spec is the output folder's sweep.json, which the sweep writes (its spec and job list): keep the spec outside {}",
+                    spec.display(),
+                    dir.display()
+                ))
+            })?;
         let lock = lock::FolderLock::take(dir)?;
         let runs_dir = dir.join("runs");
         std::fs::create_dir_all(&runs_dir).map_err(|e| {
@@ -81,7 +90,7 @@ impl Plan {
             "columns": sweep.columns,
             "jobs": list,
         });
-        lqc_io::atomic::write_atomic(
+        lqc_io::atomic::write_entry(
             &dir.join("sweep.json"),
             lqc_io::output::render(&meta).as_bytes(),
         )?;
@@ -114,7 +123,7 @@ impl Plan {
     /// Write job `i`'s run file.
     pub fn store(&mut self, i: usize, run: &Value) -> UserResult<()> {
         let path = run_path(&self.dir, &self.sweep.jobs[i].id);
-        lqc_io::atomic::write_atomic(&path, lqc_io::output::render(run).as_bytes())?;
+        lqc_io::atomic::write_entry(&path, lqc_io::output::render(run).as_bytes())?;
         self.done[i] = Some(is_failure(run));
         Ok(())
     }

@@ -155,8 +155,8 @@ pub fn write(
             its.push('\n');
         }
     }
-    lqc_io::atomic::write_atomic(&dir.join("iterations.csv"), its.as_bytes())?;
-    lqc_io::atomic::write_atomic(&dir.join("jobs.csv"), jobs.as_bytes())?;
+    lqc_io::atomic::write_entry(&dir.join("iterations.csv"), its.as_bytes())?;
+    lqc_io::atomic::write_entry(&dir.join("jobs.csv"), jobs.as_bytes())?;
     Ok((errors, jobs))
 }
 

@@ -241,6 +241,17 @@ impl Sweep {
         run_keys.sort();
         run_keys.dedup();
         columns.extend(run_keys);
+        // Every setting is checked before any job runs, the plots' too.
+        if let Some(line) = plot.line.as_ref().filter(|l| !columns.contains(l)) {
+            return Err(bad(
+                path,
+                format!(
+                    "[plot] line = {:?}: not a key of the sweep (keys: {})",
+                    lqc::error::cut(line),
+                    columns.join(", ")
+                ),
+            ));
+        }
 
         let mut jobs = Vec::new();
         for (r, run) in runs.iter().enumerate() {
