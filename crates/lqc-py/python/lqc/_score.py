@@ -1,17 +1,27 @@
 """A score for any agent: its entropy-regularized cost on a problem's true dynamics, by Monte
 Carlo with the optimal policy as a control variate, against the exact optimum."""
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from ._errors import InvalidInputError
+from ._errors import InvalidInputError, NotStabilizingError
 
 __all__ = ["Score", "score"]
 
 #: Rollouts are long enough that the discounted tail after them is below this fraction of
 #: the per-step cost scale: ``gamma^horizon <= TAIL``.
 TAIL = 1e-8
+
+#: The most steps a rollout of ``lqc.score`` takes; a discount whose default horizon
+#: (``gamma^horizon <= TAIL``) needs more is refused with the count it needs.
+MAX_HORIZON = 100_000
+
+#: Steps from which the closed loop's growth is judged: over the horizon's second half, the
+#: discounted second moment ``gamma^t mean |x_t|^2`` of a stabilizing agent decays; one that
+#: grows means ``rho(sqrt(gamma) (A - B K)) >= 1`` for a linear agent, an infinite cost.
+MIN_GROWTH_STEPS = 20
 
 
 @dataclass(frozen=True)
@@ -47,6 +57,31 @@ class Score:
 def _sqrt_psd(W):
     w, V = np.linalg.eigh((W + W.T) / 2)
     return (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+
+
+def _real_output(v, shape, name, t):
+    """What ``policy(X)`` returned as ``name``: a real (not complex, not boolean) array of
+    exactly ``shape``, never reshaped."""
+    a = np.asarray(v)
+    if a.dtype.kind not in "fiu" or a.shape != shape:
+        raise InvalidInputError(f"policy(X) returned {name} of shape {a.shape} and dtype {a.dtype} at step {t}; "
+                                f"expected a real array of shape {shape}")
+    return a.astype(np.float64)
+
+
+def _check_growth(moments):
+    """Refuse a closed loop whose discounted second moment grows over the horizon's second
+    half (see ``MIN_GROWTH_STEPS``)."""
+    h = len(moments)
+    if h < MIN_GROWTH_STEPS:
+        return
+    mid, end = moments[h // 2], moments[-1]
+    if mid > 0 and end >= mid:
+        rate = (end / mid) ** (1.0 / (h - 1 - h // 2))
+        raise NotStabilizingError(
+            f"the agent's closed loop diverges: gamma^t mean |x_t|^2 grows by {rate:.4g}x a step over steps "
+            f"{h // 2}-{h - 1} ({mid:.3g} to {end:.3g}; a stabilizing agent's decays): its cost is infinite",
+            float("nan"))
 
 
 def _gaussian_agent(policy, seed):
@@ -92,7 +127,9 @@ def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
         Rollouts (default 1000).
     horizon : int, optional
         Steps a rollout (default: the smallest with ``gamma^horizon <= 1e-8``, so that the
-        discounted tail is far below the interval).
+        discounted tail is far below the interval; at most ``MAX_HORIZON`` = 100 000). A
+        horizon with ``gamma^horizon > 1e-8`` gives a warning: the tail beyond it is not
+        in the score.
     seed : int
         Seed of the initial states, the process noise and the optimal policy's actions.
 
@@ -103,7 +140,14 @@ def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
     Raises
     ------
     InvalidInputError
-        A bad argument, or a policy that returns the wrong shapes or non-finite values.
+        A bad argument (a discount whose default horizon would exceed ``MAX_HORIZON``
+        among them), or a policy that returns actions that are not a real ``(m, k)``
+        array, log-densities that are not a real ``(m,)`` array, or non-finite values.
+    NotStabilizingError
+        The agent's closed loop diverges: its states grow without bound, or the
+        discounted second moment ``gamma^t mean |x_t|^2`` grows over the horizon's second
+        half (it decays for a stabilizing agent). Its cost is infinite;
+        ``.spectral_radius`` is NaN (a black-box agent has none to report).
 
     Examples
     --------
@@ -120,19 +164,30 @@ def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
     >>> bool(abs(s.normalized_error) <= 3 * s.ci95)
     True
     """
-    from . import Policy, Problem
-    if isinstance(policy, Policy):
-        policy = _gaussian_agent(policy, seed)
+    from . import Policy, Problem, _integer
     if not isinstance(problem, Problem):
         raise InvalidInputError(f"problem must be an lqc.Problem, got {type(problem).__name__}")
-    if int(rollouts) != rollouts or rollouts < 2:
-        raise InvalidInputError(f"rollouts must be an integer of at least 2, got {rollouts}")
+    m, seed = _integer(rollouts, "rollouts", 2), _integer(seed, "seed")
+    if isinstance(policy, Policy):
+        policy = _gaussian_agent(policy, seed)
+    if not callable(policy):
+        raise InvalidInputError(f"policy must be a callable X -> (U, log_prob) or an lqc.Policy, "
+                                f"got {type(policy).__name__}")
     gamma, tau, n, k = problem.gamma, problem.tau, problem.n, problem.k
     if horizon is None:
-        horizon = int(math.ceil(math.log(TAIL) / math.log(gamma)))
-    if int(horizon) != horizon or horizon < 1:
-        raise InvalidInputError(f"horizon must be a positive integer, got {horizon}")
-    m, horizon = int(rollouts), int(horizon)
+        need = math.ceil(math.log(TAIL) / math.log(gamma))
+        if need > MAX_HORIZON:
+            raise InvalidInputError(f"gamma = {gamma!r}: the default horizon (gamma^h <= {TAIL:g}) is {need:.3g} "
+                                    f"steps, more than the {MAX_HORIZON} lqc.score simulates; give horizon= "
+                                    f"(the tail gamma^h beyond it is then not in the score)")
+        horizon = int(need)
+    else:
+        horizon = _integer(horizon, "horizon", 1)
+        if horizon > MAX_HORIZON:
+            raise InvalidInputError(f"horizon = {horizon}: more than the {MAX_HORIZON} steps lqc.score simulates")
+        if gamma ** horizon > TAIL:
+            warnings.warn(f"lqc.score: horizon = {horizon} leaves gamma^h = {gamma ** horizon:.3g} > {TAIL:g}: the "
+                          f"discounted tail beyond it is not in the score", stacklevel=2)
     opt = problem.solve()
     A, B, Q, R = problem.A, problem.B, problem.Q, problem.R
     W_sqrt, D0_chol = _sqrt_psd(problem.W), np.linalg.cholesky(problem.D0)
@@ -143,15 +198,12 @@ def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
     Xo = X.copy()
     diff = np.zeros(m)
     disc = 1.0
+    moments = np.zeros(horizon)
     for t in range(horizon):
         out = policy(X.copy())
         if not (isinstance(out, tuple) and len(out) == 2):
             raise InvalidInputError("policy(X) must return a pair (U, log_prob)")
-        U = np.asarray(out[0], dtype=np.float64).reshape(m, -1) if np.size(out[0]) == m * k else None
-        logp = np.asarray(out[1], dtype=np.float64).reshape(-1)
-        if U is None or logp.shape != (m,):
-            raise InvalidInputError(f"policy(X) returned U of shape {np.shape(out[0])} and log_prob of shape "
-                                    f"{np.shape(out[1])} at step {t}; expected ({m}, {k}) and ({m},)")
+        U, logp = _real_output(out[0], (m, k), "U", t), _real_output(out[1], (m,), "log_prob", t)
         if not (np.isfinite(U).all() and np.isfinite(logp).all()):
             raise InvalidInputError(f"policy(X) returned a non-finite action or log-density at step {t}")
         Z = rng.standard_normal((m, k))
@@ -165,7 +217,10 @@ def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
         Xo = Xo @ A.T + Uo @ B.T + w
         disc *= gamma
         if not np.isfinite(X).all():
-            raise InvalidInputError(f"the agent's states diverged at step {t}: it does not stabilize the system")
+            raise NotStabilizingError(f"the agent's states diverged (beyond floating point) at step {t}: it does not "
+                                      f"stabilize the system, its cost is infinite", float("nan"))
+        moments[t] = disc * float(np.mean(np.einsum("ij,ij->i", X, X)))
+    _check_growth(moments)
     mean = float(diff.mean())
     half = 1.96 * float(diff.std(ddof=1)) / math.sqrt(m)
     scale = abs(opt.cost)
