@@ -68,7 +68,9 @@ enum Command {
 fn set_threads(threads: Option<usize>) -> Result<(), UserError> {
     let t = match threads {
         Some(0) => return Err(UserError::input("--threads must be at least 1")),
-        Some(t) => t,
+        Some(t) => {
+            lqc::checked_threads("--threads", t).map_err(|e| UserError::input(e.to_string()))?
+        }
         None if std::env::var_os("LQC_THREADS").is_none() => return Ok(()),
         None => lqc::default_threads().map_err(|e| UserError::input(e.to_string()))?,
     };

@@ -852,3 +852,94 @@ fn plot_groups_keep_their_files_and_plot_settings_are_checked_first() {
     );
     assert!(!o5.join("runs").exists() || std::fs::read_dir(o5.join("runs")).unwrap().count() == 0);
 }
+
+/// A thread count above the documented maximum (8 a core) is exit 2 at once, from the
+/// flag and from `LQC_THREADS`, instead of starting thousands of threads (case 15).
+#[test]
+fn a_thread_count_above_the_maximum_is_refused_at_once() {
+    let d = TempDir::new().unwrap();
+    let p = write(d.path(), "p.json", GOOD);
+    let start = Instant::now();
+    fails(
+        &[
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--threads",
+            "100000",
+        ],
+        &["--threads = 100000: at most", "per core"],
+    );
+    let out = lqc()
+        .env("LQC_THREADS", "100000")
+        .args(["solve", "--problem", p.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("LQC_THREADS = 100000: at most"));
+    assert!(start.elapsed() < Duration::from_secs(10));
+    succeeds(&["solve", "--problem", p.to_str().unwrap(), "--threads", "8"]);
+}
+
+/// Messages name what is wrong without echoing a huge user value, blame no K step for a
+/// start that is not stabilizing, and say why an existing output cannot be replaced
+/// (case 17).
+#[test]
+fn messages_are_bounded_and_say_what_failed() {
+    let d = TempDir::new().unwrap();
+    let huge = "x".repeat(1_000_000);
+    let spec = write(
+        d.path(),
+        "big.toml",
+        &format!("[problem]\nn = 2\nk = 1\n[[run]]\nalgorithm = \"{huge}\"\n"),
+    );
+    let out = lqc()
+        .args(["sweep", spec.to_str().unwrap(), "--output"])
+        .arg(d.path().join("o"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.len() < 2000 && err.contains("more characters"),
+        "{} bytes",
+        err.len()
+    );
+    let u = d.path().join("u.json");
+    succeeds(&[
+        "generate",
+        "--n",
+        "4",
+        "--k",
+        "2",
+        "--seed",
+        "1",
+        "--a-scale",
+        "3",
+        "--output",
+        u.to_str().unwrap(),
+    ]);
+    fails(
+        &[
+            "train",
+            "--problem",
+            u.to_str().unwrap(),
+            "--algorithm",
+            "ipo",
+            "--quiet",
+        ],
+        &["K0 = 0.01: K is not stabilizing", "--anneal"],
+    );
+    if Path::new("/proc/version").exists() {
+        fails(
+            &[
+                "solve",
+                "--problem",
+                u.to_str().unwrap(),
+                "--output",
+                "/proc/version",
+            ],
+            &["exists, but the folder /proc takes no new file"],
+        );
+    }
+}

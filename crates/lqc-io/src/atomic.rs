@@ -252,11 +252,21 @@ pub fn check_writable(path: &Path, flag: &str) -> UserResult<()> {
         )));
     }
     let probe = AtomicFile::create(path).map_err(|e| {
-        UserError::input(format!(
-            "{flag} {}: {}",
-            path.display(),
-            e.message.trim_start_matches("cannot write ")
-        ))
+        let reason = e.message.rsplit(": ").next().unwrap_or("").to_string();
+        if path.exists() {
+            // The file is there; what fails is the new file beside it that replaces it.
+            UserError::input(format!(
+                "{flag} {}: exists, but the folder {} takes no new file ({reason}), so it cannot be replaced",
+                path.display(),
+                dir.display()
+            ))
+        } else {
+            UserError::input(format!(
+                "{flag} {}: {}",
+                path.display(),
+                e.message.trim_start_matches("cannot write ")
+            ))
+        }
     })?;
     drop(probe);
     Ok(())

@@ -69,7 +69,8 @@ pub fn sweep_local<'py>(
                 "threads must be at least 1".into(),
             ))
         }
-        Some(t) => t,
+        Some(t) => lqc::checked_threads("threads", t)
+            .map_err(|e| crate::raise(py, "InvalidInputError", e.to_string()))?,
         None => lqc::default_threads()
             .map_err(|e| crate::raise(py, "InvalidInputError", e.to_string()))?,
     };

@@ -82,3 +82,15 @@ def test_seed_rollouts_and_horizon_are_checked_as_everywhere(kw, message):
     args.update(kw)
     with pytest.raises(lqc.InvalidInputError, match=message):
         lqc.score(_optimal(p), p, **args)
+
+
+def test_a_thread_count_above_the_maximum_is_refused_at_once():
+    import time
+    p = lqc.generate(3, 1, seed=1)
+    start = time.monotonic()
+    with pytest.raises(lqc.InvalidInputError, match="threads = 100000: at most"):
+        p.train("ipo", iterations=1, threads=100000)
+    with pytest.raises(lqc.InvalidInputError, match="threads = 100000: at most"):
+        p.model_free("ipo", iterations=1, threads=100000)
+    assert time.monotonic() - start < 5
+    assert len(p.train("ipo", iterations=1, threads=2).costs) == 2

@@ -286,7 +286,7 @@ pub enum AlgorithmError {
         halvings: usize,
     },
     /// The K-step left `K` not stabilizing.
-    #[error("the K step{} left K not stabilizing: rho(sqrt(gamma)(A - B K)) = {} >= 1{}", .eta1.map(|e| format!(" with eta1 = {e:e}")).unwrap_or_default(), num(*.spectral_radius), if .eta1.is_some() { "; lower eta1" } else { "" })]
+    #[error("{}: rho(sqrt(gamma)(A - B K)) = {} >= 1{}", .eta1.map(|e| format!("the K step with eta1 = {e:e} left K not stabilizing")).unwrap_or_else(|| "K is not stabilizing".into()), num(*.spectral_radius), if .eta1.is_some() { "; lower eta1" } else { "" })]
     NotStabilizing {
         spectral_radius: f64,
         eta1: Option<f64>,

@@ -20,18 +20,48 @@ use crate::error::SettingsError;
 /// `LQC_THREADS` if set to a positive integer, else the number of cores.
 pub fn default_threads() -> Result<usize, SettingsError> {
     match std::env::var("LQC_THREADS") {
-        Ok(v) => v
-            .trim()
-            .parse::<usize>()
-            .ok()
-            .filter(|&t| t >= 1)
-            .ok_or(SettingsError::Unknown {
-                setting: "LQC_THREADS",
-                value: v,
-                expected: "a positive integer",
-            }),
-        Err(_) => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+        Ok(v) => {
+            let t = v.trim().parse::<usize>().ok().filter(|&t| t >= 1).ok_or(
+                SettingsError::Unknown {
+                    setting: "LQC_THREADS",
+                    value: crate::error::cut(&v),
+                    expected: "a positive integer",
+                },
+            )?;
+            checked_threads("LQC_THREADS", t)
+        }
+        Err(_) => Ok(cores()),
     }
+}
+
+/// The machine's cores (1 when it cannot say).
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The most threads a call takes: [`MAX_THREADS_PER_CORE`] times the machine's cores
+/// (more only slows it down, and a pool of thousands takes seconds to start).
+pub fn max_threads() -> usize {
+    MAX_THREADS_PER_CORE * cores()
+}
+
+/// Threads a call may take per core of the machine ([`max_threads`]).
+pub const MAX_THREADS_PER_CORE: usize = 8;
+
+/// `threads` from `setting` (`--threads`, `LQC_THREADS`, `threads=`), checked: at least 1
+/// and at most [`max_threads`].
+pub fn checked_threads(setting: &'static str, threads: usize) -> Result<usize, SettingsError> {
+    if threads == 0 {
+        return Err(SettingsError::Zero { setting });
+    }
+    let max = max_threads();
+    if threads > max {
+        return Err(SettingsError::Malformed(format!(
+            "{setting} = {threads}: at most {max} ({MAX_THREADS_PER_CORE} per core of the {} this machine has)",
+            cores()
+        )));
+    }
+    Ok(threads)
 }
 
 /// An evaluation of a policy (`evaluate`, `evaluate_value`) of a problem
@@ -120,8 +150,7 @@ pub fn for_model_free_batch<T>(rollouts: usize, f: impl FnOnce() -> T) -> T {
 /// `threads`, or [`default_threads`] for `None`; 0 is an error.
 fn resolve(threads: Option<usize>) -> Result<usize, SettingsError> {
     match threads {
-        Some(0) => Err(SettingsError::Zero { setting: "threads" }),
-        Some(t) => Ok(t),
+        Some(t) => checked_threads("threads", t),
         None => default_threads(),
     }
 }

@@ -108,6 +108,8 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
     (2, 2, 0)
     """
     spec, output = os.fspath(spec), os.fspath(output)
+    if client is not None and jobs is not None:
+        raise InvalidInputError("jobs= applies to a local sweep; a Dask sweep runs one task per job")
     own = _own_learners(spec, output, learners, threads)
     if client is None:
         try:
@@ -117,8 +119,6 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
             if isinstance(getattr(e, "partial", None), dict):
                 setattr(e, "partial", _report(getattr(e, "partial")))
             raise
-    if jobs is not None:
-        raise InvalidInputError("jobs= applies to a local sweep; a Dask sweep runs one task per job")
     from dask.distributed import as_completed
 
     pending = _lqc.sweep_plan(spec, output)

@@ -350,7 +350,13 @@ fn check_memory(spec: &RunSpec, n: usize, k: usize, gamma: f64) -> UserResult<()
 fn given_summary(given: &Map<String, Value>) -> String {
     given
         .iter()
-        .map(|(k, v)| format!("{k} = {v}"))
+        .map(|(k, v)| {
+            format!(
+                "{} = {}",
+                lqc::error::cut(k),
+                lqc::error::cut(&v.to_string())
+            )
+        })
         .collect::<Vec<_>>()
         .join(", ")
 }
