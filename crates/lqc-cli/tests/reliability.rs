@@ -943,3 +943,68 @@ fn messages_are_bounded_and_say_what_failed() {
         );
     }
 }
+
+/// The folder lock is the kernel's (`flock` on an open file): two sweeps started at the
+/// same instant never both run (the second is exit 2 naming the holder), and a lock file
+/// left by a killed sweep holds nothing (cases 6 and 7).
+#[test]
+fn two_sweeps_started_together_never_both_run_and_no_lock_is_stale() {
+    let d = TempDir::new().unwrap();
+    let spec = write(
+        d.path(),
+        "slow.toml",
+        "[problem]\nn = 6\nk = 3\nseed = [1, 2]\n[[run]]\nalgorithm = \"model-free-rpg\"\niterations = 40\nrollouts = 2000\n",
+    );
+    for attempt in 0..5 {
+        let out = d.path().join(format!("o{attempt}"));
+        let start = |_: usize| {
+            Std::new(bin())
+                .args([
+                    "sweep",
+                    spec.to_str().unwrap(),
+                    "--output",
+                    out.to_str().unwrap(),
+                    "--quiet",
+                ])
+                .env("LQC_THREADS", "1")
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        };
+        let (a, b) = (start(0), start(1));
+        let outs = [a.wait_with_output().unwrap(), b.wait_with_output().unwrap()];
+        let codes: Vec<Option<i32>> = outs.iter().map(|o| o.status.code()).collect();
+        let refused: Vec<String> = outs
+            .iter()
+            .filter(|o| o.status.code() == Some(2))
+            .map(|o| String::from_utf8_lossy(&o.stderr).to_string())
+            .collect();
+        assert!(
+            codes.contains(&Some(0)),
+            "attempt {attempt}: {codes:?} {refused:?}"
+        );
+        // Either the second was refused (naming the holder once it has written its pid),
+        // or it came after the first had finished and found every job done.
+        for r in &refused {
+            assert!(
+                r.contains("another lqc sweep") && r.contains("is writing there"),
+                "{r}"
+            );
+        }
+    }
+    // A lock file a killed sweep left behind (the kernel released its lock) holds nothing.
+    let out = d.path().join("stale");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(
+        out.join(".lqc-sweep.lock"),
+        "pid 4000000, since 0 s after the epoch",
+    )
+    .unwrap();
+    succeeds(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--output",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+}

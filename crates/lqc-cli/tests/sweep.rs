@@ -520,9 +520,10 @@ fn one_sweep_at_a_time_in_a_folder_and_no_stale_plots() {
         ])
         .spawn()
         .unwrap();
+    // The holder writes its pid once it holds the lock.
     let lock = out.join(".lqc-sweep.lock");
     for _ in 0..200 {
-        if lock.exists() {
+        if std::fs::read_to_string(&lock).is_ok_and(|s| s.starts_with("pid")) {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
@@ -539,7 +540,7 @@ fn one_sweep_at_a_time_in_a_folder_and_no_stale_plots() {
     );
     let _ = first.kill();
     let _ = first.wait();
-    // The killed sweep's lock is stale: the next sweep takes it over.
+    // The kernel released the killed sweep's lock: the next sweep takes it.
     sweep(&short, &out);
     let one = write(
         d.path(),
@@ -552,5 +553,8 @@ fn one_sweep_at_a_time_in_a_folder_and_no_stale_plots() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert!(plots.iter().all(|p| p.starts_with("all.")), "{plots:?}");
-    assert!(!lock.exists());
+    // The lock file stays (removing it could let two sweeps hold locks on two files);
+    // no lock is held on it.
+    let f = std::fs::File::open(&lock).unwrap();
+    assert!(f.try_lock().is_ok(), "nobody holds the lock");
 }

@@ -84,6 +84,8 @@ fn _lqc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::sweep_plan, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_job, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_job_with, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_lock, m)?)?;
+    m.add_class::<sweep::SweepLock>()?;
     m.add_function(wrap_pyfunction!(sweep::sweep_store, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_tables, m)?)?;
     Ok(())

@@ -41,11 +41,58 @@ fn report<'py>(py: Python<'py>, r: &Report, output: &str) -> PyResult<Bound<'py,
     Ok(d)
 }
 
+/// The held lock of an output folder for one `lqc.sweep` call: its plan, the jobs it
+/// runs (here or on Dask), their run files and the tables are written under it, and no
+/// other sweep (another process, or another thread's call) writes there meanwhile.
+#[pyclass(module = "lqc._lqc")]
+pub struct SweepLock {
+    lock: std::sync::Mutex<Option<lqc_study::sweep::lock::FolderLock>>,
+}
+
+#[pymethods]
+impl SweepLock {
+    /// Release the lock (also when the object is dropped).
+    fn release(&self) {
+        if let Ok(mut l) = self.lock.lock() {
+            l.take();
+        }
+    }
+}
+
+/// Take the lock of the folder `output` (created if needed) for one call.
+#[pyfunction]
+pub fn sweep_lock(py: Python<'_>, output: &str) -> PyResult<SweepLock> {
+    let dir = Path::new(output);
+    lqc_io::atomic::check_folder(dir, "output").map_err(|e| input(py, e))?;
+    let lock = lqc_study::sweep::lock::FolderLock::take(dir).map_err(|e| input(py, e))?;
+    Ok(SweepLock {
+        lock: std::sync::Mutex::new(Some(lock)),
+    })
+}
+
+/// The plan of `spec` in `output`, under `lock` when the call holds one.
+fn plan_of(py: Python<'_>, spec: &str, output: &str, lock: Option<&SweepLock>) -> PyResult<Plan> {
+    let (spec, dir) = (Path::new(spec), Path::new(output));
+    let plan = match lock {
+        None => Plan::new(spec, dir),
+        Some(l) => {
+            let guard = l.lock.lock().map_err(|_| {
+                crate::raise(py, "InvalidInputError", "the sweep lock is poisoned".into())
+            })?;
+            match guard.as_ref() {
+                Some(held) => Plan::new_under(spec, dir, held),
+                None => Plan::new(spec, dir),
+            }
+        }
+    };
+    plan.map_err(|e| input(py, e))
+}
+
 /// Run the sweep `spec` into `output` on this machine (`lqc sweep`); returns the report.
 /// Ctrl-C stops it after the jobs in flight (they are not recorded), writes the tables of
 /// what is done and raises KeyboardInterrupt with the report as `.partial`.
 #[pyfunction]
-#[pyo3(signature = (spec, output, jobs=None, threads=None, quiet=true))]
+#[pyo3(signature = (spec, output, jobs=None, threads=None, quiet=true, lock=None))]
 pub fn sweep_local<'py>(
     py: Python<'py>,
     spec: &str,
@@ -53,6 +100,7 @@ pub fn sweep_local<'py>(
     jobs: Option<usize>,
     threads: Option<usize>,
     quiet: bool,
+    lock: Option<&SweepLock>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if jobs == Some(0) {
         return Err(crate::raise(
@@ -74,7 +122,7 @@ pub fn sweep_local<'py>(
         None => lqc::default_threads()
             .map_err(|e| crate::raise(py, "InvalidInputError", e.to_string()))?,
     };
-    let mut plan = Plan::new(Path::new(spec), Path::new(output)).map_err(|e| input(py, e))?;
+    let mut plan = plan_of(py, spec, output, lock)?;
     let cancel = lqc::CancelToken::new();
     let mut signal: Option<PyErr> = None;
     let notes = Notes(!quiet);
@@ -109,8 +157,14 @@ pub fn sweep_local<'py>(
 /// The jobs of `spec` not yet done in `output`, largest first, as `(id, job_json)`; writes
 /// `output/sweep.json` and creates `output/runs/`.
 #[pyfunction]
-pub fn sweep_plan(py: Python<'_>, spec: &str, output: &str) -> PyResult<Vec<(String, String)>> {
-    let plan = Plan::new(Path::new(spec), Path::new(output)).map_err(|e| input(py, e))?;
+#[pyo3(signature = (spec, output, lock=None))]
+pub fn sweep_plan(
+    py: Python<'_>,
+    spec: &str,
+    output: &str,
+    lock: Option<&SweepLock>,
+) -> PyResult<Vec<(String, String)>> {
+    let plan = plan_of(py, spec, output, lock)?;
     Ok(plan
         .pending()
         .into_iter()
@@ -168,12 +222,14 @@ pub fn sweep_store(py: Python<'_>, output: &str, id: &str, run: &str) -> PyResul
 /// Rebuild `iterations.csv`, `jobs.csv` and the plots of `spec` in `output` from its run
 /// files; returns the report.
 #[pyfunction]
+#[pyo3(signature = (spec, output, lock=None))]
 pub fn sweep_tables<'py>(
     py: Python<'py>,
     spec: &str,
     output: &str,
+    lock: Option<&SweepLock>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let plan = Plan::new(Path::new(spec), Path::new(output)).map_err(|e| input(py, e))?;
+    let plan = plan_of(py, spec, output, lock)?;
     let plots = py
         .detach(|| plan.write_tables(None))
         .map_err(|e| input(py, e))?;

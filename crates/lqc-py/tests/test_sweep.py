@@ -4,6 +4,8 @@ import csv
 import os
 import shutil
 import subprocess
+import threading
+import time
 
 import pytest
 from dask.distributed import Client, LocalCluster
@@ -160,3 +162,63 @@ record_gradients = false
     assert len(os.listdir(runs)) == partial.done, "the jobs in flight are not recorded"
     again = lqc.sweep(p, out, threads=2)
     assert again.before == partial.done and again.done == 12 and not again.interrupted
+
+
+SLOW = ('[problem]\nn = 6\nk = 3\nseed = [1, 2]\n[[run]]\nalgorithm = "model-free-rpg"\niterations = 40\n'
+        'rollouts = 2000\n')
+
+
+def test_two_threads_calls_into_one_folder_exclude_each_other(tmp_path):
+    # The folder's lock is per call, not per process: the second call is refused, naming
+    # the holder, while the first runs every job once.
+    spec = tmp_path / "slow.toml"
+    spec.write_text(SLOW)
+    results, errors = {}, {}
+
+    def call(i):
+        try:
+            results[i] = lqc.sweep(spec, tmp_path / "out", jobs=1, threads=1)
+        except lqc.InvalidInputError as e:
+            errors[i] = str(e)
+
+    threads = [threading.Thread(target=call, args=(i,)) for i in range(2)]
+    threads[0].start()
+    time.sleep(0.3)
+    threads[1].start()
+    for t in threads:
+        t.join()
+    assert list(results) == [0] and results[0].done == 2, (results, errors)
+    assert "another lqc sweep (pid" in errors[1] and "is writing there" in errors[1], errors
+
+
+def test_a_dask_sweep_holds_the_folder_and_raises_a_tasks_own_error(tmp_path, client):
+    spec = tmp_path / "slow.toml"
+    spec.write_text(SLOW)
+    cli = os.environ.get("LQC_CLI")
+    done = {}
+    t = threading.Thread(target=lambda: done.setdefault("r", lqc.sweep(spec, tmp_path / "dask", client=client)))
+    t.start()
+    time.sleep(1.0)
+    meanwhile = None
+    if cli:
+        meanwhile = subprocess.run([cli, "sweep", str(spec), "--output", str(tmp_path / "dask"), "--quiet"],
+                                   capture_output=True, text=True)
+    t.join()
+    assert done["r"].done == 2
+    if meanwhile is not None:
+        assert meanwhile.returncode == 2 and "another lqc sweep" in meanwhile.stderr, meanwhile.stderr
+    # A task that raises (here: a bad run file) stops the sweep with its error, naming the job.
+    import lqc._sweep as S
+    real = S._run_job
+
+    def broken(job, threads=1):
+        raise ModuleNotFoundError("No module named 'lqc'")
+
+    S._run_job = broken
+    try:
+        with pytest.raises(ModuleNotFoundError, match="job [0-9a-f]{16}: No module named 'lqc'"):
+            lqc.sweep(spec, tmp_path / "broken", client=client)
+    finally:
+        S._run_job = real
+    with pytest.raises(lqc.InvalidInputError, match="client must be a dask.distributed.Client"):
+        lqc.sweep(spec, tmp_path / "bad", client=object())

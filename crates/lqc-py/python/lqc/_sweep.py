@@ -36,12 +36,32 @@ def _report(d, **changes) -> SweepReport:
                        interrupted=bool(fields["interrupted"]), lost=list(fields.get("lost", [])))
 
 
-def _own_learners(spec, output, learners, threads):
+#: What a Dask future raises when its worker died or its task was cancelled: the job did
+#: not run (it runs on resume). Any other exception is the task's own, and is raised.
+_LOST = {"KilledWorker", "CancelledError", "FutureCancelledError", "CommClosedError", "StreamClosedError"}
+
+
+def _client(client):
+    """A dask.distributed.Client: the one given, or one connected to a scheduler address."""
+    if isinstance(client, str):
+        from dask.distributed import Client
+        try:
+            return Client(client, timeout=10)
+        except Exception as e:
+            raise InvalidInputError(f"client={client!r}: no Dask scheduler answered there ({type(e).__name__}: "
+                                    f"{e})") from e
+    if not (callable(getattr(client, "map", None)) and callable(getattr(client, "cancel", None))):
+        raise InvalidInputError(f"client must be a dask.distributed.Client or a scheduler address such as "
+                                f"'tcp://host:8786', got {type(client).__name__}")
+    return client
+
+
+def _own_learners(spec, output, learners, threads, lock):
     """Run the pending jobs of a user's learner (``algorithm = "python:NAME"``) here, each
     with the learner ``learners[NAME](problem, **settings)`` makes; returns how many ran.
     A name the spec uses but ``learners`` lacks is refused before any job runs."""
     import json
-    pending = [(i, j, json.loads(j)["run"]["algorithm"]) for i, j in _lqc.sweep_plan(spec, output)]
+    pending = [(i, j, json.loads(j)["run"]["algorithm"]) for i, j in _lqc.sweep_plan(spec, output, lock)]
     own = [(i, j, a[len("python:"):]) for i, j, a in pending if a.startswith("python:")]
     missing = sorted({name for _, _, name in own if name not in (learners or {})})
     if missing:
@@ -69,8 +89,11 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
         The sweep spec (``.toml`` or ``.json``; see the README's "Sweeps").
     output : str or os.PathLike
         The folder (created if needed; a sweep already there is resumed).
-    client : dask.distributed.Client, optional
-        None runs the jobs here, as ``lqc sweep``; a client runs each job as a task.
+    client : dask.distributed.Client or str, optional
+        None runs the jobs here, as ``lqc sweep``; a client (or a scheduler's address,
+        ``"tcp://host:8786"``, connected to here) runs each job as a task. A task that
+        raises stops the sweep with its exception (naming the job; what is done is kept);
+        a task lost with its worker is listed in ``lost`` and runs on resume.
     jobs : int, optional
         Local sweeps: small jobs side by side (default one per thread).
     threads : int, optional
@@ -93,8 +116,10 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
     Raises
     ------
     InvalidInputError
-        A bad spec (one line naming the spec, the ``[[run]]`` and the key), or ``jobs``
-        with a client.
+        A bad spec (one line naming the spec, the ``[[run]]`` and the key), ``jobs`` with
+        a client, a ``client`` that is neither a Client nor an address that answers, or a
+        folder another sweep is writing (another process's, or another thread's call: the
+        folder's lock is held for the whole call, local or on Dask).
     KeyboardInterrupt
         Ctrl-C: the tables of the jobs done are written; ``.partial`` is the report.
 
@@ -110,18 +135,29 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
     spec, output = os.fspath(spec), os.fspath(output)
     if client is not None and jobs is not None:
         raise InvalidInputError("jobs= applies to a local sweep; a Dask sweep runs one task per job")
-    own = _own_learners(spec, output, learners, threads)
+    # The folder's lock, held for the whole call: no other sweep (another process, or
+    # another thread's call) writes there meanwhile; the kernel releases it if we die.
+    lock = _lqc.sweep_lock(output)
+    try:
+        return _sweep_locked(spec, output, client, jobs, threads, quiet, learners, lock)
+    finally:
+        lock.release()
+
+
+def _sweep_locked(spec, output, client, jobs, threads, quiet, learners, lock):
+    own = _own_learners(spec, output, learners, threads, lock)
     if client is None:
         try:
-            r = _lqc.sweep_local(spec, output, jobs, threads, quiet)
+            r = _lqc.sweep_local(spec, output, jobs, threads, quiet, lock)
             return _report(r, before=int(r["before"]) - own)
         except KeyboardInterrupt as e:
             if isinstance(getattr(e, "partial", None), dict):
                 setattr(e, "partial", _report(getattr(e, "partial")))
             raise
+    client = _client(client)
     from dask.distributed import as_completed
 
-    pending = _lqc.sweep_plan(spec, output)
+    pending = _lqc.sweep_plan(spec, output, lock)
     lost = []
     if pending:
         ids = [i for i, _ in pending]
@@ -132,14 +168,19 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
             for future in as_completed(futures):
                 try:
                     run = future.result()
-                except Exception as e:  # a worker died or the task was lost: not done, run on resume
-                    lost.append((by_key[future.key], repr(e)))
-                    continue
+                except Exception as e:
+                    if type(e).__name__ in _LOST:  # a worker died: not done, runs on resume
+                        lost.append((by_key[future.key], repr(e)))
+                        continue
+                    # The task's own error: stop, keep what is done, and say which job.
+                    client.cancel(futures)
+                    _lqc.sweep_tables(spec, output, lock)
+                    raise type(e)(f"job {by_key[future.key]}: {e}") from e
                 if run is not None:
                     _lqc.sweep_store(output, by_key[future.key], run)
         except KeyboardInterrupt as e:
             client.cancel(futures)
-            setattr(e, "partial", _report(_lqc.sweep_tables(spec, output)))
+            setattr(e, "partial", _report(_lqc.sweep_tables(spec, output, lock)))
             raise
-    report = _lqc.sweep_tables(spec, output)
+    report = _lqc.sweep_tables(spec, output, lock)
     return _report(report, before=report["total"] - len(pending) - own, lost=lost)

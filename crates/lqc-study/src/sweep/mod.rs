@@ -41,7 +41,8 @@ pub struct Plan {
     /// `runs/<id>.json`; files are read again for the tables, never all held at once).
     pub done: Vec<Option<bool>>,
     /// The folder's lock, held while the plan lives.
-    _lock: lock::FolderLock,
+    /// The folder's lock, when this plan took it (`None`: the caller holds it).
+    _lock: Option<lock::FolderLock>,
 }
 
 fn run_path(dir: &Path, id: &str) -> PathBuf {
@@ -61,8 +62,19 @@ fn is_failure(run: &Value) -> bool {
 }
 
 impl Plan {
-    /// Load the spec, prepare `dir` (`runs/`, `sweep.json`) and find the jobs done before.
+    /// Load the spec, take the folder's lock, prepare `dir` (`runs/`, `sweep.json`) and
+    /// find the jobs done before.
     pub fn new(spec: &Path, dir: &Path) -> UserResult<Self> {
+        Self::open(spec, dir, None)
+    }
+
+    /// [`Plan::new`] under a lock of `dir` the caller holds (one call made of several,
+    /// such as a Dask sweep's plan, stores and tables).
+    pub fn new_under(spec: &Path, dir: &Path, held: &lock::FolderLock) -> UserResult<Self> {
+        Self::open(spec, dir, Some(held))
+    }
+
+    fn open(spec: &Path, dir: &Path, held: Option<&lock::FolderLock>) -> UserResult<Self> {
         let sweep = Sweep::load(spec)?;
         lqc_io::atomic::check_folder(dir, "--output")?;
         // The folder's own sweep.json is the sweep's record: never the user's spec.
@@ -74,7 +86,16 @@ impl Plan {
                     dir.display()
                 ))
             })?;
-        let lock = lock::FolderLock::take(dir)?;
+        let lock = match held {
+            Some(h) if h.is_of(dir) => None,
+            Some(_) => {
+                return Err(UserError::failure(format!(
+                    "the lock given is not the one of {}",
+                    dir.display()
+                )))
+            }
+            None => Some(lock::FolderLock::take(dir)?),
+        };
         let runs_dir = dir.join("runs");
         std::fs::create_dir_all(&runs_dir).map_err(|e| {
             UserError::failure(format!("cannot create {}: {e}", runs_dir.display()))
