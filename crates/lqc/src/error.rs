@@ -323,7 +323,7 @@ pub enum AlgorithmError {
     Learner { message: String },
     /// Discount annealing could not raise the discount to the target: the policy stays
     /// (close to) not stabilizing at a larger discount.
-    #[error("discount annealing stalled at gamma = {gamma} after {stages} stages (target {target}; rho(A - B K) = {}): the system looks not stabilizable from here, or needs more stage iterations", num(*.spectral_radius))]
+    #[error("discount annealing stalled at gamma = {} after {stages} stages (target {target}): {}", num(*.gamma), if .spectral_radius.is_nan() { "no higher discount passed the rollout test of cost growth (the policy's discounted cost of steps h..2h above a quarter of steps 0..h, or rollouts that diverged); more stage iterations or test rollouts may pass it".to_string() } else { format!("rho(A - B K) = {} kept every higher discount's radius at or above 1; more stage iterations may help", num(*.spectral_radius)) })]
     AnnealStalled {
         gamma: f64,
         target: f64,

@@ -260,3 +260,34 @@ fn a_cancelled_token_stops_its_run_only() {
     .unwrap();
     assert_eq!(other.history.len(), 6);
 }
+
+/// A model-free annealing failure says what it measured (the rollout test of cost
+/// growth) and makes no claim about stabilizability; its first discount may be far below
+/// a raise's `min_increase` (`rho(sqrt(gamma) A)` of 30 needs `gamma_0` near 1e-3).
+#[test]
+fn a_model_free_annealing_stall_says_what_it_measured() {
+    let e = lqc::AlgorithmError::AnnealStalled {
+        gamma: 0.0015,
+        target: 0.9,
+        stages: 5,
+        spectral_radius: f64::NAN,
+    }
+    .to_string();
+    assert!(
+        e.contains("rollout test of cost growth")
+            && !e.contains("stabilizable")
+            && !e.contains("NaN"),
+        "{e}"
+    );
+    let exact = lqc::AlgorithmError::AnnealStalled {
+        gamma: 0.5,
+        target: 0.9,
+        stages: 5,
+        spectral_radius: 1.3,
+    }
+    .to_string();
+    assert!(
+        exact.contains("rho(A - B K) = 1.3") && !exact.contains("stabilizable"),
+        "{exact}"
+    );
+}

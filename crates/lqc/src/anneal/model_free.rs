@@ -84,18 +84,20 @@ pub fn passes_growth_test(
 /// The largest of `from + (gamma - from) / 2^j`, `j = 0, 1, ...`, above `from +
 /// min_increase`, at which `policy` passes [`passes_growth_test`]; `None` if none does.
 /// With `from = 0` this is the model-free `gamma_0`.
+#[allow(clippy::too_many_arguments)]
 fn largest_passing(
     env: &mut dyn Environment,
     policy: &GaussianPolicy,
     from: f64,
     gamma: f64,
+    min_step: f64,
     anneal: &AnnealSettings,
     seed: u64,
     cancel: &CancelToken,
 ) -> Result<Option<f64>, AlgorithmError> {
     let mut step = gamma - from;
     let mut j = 0;
-    while step >= anneal.min_increase && j < 60 {
+    while step >= min_step && j < 60 {
         let candidate = from + step;
         if passes_growth_test(
             env,
@@ -156,8 +158,19 @@ impl Schedule for GrowthSchedule<'_> {
         if passes_growth_test(self.env, init, gamma, m, seed, &self.cancel)? {
             return Ok(gamma);
         }
-        largest_passing(self.env, init, 0.0, gamma, self.anneal, seed, &self.cancel)?
-            .ok_or_else(|| self.stalled(0.0, 0))
+        // The first discount may be far below a raise's `min_increase` (a strongly
+        // unstable system needs gamma_0 < 1/rho(A)^2): halvings down to 2^-60 gamma.
+        largest_passing(
+            self.env,
+            init,
+            0.0,
+            gamma,
+            0.0,
+            self.anneal,
+            seed,
+            &self.cancel,
+        )?
+        .ok_or_else(|| self.stalled(0.0, 0))
     }
 
     fn stage(
@@ -223,6 +236,7 @@ impl Schedule for GrowthSchedule<'_> {
             policy,
             gamma_i,
             self.objective.gamma,
+            self.anneal.min_increase,
             self.anneal,
             seed,
             &self.cancel,
