@@ -12,6 +12,54 @@ use crate::environment::Call;
 
 use crate::errors::{internal, Failure};
 
+/// `lqc.Cancel`'s token: a call made with `cancel=token` stops at its next check once
+/// `cancel()` is called, from any thread, and raises `KeyboardInterrupt` with the run so
+/// far, as Ctrl-C does for the main thread's call.
+#[pyclass(module = "lqc._lqc", name = "CancelToken")]
+pub(crate) struct PyCancelToken(CancelToken);
+
+#[pymethods]
+impl PyCancelToken {
+    #[new]
+    fn new() -> Self {
+        Self(CancelToken::new())
+    }
+    /// Ask the call holding this token to stop.
+    fn cancel(&self) {
+        self.0.cancel();
+    }
+    /// Whether `cancel()` was called.
+    #[getter]
+    fn cancelled(&self) -> bool {
+        self.0.is_cancelled()
+    }
+}
+
+thread_local! {
+    /// The token of the call this thread is making (`lqc.Cancel`), set around the call.
+    static CALL_TOKEN: std::cell::RefCell<Option<CancelToken>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Make `token` the token of this thread's next calls (`None`: a fresh one each).
+#[pyfunction]
+#[pyo3(signature = (token=None))]
+pub(crate) fn _set_cancel(token: Option<&PyCancelToken>) {
+    CALL_TOKEN.with(|t| *t.borrow_mut() = token.map(|p| p.0.clone()));
+}
+
+/// The token of a call made on this thread: the user's (`lqc.Cancel`), or a fresh one.
+pub(crate) fn call_token() -> (CancelToken, bool) {
+    CALL_TOKEN.with(|t| match t.borrow().as_ref() {
+        Some(token) => (token.clone(), true),
+        None => (CancelToken::new(), false),
+    })
+}
+
+/// The `KeyboardInterrupt` of a call stopped by its `lqc.Cancel`.
+pub(crate) fn cancelled_error() -> PyErr {
+    pyo3::exceptions::PyKeyboardInterrupt::new_err("cancelled by its lqc.Cancel")
+}
+
 /// Run `f` without the GIL on `threads` threads (`None`: `LQC_THREADS`, else every
 /// core), handing it this call's cancellation token; panics become `LqcError`. Returns
 /// the result and, separately, the `KeyboardInterrupt` that stopped the computation, if
@@ -40,7 +88,7 @@ pub(crate) fn compute_with_calls<T: Send>(
     // next iteration or rollout step; other calls, in other threads, carry their own
     // tokens and go on); it is returned beside the result once the computation has
     // stopped.
-    let cancel = CancelToken::new();
+    let (cancel, users) = call_token();
     let token = cancel.clone();
     let mut signal: Option<PyErr> = None;
     // The worker says when it is done, so that this thread wakes at once instead of at its
@@ -107,6 +155,9 @@ pub(crate) fn compute_with_calls<T: Send>(
             }
         }
     });
+    if users && signal.is_none() && cancel.is_cancelled() {
+        signal = Some(cancelled_error());
+    }
     let out = match out {
         Ok(Ok(Ok(Ok(v)))) => Ok(v),
         Ok(Ok(Ok(Err(e)))) => Err(e.into_py(py)),
@@ -129,14 +180,18 @@ pub(crate) fn compute_here<T: Send>(
     threads: Option<usize>,
     f: impl FnOnce(CancelToken) -> Result<T, Failure> + Send,
 ) -> (PyResult<T>, Option<PyErr>) {
-    let token = CancelToken::new();
+    let (token, users) = call_token();
+    let watched = token.clone();
     let out = py.detach(move || {
         lqc::with_threads_here(threads, || {
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(token)))
         })
     });
-    // A signal that came after the last call into Python.
-    let signal = py.check_signals().err();
+    // A signal that came after the last call into Python, or the user's cancel.
+    let mut signal = py.check_signals().err();
+    if users && signal.is_none() && watched.is_cancelled() {
+        signal = Some(cancelled_error());
+    }
     let out = match out {
         Ok(Ok(Ok(v))) => Ok(v),
         Ok(Ok(Err(e))) => Err(e.into_py(py)),

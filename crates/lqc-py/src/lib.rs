@@ -86,6 +86,8 @@ fn _lqc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::sweep_job_with, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_lock, m)?)?;
     m.add_class::<sweep::SweepLock>()?;
+    m.add_class::<compute::PyCancelToken>()?;
+    m.add_function(wrap_pyfunction!(compute::_set_cancel, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_store, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_tables, m)?)?;
     Ok(())

@@ -123,7 +123,7 @@ pub fn sweep_local<'py>(
             .map_err(|e| crate::raise(py, "InvalidInputError", e.to_string()))?,
     };
     let mut plan = plan_of(py, spec, output, lock)?;
-    let cancel = lqc::CancelToken::new();
+    let (cancel, users) = crate::compute::call_token();
     let mut signal: Option<PyErr> = None;
     let notes = Notes(!quiet);
     let watch = lqc_study::Watch {
@@ -133,6 +133,10 @@ pub fn sweep_local<'py>(
     let out = py.detach(|| {
         sweep::run_local(&mut plan, threads, jobs, watch, || {
             if signal.is_some() {
+                return false;
+            }
+            if users && cancel.is_cancelled() {
+                signal = Some(crate::compute::cancelled_error());
                 return false;
             }
             match Python::attach(|py| py.check_signals()) {

@@ -164,8 +164,19 @@ record_gradients = false
     assert again.before == partial.done and again.done == 12 and not again.interrupted
 
 
-SLOW = ('[problem]\nn = 6\nk = 3\nseed = [1, 2]\n[[run]]\nalgorithm = "model-free-rpg"\niterations = 40\n'
+SLOW = ('[problem]\nn = 6\nk = 3\nseed = [1, 2]\n[[run]]\nalgorithm = "model-free-rpg"\niterations = 150\n'
         'rollouts = 2000\n')
+
+
+def _held(folder, seconds=20):
+    """Wait until a sweep holds `folder`'s lock (its holder has written its pid)."""
+    lock = folder / ".lqc-sweep.lock"
+    until = time.monotonic() + seconds
+    while time.monotonic() < until:
+        if lock.exists() and lock.read_text().startswith("pid"):
+            return True
+        time.sleep(0.02)
+    return False
 
 
 def test_two_threads_calls_into_one_folder_exclude_each_other(tmp_path):
@@ -183,7 +194,7 @@ def test_two_threads_calls_into_one_folder_exclude_each_other(tmp_path):
 
     threads = [threading.Thread(target=call, args=(i,)) for i in range(2)]
     threads[0].start()
-    time.sleep(0.3)
+    assert _held(tmp_path / "out")
     threads[1].start()
     for t in threads:
         t.join()
@@ -198,7 +209,7 @@ def test_a_dask_sweep_holds_the_folder_and_raises_a_tasks_own_error(tmp_path, cl
     done = {}
     t = threading.Thread(target=lambda: done.setdefault("r", lqc.sweep(spec, tmp_path / "dask", client=client)))
     t.start()
-    time.sleep(1.0)
+    assert _held(tmp_path / "dask")
     meanwhile = None
     if cli:
         meanwhile = subprocess.run([cli, "sweep", str(spec), "--output", str(tmp_path / "dask"), "--quiet"],
@@ -215,9 +226,11 @@ def test_a_dask_sweep_holds_the_folder_and_raises_a_tasks_own_error(tmp_path, cl
         raise ModuleNotFoundError("No module named 'lqc'")
 
     S._run_job = broken
+    other = tmp_path / "other.toml"  # other job ids: Dask keeps the results of the keys above
+    other.write_text(SLOW.replace("seed = [1, 2]", "seed = [3, 4]").replace("150", "3"))
     try:
         with pytest.raises(ModuleNotFoundError, match="job [0-9a-f]{16}: No module named 'lqc'"):
-            lqc.sweep(spec, tmp_path / "broken", client=client)
+            lqc.sweep(other, tmp_path / "broken", client=client)
     finally:
         S._run_job = real
     with pytest.raises(lqc.InvalidInputError, match="client must be a dask.distributed.Client"):

@@ -35,7 +35,7 @@ from ._score import Score, score
 from ._sweep import sweep
 
 __all__ = [
-    "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Stop", "Stage", "TransferBound", "Bounds",
+    "Problem", "Cancel", "Solution", "Evaluation", "Policy", "TrainResult", "Stop", "Stage", "TransferBound", "Bounds",
     "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Score", "Simulator", "Transitions", "algorithms",
     "generate", "model_free", "score", "sweep",
     "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError", "EnvError",
@@ -120,11 +120,65 @@ def _run(d: Dict[str, Any]) -> TrainResult:
         diagnostics=dict(d["diagnostics"]) if "diagnostics" in d else None)
 
 
-def _with_partial(call):
+class Cancel:
+    """A cancellation token for one long call (``train``, ``transfer``, ``model_free``,
+    ``lqc.sweep``, ``lqc.score``): give it as ``cancel=``, and ``cancel()`` from any thread
+    stops that call at its next check, which raises ``KeyboardInterrupt`` with the run so
+    far as ``.partial``, as Ctrl-C does. Ctrl-C itself reaches only the main thread's call;
+    a call made from another thread stops by its token.
+
+    Examples
+    --------
+    >>> import lqc, threading
+    >>> p, token = lqc.generate(4, 2, seed=1), lqc.Cancel()
+    >>> threading.Timer(0.2, token.cancel).start()
+    >>> try:
+    ...     p.train("rpg", iterations=10**7, cancel=token)
+    ... except KeyboardInterrupt as e:
+    ...     print(e.partial.stop.reason, token.cancelled)
+    interrupted True
+    """
+
+    def __init__(self):
+        self._t = _lqc.CancelToken()
+
+    def cancel(self):
+        """Ask the call holding this token to stop (at its next iteration or rollout step).
+
+        Examples
+        --------
+        >>> import lqc
+        >>> token = lqc.Cancel()
+        >>> token.cancel()
+        >>> token.cancelled
+        True
+        """
+        self._t.cancel()
+
+    @property
+    def cancelled(self) -> bool:
+        """Whether :meth:`cancel` was called."""
+        return bool(self._t.cancelled)
+
+
+def _cancellable(cancel, call):
+    """call() with ``cancel`` (an :class:`lqc.Cancel` or None) as this thread's token."""
+    if cancel is None:
+        return call()
+    if not isinstance(cancel, Cancel):
+        raise InvalidInputError(f"cancel must be an lqc.Cancel, got {type(cancel).__name__}")
+    _lqc._set_cancel(cancel._t)
+    try:
+        return call()
+    finally:
+        _lqc._set_cancel(None)
+
+
+def _with_partial(call, cancel=None):
     """call(), with the dict a KeyboardInterrupt, SystemExit, EnvError or AlgorithmError carries as
     .partial made a TrainResult."""
     try:
-        return _run(call())
+        return _run(_cancellable(cancel, call))
     except (KeyboardInterrupt, SystemExit, EnvError, AlgorithmError) as e:
         if isinstance(getattr(e, "partial", None), dict):
             e.partial = _run(e.partial)
@@ -290,7 +344,7 @@ class Problem:
         return Evaluation(**self._p.evaluate(_matrix(K, "K"), _matrix(Sigma, "Sigma")))
 
     def train(self, algorithm, *, iterations=None, tolerance=None, eta1=None, eta2=None, step=None, sigma=None,
-              K0=None, Sigma0=None, threads=None, anneal=False) -> TrainResult:
+              K0=None, Sigma0=None, threads=None, anneal=False, cancel=None) -> TrainResult:
         """Learn with the model: RPG, IPO or Gauss-Newton, every iterate evaluated exactly.
 
         Parameters
@@ -344,9 +398,9 @@ class Problem:
         tolerance, eta1, eta2 = _opt_real(tolerance, "tolerance"), _opt_real(eta1, "eta1"), _opt_real(eta2, "eta2")
         sigma = _opt_real(sigma, "sigma")
         return _with_partial(lambda: self._p.train(algorithm, iterations, tolerance, eta1, eta2, step, sigma, K0, Sigma0,
-                                                   threads, bool(anneal)))
+                                                   threads, bool(anneal)), cancel)
 
-    def transfer(self, target: "Problem", *, iterations=None, threads=None) -> TrainResult:
+    def transfer(self, target: "Problem", *, iterations=None, threads=None, cancel=None) -> TrainResult:
         """Transfer learning (Section 6): IPO on ``target`` from this problem's optimum.
 
         Parameters
@@ -381,7 +435,7 @@ class Problem:
         if not isinstance(target, Problem):
             raise InvalidInputError(f"target must be an lqc.Problem, got {type(target).__name__}")
         iterations, threads = _opt_integer(iterations, "iterations"), _opt_integer(threads, "threads", 1)
-        return _with_partial(lambda: self._p.transfer(target._p, iterations, threads))
+        return _with_partial(lambda: self._p.transfer(target._p, iterations, threads), cancel)
 
     def bounds(self) -> Bounds:
         """The theory's constants at the paper's initial policy.
@@ -404,7 +458,7 @@ class Problem:
                       Theorem53(**d["theorem_5_3"]), d["initial_gap"])
 
     def model_free(self, algorithm, *, iterations=None, rollouts=None, horizon=None, seed=0, threads=None,
-                   anneal=False, K0=None, Sigma0=None, **settings) -> TrainResult:
+                   anneal=False, K0=None, Sigma0=None, cancel=None, **settings) -> TrainResult:
         """Learn from this problem's simulator only (the errors are still exact).
 
         The same as ``lqc.model_free(lqc.Simulator(self), self.gamma, self.tau, algorithm,
@@ -436,7 +490,7 @@ class Problem:
         """
         return model_free(Simulator(self), self.gamma, self.tau, algorithm, iterations=iterations, rollouts=rollouts,
                           horizon=horizon, seed=seed, reference=self, threads=threads, anneal=anneal, K0=K0,
-                          Sigma0=Sigma0, **settings)
+                          Sigma0=Sigma0, cancel=cancel, **settings)
 
     def __reduce__(self):
         """Pickling (and copy.deepcopy, which gymnasium.make applies to its kwargs): by value."""
@@ -555,7 +609,8 @@ def algorithms() -> list:
 
 
 def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=None, horizon=None, seed=0,
-               reference=None, threads=None, anneal=False, K0=None, Sigma0=None, **settings) -> TrainResult:
+               reference=None, threads=None, anneal=False, K0=None, Sigma0=None, cancel=None,
+               **settings) -> TrainResult:
     """Learn a Gaussian policy ``N(-K x, Sigma)`` on any environment, without a model.
 
     Parameters
@@ -604,6 +659,9 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
         each raised by a rollout test of cost growth.
     K0, Sigma0 : array_like, optional
         The initial policy (default ``K0 = 0.01``, ``Sigma0 = I``).
+    cancel : lqc.Cancel, optional
+        A token whose ``cancel()``, from any thread, stops this call as Ctrl-C does (Ctrl-C
+        reaches only the main thread's call).
     **settings
         The learner's other settings by name: IPO's ``critic`` (``"replayed"``, the
         default: LSTD-Q over every transition so far, or ``"on-policy"``), ``warmup``,
@@ -654,7 +712,8 @@ def model_free(env, gamma, tau, algorithm="ipo", *, iterations=None, rollouts=No
     K0 = None if K0 is None else _matrix(K0, "K0")
     Sigma0 = None if Sigma0 is None else _matrix(Sigma0, "Sigma0")
     return _with_partial(lambda: _lqc.model_free(env, gamma, tau, algorithm, iterations, rollouts, horizon,
-                                                 _integer(seed, "seed"), ref, threads, bool(anneal), K0, Sigma0, **settings))
+                                                 _integer(seed, "seed"), ref, threads, bool(anneal), K0, Sigma0, **settings),
+                         cancel)
 
 
 def _batched(env, gamma, horizon):

@@ -13,11 +13,17 @@ from ._errors import NotStabilizableError as NotStabilizableError
 from ._errors import NotStabilizingError as NotStabilizingError
 
 __all__ = [
-    "Problem", "Solution", "Evaluation", "Policy", "TrainResult", "Stop", "Stage", "TransferBound", "Bounds",
+    "Problem", "Cancel", "Solution", "Evaluation", "Policy", "TrainResult", "Stop", "Stage", "TransferBound", "Bounds",
     "Theorem41", "Lemma43", "Theorem53", "SweepReport", "Score", "Simulator", "Transitions", "algorithms",
     "generate", "model_free", "score", "sweep",
     "LqcError", "InvalidInputError", "NotStabilizingError", "NotStabilizableError", "AlgorithmError", "EnvError",
 ]
+
+class Cancel:
+    def __init__(self) -> None: ...
+    def cancel(self) -> None: ...
+    @property
+    def cancelled(self) -> bool: ...
 
 @dataclass(frozen=True)
 class Policy:
@@ -144,7 +150,7 @@ class Score:
     horizon: int
 
 def score(policy: Union[Callable[[np.ndarray], Tuple[Any, Any]], Policy], problem: Problem, *, rollouts: int = 1000,
-          horizon: Optional[int] = None, seed: int = 0) -> Score: ...
+          horizon: Optional[int] = None, seed: int = 0, cancel: Optional[Cancel] = None) -> Score: ...
 
 class Problem:
     def __init__(self, A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, gamma: float, tau: float, *,
@@ -174,14 +180,15 @@ class Problem:
     def train(self, algorithm: str, *, iterations: Optional[int] = None, tolerance: Optional[float] = None,
               eta1: Optional[float] = None, eta2: Optional[float] = None, step: Optional[str] = None,
               sigma: Optional[float] = None, K0: Optional[ArrayLike] = None, Sigma0: Optional[ArrayLike] = None,
-              threads: Optional[int] = None, anneal: bool = False) -> TrainResult: ...
+              threads: Optional[int] = None, anneal: bool = False,
+              cancel: Optional[Cancel] = None) -> TrainResult: ...
     def transfer(self, target: Problem, *, iterations: Optional[int] = None,
-                 threads: Optional[int] = None) -> TrainResult: ...
+                 threads: Optional[int] = None, cancel: Optional[Cancel] = None) -> TrainResult: ...
     def bounds(self) -> Bounds: ...
     def model_free(self, algorithm: Any, *, iterations: Optional[int] = None, rollouts: Optional[int] = None,
                    horizon: Optional[int] = None, seed: int = 0, threads: Optional[int] = None, anneal: bool = False,
                    K0: Optional[ArrayLike] = None, Sigma0: Optional[ArrayLike] = None,
-                   **settings: Any) -> TrainResult: ...
+                   cancel: Optional[Cancel] = None, **settings: Any) -> TrainResult: ...
 
 class Simulator:
     def __init__(self, problem: Problem) -> None: ...
@@ -200,10 +207,11 @@ def model_free(env: Any, gamma: float, tau: float, algorithm: Any = "ipo", *, it
                rollouts: Optional[int] = None, horizon: Optional[int] = None, seed: int = 0,
                reference: Optional[Problem] = None, threads: Optional[int] = None, anneal: bool = False,
                K0: Optional[ArrayLike] = None, Sigma0: Optional[ArrayLike] = None,
-               **settings: Any) -> TrainResult: ...
+               cancel: Optional[Cancel] = None, **settings: Any) -> TrainResult: ...
 
 def generate(n: int, k: int, *, seed: int = 0, gamma: float = 0.9, tau: Optional[float] = None) -> Problem: ...
 
 def sweep(spec: Union[str, PathLike[str]], output: Union[str, PathLike[str]], client: Any = None, *,
           jobs: Optional[int] = None, threads: Optional[int] = None, quiet: bool = True,
-          learners: Optional[Dict[str, Callable[..., Any]]] = None) -> SweepReport: ...
+          learners: Optional[Dict[str, Callable[..., Any]]] = None,
+          cancel: Optional[Cancel] = None) -> SweepReport: ...

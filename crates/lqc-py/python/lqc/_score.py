@@ -103,7 +103,7 @@ def _gaussian_agent(policy, seed):
     return agent
 
 
-def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
+def score(policy, problem, *, rollouts=1000, horizon=None, seed=0, cancel=None) -> Score:
     """Score any agent on ``problem``'s true dynamics against the exact optimum.
 
     Runs ``rollouts`` rollouts of the agent and, from the same initial states and with the
@@ -132,6 +132,9 @@ def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
         in the score.
     seed : int
         Seed of the initial states, the process noise and the optimal policy's actions.
+    cancel : lqc.Cancel, optional
+        A token whose ``cancel()``, from any thread, stops the scoring at its next step
+        with ``KeyboardInterrupt``.
 
     Returns
     -------
@@ -198,8 +201,13 @@ def score(policy, problem, *, rollouts=1000, horizon=None, seed=0) -> Score:
     Xo = X.copy()
     diff = np.zeros(m)
     disc = 1.0
+    from . import Cancel
+    if cancel is not None and not isinstance(cancel, Cancel):
+        raise InvalidInputError(f"cancel must be an lqc.Cancel, got {type(cancel).__name__}")
     moments = np.zeros(horizon)
     for t in range(horizon):
+        if cancel is not None and cancel.cancelled:
+            raise KeyboardInterrupt(f"lqc.score cancelled by its lqc.Cancel at step {t}")
         out = policy(X.copy())
         if not (isinstance(out, tuple) and len(out) == 2):
             raise InvalidInputError("policy(X) must return a pair (U, log_prob)")

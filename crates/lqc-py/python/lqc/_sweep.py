@@ -80,7 +80,7 @@ def _own_learners(spec, output, learners, threads, lock):
 
 
 def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Optional[int] = None,
-          quiet: bool = True, learners: Optional[dict] = None) -> SweepReport:
+          quiet: bool = True, learners: Optional[dict] = None, cancel=None) -> SweepReport:
     """Run the sweep ``spec`` into the folder ``output``, here or on a Dask cluster.
 
     Parameters
@@ -100,6 +100,9 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
         Local: threads in all (default every core); Dask: threads of each task (default 1).
     quiet : bool
         Local sweeps: no plan line on stderr.
+    cancel : lqc.Cancel, optional
+        Local sweeps: a token whose ``cancel()``, from any thread, stops the sweep as
+        Ctrl-C does (the tables of the jobs done are written).
     learners : dict, optional
         Your own learners by name: a ``[[run]]`` with ``algorithm = "python:NAME"`` runs
         ``learners[NAME](problem, **settings)`` (the job's :class:`lqc.Problem` and the
@@ -137,9 +140,10 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
         raise InvalidInputError("jobs= applies to a local sweep; a Dask sweep runs one task per job")
     # The folder's lock, held for the whole call: no other sweep (another process, or
     # another thread's call) writes there meanwhile; the kernel releases it if we die.
+    from . import _cancellable
     lock = _lqc.sweep_lock(output)
     try:
-        return _sweep_locked(spec, output, client, jobs, threads, quiet, learners, lock)
+        return _cancellable(cancel, lambda: _sweep_locked(spec, output, client, jobs, threads, quiet, learners, lock))
     finally:
         lock.release()
 
