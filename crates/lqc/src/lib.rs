@@ -79,8 +79,8 @@ pub use optimal::{solve_optimal, Optimum};
 pub use parallel::{
     checked_threads, default_threads, for_model_free_batch, for_run_size, for_size, for_solve_size,
     max_threads, runs_here, with_threads, with_threads_here, EIGENVALUE_SPLIT,
-    MODEL_FREE_PARALLEL_MIN_ROLLOUTS, PARALLEL_EIGENVALUES_MIN_N, PARALLEL_MIN_N,
-    PARALLEL_RUN_MIN_N, PARALLEL_SOLVE_MIN_N,
+    MAX_THREADS_PER_CORE, MODEL_FREE_PARALLEL_MIN_ROLLOUTS, PARALLEL_EIGENVALUES_MIN_N,
+    PARALLEL_MIN_N, PARALLEL_RUN_MIN_N, PARALLEL_SOLVE_MIN_N,
 };
 pub use policy::GaussianPolicy;
 pub use problem::Lqc;

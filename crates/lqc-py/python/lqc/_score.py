@@ -167,7 +167,8 @@ def score(policy, problem, *, rollouts=1000, horizon=None, seed=0, cancel=None) 
     >>> bool(abs(s.normalized_error) <= 3 * s.ci95)
     True
     """
-    from . import Policy, Problem, _integer
+    from . import Policy, Problem
+    from . import _integer  # type: ignore[attr-defined]  # a private helper of the package, no stub
     if not isinstance(problem, Problem):
         raise InvalidInputError(f"problem must be an lqc.Problem, got {type(problem).__name__}")
     m, seed = _integer(rollouts, "rollouts", 2), _integer(seed, "seed")

@@ -140,7 +140,7 @@ def sweep(spec, output, client=None, *, jobs: Optional[int] = None, threads: Opt
         raise InvalidInputError("jobs= applies to a local sweep; a Dask sweep runs one task per job")
     # The folder's lock, held for the whole call: no other sweep (another process, or
     # another thread's call) writes there meanwhile; the kernel releases it if we die.
-    from . import _cancellable
+    from . import _cancellable  # type: ignore[attr-defined]  # a private helper of the package, no stub
     lock = _lqc.sweep_lock(output)
     try:
         return _cancellable(cancel, lambda: _sweep_locked(spec, output, client, jobs, threads, quiet, learners, lock))
