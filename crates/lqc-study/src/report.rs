@@ -56,7 +56,7 @@ fn inside_the_page(url: &str) -> bool {
 }
 
 /// `markdown` as HTML: raw HTML in it becomes text, and a link or image whose target is
-/// not inside the page (see [`inside_the_page`]) becomes its text, so the page runs no
+/// not inside the page (a fragment `#...` or a `data:` URI) becomes its text, so the page runs no
 /// script and fetches nothing whatever the Markdown says.
 pub fn markdown_to_html(markdown: &str) -> String {
     use pulldown_cmark::{Tag, TagEnd};
