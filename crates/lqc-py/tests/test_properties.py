@@ -147,3 +147,56 @@ def test_gym_steps_take_anything(n, k, data):
     for _ in range(3):
         lqc_only(lambda: env.step(data.draw(arrays((k,)))))
         lqc_only(lambda: vec.step(data.draw(arrays((2, k)))))
+
+
+@settings(max_examples=80, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(st.integers(1, 2), st.integers(1, 2), st.data())
+def test_score_takes_any_agent_output(n, k, data):
+    # Whatever an agent returns (shapes, dtypes, values) and whatever the arguments,
+    # lqc.score returns a finite score or raises an lqc exception.
+    p = stable_problem(n, k)
+    U = data.draw(arrays())
+    logp = data.draw(st.one_of(arrays(), st.just(np.zeros(8))))
+    rollouts = data.draw(st.one_of(st.integers(-1, 8), st.floats(allow_nan=True), st.none(), st.just(True)))
+    horizon = data.draw(st.one_of(st.integers(-1, 30), st.none(), st.just(True), st.just(10**7)))
+    seed = data.draw(st.one_of(st.integers(-1, 3), st.none(), st.floats(allow_nan=True)))
+    shaped = data.draw(st.booleans())
+
+    def agent(X):
+        if shaped:  # the right shapes, random values
+            return np.broadcast_to(np.asarray(U, dtype=object).flat[0] if np.size(U) else 0.0,
+                                   (X.shape[0], k)), np.zeros(X.shape[0])
+        return U, logp
+
+    s = lqc_only(lambda: lqc.score(agent, p, rollouts=rollouts, horizon=horizon, seed=seed))
+    if s is not None:
+        assert np.isfinite(s.cost) and np.isfinite(s.ci95), s
+
+
+SPEC_VALUES = st.one_of(
+    st.integers(-3, 5), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12), st.booleans(),
+    st.lists(st.integers(-1, 3), max_size=3), st.sampled_from(["rpg", "ipo", "model-free-ce", "python:x", "transfer"]),
+)
+SPEC_KEYS = st.sampled_from(["n", "k", "seed", "gamma", "tau", "noise", "algorithm", "iterations", "rollouts",
+                             "horizon", "step", "eta1", "perturb", "anneal", "line", "files", "name", "plot", "bogus"])
+
+
+@settings(max_examples=60, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(st.dictionaries(SPEC_KEYS, SPEC_VALUES, max_size=4), st.dictionaries(SPEC_KEYS, SPEC_VALUES, max_size=4),
+       st.dictionaries(SPEC_KEYS, SPEC_VALUES, max_size=2))
+def test_the_sweep_spec_parser_takes_any_spec(problem, run, plot):
+    # Any spec (JSON) is a sweep or an lqc exception naming what is wrong; a spec that
+    # parses runs nothing it cannot (iterations are capped so the test stays short).
+    import json
+    import tempfile
+    from pathlib import Path
+    d = Path(tempfile.mkdtemp())
+    problem = {"n": 2, "k": 1, **problem}
+    run = {"algorithm": "ipo", **run, "iterations": 2}
+    spec = {"problem": problem, "run": [run], "plot": plot}
+    (d / "spec.json").write_text(json.dumps(spec, allow_nan=True))
+    r = lqc_only(lambda: lqc.sweep(d / "spec.json", d / "out", threads=1))
+    if r is not None:
+        assert r.total >= 0 and r.done <= r.total
