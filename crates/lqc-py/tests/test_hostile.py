@@ -88,9 +88,12 @@ def test_complex_matrices_and_non_integer_sizes_are_refused(p):
 
 
 BLOCKING = r'''
-import sys, time
+import signal, sys, time
 import numpy as np
 import lqc
+# Python's own SIGINT handler: a child of a test run started from a background job inherits
+# SIGINT ignored, and would never raise KeyboardInterrupt.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 class E:
     state_dim, action_dim = 2, 1
     def reset(self, m, seed):
