@@ -323,12 +323,16 @@ pub enum AlgorithmError {
     Learner { message: String },
     /// Discount annealing could not raise the discount to the target: the policy stays
     /// (close to) not stabilizing at a larger discount.
-    #[error("discount annealing stalled at gamma = {} after {stages} stages (target {target}): {}", num(*.gamma), if .spectral_radius.is_nan() { "no higher discount passed the rollout test of cost growth (the policy's discounted cost of steps h..2h above a quarter of steps 0..h, or rollouts that diverged); more stage iterations or test rollouts may pass it".to_string() } else { format!("rho(A - B K) = {} kept every higher discount's radius at or above 1; more stage iterations may help", num(*.spectral_radius)) })]
+    #[error("discount annealing stalled at gamma = {} after {stages} stages (target {target}): {}", num(*.gamma), match .unreachable { Some((modulus, reach)) => format!("the system is not stabilizable: a mode of sqrt(gamma) A with |lambda| = {} >= 1 is not reachable from B (reach {reach:e}, the Hautus test)", num(*modulus)), None if .spectral_radius.is_nan() => "no higher discount passed the rollout test of cost growth (the policy's discounted cost of steps h..2h above a quarter of steps 0..h, or rollouts that diverged); more stage iterations or test rollouts may pass it".to_string(), None => format!("rho(A - B K) = {} kept every higher discount's radius at or above 1; more stage iterations may help", num(*.spectral_radius)) })]
     AnnealStalled {
         gamma: f64,
         target: f64,
         stages: usize,
         spectral_radius: f64,
+        /// `(|lambda|, reach)` of a mode of `sqrt(gamma) A` with `|lambda| >= 1` that `B`
+        /// does not reach, when the model is known and has one (the Hautus test): the only
+        /// case in which the message says "not stabilizable".
+        unreachable: Option<(f64, f64)>,
     },
     /// The environment failed (a user environment raised or returned bad values).
     #[error("{0}")]

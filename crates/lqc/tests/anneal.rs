@@ -271,6 +271,7 @@ fn a_model_free_annealing_stall_says_what_it_measured() {
         target: 0.9,
         stages: 5,
         spectral_radius: f64::NAN,
+        unreachable: None,
     }
     .to_string();
     assert!(
@@ -284,10 +285,24 @@ fn a_model_free_annealing_stall_says_what_it_measured() {
         target: 0.9,
         stages: 5,
         spectral_radius: 1.3,
+        unreachable: None,
     }
     .to_string();
     assert!(
         exact.contains("rho(A - B K) = 1.3") && !exact.contains("stabilizable"),
         "{exact}"
+    );
+    // With an unreachable unstable mode in hand, and only then: "not stabilizable".
+    let proven = lqc::AlgorithmError::AnnealStalled {
+        gamma: 0.5,
+        target: 0.9,
+        stages: 5,
+        spectral_radius: 1.3,
+        unreachable: Some((1.2, 0.0)),
+    }
+    .to_string();
+    assert!(
+        proven.contains("not stabilizable") && proven.contains("|lambda| = 1.2"),
+        "{proven}"
     );
 }

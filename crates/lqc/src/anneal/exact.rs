@@ -118,6 +118,7 @@ impl Schedule for ExactSchedule<'_> {
                 target: gamma,
                 stages,
                 spectral_radius: rho,
+                unreachable: super::unreachable_mode(self.problem),
             });
         }
         Ok(next)
@@ -138,6 +139,7 @@ impl Schedule for ExactSchedule<'_> {
             target: self.problem.gamma(),
             stages,
             spectral_radius: radius(self.problem, &policy.K().to_owned()),
+            unreachable: super::unreachable_mode(self.problem),
         }
     }
 

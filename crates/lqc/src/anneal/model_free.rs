@@ -143,6 +143,7 @@ impl GrowthSchedule<'_> {
             target: self.objective.gamma,
             stages,
             spectral_radius: f64::NAN,
+            unreachable: self.reference.and_then(super::unreachable_mode),
         }
     }
 }
