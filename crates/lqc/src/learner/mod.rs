@@ -54,6 +54,27 @@ pub type ExactUpdate = Box<dyn Update<Lqc> + Send>;
 /// A learner's model-free update (on an environment).
 pub type ModelFreeUpdate = Box<dyn EnvLearner>;
 
+/// What [`Learner::model_free_update`] returns for a `learner` just built from its
+/// settings (or the error that refused them): the boxed update, and the settings in force
+/// it reports (`settings(&learner)`: the horizon resolved).
+pub fn built<L, S, E>(
+    learner: Result<L, E>,
+    settings: impl FnOnce(&L) -> S,
+) -> Option<Result<(ModelFreeUpdate, S), AlgorithmError>>
+where
+    L: EnvLearner + 'static,
+    AlgorithmError: From<E>,
+{
+    Some(
+        learner
+            .map(|l| {
+                let resolved = settings(&l);
+                (Box::new(l) as ModelFreeUpdate, resolved)
+            })
+            .map_err(AlgorithmError::from),
+    )
+}
+
 /// A learner, as its settings type: everything the driver and the front ends need to know
 /// of it. Implemented once per learner, in the learner's own file.
 ///

@@ -351,13 +351,8 @@ impl crate::Learner for ModelFreeCeSettings {
         &self,
         objective: Objective,
     ) -> Option<Result<(crate::learner::ModelFreeUpdate, Self), crate::error::AlgorithmError>> {
-        Some(
-            CertaintyEquivalence::new(self.clone(), objective)
-                .map(|l| {
-                    let resolved = l.settings().clone();
-                    (Box::new(l) as crate::learner::ModelFreeUpdate, resolved)
-                })
-                .map_err(crate::error::AlgorithmError::from),
-        )
+        crate::learner::built(CertaintyEquivalence::new(self.clone(), objective), |l| {
+            l.settings().clone()
+        })
     }
 }

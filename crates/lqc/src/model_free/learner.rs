@@ -79,15 +79,28 @@ pub(super) fn whole_batches(env: &(dyn Environment + '_), m: usize) -> usize {
     }
 }
 
+/// A model-free RPG's step sizes: fixed (`eta1`, `eta2`) or Lemma 4.3's times `scale`.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Steps {
+    pub(super) eta1: Option<f64>,
+    pub(super) eta2: Option<f64>,
+    pub(super) scale: f64,
+}
+
+impl Steps {
+    fn of(s: &ModelFreeRpgSettings) -> Self {
+        Self {
+            eta1: s.eta1,
+            eta2: s.eta2,
+            scale: s.step_scale,
+        }
+    }
+}
+
 /// Lemma 4.3's step sizes from an estimate of `||H_K||` at `Sigma`, or the fixed ones of
-/// `s`, times `s.step_scale`.
+/// `s`, times `s.scale`.
 #[allow(non_snake_case)]
-fn lemma_steps(
-    s: &ModelFreeRpgSettings,
-    objective: Objective,
-    h: f64,
-    Sigma: faer::MatRef<'_, f64>,
-) -> (f64, f64) {
+fn lemma_steps(s: Steps, objective: Objective, h: f64, Sigma: faer::MatRef<'_, f64>) -> (f64, f64) {
     let smin = eigenvalues_sym(Sigma)
         .and_then(|e| e.first().copied())
         .unwrap_or(0.0);
@@ -98,9 +111,52 @@ fn lemma_steps(
         objective.tau,
     );
     (
-        s.eta1.unwrap_or(s.step_scale * lemma.eta1),
-        s.eta2.unwrap_or(s.step_scale * lemma.eta2),
+        s.eta1.unwrap_or(s.scale * lemma.eta1),
+        s.eta2.unwrap_or(s.scale * lemma.eta2),
     )
+}
+
+/// Eq. (RPG) on estimates of the gradients (Algorithm 1's, REINFORCE's): `H_hat =
+/// (1-gamma) g_Sigma + tau/2 Sigma^{-1}` for Lemma 4.3's steps (times `decay`),
+/// `G_K = g_K S_hat^{-1}` (`grad_K C = 2 E_K S`), `D_Sigma = Sigma g_Sigma Sigma`, at most
+/// `sigma_halvings` halvings of the Sigma step.
+#[allow(non_snake_case)]
+pub(super) fn rpg_on_estimate(
+    policy: &GaussianPolicy,
+    est: &super::GradientEstimate,
+    objective: Objective,
+    steps: Steps,
+    decay: f64,
+    sigma_halvings: usize,
+) -> Result<Step, AlgorithmError> {
+    let (g, tau) = (objective.gamma, objective.tau);
+    let Sig_inv =
+        inverse_spd(policy.Sigma()).ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
+    let H_hat = est.grad_Sigma.as_ref() * faer::Scale(1.0 - g) + Sig_inv * faer::Scale(0.5 * tau);
+    let (eta1, eta2) = lemma_steps(steps, objective, norm_2(H_hat.as_ref()), policy.Sigma());
+    let Sinv = inverse_spd(est.S.as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
+        what: "the estimate of S",
+    })?;
+    let S = policy.Sigma();
+    let direction = RpgDirection {
+        G_K: mul(est.grad_K.as_ref(), Sinv.as_ref()),
+        D_Sigma: mul(mul(S, est.grad_Sigma.as_ref()).as_ref(), S),
+        sigma_divisor: 1.0,
+    };
+    let (next, halvings) = rpg_update(
+        policy,
+        &direction,
+        eta1 * decay,
+        eta2 * decay,
+        sigma_halvings,
+    )?;
+    Ok(Step {
+        eta1: Some(eta1 * decay),
+        eta2: Some(eta2 * decay * 0.5f64.powi(halvings as i32)),
+        sigma_halvings: halvings,
+        estimated_cost: Some(est.cost),
+        ..Step::to(next)
+    })
 }
 
 /// Batches of `warmup` rollouts the first update adds at most while the critic holds
@@ -341,7 +397,12 @@ impl ModelFreeRpg {
         }
         self.t += 1;
         let (g, tau) = (self.objective.gamma, self.objective.tau);
-        let (eta1, eta2) = lemma_steps(s, self.objective, norm_2(H.as_ref()), policy.Sigma());
+        let (eta1, eta2) = lemma_steps(
+            Steps::of(s),
+            self.objective,
+            norm_2(H.as_ref()),
+            policy.Sigma(),
+        );
         let S = policy.Sigma();
         let mut D = mul(mul(S, H.as_ref()).as_ref(), S);
         D -= S.to_owned() * faer::Scale(0.5 * tau);
@@ -394,35 +455,14 @@ impl Update<dyn Environment + '_> for ModelFreeRpg {
         let decay = z
             .decay_after
             .map_or(1.0, |T| (T as f64 / self.t as f64).min(1.0));
-        let (g, tau) = (self.objective.gamma, self.objective.tau);
-        let Sig_inv = inverse_spd(policy.Sigma())
-            .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
-        let H_hat =
-            est.grad_Sigma.as_ref() * faer::Scale(1.0 - g) + Sig_inv * faer::Scale(0.5 * tau);
-        let (eta1, eta2) = lemma_steps(s, self.objective, norm_2(H_hat.as_ref()), policy.Sigma());
-        let Sinv = inverse_spd(est.S.as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
-            what: "the estimate of S",
-        })?;
-        let S = policy.Sigma();
-        let direction = RpgDirection {
-            G_K: mul(est.grad_K.as_ref(), Sinv.as_ref()),
-            D_Sigma: mul(mul(S, est.grad_Sigma.as_ref()).as_ref(), S),
-            sigma_divisor: 1.0,
-        };
-        let (next, sigma_halvings) = rpg_update(
+        rpg_on_estimate(
             policy,
-            &direction,
-            eta1 * decay,
-            eta2 * decay,
+            &est,
+            self.objective,
+            Steps::of(s),
+            decay,
             s.sigma_halvings,
-        )?;
-        Ok(Step {
-            eta1: Some(eta1 * decay),
-            eta2: Some(eta2 * decay * 0.5f64.powi(sigma_halvings as i32)),
-            sigma_halvings,
-            estimated_cost: Some(est.cost),
-            ..Step::to(next)
-        })
+        )
     }
 }
 
@@ -704,14 +744,9 @@ impl crate::Learner for ModelFreeRpgSettings {
         &self,
         objective: Objective,
     ) -> Option<Result<(crate::learner::ModelFreeUpdate, Self), AlgorithmError>> {
-        Some(
-            ModelFreeRpg::new(self.clone(), objective)
-                .map(|l| {
-                    let resolved = l.settings().clone();
-                    (Box::new(l) as crate::learner::ModelFreeUpdate, resolved)
-                })
-                .map_err(AlgorithmError::from),
-        )
+        crate::learner::built(ModelFreeRpg::new(self.clone(), objective), |l| {
+            l.settings().clone()
+        })
     }
 }
 
@@ -802,13 +837,8 @@ impl crate::Learner for ModelFreeIpoSettings {
         &self,
         objective: Objective,
     ) -> Option<Result<(crate::learner::ModelFreeUpdate, Self), AlgorithmError>> {
-        Some(
-            ModelFreeIpo::new(self.clone(), objective)
-                .map(|l| {
-                    let resolved = l.settings().clone();
-                    (Box::new(l) as crate::learner::ModelFreeUpdate, resolved)
-                })
-                .map_err(AlgorithmError::from),
-        )
+        crate::learner::built(ModelFreeIpo::new(self.clone(), objective), |l| {
+            l.settings().clone()
+        })
     }
 }

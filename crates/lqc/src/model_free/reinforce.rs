@@ -24,11 +24,11 @@ use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 use super::{CancelToken, EntropyMode, Environment, Objective, PolicyBatch, RolloutRequest};
-use crate::algorithms::{rpg_update, Iterate, RpgDirection, Step, Update};
+use crate::algorithms::{Iterate, Step, Update};
 use crate::diagnostics::Kv;
 use crate::error::{AlgorithmError, SettingsError};
 use crate::learner::{Kind, Learner, ModelFreeUpdate};
-use crate::linalg::{cholesky_lower, eigenvalues_sym, inverse_spd, mul, norm_2};
+use crate::linalg::{cholesky_lower, inverse_spd, mul};
 use crate::settings::{at_least_one, positive, resolve_horizon};
 
 /// Settings of REINFORCE.
@@ -126,10 +126,9 @@ impl Learner for ReinforceSettings {
         &self,
         objective: Objective,
     ) -> Option<Result<(ModelFreeUpdate, Self), AlgorithmError>> {
-        Some(Reinforce::new(self.clone(), objective).map(|l| {
-            let resolved = l.settings.clone();
-            (Box::new(l) as ModelFreeUpdate, resolved)
-        }))
+        crate::learner::built(Reinforce::new(self.clone(), objective), |l| {
+            l.settings.clone()
+        })
     }
 }
 
@@ -297,37 +296,24 @@ impl Update<dyn Environment + '_> for Reinforce {
         let decay = s
             .decay_after
             .map_or(1.0, |T| (T as f64 / self.t as f64).min(1.0));
-        let (g, tau) = (self.objective.gamma, self.objective.tau);
-        let Sig_inv = inverse_spd(policy.Sigma())
-            .ok_or(AlgorithmError::NotPositiveDefinite { what: "Sigma" })?;
-        let H_hat =
-            est.grad_Sigma.as_ref() * faer::Scale(1.0 - g) + Sig_inv * faer::Scale(0.5 * tau);
-        let smin = eigenvalues_sym(policy.Sigma())
-            .and_then(|e| e.first().copied())
-            .unwrap_or(0.0);
-        let lemma =
-            crate::theory::lemma_4_3(norm_2(H_hat.as_ref()).max(f64::MIN_POSITIVE), smin, g, tau);
-        let eta1 = s.eta1.unwrap_or(s.step_scale * lemma.eta1) * decay;
-        let eta2 = s.eta2.unwrap_or(s.step_scale * lemma.eta2) * decay;
-        let Sinv = inverse_spd(est.S.as_ref()).ok_or(AlgorithmError::NotPositiveDefinite {
-            what: "the estimate of S",
-        })?;
-        let S = policy.Sigma();
-        let direction = RpgDirection {
-            G_K: mul(est.grad_K.as_ref(), Sinv.as_ref()),
-            D_Sigma: mul(mul(S, est.grad_Sigma.as_ref()).as_ref(), S),
-            sigma_divisor: 1.0,
+        let steps = super::learner::Steps {
+            eta1: s.eta1,
+            eta2: s.eta2,
+            scale: s.step_scale,
         };
-        let (next, sigma_halvings) = rpg_update(policy, &direction, eta1, eta2, s.sigma_halvings)?;
+        let step = super::learner::rpg_on_estimate(
+            policy,
+            &est,
+            self.objective,
+            steps,
+            decay,
+            s.sigma_halvings,
+        )?;
         Ok(Step {
-            eta1: Some(eta1),
-            eta2: Some(eta2 * 0.5f64.powi(sigma_halvings as i32)),
-            sigma_halvings,
-            estimated_cost: Some(est.cost),
             diagnostics: Kv::new()
                 .with("grad_norm_K_estimate", est.grad_K.norm_l2())
                 .with("grad_norm_Sigma_estimate", est.grad_Sigma.norm_l2()),
-            ..Step::to(next)
+            ..step
         })
     }
 }
