@@ -175,12 +175,12 @@ impl<'a> ObjectWriter<'a> {
         self.keys.0.push((first, indent, key.to_string(), line));
     }
 
-    /// A finite number (ryu's shortest round trip, as serde_json prints it); the
+    /// A finite number (the shortest round trip, as serde_json prints it); the
     /// [`number`] error otherwise.
     pub fn num(&mut self, key: &str, v: f64) -> UserResult<&mut Self> {
         number(v)?;
         self.key(key);
-        self.out.push_str(ryu::Buffer::new().format_finite(v));
+        self.out.push_str(zmij::Buffer::new().format_finite(v));
         Ok(self)
     }
 
@@ -256,7 +256,7 @@ fn render_into(v: &Value, indent: usize, out: &mut String) {
         }
         Value::Array(a) => {
             out.push('[');
-            let mut buf = ryu::Buffer::new();
+            let mut buf = zmij::Buffer::new();
             for (i, val) in a.iter().enumerate() {
                 if i > 0 {
                     out.push_str(", ");
@@ -265,15 +265,15 @@ fn render_into(v: &Value, indent: usize, out: &mut String) {
             }
             out.push(']');
         }
-        other => push_scalar(other, &mut ryu::Buffer::new(), out),
+        other => push_scalar(other, &mut zmij::Buffer::new(), out),
     }
 }
 
 /// A number, string, boolean or null as serde_json prints it, without an allocation for
 /// a number (a run's history is thousands of records of numbers).
-fn push_scalar(v: &Value, buf: &mut ryu::Buffer, out: &mut String) {
+fn push_scalar(v: &Value, buf: &mut zmij::Buffer, out: &mut String) {
     match v {
-        // Shortest round-trip representation (serde_json's own, through ryu).
+        // Shortest round-trip representation (serde_json's own, through zmij).
         Value::Number(x) if x.is_f64() => match x.as_f64() {
             Some(f) if f.is_finite() => out.push_str(buf.format_finite(f)),
             _ => out.push_str(&v.to_string()),
