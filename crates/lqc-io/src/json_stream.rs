@@ -16,7 +16,7 @@ pub struct JsonStream {
     out: BufWriter<Sink>,
     target: Option<PathBuf>,
     first: bool,
-    number: ryu::Buffer,
+    number: zmij::Buffer,
 }
 
 impl JsonStream {
@@ -33,7 +33,7 @@ impl JsonStream {
             out: BufWriter::with_capacity(1 << 20, sink),
             target: path.map(Path::to_path_buf),
             first: true,
-            number: ryu::Buffer::new(),
+            number: zmij::Buffer::new(),
         };
         s.put("{\n")?;
         Ok(s)
@@ -128,7 +128,7 @@ impl JsonStream {
 
 /// Rows `rows` of `m`, one a line, each but the matrix's last followed by a comma.
 fn render_rows(key: &str, m: MatRef<'_, f64>, rows: std::ops::Range<usize>) -> UserResult<String> {
-    let mut number = ryu::Buffer::new();
+    let mut number = zmij::Buffer::new();
     let mut text = String::with_capacity(24 * m.ncols() * rows.len() + 8);
     for i in rows {
         text.push_str("    [");
