@@ -477,3 +477,71 @@ fn a_closed_stdout_pipe_ends_quietly() {
     );
     assert!(first.starts_with(b"{"));
 }
+
+/// From 400 states on `solve` takes SDA in single precision first and says so; with
+/// `--precision double` it does not. Both meet the residual tolerance and agree within the
+/// problem's conditioning; a small problem stays in double precision.
+#[test]
+fn solve_records_which_precision_ran() {
+    let dir = TempDir::new().unwrap();
+    let p = dir.path().join("p400.json");
+    succeeds(&[
+        "generate",
+        "--n",
+        "400",
+        "--k",
+        "100",
+        "--seed",
+        "3",
+        "--npy",
+        "--output",
+        p.to_str().unwrap(),
+    ]);
+    let p = p.to_str().unwrap();
+    let solve = |extra: &[&str]| -> Value {
+        let mut args = vec!["solve", "--problem", p];
+        args.extend_from_slice(extra);
+        serde_json::from_slice(&common::run_ok(args).stdout).unwrap()
+    };
+    let mixed = solve(&[]);
+    let double = solve(&["--precision", "double"]);
+    assert_eq!(mixed["sda_precision"], "single, then double");
+    assert_eq!(double["sda_precision"], "double");
+    for s in [&mixed, &double] {
+        assert!(s["riccati_residual"].as_f64().unwrap() <= 1e-12);
+    }
+    let entries = |v: &Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+            .collect()
+    };
+    let (p_mixed, p_double) = (entries(&mixed["P"]), entries(&double["P"]));
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let diff: Vec<f64> = p_mixed.iter().zip(&p_double).map(|(a, b)| a - b).collect();
+    let d = norm(&diff) / norm(&p_double);
+    assert!(d <= 1e-11, "P differs by {d:.1e}");
+    let (c1, c2) = (
+        mixed["cost"].as_f64().unwrap(),
+        double["cost"].as_f64().unwrap(),
+    );
+    assert!((c1 - c2).abs() <= 1e-12 * c2.abs(), "{c1} vs {c2}");
+    let small = dir.path().join("p6.json");
+    succeeds(&[
+        "generate",
+        "--n",
+        "6",
+        "--k",
+        "3",
+        "--seed",
+        "4",
+        "--output",
+        small.to_str().unwrap(),
+    ]);
+    assert_eq!(solve_json(&small)["sda_precision"], "double");
+    fails(
+        &["solve", "--problem", p, "--precision", "half"],
+        &["--precision", "half"],
+    );
+}

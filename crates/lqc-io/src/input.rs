@@ -534,12 +534,13 @@ pub fn load_policy(path: &Path, problem: &Problem) -> UserResult<GaussianPolicy>
     // A `solve` output is a policy file (its result fields are ignored), and so is a run
     // file of `train`, `transfer` or `model-free` (its final `policy`); any other key is
     // still refused.
-    const SOLVE_RESULTS: [&str; 7] = [
+    const SOLVE_RESULTS: [&str; 8] = [
         "q",
         "cost",
         "riccati_residual",
         "sda_steps",
         "newton_steps",
+        "sda_precision",
         "P",
         "spectral_radius",
     ];

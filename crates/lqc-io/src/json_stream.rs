@@ -77,6 +77,14 @@ impl JsonStream {
         Ok(self)
     }
 
+    /// A string.
+    pub fn text(&mut self, key: &str, v: &str) -> UserResult<&mut Self> {
+        self.key(key)?;
+        let quoted = serde_json::Value::String(v.to_string()).to_string();
+        self.put(&quoted)?;
+        Ok(self)
+    }
+
     /// A matrix as a list of rows, one row a line (shortest round-trip numbers). Blocks of
     /// rows are rendered in parallel (formatting the numbers is most of the writing) and
     /// written in order.

@@ -2,7 +2,7 @@
 //! (Theorem 2.1, evaluation, training, transfer, the theory's constants).
 
 use lqc::theory::{bounds, RhoChoice};
-use lqc::{evaluate, solve_optimal, Algorithm, GaussianPolicy, Init, Job, SettingsError, Source};
+use lqc::{evaluate, Algorithm, GaussianPolicy, Init, Job, SettingsError, Source};
 use numpy::PyReadonlyArray2;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -103,10 +103,28 @@ impl Problem {
         to_np(py, self.inner.D0())
     }
 
-    /// Theorem 2.1 as a dict.
-    fn solve<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    /// Theorem 2.1 as a dict, in the arithmetic `precision` allows (`"auto"` or
+    /// `"double"`).
+    fn solve<'py>(&self, py: Python<'py>, precision: &str) -> PyResult<Bound<'py, PyDict>> {
+        let precision = match precision {
+            "auto" => lqc::equations::Precision::Auto,
+            "double" => lqc::equations::Precision::Double,
+            other => {
+                return Err(raise(
+                    py,
+                    "InvalidInputError",
+                    format!("precision is {other:?}; expected \"auto\" or \"double\""),
+                ))
+            }
+        };
         let p = self.inner.clone();
-        let o = compute(py, move || solve_optimal(&p).map_err(Failure::Optimal))?;
+        let params = lqc::optimal::OptimalParams {
+            precision,
+            ..Default::default()
+        };
+        let o = compute(py, move || {
+            lqc::optimal::solve_optimal_with(&p, params).map_err(Failure::Optimal)
+        })?;
         let d = PyDict::new(py);
         d.set_item("K", to_np(py, o.policy.K())?)?;
         d.set_item("Sigma", to_np(py, o.policy.Sigma())?)?;
@@ -115,6 +133,7 @@ impl Problem {
         d.set_item("cost", o.cost)?;
         d.set_item("riccati_residual", o.riccati_residual)?;
         d.set_item("spectral_radius", o.spectral_radius)?;
+        d.set_item("sda_precision", o.precision.name())?;
         Ok(d)
     }
 

@@ -27,6 +27,25 @@ def random_problem(seed, n=6, k=3):
     return A, B, Q, R, g
 
 
+def test_solve_in_single_precision_first_agrees_with_scipy_and_says_so():
+    # 400 states: SDA and the Newton corrections in single precision, the residual check
+    # in double precision; SciPy's solve_discrete_are is the independent reference.
+    p = lqc.generate(400, 100, seed=3)
+    sol = p.solve()
+    double = p.solve(precision="double")
+    assert sol.sda_precision == "single, then double"
+    assert double.sda_precision == "double"
+    g = p.gamma
+    P = sl.solve_discrete_are(math.sqrt(g) * p.A, math.sqrt(g) * p.B, p.Q, p.R)
+    for s in (sol, double):
+        assert s.riccati_residual <= 1e-12
+        assert np.linalg.norm(s.P - P) <= 1e-9 * np.linalg.norm(P)
+    assert np.linalg.norm(sol.P - double.P) <= 1e-11 * np.linalg.norm(double.P)
+    assert lqc.generate(6, 3, seed=1).solve().sda_precision == "double"
+    with pytest.raises(lqc.InvalidInputError, match="precision"):
+        p.solve(precision="half")
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_solve_agrees_with_scipy(seed):
     A, B, Q, R, g = random_problem(seed)

@@ -8,7 +8,7 @@
 
 use faer::Mat;
 
-use crate::equations::riccati::solve_riccati;
+use crate::equations::riccati::{solve_riccati_with, Precision, SdaPrecision};
 use crate::error::{OptimalError, RiccatiError};
 use crate::evaluate::{discounted_spectral_radius, q_constant};
 use crate::linalg::{inverse_spd, logdet_spd, trace_of_product};
@@ -37,6 +37,8 @@ pub struct Optimum {
     pub sda_steps: usize,
     /// Newton refinement steps used.
     pub newton_steps: usize,
+    /// The arithmetic the Riccati solve's SDA ran in.
+    pub precision: SdaPrecision,
 }
 
 /// The Riccati solution of `problem`, with `Q` and `R` scaled by a power of two `c` when
@@ -46,7 +48,9 @@ pub struct Optimum {
 /// (`Q = 1e200 I` would otherwise overflow its intermediate products).
 fn solve_riccati_balanced(
     problem: &Problem,
+    precision: Precision,
 ) -> Result<crate::equations::riccati::RiccatiSolution, OptimalError> {
+    let solve_riccati = |A, B, Q, R, gamma| solve_riccati_with(A, B, Q, R, gamma, precision);
     let (Q, R) = (problem.Q(), problem.R());
     // "Not stabilizable" and "badly scaled" are the solver's verdicts (the Hautus test of
     // `equations::stabilizability`); a Stein failure inside it is a matter of precision.
@@ -90,12 +94,16 @@ pub struct OptimalParams {
     /// Compute `rho(sqrt(gamma)(A - B K*))` (an eigenvalue problem; default on). Off:
     /// [`Optimum::spectral_radius`] is NaN, for loops that only need the optimum.
     pub spectral_radius: bool,
+    /// The arithmetic the Riccati solve may use (default: single precision first from
+    /// [`crate::equations::SINGLE_PRECISION_SDA_MIN_N`] states on).
+    pub precision: Precision,
 }
 
 impl Default for OptimalParams {
     fn default() -> Self {
         Self {
             spectral_radius: true,
+            precision: Precision::Auto,
         }
     }
 }
@@ -116,6 +124,7 @@ pub(crate) fn solve_optimal_without_radius(problem: &Problem) -> Result<Optimum,
         problem,
         OptimalParams {
             spectral_radius: false,
+            ..OptimalParams::default()
         },
     )
 }
@@ -129,7 +138,7 @@ pub fn solve_optimal_with(
     params: OptimalParams,
 ) -> Result<Optimum, OptimalError> {
     crate::parallel::for_solve_size(problem.n(), || {
-        let mut opt = optimum(problem)?;
+        let mut opt = optimum(problem, params.precision)?;
         if params.spectral_radius {
             opt.spectral_radius = discounted_spectral_radius(problem, opt.policy.K());
         }
@@ -139,8 +148,8 @@ pub fn solve_optimal_with(
 
 /// Theorem 2.1 without the spectral radius (NaN).
 #[allow(non_snake_case)]
-fn optimum(problem: &Problem) -> Result<Optimum, OptimalError> {
-    let sol = solve_riccati_balanced(problem)?;
+fn optimum(problem: &Problem, precision: Precision) -> Result<Optimum, OptimalError> {
+    let sol = solve_riccati_balanced(problem, precision)?;
     let k = problem.k() as f64;
     let tau = problem.tau();
     // H = R + gamma B^T P B is PD in exact arithmetic; a solution so inaccurate that it is
@@ -178,6 +187,7 @@ fn optimum(problem: &Problem) -> Result<Optimum, OptimalError> {
         riccati_residual: sol.residual,
         spectral_radius: f64::NAN,
         sda_steps: sol.sda_steps,
+        precision: sol.precision,
         newton_steps: sol.newton_steps,
     })
 }

@@ -48,6 +48,7 @@ pub struct OptimumSummary {
 pub fn optimum_summary(problem: &Problem) -> Result<OptimumSummary, AlgorithmError> {
     let params = OptimalParams {
         spectral_radius: false,
+        ..OptimalParams::default()
     };
     let optimum = solve_optimal_with(problem, params).map_err(AlgorithmError::Optimal)?;
     let (S, _) = state_correlation(problem, &optimum.policy)?;

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use lqc::equations::Precision;
 use lqc::evaluate::discounted_spectral_radius;
 use lqc::optimal::{solve_optimal_with, OptimalParams};
 
@@ -16,10 +17,34 @@ pub struct SolveArgs {
     /// Write the solution here instead of stdout.
     #[arg(long)]
     pub output: Option<PathBuf>,
+    /// The arithmetic of the Riccati solve: `auto` takes SDA's doublings and the Newton
+    /// corrections in single precision first from 400 states on (the residual check stays
+    /// in double precision); `double` uses double precision only.
+    #[arg(long, value_enum, default_value_t = PrecisionArg::Auto)]
+    pub precision: PrecisionArg,
 }
 
-/// Solve and write `q`, `cost`, `riccati_residual`, the step counts, `K`, `Sigma`, `P` and
-/// `spectral_radius`.
+/// `--precision`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PrecisionArg {
+    /// Single precision first where it pays, double precision wherever it does not reach
+    /// the tolerance.
+    Auto,
+    /// Double precision only.
+    Double,
+}
+
+impl From<PrecisionArg> for Precision {
+    fn from(p: PrecisionArg) -> Self {
+        match p {
+            PrecisionArg::Auto => Precision::Auto,
+            PrecisionArg::Double => Precision::Double,
+        }
+    }
+}
+
+/// Solve and write `q`, `cost`, `riccati_residual`, the step counts, `sda_precision`, `K`,
+/// `Sigma`, `P` and `spectral_radius`.
 pub fn run(args: &SolveArgs) -> UserResult<()> {
     if let Some(p) = &args.output {
         lqc_io::atomic::check_writable(p, "--output")?;
@@ -30,6 +55,7 @@ pub fn run(args: &SolveArgs) -> UserResult<()> {
         &problem,
         OptimalParams {
             spectral_radius: false,
+            precision: args.precision.into(),
         },
     )
     .map_err(|e| args.problem.error(e))?;
@@ -45,6 +71,7 @@ pub fn run(args: &SolveArgs) -> UserResult<()> {
                 .num("riccati_residual", opt.riccati_residual)?
                 .int("sda_steps", opt.sda_steps)?
                 .int("newton_steps", opt.newton_steps)?
+                .text("sda_precision", opt.precision.name())?
                 .mat("K", opt.policy.K())?
                 .mat("Sigma", opt.policy.Sigma())?
                 .mat("P", opt.P.as_ref())?;

@@ -285,8 +285,16 @@ class Problem:
         """``E[x0 x0']`` (a copy)."""
         return self._p.D0
 
-    def solve(self) -> Solution:
+    def solve(self, *, precision: str = "auto") -> Solution:
         """The optimum of Theorem 2.1.
+
+        Parameters
+        ----------
+        precision : {"auto", "double"}
+            ``"auto"`` takes SDA's doublings and the Newton corrections in single
+            precision first from 400 states on (the residual check stays in double
+            precision; ``Solution.sda_precision`` says which path ran); ``"double"`` uses
+            double precision only.
 
         Returns
         -------
@@ -308,7 +316,7 @@ class Problem:
         >>> sol.riccati_residual < 1e-12 and sol.spectral_radius < 1
         True
         """
-        return Solution(**self._p.solve())
+        return Solution(**self._p.solve(precision))
 
     def evaluate(self, K, Sigma) -> Evaluation:
         """The exact evaluation of the policy ``N(-K x, Sigma)``.

@@ -76,6 +76,9 @@ class Solution:
         Relative residual of ``P`` (at most 1e-12).
     spectral_radius : float
         ``rho(sqrt(gamma)(A - B K*))``, below 1.
+    sda_precision : str
+        ``"single, then double"`` when the doublings and Newton corrections ran in single
+        precision first (400 states and more), ``"double"`` otherwise.
     """
     K: np.ndarray
     Sigma: np.ndarray
@@ -84,6 +87,7 @@ class Solution:
     cost: float
     riccati_residual: float
     spectral_radius: float
+    sda_precision: str
 
     @property
     def policy(self) -> Policy:

@@ -4,11 +4,15 @@
 pub mod riccati;
 pub mod schur;
 pub mod sda;
+pub mod single;
 pub mod stabilizability;
 pub mod stein;
 pub mod stein_residual;
 
-pub use riccati::{solve_riccati, RiccatiSolution};
+pub use riccati::{
+    solve_riccati, solve_riccati_with, Precision, RiccatiSolution, SdaPrecision,
+    SINGLE_PRECISION_SDA_MIN_N,
+};
 pub use sda::LOW_RANK_SDA_MIN_N;
 pub use stein::{
     solve_stein, solve_stein_transposed, solve_stein_with, SteinMethod, SteinParams, SteinSolution,

@@ -25,12 +25,21 @@
 //!    `B` does not reach, else [`RiccatiError::IllConditioned`] or
 //!    [`RiccatiError::BadlyScaled`].
 //!
+//! **Single precision first.** From [`SINGLE_PRECISION_SDA_MIN_N`] states on (and unless
+//! [`Precision::Double`] is asked for), step 1 runs in single precision to about `1e-6` of
+//! `P`, and step 2's corrections are solved in single precision from residuals formed in
+//! double precision ([`super::single`]): the returned `P` meets the same residual check.
+//! Where that path does not reach it (single precision's range or accuracy is not enough
+//! for the problem), the double-precision path above solves from the start, and
+//! [`RiccatiSolution::precision`] says which one ran.
+//!
 //! Every iteration is bounded ([`MAX_SDA_STEPS`], [`MAX_NEWTON_STEPS`]); the result
 //! carries its relative residual, at most [`RICCATI_TOLERANCE`].
 
 use faer::{Mat, MatRef};
 
 use super::sda::{sda, LowRank, SdaFailure};
+use super::single::{sda_single, stein_single};
 use super::stabilizability::{unstable_modes, UnstableModes};
 use super::stein::{doubling_from, solve_stein, MAX_DOUBLING_STEPS};
 use crate::error::{RiccatiError, SteinError};
@@ -51,6 +60,46 @@ pub const MAX_NEWTON_STEPS: usize = 60;
 /// 6e-12. That was an error, although its residual was at rounding level.)
 pub const NEWTON_STALL_INCREMENT: f64 = 1e-8;
 
+/// Problems with at least this many states take SDA's doublings and the Newton
+/// corrections in single precision first (module docs), where the products' time is most
+/// of the solve's (BENCHMARKS.md, "The exact core against SciPy and SLICOT").
+pub const SINGLE_PRECISION_SDA_MIN_N: usize = 400;
+
+/// Newton steps allowed after single-precision SDA: two take its `1e-6` to rounding level
+/// (module docs of [`super::single`]), the others are margin.
+const MIXED_NEWTON_STEPS: usize = 4;
+
+/// Which arithmetic a solve may use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Precision {
+    /// Single precision first from [`SINGLE_PRECISION_SDA_MIN_N`] states on, double
+    /// precision otherwise and wherever single precision does not reach the tolerance.
+    #[default]
+    Auto,
+    /// Double precision only.
+    Double,
+}
+
+/// Which arithmetic the returned solution's SDA ran in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SdaPrecision {
+    /// SDA and the Newton steps in double precision.
+    Double,
+    /// SDA and the Newton corrections in single precision, the residuals and the check in
+    /// double precision.
+    SingleThenDouble,
+}
+
+impl SdaPrecision {
+    /// The name in output files: `"double"` or `"single, then double"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SdaPrecision::Double => "double",
+            SdaPrecision::SingleThenDouble => "single, then double",
+        }
+    }
+}
+
 /// The stabilizing solution of the discounted Riccati equation.
 #[allow(non_snake_case)]
 #[derive(Clone, Debug)]
@@ -67,9 +116,12 @@ pub struct RiccatiSolution {
     pub sda_steps: usize,
     /// Newton steps taken.
     pub newton_steps: usize,
+    /// The arithmetic of SDA and the Newton corrections.
+    pub precision: SdaPrecision,
 }
 
-/// Solve the discounted Riccati equation of Theorem 2.1 for the stabilizing `P`.
+/// Solve the discounted Riccati equation of Theorem 2.1 for the stabilizing `P`
+/// ([`Precision::Auto`]).
 ///
 /// Preconditions (guaranteed by [`crate::Problem`]): `A` n×n, `B` n×k, `Q` symmetric
 /// PSD, `R` symmetric PD, `0 < gamma < 1`.
@@ -80,6 +132,33 @@ pub fn solve_riccati(
     Q: MatRef<'_, f64>,
     R: MatRef<'_, f64>,
     gamma: f64,
+) -> Result<RiccatiSolution, RiccatiError> {
+    solve_riccati_with(A, B, Q, R, gamma, Precision::Auto)
+}
+
+/// [`solve_riccati`] in the arithmetic `precision` allows.
+#[allow(non_snake_case)]
+pub fn solve_riccati_with(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    gamma: f64,
+    precision: Precision,
+) -> Result<RiccatiSolution, RiccatiError> {
+    solve_from_size(A, B, Q, R, gamma, precision, SINGLE_PRECISION_SDA_MIN_N)
+}
+
+/// [`solve_riccati_with`] taking the single-precision path from `single_min_n` states.
+#[allow(non_snake_case)]
+pub(crate) fn solve_from_size(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    gamma: f64,
+    precision: Precision,
+    single_min_n: usize,
 ) -> Result<RiccatiSolution, RiccatiError> {
     let n = A.nrows();
     // SDA's start `A_0 = sqrt(gamma) A`, `G_0 = gamma B R^{-1} B^T` and `G_0`'s factor
@@ -105,12 +184,26 @@ pub fn solve_riccati(
         Ok((At, G0, low_rank))
     };
 
+    // Fastest path: single-precision SDA, then Newton steps with single-precision
+    // corrections of double-precision residuals.
+    if precision == Precision::Auto && n >= single_min_n {
+        let (At, G0, _) = start()?;
+        if let Some((P0, steps)) = sda_single(At, G0, Q, MAX_SDA_STEPS) {
+            let polished = newton(A, B, Q, R, gamma, P0, MIXED_NEWTON_STEPS, Polish::Single);
+            if let Ok((P, newton_steps, parts)) = polished {
+                if let Some(mut sol) = finish(A, B, Q, R, gamma, P, parts, steps, newton_steps) {
+                    sol.precision = SdaPrecision::SingleThenDouble;
+                    return Ok(sol);
+                }
+            }
+        }
+    }
     // Fast path: SDA on the true Q, then one Newton step (more only if needed).
     let mut sda_steps = 0;
     let (At, G0, low_rank) = start()?;
     if let Ok((P0, steps)) = sda(At, G0, Q.to_owned(), Some(low_rank), MAX_SDA_STEPS) {
         sda_steps = steps;
-        if let Ok((P, newton_steps, parts)) = newton(A, B, Q, R, gamma, P0, 3, true) {
+        if let Ok((P, newton_steps, parts)) = newton(A, B, Q, R, gamma, P0, 3, Polish::Double) {
             if let Some(sol) = finish(A, B, Q, R, gamma, P, parts, sda_steps, newton_steps) {
                 return Ok(sol);
             }
@@ -147,7 +240,7 @@ pub fn solve_riccati(
         }
     };
     sda_steps += steps;
-    match newton(A, B, Q, R, gamma, Peps, MAX_NEWTON_STEPS, false) {
+    match newton(A, B, Q, R, gamma, Peps, MAX_NEWTON_STEPS, Polish::No) {
         Ok((P, newton_steps, parts)) => {
             finish(A, B, Q, R, gamma, P.clone(), parts, sda_steps, newton_steps).ok_or_else(|| {
                 RiccatiError::Inaccurate {
@@ -277,6 +370,7 @@ fn finish(
         residual: parts.residual,
         sda_steps,
         newton_steps,
+        precision: SdaPrecision::Double,
     })
 }
 
@@ -351,15 +445,6 @@ pub fn riccati_residual(
     residual_parts(A, B, Q, R, gamma, P).residual
 }
 
-/// Newton (Hewer) iteration in correction form from `P`, at most `max_steps` steps:
-/// `P <- P + D` with `D = Res(P) + gamma L^T D L`, `L = A - B K(P)`. Returns the final
-/// `P`, the steps taken, and the Riccati operator's parts at that `P` when the stopping
-/// test evaluated them.
-///
-/// With `polish`, `P` is already accurate (from SDA): the correction equation is solved by
-/// doubling to a loose relative accuracy (`1e-6` of a correction that is itself at rounding
-/// level), which still certifies `rho(sqrt(gamma) L) < 1`. Otherwise each correction is a
-/// full, residual-checked Stein solve.
 /// Hewer's iteration from `K = 0` when it stabilizes (`rho(sqrt(gamma) A) < 1`): the
 /// value `P_0 = Q + gamma A^T P_0 A` of `K = 0`, then Newton steps on the true `Q`.
 #[allow(non_snake_case)]
@@ -372,7 +457,8 @@ fn newton_from_zero_gain(
     sda_steps: usize,
 ) -> Option<RiccatiSolution> {
     let P0 = super::stein::solve_stein(A, Q, gamma).ok()?.X;
-    let (P, newton_steps, parts) = newton(A, B, Q, R, gamma, P0, MAX_NEWTON_STEPS, false).ok()?;
+    let (P, newton_steps, parts) =
+        newton(A, B, Q, R, gamma, P0, MAX_NEWTON_STEPS, Polish::No).ok()?;
     let sol = finish(A, B, Q, R, gamma, P, parts, sda_steps, newton_steps)?;
     // Accept only the stabilizing solution: H positive definite, the closed loop stable.
     let L = A - mul(B, sol.K.as_ref());
@@ -380,6 +466,25 @@ fn newton_from_zero_gain(
     (stable && inverse_spd(sol.H.as_ref()).is_some()).then_some(sol)
 }
 
+/// How [`newton`] solves its correction equations.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Polish {
+    /// Each correction is a full, residual-checked Stein solve.
+    No,
+    /// `P` is already accurate (from SDA): the correction equation is solved by doubling
+    /// to a loose relative accuracy (`1e-6` of a correction that is itself at rounding
+    /// level), which still certifies `rho(sqrt(gamma) L) < 1`.
+    Double,
+    /// `P` is accurate to single precision: the corrections are solved in single
+    /// precision to `1e-5` ([`stein_single`]), which certifies `rho(sqrt(gamma) L) < 1`
+    /// for `L` rounded to single precision; double precision where that fails.
+    Single,
+}
+
+/// Newton (Hewer) iteration in correction form from `P`, at most `max_steps` steps:
+/// `P <- P + D` with `D = Res(P) + gamma L^T D L`, `L = A - B K(P)`. Returns the final
+/// `P`, the steps taken, and the Riccati operator's parts at that `P` when the stopping
+/// test evaluated them. `polish` says how the corrections are solved.
 #[allow(non_snake_case, clippy::too_many_arguments)]
 fn newton(
     A: MatRef<'_, f64>,
@@ -389,8 +494,9 @@ fn newton(
     gamma: f64,
     mut P: Mat<f64>,
     max_steps: usize,
-    polish: bool,
+    polish_with: Polish,
 ) -> Result<(Mat<f64>, usize, Option<ResidualParts>), RiccatiError> {
+    let polish = polish_with != Polish::No;
     let (mut last, mut before_last) = (f64::INFINITY, f64::INFINITY);
     for step in 0..max_steps {
         let parts = residual_parts(A, B, Q, R, gamma, P.as_ref());
@@ -412,7 +518,12 @@ fn newton(
             // (at n = 5000 each n×n copy is 200 MB).
             let mut F = A - mul(B, parts.K.as_ref());
             F *= faer::Scale(gamma.sqrt());
-            match doubling_from(F.as_ref(), parts.Res, MAX_DOUBLING_STEPS, 1e-6) {
+            let single = (polish_with == Polish::Single)
+                .then(|| stein_single(F.as_ref(), parts.Res.as_ref(), MAX_DOUBLING_STEPS))
+                .flatten()
+                .map(|D| (D, 0));
+            match single.or_else(|| doubling_from(F.as_ref(), parts.Res, MAX_DOUBLING_STEPS, 1e-6))
+            {
                 Some((D, _)) => D,
                 None => {
                     drop(F);

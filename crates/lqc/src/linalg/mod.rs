@@ -114,7 +114,7 @@ pub(crate) const TILE: usize = 32;
 const _: () = assert!(TILE == lqc_sim::one_tile::ONE_TILE);
 
 /// Visit every strictly-lower index `(i, j)`, `i > j`, of an n×n matrix tile by tile.
-fn for_each_lower(n: usize, mut f: impl FnMut(usize, usize)) {
+pub(crate) fn for_each_lower(n: usize, mut f: impl FnMut(usize, usize)) {
     for jb in (0..n).step_by(TILE) {
         for ib in (jb..n).step_by(TILE) {
             for j in jb..(jb + TILE).min(n) {

@@ -16,7 +16,7 @@ use crate::linalg::{add_symmetric_lower, fro, gemm, gemm_lower, mul};
 /// `||T_{j+1}||_F <= f^2 ||D_j||_F / (1 - f^2)` when `f < 1` (infinite otherwise).
 /// It is never weaker than `f^4 ||X|| / (1 - f^2)` (as `||D_j||_F <= f^2 ||X_j||_F`) and
 /// typically smaller by `||F_j||_F^2 / ||F_j||_2^2`, which saves a doubling step.
-pub(super) fn tail_bound(f_norm: f64, inc_norm: f64) -> f64 {
+pub(crate) fn tail_bound(f_norm: f64, inc_norm: f64) -> f64 {
     let f2 = f_norm * f_norm;
     if f2 < 1.0 {
         f2 * inc_norm / (1.0 - f2)

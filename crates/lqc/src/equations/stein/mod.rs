@@ -33,7 +33,7 @@ use super::stein_residual::{verify_in, Verification};
 use crate::error::SteinError;
 use crate::linalg::{add_symmetric_lower, fro, gemm_in, gemm_lower_in, symmetrize, Kernels};
 use bartels_stewart::bartels_stewart_checked;
-use doubling::tail_bound;
+pub(crate) use doubling::tail_bound;
 pub(crate) use doubling::{doubling_from, doubling_in};
 pub(crate) use work::SteinWork;
 

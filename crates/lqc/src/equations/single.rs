@@ -1,0 +1,354 @@
+//! The solver's single-precision kernels: SDA's doublings ([`super::sda`]'s recurrences,
+//! dense steps) and the Smith doubling of a Newton correction, in `f32`, whose products
+//! run at twice the `f64` rate on this hardware (AVX-512: 16 lanes instead of 8).
+//!
+//! Neither result is returned to a user as it is. SDA's `H_j` reaches about `1e-6` of
+//! `P` in single precision; [`super::riccati`] then takes Newton (Hewer) steps whose
+//! residual `Res(P)` is formed in double precision and whose correction
+//! `D = Res + gamma L^T D L` is solved here to a relative `1e-5`. This is mixed-precision
+//! iterative refinement (Higham, *Accuracy and Stability of Numerical Algorithms*, ch. 12;
+//! LAPACK's `dsgesv`): each step multiplies the error by about `1e-5` (the solve) plus the
+//! square of the error (Newton), so two steps take `1e-6` to rounding level, and the
+//! returned `P` meets the same double-precision residual check as the double-only path.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::lu::partial_pivoting::{factor, solve};
+use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::{Accum, Conj, Mat, MatMut, MatRef, Par};
+
+/// SDA in single precision stops when the relative increment of `H_j` is at most this:
+/// about where single precision's rounding (`6e-8`, amplified by `W_j`'s conditioning)
+/// takes over.
+pub const SINGLE_SDA_INCREMENT: f64 = 1e-5;
+
+/// The Newton correction's Smith doubling in single precision stops when its neglected
+/// tail is at most this times `||D||_F`.
+pub const SINGLE_CORRECTION_TOLERANCE: f64 = 1e-5;
+
+fn par() -> Par {
+    lqc_sim::kernels::par()
+}
+
+fn to_single(a: MatRef<'_, f64>) -> Mat<f32> {
+    let mut s = Mat::<f32>::zeros(a.nrows(), a.ncols());
+    for j in 0..a.ncols() {
+        for (d, &v) in s.col_as_slice_mut(j).iter_mut().zip(a.col(j).iter()) {
+            *d = v as f32;
+        }
+    }
+    s
+}
+
+fn to_double(a: MatRef<'_, f32>) -> Mat<f64> {
+    let mut d = Mat::<f64>::zeros(a.nrows(), a.ncols());
+    for j in 0..a.ncols() {
+        for (d, &v) in d.col_as_slice_mut(j).iter_mut().zip(a.col(j).iter()) {
+            *d = v as f64;
+        }
+    }
+    d
+}
+
+/// `||a||_F`, accumulated in double precision.
+fn fro(a: MatRef<'_, f32>) -> f64 {
+    (0..a.ncols())
+        .map(|j| {
+            a.col(j)
+                .iter()
+                .map(|&v| (v as f64) * (v as f64))
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn gemm(dst: MatMut<'_, f32>, accum: Accum, a: MatRef<'_, f32>, b: MatRef<'_, f32>) {
+    matmul(dst, accum, a, b, 1.0f32, par());
+    lqc_sim::kernels::clear_simd_upper();
+}
+
+/// `dst = a b` for a product known to be symmetric: the lower triangle, then mirrored.
+fn gemm_sym(dst: &mut Mat<f32>, a: MatRef<'_, f32>, b: MatRef<'_, f32>) {
+    triangular::matmul(
+        dst.as_mut(),
+        BlockStructure::TriangularLower,
+        Accum::Replace,
+        a,
+        BlockStructure::Rectangular,
+        b,
+        BlockStructure::Rectangular,
+        1.0f32,
+        par(),
+    );
+    lqc_sim::kernels::clear_simd_upper();
+    crate::linalg::for_each_lower(dst.nrows(), |i, j| dst[(j, i)] = dst[(i, j)]);
+}
+
+/// `rhs <- W^{-1} rhs` with `W`'s LU factors (`P W = L U`).
+fn lu_solve(lu: MatRef<'_, f32>, perm: faer::perm::PermRef<'_, usize>, rhs: MatMut<'_, f32>) {
+    let n = lu.nrows();
+    let mut buf = MemBuffer::new(solve::solve_in_place_scratch::<usize, f32>(
+        n,
+        rhs.ncols(),
+        par(),
+    ));
+    solve::solve_in_place_with_conj(lu, lu, perm, Conj::No, rhs, par(), MemStack::new(&mut buf));
+}
+
+/// SDA (dense steps, module docs of [`super::sda`]) in single precision from
+/// `A_0, G_0, H_0` (the first two taken over), until the relative increment of `H_j` is at most
+/// [`SINGLE_SDA_INCREMENT`]. Returns `H_j` in double precision and the steps taken;
+/// `None` when an iterate leaves single precision's range, `W_j` is singular, or the
+/// increments stop falling before that (the double-precision path then solves).
+#[allow(non_snake_case)]
+pub(super) fn sda_single(
+    A0: Mat<f64>,
+    G0: Mat<f64>,
+    H0: MatRef<'_, f64>,
+    max_steps: usize,
+) -> Option<(Mat<f64>, usize)> {
+    let n = A0.nrows();
+    // Entries beyond 1e30 would overflow single precision in the first products.
+    let big = |m: MatRef<'_, f64>| m.norm_max() > 1e30;
+    if big(A0.as_ref()) || big(G0.as_ref()) || big(H0) {
+        return None;
+    }
+    // The double-precision start is dropped once converted (at n = 5000, 400 MB).
+    let (mut Ak, mut Gk, mut Hk) = (
+        to_single(A0.as_ref()),
+        to_single(G0.as_ref()),
+        to_single(H0),
+    );
+    drop((A0, G0));
+    let mut W = Mat::<f32>::zeros(n, n);
+    let mut WA = Mat::<f32>::zeros(n, n);
+    let mut WG = Mat::<f32>::zeros(n, n);
+    let mut T = Mat::<f32>::zeros(n, n);
+    let mut inc = Mat::<f32>::zeros(n, n);
+    let mut fwd = vec![0usize; n];
+    let mut bwd = vec![0usize; n];
+    let mut buf = MemBuffer::new(factor::lu_in_place_scratch::<usize, f32>(
+        n,
+        n,
+        par(),
+        Default::default(),
+    ));
+    let mut last = f64::INFINITY;
+    for step in 0..max_steps {
+        // W = I + G H, factored in place.
+        gemm(W.as_mut(), Accum::Replace, Gk.as_ref(), Hk.as_ref());
+        for i in 0..n {
+            W[(i, i)] += 1.0;
+        }
+        factor::lu_in_place(
+            W.as_mut(),
+            &mut fwd,
+            &mut bwd,
+            par(),
+            MemStack::new(&mut buf),
+            Default::default(),
+        );
+        let perm = faer::perm::PermRef::new_checked(&fwd, &bwd, n);
+        WA.copy_from(&Ak);
+        lu_solve(W.as_ref(), perm, WA.as_mut());
+        if !WA.is_all_finite() {
+            return None;
+        }
+        // H_{j+1} = H_j + A_j^T (H_j W^{-1} A_j).
+        gemm(T.as_mut(), Accum::Replace, Hk.as_ref(), WA.as_ref());
+        gemm_sym(&mut inc, Ak.transpose(), T.as_ref());
+        let inc_norm = fro(inc.as_ref());
+        Hk += &inc;
+        let hn = fro(Hk.as_ref());
+        if !hn.is_finite() || hn > 1e30 {
+            return None;
+        }
+        let rel = if hn > 0.0 { inc_norm / hn } else { 0.0 };
+        // Converged, or in the quadratic regime (`e_{j+1} ~ c e_j^2` with `c` measured
+        // from the last two increments) with the next increment predicted below
+        // SINGLE_SDA_INCREMENT: the Newton steps that follow take that error away.
+        let predicted = rel * rel * rel / (last * last);
+        if rel <= SINGLE_SDA_INCREMENT
+            || (last.is_finite() && rel <= 0.1 * last && predicted <= SINGLE_SDA_INCREMENT)
+        {
+            return Some((to_double(Hk.as_ref()), step + 1));
+        }
+        // Past the quadratic phase the increments must keep falling; rounding that
+        // stops them above the target leaves this to double precision.
+        if step >= 3 && rel > 0.5 * last {
+            return None;
+        }
+        last = rel;
+        // G_{j+1} = G_j + A_j (W^{-1} G_j) A_j^T.
+        WG.copy_from(&Gk);
+        lu_solve(W.as_ref(), perm, WG.as_mut());
+        gemm(T.as_mut(), Accum::Replace, Ak.as_ref(), WG.as_ref());
+        gemm_sym(&mut inc, T.as_ref(), Ak.transpose());
+        Gk += &inc;
+        // A_{j+1} = A_j W^{-1} A_j.
+        gemm(T.as_mut(), Accum::Replace, Ak.as_ref(), WA.as_ref());
+        std::mem::swap(&mut Ak, &mut T);
+        if fro(Ak.as_ref()) > 1e30 || fro(Gk.as_ref()) > 1e30 {
+            return None;
+        }
+    }
+    None
+}
+
+/// The solution `D` of `D = M + F^T D F` by Smith doubling in single precision (with
+/// [`super::stein`]'s rigorous tail bound), to a relative [`SINGLE_CORRECTION_TOLERANCE`],
+/// returned in double precision; `None` if that does not happen within `max_steps` steps
+/// (then `rho(F) < 1` is not certified) or an iterate leaves single precision's range.
+#[allow(non_snake_case)]
+pub(super) fn stein_single(
+    F: MatRef<'_, f64>,
+    M: MatRef<'_, f64>,
+    max_steps: usize,
+) -> Option<Mat<f64>> {
+    let n = F.nrows();
+    if F.norm_max() > 1e30 || M.norm_max() > 1e30 {
+        return None;
+    }
+    let mut Fk = to_single(F);
+    let mut X = to_single(M);
+    if fro(X.as_ref()) == 0.0 {
+        return None;
+    }
+    let mut XF = Mat::<f32>::zeros(n, n);
+    let mut inc = Mat::<f32>::zeros(n, n);
+    let mut spare = Mat::<f32>::zeros(n, n);
+    for _ in 0..max_steps {
+        gemm(XF.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref());
+        gemm_sym(&mut inc, Fk.transpose(), XF.as_ref());
+        X += &inc;
+        let (inc_norm, x_norm, f_norm) = (fro(inc.as_ref()), fro(X.as_ref()), fro(Fk.as_ref()));
+        if !(x_norm.is_finite() && f_norm.is_finite()) || x_norm > 1e30 || f_norm > 1e15 {
+            return None;
+        }
+        let tail = super::stein::tail_bound(f_norm, inc_norm);
+        if tail <= SINGLE_CORRECTION_TOLERANCE * x_norm {
+            return Some(to_double(X.as_ref()));
+        }
+        gemm(spare.as_mut(), Accum::Replace, Fk.as_ref(), Fk.as_ref());
+        std::mem::swap(&mut Fk, &mut spare);
+    }
+    None
+}
+
+#[cfg(test)]
+#[allow(non_snake_case)]
+mod tests {
+    use super::super::riccati::{
+        riccati_residual, solve_from_size, Precision, SdaPrecision, RICCATI_TOLERANCE,
+    };
+    use super::*;
+    use crate::linalg::{inverse_spd, mul, mul_sym};
+
+    fn problem(n: usize, k: usize, seed: u64) -> crate::Problem {
+        crate::random_problem(&crate::RandomSpec::new(n, k, seed)).unwrap()
+    }
+
+    /// SDA's start `(sqrt(gamma) A, gamma B R^{-1} B^T)`.
+    fn start(p: &crate::Problem) -> (Mat<f64>, Mat<f64>) {
+        let s = p.gamma().sqrt();
+        let At = p.A() * faer::Scale(s);
+        let Bt = p.B() * faer::Scale(s);
+        let G0 = mul_sym(
+            mul(Bt.as_ref(), inverse_spd(p.R()).unwrap().as_ref()).as_ref(),
+            Bt.transpose(),
+            1.0,
+        );
+        (At, G0)
+    }
+
+    fn relative(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
+        (a - b).norm_l2() / b.norm_l2()
+    }
+
+    /// Single precision alone stops about 1e-6 from `P`, far above the tolerance; the
+    /// Newton steps with double-precision residuals bring it within it, and to the
+    /// double-only solution within the problem's conditioning.
+    #[test]
+    fn single_precision_alone_misses_the_tolerance_and_the_refinement_meets_it() {
+        for &(n, k, seed) in &[(40usize, 10usize, 1u64), (60, 30, 2), (80, 5, 3)] {
+            let p = problem(n, k, seed);
+            let (At, G0) = start(&p);
+            let (P0, steps) = sda_single(At, G0, p.Q(), 64).unwrap();
+            assert!(steps >= 2, "n={n}: {steps} steps");
+            let r0 = riccati_residual(p.A(), p.B(), p.Q(), p.R(), p.gamma(), P0.as_ref());
+            assert!(
+                r0 > 1e3 * RICCATI_TOLERANCE,
+                "n={n}: single alone reached {r0:.1e}"
+            );
+            let (A, B, Q, R, g) = (p.A(), p.B(), p.Q(), p.R(), p.gamma());
+            let mixed = solve_from_size(A, B, Q, R, g, Precision::Auto, 0).unwrap();
+            let double = solve_from_size(A, B, Q, R, g, Precision::Double, 0).unwrap();
+            assert_eq!(mixed.precision, SdaPrecision::SingleThenDouble, "n={n}");
+            assert_eq!(double.precision, SdaPrecision::Double, "n={n}");
+            assert!(
+                mixed.residual <= RICCATI_TOLERANCE,
+                "n={n}: {:.1e}",
+                mixed.residual
+            );
+            let again = riccati_residual(A, B, Q, R, g, mixed.P.as_ref());
+            assert!(again <= RICCATI_TOLERANCE);
+            let d = relative(&mixed.P, &double.P);
+            assert!(d <= 1e-11, "n={n}: P differs by {d:.1e}");
+            assert!(relative(&mixed.K, &double.K) <= 1e-10, "n={n}: K");
+        }
+    }
+
+    /// Below the threshold, and with `Precision::Double`, the double path runs: the same
+    /// bits either way.
+    #[test]
+    fn double_only_gives_the_double_paths_bits() {
+        let p = problem(50, 12, 4);
+        let (A, B, Q, R, g) = (p.A(), p.B(), p.Q(), p.R(), p.gamma());
+        let forced = solve_from_size(A, B, Q, R, g, Precision::Double, 0).unwrap();
+        let below = solve_from_size(A, B, Q, R, g, Precision::Auto, 51).unwrap();
+        assert_eq!(below.precision, SdaPrecision::Double);
+        assert!(forced.P == below.P && forced.K == below.K);
+    }
+
+    /// A problem whose iterates leave single precision's range (`Q ~ 1e35`, `R ~ 1e35`:
+    /// their products overflow `f32`) is solved by the double path.
+    #[test]
+    fn out_of_single_precisions_range_the_double_path_solves() {
+        let p = problem(30, 6, 5);
+        let c = 1e35;
+        let (Q, R) = (p.Q() * faer::Scale(c), p.R() * faer::Scale(c));
+        let (At, G0) = start(&p);
+        assert!(sda_single(At, G0 * faer::Scale(1.0 / c), Q.as_ref(), 64).is_none());
+        let sol = solve_from_size(
+            p.A(),
+            p.B(),
+            Q.as_ref(),
+            R.as_ref(),
+            p.gamma(),
+            Precision::Auto,
+            0,
+        )
+        .unwrap();
+        assert_eq!(sol.precision, SdaPrecision::Double);
+        assert!(sol.residual <= RICCATI_TOLERANCE);
+    }
+
+    /// The single-precision correction solves `D = M + F^T D F` to its tolerance.
+    #[test]
+    fn the_single_precision_correction_meets_its_tolerance() {
+        let p = problem(40, 10, 6);
+        let F = (p.A() * faer::Scale(0.6 / crate::spectral_radius(p.A()))).to_owned();
+        let M = p.Q().to_owned();
+        let D = stein_single(F.as_ref(), M.as_ref(), 24).unwrap();
+        let exact = crate::equations::solve_stein(F.as_ref(), M.as_ref(), 1.0)
+            .unwrap()
+            .X;
+        let d = relative(&D, &exact);
+        assert!(d <= 1e-5, "relative error {d:.1e}");
+        assert!(d > 1e-12, "single precision cannot be this close: {d:.1e}");
+        // rho(F) >= 1: no certificate, no answer.
+        let unstable = (p.A() * faer::Scale(1.01 / crate::spectral_radius(p.A()))).to_owned();
+        assert!(stein_single(unstable.as_ref(), M.as_ref(), 24).is_none());
+    }
+}
