@@ -478,19 +478,19 @@ fn a_closed_stdout_pipe_ends_quietly() {
     assert!(first.starts_with(b"{"));
 }
 
-/// From 400 states on `solve` takes SDA in single precision first and says so; with
+/// From 500 states on `solve` takes SDA in single precision first and says so; with
 /// `--precision double` it does not. Both meet the residual tolerance and agree within the
 /// problem's conditioning; a small problem stays in double precision.
 #[test]
 fn solve_records_which_precision_ran() {
     let dir = TempDir::new().unwrap();
-    let p = dir.path().join("p400.json");
+    let p = dir.path().join("p500.json");
     succeeds(&[
         "generate",
         "--n",
-        "400",
+        "500",
         "--k",
-        "100",
+        "125",
         "--seed",
         "3",
         "--npy",

@@ -28,9 +28,9 @@ def random_problem(seed, n=6, k=3):
 
 
 def test_solve_in_single_precision_first_agrees_with_scipy_and_says_so():
-    # 400 states: SDA and the Newton corrections in single precision, the residual check
+    # 500 states: SDA and the Newton corrections in single precision, the residual check
     # in double precision; SciPy's solve_discrete_are is the independent reference.
-    p = lqc.generate(400, 100, seed=3)
+    p = lqc.generate(500, 125, seed=3)
     sol = p.solve()
     double = p.solve(precision="double")
     assert sol.sda_precision == "single, then double"

@@ -61,9 +61,10 @@ pub const MAX_NEWTON_STEPS: usize = 60;
 pub const NEWTON_STALL_INCREMENT: f64 = 1e-8;
 
 /// Problems with at least this many states take SDA's doublings and the Newton
-/// corrections in single precision first (module docs), where the products' time is most
-/// of the solve's (BENCHMARKS.md, "The exact core against SciPy and SLICOT").
-pub const SINGLE_PRECISION_SDA_MIN_N: usize = 400;
+/// corrections in single precision first (module docs): the smallest size at which that
+/// measured faster at both `k = n/4` and `k = n/2`, where the products' time is most of the
+/// solve's (BENCHMARKS.md, "Single precision first").
+pub const SINGLE_PRECISION_SDA_MIN_N: usize = 500;
 
 /// Newton steps allowed after single-precision SDA: two take its `1e-6` to rounding level
 /// (module docs of [`super::single`]), the others are margin.

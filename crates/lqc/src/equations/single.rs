@@ -68,8 +68,9 @@ fn gemm(dst: MatMut<'_, f32>, accum: Accum, a: MatRef<'_, f32>, b: MatRef<'_, f3
     lqc_sim::kernels::clear_simd_upper();
 }
 
-/// `dst = a b` for a product known to be symmetric: the lower triangle, then mirrored.
-fn gemm_sym(dst: &mut Mat<f32>, a: MatRef<'_, f32>, b: MatRef<'_, f32>) {
+/// `dst = a b` into the lower triangle of `dst`, for a product known to be symmetric
+/// (half the flops; the upper triangle is left as it was).
+fn gemm_lower(dst: &mut Mat<f32>, a: MatRef<'_, f32>, b: MatRef<'_, f32>) {
     triangular::matmul(
         dst.as_mut(),
         BlockStructure::TriangularLower,
@@ -82,7 +83,30 @@ fn gemm_sym(dst: &mut Mat<f32>, a: MatRef<'_, f32>, b: MatRef<'_, f32>) {
         par(),
     );
     lqc_sim::kernels::clear_simd_upper();
-    crate::linalg::for_each_lower(dst.nrows(), |i, j| dst[(j, i)] = dst[(i, j)]);
+}
+
+/// `X += D` for symmetric `X` and an increment of which only the lower triangle is
+/// read, in one tiled pass that writes both triangles of `X`; returns `(||D||_F,
+/// ||X + D||_F)` accumulated in double precision (`linalg::add_symmetric_lower`'s walk).
+#[allow(non_snake_case)]
+fn add_symmetric_lower(X: &mut Mat<f32>, D: &Mat<f32>) -> (f64, f64) {
+    let n = X.nrows();
+    let (mut d2, mut x2) = (0.0f64, 0.0f64);
+    for i in 0..n {
+        let v = X[(i, i)] + D[(i, i)];
+        X[(i, i)] = v;
+        d2 += (D[(i, i)] as f64).powi(2);
+        x2 += (v as f64).powi(2);
+    }
+    crate::linalg::for_each_lower(n, |i, j| {
+        let d = D[(i, j)];
+        let v = X[(i, j)] + d;
+        X[(i, j)] = v;
+        X[(j, i)] = v;
+        d2 += 2.0 * (d as f64).powi(2);
+        x2 += 2.0 * (v as f64).powi(2);
+    });
+    (d2.sqrt(), x2.sqrt())
 }
 
 /// `rhs <- W^{-1} rhs` with `W`'s LU factors (`P W = L U`).
@@ -157,10 +181,8 @@ pub(super) fn sda_single(
         }
         // H_{j+1} = H_j + A_j^T (H_j W^{-1} A_j).
         gemm(T.as_mut(), Accum::Replace, Hk.as_ref(), WA.as_ref());
-        gemm_sym(&mut inc, Ak.transpose(), T.as_ref());
-        let inc_norm = fro(inc.as_ref());
-        Hk += &inc;
-        let hn = fro(Hk.as_ref());
+        gemm_lower(&mut inc, Ak.transpose(), T.as_ref());
+        let (inc_norm, hn) = add_symmetric_lower(&mut Hk, &inc);
         if !hn.is_finite() || hn > 1e30 {
             return None;
         }
@@ -170,7 +192,7 @@ pub(super) fn sda_single(
         // SINGLE_SDA_INCREMENT: the Newton steps that follow take that error away.
         let predicted = rel * rel * rel / (last * last);
         if rel <= SINGLE_SDA_INCREMENT
-            || (last.is_finite() && rel <= 0.1 * last && predicted <= SINGLE_SDA_INCREMENT)
+            || (last.is_finite() && rel <= 0.1 * last && predicted <= 1e-3 * SINGLE_SDA_INCREMENT)
         {
             return Some((to_double(Hk.as_ref()), step + 1));
         }
@@ -184,12 +206,12 @@ pub(super) fn sda_single(
         WG.copy_from(&Gk);
         lu_solve(W.as_ref(), perm, WG.as_mut());
         gemm(T.as_mut(), Accum::Replace, Ak.as_ref(), WG.as_ref());
-        gemm_sym(&mut inc, T.as_ref(), Ak.transpose());
-        Gk += &inc;
+        gemm_lower(&mut inc, T.as_ref(), Ak.transpose());
+        let (_, gn) = add_symmetric_lower(&mut Gk, &inc);
         // A_{j+1} = A_j W^{-1} A_j.
         gemm(T.as_mut(), Accum::Replace, Ak.as_ref(), WA.as_ref());
         std::mem::swap(&mut Ak, &mut T);
-        if fro(Ak.as_ref()) > 1e30 || fro(Gk.as_ref()) > 1e30 {
+        if !(gn <= 1e30 && fro(Ak.as_ref()) <= 1e30) {
             return None;
         }
     }
@@ -220,9 +242,9 @@ pub(super) fn stein_single(
     let mut spare = Mat::<f32>::zeros(n, n);
     for _ in 0..max_steps {
         gemm(XF.as_mut(), Accum::Replace, X.as_ref(), Fk.as_ref());
-        gemm_sym(&mut inc, Fk.transpose(), XF.as_ref());
-        X += &inc;
-        let (inc_norm, x_norm, f_norm) = (fro(inc.as_ref()), fro(X.as_ref()), fro(Fk.as_ref()));
+        gemm_lower(&mut inc, Fk.transpose(), XF.as_ref());
+        let (inc_norm, x_norm) = add_symmetric_lower(&mut X, &inc);
+        let f_norm = fro(Fk.as_ref());
         if !(x_norm.is_finite() && f_norm.is_finite()) || x_norm > 1e30 || f_norm > 1e15 {
             return None;
         }
