@@ -478,19 +478,19 @@ fn a_closed_stdout_pipe_ends_quietly() {
     assert!(first.starts_with(b"{"));
 }
 
-/// From 500 states on `solve` takes SDA in single precision first and says so; with
+/// From 700 states on `solve` takes SDA in single precision first and says so; with
 /// `--precision double` it does not. Both meet the residual tolerance and agree within the
 /// problem's conditioning; a small problem stays in double precision.
 #[test]
 fn solve_records_which_precision_ran() {
     let dir = TempDir::new().unwrap();
-    let p = dir.path().join("p500.json");
+    let p = dir.path().join("p700.json");
     succeeds(&[
         "generate",
         "--n",
-        "500",
+        "700",
         "--k",
-        "125",
+        "175",
         "--seed",
         "3",
         "--npy",
@@ -540,6 +540,16 @@ fn solve_records_which_precision_ran() {
         small.to_str().unwrap(),
     ]);
     assert_eq!(solve_json(&small)["sda_precision"], "double");
+    let out = common::run_ok([
+        "solve",
+        "--problem",
+        small.to_str().unwrap(),
+        "--precision",
+        "single",
+    ]);
+    let forced: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(forced["sda_precision"], "single, then double");
+    assert!(forced["riccati_residual"].as_f64().unwrap() <= 1e-12);
     fails(
         &["solve", "--problem", p, "--precision", "half"],
         &["--precision", "half"],

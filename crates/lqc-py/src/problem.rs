@@ -103,17 +103,18 @@ impl Problem {
         to_np(py, self.inner.D0())
     }
 
-    /// Theorem 2.1 as a dict, in the arithmetic `precision` allows (`"auto"` or
-    /// `"double"`).
+    /// Theorem 2.1 as a dict, in the arithmetic `precision` allows (`"auto"`, `"single"`
+    /// or `"double"`).
     fn solve<'py>(&self, py: Python<'py>, precision: &str) -> PyResult<Bound<'py, PyDict>> {
         let precision = match precision {
             "auto" => lqc::equations::Precision::Auto,
+            "single" => lqc::equations::Precision::Single,
             "double" => lqc::equations::Precision::Double,
             other => {
                 return Err(raise(
                     py,
                     "InvalidInputError",
-                    format!("precision is {other:?}; expected \"auto\" or \"double\""),
+                    format!("precision is {other:?}; expected \"auto\", \"single\" or \"double\""),
                 ))
             }
         };

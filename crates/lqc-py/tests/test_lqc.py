@@ -27,20 +27,23 @@ def random_problem(seed, n=6, k=3):
     return A, B, Q, R, g
 
 
-def test_solve_in_single_precision_first_agrees_with_scipy_and_says_so():
-    # 500 states: SDA and the Newton corrections in single precision, the residual check
-    # in double precision; SciPy's solve_discrete_are is the independent reference.
-    p = lqc.generate(500, 125, seed=3)
+def test_solve_in_single_precision_first_meets_the_residual_and_says_so():
+    # 700 states: SDA and the Newton corrections in single precision, the residual check
+    # in double precision. The residual is recomputed here with NumPy, and the double-only
+    # path (the one test_solve_agrees_with_scipy checks against SciPy) is the reference.
+    p = lqc.generate(700, 175, seed=3)
     sol = p.solve()
     double = p.solve(precision="double")
     assert sol.sda_precision == "single, then double"
     assert double.sda_precision == "double"
     g = p.gamma
-    P = sl.solve_discrete_are(math.sqrt(g) * p.A, math.sqrt(g) * p.B, p.Q, p.R)
+    At, Bt, Q, R = math.sqrt(g) * p.A, math.sqrt(g) * p.B, p.Q, p.R
     for s in (sol, double):
-        assert s.riccati_residual <= 1e-12
-        assert np.linalg.norm(s.P - P) <= 1e-9 * np.linalg.norm(P)
+        P = s.P
+        res = Q + At.T @ P @ At - At.T @ P @ Bt @ np.linalg.solve(R + Bt.T @ P @ Bt, Bt.T @ P @ At) - P
+        assert np.linalg.norm(res) <= 1e-12 * (np.linalg.norm(P) + np.linalg.norm(Q))
     assert np.linalg.norm(sol.P - double.P) <= 1e-11 * np.linalg.norm(double.P)
+    assert np.linalg.norm(sol.K - double.K) <= 1e-10 * np.linalg.norm(double.K)
     assert lqc.generate(6, 3, seed=1).solve().sda_precision == "double"
     with pytest.raises(lqc.InvalidInputError, match="precision"):
         p.solve(precision="half")

@@ -18,8 +18,9 @@ pub struct SolveArgs {
     #[arg(long)]
     pub output: Option<PathBuf>,
     /// The arithmetic of the Riccati solve: `auto` takes SDA's doublings and the Newton
-    /// corrections in single precision first from 500 states on (the residual check stays
-    /// in double precision); `double` uses double precision only.
+    /// corrections in single precision first from 700 states on (the residual check stays
+    /// in double precision); `single` does so at any size; `double` uses double precision
+    /// only.
     #[arg(long, value_enum, default_value_t = PrecisionArg::Auto)]
     pub precision: PrecisionArg,
 }
@@ -30,6 +31,8 @@ pub enum PrecisionArg {
     /// Single precision first where it pays, double precision wherever it does not reach
     /// the tolerance.
     Auto,
+    /// Single precision first at any size.
+    Single,
     /// Double precision only.
     Double,
 }
@@ -38,6 +41,7 @@ impl From<PrecisionArg> for Precision {
     fn from(p: PrecisionArg) -> Self {
         match p {
             PrecisionArg::Auto => Precision::Auto,
+            PrecisionArg::Single => Precision::Single,
             PrecisionArg::Double => Precision::Double,
         }
     }

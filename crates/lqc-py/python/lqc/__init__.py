@@ -290,11 +290,11 @@ class Problem:
 
         Parameters
         ----------
-        precision : {"auto", "double"}
+        precision : {"auto", "single", "double"}
             ``"auto"`` takes SDA's doublings and the Newton corrections in single
-            precision first from 500 states on (the residual check stays in double
-            precision; ``Solution.sda_precision`` says which path ran); ``"double"`` uses
-            double precision only.
+            precision first from 700 states on (the residual check stays in double
+            precision; ``Solution.sda_precision`` says which path ran); ``"single"`` does
+            so at any size; ``"double"`` uses double precision only.
 
         Returns
         -------

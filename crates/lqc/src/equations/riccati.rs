@@ -61,10 +61,10 @@ pub const MAX_NEWTON_STEPS: usize = 60;
 pub const NEWTON_STALL_INCREMENT: f64 = 1e-8;
 
 /// Problems with at least this many states take SDA's doublings and the Newton
-/// corrections in single precision first (module docs): the smallest size at which that
-/// measured faster at both `k = n/4` and `k = n/2`, where the products' time is most of the
-/// solve's (BENCHMARKS.md, "Single precision first").
-pub const SINGLE_PRECISION_SDA_MIN_N: usize = 500;
+/// corrections in single precision first (module docs): where that measured faster at both
+/// `k = n/4` and `k = n/2` (at 500 states it was even, and its residual is higher), the
+/// products' time being most of the solve's (BENCHMARKS.md, "Single precision first").
+pub const SINGLE_PRECISION_SDA_MIN_N: usize = 700;
 
 /// Newton steps allowed after single-precision SDA: two take its `1e-6` to rounding level
 /// (module docs of [`super::single`]), the others are margin.
@@ -77,6 +77,9 @@ pub enum Precision {
     /// precision otherwise and wherever single precision does not reach the tolerance.
     #[default]
     Auto,
+    /// Single precision first at any size (where it does not reach the tolerance, double
+    /// precision); for measuring where it pays.
+    Single,
     /// Double precision only.
     Double,
 }
@@ -187,7 +190,12 @@ pub(crate) fn solve_from_size(
 
     // Fastest path: single-precision SDA, then Newton steps with single-precision
     // corrections of double-precision residuals.
-    if precision == Precision::Auto && n >= single_min_n {
+    let single_first = match precision {
+        Precision::Auto => n >= single_min_n,
+        Precision::Single => true,
+        Precision::Double => false,
+    };
+    if single_first {
         let (At, G0, _) = start()?;
         if let Some((P0, steps)) = sda_single(At, G0, Q, MAX_SDA_STEPS) {
             let polished = newton(A, B, Q, R, gamma, P0, MIXED_NEWTON_STEPS, Polish::Single);

@@ -307,6 +307,11 @@ mod tests {
             let mixed = solve_from_size(A, B, Q, R, g, Precision::Auto, 0).unwrap();
             let double = solve_from_size(A, B, Q, R, g, Precision::Double, 0).unwrap();
             assert_eq!(mixed.precision, SdaPrecision::SingleThenDouble, "n={n}");
+            let forced = solve_from_size(A, B, Q, R, g, Precision::Single, usize::MAX).unwrap();
+            assert!(
+                forced.P == mixed.P,
+                "n={n}: Precision::Single is the same path"
+            );
             assert_eq!(double.precision, SdaPrecision::Double, "n={n}");
             assert!(
                 mixed.residual <= RICCATI_TOLERANCE,
