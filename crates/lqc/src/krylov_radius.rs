@@ -26,7 +26,7 @@ use faer::{c64, Accum, Col, Mat, MatRef, Par};
 
 /// Ritz values of largest modulus the iteration converges (a cluster at the top, a
 /// complex pair, and room to see that the top is not a near-multiple eigenvalue).
-pub const EIGENVALUES: usize = 8;
+pub const EIGENVALUES: usize = 6;
 
 /// Largest dimension of the Krylov basis (faer restarts down to half of it).
 pub const MAX_DIM: usize = 40;
@@ -35,7 +35,7 @@ pub const MAX_DIM: usize = 40;
 pub const MAX_RESTARTS: usize = 100;
 
 /// A Ritz value is converged when its Schur residual is at most this times `||A||_F`.
-pub const TOLERANCE: f64 = 1e-14;
+pub const TOLERANCE: f64 = 1e-13;
 
 /// The top Ritz pair's residual `||A v - lambda v|| / ||v||` must be at most this times
 /// `||A||_F`.
