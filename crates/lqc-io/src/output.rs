@@ -395,6 +395,8 @@ mod tests {
             assert_eq!(render(&scalar).trim_end(), scalar.to_string());
         }
         assert!(text.contains("\"plain\": \"rpg\""));
-        assert!(text.contains("[1.0, -0.1, 1e-300, 6.02e23, 3, -7, 0.30000000000000004]"));
+        // Exponents from 1e16 on carry a sign, as serde_json prints them.
+        assert_eq!(json!(6.02e23).to_string(), "6.02e+23");
+        assert!(text.contains("[1.0, -0.1, 1e-300, 6.02e+23, 3, -7, 0.30000000000000004]"));
     }
 }
