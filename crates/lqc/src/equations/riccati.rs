@@ -26,7 +26,7 @@
 //!    [`RiccatiError::BadlyScaled`].
 //!
 //! **Single precision first.** From [`SINGLE_PRECISION_SDA_MIN_N`] states on (and unless
-//! [`Precision::Double`] is asked for), step 1 runs in single precision to about `1e-6` of
+//! [`Precision::Double`] is asked for), step 1 runs in single precision to `1e-7`–`1e-6` of
 //! `P`, and step 2's corrections are solved in single precision from residuals formed in
 //! double precision ([`super::single`]): the returned `P` meets the same residual check.
 //! Where that path does not reach it (single precision's range or accuracy is not enough
@@ -66,8 +66,8 @@ pub const NEWTON_STALL_INCREMENT: f64 = 1e-8;
 /// products' time being most of the solve's (BENCHMARKS.md, "Single precision first").
 pub const SINGLE_PRECISION_SDA_MIN_N: usize = 700;
 
-/// Newton steps allowed after single-precision SDA: two take its `1e-6` to rounding level
-/// (module docs of [`super::single`]), the others are margin.
+/// Newton steps allowed after single-precision SDA: one takes its `1e-7`–`1e-6` below the
+/// polish's stopping residual (module docs of [`super::single`]), the others are margin.
 const MIXED_NEWTON_STEPS: usize = 4;
 
 /// Which arithmetic a solve may use.

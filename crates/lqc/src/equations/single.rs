@@ -2,14 +2,15 @@
 //! dense steps) and the Smith doubling of a Newton correction, in `f32`, whose products
 //! run at twice the `f64` rate on this hardware (AVX-512: 16 lanes instead of 8).
 //!
-//! Neither result is returned to a user as it is. SDA's `H_j` reaches about `1e-6` of
+//! Neither result is returned to a user as it is. SDA's `H_j` reaches `1e-7` to `1e-6` of
 //! `P` in single precision; [`super::riccati`] then takes Newton (Hewer) steps whose
 //! residual `Res(P)` is formed in double precision and whose correction
 //! `D = Res + gamma L^T D L` is solved here to a relative `1e-5`. This is mixed-precision
 //! iterative refinement (Higham, *Accuracy and Stability of Numerical Algorithms*, ch. 12;
 //! LAPACK's `dsgesv`): each step multiplies the error by about `1e-5` (the solve) plus the
-//! square of the error (Newton), so two steps take `1e-6` to rounding level, and the
-//! returned `P` meets the same double-precision residual check as the double-only path.
+//! square of the error (Newton). One step takes that to ~`1e-14`,
+//! below the polish's stopping residual (a tenth of the tolerance), and the returned `P`
+//! meets the same double-precision residual check as the double-only path.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::lu::partial_pivoting::{factor, solve};
@@ -189,7 +190,7 @@ pub(super) fn sda_single(
         let rel = if hn > 0.0 { inc_norm / hn } else { 0.0 };
         // Converged, or in the quadratic regime (`e_{j+1} ~ c e_j^2` with `c` measured
         // from the last two increments) with the next increment predicted below
-        // SINGLE_SDA_INCREMENT: the Newton steps that follow take that error away.
+        // 1e-3 SINGLE_SDA_INCREMENT, under single precision's own rounding.
         let predicted = rel * rel * rel / (last * last);
         if rel <= SINGLE_SDA_INCREMENT
             || (last.is_finite() && rel <= 0.1 * last && predicted <= 1e-3 * SINGLE_SDA_INCREMENT)
