@@ -485,18 +485,7 @@ fn a_closed_stdout_pipe_ends_quietly() {
 fn solve_records_which_precision_ran() {
     let dir = TempDir::new().unwrap();
     let p = dir.path().join("p700.json");
-    succeeds(&[
-        "generate",
-        "--n",
-        "700",
-        "--k",
-        "175",
-        "--seed",
-        "3",
-        "--npy",
-        "--output",
-        p.to_str().unwrap(),
-    ]);
+    common::generate(&p, 700, 175, 3, &["--npy"]);
     let p = p.to_str().unwrap();
     let solve = |extra: &[&str]| -> Value {
         let mut args = vec!["solve", "--problem", p];
@@ -528,17 +517,7 @@ fn solve_records_which_precision_ran() {
     );
     assert!((c1 - c2).abs() <= 1e-12 * c2.abs(), "{c1} vs {c2}");
     let small = dir.path().join("p6.json");
-    succeeds(&[
-        "generate",
-        "--n",
-        "6",
-        "--k",
-        "3",
-        "--seed",
-        "4",
-        "--output",
-        small.to_str().unwrap(),
-    ]);
+    common::generate(&small, 6, 3, 4, &[]);
     assert_eq!(solve_json(&small)["sda_precision"], "double");
     let out = common::run_ok([
         "solve",

@@ -76,6 +76,18 @@ where
     out
 }
 
+/// `lqc generate --n N --k K --seed SEED --output PATH` followed by `extra` (e.g.
+/// `["--npy"]`), which must succeed.
+pub fn generate(path: &std::path::Path, n: usize, k: usize, seed: u64, extra: &[&str]) {
+    let (n, k, seed) = (n.to_string(), k.to_string(), seed.to_string());
+    let mut args = vec![
+        "generate", "--n", &n, "--k", &k, "--seed", &seed, "--output",
+    ];
+    args.push(path.to_str().unwrap());
+    args.extend_from_slice(extra);
+    succeeds(&args);
+}
+
 /// The arguments of `lqc sweep SPEC --output OUT --quiet`.
 pub fn sweep_args(spec: &std::path::Path, out: &std::path::Path) -> Vec<String> {
     let path = |p: &std::path::Path| p.to_str().expect("a UTF-8 path").to_string();

@@ -150,20 +150,6 @@ pub fn solve_riccati_with(
     gamma: f64,
     precision: Precision,
 ) -> Result<RiccatiSolution, RiccatiError> {
-    solve_from_size(A, B, Q, R, gamma, precision, SINGLE_PRECISION_SDA_MIN_N)
-}
-
-/// [`solve_riccati_with`] taking the single-precision path from `single_min_n` states.
-#[allow(non_snake_case)]
-pub(crate) fn solve_from_size(
-    A: MatRef<'_, f64>,
-    B: MatRef<'_, f64>,
-    Q: MatRef<'_, f64>,
-    R: MatRef<'_, f64>,
-    gamma: f64,
-    precision: Precision,
-    single_min_n: usize,
-) -> Result<RiccatiSolution, RiccatiError> {
     let n = A.nrows();
     // SDA's start `A_0 = sqrt(gamma) A`, `G_0 = gamma B R^{-1} B^T` and `G_0`'s factor
     // `(sqrt(gamma) B, R)`; built again for the robust path (SDA takes them over as its
@@ -191,7 +177,7 @@ pub(crate) fn solve_from_size(
     // Fastest path: single-precision SDA, then Newton steps with single-precision
     // corrections of double-precision residuals.
     let single_first = match precision {
-        Precision::Auto => n >= single_min_n,
+        Precision::Auto => n >= SINGLE_PRECISION_SDA_MIN_N,
         Precision::Single => true,
         Precision::Double => false,
     };

@@ -263,7 +263,7 @@ pub(super) fn stein_single(
 #[allow(non_snake_case)]
 mod tests {
     use super::super::riccati::{
-        riccati_residual, solve_from_size, Precision, SdaPrecision, RICCATI_TOLERANCE,
+        riccati_residual, solve_riccati_with, Precision, SdaPrecision, RICCATI_TOLERANCE,
     };
     use super::*;
     use crate::linalg::{inverse_spd, mul, mul_sym};
@@ -305,14 +305,9 @@ mod tests {
                 "n={n}: single alone reached {r0:.1e}"
             );
             let (A, B, Q, R, g) = (p.A(), p.B(), p.Q(), p.R(), p.gamma());
-            let mixed = solve_from_size(A, B, Q, R, g, Precision::Auto, 0).unwrap();
-            let double = solve_from_size(A, B, Q, R, g, Precision::Double, 0).unwrap();
+            let mixed = solve_riccati_with(A, B, Q, R, g, Precision::Single).unwrap();
+            let double = solve_riccati_with(A, B, Q, R, g, Precision::Double).unwrap();
             assert_eq!(mixed.precision, SdaPrecision::SingleThenDouble, "n={n}");
-            let forced = solve_from_size(A, B, Q, R, g, Precision::Single, usize::MAX).unwrap();
-            assert!(
-                forced.P == mixed.P,
-                "n={n}: Precision::Single is the same path"
-            );
             assert_eq!(double.precision, SdaPrecision::Double, "n={n}");
             assert!(
                 mixed.residual <= RICCATI_TOLERANCE,
@@ -327,14 +322,14 @@ mod tests {
         }
     }
 
-    /// Below the threshold, and with `Precision::Double`, the double path runs: the same
-    /// bits either way.
+    /// Below the threshold (`Precision::Auto` at 50 states), and with `Precision::Double`,
+    /// the double path runs: the same bits either way.
     #[test]
     fn double_only_gives_the_double_paths_bits() {
         let p = problem(50, 12, 4);
         let (A, B, Q, R, g) = (p.A(), p.B(), p.Q(), p.R(), p.gamma());
-        let forced = solve_from_size(A, B, Q, R, g, Precision::Double, 0).unwrap();
-        let below = solve_from_size(A, B, Q, R, g, Precision::Auto, 51).unwrap();
+        let forced = solve_riccati_with(A, B, Q, R, g, Precision::Double).unwrap();
+        let below = solve_riccati_with(A, B, Q, R, g, Precision::Auto).unwrap();
         assert_eq!(below.precision, SdaPrecision::Double);
         assert!(forced.P == below.P && forced.K == below.K);
     }
@@ -348,16 +343,8 @@ mod tests {
         let (Q, R) = (p.Q() * faer::Scale(c), p.R() * faer::Scale(c));
         let (At, G0) = start(&p);
         assert!(sda_single(At, G0 * faer::Scale(1.0 / c), Q.as_ref(), 64).is_none());
-        let sol = solve_from_size(
-            p.A(),
-            p.B(),
-            Q.as_ref(),
-            R.as_ref(),
-            p.gamma(),
-            Precision::Auto,
-            0,
-        )
-        .unwrap();
+        let (A, B, g) = (p.A(), p.B(), p.gamma());
+        let sol = solve_riccati_with(A, B, Q.as_ref(), R.as_ref(), g, Precision::Single).unwrap();
         assert_eq!(sol.precision, SdaPrecision::Double);
         assert!(sol.residual <= RICCATI_TOLERANCE);
     }
