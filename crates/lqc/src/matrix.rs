@@ -209,6 +209,19 @@ pub fn spectral_radius(a: MatRef<'_, f64>) -> f64 {
     spectral_radius_unbalanced(m)
 }
 
+/// [`spectral_radius`] of `a` when its power `power = a^m` is at hand (a doubling's
+/// `F^(2^j)`): from [`KRYLOV_RADIUS_MIN_N`] rows on, for an already balanced `a`, the
+/// Krylov–Schur iteration on the power, certified on `a`
+/// ([`crate::krylov_radius::krylov_radius_of_power`]); otherwise, and where that gives no
+/// certificate, [`spectral_radius`] of `a`.
+pub fn spectral_radius_from_power(a: MatRef<'_, f64>, power: MatRef<'_, f64>, m: u32) -> f64 {
+    let on_power = a.nrows() >= KRYLOV_RADIUS_MIN_N && a.is_all_finite() && balanced(a).is_none();
+    on_power
+        .then(|| crate::krylov_radius::krylov_radius_of_power(a, power, m))
+        .flatten()
+        .map_or_else(|| spectral_radius(a), |k| k.radius)
+}
+
 /// Matrices with at least this many rows get their spectral radius from the Krylov–Schur
 /// iteration of [`crate::krylov_radius`] (with its certificate, else the full
 /// decomposition); below it every eigenvalue is cheaper (BENCHMARKS.md, "The exact core

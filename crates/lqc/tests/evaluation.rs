@@ -275,3 +275,29 @@ fn a_large_spectral_radius_is_the_same_bits_on_one_thread_or_two() {
     // A Gaussian n×n matrix scaled by 0.9/sqrt(n) has radius near 0.9 (the circular law).
     assert!((two - 0.9).abs() < 0.05, "{two}");
 }
+
+/// From `KRYLOV_RADIUS_MIN_N` states the evaluation's radius comes from the power of
+/// `sqrt(gamma) (A - B K)` its Stein doubling kept; it agrees with every eigenvalue of
+/// the closed loop to 1e-10, and is the same bits with one thread or two.
+#[test]
+fn the_radius_from_the_doublings_power_agrees_with_every_eigenvalue() {
+    let n = lqc::tuning::KRYLOV_RADIUS_MIN_N + 20;
+    let p = problem(n, 20, 3);
+    let pol = GaussianPolicy::paper_initial(&p);
+    let L = lqc::evaluate::closed_loop(&p, pol.K());
+    let F = &L * faer::Scale(p.gamma().sqrt());
+    let every = lqc::tuning::spectral_radius_with(F.as_ref(), faer::Par::Seq);
+    let pool = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+    };
+    let two = pool(2).install(|| evaluate(&p, &pol).unwrap().spectral_radius);
+    let one = pool(1).install(|| evaluate(&p, &pol).unwrap().spectral_radius);
+    assert!(
+        (two - every).abs() <= 1e-10 * every,
+        "{two} against {every}"
+    );
+    assert_eq!(two.to_bits(), one.to_bits());
+}

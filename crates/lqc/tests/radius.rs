@@ -163,3 +163,98 @@ fn small_and_unusable_matrices_take_no_krylov_path() {
     assert_eq!(krylov_radius(bad.as_ref()), None);
     assert_eq!(spectral_radius(bad.as_ref()), f64::INFINITY);
 }
+
+/// `a^(2^j)` by squaring, as a doubling computes it.
+fn power(a: &Mat<f64>, j: u32) -> Mat<f64> {
+    (0..j).fold(a.clone(), |p, _| &p * &p)
+}
+
+/// On `a^16` the iteration finds the same radius, certified on `a`, for each spectrum above
+/// (a disc, a cluster, a complex pair, a radius within 1e-8 of one).
+#[test]
+fn on_a_power_the_radius_agrees_with_every_eigenvalue() {
+    let (r0, th) = (0.95f64, 0.7f64);
+    let pair = [
+        [r0 * th.cos(), -r0 * th.sin()],
+        [r0 * th.sin(), r0 * th.cos()],
+    ];
+    let cluster = |i| match i {
+        0 => 0.9,
+        1 => 0.9 * (1.0 - 1e-4),
+        2 => -0.9 * (1.0 - 2e-4),
+        3 => 0.9 * (1.0 - 3e-4),
+        _ => spread(i),
+    };
+    let near_one = 1.0 - 5e-9;
+    let cases = [
+        gaussian(N, 1) * (0.9 / (N as f64).sqrt()),
+        with_spectrum(&[], cluster, 0.3),
+        with_spectrum(&[(0, pair)], spread, 0.3),
+        with_spectrum(
+            &[],
+            |i| if i == 7 { near_one } else { 0.99 * spread(i) },
+            0.3,
+        ),
+    ];
+    for (case, a) in cases.iter().enumerate() {
+        let k = lqc::krylov_radius::krylov_radius_of_power(a.as_ref(), power(a, 4).as_ref(), 16)
+            .unwrap_or_else(|| panic!("case {case}: a certificate"));
+        assert_eq!(k.power, 16);
+        assert!(k.relative_residual <= 1e-12, "case {case}: {k:?}");
+        assert!(
+            rel(k.radius, full(a.as_ref())) <= 1e-10,
+            "case {case}: {k:?}"
+        );
+    }
+    assert!(rel(krylov_radius_of_power_radius(&cases[3]), near_one) <= 1e-10);
+}
+
+fn krylov_radius_of_power_radius(a: &Mat<f64>) -> f64 {
+    lqc::matrix::spectral_radius_from_power(a.as_ref(), power(a, 4).as_ref(), 16)
+}
+
+/// Where the power merges what `a` keeps apart (`0.9` and `-0.9`: one eigenvalue `0.9^16`
+/// twice), or the top is defective, the power gives no certificate, and
+/// `spectral_radius_from_power` answers from `a` itself (Krylov on `a`, then every
+/// eigenvalue).
+#[test]
+fn a_power_that_merges_the_top_eigenvalues_falls_back_to_the_matrix() {
+    let mirrored = with_spectrum(
+        &[],
+        |i| match i {
+            0 => 0.9,
+            1 => -0.9,
+            _ => spread(i),
+        },
+        0.3,
+    );
+    let defective = with_spectrum(&[(0, [[0.95, 1.0], [0.0, 0.95]])], spread, 0.3);
+    for (name, a) in [("mirrored", &mirrored), ("defective", &defective)] {
+        let on_power =
+            lqc::krylov_radius::krylov_radius_of_power(a.as_ref(), power(a, 4).as_ref(), 16);
+        assert_eq!(on_power, None, "{name}");
+        assert_eq!(
+            krylov_radius_of_power_radius(a).to_bits(),
+            spectral_radius(a.as_ref()).to_bits(),
+            "{name}"
+        );
+    }
+    assert!(rel(krylov_radius_of_power_radius(&mirrored), 0.9) <= 1e-10);
+}
+
+/// A power that is not the matrix's (here of another matrix) fails the certificate on
+/// the matrix: only the residual on `a` is trusted.
+#[test]
+fn a_power_of_another_matrix_gives_no_certificate() {
+    let a = gaussian(N, 1) * (0.9 / (N as f64).sqrt());
+    let b = gaussian(N, 7) * (0.9 / (N as f64).sqrt());
+    assert_eq!(
+        lqc::krylov_radius::krylov_radius_of_power(a.as_ref(), power(&b, 4).as_ref(), 16),
+        None
+    );
+    assert_eq!(
+        lqc::krylov_radius::krylov_radius_of_power(a.as_ref(), power(&a, 4).as_ref(), 0),
+        None,
+        "m = 0 is refused"
+    );
+}

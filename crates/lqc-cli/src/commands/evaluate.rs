@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use lqc::evaluate::evaluate;
+use lqc::evaluate::evaluate_beside;
 
 use lqc_io::error::{UserError, UserResult};
 use lqc_io::input::load_policy;
@@ -32,20 +32,24 @@ pub fn run(args: &EvaluateArgs) -> UserResult<()> {
     }
     let problem = args.problem.load()?;
     let policy = load_policy(&args.policy, &problem)?;
-    // The spectral radius is computed on one core beside the Stein pair on the other.
-    let ev = evaluate(&problem, &policy)
+    // The spectral radius is computed on one core while the other writes the rest.
+    let write = |ev: &lqc::Evaluation| -> UserResult<JsonStream> {
+        let mut o = JsonStream::create(args.output.as_deref())?;
+        o.num("cost", ev.value.cost)?
+            .num("q", ev.value.q)?
+            .num("stein_residual_P", ev.value.stein_residual)?
+            .num("stein_residual_S", ev.stein_residual_S)?
+            .mat("P", ev.value.P.as_ref())?
+            .mat("S", ev.S.as_ref())?
+            .mat("grad_K", ev.grad_K.as_ref())?
+            .mat("grad_Sigma", ev.grad_Sigma.as_ref())?
+            .mat("E_K", ev.value.E.as_ref())?;
+        Ok(o)
+    };
+    let (ev, o) = evaluate_beside(&problem, &policy, write)
         .map_err(|e| UserError::input(format!("{}: {e}", args.policy.display())))?;
-    let mut o = JsonStream::create(args.output.as_deref())?;
-    o.num("cost", ev.value.cost)?
-        .num("q", ev.value.q)?
-        .num("stein_residual_P", ev.value.stein_residual)?
-        .num("stein_residual_S", ev.stein_residual_S)?
-        .mat("P", ev.value.P.as_ref())?
-        .mat("S", ev.S.as_ref())?
-        .mat("grad_K", ev.grad_K.as_ref())?
-        .mat("grad_Sigma", ev.grad_Sigma.as_ref())?
-        .mat("E_K", ev.value.E.as_ref())?
-        .num("spectral_radius", ev.spectral_radius)?;
+    let mut o = o?;
+    o.num("spectral_radius", ev.spectral_radius)?;
     o.finish()?;
     if let Some(p) = &args.output {
         eprintln!(

@@ -16,13 +16,16 @@ mod work;
 pub use work::KEPT_WORK_MAX_N;
 use work::{fit, with_value_work, ValueWork};
 
-use crate::equations::stein::{solve_scaled_in, solve_stein_pair_in, solve_stein_transposed};
+use crate::equations::stein::{
+    solve_scaled_in, solve_stein_pair_in, solve_stein_transposed, KeptPower,
+};
 use crate::equations::Verification;
 use crate::error::EvalError;
 use crate::linalg::{
     gemm, gemm_sym_add, inverse_spd, logdet_spd, mul, mul_sym, spectral_radius, symmetrize, tiny,
     trace_of_product, Kernels,
 };
+use crate::matrix::{spectral_radius_from_power, KRYLOV_RADIUS_MIN_N};
 use crate::policy::GaussianPolicy;
 use crate::problem::Problem;
 use lqc_sim::kernels::{column, column_mut};
@@ -254,44 +257,108 @@ fn value_from_P(
 }
 
 /// Full exact evaluation: value, `S_{K,Sigma}`, both gradients (Lemma 3.1) and the
-/// discounted spectral radius (a pair of Stein solves and one eigenvalue computation).
+/// discounted spectral radius (a pair of Stein solves and the radius of the closed loop:
+/// from [`KRYLOV_RADIUS_MIN_N`] states, from the power `F^16` of `F = sqrt(gamma) L` the
+/// pair's doubling computed, else every eigenvalue beside the pair).
 /// On one thread below [`crate::tuning::PARALLEL_MIN_N`] states.
 pub fn evaluate(problem: &Problem, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
-    crate::parallel::for_size(problem.n(), || evaluate_sized(problem, policy))
+    crate::parallel::for_size(problem.n(), || {
+        let (mut e, radius) = evaluate_without_radius(problem, policy)?;
+        e.spectral_radius = radius.compute();
+        Ok(e)
+    })
 }
 
+/// [`evaluate`], running `beside(&evaluation)` (its spectral radius still NaN) on this
+/// thread while the radius is computed on another: `lqc evaluate` writes every other
+/// output meanwhile. With one thread, `beside` runs first. The evaluation comes back
+/// with its radius, bit for bit [`evaluate`]'s.
+pub fn evaluate_beside<T: Send>(
+    problem: &Problem,
+    policy: &GaussianPolicy,
+    beside: impl FnOnce(&Evaluation) -> T + Send,
+) -> Result<(Evaluation, T), EvalError> {
+    crate::parallel::for_size(problem.n(), || {
+        let (mut e, radius) = evaluate_without_radius(problem, policy)?;
+        let (r, t) = if lqc_sim::kernels::threads() < 2 {
+            let t = beside(&e);
+            (radius.compute(), t)
+        } else {
+            rayon::join(|| radius.compute(), || beside(&e))
+        };
+        e.spectral_radius = r;
+        Ok((e, t))
+    })
+}
+
+/// Where an evaluation's spectral radius comes from.
 #[allow(non_snake_case)]
-fn evaluate_sized(problem: &Problem, policy: &GaussianPolicy) -> Result<Evaluation, EvalError> {
-    policy.check_for(problem).map_err(EvalError::Policy)?;
-    // The eigenvalue computation is sequential below PARALLEL_EIGENVALUES_MIN_N: it takes
-    // one core while the Stein pair runs on the others, which get that core back once it
-    // is done (BENCHMARKS.md, "Threads by size"). Both read the one closed loop L.
-    let L = closed_loop(problem, policy.K());
-    let (spectral_radius, ev) = crate::linalg::beside(
-        || problem.gamma().sqrt() * spectral_radius(L.as_ref()),
-        |kernels| evaluate_at(kernels, problem, policy, L.as_ref()),
-    );
-    match ev {
-        Ok(mut e) => {
-            e.spectral_radius = spectral_radius;
-            Ok(e)
+enum Radius {
+    /// Already computed (beside the Stein pair).
+    Known(f64),
+    /// From the power of `F` the doubling kept.
+    Power(KeptPower),
+    /// From `L` itself: `sqrt(gamma) rho(L)`.
+    ClosedLoop(Mat<f64>, f64),
+}
+
+impl Radius {
+    fn compute(self) -> f64 {
+        match self {
+            Radius::Known(r) => r,
+            Radius::Power(k) => spectral_radius_from_power(k.F.as_ref(), k.power.as_ref(), k.m),
+            Radius::ClosedLoop(L, s) => s * spectral_radius(L.as_ref()),
         }
-        Err(EvalError::NotStabilizing { .. }) => Err(EvalError::NotStabilizing { spectral_radius }),
+    }
+}
+
+/// The evaluation with a NaN radius, and where its radius comes from. A policy that does
+/// not stabilize is [`EvalError::NotStabilizing`] with its radius.
+#[allow(non_snake_case)]
+fn evaluate_without_radius(
+    problem: &Problem,
+    policy: &GaussianPolicy,
+) -> Result<(Evaluation, Radius), EvalError> {
+    policy.check_for(problem).map_err(EvalError::Policy)?;
+    let L = closed_loop(problem, policy.K());
+    let s = problem.gamma().sqrt();
+    let (ev, radius) = if problem.n() >= KRYLOV_RADIUS_MIN_N {
+        // The Stein pair on every core; the radius after it (BENCHMARKS.md, "The exact
+        // core against SciPy and SLICOT").
+        match evaluate_at(Kernels::all(), problem, policy, L.as_ref()) {
+            Ok((e, Some(k))) => (Ok(e), Radius::Power(k)),
+            ev => (ev.map(|(e, _)| e), Radius::ClosedLoop(L, s)),
+        }
+    } else {
+        // Every eigenvalue, sequentially: one core while the Stein pair runs on the
+        // others, which get that core back once it is done (BENCHMARKS.md, "Threads by
+        // size"). Both read the one closed loop L.
+        let (r, ev) = crate::linalg::beside(
+            || s * spectral_radius(L.as_ref()),
+            |kernels| evaluate_at(kernels, problem, policy, L.as_ref()),
+        );
+        (ev.map(|(e, _)| e), Radius::Known(r))
+    };
+    match ev {
+        Ok(e) => Ok((e, radius)),
+        Err(EvalError::NotStabilizing { .. }) => Err(EvalError::NotStabilizing {
+            spectral_radius: radius.compute(),
+        }),
         Err(e) => Err(e),
     }
 }
 
 /// The evaluation of a checked policy whose closed loop `L = A - B K` is given, without
-/// the spectral radius (NaN).
+/// the spectral radius (NaN), and the power of `sqrt(gamma) L` its doubling kept.
 #[allow(non_snake_case)]
 fn evaluate_at(
     kernels: Kernels<'_>,
     problem: &Problem,
     policy: &GaussianPolicy,
     L: MatRef<'_, f64>,
-) -> Result<Evaluation, EvalError> {
+) -> Result<(Evaluation, Option<KeptPower>), EvalError> {
     let (M, RK) = value_rhs(problem, policy);
-    let (P_sol, S_sol) = solve_stein_pair_in(
+    let (P_sol, S_sol, kept) = solve_stein_pair_in(
         kernels,
         L,
         M.as_ref(),
@@ -317,14 +384,15 @@ fn evaluate_at(
         2.0,
     );
     let grad_Sigma = covariance_gradient(problem, policy, value.H.as_ref());
-    Ok(Evaluation {
+    let evaluation = Evaluation {
         value,
         S: S_sol.X,
         grad_K,
         grad_Sigma,
         spectral_radius: f64::NAN,
         stein_residual_S: S_sol.residual,
-    })
+    };
+    Ok((evaluation, kept))
 }
 
 /// `S_{K,Sigma}` solving `S = D0 + gamma L S L^T + gamma/(1-gamma) (B Sigma B^T + W)`,

@@ -176,10 +176,30 @@ pub fn solve_stein_pair(
     N: MatRef<'_, f64>,
     gamma: f64,
 ) -> Result<(SteinSolution, SteinSolution), SteinError> {
-    solve_stein_pair_in(Kernels::all(), L, M, N, gamma)
+    solve_stein_pair_in(Kernels::all(), L, M, N, gamma).map(|(x, y, _)| (x, y))
 }
 
-/// [`solve_stein_pair`] with its doubling products on `kernels`.
+/// Squarings after which the paired doubling keeps its power `F^(2^j)` for the spectral
+/// radius ([`KeptPower`]): at n = 500 the Krylov–Schur iteration takes 5–9 ms on `F^16`,
+/// 9–12 ms on `F^8` and 35–55 ms on `F`, and `F^32` gains nothing more (likewise at n =
+/// 1000 and 2000: 23, 23 and 21 ms on `F^8`, `F^16`, `F^32`; 126, 113 and 118 ms).
+pub const KEPT_POWER_SQUARINGS: u32 = 4;
+
+/// What the paired doubling leaves for the spectral radius: `F = sqrt(gamma) L` and its
+/// power `F^m`, `m = 2^j` with `1 <= j <=` [`KEPT_POWER_SQUARINGS`] (for
+/// [`crate::krylov_radius::krylov_radius_of_power`]).
+#[allow(non_snake_case)]
+pub(crate) struct KeptPower {
+    /// `F = sqrt(gamma) L`.
+    pub F: Mat<f64>,
+    /// `F^m`, as the doubling computed it.
+    pub power: Mat<f64>,
+    /// `m = 2^j`.
+    pub m: u32,
+}
+
+/// [`solve_stein_pair`] with its doubling products on `kernels`, and the power of `F` it
+/// kept when the doubling answered after at least one squaring.
 #[allow(non_snake_case)]
 pub(crate) fn solve_stein_pair_in(
     kernels: Kernels<'_>,
@@ -187,7 +207,7 @@ pub(crate) fn solve_stein_pair_in(
     M: MatRef<'_, f64>,
     N: MatRef<'_, f64>,
     gamma: f64,
-) -> Result<(SteinSolution, SteinSolution), SteinError> {
+) -> Result<(SteinSolution, SteinSolution, Option<KeptPower>), SteinError> {
     let n = L.nrows();
     let (F, Ms) = scaled(L, M, gamma)?;
     check_shapes(L, N)?;
@@ -199,6 +219,7 @@ pub(crate) fn solve_stein_pair_in(
         let mut Fk = F.clone();
         let mut T1 = Mat::<f64>::zeros(n, n);
         let mut inc = Mat::<f64>::zeros(n, n);
+        let mut kept = None;
         for step in 0..MAX_DOUBLING_STEPS {
             gemm_in(
                 kernels,
@@ -253,7 +274,10 @@ pub(crate) fn solve_stein_pair_in(
                         method: SteinMethod::Doubling,
                         doubling_steps: step + 1,
                     };
-                    return Ok((mk(X, rx), mk(Y, ry)));
+                    // Fk = F^(2^step).
+                    let kept = kept.or((step > 0).then(|| (Fk, 1u32 << step)));
+                    let kept = kept.map(|(power, m)| KeptPower { F, power, m });
+                    return Ok((mk(X, rx), mk(Y, ry), kept));
                 }
                 break;
             }
@@ -266,11 +290,15 @@ pub(crate) fn solve_stein_pair_in(
                 1.0,
             );
             std::mem::swap(&mut Fk, &mut T1);
+            if step + 1 == KEPT_POWER_SQUARINGS as usize {
+                kept = Some((Fk.clone(), 1u32 << KEPT_POWER_SQUARINGS));
+            }
         }
     }
     Ok((
         solve_stein(L, M, gamma)?,
         solve_stein_transposed(L, N, gamma)?,
+        None,
     ))
 }
 
