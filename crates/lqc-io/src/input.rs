@@ -500,10 +500,22 @@ pub fn load_problem(path: &Path) -> UserResult<Problem> {
             )))
         }
     };
-    let m = |key: &str| -> UserResult<Mat<f64>> {
-        parse_matrix(required(&table, key, &label)?, key, &base, &label)
+    // The six matrices are read in parallel (.npy files: reading and decoding is most of
+    // the loading); their errors are reported in the order of the sequential reading.
+    let nodes = ["A", "B", "Q", "R", "W", "D0"].map(|key| (key, table.get(key)));
+    let [A, B, Q, R, W, D0] = {
+        use rayon::prelude::*;
+        let read: Vec<Option<UserResult<Mat<f64>>>> = nodes
+            .par_iter()
+            .map(|&(key, node)| node.map(|node| parse_matrix(node, key, &base, &label)))
+            .collect();
+        <[Option<UserResult<Mat<f64>>>; 6]>::try_from(read).expect("six matrices")
     };
-    let (A, B, Q, R) = (m("A")?, m("B")?, m("Q")?, m("R")?);
+    let m = |key: &str, read: Option<UserResult<Mat<f64>>>| -> UserResult<Mat<f64>> {
+        required(&table, key, &label)?;
+        read.expect("a matrix read for a present key")
+    };
+    let (A, B, Q, R) = (m("A", A)?, m("B", B)?, m("Q", Q)?, m("R", R)?);
     let bad = |e: lqc::ProblemError| UserError::input(format!("{label}: {e}"));
     // tau = sigma_min(R) needs a validated R first: build with tau = 1, then rebuild.
     let tau_value = match tau {
@@ -513,15 +525,11 @@ pub fn load_problem(path: &Path) -> UserResult<Problem> {
             .sigma_min_R(),
     };
     let mut problem = Problem::new(A, B, Q, R, gamma, tau_value).map_err(bad)?;
-    if let Some(node) = table.get("W") {
-        problem = problem
-            .with_W(parse_matrix(node, "W", &base, &label)?)
-            .map_err(bad)?;
+    if let Some(W) = W {
+        problem = problem.with_W(W?).map_err(bad)?;
     }
-    if let Some(node) = table.get("D0") {
-        problem = problem
-            .with_D0(parse_matrix(node, "D0", &base, &label)?)
-            .map_err(bad)?;
+    if let Some(D0) = D0 {
+        problem = problem.with_D0(D0?).map_err(bad)?;
     }
     Ok(problem)
 }
@@ -568,4 +576,62 @@ pub fn load_policy(path: &Path, problem: &Problem) -> UserResult<GaussianPolicy>
     let Sigma = parse_matrix(required(&table, "Sigma", &label)?, "Sigma", &base, &label)?;
     let bad = |e: lqc::ProblemError| UserError::input(format!("{label}: {e}"));
     GaussianPolicy::new_for(problem, K, Sigma).map_err(bad)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The matrices are read in parallel, and the error is the one of the sequential
+    /// reading: of the first matrix in the order A, B, Q, R, W, D0, a missing field before
+    /// an unreadable file; and the problem read is the one the files hold.
+    #[test]
+    #[allow(non_snake_case)]
+    fn matrices_read_in_parallel_report_the_first_error_in_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, text: &str| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, text).unwrap();
+            p
+        };
+        let eye = Mat::<f64>::identity(2, 2);
+        for (name, mat) in [
+            ("A", &(Mat::<f64>::identity(2, 2) * faer::Scale(0.5))),
+            ("B", &eye),
+            ("Q", &eye),
+            ("R", &eye),
+            ("W", &eye),
+        ] {
+            crate::npy::write_matrix(&dir.path().join(format!("{name}.npy")), mat).unwrap();
+        }
+        let fields = |skip: &str, missing_file: &str| {
+            let mut parts = vec!["\"gamma\": 0.9".to_string(), "\"tau\": 1.0".to_string()];
+            for key in ["A", "B", "Q", "R", "W"] {
+                if key != skip {
+                    let file = if key == missing_file {
+                        "absent.npy".to_string()
+                    } else {
+                        format!("{key}.npy")
+                    };
+                    parts.push(format!("\"{key}\": \"{file}\""));
+                }
+            }
+            format!("{{{}}}", parts.join(", "))
+        };
+        let err = |text: String| {
+            load_problem(&write("p.json", &text))
+                .err()
+                .unwrap()
+                .to_string()
+        };
+        let e = err(fields("A", "B"));
+        assert!(e.contains("missing field 'A'"), "{e}");
+        let e = err(fields("", "Q"));
+        assert!(e.contains(": Q: ") && !e.contains(": W: "), "{e}");
+        let e = err(fields("", "W"));
+        assert!(e.contains(": W: "), "{e}");
+        let p = load_problem(&write("p.json", &fields("", ""))).unwrap();
+        assert_eq!(p.A()[(1, 1)], 0.5);
+        assert_eq!(p.W(), eye.as_ref());
+    }
 }
