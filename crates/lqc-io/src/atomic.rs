@@ -23,7 +23,16 @@ pub struct AtomicFile {
     tmp: PathBuf,
     file: Option<File>,
     direct: bool,
+    /// Bytes written, and how many of them the disk was asked to start writing
+    /// ([`WRITEBACK_CHUNK`]).
+    written: u64,
+    written_back: u64,
 }
+
+/// Every this many bytes written, the disk is asked to start writing them back
+/// ([`start_writeback`], which does not wait), so that
+/// the `fsync` of [`AtomicFile::commit`] finds most of a large output on disk already.
+pub const WRITEBACK_CHUNK: u64 = 4 << 20;
 
 /// Where `path` really is: the target of a symbolic link, else `path`.
 fn target(path: &Path) -> PathBuf {
@@ -98,6 +107,8 @@ impl AtomicFile {
                 tmp: path.to_path_buf(),
                 file: Some(file),
                 direct: true,
+                written: 0,
+                written_back: 0,
             });
         }
         let path = if follow_links {
@@ -116,6 +127,8 @@ impl AtomicFile {
             tmp,
             file: Some(file),
             direct: false,
+            written: 0,
+            written_back: 0,
         })
     }
 
@@ -142,7 +155,14 @@ impl AtomicFile {
 
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.file.as_mut().expect("not committed").write(buf)
+        let file = self.file.as_mut().expect("not committed");
+        let n = file.write(buf)?;
+        self.written += n as u64;
+        if !self.direct && self.written - self.written_back >= WRITEBACK_CHUNK {
+            start_writeback(file, self.written_back, self.written - self.written_back);
+            self.written_back = self.written;
+        }
+        Ok(n)
     }
     fn flush(&mut self) -> std::io::Result<()> {
         self.file.as_mut().expect("not committed").flush()
@@ -156,6 +176,22 @@ impl Drop for AtomicFile {
         }
     }
 }
+
+/// Ask the disk to start writing `len` bytes of `file` from `offset`, without waiting:
+/// `posix_fadvise(POSIX_FADV_DONTNEED)`, which on Linux starts the writeback of the
+/// range's dirty pages and returns. A hint: its failure changes nothing (`fsync` decides).
+#[cfg(target_os = "linux")]
+fn start_writeback(file: &File, offset: u64, len: u64) {
+    let _ = rustix::fs::fadvise(
+        file,
+        offset,
+        std::num::NonZeroU64::new(len),
+        rustix::fs::Advice::DontNeed,
+    );
+}
+
+#[cfg(not(target_os = "linux"))]
+fn start_writeback(_file: &File, _offset: u64, _len: u64) {}
 
 /// Write `bytes` to `path` atomically.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> UserResult<()> {
@@ -282,4 +318,35 @@ pub fn check_folder(dir: &Path, flag: &str) -> UserResult<()> {
         ))
     })?;
     check_writable(&dir.join("summary.md"), flag)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::BufWriter;
+
+    /// An output of several writeback chunks, written through a buffer as `JsonStream`
+    /// writes, arrives whole; before the commit the earlier file is untouched.
+    #[test]
+    fn a_large_output_arrives_whole_after_its_early_writebacks() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.json");
+        std::fs::write(&path, b"earlier").unwrap();
+        let bytes: Vec<u8> = (0..(2 * WRITEBACK_CHUNK + 12345))
+            .map(|i| (i % 251) as u8)
+            .collect();
+        let mut out = BufWriter::with_capacity(1 << 20, AtomicFile::create(&path).unwrap());
+        for piece in bytes.chunks(700_001) {
+            out.write_all(piece).unwrap();
+        }
+        let file = out.into_inner().map_err(|e| e.into_error()).unwrap();
+        assert!(
+            file.written_back >= 2 * WRITEBACK_CHUNK,
+            "{}",
+            file.written_back
+        );
+        assert_eq!(std::fs::read(&path).unwrap(), b"earlier");
+        file.commit().unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), bytes);
+    }
 }
