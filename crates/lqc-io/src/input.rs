@@ -537,6 +537,30 @@ pub fn load_problem(path: &Path) -> UserResult<Problem> {
 /// Load a policy file `{"K": ..., "Sigma": ...}` and check it against the problem.
 #[allow(non_snake_case)]
 pub fn load_policy(path: &Path, problem: &Problem) -> UserResult<GaussianPolicy> {
+    read_policy(path)?.for_problem(problem)
+}
+
+/// A policy file's `K` and `Sigma`, read but not yet checked against a problem (so that
+/// it can be read while the problem loads).
+#[allow(non_snake_case)]
+pub struct PolicyFile {
+    label: String,
+    K: Mat<f64>,
+    Sigma: Mat<f64>,
+}
+
+impl PolicyFile {
+    /// The policy, checked against `problem` (shapes, `Sigma` positive definite).
+    pub fn for_problem(self, problem: &Problem) -> UserResult<GaussianPolicy> {
+        let label = self.label;
+        let bad = |e: lqc::ProblemError| UserError::input(format!("{label}: {e}"));
+        GaussianPolicy::new_for(problem, self.K, self.Sigma).map_err(bad)
+    }
+}
+
+/// Read a policy file (the first half of [`load_policy`]).
+#[allow(non_snake_case)]
+pub fn read_policy(path: &Path) -> UserResult<PolicyFile> {
     let label = path.display().to_string();
     let mut table = read_table(path)?;
     // A `solve` output is a policy file (its result fields are ignored), and so is a run
@@ -574,8 +598,7 @@ pub fn load_policy(path: &Path, problem: &Problem) -> UserResult<GaussianPolicy>
     let base = base_dir(path);
     let K = parse_matrix(required(&table, "K", &label)?, "K", &base, &label)?;
     let Sigma = parse_matrix(required(&table, "Sigma", &label)?, "Sigma", &base, &label)?;
-    let bad = |e: lqc::ProblemError| UserError::input(format!("{label}: {e}"));
-    GaussianPolicy::new_for(problem, K, Sigma).map_err(bad)
+    Ok(PolicyFile { label, K, Sigma })
 }
 
 #[cfg(test)]

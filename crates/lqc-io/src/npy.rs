@@ -68,11 +68,12 @@ pub fn read_matrix(path: &Path, what: &str) -> UserResult<Mat<f64>> {
     read_values(path, &label, header_end, rows, cols, &descr, order)
 }
 
-/// The `rows x cols` f64 values after the header (at byte `header_end`), read in blocks of
-/// 1 MiB and decoded into one `Vec` (16 bytes a value at the peak, with the matrix), then
-/// laid out in tiles ([`from_row_major`]): `npyz`'s element-by-element reader costs a
-/// medium problem's evaluation a noticeable part of its time (BENCHMARKS.md
-/// "Design choices and what they buy").
+/// The `rows x cols` f64 values after the header (at byte `header_end`), read straight
+/// into one `Vec<f64>` (16 bytes a value at the peak, with the matrix) and byte-swapped in
+/// place where the file's byte order is not this machine's, then laid out in tiles
+/// ([`from_row_major`]): `npyz`'s element-by-element reader costs a medium problem's
+/// evaluation a noticeable part of its time (BENCHMARKS.md "Design choices and what they
+/// buy").
 fn read_values(
     path: &Path,
     label: &str,
@@ -89,19 +90,17 @@ fn read_values(
             io_reason(&e)
         ))
     };
-    let decode: fn([u8; 8]) -> f64 = match descr {
-        ">f8" => f64::from_be_bytes,
-        "=f8" => f64::from_ne_bytes,
-        _ => f64::from_le_bytes,
+    let swapped = match descr {
+        ">f8" => cfg!(target_endian = "little"),
+        "=f8" => false,
+        _ => cfg!(target_endian = "big"),
     };
     let mut file = File::open(path).map_err(cannot)?;
     file.seek(SeekFrom::Start(header_end)).map_err(cannot)?;
     let total = rows * cols;
-    let mut data = Vec::with_capacity(total);
-    let mut block = vec![0u8; (1 << 20).min(8 * total)];
-    while data.len() < total {
-        let want = (8 * (total - data.len())).min(block.len());
-        file.read_exact(&mut block[..want]).map_err(|e| {
+    let mut data = vec![0f64; total];
+    file.read_exact(bytemuck::cast_slice_mut(&mut data))
+        .map_err(|e| {
             if e.kind() == std::io::ErrorKind::UnexpectedEof {
                 UserError::input(format!(
                     "{label} is truncated: fewer than {total} values for shape {rows}x{cols}"
@@ -110,11 +109,10 @@ fn read_values(
                 cannot(e)
             }
         })?;
-        data.extend(
-            block[..want]
-                .chunks_exact(8)
-                .map(|b| decode(b.try_into().expect("8 bytes"))),
-        );
+    if swapped {
+        for x in &mut data {
+            *x = f64::from_bits(x.to_bits().swap_bytes());
+        }
     }
     Ok(match order {
         npyz::Order::C => from_row_major(&data, rows, cols),

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use lqc::evaluate::evaluate_beside;
 
 use lqc_io::error::{UserError, UserResult};
-use lqc_io::input::load_policy;
+use lqc_io::input::read_policy;
 use lqc_io::json_stream::JsonStream;
 
 /// Flags of `lqc evaluate`.
@@ -30,8 +30,10 @@ pub fn run(args: &EvaluateArgs) -> UserResult<()> {
         inputs.push(("--policy", args.policy.as_path()));
         lqc_io::atomic::refuse_alias(p, "--output", &inputs)?;
     }
-    let problem = args.problem.load()?;
-    let policy = load_policy(&args.policy, &problem)?;
+    // The policy file is read while the problem loads; the problem's errors come first.
+    let (problem, policy) = rayon::join(|| args.problem.load(), || read_policy(&args.policy));
+    let problem = problem?;
+    let policy = policy?.for_problem(&problem)?;
     // The spectral radius is computed on one core while the other writes the rest.
     let write = |ev: &lqc::Evaluation| -> UserResult<JsonStream> {
         let mut o = JsonStream::create(args.output.as_deref())?;
