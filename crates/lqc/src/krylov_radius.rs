@@ -85,7 +85,15 @@ pub fn krylov_radius_with(a: MatRef<'_, f64>, max_restarts: usize) -> Option<Kry
     if !usable(a) {
         return None;
     }
+    let plain = || {
+        let (vals, vecs) = top_ritz(a, max_restarts)?;
+        let top = top_index(&vals)?;
+        certified(a, vecs.col(top), vals[top], vals.len(), 1)
+    };
     let j = radius_squarings(a.nrows());
+    if j == 0 {
+        return plain();
+    }
     let mut power = a.to_owned();
     let mut square = Mat::<f64>::zeros(a.nrows(), a.ncols());
     for _ in 0..j {
@@ -99,24 +107,20 @@ pub fn krylov_radius_with(a: MatRef<'_, f64>, max_restarts: usize) -> Option<Kry
         );
         std::mem::swap(&mut power, &mut square);
     }
-    on_power(a, power.as_ref(), 1 << j, max_restarts).or_else(|| {
-        let (vals, vecs) = top_ritz(a, max_restarts)?;
-        let top = top_index(&vals)?;
-        certified(a, vecs.col(top), vals[top], vals.len(), 1)
-    })
+    on_power(a, power.as_ref(), 1 << j, max_restarts).or_else(plain)
 }
 
-/// The squarings [`krylov_radius`] does before its iteration: 2 below 1000 rows, else 1.
-/// A squaring costs `2 n^3` (4 ms at n = 500, 37 ms at 1000, 225 ms at 2000, on one core)
-/// and saves restarts; measured on `sqrt(gamma)(A - B K)` of `lqc generate --seed 2` with
-/// `K = 0.01` (squarings and iteration, one core): n = 500: 36 ms on `A`, 26 ms on `A^2`,
-/// 21 ms on `A^4`, 21 ms on `A^8`; n = 1000: 153, 104, 119, 134 ms; n = 2000: 564, 535,
-/// 791 ms (`A`, `A^2`, `A^4`).
+/// The squarings [`krylov_radius`] does before its iteration: 2 below 1000 rows, 1 below
+/// 2000, none from there (a squaring of 2 n^3 on one core then costs about what it saves).
+/// Measured on `sqrt(gamma)(A - B K)` of `lqc generate --seed 2` with `K = 0.01` (the
+/// squarings, 4 ms at n = 500, 37 ms at 1000, 225 ms at 2000 on one core, plus the
+/// iteration): n = 500: 36 ms on `A`, 26 ms on `A^2`, 21 ms on `A^4`, 21 ms on `A^8`;
+/// n = 1000: 153, 104, 119 and 134 ms; n = 2000: 564, 535 and 791 ms (`A`, `A^2`, `A^4`).
 pub fn radius_squarings(n: usize) -> u32 {
-    if n < 1000 {
-        2
-    } else {
-        1
+    match n {
+        0..1000 => 2,
+        1000..2000 => 1,
+        _ => 0,
     }
 }
 
