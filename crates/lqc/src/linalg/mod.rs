@@ -15,6 +15,7 @@ pub(crate) use lu::Lu;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use faer::{Accum, Mat, MatRef, Par};
+use lqc_sim::kernels::{column, column_mut};
 
 pub(crate) use lqc_sim::kernels::gemm_with;
 
@@ -262,14 +263,42 @@ pub(crate) fn add_symmetric_lower(X: &mut Mat<f64>, D: &Mat<f64>) -> (f64, f64) 
         d2 += D[(i, i)] * D[(i, i)];
         x2 += v * v;
     }
-    for_each_lower(n, |i, j| {
-        let d = D[(i, j)];
-        let v = X[(i, j)] + d;
-        X[(i, j)] = v;
-        X[(j, i)] = v;
-        d2 += 2.0 * d * d;
-        x2 += 2.0 * v * v;
-    });
+    // The strictly lower part tile by tile in `for_each_lower`'s order (the same sums, bit
+    // for bit), on column slices; each tile's sums are then mirrored from a buffer, one
+    // contiguous piece of a column at a time.
+    let mut tile = [0.0f64; TILE * TILE];
+    for jb in (0..n).step_by(TILE) {
+        let je = (jb + TILE).min(n);
+        for ib in (jb..n).step_by(TILE) {
+            let ie = (ib + TILE).min(n);
+            for j in jb..je {
+                let lo = ib.max(j + 1);
+                if lo >= ie {
+                    continue;
+                }
+                let d = &column(D.as_ref(), j)[lo..ie];
+                let x = &mut column_mut(X.as_mut(), j)[lo..ie];
+                let t = &mut tile[(j - jb) * TILE..][lo - ib..ie - ib];
+                for ((x, &d), t) in x.iter_mut().zip(d).zip(t) {
+                    let v = *x + d;
+                    *x = v;
+                    *t = v;
+                    d2 += 2.0 * d * d;
+                    x2 += 2.0 * v * v;
+                }
+            }
+            for i in ib..ie {
+                let hi = je.min(i);
+                if hi <= jb {
+                    continue;
+                }
+                let x = &mut column_mut(X.as_mut(), i)[jb..hi];
+                for (j, x) in (jb..hi).zip(x) {
+                    *x = tile[(j - jb) * TILE + (i - ib)];
+                }
+            }
+        }
+    }
     (d2.sqrt(), x2.sqrt())
 }
 
@@ -312,6 +341,41 @@ mod tests {
         );
         let a = faer::mat![[2.0, 0.5], [0.5, 3.0]];
         assert!((logdet_spd(a.as_ref()).unwrap() - 5.75f64.ln()).abs() < 1e-15);
+    }
+
+    /// The slice walk of `add_symmetric_lower` gives the bits of the plain walk over
+    /// `for_each_lower`: the same sum, the mirrored upper triangle and the same norms.
+    #[test]
+    #[allow(non_snake_case)]
+    fn add_symmetric_lower_is_the_plain_walk_bit_for_bit() {
+        for n in [33usize, 64, 75, 130] {
+            let X0 = Mat::from_fn(n, n, |i, j| {
+                ((i * 7 + j * 3) % 11) as f64 / 7.0 + (i + j) as f64
+            });
+            let X0 = &X0 + X0.transpose();
+            let D = Mat::from_fn(n, n, |i, j| ((i * 13 + j * 5) % 17) as f64 / 3.0 - 2.5);
+            let mut plain = X0.clone();
+            let (mut d2, mut x2) = (0.0, 0.0);
+            for i in 0..n {
+                let v = plain[(i, i)] + D[(i, i)];
+                plain[(i, i)] = v;
+                d2 += D[(i, i)] * D[(i, i)];
+                x2 += v * v;
+            }
+            for_each_lower(n, |i, j| {
+                let d = D[(i, j)];
+                let v = plain[(i, j)] + d;
+                plain[(i, j)] = v;
+                plain[(j, i)] = v;
+                d2 += 2.0 * d * d;
+                x2 += 2.0 * v * v;
+            });
+            let mut X = X0.clone();
+            let (dn, xn) = add_symmetric_lower(&mut X, &D);
+            assert_eq!(X, plain, "n = {n}");
+            assert_eq!(dn.to_bits(), d2.sqrt().to_bits(), "n = {n}");
+            assert_eq!(xn.to_bits(), x2.sqrt().to_bits(), "n = {n}");
+        }
     }
 
     /// `main`'s kernels leave the companion its core exactly while it runs, and get every
