@@ -361,8 +361,8 @@ fn evaluate_at(
     let (P_sol, S_sol, kept) = solve_stein_pair_in(
         kernels,
         L,
-        M.as_ref(),
-        correlation_rhs(problem, policy).as_ref(),
+        M,
+        correlation_rhs(problem, policy),
         problem.gamma(),
     )?;
     let g = problem.gamma();

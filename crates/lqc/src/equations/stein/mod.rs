@@ -29,7 +29,7 @@ mod work;
 use faer::{Accum, Mat, MatRef};
 
 pub use super::stein_residual::stein_residual;
-use super::stein_residual::{verify_in, Verification};
+use super::stein_residual::{stein_residual_in, verify_in, Verification};
 use crate::error::SteinError;
 use crate::linalg::{add_symmetric_lower, fro, gemm_in, gemm_lower_in, symmetrize, Kernels};
 use bartels_stewart::bartels_stewart_checked;
@@ -176,7 +176,8 @@ pub fn solve_stein_pair(
     N: MatRef<'_, f64>,
     gamma: f64,
 ) -> Result<(SteinSolution, SteinSolution), SteinError> {
-    solve_stein_pair_in(Kernels::all(), L, M, N, gamma).map(|(x, y, _)| (x, y))
+    solve_stein_pair_in(Kernels::all(), L, M.to_owned(), N.to_owned(), gamma)
+        .map(|(x, y, _)| (x, y))
 }
 
 /// Squarings after which the paired doubling keeps its power `F^(2^j)` for the spectral
@@ -199,19 +200,24 @@ pub(crate) struct KeptPower {
 }
 
 /// [`solve_stein_pair`] with its doubling products on `kernels`, and the power of `F` it
-/// kept when the doubling answered after at least one squaring.
+/// kept when the doubling answered after at least one squaring. `M` and `N` are taken
+/// over (symmetrized in place), and the residual checks reuse the doubling's work
+/// matrices: every n×n matrix first written costs its page faults (1 ms at n = 500).
 #[allow(non_snake_case)]
 pub(crate) fn solve_stein_pair_in(
     kernels: Kernels<'_>,
     L: MatRef<'_, f64>,
-    M: MatRef<'_, f64>,
-    N: MatRef<'_, f64>,
+    M: Mat<f64>,
+    N: Mat<f64>,
     gamma: f64,
 ) -> Result<(SteinSolution, SteinSolution, Option<KeptPower>), SteinError> {
     let n = L.nrows();
-    let (F, Ms) = scaled(L, M, gamma)?;
-    check_shapes(L, N)?;
-    let mut Ns = N.to_owned();
+    check_shapes(L, M.as_ref())?;
+    check_shapes(L, N.as_ref())?;
+    let s = gamma.sqrt();
+    let F = Mat::from_fn(n, n, |i, j| s * L[(i, j)]);
+    let (mut Ms, mut Ns) = (M, N);
+    symmetrize(&mut Ms);
     symmetrize(&mut Ns);
     if fro(Ms.as_ref()) > 0.0 && fro(Ns.as_ref()) > 0.0 {
         let mut X = Ms.clone();
@@ -264,8 +270,9 @@ pub(crate) fn solve_stein_pair_in(
             if (tail_bound(f_norm, ix) <= tol * xn && tail_bound(f_norm, iy) <= tol * yn)
                 || (ix <= tol * xn && iy <= tol * yn && f_norm <= 0.5)
             {
-                let rx = stein_residual(F.as_ref(), Ms.as_ref(), X.as_ref());
-                let ry = stein_residual(F.transpose(), Ns.as_ref(), Y.as_ref());
+                let (T, I) = (&mut T1, &mut inc);
+                let rx = stein_residual_in(F.as_ref(), None, Ms.as_ref(), X.as_ref(), T, I);
+                let ry = stein_residual_in(F.transpose(), None, Ns.as_ref(), Y.as_ref(), T, I);
                 if rx <= STEIN_TOLERANCE && ry <= STEIN_TOLERANCE {
                     let mk = |X, residual| SteinSolution {
                         X,
@@ -296,8 +303,8 @@ pub(crate) fn solve_stein_pair_in(
         }
     }
     Ok((
-        solve_stein(L, M, gamma)?,
-        solve_stein_transposed(L, N, gamma)?,
+        solve_stein(L, Ms.as_ref(), gamma)?,
+        solve_stein_transposed(L, Ns.as_ref(), gamma)?,
         None,
     ))
 }
