@@ -30,8 +30,8 @@ pub struct AtomicFile {
 }
 
 /// Every this many bytes written, the disk is asked to start writing them back
-/// ([`start_writeback`], which does not wait), so that
-/// the `fsync` of [`AtomicFile::commit`] finds most of a large output on disk already.
+/// (`posix_fadvise`, which does not wait), so that the `fsync` of
+/// [`AtomicFile::commit`] finds most of a large output on disk already.
 pub const WRITEBACK_CHUNK: u64 = 4 << 20;
 
 /// Where `path` really is: the target of a symbolic link, else `path`.

@@ -181,9 +181,9 @@ pub fn solve_stein_pair(
 }
 
 /// Squarings after which the paired doubling keeps its power `F^(2^j)` for the spectral
-/// radius ([`KeptPower`]): at n = 500 the Krylov–Schur iteration takes 5–9 ms on `F^16`,
-/// 9–12 ms on `F^8` and 35–55 ms on `F`, and `F^32` gains nothing more (likewise at n =
-/// 1000 and 2000: 23, 23 and 21 ms on `F^8`, `F^16`, `F^32`; 126, 113 and 118 ms).
+/// radius: at n = 500 the Krylov–Schur iteration takes 5–9 ms on `F^16`, 9–12 ms on `F^8`
+/// and 35–55 ms on `F`, and `F^32` gains nothing more (likewise at n = 1000 and 2000: 23,
+/// 23 and 21 ms on `F^8`, `F^16`, `F^32`; 126, 113 and 118 ms).
 pub const KEPT_POWER_SQUARINGS: u32 = 4;
 
 /// What the paired doubling leaves for the spectral radius: `F = sqrt(gamma) L` and its
