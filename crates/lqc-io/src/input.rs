@@ -500,15 +500,24 @@ pub fn load_problem(path: &Path) -> UserResult<Problem> {
             )))
         }
     };
-    // The six matrices are read in parallel (.npy files: reading and decoding is most of
-    // the loading); their errors are reported in the order of the sequential reading.
+    // Matrices in .npy files are read in parallel (reading and decoding is most of the
+    // loading; inline ones are parsed already, and a small problem starts no threads);
+    // errors are reported in the order of the sequential reading.
     let nodes = ["A", "B", "Q", "R", "W", "D0"].map(|key| (key, table.get(key)));
+    let files = nodes
+        .iter()
+        .filter(|(_, node)| matches!(node, Some(Node::Str(_))))
+        .count();
     let [A, B, Q, R, W, D0] = {
         use rayon::prelude::*;
-        let read: Vec<Option<UserResult<Mat<f64>>>> = nodes
-            .par_iter()
-            .map(|&(key, node)| node.map(|node| parse_matrix(node, key, &base, &label)))
-            .collect();
+        let read = |&(key, node): &(&str, Option<&Node>)| {
+            node.map(|node| parse_matrix(node, key, &base, &label))
+        };
+        let read: Vec<Option<UserResult<Mat<f64>>>> = if files > 1 {
+            nodes.par_iter().map(read).collect()
+        } else {
+            nodes.iter().map(read).collect()
+        };
         <[Option<UserResult<Mat<f64>>>; 6]>::try_from(read).expect("six matrices")
     };
     let m = |key: &str, read: Option<UserResult<Mat<f64>>>| -> UserResult<Mat<f64>> {
