@@ -69,6 +69,25 @@ fn spread(i: usize) -> f64 {
     0.8 * (((i * 37) % 101) as f64 / 50.0 - 1.0)
 }
 
+/// The 2×2 block of the eigenvalues `r e^(+-i theta)`.
+fn rotation(r: f64, theta: f64) -> [[f64; 2]; 2] {
+    [
+        [r * theta.cos(), -r * theta.sin()],
+        [r * theta.sin(), r * theta.cos()],
+    ]
+}
+
+/// Four top eigenvalues within 3e-4 of `top` (one of them negative), then [`spread`].
+fn cluster(top: f64) -> impl Fn(usize) -> f64 {
+    move |i| match i {
+        0 => top,
+        1 => top * (1.0 - 1e-4),
+        2 => -top * (1.0 - 2e-4),
+        3 => top * (1.0 - 3e-4),
+        _ => spread(i),
+    }
+}
+
 #[test]
 fn a_random_matrix_with_a_disc_of_eigenvalues_agrees_with_every_eigenvalue() {
     let a = gaussian(N, 1) * (0.9 / (N as f64).sqrt());
@@ -80,17 +99,7 @@ fn a_random_matrix_with_a_disc_of_eigenvalues_agrees_with_every_eigenvalue() {
 #[test]
 fn clustered_top_eigenvalues_agree_with_every_eigenvalue() {
     let top = 0.9;
-    let a = with_spectrum(
-        &[],
-        |i| match i {
-            0 => top,
-            1 => top * (1.0 - 1e-4),
-            2 => -top * (1.0 - 2e-4),
-            3 => top * (1.0 - 3e-4),
-            _ => spread(i),
-        },
-        0.3,
-    );
+    let a = with_spectrum(&[], cluster(top), 0.3);
     let r = spectral_radius(a.as_ref());
     assert!(krylov_radius(a.as_ref()).is_some());
     assert!(rel(r, top) <= 1e-10, "{r}");
@@ -99,15 +108,8 @@ fn clustered_top_eigenvalues_agree_with_every_eigenvalue() {
 
 #[test]
 fn a_complex_top_pair_agrees_with_every_eigenvalue() {
-    let (r0, th) = (0.95f64, 0.7f64);
-    let block = [
-        [r0 * th.cos(), -r0 * th.sin()],
-        [r0 * th.sin(), r0 * th.cos()],
-    ];
-    let second = [
-        [0.9 * 1.3f64.cos(), -0.9 * 1.3f64.sin()],
-        [0.9 * 1.3f64.sin(), 0.9 * 1.3f64.cos()],
-    ];
+    let r0 = 0.95;
+    let (block, second) = (rotation(r0, 0.7), rotation(0.9, 1.3));
     let a = with_spectrum(&[(0, block), (5, second)], spread, 0.3);
     let r = spectral_radius(a.as_ref());
     assert!(krylov_radius(a.as_ref()).is_some());
@@ -173,22 +175,11 @@ fn power(a: &Mat<f64>, j: u32) -> Mat<f64> {
 /// (a disc, a cluster, a complex pair, a radius within 1e-8 of one).
 #[test]
 fn on_a_power_the_radius_agrees_with_every_eigenvalue() {
-    let (r0, th) = (0.95f64, 0.7f64);
-    let pair = [
-        [r0 * th.cos(), -r0 * th.sin()],
-        [r0 * th.sin(), r0 * th.cos()],
-    ];
-    let cluster = |i| match i {
-        0 => 0.9,
-        1 => 0.9 * (1.0 - 1e-4),
-        2 => -0.9 * (1.0 - 2e-4),
-        3 => 0.9 * (1.0 - 3e-4),
-        _ => spread(i),
-    };
+    let pair = rotation(0.95, 0.7);
     let near_one = 1.0 - 5e-9;
     let cases = [
         gaussian(N, 1) * (0.9 / (N as f64).sqrt()),
-        with_spectrum(&[], cluster, 0.3),
+        with_spectrum(&[], cluster(0.9), 0.3),
         with_spectrum(&[(0, pair)], spread, 0.3),
         with_spectrum(
             &[],

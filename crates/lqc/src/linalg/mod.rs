@@ -246,6 +246,20 @@ pub(crate) fn gemm_sym(dst: &mut Mat<f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_,
     mirror_lower(dst);
 }
 
+/// `X_ii += D_ii` for every `i`, returning the sums of `D_ii^2` and of the new `X_ii^2`
+/// (the start of [`add_symmetric_lower`]'s norms).
+#[allow(non_snake_case)]
+fn add_diagonal(X: &mut Mat<f64>, D: &Mat<f64>) -> (f64, f64) {
+    let (mut d2, mut x2) = (0.0, 0.0);
+    for i in 0..X.nrows() {
+        let v = X[(i, i)] + D[(i, i)];
+        X[(i, i)] = v;
+        d2 += D[(i, i)] * D[(i, i)];
+        x2 += v * v;
+    }
+    (d2, x2)
+}
+
 /// `X += D` for a symmetric `X` and a symmetric increment `D` of which only the lower
 /// triangle is read, in one tiled pass that also writes `X`'s upper triangle; returns
 /// `(||D||_F, ||X + D||_F)`. (Fuses the mirror, the addition and both norms of a
@@ -256,13 +270,7 @@ pub(crate) fn add_symmetric_lower(X: &mut Mat<f64>, D: &Mat<f64>) -> (f64, f64) 
         // One tile: the same walk on raw columns.
         return lqc_sim::one_tile::add_symmetric_lower(X.as_mut(), D.as_ref());
     }
-    let (mut d2, mut x2) = (0.0, 0.0);
-    for i in 0..n {
-        let v = X[(i, i)] + D[(i, i)];
-        X[(i, i)] = v;
-        d2 += D[(i, i)] * D[(i, i)];
-        x2 += v * v;
-    }
+    let (mut d2, mut x2) = add_diagonal(X, D);
     // The strictly lower part tile by tile in `for_each_lower`'s order (the same sums, bit
     // for bit), on column slices; each tile's sums are then mirrored from a buffer, one
     // contiguous piece of a column at a time.
@@ -355,13 +363,7 @@ mod tests {
             let X0 = &X0 + X0.transpose();
             let D = Mat::from_fn(n, n, |i, j| ((i * 13 + j * 5) % 17) as f64 / 3.0 - 2.5);
             let mut plain = X0.clone();
-            let (mut d2, mut x2) = (0.0, 0.0);
-            for i in 0..n {
-                let v = plain[(i, i)] + D[(i, i)];
-                plain[(i, i)] = v;
-                d2 += D[(i, i)] * D[(i, i)];
-                x2 += v * v;
-            }
+            let (mut d2, mut x2) = add_diagonal(&mut plain, &D);
             for_each_lower(n, |i, j| {
                 let d = D[(i, j)];
                 let v = plain[(i, j)] + d;
