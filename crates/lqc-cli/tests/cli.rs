@@ -478,14 +478,14 @@ fn a_closed_stdout_pipe_ends_quietly() {
     assert!(first.starts_with(b"{"));
 }
 
-/// From 700 states on `solve` takes SDA in single precision first and says so; with
+/// From 500 states on `solve` takes SDA in single precision first and says so; with
 /// `--precision double` it does not. Both meet the residual tolerance and agree within the
 /// problem's conditioning; a small problem stays in double precision.
 #[test]
 fn solve_records_which_precision_ran() {
     let dir = TempDir::new().unwrap();
-    let p = dir.path().join("p700.json");
-    common::generate(&p, 700, 175, 3, &["--npy"]);
+    let p = dir.path().join("p500.json");
+    common::generate(&p, 500, 125, 3, &["--npy"]);
     let p = p.to_str().unwrap();
     let solve = |extra: &[&str]| -> Value {
         let mut args = vec!["solve", "--problem", p];

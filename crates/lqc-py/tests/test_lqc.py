@@ -28,10 +28,10 @@ def random_problem(seed, n=6, k=3):
 
 
 def test_solve_in_single_precision_first_meets_the_residual_and_says_so():
-    # 700 states: SDA and the Newton corrections in single precision, the residual check
+    # 500 states: SDA and the Newton corrections in single precision, the residual check
     # in double precision. The residual is recomputed here with NumPy, and the double-only
     # path (the one test_solve_agrees_with_scipy checks against SciPy) is the reference.
-    p = lqc.generate(700, 175, seed=3)
+    p = lqc.generate(500, 125, seed=3)
     sol = p.solve()
     double = p.solve(precision="double")
     assert sol.sda_precision == "single, then double"

@@ -18,7 +18,7 @@ pub struct SolveArgs {
     #[arg(long)]
     pub output: Option<PathBuf>,
     /// The arithmetic of the Riccati solve: `auto` takes SDA's doublings and the Newton
-    /// corrections in single precision first from 700 states on (the residual check stays
+    /// corrections in single precision first from 500 states on (the residual check stays
     /// in double precision); `single` does so at any size; `double` uses double precision
     /// only.
     #[arg(long, value_enum, default_value_t = PrecisionArg::Auto)]

@@ -292,7 +292,7 @@ class Problem:
         ----------
         precision : {"auto", "single", "double"}
             ``"auto"`` takes SDA's doublings and the Newton corrections in single
-            precision first from 700 states on (the residual check stays in double
+            precision first from 500 states on (the residual check stays in double
             precision; ``Solution.sda_precision`` says which path ran); ``"single"`` does
             so at any size; ``"double"`` uses double precision only.
 

@@ -78,7 +78,7 @@ class Solution:
         ``rho(sqrt(gamma)(A - B K*))``, below 1.
     sda_precision : str
         ``"single, then double"`` when the doublings and Newton corrections ran in single
-        precision first (700 states and more), ``"double"`` otherwise.
+        precision first (500 states and more), ``"double"`` otherwise.
     """
     K: np.ndarray
     Sigma: np.ndarray

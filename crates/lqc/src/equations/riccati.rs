@@ -60,11 +60,12 @@ pub const MAX_NEWTON_STEPS: usize = 60;
 /// 6e-12. That was an error, although its residual was at rounding level.)
 pub const NEWTON_STALL_INCREMENT: f64 = 1e-8;
 
-/// Problems with at least this many states take SDA's doublings and the Newton
-/// corrections in single precision first (module docs): where that measured faster at both
-/// `k = n/4` and `k = n/2` (at 500 states it was even, and its residual is higher), the
-/// products' time being most of the solve's (BENCHMARKS.md, "Single precision first").
-pub const SINGLE_PRECISION_SDA_MIN_N: usize = 700;
+/// Problems with at least this many states take SDA's doublings (low-rank first, as in
+/// double precision) and the Newton corrections in single precision first (module docs):
+/// from here on it measured faster at both `k = n/4` and `k = n/2`, the products' time
+/// being most of the solve's; at 400 states it was even, and its residual is higher
+/// (BENCHMARKS.md, "Single precision first").
+pub const SINGLE_PRECISION_SDA_MIN_N: usize = 500;
 
 /// Newton steps allowed after single-precision SDA: one takes its `1e-7`–`1e-6` below the
 /// polish's stopping residual (module docs of [`super::single`]), the others are margin.
@@ -182,8 +183,8 @@ pub fn solve_riccati_with(
         Precision::Double => false,
     };
     if single_first {
-        let (At, G0, _) = start()?;
-        if let Some((P0, steps)) = sda_single(At, G0, Q, MAX_SDA_STEPS) {
+        let (At, G0, low_rank) = start()?;
+        if let Some((P0, steps)) = sda_single(At, G0, Q, Some(low_rank), MAX_SDA_STEPS) {
             let polished = newton(A, B, Q, R, gamma, P0, MIXED_NEWTON_STEPS, Polish::Single);
             if let Ok((P, newton_steps, parts)) = polished {
                 if let Some(mut sol) = finish(A, B, Q, R, gamma, P, parts, steps, newton_steps) {

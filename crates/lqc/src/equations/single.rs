@@ -1,6 +1,7 @@
 //! The solver's single-precision kernels: SDA's doublings ([`super::sda`]'s recurrences,
-//! dense steps) and the Smith doubling of a Newton correction, in `f32`, whose products
-//! run at twice the `f64` rate on this hardware (AVX-512: 16 lanes instead of 8).
+//! low-rank while `G_j`'s factor has at most `n/2` columns, then dense) and the Smith
+//! doubling of a Newton correction, in `f32`, whose products run at twice the `f64` rate
+//! on this hardware (AVX-512: 16 lanes instead of 8).
 //!
 //! Neither result is returned to a user as it is. SDA's `H_j` reaches `1e-7` to `1e-6` of
 //! `P` in single precision; [`super::riccati`] then takes Newton (Hewer) steps whose
@@ -121,24 +122,165 @@ fn lu_solve(lu: MatRef<'_, f32>, perm: faer::perm::PermRef<'_, usize>, rhs: MatM
     solve::solve_in_place_with_conj(lu, lu, perm, Conj::No, rhs, par(), MemStack::new(&mut buf));
 }
 
-/// SDA (dense steps, module docs of [`super::sda`]) in single precision from
-/// `A_0, G_0, H_0` (the first two taken over), until the relative increment of `H_j` is at most
-/// [`SINGLE_SDA_INCREMENT`]. Returns `H_j` in double precision and the steps taken;
-/// `None` when an iterate leaves single precision's range, `W_j` is singular, or the
-/// increments stop falling before that (the double-precision path then solves).
+/// `G_j = U S U^T` in single precision: the factor `U` (n×r) and `S^{-1}` (r×r), as in
+/// [`super::sda::LowRank`].
+#[allow(non_snake_case)]
+struct LowRank {
+    U: Mat<f32>,
+    Sinv: Mat<f32>,
+}
+
+/// A low-rank step's factor with `M = S^{-1} + U^T H U` and its Cholesky factor `L`.
+#[allow(non_snake_case)]
+struct Woodbury {
+    low_rank: LowRank,
+    M: Mat<f32>,
+    L: Mat<f32>,
+}
+
+/// Whether a factor with `r` columns makes a step of n states low-rank (as in double
+/// precision: from [`super::sda::LOW_RANK_SDA_MIN_N`] states, `r <= n/2`).
+fn low_rank_pays(n: usize, r: usize) -> bool {
+    n >= super::sda::LOW_RANK_SDA_MIN_N && 2 * r <= n
+}
+
+/// The lower Cholesky factor of `m` (symmetric), `None` if it is not numerically PD.
+fn cholesky(m: &Mat<f32>) -> Option<Mat<f32>> {
+    use faer::linalg::cholesky::llt::factor;
+    let n = m.nrows();
+    let mut l = Mat::<f32>::zeros(n, n);
+    l.copy_from_triangular_lower(m);
+    let mut buf = MemBuffer::new(factor::cholesky_in_place_scratch::<f32>(
+        n,
+        par(),
+        Default::default(),
+    ));
+    factor::cholesky_in_place(
+        l.as_mut(),
+        Default::default(),
+        par(),
+        MemStack::new(&mut buf),
+        Default::default(),
+    )
+    .ok()?;
+    for j in 1..n {
+        for i in 0..j {
+            l[(i, j)] = 0.0;
+        }
+    }
+    Some(l)
+}
+
+/// `WA = W^{-1} A = A - U M^{-1} (H U)^T A` with `M = S^{-1} + U^T H U` (the
+/// Sherman–Morrison–Woodbury form of [`super::sda`]); `None` if `M` is not numerically
+/// positive definite (the step is then dense).
+#[allow(non_snake_case)]
+fn woodbury_solve(
+    A: MatRef<'_, f32>,
+    H: MatRef<'_, f32>,
+    low_rank: LowRank,
+    WA: &mut Mat<f32>,
+) -> Option<Woodbury> {
+    use faer::linalg::cholesky::llt::solve;
+    let (n, r) = low_rank.U.shape();
+    let mut HU = Mat::<f32>::zeros(n, r);
+    gemm(HU.as_mut(), Accum::Replace, H, low_rank.U.as_ref());
+    let mut M = low_rank.Sinv.clone();
+    gemm(M.as_mut(), Accum::Add, low_rank.U.transpose(), HU.as_ref());
+    let L = cholesky(&M)?;
+    // Y = M^{-1} (H U)^T A.
+    let mut Y = Mat::<f32>::zeros(r, n);
+    gemm(Y.as_mut(), Accum::Replace, HU.transpose(), A);
+    drop(HU);
+    let mut buf = MemBuffer::new(solve::solve_in_place_scratch::<f32>(r, n, par()));
+    solve::solve_in_place(L.as_ref(), Y.as_mut(), par(), MemStack::new(&mut buf));
+    WA.copy_from(A);
+    matmul(
+        WA.as_mut(),
+        Accum::Add,
+        low_rank.U.as_ref(),
+        Y.as_ref(),
+        -1.0f32,
+        par(),
+    );
+    lqc_sim::kernels::clear_simd_upper();
+    Some(Woodbury { low_rank, M, L })
+}
+
+/// `G += C C^T` with `C = A U L^{-T}`; with `next`, the factor of the next `G`:
+/// `U' = [U, A U]`, `S'^{-1} = diag(S^{-1}, M)`.
+#[allow(non_snake_case)]
+fn woodbury_update_G(
+    A: MatRef<'_, f32>,
+    G: &mut Mat<f32>,
+    inc: &mut Mat<f32>,
+    w: Woodbury,
+    next: bool,
+) -> (f64, Option<LowRank>) {
+    use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+    let Woodbury { low_rank, M, L } = w;
+    let (n, r) = low_rank.U.shape();
+    let mut AU = Mat::<f32>::zeros(n, r);
+    gemm(AU.as_mut(), Accum::Replace, A, low_rank.U.as_ref());
+    // C^T = L^{-1} (A U)^T.
+    let mut Ct = AU.transpose().to_owned();
+    solve_lower_triangular_in_place(L.as_ref(), Ct.as_mut(), par());
+    gemm_lower(inc, Ct.transpose(), Ct.as_ref());
+    let (_, gn) = add_symmetric_lower(G, inc);
+    drop(Ct);
+    if !next {
+        return (gn, None);
+    }
+    let mut U = Mat::<f32>::zeros(n, 2 * r);
+    U.as_mut().subcols_mut(0, r).copy_from(&low_rank.U);
+    U.as_mut().subcols_mut(r, r).copy_from(&AU);
+    let mut Sinv = Mat::<f32>::zeros(2 * r, 2 * r);
+    Sinv.as_mut()
+        .submatrix_mut(0, 0, r, r)
+        .copy_from(&low_rank.Sinv);
+    Sinv.as_mut().submatrix_mut(r, r, r, r).copy_from(&M);
+    (gn, Some(LowRank { U, Sinv }))
+}
+
+/// SDA ([`super::sda`]'s recurrences) in single precision from `A_0, G_0, H_0` (the first
+/// two taken over), its first steps low-rank from `low_rank` (`G_0`'s factor
+/// `(sqrt(gamma) B, R)`) while that pays, as in double precision; until the relative
+/// increment of `H_j` is at most [`SINGLE_SDA_INCREMENT`]. Returns `H_j` in double
+/// precision and the steps taken; `None` when an iterate leaves single precision's range,
+/// `W_j` is singular, or the increments stop falling before that (the double-precision
+/// path then solves).
 #[allow(non_snake_case)]
 pub(super) fn sda_single(
     A0: Mat<f64>,
     G0: Mat<f64>,
     H0: MatRef<'_, f64>,
+    low_rank: Option<super::sda::LowRank>,
     max_steps: usize,
 ) -> Option<(Mat<f64>, usize)> {
+    sda_single_counted(A0, G0, H0, low_rank, max_steps).map(|(P, steps, _)| (P, steps))
+}
+
+/// [`sda_single`], also returning how many of its steps were low-rank.
+#[allow(non_snake_case)]
+fn sda_single_counted(
+    A0: Mat<f64>,
+    G0: Mat<f64>,
+    H0: MatRef<'_, f64>,
+    low_rank: Option<super::sda::LowRank>,
+    max_steps: usize,
+) -> Option<(Mat<f64>, usize, usize)> {
     let n = A0.nrows();
     // Entries beyond 1e30 would overflow single precision in the first products.
     let big = |m: MatRef<'_, f64>| m.norm_max() > 1e30;
     if big(A0.as_ref()) || big(G0.as_ref()) || big(H0) {
         return None;
     }
+    let mut low_rank = low_rank
+        .filter(|f| low_rank_pays(n, f.U.ncols()) && !big(f.U.as_ref()) && !big(f.Sinv.as_ref()))
+        .map(|f| LowRank {
+            U: to_single(f.U.as_ref()),
+            Sinv: to_single(f.Sinv.as_ref()),
+        });
     // The double-precision start is dropped once converted (at n = 5000, 400 MB).
     let (mut Ak, mut Gk, mut Hk) = (
         to_single(A0.as_ref()),
@@ -146,9 +288,10 @@ pub(super) fn sda_single(
         to_single(H0),
     );
     drop((A0, G0));
-    let mut W = Mat::<f32>::zeros(n, n);
+    // W and W^{-1} G are allocated at the first dense step.
+    let mut W = Mat::<f32>::zeros(0, 0);
+    let mut WG = Mat::<f32>::zeros(0, 0);
     let mut WA = Mat::<f32>::zeros(n, n);
-    let mut WG = Mat::<f32>::zeros(n, n);
     let mut T = Mat::<f32>::zeros(n, n);
     let mut inc = Mat::<f32>::zeros(n, n);
     let mut fwd = vec![0usize; n];
@@ -160,23 +303,35 @@ pub(super) fn sda_single(
         Default::default(),
     ));
     let mut last = f64::INFINITY;
+    let mut low_rank_steps = 0;
     for step in 0..max_steps {
-        // W = I + G H, factored in place.
-        gemm(W.as_mut(), Accum::Replace, Gk.as_ref(), Hk.as_ref());
-        for i in 0..n {
-            W[(i, i)] += 1.0;
+        let woodbury = low_rank
+            .take()
+            .and_then(|f| woodbury_solve(Ak.as_ref(), Hk.as_ref(), f, &mut WA));
+        if woodbury.is_some() {
+            low_rank_steps += 1;
+        } else {
+            // W = I + G H, factored in place.
+            if W.nrows() != n {
+                W = Mat::zeros(n, n);
+                WG = Mat::zeros(n, n);
+            }
+            gemm(W.as_mut(), Accum::Replace, Gk.as_ref(), Hk.as_ref());
+            for i in 0..n {
+                W[(i, i)] += 1.0;
+            }
+            factor::lu_in_place(
+                W.as_mut(),
+                &mut fwd,
+                &mut bwd,
+                par(),
+                MemStack::new(&mut buf),
+                Default::default(),
+            );
+            let perm = faer::perm::PermRef::new_checked(&fwd, &bwd, n);
+            WA.copy_from(&Ak);
+            lu_solve(W.as_ref(), perm, WA.as_mut());
         }
-        factor::lu_in_place(
-            W.as_mut(),
-            &mut fwd,
-            &mut bwd,
-            par(),
-            MemStack::new(&mut buf),
-            Default::default(),
-        );
-        let perm = faer::perm::PermRef::new_checked(&fwd, &bwd, n);
-        WA.copy_from(&Ak);
-        lu_solve(W.as_ref(), perm, WA.as_mut());
         if !WA.is_all_finite() {
             return None;
         }
@@ -195,7 +350,7 @@ pub(super) fn sda_single(
         if rel <= SINGLE_SDA_INCREMENT
             || (last.is_finite() && rel <= 0.1 * last && predicted <= 1e-3 * SINGLE_SDA_INCREMENT)
         {
-            return Some((to_double(Hk.as_ref()), step + 1));
+            return Some((to_double(Hk.as_ref()), step + 1, low_rank_steps));
         }
         // Past the quadratic phase the increments must keep falling; rounding that
         // stops them above the target leaves this to double precision.
@@ -204,11 +359,23 @@ pub(super) fn sda_single(
         }
         last = rel;
         // G_{j+1} = G_j + A_j (W^{-1} G_j) A_j^T.
-        WG.copy_from(&Gk);
-        lu_solve(W.as_ref(), perm, WG.as_mut());
-        gemm(T.as_mut(), Accum::Replace, Ak.as_ref(), WG.as_ref());
-        gemm_lower(&mut inc, T.as_ref(), Ak.transpose());
-        let (_, gn) = add_symmetric_lower(&mut Gk, &inc);
+        let gn = match woodbury {
+            Some(w) => {
+                // The next factor has twice the columns: built only if it will be used.
+                let next = low_rank_pays(n, 2 * w.low_rank.U.ncols());
+                let (gn, next) = woodbury_update_G(Ak.as_ref(), &mut Gk, &mut inc, w, next);
+                low_rank = next;
+                gn
+            }
+            None => {
+                let perm = faer::perm::PermRef::new_checked(&fwd, &bwd, n);
+                WG.copy_from(&Gk);
+                lu_solve(W.as_ref(), perm, WG.as_mut());
+                gemm(T.as_mut(), Accum::Replace, Ak.as_ref(), WG.as_ref());
+                gemm_lower(&mut inc, T.as_ref(), Ak.transpose());
+                add_symmetric_lower(&mut Gk, &inc).1
+            }
+        };
         // A_{j+1} = A_j W^{-1} A_j.
         gemm(T.as_mut(), Accum::Replace, Ak.as_ref(), WA.as_ref());
         std::mem::swap(&mut Ak, &mut T);
@@ -297,7 +464,7 @@ mod tests {
         for &(n, k, seed) in &[(40usize, 10usize, 1u64), (60, 30, 2), (80, 5, 3)] {
             let p = problem(n, k, seed);
             let (At, G0) = start(&p);
-            let (P0, steps) = sda_single(At, G0, p.Q(), 64).unwrap();
+            let (P0, steps) = sda_single(At, G0, p.Q(), None, 64).unwrap();
             assert!(steps >= 2, "n={n}: {steps} steps");
             let r0 = riccati_residual(p.A(), p.B(), p.Q(), p.R(), p.gamma(), P0.as_ref());
             assert!(
@@ -322,6 +489,41 @@ mod tests {
         }
     }
 
+    /// From [`super::super::sda::LOW_RANK_SDA_MIN_N`] states the single-precision SDA takes
+    /// its first steps in low-rank form (rank n/4, then n/2), as double precision does: it
+    /// reaches the dense steps' `P` to single precision's accuracy in as many steps, and
+    /// the refined solution meets the tolerance and matches the double-only one.
+    #[test]
+    fn single_precision_low_rank_steps_give_the_dense_steps_solution() {
+        let n = super::super::sda::LOW_RANK_SDA_MIN_N;
+        let p = problem(n, n / 4, 7);
+        let factor = || super::super::sda::LowRank {
+            U: p.B() * faer::Scale(p.gamma().sqrt()),
+            Sinv: p.R().to_owned(),
+        };
+        let (At, G0) = start(&p);
+        let (Pd, sd, ld) = sda_single_counted(At.clone(), G0.clone(), p.Q(), None, 64).unwrap();
+        let (Pl, sl, ll) = sda_single_counted(At, G0, p.Q(), Some(factor()), 64).unwrap();
+        assert_eq!((ld, ll), (0, 2));
+        assert_eq!(sd, sl, "steps");
+        let d = relative(&Pl, &Pd);
+        assert!(
+            d <= 1e-4,
+            "low-rank and dense single-precision SDA differ by {d:.1e}"
+        );
+        let (A, B, Q, R, g) = (p.A(), p.B(), p.Q(), p.R(), p.gamma());
+        let mixed = solve_riccati_with(A, B, Q, R, g, Precision::Single).unwrap();
+        let double = solve_riccati_with(A, B, Q, R, g, Precision::Double).unwrap();
+        assert_eq!(mixed.precision, SdaPrecision::SingleThenDouble);
+        assert!(
+            mixed.residual <= RICCATI_TOLERANCE,
+            "{:.1e}",
+            mixed.residual
+        );
+        assert!(relative(&mixed.P, &double.P) <= 1e-11);
+        assert!(relative(&mixed.K, &double.K) <= 1e-10);
+    }
+
     /// Below the threshold (`Precision::Auto` at 50 states), and with `Precision::Double`,
     /// the double path runs: the same bits either way.
     #[test]
@@ -342,7 +544,7 @@ mod tests {
         let c = 1e35;
         let (Q, R) = (p.Q() * faer::Scale(c), p.R() * faer::Scale(c));
         let (At, G0) = start(&p);
-        assert!(sda_single(At, G0 * faer::Scale(1.0 / c), Q.as_ref(), 64).is_none());
+        assert!(sda_single(At, G0 * faer::Scale(1.0 / c), Q.as_ref(), None, 64).is_none());
         let (A, B, g) = (p.A(), p.B(), p.gamma());
         let sol = solve_riccati_with(A, B, Q.as_ref(), R.as_ref(), g, Precision::Single).unwrap();
         assert_eq!(sol.precision, SdaPrecision::Double);
