@@ -183,8 +183,12 @@ pub fn solve_riccati_with(
         Precision::Double => false,
     };
     if single_first {
-        let (At, G0, low_rank) = start()?;
-        if let Some((P0, steps)) = sda_single(At, G0, Q, Some(low_rank), MAX_SDA_STEPS) {
+        let Rinv = inverse_spd(R).ok_or(RiccatiError::Inaccurate {
+            residual: f64::INFINITY,
+            tolerance: RICCATI_TOLERANCE,
+        })?;
+        let single = sda_single(A, B, Q, R, Rinv.as_ref(), gamma, true, MAX_SDA_STEPS);
+        if let Some((P0, steps)) = single {
             let polished = newton(A, B, Q, R, gamma, P0, MIXED_NEWTON_STEPS, Polish::Single);
             if let Ok((P, newton_steps, parts)) = polished {
                 if let Some(mut sol) = finish(A, B, Q, R, gamma, P, parts, steps, newton_steps) {

@@ -242,52 +242,80 @@ fn woodbury_update_G(
     (gn, Some(LowRank { U, Sinv }))
 }
 
-/// SDA ([`super::sda`]'s recurrences) in single precision from `A_0, G_0, H_0` (the first
-/// two taken over), its first steps low-rank from `low_rank` (`G_0`'s factor
-/// `(sqrt(gamma) B, R)`) while that pays, as in double precision; until the relative
-/// increment of `H_j` is at most [`SINGLE_SDA_INCREMENT`]. Returns `H_j` in double
-/// precision and the steps taken; `None` when an iterate leaves single precision's range,
-/// `W_j` is singular, or the increments stop falling before that (the double-precision
-/// path then solves).
-#[allow(non_snake_case)]
+/// `x` scaled by `s`, in single precision.
+fn scaled_single(x: MatRef<'_, f64>, s: f64) -> Mat<f32> {
+    let mut d = Mat::<f32>::zeros(x.nrows(), x.ncols());
+    for j in 0..x.ncols() {
+        for (d, &v) in d.col_as_slice_mut(j).iter_mut().zip(x.col(j).iter()) {
+            *d = (s * v) as f32;
+        }
+    }
+    d
+}
+
+/// SDA ([`super::sda`]'s recurrences) in single precision from its start
+/// `A_0 = sqrt(gamma) A`, `G_0 = B̃ R^{-1} B̃^T` (`B̃ = sqrt(gamma) B`, `Rinv = R^{-1}`),
+/// `H_0 = Q`, built in single precision from the problem's matrices; its first steps
+/// low-rank from `G_0`'s factor `(B̃, R)` while that pays (with `low_rank`), as in double
+/// precision; until the relative increment of `H_j` is at most [`SINGLE_SDA_INCREMENT`].
+/// Returns `H_j` in double precision and the steps taken; `None` when an iterate leaves
+/// single precision's range, `W_j` is singular, or the increments stop falling before
+/// that (the double-precision path then solves).
+#[allow(non_snake_case, clippy::too_many_arguments)]
 pub(super) fn sda_single(
-    A0: Mat<f64>,
-    G0: Mat<f64>,
-    H0: MatRef<'_, f64>,
-    low_rank: Option<super::sda::LowRank>,
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    Rinv: MatRef<'_, f64>,
+    gamma: f64,
+    low_rank: bool,
     max_steps: usize,
 ) -> Option<(Mat<f64>, usize)> {
-    sda_single_counted(A0, G0, H0, low_rank, max_steps).map(|(P, steps, _)| (P, steps))
+    sda_single_counted(A, B, Q, R, Rinv, gamma, low_rank, max_steps).map(|(P, steps, _)| (P, steps))
 }
 
 /// [`sda_single`], also returning how many of its steps were low-rank.
-#[allow(non_snake_case)]
+#[allow(non_snake_case, clippy::too_many_arguments)]
 fn sda_single_counted(
-    A0: Mat<f64>,
-    G0: Mat<f64>,
-    H0: MatRef<'_, f64>,
-    low_rank: Option<super::sda::LowRank>,
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    Rinv: MatRef<'_, f64>,
+    gamma: f64,
+    low_rank: bool,
     max_steps: usize,
 ) -> Option<(Mat<f64>, usize, usize)> {
-    let n = A0.nrows();
+    let (n, k) = B.shape();
+    let s = gamma.sqrt();
     // Entries beyond 1e30 would overflow single precision in the first products.
-    let big = |m: MatRef<'_, f64>| m.norm_max() > 1e30;
-    if big(A0.as_ref()) || big(G0.as_ref()) || big(H0) {
+    let big = |m: MatRef<'_, f64>, scale: f64| m.norm_max() * scale > 1e30;
+    if big(A, s) || big(B, s) || big(Q, 1.0) || big(R, 1.0) || big(Rinv, 1.0) {
         return None;
     }
-    let mut low_rank = low_rank
-        .filter(|f| low_rank_pays(n, f.U.ncols()) && !big(f.U.as_ref()) && !big(f.Sinv.as_ref()))
-        .map(|f| LowRank {
-            U: to_single(f.U.as_ref()),
-            Sinv: to_single(f.Sinv.as_ref()),
-        });
-    // The double-precision start is dropped once converted (at n = 5000, 400 MB).
-    let (mut Ak, mut Gk, mut Hk) = (
-        to_single(A0.as_ref()),
-        to_single(G0.as_ref()),
-        to_single(H0),
-    );
-    drop((A0, G0));
+    let Bt = scaled_single(B, s);
+    // G_0 = (B̃ R^{-1}) B̃^T, its lower triangle mirrored.
+    let mut Gk = Mat::<f32>::zeros(n, n);
+    {
+        let mut BtRinv = Mat::<f32>::zeros(n, k);
+        gemm(
+            BtRinv.as_mut(),
+            Accum::Replace,
+            Bt.as_ref(),
+            to_single(Rinv).as_ref(),
+        );
+        gemm_lower(&mut Gk, BtRinv.as_ref(), Bt.transpose());
+    }
+    crate::linalg::for_each_lower(n, |i, j| Gk[(j, i)] = Gk[(i, j)]);
+    if !(Gk.is_all_finite() && fro(Gk.as_ref()) <= 1e30) {
+        return None;
+    }
+    let mut low_rank = (low_rank && low_rank_pays(n, k)).then(|| LowRank {
+        U: Bt,
+        Sinv: to_single(R),
+    });
+    let (mut Ak, mut Hk) = (scaled_single(A, s), to_single(Q));
     // W and W^{-1} G are allocated at the first dense step.
     let mut W = Mat::<f32>::zeros(0, 0);
     let mut WG = Mat::<f32>::zeros(0, 0);
@@ -433,23 +461,17 @@ mod tests {
         riccati_residual, solve_riccati_with, Precision, SdaPrecision, RICCATI_TOLERANCE,
     };
     use super::*;
-    use crate::linalg::{inverse_spd, mul, mul_sym};
+    use crate::linalg::inverse_spd;
 
     fn problem(n: usize, k: usize, seed: u64) -> crate::Problem {
         crate::random_problem(&crate::RandomSpec::new(n, k, seed)).unwrap()
     }
 
-    /// SDA's start `(sqrt(gamma) A, gamma B R^{-1} B^T)`.
-    fn start(p: &crate::Problem) -> (Mat<f64>, Mat<f64>) {
-        let s = p.gamma().sqrt();
-        let At = p.A() * faer::Scale(s);
-        let Bt = p.B() * faer::Scale(s);
-        let G0 = mul_sym(
-            mul(Bt.as_ref(), inverse_spd(p.R()).unwrap().as_ref()).as_ref(),
-            Bt.transpose(),
-            1.0,
-        );
-        (At, G0)
+    /// Single-precision SDA on `p`, low-rank first with `low_rank`: `(P, steps, low-rank steps)`.
+    fn sda_on(p: &crate::Problem, low_rank: bool) -> Option<(Mat<f64>, usize, usize)> {
+        let Rinv = inverse_spd(p.R()).unwrap();
+        let (A, B, Q, R) = (p.A(), p.B(), p.Q(), p.R());
+        sda_single_counted(A, B, Q, R, Rinv.as_ref(), p.gamma(), low_rank, 64)
     }
 
     fn relative(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
@@ -463,8 +485,7 @@ mod tests {
     fn single_precision_alone_misses_the_tolerance_and_the_refinement_meets_it() {
         for &(n, k, seed) in &[(40usize, 10usize, 1u64), (60, 30, 2), (80, 5, 3)] {
             let p = problem(n, k, seed);
-            let (At, G0) = start(&p);
-            let (P0, steps) = sda_single(At, G0, p.Q(), None, 64).unwrap();
+            let (P0, steps, _) = sda_on(&p, false).unwrap();
             assert!(steps >= 2, "n={n}: {steps} steps");
             let r0 = riccati_residual(p.A(), p.B(), p.Q(), p.R(), p.gamma(), P0.as_ref());
             assert!(
@@ -497,13 +518,8 @@ mod tests {
     fn single_precision_low_rank_steps_give_the_dense_steps_solution() {
         let n = super::super::sda::LOW_RANK_SDA_MIN_N;
         let p = problem(n, n / 4, 7);
-        let factor = || super::super::sda::LowRank {
-            U: p.B() * faer::Scale(p.gamma().sqrt()),
-            Sinv: p.R().to_owned(),
-        };
-        let (At, G0) = start(&p);
-        let (Pd, sd, ld) = sda_single_counted(At.clone(), G0.clone(), p.Q(), None, 64).unwrap();
-        let (Pl, sl, ll) = sda_single_counted(At, G0, p.Q(), Some(factor()), 64).unwrap();
+        let (Pd, sd, ld) = sda_on(&p, false).unwrap();
+        let (Pl, sl, ll) = sda_on(&p, true).unwrap();
         assert_eq!((ld, ll), (0, 2));
         assert_eq!(sd, sl, "steps");
         let d = relative(&Pl, &Pd);
@@ -543,9 +559,9 @@ mod tests {
         let p = problem(30, 6, 5);
         let c = 1e35;
         let (Q, R) = (p.Q() * faer::Scale(c), p.R() * faer::Scale(c));
-        let (At, G0) = start(&p);
-        assert!(sda_single(At, G0 * faer::Scale(1.0 / c), Q.as_ref(), None, 64).is_none());
         let (A, B, g) = (p.A(), p.B(), p.gamma());
+        let Rinv = inverse_spd(R.as_ref()).unwrap();
+        assert!(sda_single(A, B, Q.as_ref(), R.as_ref(), Rinv.as_ref(), g, true, 64).is_none());
         let sol = solve_riccati_with(A, B, Q.as_ref(), R.as_ref(), g, Precision::Single).unwrap();
         assert_eq!(sol.precision, SdaPrecision::Double);
         assert!(sol.residual <= RICCATI_TOLERANCE);
