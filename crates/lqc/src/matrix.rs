@@ -300,14 +300,14 @@ pub fn spectral_radius_with(a: MatRef<'_, f64>, par: Par) -> f64 {
 /// the parallelism of the current call (`lqc_sim::kernels::par`: one thread inside a
 /// small problem's computation, see [`crate::tuning::for_size`]). faer's `Llt::new` with that
 /// parallelism instead of faer's global one; `None` if not positive definite.
-fn llt_lower(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
+pub(crate) fn llt_lower<T: faer::traits::RealField>(a: MatRef<'_, T>) -> Option<Mat<T>> {
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::linalg::cholesky::llt::factor;
     let n = a.nrows();
     let par = lqc_sim::kernels::par();
     let mut l = Mat::zeros(n, n);
     l.copy_from_triangular_lower(a);
-    let mut buf = MemBuffer::new(factor::cholesky_in_place_scratch::<f64>(
+    let mut buf = MemBuffer::new(factor::cholesky_in_place_scratch::<T>(
         n,
         par,
         Default::default(),
@@ -322,7 +322,7 @@ fn llt_lower(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
     .ok()?;
     for j in 1..n {
         for i in 0..j {
-            l[(i, j)] = 0.0;
+            l[(i, j)] = faer::traits::math_utils::zero();
         }
     }
     Some(l)

@@ -188,7 +188,7 @@ pub fn solve_riccati_with(
             tolerance: RICCATI_TOLERANCE,
         })?;
         let single = sda_single(A, B, Q, R, Rinv.as_ref(), gamma, true, MAX_SDA_STEPS);
-        if let Some((P0, steps)) = single {
+        if let Some((P0, steps, _)) = single {
             let polished = newton(A, B, Q, R, gamma, P0, MIXED_NEWTON_STEPS, Polish::Single);
             if let Ok((P, newton_steps, parts)) = polished {
                 if let Some(mut sol) = finish(A, B, Q, R, gamma, P, parts, steps, newton_steps) {

@@ -224,7 +224,6 @@ fn woodbury_update_G(
     use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
     let par = lqc_sim::kernels::par();
     let Woodbury { low_rank, M, L } = w;
-    let (n, r) = low_rank.U.shape();
     let AU = mul(A, low_rank.U.as_ref());
     // C^T = L^{-1} (A U)^T.
     let mut Ct = AU.transpose().to_owned();
@@ -235,15 +234,32 @@ fn woodbury_update_G(
     if !next {
         return None;
     }
-    let mut U = Mat::<f64>::zeros(n, 2 * r);
-    U.as_mut().subcols_mut(0, r).copy_from(&low_rank.U);
-    U.as_mut().subcols_mut(r, r).copy_from(&AU);
-    let mut Sinv = Mat::<f64>::zeros(2 * r, 2 * r);
-    Sinv.as_mut()
-        .submatrix_mut(0, 0, r, r)
-        .copy_from(&low_rank.Sinv);
-    Sinv.as_mut().submatrix_mut(r, r, r, r).copy_from(&M);
+    let (U, Sinv) = next_factor(
+        low_rank.U.as_ref(),
+        AU.as_ref(),
+        low_rank.Sinv.as_ref(),
+        M.as_ref(),
+    );
     Some(LowRank { U, Sinv })
+}
+
+/// The factor of the next step's `G` from this step's `U` (n×r), `A U`, `S^{-1}` and
+/// `M = S^{-1} + U^T H U`: `U' = [U, A U]` (n×2r) and `S'^{-1} = diag(S^{-1}, M)`.
+#[allow(non_snake_case)]
+pub(super) fn next_factor<T: faer::traits::ComplexField>(
+    U: MatRef<'_, T>,
+    AU: MatRef<'_, T>,
+    Sinv: MatRef<'_, T>,
+    M: MatRef<'_, T>,
+) -> (Mat<T>, Mat<T>) {
+    let (n, r) = U.shape();
+    let mut next_U = Mat::<T>::zeros(n, 2 * r);
+    next_U.as_mut().subcols_mut(0, r).copy_from(U);
+    next_U.as_mut().subcols_mut(r, r).copy_from(AU);
+    let mut next_Sinv = Mat::<T>::zeros(2 * r, 2 * r);
+    next_Sinv.as_mut().submatrix_mut(0, 0, r, r).copy_from(Sinv);
+    next_Sinv.as_mut().submatrix_mut(r, r, r, r).copy_from(M);
+    (next_U, next_Sinv)
 }
 
 #[cfg(test)]

@@ -144,33 +144,6 @@ fn low_rank_pays(n: usize, r: usize) -> bool {
     n >= super::sda::LOW_RANK_SDA_MIN_N && 2 * r <= n
 }
 
-/// The lower Cholesky factor of `m` (symmetric), `None` if it is not numerically PD.
-fn cholesky(m: &Mat<f32>) -> Option<Mat<f32>> {
-    use faer::linalg::cholesky::llt::factor;
-    let n = m.nrows();
-    let mut l = Mat::<f32>::zeros(n, n);
-    l.copy_from_triangular_lower(m);
-    let mut buf = MemBuffer::new(factor::cholesky_in_place_scratch::<f32>(
-        n,
-        par(),
-        Default::default(),
-    ));
-    factor::cholesky_in_place(
-        l.as_mut(),
-        Default::default(),
-        par(),
-        MemStack::new(&mut buf),
-        Default::default(),
-    )
-    .ok()?;
-    for j in 1..n {
-        for i in 0..j {
-            l[(i, j)] = 0.0;
-        }
-    }
-    Some(l)
-}
-
 /// `WA = W^{-1} A = A - U M^{-1} (H U)^T A` with `M = S^{-1} + U^T H U` (the
 /// Sherman–Morrison–Woodbury form of [`super::sda`]); `None` if `M` is not numerically
 /// positive definite (the step is then dense).
@@ -187,7 +160,7 @@ fn woodbury_solve(
     gemm(HU.as_mut(), Accum::Replace, H, low_rank.U.as_ref());
     let mut M = low_rank.Sinv.clone();
     gemm(M.as_mut(), Accum::Add, low_rank.U.transpose(), HU.as_ref());
-    let L = cholesky(&M)?;
+    let L = crate::matrix::llt_lower(M.as_ref())?;
     // Y = M^{-1} (H U)^T A.
     let mut Y = Mat::<f32>::zeros(r, n);
     gemm(Y.as_mut(), Accum::Replace, HU.transpose(), A);
@@ -231,14 +204,12 @@ fn woodbury_update_G(
     if !next {
         return (gn, None);
     }
-    let mut U = Mat::<f32>::zeros(n, 2 * r);
-    U.as_mut().subcols_mut(0, r).copy_from(&low_rank.U);
-    U.as_mut().subcols_mut(r, r).copy_from(&AU);
-    let mut Sinv = Mat::<f32>::zeros(2 * r, 2 * r);
-    Sinv.as_mut()
-        .submatrix_mut(0, 0, r, r)
-        .copy_from(&low_rank.Sinv);
-    Sinv.as_mut().submatrix_mut(r, r, r, r).copy_from(&M);
+    let (U, Sinv) = super::sda::next_factor(
+        low_rank.U.as_ref(),
+        AU.as_ref(),
+        low_rank.Sinv.as_ref(),
+        M.as_ref(),
+    );
     (gn, Some(LowRank { U, Sinv }))
 }
 
@@ -258,26 +229,12 @@ fn scaled_single(x: MatRef<'_, f64>, s: f64) -> Mat<f32> {
 /// `H_0 = Q`, built in single precision from the problem's matrices; its first steps
 /// low-rank from `G_0`'s factor `(B̃, R)` while that pays (with `low_rank`), as in double
 /// precision; until the relative increment of `H_j` is at most [`SINGLE_SDA_INCREMENT`].
-/// Returns `H_j` in double precision and the steps taken; `None` when an iterate leaves
+/// Returns `H_j` in double precision, the steps taken and how many of them were low-rank;
+/// `None` when an iterate leaves
 /// single precision's range, `W_j` is singular, or the increments stop falling before
 /// that (the double-precision path then solves).
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub(super) fn sda_single(
-    A: MatRef<'_, f64>,
-    B: MatRef<'_, f64>,
-    Q: MatRef<'_, f64>,
-    R: MatRef<'_, f64>,
-    Rinv: MatRef<'_, f64>,
-    gamma: f64,
-    low_rank: bool,
-    max_steps: usize,
-) -> Option<(Mat<f64>, usize)> {
-    sda_single_counted(A, B, Q, R, Rinv, gamma, low_rank, max_steps).map(|(P, steps, _)| (P, steps))
-}
-
-/// [`sda_single`], also returning how many of its steps were low-rank.
-#[allow(non_snake_case, clippy::too_many_arguments)]
-fn sda_single_counted(
     A: MatRef<'_, f64>,
     B: MatRef<'_, f64>,
     Q: MatRef<'_, f64>,
@@ -471,7 +428,7 @@ mod tests {
     fn sda_on(p: &crate::Problem, low_rank: bool) -> Option<(Mat<f64>, usize, usize)> {
         let Rinv = inverse_spd(p.R()).unwrap();
         let (A, B, Q, R) = (p.A(), p.B(), p.Q(), p.R());
-        sda_single_counted(A, B, Q, R, Rinv.as_ref(), p.gamma(), low_rank, 64)
+        sda_single(A, B, Q, R, Rinv.as_ref(), p.gamma(), low_rank, 64)
     }
 
     fn relative(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
