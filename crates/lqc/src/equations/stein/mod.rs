@@ -288,17 +288,30 @@ pub(crate) fn solve_stein_pair_in(
                 }
                 break;
             }
-            gemm_in(
-                kernels,
-                T1.as_mut(),
-                Accum::Replace,
-                Fk.as_ref(),
-                Fk.as_ref(),
-                1.0,
-            );
-            std::mem::swap(&mut Fk, &mut T1);
-            if step + 1 == KEPT_POWER_SQUARINGS as usize {
-                kept = Some((Fk.clone(), 1u32 << KEPT_POWER_SQUARINGS));
+            // F^(2^(step+1)). The kept power F^16 moves aside (into `kept`) only when the
+            // doubling goes on past it, so a doubling that stops with it needs no copy
+            // (200 MB at n = 5000).
+            if step == KEPT_POWER_SQUARINGS as usize {
+                let mut next = Mat::<f64>::zeros(n, n);
+                gemm_in(
+                    kernels,
+                    next.as_mut(),
+                    Accum::Replace,
+                    Fk.as_ref(),
+                    Fk.as_ref(),
+                    1.0,
+                );
+                kept = Some((std::mem::replace(&mut Fk, next), 1u32 << step));
+            } else {
+                gemm_in(
+                    kernels,
+                    T1.as_mut(),
+                    Accum::Replace,
+                    Fk.as_ref(),
+                    Fk.as_ref(),
+                    1.0,
+                );
+                std::mem::swap(&mut Fk, &mut T1);
             }
         }
     }
